@@ -1,0 +1,56 @@
+"""Values exchanged between the control core and the layers above it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True, slots=True)
+class Measurement:
+    """What the controller may see at one control tick.
+
+    Attributes:
+        t: time of the tick, s.
+        x: task-space position as last measured (camera; held between samples),
+            SI (m for Kamal-ol-molk, rad for ARAS-Diamond), shape (n,).
+        q: actuator positions from the encoders after homing, shape (m,):
+            actuator cable lengths in m (cable robots) or joint angles in rad.
+        xdot: measured task velocity, shape (n,). Only Remark 1 and the PD
+            baseline (which assume a velocity sensor) read it; None otherwise.
+    """
+
+    t: float
+    x: np.ndarray
+    q: np.ndarray
+    xdot: np.ndarray | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Reference:
+    """Desired trajectory sample: X_d, dX_d/dt, d²X_d/dt² at one time, each shape (n,)."""
+
+    x: np.ndarray
+    xd: np.ndarray
+    xdd: np.ndarray
+
+
+@dataclass(slots=True)
+class Command:
+    """A controller's output for one tick.
+
+    Attributes:
+        u: actuator effort, shape (m,): cable tensions in N or joint torques in N·m,
+            after tension distribution and saturation.
+        nu: the velocity-error signal the law used (observer ν or Slotine-Li S), shape (n,).
+        saturated: how many actuators the final saturation clipped this tick.
+        feasible: False when the tension distribution found no ℵ meeting
+            [u_min, u_max] (the command is then the best compromise, then saturated).
+    """
+
+    u: np.ndarray
+    nu: np.ndarray
+    saturated: int = 0
+    feasible: bool = True
+    extra: dict[str, float] = field(default_factory=dict)

@@ -1,0 +1,61 @@
+"""Entry point of the ``paradapt`` command.
+
+Exit statuses: 0 success; 1 a check or criterion failed (doctor, bench gates);
+2 bad usage or bad configuration (refused before anything ran or touched hardware);
+3 the run ended in a supervised safe stop (a fault; see ``faults`` in summary.json);
+130 interrupted by Ctrl-C (after the safe stop).
+"""
+
+from __future__ import annotations
+
+import argparse
+import pkgutil
+import sys
+from importlib import import_module
+
+import paradapt.commands as _commands
+from paradapt import __version__
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_USAGE = 2
+EXIT_FAULT = 3
+EXIT_INTERRUPTED = 130
+
+
+class ConfigError(ValueError):
+    """Bad configuration or arguments; the message names the key and the allowed range."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every sub-command module in :mod:`paradapt.commands`."""
+    parser = argparse.ArgumentParser(
+        prog="paradapt",
+        description="Adaptive position-feedback control of parallel robots.",
+    )
+    parser.add_argument("--version", action="version", version=f"paradapt {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for info in sorted(pkgutil.iter_modules(_commands.__path__), key=lambda m: m.name):
+        if info.name.startswith("_"):
+            continue
+        module = import_module(f"{_commands.__name__}.{info.name}")
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``paradapt`` with ``argv`` (default: sys.argv[1:]) and return the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return EXIT_USAGE
+    try:
+        return int(args.func(args))
+    except ConfigError as exc:
+        print(f"paradapt {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
