@@ -1,0 +1,985 @@
+"""``paradapt doctor``: check that this machine can drive the robot, and say what to fix.
+
+Every check reads the system only through one :class:`SystemFacts` object (files, the
+``ip`` command, resource limits, the cameras, the calibration file, the bus-load model),
+so tests replace that object and exercise each check passing and failing without root,
+hardware or a real-time kernel.
+
+Each check returns one or more :class:`Finding` lines: ``PASS``, ``WARN`` (works, but
+worse than it should be), ``FAIL`` (fix before a run; the line says how) or ``SKIP``
+(not used by the configured backend). :func:`run_checks` never raises: an unexpected
+exception inside a check becomes a ``FAIL`` line that names it.
+
+The doctor reads the ``hardware`` section of the lab configuration (see
+``deploy/kamal-lab.yaml``) and the drive count from ``robot.drives``; every other
+top-level section is ignored.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+import platform
+import resource
+import shutil
+import subprocess
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from paradapt.cli import ConfigError
+
+PASS = "PASS"
+WARN = "WARN"
+FAIL = "FAIL"
+SKIP = "SKIP"
+
+#: SCHED_FIFO priority the loop is expected to ask for; the limits file grants 95.
+REQUIRED_RTPRIO = 80
+#: Worst-case (full bit stuffing) load the message set may put on the CAN bus or the
+#: serial line, as a fraction: the rest of each cycle is the margin for retransmitted
+#: frames and jitter. Same budget as ``firmware_bridge.busload.MAX_LOAD`` and the
+#: can-setup script: 3 drives at 1 kHz fit 1 Mbit/s (69 % worst case), not 500 kbit/s.
+MAX_BUS_LOAD = 0.7
+#: FTDI latency timer wanted, ms (the adapter's default, 16 ms, delays every reply).
+WANT_LATENCY_TIMER_MS = 1
+#: A camera must deliver at least this fraction of the configured frame rate.
+FPS_TOLERANCE = 0.95
+BACKENDS = ("sim", "can", "serial")
+
+
+# --------------------------------------------------------------------------------------
+# configuration
+
+
+@dataclass(frozen=True)
+class CanConfig:
+    """``hardware.can``: python-can interface name, channel and bitrate (bit/s)."""
+
+    interface: str = "socketcan"
+    channel: str = "can0"
+    bitrate: int = 1_000_000
+
+
+@dataclass(frozen=True)
+class SerialConfig:
+    """``hardware.serial``: the drives' serial port and its baud rate (bit/s)."""
+
+    port: str = "/dev/paradapt-drives"
+    baudrate: int = 1_000_000
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """``hardware.cameras``: the two stereo cameras' devices, image size (px) and rate (Hz)."""
+
+    left: str = "/dev/paradapt-cam-left"
+    right: str = "/dev/paradapt-cam-right"
+    width: int = 1280
+    height: int = 720
+    fps: float = 100.0
+
+
+@dataclass(frozen=True)
+class DoctorConfig:
+    """The keys of the lab configuration the doctor checks against.
+
+    Attributes:
+        backend: ``hardware.backend``, one of :data:`BACKENDS`.
+        rate_hz: ``hardware.rate_hz``, control-loop rate, Hz.
+        can, serial, cameras: the matching ``hardware`` sub-sections.
+        calibration: ``hardware.calibration``, path of the stereo calibration
+            (OpenCV FileStorage YAML written by ``paradapt calibrate``).
+        n_drives: number of entries in ``robot.drives`` (3 for Kamal-ol-molk).
+        source: where the configuration came from (file path or "built-in defaults").
+    """
+
+    backend: str = "can"
+    rate_hz: float = 1000.0
+    can: CanConfig = field(default_factory=CanConfig)
+    serial: SerialConfig = field(default_factory=SerialConfig)
+    cameras: CameraConfig = field(default_factory=CameraConfig)
+    calibration: str = "/etc/paradapt/stereo.yaml"
+    n_drives: int = 3
+    source: str = "built-in defaults"
+
+
+def _section(data: Mapping[str, Any], key: str, where: str) -> Mapping[str, Any]:
+    value = data.get(key, {})
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{where}.{key} must be a mapping, got {type(value).__name__}")
+    return value
+
+
+def _number(
+    data: Mapping[str, Any], key: str, where: str, default: float, lo: float, hi: float
+) -> float:
+    value = data.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(f"{where}.{key} = {value!r} must be a number in [{lo:g}, {hi:g}]")
+    if not lo <= float(value) <= hi:
+        raise ConfigError(
+            f"{where}.{key} = {value!r} is outside the allowed range [{lo:g}, {hi:g}]"
+        )
+    return float(value)
+
+
+def _integer(
+    data: Mapping[str, Any], key: str, where: str, default: int, lo: int, hi: int
+) -> int:
+    value = data.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"{where}.{key} = {value!r} must be an integer in [{lo}, {hi}]")
+    if not lo <= value <= hi:
+        raise ConfigError(f"{where}.{key} = {value!r} is outside the allowed range [{lo}, {hi}]")
+    return value
+
+
+def _text(data: Mapping[str, Any], key: str, where: str, default: str) -> str:
+    value = data.get(key, default)
+    if not isinstance(value, str) or not value:
+        raise ConfigError(f"{where}.{key} = {value!r} must be a non-empty string")
+    return value
+
+
+def parse_config(data: Mapping[str, Any] | None, source: str = "built-in defaults") -> DoctorConfig:
+    """Build a :class:`DoctorConfig` from a parsed YAML document.
+
+    Missing keys take the defaults of ``deploy/kamal-lab.yaml``; unknown top-level
+    sections are ignored.
+
+    Raises:
+        ConfigError: a key has the wrong type or is out of range (the message names
+            the key, the value and the allowed range).
+    """
+    data = data or {}
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{source}: the top level must be a mapping, got {type(data).__name__}")
+    hw = _section(data, "hardware", "")
+    backend = hw.get("backend", "can")
+    if backend not in BACKENDS:
+        raise ConfigError(f"hardware.backend = {backend!r}; allowed: {', '.join(BACKENDS)}")
+    can = _section(hw, "can", "hardware")
+    ser = _section(hw, "serial", "hardware")
+    cam = _section(hw, "cameras", "hardware")
+    robot = _section(data, "robot", "")
+    drives = robot.get("drives", [None] * 3)
+    if not isinstance(drives, Sequence) or isinstance(drives, str) or not 1 <= len(drives) <= 16:
+        raise ConfigError(f"robot.drives must be a list of 1 to 16 drives, got {drives!r}")
+    return DoctorConfig(
+        backend=backend,
+        rate_hz=_number(hw, "rate_hz", "hardware", 1000.0, 1.0, 10_000.0),
+        can=CanConfig(
+            interface=_text(can, "interface", "hardware.can", "socketcan"),
+            channel=_text(can, "channel", "hardware.can", "can0"),
+            bitrate=_integer(can, "bitrate", "hardware.can", 1_000_000, 10_000, 1_000_000),
+        ),
+        serial=SerialConfig(
+            port=_text(ser, "port", "hardware.serial", "/dev/paradapt-drives"),
+            baudrate=_integer(ser, "baudrate", "hardware.serial", 1_000_000, 9600, 12_000_000),
+        ),
+        cameras=CameraConfig(
+            left=_text(cam, "left", "hardware.cameras", "/dev/paradapt-cam-left"),
+            right=_text(cam, "right", "hardware.cameras", "/dev/paradapt-cam-right"),
+            width=_integer(cam, "width", "hardware.cameras", 1280, 16, 16384),
+            height=_integer(cam, "height", "hardware.cameras", 720, 16, 16384),
+            fps=_number(cam, "fps", "hardware.cameras", 100.0, 1.0, 1000.0),
+        ),
+        calibration=_text(hw, "calibration", "hardware", "/etc/paradapt/stereo.yaml"),
+        n_drives=len(drives),
+        source=source,
+    )
+
+
+def load_config(path: str | os.PathLike[str] | None) -> DoctorConfig:
+    """Read the lab configuration file (YAML); ``None`` gives the built-in defaults.
+
+    Raises:
+        ConfigError: the file is missing, is not YAML, or has a bad value.
+    """
+    if path is None:
+        return DoctorConfig()
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"--config {path}: cannot read: {exc.strerror or exc}") from exc
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"--config {path}: not valid YAML: {exc}") from exc
+    return parse_config(data, source=str(path))
+
+
+# --------------------------------------------------------------------------------------
+# the system seam
+
+
+@dataclass(frozen=True)
+class CommandResult:
+    """Exit status and output of a command the doctor ran."""
+
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+@dataclass(frozen=True)
+class CameraProbe:
+    """What a camera reported after being asked for a size and a rate.
+
+    Attributes:
+        opened: the device opened and delivered one frame.
+        width, height: size of the frame actually delivered, px (0 when not opened).
+        fps: frame rate the driver reports after the request, Hz (0 when unknown).
+        error: why it did not open, "" when it did.
+    """
+
+    opened: bool
+    width: int = 0
+    height: int = 0
+    fps: float = 0.0
+    error: str = ""
+
+
+@dataclass(frozen=True)
+class CalibrationInfo:
+    """Image sizes found in a stereo calibration file, (width, height) px each.
+
+    Attributes:
+        sizes: key in the file -> (width, height), e.g. ``{"image_size": (1280, 720)}``.
+        looked_for: the keys that were tried, for the report.
+    """
+
+    sizes: dict[str, tuple[int, int]]
+    looked_for: tuple[str, ...]
+
+
+#: Keys of the calibration file that may hold the image size, in the order tried.
+CALIBRATION_SIZE_KEYS = (
+    "image_size",
+    "left/image_size",
+    "right/image_size",
+    "left_image_size",
+    "right_image_size",
+    "image_width/image_height",
+)
+
+
+class SystemFacts:
+    """Every read of the system the doctor makes; tests substitute a fake.
+
+    Methods return ``None`` (or an empty value) where the thing is absent rather than
+    raising, so that the checks see absence as a finding.
+    """
+
+    def read_file(self, path: str) -> str | None:
+        """Text of ``path`` (stripped), or None when it does not exist or cannot be read."""
+        try:
+            return Path(path).read_text(encoding="utf-8", errors="replace").strip()
+        except OSError:
+            return None
+
+    def exists(self, path: str) -> bool:
+        """True when ``path`` exists (symlinks followed)."""
+        return os.path.exists(path)
+
+    def realpath(self, path: str) -> str:
+        """``path`` with every symlink resolved (udev names point at /dev/ttyUSBn)."""
+        return os.path.realpath(path)
+
+    def access_rw(self, path: str) -> bool:
+        """True when this process may open ``path`` for reading and writing."""
+        return os.access(path, os.R_OK | os.W_OK)
+
+    def glob(self, pattern: str) -> list[str]:
+        """Sorted paths matching ``pattern``."""
+        return sorted(glob.glob(pattern))
+
+    def run_command(self, argv: Sequence[str]) -> CommandResult | None:
+        """Run ``argv`` (5 s limit); None when the program is not installed."""
+        if shutil.which(argv[0]) is None:
+            return None
+        try:
+            proc = subprocess.run(
+                list(argv), capture_output=True, text=True, timeout=5.0, check=False
+            )
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            return CommandResult(returncode=-1, stdout="", stderr=str(exc))
+        return CommandResult(proc.returncode, proc.stdout, proc.stderr)
+
+    def getrlimit(self, name: str) -> tuple[int, int]:
+        """(soft, hard) of ``resource.RLIMIT_<name>``; ``resource.RLIM_INFINITY`` is -1."""
+        return resource.getrlimit(getattr(resource, f"RLIMIT_{name}"))
+
+    def geteuid(self) -> int:
+        """Effective user id (0: root, which bypasses the RT and memlock limits)."""
+        return os.geteuid()
+
+    def kernel_version(self) -> str:
+        """``uname -v``: the kernel's build string, which names PREEMPT_RT / PREEMPT_DYNAMIC."""
+        return platform.uname().version
+
+    def open_camera(self, device: str, width: int, height: int, fps: float) -> CameraProbe:
+        """Open ``device`` with OpenCV, ask for ``width``×``height`` at ``fps``, grab a frame."""
+        import cv2
+
+        cap = cv2.VideoCapture(device, cv2.CAP_V4L2)
+        try:
+            if not cap.isOpened():
+                return CameraProbe(opened=False, error="cv2.VideoCapture could not open it")
+            cap.set(cv2.CAP_PROP_FRAME_WIDTH, width)
+            cap.set(cv2.CAP_PROP_FRAME_HEIGHT, height)
+            cap.set(cv2.CAP_PROP_FPS, fps)
+            ok, frame = cap.read()
+            if not ok or frame is None:
+                return CameraProbe(opened=False, error="opened, but delivered no frame")
+            return CameraProbe(
+                opened=True,
+                width=int(frame.shape[1]),
+                height=int(frame.shape[0]),
+                fps=float(cap.get(cv2.CAP_PROP_FPS)),
+            )
+        finally:
+            cap.release()
+
+    def load_calibration(self, path: str) -> CalibrationInfo:
+        """Image sizes stored in an OpenCV FileStorage calibration file.
+
+        Raises:
+            ValueError: the file cannot be parsed by cv2.FileStorage.
+        """
+        import cv2
+
+        try:
+            fs = cv2.FileStorage(path, cv2.FILE_STORAGE_READ)
+        except cv2.error as exc:
+            raise ValueError(f"cv2.FileStorage cannot parse {path}: {exc}") from exc
+        try:
+            if not fs.isOpened():
+                raise ValueError(f"cv2.FileStorage cannot open {path}")
+            sizes: dict[str, tuple[int, int]] = {}
+            for key in CALIBRATION_SIZE_KEYS:
+                if key == "image_width/image_height":
+                    w, h = fs.getNode("image_width"), fs.getNode("image_height")
+                    if not w.empty() and not h.empty():
+                        sizes[key] = (int(w.real()), int(h.real()))
+                    continue
+                head, _, tail = key.partition("/")
+                node = fs.getNode(head)
+                if tail:
+                    node = node.getNode(tail) if node.isMap() else None
+                size = _node_size(node)
+                if size is not None:
+                    sizes[key] = size
+            return CalibrationInfo(sizes=sizes, looked_for=CALIBRATION_SIZE_KEYS)
+        finally:
+            fs.release()
+
+    def message_set_load(self, rate_hz: float, n_drives: int, bitrate: int) -> Any:
+        """The CAN bus load of the message set (``firmware_bridge.busload``).
+
+        Raises:
+            ImportError: the bus-load model is not installed.
+        """
+        from firmware_bridge.busload import message_set_load
+
+        return message_set_load(rate_hz=rate_hz, n_drives=n_drives, bitrate=bitrate)
+
+    def serial_link_load(self, rate_hz: float, n_drives: int, baudrate: int) -> Any:
+        """The serial line load of the message set (``firmware_bridge.busload.serial_load``).
+
+        Returns an object with ``to_firmware``, ``from_firmware`` and ``worst`` fractions.
+
+        Raises:
+            ImportError: the bus-load model is not installed.
+        """
+        from firmware_bridge.busload import serial_load
+
+        return serial_load(rate_hz=rate_hz, n_drives=n_drives, baudrate=baudrate)
+
+
+def _node_size(node: Any) -> tuple[int, int] | None:
+    """(width, height) from a FileStorage node holding a 2-sequence or a 1×2 / 2×1 matrix."""
+    if node is None or node.empty():
+        return None
+    if node.isSeq() and node.size() == 2:
+        return int(node.at(0).real()), int(node.at(1).real())
+    mat = node.mat()
+    if mat is not None and mat.size == 2:
+        flat = mat.reshape(-1)
+        return int(flat[0]), int(flat[1])
+    return None
+
+
+# --------------------------------------------------------------------------------------
+# checks
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One line of the doctor's report.
+
+    Attributes:
+        status: PASS, WARN, FAIL or SKIP.
+        check: short name of the check, e.g. ``rt-priority``.
+        finding: what was found (with the values read).
+        fix: for WARN/FAIL, what to do about it.
+    """
+
+    status: str
+    check: str
+    finding: str
+    fix: str = ""
+
+    def line(self) -> str:
+        """The report line: ``STATUS check: finding[ -> fix: ...]``."""
+        text = f"{self.status:<4} {self.check}: {self.finding}"
+        if self.fix and self.status in (FAIL, WARN):
+            text += f" -> fix: {self.fix}"
+        return text
+
+
+Check = Callable[[DoctorConfig, SystemFacts], list[Finding]]
+RLIM_INFINITY = resource.RLIM_INFINITY
+
+
+def check_rt_priority(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
+    """SCHED_FIFO at the loop's priority is permitted (RLIMIT_RTPRIO, or root)."""
+    name = "rt-priority"
+    if facts.geteuid() == 0:
+        return [_root_capability(facts, name, CAP_SYS_NICE, "CAP_SYS_NICE", "SCHED_FIFO")]
+    soft, hard = facts.getrlimit("RTPRIO")
+    fix = (
+        "install deploy/limits.d/99-paradapt-rt.conf in /etc/security/limits.d/ and log in "
+        "again (or run under deploy/systemd/paradapt@.service, which sets LimitRTPRIO=95)"
+    )
+    if soft == RLIM_INFINITY or soft >= REQUIRED_RTPRIO:
+        return [Finding(PASS, name, f"RLIMIT_RTPRIO {_rlim(soft)} >= {REQUIRED_RTPRIO}")]
+    if soft > 0:
+        return [
+            Finding(
+                WARN,
+                name,
+                f"RLIMIT_RTPRIO {soft} allows SCHED_FIFO only below the loop's "
+                f"priority {REQUIRED_RTPRIO}",
+                fix,
+            )
+        ]
+    return [
+        Finding(
+            FAIL,
+            name,
+            f"RLIMIT_RTPRIO soft {soft} (hard {_rlim(hard)}): SCHED_FIFO not permitted, "
+            "the 1 kHz loop would run at normal priority",
+            fix,
+        )
+    ]
+
+
+def check_memlock(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
+    """mlockall of the whole process is permitted (RLIMIT_MEMLOCK unlimited, or root)."""
+    name = "memlock"
+    if facts.geteuid() == 0:
+        return [_root_capability(facts, name, CAP_IPC_LOCK, "CAP_IPC_LOCK", "mlockall")]
+    soft, _hard = facts.getrlimit("MEMLOCK")
+    if soft == RLIM_INFINITY:
+        return [Finding(PASS, name, "RLIMIT_MEMLOCK unlimited")]
+    return [
+        Finding(
+            FAIL,
+            name,
+            f"RLIMIT_MEMLOCK {soft // 1024} KiB: mlockall of a Python process with numpy "
+            "and OpenCV (hundreds of MiB) fails, page faults can stall the loop",
+            "install deploy/limits.d/99-paradapt-rt.conf (memlock unlimited) or run under "
+            "the service (LimitMEMLOCK=infinity)",
+        )
+    ]
+
+
+CAP_IPC_LOCK = 14
+CAP_SYS_NICE = 23
+
+
+def _root_capability(facts: SystemFacts, name: str, bit: int, cap: str, what: str) -> Finding:
+    """Root bypasses the limits only with the capability (a container may drop it)."""
+    status = facts.read_file("/proc/self/status") or ""
+    for line in status.splitlines():
+        if line.startswith("CapEff:"):
+            if int(line.split()[1], 16) >> bit & 1:
+                return Finding(PASS, name, f"running as root with {cap}: {what} not limited")
+            return Finding(
+                FAIL,
+                name,
+                f"running as root but without {cap} (a container?): {what} refused",
+                f"grant {cap} (docker: --cap-add {cap.removeprefix('CAP_')}) or run on the host",
+            )
+    return Finding(PASS, name, f"running as root: {what} not limited")
+
+
+def check_preemption(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
+    """The kernel preempts fully (PREEMPT_RT best; PREEMPT or PREEMPT_DYNAMIC in full mode)."""
+    name = "kernel-preemption"
+    rt_fix = "install a PREEMPT_RT kernel (Debian/Ubuntu: linux-image-rt-amd64 / linux-realtime)"
+    if facts.read_file("/sys/kernel/realtime") == "1":
+        return [Finding(PASS, name, "PREEMPT_RT (/sys/kernel/realtime = 1)")]
+    version = facts.kernel_version()
+    if "PREEMPT_RT" in version:
+        return [Finding(PASS, name, f"PREEMPT_RT (uname -v: {version})")]
+    if "PREEMPT_DYNAMIC" in version:
+        mode = _preempt_mode(facts)
+        if mode is None:
+            return [
+                Finding(
+                    WARN,
+                    name,
+                    "PREEMPT_DYNAMIC, mode unknown (/sys/kernel/debug/sched/preempt "
+                    "unreadable, no preempt= on the kernel command line)",
+                    f"mount debugfs to read the mode, boot with preempt=full, or {rt_fix}",
+                )
+            ]
+        if mode == "full":
+            return [
+                Finding(
+                    WARN,
+                    name,
+                    "PREEMPT_DYNAMIC in full mode: usable at 1 kHz, but not PREEMPT_RT",
+                    rt_fix,
+                )
+            ]
+        return [
+            Finding(
+                FAIL,
+                name,
+                f"PREEMPT_DYNAMIC in {mode} mode: kernel sections run unpreempted for "
+                "milliseconds",
+                f"boot with preempt=full (add it to GRUB_CMDLINE_LINUX) or {rt_fix}",
+            )
+        ]
+    if "PREEMPT" in version.split():
+        return [Finding(WARN, name, "PREEMPT (full preemption), not PREEMPT_RT", rt_fix)]
+    return [
+        Finding(
+            FAIL,
+            name,
+            f"no kernel preemption (uname -v: {version}): latencies of milliseconds",
+            rt_fix,
+        )
+    ]
+
+
+def _preempt_mode(facts: SystemFacts) -> str | None:
+    """Selected PREEMPT_DYNAMIC mode from debugfs ("none voluntary (full)") or the cmdline."""
+    text = facts.read_file("/sys/kernel/debug/sched/preempt")
+    if text:
+        for word in text.split():
+            if word.startswith("(") and word.endswith(")"):
+                return word[1:-1]
+    cmdline = facts.read_file("/proc/cmdline") or ""
+    for word in cmdline.split():
+        if word.startswith("preempt="):
+            return word.split("=", 1)[1]
+    return None
+
+
+def check_governor(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
+    """Every CPU runs the ``performance`` frequency governor (no wake-up ramp)."""
+    name = "cpu-governor"
+    paths = facts.glob("/sys/devices/system/cpu/cpu*/cpufreq/scaling_governor")
+    if not paths:
+        return [
+            Finding(
+                WARN,
+                name,
+                "no cpufreq interface (virtual machine, or scaling off in firmware)",
+                "check the BIOS power profile is 'maximum performance' on the lab PC",
+            )
+        ]
+    governors = {p.split("/")[5]: facts.read_file(p) or "?" for p in paths}
+    slow = {cpu: g for cpu, g in governors.items() if g != "performance"}
+    if not slow:
+        return [Finding(PASS, name, f"performance on all {len(governors)} CPUs")]
+    listed = ", ".join(f"{cpu}={g}" for cpu, g in sorted(slow.items()))
+    return [
+        Finding(
+            FAIL,
+            name,
+            f"{listed}: frequency ramps add latency after each idle period",
+            "sudo cpupower frequency-set -g performance (or echo performance | sudo tee "
+            "/sys/devices/system/cpu/cpu*/cpufreq/scaling_governor)",
+        )
+    ]
+
+
+def check_can(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
+    """The CAN interface is present, up, at the configured bitrate and not bus-off."""
+    name = "can-interface"
+    if cfg.backend != "can":
+        return [Finding(SKIP, name, f"not used (hardware.backend = {cfg.backend})")]
+    ch = cfg.can.channel
+    setup = f"sudo deploy/can-setup.sh {ch} {cfg.can.bitrate}"
+    if cfg.can.interface != "socketcan":
+        return [
+            Finding(
+                WARN,
+                name,
+                f"interface {cfg.can.interface!r} is not SocketCAN: the doctor cannot check it",
+                "check the adapter with its vendor tool",
+            )
+        ]
+    if not facts.exists(f"/sys/class/net/{ch}"):
+        return [
+            Finding(
+                FAIL,
+                name,
+                f"{ch} not present (/sys/class/net/{ch} missing)",
+                "plug in the CAN adapter and check `dmesg` for its driver (gs_usb, peak_usb, "
+                f"kvaser_usb); then {setup}",
+            )
+        ]
+    ntype = facts.read_file(f"/sys/class/net/{ch}/type")
+    if ntype is not None and ntype != "280":
+        return [
+            Finding(
+                FAIL,
+                name,
+                f"{ch} is not a CAN device (ARPHRD type {ntype}, want 280)",
+                "set hardware.can.channel to the CAN interface (`ip -br link`)",
+            )
+        ]
+    res = facts.run_command(["ip", "-details", "-json", "link", "show", ch])
+    if res is None:
+        return [
+            Finding(
+                WARN,
+                name,
+                f"{ch} present; `ip` not installed, so bitrate and state are unchecked",
+                "sudo apt-get install iproute2",
+            )
+        ]
+    if res.returncode != 0:
+        return [
+            Finding(
+                FAIL, name, f"`ip link show {ch}` failed: {res.stderr.strip()}", setup
+            )
+        ]
+    link = json.loads(res.stdout)[0]
+    out: list[Finding] = [Finding(PASS, name, f"{ch} present (txqueuelen {link.get('txqlen')})")]
+    flags = link.get("flags", [])
+    operstate = link.get("operstate", "?")
+    if "UP" not in flags:
+        out.append(Finding(FAIL, "can-up", f"{ch} is down (operstate {operstate})", setup))
+    else:
+        out.append(Finding(PASS, "can-up", f"{ch} up (operstate {operstate})"))
+    info = (link.get("linkinfo") or {}).get("info_data") or {}
+    kind = (link.get("linkinfo") or {}).get("info_kind", "?")
+    bitrate = (info.get("bittiming") or {}).get("bitrate")
+    if kind == "vcan":
+        out.append(Finding(WARN, "can-bitrate", f"{ch} is a virtual vcan: no bitrate", ""))
+    elif bitrate is None:
+        out.append(
+            Finding(FAIL, "can-bitrate", f"{ch}: no bit timing set (kind {kind})", setup)
+        )
+    elif int(bitrate) != cfg.can.bitrate:
+        out.append(
+            Finding(
+                FAIL,
+                "can-bitrate",
+                f"{ch} at {bitrate} bit/s, configured {cfg.can.bitrate} bit/s",
+                setup,
+            )
+        )
+    else:
+        out.append(Finding(PASS, "can-bitrate", f"{ch} at {bitrate} bit/s"))
+    if kind != "vcan":
+        out.append(_can_state(ch, info, setup))
+    return out
+
+
+def _can_state(ch: str, info: Mapping[str, Any], setup: str) -> Finding:
+    state = str(info.get("state", "?"))
+    restart_ms = info.get("restart_ms", 0)
+    berr = info.get("berr_counter") or {}
+    counters = f"tx errors {berr.get('tx', '?')}, rx errors {berr.get('rx', '?')}"
+    if state == "BUS-OFF":
+        return Finding(
+            FAIL,
+            "can-state",
+            f"{ch} BUS-OFF ({counters})",
+            "check termination (120 Ω at both ends), wiring and that every node uses the "
+            f"same bitrate; then `sudo ip link set {ch} type can restart`",
+        )
+    if state in ("ERROR-PASSIVE", "ERROR-WARNING"):
+        return Finding(
+            WARN, "can-state", f"{ch} {state} ({counters})", "check termination and wiring"
+        )
+    if not restart_ms:
+        return Finding(
+            WARN,
+            "can-state",
+            f"{ch} {state}, but restart-ms 0: a bus-off would need a manual restart",
+            setup,
+        )
+    return Finding(PASS, "can-state", f"{ch} {state}, restart-ms {restart_ms}")
+
+
+def check_serial(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
+    """The drives' serial port exists, is accessible, and its FTDI latency timer is 1 ms."""
+    name = "serial-port"
+    if cfg.backend != "serial":
+        return [Finding(SKIP, name, f"not used (hardware.backend = {cfg.backend})")]
+    port = cfg.serial.port
+    if not facts.exists(port):
+        return [
+            Finding(
+                FAIL,
+                name,
+                f"{port} not present",
+                "plug in the USB-serial adapter; install deploy/udev/99-paradapt.rules with "
+                "its serial number (udevadm info -a -n /dev/ttyUSB0 | grep serial) and run "
+                "sudo udevadm control --reload && sudo udevadm trigger",
+            )
+        ]
+    tty = os.path.basename(facts.realpath(port))
+    out: list[Finding] = []
+    if not facts.access_rw(port):
+        out.append(
+            Finding(
+                FAIL,
+                name,
+                f"{port} -> /dev/{tty} present but not readable and writable by this user",
+                "sudo usermod -aG dialout $USER (log in again), or run as the service user",
+            )
+        )
+    else:
+        out.append(Finding(PASS, name, f"{port} -> /dev/{tty}"))
+    latency = facts.read_file(f"/sys/bus/usb-serial/devices/{tty}/latency_timer")
+    lname = "serial-latency"
+    if latency is None:
+        out.append(
+            Finding(
+                WARN,
+                lname,
+                f"/dev/{tty} has no latency_timer (not an FTDI usb-serial adapter)",
+                "check the adapter's own receive latency; FTDI adapters are known to work",
+            )
+        )
+    elif latency.isdigit() and int(latency) <= WANT_LATENCY_TIMER_MS:
+        out.append(Finding(PASS, lname, f"latency_timer {latency} ms"))
+    else:
+        out.append(
+            Finding(
+                FAIL,
+                lname,
+                f"latency_timer {latency} ms, want {WANT_LATENCY_TIMER_MS} ms: each reply "
+                "waits that long in the adapter",
+                "install deploy/udev/99-paradapt.rules (sets it at plug-in), or now: echo 1 | "
+                f"sudo tee /sys/bus/usb-serial/devices/{tty}/latency_timer",
+            )
+        )
+    return out
+
+
+def check_cameras(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
+    """Both cameras open and deliver the configured image size and frame rate."""
+    if cfg.backend == "sim":
+        return [Finding(SKIP, "cameras", "not used (hardware.backend = sim)")]
+    cam = cfg.cameras
+    out: list[Finding] = []
+    for side, device in (("left", cam.left), ("right", cam.right)):
+        name = f"camera-{side}"
+        want = f"{cam.width}x{cam.height} at {cam.fps:g} Hz"
+        if not facts.exists(device):
+            out.append(
+                Finding(
+                    FAIL,
+                    name,
+                    f"{device} not present",
+                    "plug in the camera; put its serial number (udevadm info -q property -n "
+                    "/dev/video0 | grep ID_SERIAL_SHORT) in deploy/udev/99-paradapt.rules and "
+                    "reload udev",
+                )
+            )
+            continue
+        probe = facts.open_camera(device, cam.width, cam.height, cam.fps)
+        if not probe.opened:
+            out.append(
+                Finding(
+                    FAIL,
+                    name,
+                    f"{device}: {probe.error or 'did not open'}",
+                    "check the user is in the 'video' group and no other program holds it "
+                    f"(fuser {device})",
+                )
+            )
+        elif (probe.width, probe.height) != (cam.width, cam.height):
+            out.append(
+                Finding(
+                    FAIL,
+                    name,
+                    f"{device} delivers {probe.width}x{probe.height}, configured "
+                    f"{cam.width}x{cam.height}",
+                    f"list its modes (v4l2-ctl -d {device} --list-formats-ext) and set "
+                    "hardware.cameras.width/height to one it supports",
+                )
+            )
+        elif probe.fps <= 0:
+            out.append(
+                Finding(
+                    WARN,
+                    name,
+                    f"{device} {probe.width}x{probe.height}, driver reports no frame rate",
+                    f"check the rate with v4l2-ctl -d {device} --stream-mmap --stream-count=200",
+                )
+            )
+        elif probe.fps < FPS_TOLERANCE * cam.fps:
+            out.append(
+                Finding(
+                    FAIL,
+                    name,
+                    f"{device} {probe.width}x{probe.height} at {probe.fps:g} Hz, want {want}",
+                    "choose a pixel format that reaches the rate (MJPG), lower the exposure, "
+                    "or lower hardware.cameras.fps",
+                )
+            )
+        else:
+            out.append(Finding(PASS, name, f"{device} {want} (driver reports {probe.fps:g} Hz)"))
+    return out
+
+
+def check_calibration(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
+    """The stereo calibration file exists and was made at the cameras' image size."""
+    name = "calibration"
+    if cfg.backend == "sim":
+        return [Finding(SKIP, name, "not used (hardware.backend = sim)")]
+    path = cfg.calibration
+    redo = f"run `paradapt calibrate` with the cameras at {cfg.cameras.width}x{cfg.cameras.height}"
+    if not facts.exists(path):
+        return [Finding(FAIL, name, f"{path} not present", f"{redo} (it writes {path})")]
+    try:
+        info = facts.load_calibration(path)
+    except ValueError as exc:
+        return [Finding(FAIL, name, str(exc), redo)]
+    want = (cfg.cameras.width, cfg.cameras.height)
+    if not info.sizes:
+        return [
+            Finding(
+                FAIL,
+                name,
+                f"{path} holds no image size (looked for {', '.join(info.looked_for)})",
+                redo,
+            )
+        ]
+    wrong = {k: v for k, v in info.sizes.items() if v != want}
+    found = ", ".join(f"{k} = {w}x{h}" for k, (w, h) in info.sizes.items())
+    if wrong:
+        transposed = any(v == (want[1], want[0]) for v in wrong.values())
+        hint = " (stored as height x width?)" if transposed else ""
+        return [
+            Finding(
+                FAIL,
+                name,
+                f"{path}: {found}{hint}, cameras configured {want[0]}x{want[1]}",
+                redo,
+            )
+        ]
+    return [Finding(PASS, name, f"{path}: {found} matches the cameras")]
+
+
+def check_bus_load(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
+    """The configured message set fits the CAN bitrate or serial baud rate with margin."""
+    name = "bus-load"
+    if cfg.backend == "sim":
+        return [Finding(SKIP, name, "not used (hardware.backend = sim)")]
+    reinstall = "reinstall paradapt (pip install -e .): firmware_bridge.busload is missing"
+    if cfg.backend == "serial":
+        try:
+            sload = facts.serial_link_load(cfg.rate_hz, cfg.n_drives, cfg.serial.baudrate)
+        except ImportError as exc:
+            return [Finding(FAIL, name, f"bus-load model unavailable ({exc})", reinstall)]
+        what = (
+            f"{cfg.n_drives} drives at {cfg.rate_hz:g} Hz on {cfg.serial.baudrate} baud: "
+            f"{sload.to_firmware:.0%} to the drives, {sload.from_firmware:.0%} back"
+        )
+        if sload.worst > MAX_BUS_LOAD:
+            return [
+                Finding(
+                    FAIL,
+                    name,
+                    f"{what} > {MAX_BUS_LOAD:.0%} allowed",
+                    "set hardware.serial.baudrate to 1000000 (drives and adapter), or lower "
+                    "hardware.rate_hz",
+                )
+            ]
+        return [Finding(PASS, name, f"{what} <= {MAX_BUS_LOAD:.0%}")]
+    try:
+        load = facts.message_set_load(cfg.rate_hz, cfg.n_drives, cfg.can.bitrate)
+    except ImportError as exc:
+        return [Finding(FAIL, name, f"bus-load model unavailable ({exc})", reinstall)]
+    what = (
+        f"{cfg.n_drives} drives at {cfg.rate_hz:g} Hz on {cfg.can.bitrate} bit/s: "
+        f"{load.nominal:.0%} nominal, {load.worst_case:.0%} worst case, "
+        f"{load.frames_per_s:g} frames/s"
+    )
+    if load.worst_case > MAX_BUS_LOAD:
+        return [
+            Finding(
+                FAIL,
+                name,
+                f"{what} > {MAX_BUS_LOAD:.0%} allowed",
+                "set hardware.can.bitrate to 1000000 (drives and adapter), or lower "
+                "hardware.rate_hz",
+            )
+        ]
+    return [Finding(PASS, name, f"{what} <= {MAX_BUS_LOAD:.0%}")]
+
+
+#: The checks in report order.
+CHECKS: tuple[tuple[str, Check], ...] = (
+    ("rt-priority", check_rt_priority),
+    ("memlock", check_memlock),
+    ("kernel-preemption", check_preemption),
+    ("cpu-governor", check_governor),
+    ("can-interface", check_can),
+    ("serial-port", check_serial),
+    ("cameras", check_cameras),
+    ("calibration", check_calibration),
+    ("bus-load", check_bus_load),
+)
+
+
+def run_checks(
+    cfg: DoctorConfig,
+    facts: SystemFacts | None = None,
+    checks: Sequence[tuple[str, Check]] = CHECKS,
+) -> list[Finding]:
+    """Run every check; never raises (a check that raises becomes a FAIL line naming it)."""
+    facts = facts or SystemFacts()
+    out: list[Finding] = []
+    for name, check in checks:
+        try:
+            out.extend(check(cfg, facts))
+        except Exception as exc:  # the doctor must report, not crash
+            out.append(
+                Finding(
+                    FAIL,
+                    name,
+                    f"the check itself failed: {type(exc).__name__}: {exc}",
+                    "report this as a paradapt bug with the line above",
+                )
+            )
+    return out
+
+
+def failed(findings: Sequence[Finding]) -> bool:
+    """True when any finding is a FAIL."""
+    return any(f.status == FAIL for f in findings)
+
+
+def _rlim(value: int) -> str:
+    return "unlimited" if value == RLIM_INFINITY else str(value)
