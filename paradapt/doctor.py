@@ -358,7 +358,7 @@ class SystemFacts:
 
         try:
             fs = cv2.FileStorage(path, cv2.FILE_STORAGE_READ)
-        except cv2.error as exc:
+        except (cv2.error, SystemError) as exc:  # OpenCV 5 raises SystemError on non-YAML
             raise ValueError(f"cv2.FileStorage cannot parse {path}: {exc}") from exc
         try:
             if not fs.isOpened():
