@@ -99,6 +99,13 @@ class RobotModel(ABC):
     def actuator_positions(self, x: np.ndarray, params: ParameterSet) -> np.ndarray:
         """Actuator positions q (m or rad) at task position x: inverse kinematics."""
 
+    def model_bounds(self, dyn_lo: np.ndarray, dyn_hi: np.ndarray) -> dict[str, float]:
+        """λ_min/λ_max of M, κ_c and f_v bounds over the parameter box, for
+        :mod:`control.stability`. Robots override; the default is NaN (not checked)."""
+        nan = float("nan")
+        return {"lambda_min_M": nan, "lambda_max_M": nan, "kappa_c": nan,
+                "fv_min": 0.0, "fv_max": 0.0}
+
     def workspace_ok(self, x: np.ndarray) -> bool:
         """True when x is inside the model's valid workspace (default: finite)."""
         return bool(np.all(np.isfinite(x)))

@@ -1,0 +1,101 @@
+"""Task-position estimate between camera samples.
+
+The camera gives X at 100 Hz; the loop runs at 1 kHz. Two estimates are offered:
+
+* ``"zoh"`` — hold the last camera sample (what the paper does). At 0.25 m/s the
+  average staleness of 5 ms is a 1.25 mm lag.
+* ``"encoders"`` — propagate the last camera sample with the encoder increments
+  since its capture: ΔX = (s Ĵ)⁺ Δq, with Ĵ the current *estimated* Jacobian and
+  s = −1 for cable robots (q̇ = −J Ẋ: a cable shortens when the end-effector moves
+  toward its anchor, and Jᵀ u is the pulling force) or +1 for revolute robots
+  (q̇ = J Ẋ). The camera sample is paired with the encoder reading latched at its
+  capture time (a short history is kept), which also compensates camera latency.
+  An error of the estimated kinematics scales only the increment over one camera
+  period, not the absolute position, which stays camera-based.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Sequence
+
+import numpy as np
+
+from control.robots.base import RobotModel
+
+MODES = ("zoh", "encoders")
+
+
+class TaskEstimator:
+    """Holds or propagates the camera sample; pure (call with t, no clock).
+
+    Args:
+        robot: model whose ``jt_terms`` (or ``fast_kernels``) give Ĵ.
+        mode: "zoh" or "encoders".
+        history_s: how long encoder readings are kept for pairing with late camera
+            samples, s.
+    """
+
+    def __init__(self, robot: RobotModel, mode: str = "encoders", history_s: float = 0.1) -> None:
+        if mode not in MODES:
+            raise ValueError(f"estimator mode={mode!r} unknown; allowed: {', '.join(MODES)}")
+        self.robot = robot
+        self.mode = mode
+        self.history_s = history_s
+        self.sign = -1.0 if robot.actuator_kind == "cable" else 1.0
+        kern = getattr(robot, "fast_kernels", None)
+        self._jt = kern()[0] if kern is not None and (robot.n, robot.m) == (2, 3) else None
+        self._hist: deque[tuple[float, tuple[float, ...]]] = deque()
+        self._anchor_x: tuple[float, ...] | None = None
+        self._anchor_q: tuple[float, ...] | None = None
+
+    def _q_at(self, t: float) -> tuple[float, ...]:
+        best = self._hist[-1][1]
+        for tk, qk in reversed(self._hist):
+            best = qk
+            if tk <= t + 1e-9:
+                break
+        return best
+
+    def update(self, t: float, q: Sequence[float], cam_x: Sequence[float] | None,
+               cam_t: float | None, theta_k: Sequence[float]) -> tuple[float, ...]:
+        """Estimate X at time t.
+
+        Args:
+            t: now, s.
+            q: encoder actuator positions now.
+            cam_x, cam_t: a *new* camera sample and its capture time, or None.
+            theta_k: current kinematic estimates (for Ĵ).
+        """
+        qt = tuple(float(v) for v in q)
+        self._hist.append((t, qt))
+        while self._hist and self._hist[0][0] < t - self.history_s:
+            self._hist.popleft()
+        if cam_x is not None:
+            self._anchor_x = tuple(float(v) for v in cam_x)
+            self._anchor_q = self._q_at(cam_t if cam_t is not None else t)
+        if self._anchor_x is None:
+            raise ValueError("no camera sample yet: the estimator needs one to start")
+        if self.mode == "zoh":
+            return self._anchor_x
+        dq = [a - b for a, b in zip(qt, self._anchor_q, strict=True)]  # type: ignore[arg-type]
+        x0 = self._anchor_x
+        if self._jt is not None:
+            y0, yks = self._jt(x0[0], x0[1], *self._anchor_q)  # type: ignore[misc]
+            a = list(y0)
+            for th, yk in zip(theta_k, yks, strict=True):
+                for j in range(6):
+                    a[j] += th * yk[j]
+            a0, a1, a2, a3, a4, a5 = a
+            p00 = a0 * a0 + a1 * a1 + a2 * a2
+            p01 = a0 * a3 + a1 * a4 + a2 * a5
+            p11 = a3 * a3 + a4 * a4 + a5 * a5
+            r0 = a0 * dq[0] + a1 * dq[1] + a2 * dq[2]
+            r1 = a3 * dq[0] + a4 * dq[1] + a5 * dq[2]
+            det = p00 * p11 - p01 * p01
+            s = self.sign / det
+            return (x0[0] + s * (p11 * r0 - p01 * r1), x0[1] + s * (p00 * r1 - p01 * r0))
+        jt = self.robot.jacobian_t(np.asarray(x0), np.asarray(self._anchor_q),
+                                   np.asarray(theta_k, dtype=float))
+        dx = np.linalg.lstsq(self.sign * jt.T, np.asarray(dq), rcond=None)[0]
+        return tuple(float(a + b) for a, b in zip(x0, dx, strict=True))

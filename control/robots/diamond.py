@@ -1,0 +1,784 @@
+"""ARAS-Diamond: the 2-DOF spherical parallel robot of the paper's section IV-B.
+
+Geometry (the robot authors' published model; the paper leaves it out): every joint
+axis passes through the remote centre of motion (RCM), the origin of the base frame.
+
+* base axis ``a = z``; proximal distal-axes ``c = u(θ1)``, ``b = u(θ2)`` with
+  ``u(θ) = [sin α cos θ, sin α sin θ, cos α]``; end-effector axis
+  ``d = [sin γ cos φ, sin γ sin φ, cos γ]``; α = β = π/4.
+* loop closure ``u(θ_i)·d = cos β`` gives ``θ1 = φ + A``, ``θ2 = φ − A`` with
+  ``A = acos((cos β − cos γ cos α)/(sin γ sin α))``, A > 0.
+* links: 1 turns with θ2 (axes a, b); 2 turns with θ1 (axes a, c); 3 is the distal
+  link between b and d; 4 between c and d. A link with body-fixed axes (p, q), p the
+  one nearer the base, has the frame ``R = [unit((p×q)×p), unit(p×q), p]``.
+
+Task coordinates x = [φ, γ] (rad); actuator positions q = [θ1, θ2] (rad); efforts are
+joint torques [τ1, τ2] (N·m). For α = β = π/4 the workspace is 0 < γ < π/2: at γ = π/2
+the two proximal links fold onto each other (sin A = 0), beyond it A is not real.
+
+Dynamics (45) re-derived (the printed C lacks the derivative of J_ω): every link turns
+about the fixed RCM, so with ω_i = J_ωi ẋ and ⁰I_Ai = R_i I_Ai R_iᵀ,
+
+* ``M = Σ J_ωiᵀ ⁰I_Ai J_ωi``,
+* ``C = Σ J_ωiᵀ (⁰I_Ai J̇_ωi + (J_ωi ẋ)× ⁰I_Ai J_ωi)`` (Euler's equations projected on
+  J_ωi; with it Ṁ − 2C is skew-symmetric),
+* ``G = −Σ J_ωiᵀ (R_i m_i ρ_i)× g`` (the gradient of ``U = −Σ gᵀ R_i m_i ρ_i``).
+
+All three are evaluated in the link frames (B_i = R_iᵀ J_ωi), which is where the
+36 parameters (46)–(47) enter linearly. Viscous friction ``F_v ẋ`` (Table II) is a
+separate diagonal term with two more parameters.
+
+Kinematic regressor: the paper's (43)–(44) print the second row of Jᵀ with the wrong
+sign for this γ convention; :meth:`ArasDiamond.jt_terms` returns the sign that equals
+the transposed finite-difference Jacobian ∂q/∂x of the inverse kinematics (see there).
+
+Pure numpy: no I/O, no clock.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from control.robots.base import ParameterSet, RobotModel
+
+# --------------------------------------------------------------------------- constants
+
+#: design angles of the spherical mechanism, rad
+ALPHA_RAD = math.pi / 4
+BETA_RAD = math.pi / 4
+
+#: gravity of the simulated plant and of ``inverse_dynamics`` by default, m/s², base
+#: frame (the base axis z is horizontal; the robot authors' own model uses [0, -10, 0])
+GRAVITY_DEFAULT = (0.0, -9.81, 0.0)
+
+#: |sin γ| and sin A below this are refused as a pole / singular pose (dimensionless).
+#: At sin A = 1e-6 the inverse Jacobian already amplifies the γ force 10⁶-fold.
+SINGULAR_TOL = 1e-6
+
+#: Remark 1 gains (49) for the Slotine-Li law (16): K = 4 I, Π = 8 I, Γ = I, γ_1 = 3
+PAPER_GAINS_REMARK1: dict[str, float] = {"K": 4.0, "Pi": 8.0, "Gamma": 1.0, "gamma_k": 3.0}
+
+#: trajectory (48): x_d(t) = offset + amplitude sin(ω t) per axis (φ, γ), rad and rad/s
+TRAJECTORY_48: dict[str, tuple[float, float]] = {
+    "offset_rad": (math.pi / 2, math.pi / 3),
+    "amplitude_rad": (math.pi / 9, math.pi / 9),
+    "omega_rad_s": (1.0, 1.0),
+}
+
+#: the paper's perturbations of the controllers' initial estimates (relative)
+PERTURBATION_KIN = 0.10
+PERTURBATION_DYN = 0.20
+
+#: joint torque limit, N·m, symmetric. Trajectory (48) needs at most about 0.1 N·m of
+#: rigid-body torque (≈ 0.11 N·m with friction) with the true parameters and g = 9.81
+#: (see tests/control/test_diamond.py::test_effort_limits_cover_trajectory_48), so ±2 N·m
+#: leaves a wide margin for the transients of the adaptive laws while staying a realistic
+#: figure for a small geared servo.
+TORQUE_LIMIT_NM = 2.0
+
+#: Table II viscous friction in task space [φ, γ], N·m·s/rad
+FRICTION_TABLE2 = (0.034, 0.008)
+
+# link data of the published model, in link order 1..4
+_MASS_KG = (0.1170118419, 0.1121923268, 0.1555782254, 0.1453301931)
+_COM_DIST_M = (0.252, 0.228, 0.276, 0.204)
+_COM_TILT_DEG = (22.9518, 22.6335, 22.8026, 22.5)
+_I_COM_EXACT = (
+    (6.4413629155e-4, 6.3501139794e-4, 1.7161749378e-5),
+    (5.3590531389e-4, 5.2840271497e-4, 1.5074544696e-5),
+    (9.8499010048e-4, 9.3427520943e-4, 6.1016538598e-5),
+    (7.5779670437e-4, 7.496980046e-4, 2.3482517406e-5),
+)
+# Table II as printed, except Izz of links 1 and 4 (printed 10x too large: a typo)
+_FM_TABLE2 = ((0.011, 0.0, 0.027), (0.009, 0.0, 0.023), (0.016, 0.0, 0.039), (0.011, 0.0, 0.027))
+_I_COM_TABLE2 = (
+    (6.440e-4, 6.350e-4, 1.716e-5),
+    (5.359e-4, 5.284e-4, 0.150e-4),
+    (9.849e-4, 9.342e-4, 0.610e-4),
+    (7.577e-4, 7.496e-4, 2.348e-5),
+)
+
+N_RIGID = 36  # rigid-body parameters (46)–(47)
+_PARAM_SETS = ("table2", "published")
+
+
+def _link_names() -> tuple[str, ...]:
+    names: list[str] = []
+    for i in range(1, 5):
+        names += [f"m{i}rho{i}_x", f"m{i}rho{i}_y", f"m{i}rho{i}_z"]
+        names += [f"I{i}_{c}" for c in ("xx", "xy", "xz", "yy", "yz", "zz")]
+    return tuple(names)
+
+
+DYN_NAMES: tuple[str, ...] = _link_names() + ("fv_phi", "fv_gamma")
+
+
+def _rigid_vector(fm: Sequence[Sequence[float]], i_com: Sequence[Sequence[float]]) -> np.ndarray:
+    """36-vector (46)–(47) from first moments h_i = m_i ρ_i (kg·m) and diagonal CoM inertias.
+
+    The inertia about the RCM follows from the parallel-axis theorem,
+    ``I_A = I_c + (|h|² E − h hᵀ)/m`` with the link masses of the published model.
+    """
+    out = []
+    for h_list, ic, mass in zip(fm, i_com, _MASS_KG, strict=True):
+        h = np.asarray(h_list, dtype=float)
+        ia = np.diag(ic) + (h @ h * np.eye(3) - np.outer(h, h)) / mass
+        out += [*h, ia[0, 0], ia[0, 1], ia[0, 2], ia[1, 1], ia[1, 2], ia[2, 2]]
+    return np.array(out)
+
+
+def _published_fm() -> list[list[float]]:
+    fm = []
+    for mass, dist, tilt in zip(_MASS_KG, _COM_DIST_M, _COM_TILT_DEG, strict=True):
+        t = math.radians(tilt)
+        fm.append([mass * dist * math.sin(t), 0.0, mass * dist * math.cos(t)])
+    return fm
+
+
+def rigid_parameters(name: str) -> np.ndarray:
+    """The 36 rigid-body parameters of a shipped set, in (46)–(47) order (SI).
+
+    Args:
+        name: ``"table2"`` (the paper's Table II, Izz typo of links 1 and 4 corrected,
+            CoM inertias moved to the RCM with the published masses) or
+            ``"published"`` (the exact values of the robot authors' model).
+    Raises:
+        ValueError: unknown name.
+    """
+    if name == "table2":
+        return _rigid_vector(_FM_TABLE2, _I_COM_TABLE2)
+    if name == "published":
+        return _rigid_vector(_published_fm(), _I_COM_EXACT)
+    raise ValueError(f"unknown ARAS-Diamond parameter set {name!r}; known: {list(_PARAM_SETS)}")
+
+
+# --------------------------------------------------------------------------- kinematics
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of 3-vectors (rows broadcast), cheaper than np.cross for tiny arrays."""
+    return np.stack(
+        (
+            a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+            a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+            a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
+        ),
+        axis=-1,
+    )
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    """[w]× for w of shape (..., 3): shape (..., 3, 3)."""
+    z = np.zeros(w.shape[:-1])
+    return np.stack(
+        (
+            np.stack((z, -w[..., 2], w[..., 1]), axis=-1),
+            np.stack((w[..., 2], z, -w[..., 0]), axis=-1),
+            np.stack((-w[..., 1], w[..., 0], z), axis=-1),
+        ),
+        axis=-2,
+    )
+
+
+def _pose(x: np.ndarray | Sequence[float]) -> tuple[float, float]:
+    """(φ, γ) as floats, or ValueError for a wrong shape or a non-finite value."""
+    arr = np.asarray(x, dtype=float)
+    if arr.shape != (2,):
+        raise ValueError(
+            f"ARAS-Diamond pose x must have shape (2,) = [phi, gamma]; got {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"ARAS-Diamond pose x = {arr.tolist()} is not finite")
+    return float(arr[0]), float(arr[1])
+
+
+def _half_angle(phi: float, gamma: float, alpha: float) -> tuple[float, float]:
+    """(sin A, cos A) of the loop closure at (φ, γ), or ValueError naming why not."""
+    s_g = math.sin(gamma)
+    if abs(s_g) < SINGULAR_TOL:
+        raise ValueError(
+            f"ARAS-Diamond pose [phi, gamma] = [{phi:.6g}, {gamma:.6g}] rad: gamma is at a pole "
+            f"(|sin gamma| = {abs(s_g):.3g} < {SINGULAR_TOL:g}); phi is undefined there"
+        )
+    if not 0.0 < gamma < math.pi:
+        raise ValueError(
+            f"ARAS-Diamond pose [phi, gamma] = [{phi:.6g}, {gamma:.6g}] rad is outside the "
+            f"workspace: gamma must be in (0, pi) (0 < gamma < pi/2 for alpha = beta = pi/4)"
+        )
+    cos_a = (math.cos(BETA_RAD) - math.cos(gamma) * math.cos(alpha)) / (s_g * math.sin(alpha))
+    if not -1.0 <= cos_a <= 1.0:
+        raise ValueError(
+            f"ARAS-Diamond pose [phi, gamma] = [{phi:.6g}, {gamma:.6g}] rad is outside the "
+            f"workspace: no real A (cos A = {cos_a:.6g}, allowed [-1, 1]; "
+            f"the workspace is 0 < gamma < pi/2 for alpha = beta = pi/4)"
+        )
+    sin_a = math.sqrt(1.0 - cos_a * cos_a)
+    if sin_a < SINGULAR_TOL:
+        raise ValueError(
+            f"ARAS-Diamond pose [phi, gamma] = [{phi:.6g}, {gamma:.6g}] rad is singular: "
+            f"sin A = {sin_a:.3g} < {SINGULAR_TOL:g} (the proximal links fold onto each other)"
+        )
+    return sin_a, cos_a
+
+
+class _Kin:
+    """Angular-velocity Jacobians and frames of the four links at one pose.
+
+    Attributes:
+        theta: joint angles [θ1, θ2], rad.
+        xi: ξ of (43) with the true A (dimensionless).
+        rot: link rotation matrices ⁰R_i, shape (4, 3, 3).
+        jw: base-frame angular-velocity Jacobians J_ωi, shape (4, 3, 2), rad/s per rad/s.
+        jw_dot: dJ_ωi/dt along ẋ, shape (4, 3, 2) (only when ẋ was given).
+    """
+
+    __slots__ = ("theta", "xi", "rot", "jw", "jw_dot")
+
+    def __init__(self, x: np.ndarray, alpha: float, xdot: np.ndarray | None) -> None:
+        phi, gamma = _pose(x)
+        sin_a, cos_a = _half_angle(phi, gamma, alpha)
+        big_a = math.atan2(sin_a, cos_a)
+        th1, th2 = phi + big_a, phi - big_a
+        s_al, c_al = math.sin(alpha), math.cos(alpha)
+        c_be, s_be = math.cos(BETA_RAD), math.sin(BETA_RAD)
+        s_g, c_g, s_p, c_p = math.sin(gamma), math.cos(gamma), math.sin(phi), math.cos(phi)
+        cot_g = c_g / s_g
+        xi = (c_al / s_al - cos_a * cot_g) / sin_a
+        self.theta = np.array([th1, th2])
+        self.xi = xi
+
+        s1, c1, s2, c2 = math.sin(th1), math.cos(th1), math.sin(th2), math.cos(th2)
+        # Scalar arithmetic throughout: for 3-vectors it is several times faster than
+        # numpy calls, and the simulator evaluates this at every integration step.
+        b = (s_al * c2, s_al * s2, c_al)  # u(θ2), axis of link 1 / link 3
+        c = (s_al * c1, s_al * s1, c_al)  # u(θ1), axis of link 2 / link 4
+        d = (s_g * c_p, s_g * s_p, c_g)
+        d_phi = (-s_g * s_p, s_g * c_p, 0.0)  # ∂d/∂φ
+        d_gam = (c_g * c_p, c_g * s_p, -s_g)  # ∂d/∂γ
+        s_ad = c_al - c_g * c_be  # (a×d)·(b×d) = (a×d)·(c×d) on the loop
+        inv = 1.0 / (s_be * s_be)
+        # θ̇2 = φ̇ + ξ γ̇ drives links 1 and 3, θ̇1 = φ̇ − ξ γ̇ links 2 and 4
+        rows = ((1.0, xi), (1.0, -xi))
+        jw = []
+        rot = [
+            ((c2, -s2, 0.0), (s2, c2, 0.0), (0.0, 0.0, 1.0)),
+            ((c1, -s1, 0.0), (s1, c1, 0.0), (0.0, 0.0, 1.0)),
+        ]
+        lams = []
+        for p, (r0, r1) in ((b, rows[0]), (c, rows[1])):
+            n = _cross3(p, d)
+            lam = ((_dot3(n, d_phi) - s_ad * r0) * inv, (_dot3(n, d_gam) - s_ad * r1) * inv)
+            lams.append((n, lam))
+            jw.append(
+                (
+                    (p[0] * lam[0], p[0] * lam[1]),
+                    (p[1] * lam[0], p[1] * lam[1]),
+                    (r0 + p[2] * lam[0], r1 + p[2] * lam[1]),
+                )
+            )
+            nn = 1.0 / math.sqrt(_dot3(n, n))
+            e2 = (n[0] * nn, n[1] * nn, n[2] * nn)
+            e1 = _cross3(e2, p)
+            rot.append(tuple(zip(e1, e2, p, strict=True)))
+        z2 = (0.0, 0.0)
+        self.jw = np.array([(z2, z2, rows[0]), (z2, z2, rows[1]), jw[0], jw[1]])
+        self.rot = np.array(rot)
+
+        if xdot is None:
+            self.jw_dot = None
+            return
+        v_phi, v_g = float(xdot[0]), float(xdot[1])
+        a_dot = -xi * v_g
+        n_dot = sin_a * a_dot * cot_g + cos_a * v_g / (s_g * s_g)
+        xi_dot = (n_dot - xi * cos_a * a_dot) / sin_a
+        rows_dot = ((0.0, xi_dot), (0.0, -xi_dot))
+        th2_dot, th1_dot = v_phi - a_dot, v_phi + a_dot
+        b_dot = (-s_al * s2 * th2_dot, s_al * c2 * th2_dot, 0.0)
+        c_dot = (-s_al * s1 * th1_dot, s_al * c1 * th1_dot, 0.0)
+        d_dot = tuple(d_phi[k] * v_phi + d_gam[k] * v_g for k in range(3))
+        d_phi_dot = (
+            -s_g * c_p * v_phi - c_g * s_p * v_g,
+            -s_g * s_p * v_phi + c_g * c_p * v_g,
+            0.0,
+        )
+        d_gam_dot = (
+            -c_g * s_p * v_phi - s_g * c_p * v_g,
+            c_g * c_p * v_phi - s_g * s_p * v_g,
+            -c_g * v_g,
+        )
+        s_ad_dot = c_be * s_g * v_g
+        jwd = []
+        for p, p_dot, (r0, r1), (rd0, rd1), (n, lam) in zip(
+            (b, c), (b_dot, c_dot), rows, rows_dot, lams, strict=True
+        ):
+            n_dot3 = tuple(u + w for u, w in zip(_cross3(p_dot, d), _cross3(p, d_dot), strict=True))
+            ld0 = (_dot3(n_dot3, d_phi) + _dot3(n, d_phi_dot) - s_ad_dot * r0 - s_ad * rd0) * inv
+            ld1 = (_dot3(n_dot3, d_gam) + _dot3(n, d_gam_dot) - s_ad_dot * r1 - s_ad * rd1) * inv
+            jwd.append(
+                tuple(
+                    (
+                        p_dot[k] * lam[0] + p[k] * ld0 + (rd0 if k == 2 else 0.0),
+                        p_dot[k] * lam[1] + p[k] * ld1 + (rd1 if k == 2 else 0.0),
+                    )
+                    for k in range(3)
+                )
+            )
+        self.jw_dot = np.array([(z2, z2, rows_dot[0]), (z2, z2, rows_dot[1]), jwd[0], jwd[1]])
+
+
+def _to_link(rot: np.ndarray, jac: np.ndarray) -> np.ndarray:
+    """R_iᵀ J_i for each link: base-frame Jacobians (4, 3, 2) expressed in link frames."""
+    return np.matmul(rot.transpose(0, 2, 1), jac)
+
+
+def _cross3(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float]:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _dot3(a: Sequence[float], b: Sequence[float]) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _inertia_matrices(theta36: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(I_A of shape (4, 3, 3) about the RCM in link frames, first moments h of shape (4, 3))."""
+    p = theta36.reshape(4, 9)
+    h = p[:, :3]
+    ixx, ixy, ixz, iyy, iyz, izz = (p[:, 3 + k] for k in range(6))
+    inertia = np.stack(
+        (
+            np.stack((ixx, ixy, ixz), axis=-1),
+            np.stack((ixy, iyy, iyz), axis=-1),
+            np.stack((ixz, iyz, izz), axis=-1),
+        ),
+        axis=-2,
+    )
+    return inertia, h
+
+
+def _linear_inertia(v: np.ndarray) -> np.ndarray:
+    """L(v) of shape (..., 3, 6) with ``I v = L(v) [Ixx, Ixy, Ixz, Iyy, Iyz, Izz]``."""
+    z = np.zeros(v.shape[:-1])
+    v1, v2, v3 = v[..., 0], v[..., 1], v[..., 2]
+    return np.stack(
+        (
+            np.stack((v1, v2, v3, z, z, z), axis=-1),
+            np.stack((z, v1, z, v2, v3, z), axis=-1),
+            np.stack((z, z, v1, z, v2, v3), axis=-1),
+        ),
+        axis=-2,
+    )
+
+
+# --------------------------------------------------------------------------- the model
+
+
+class ArasDiamond(RobotModel):
+    """The ARAS-Diamond eye-surgery robot (paper section IV-B) as a :class:`RobotModel`.
+
+    θ_k = [cot α]; θ_m = the 36 rigid-body parameters (46)–(47) (per link: m_i ρ_i in
+    kg·m, then Ixx, Ixy, Ixz, Iyy, Iyz, Izz about the RCM in the link frame, kg·m²) and
+    the task-space viscous friction [fv_phi, fv_gamma] in N·m·s/rad.
+
+    The plant (``forward_dynamics``, ``actuator_positions``, and the matrices when given
+    a :class:`ParameterSet`) takes α = arccot(θ_k) from the set, so a set with another
+    θ_k describes a robot with another α; ``dyn_regressor`` and ``inverse_dynamics``
+    use the design α = π/4. β = π/4 always.
+
+    Args:
+        gravity: base-frame gravity vector, m/s² (default [0, -9.81, 0]).
+    """
+
+    name = "diamond"
+    n = 2
+    m = 2
+    task_axes = ("phi", "gamma")
+    task_unit = "rad"
+    actuator_kind = "revolute"
+    kin_names = ("cot_alpha",)
+    dyn_names = DYN_NAMES
+
+    def __init__(self, gravity: Sequence[float] | np.ndarray | None = None) -> None:
+        self.gravity = _gravity_vector(gravity)
+        self.effort_min = np.full(2, -TORQUE_LIMIT_NM)
+        self.effort_max = np.full(2, TORQUE_LIMIT_NM)
+        #: box of poses [φ, γ] (rad) that identification samples from (inside 0 < γ < π/2)
+        self.sample_box = (np.array([-math.pi, 0.15]), np.array([math.pi, 1.45]))
+
+    # --- parameter sets ---------------------------------------------------------
+    def nominal_parameters(self) -> ParameterSet:
+        """Table II ("table2" rigid-body set) with Table II friction; cot α = 1."""
+        dyn = np.concatenate((rigid_parameters("table2"), FRICTION_TABLE2))
+        return ParameterSet(kin=np.array([1.0 / math.tan(ALPHA_RAD)]), dyn=dyn)
+
+    def true_parameters(self) -> ParameterSet:
+        """The published exact set with Table II friction; cot α = 1 (α = π/4)."""
+        dyn = np.concatenate((rigid_parameters("published"), FRICTION_TABLE2))
+        return ParameterSet(kin=np.array([1.0 / math.tan(ALPHA_RAD)]), dyn=dyn)
+
+    # --- kinematics ---------------------------------------------------------------
+    def workspace_ok(self, x: np.ndarray) -> bool:
+        """False for NaN, a pole of γ, no real A, or sin A ≈ 0 (design α)."""
+        try:
+            phi, gamma = _pose(x)
+            _half_angle(phi, gamma, ALPHA_RAD)
+        except ValueError:
+            return False
+        return True
+
+    def actuator_positions(self, x: np.ndarray, params: ParameterSet) -> np.ndarray:
+        """Joint angles [θ1, θ2] = [φ + A, φ − A] (rad), A > 0, α = arccot(params.kin[0]).
+
+        Raises:
+            ValueError: x outside the workspace (the message names the pose and why).
+        """
+        phi, gamma = _pose(x)
+        sin_a, cos_a = _half_angle(phi, gamma, _alpha_of(params))
+        big_a = math.atan2(sin_a, cos_a)
+        return np.array([phi + big_a, phi - big_a])
+
+    def forward_kinematics(self, q: np.ndarray, params: ParameterSet | None = None) -> np.ndarray:
+        """Pose [φ, γ] (rad) from joint angles [θ1, θ2] (rad), on the branch 0 < γ < π.
+
+        φ = (θ1 + θ2)/2; γ solves ``cos β = cos α cos γ + sin α sin γ cos A`` with
+        A = (θ1 − θ2)/2, taking the solution with A > 0 of the inverse kinematics.
+
+        Raises:
+            ValueError: the joint angles admit no pose (|cos β| > R) or A ≤ 0.
+        """
+        qa = np.asarray(q, dtype=float)
+        if qa.shape != (2,) or not np.all(np.isfinite(qa)):
+            raise ValueError(f"joint angles q must be 2 finite values in rad; got {qa.tolist()}")
+        alpha = ALPHA_RAD if params is None else _alpha_of(params)
+        phi = 0.5 * (qa[0] + qa[1])
+        big_a = 0.5 * (qa[0] - qa[1])
+        if not SINGULAR_TOL <= big_a <= math.pi - SINGULAR_TOL:
+            raise ValueError(
+                f"joint angles {qa.tolist()} rad give A = (theta1 - theta2)/2 = {big_a:.6g}; "
+                f"allowed ({SINGULAR_TOL:g}, pi - {SINGULAR_TOL:g}) (A > 0 branch)"
+            )
+        # cos β = P cos γ + Q sin γ = R cos(γ − δ): two roots; keep the ones that are
+        # proper poses (0 < γ < π) and reproduce A, and take the smaller γ
+        p_c, q_c = math.cos(alpha), math.sin(alpha) * math.cos(big_a)
+        r = math.hypot(p_c, q_c)
+        ratio = math.cos(BETA_RAD) / r
+        if ratio > 1.0:
+            raise ValueError(f"joint angles {qa.tolist()} rad admit no pose (cos beta > {r:.6g})")
+        delta = math.atan2(q_c, p_c)
+        found = []
+        for gamma in (delta - math.acos(ratio), delta + math.acos(ratio)):
+            if math.sin(gamma) < SINGULAR_TOL:
+                continue
+            try:
+                s_a, c_a = _half_angle(phi, gamma, alpha)
+            except ValueError:
+                continue
+            if abs(math.atan2(s_a, c_a) - big_a) < 1e-9:
+                found.append(gamma)
+        if not found:
+            raise ValueError(f"joint angles {qa.tolist()} rad admit no pose inside the workspace")
+        return np.array([phi, min(found)])
+
+    def jt_terms(self, x: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(Y0, Yk) with ``Jᵀ = Y0 + cot α · Yk[0]`` from measured γ and Â = (θ1 − θ2)/2.
+
+        The paper's (44) has the second row's sign reversed for the γ of this model: with
+        θ1 = φ + A(γ), θ2 = φ − A(γ) and dA/dγ = −ξ, ∂q/∂x = [[1, −ξ], [1, ξ]], so
+
+        ``Jᵀ = [[1, 1], [cos Â cot γ / sin Â, −cos Â cot γ / sin Â]]
+        + [[0, 0], [−1/sin Â, 1/sin Â]] θ_k``.
+
+        Raises:
+            ValueError: γ at a pole or sin Â ≈ 0 (the message names the pose), or non-finite q.
+        """
+        phi, gamma = _pose(x)
+        qa = np.asarray(q, dtype=float)
+        if qa.shape != (2,) or not np.all(np.isfinite(qa)):
+            raise ValueError(f"joint angles q must be 2 finite values in rad; got {qa.tolist()}")
+        s_g = math.sin(gamma)
+        if abs(s_g) < SINGULAR_TOL:
+            raise ValueError(
+                f"ARAS-Diamond pose [phi, gamma] = [{phi:.6g}, {gamma:.6g}] rad: gamma is at a "
+                f"pole (|sin gamma| = {abs(s_g):.3g} < {SINGULAR_TOL:g})"
+            )
+        a_hat = 0.5 * (qa[0] - qa[1])
+        s_a = math.sin(a_hat)
+        if abs(s_a) < SINGULAR_TOL:
+            raise ValueError(
+                f"ARAS-Diamond at pose [phi, gamma] = [{phi:.6g}, {gamma:.6g}] rad, q = "
+                f"{qa.tolist()} rad is singular: sin A = {s_a:.3g} (|sin A| < {SINGULAR_TOL:g})"
+            )
+        k = math.cos(a_hat) * math.cos(gamma) / (s_g * s_a)
+        y0 = np.array([[1.0, 1.0], [k, -k]])
+        yk = np.array([[[0.0, 0.0], [-1.0 / s_a, 1.0 / s_a]]])
+        return y0, yk
+
+    # --- dynamics -----------------------------------------------------------------
+    def mass_matrix(self, x: np.ndarray, params: ParamLike = None) -> np.ndarray:
+        """M(x), shape (2, 2), kg·m²/rad² (default params: the true set)."""
+        alpha, theta = self._resolve(params)
+        kin = _Kin(x, alpha, None)
+        inertia, _ = _inertia_matrices(theta)
+        bm = _to_link(kin.rot, kin.jw)  # B_i = R_iᵀ J_ωi
+        return np.einsum("kai,kab,kbj->ij", bm, inertia, bm)
+
+    def coriolis_matrix(
+        self, x: np.ndarray, xdot: np.ndarray, params: ParamLike = None
+    ) -> np.ndarray:
+        """C(x, ẋ) of the re-derived (45), shape (2, 2), with Ṁ − 2C skew-symmetric."""
+        alpha, theta = self._resolve(params)
+        kin = _Kin(x, alpha, _vec2(xdot, "xdot"))
+        inertia, _ = _inertia_matrices(theta)
+        bm = _to_link(kin.rot, kin.jw)
+        pm = _to_link(kin.rot, kin.jw_dot)
+        w = bm @ _vec2(xdot, "xdot")
+        inner = inertia @ pm + _skew(w) @ inertia @ bm
+        return np.einsum("kai,kaj->ij", bm, inner)
+
+    def gravity_vector(
+        self, x: np.ndarray, params: ParamLike = None, gravity: Sequence[float] | None = None
+    ) -> np.ndarray:
+        """G(x) of (45), N·m per rad of [φ, γ] (default gravity: the model's)."""
+        alpha, theta = self._resolve(params)
+        g = self.gravity if gravity is None else _gravity_vector(gravity)
+        kin = _Kin(x, alpha, None)
+        _, h = _inertia_matrices(theta)
+        bm = _to_link(kin.rot, kin.jw)
+        g_link = np.einsum("kai,a->ki", kin.rot, g)
+        return np.einsum("kai,ka->i", bm, _cross(g_link, h))
+
+    def kinetic_energy(self, x: np.ndarray, xdot: np.ndarray, params: ParamLike = None) -> float:
+        """½ ẋᵀ M(x) ẋ, J."""
+        v = _vec2(xdot, "xdot")
+        return 0.5 * float(v @ self.mass_matrix(x, params) @ v)
+
+    def potential_energy(self, x: np.ndarray, params: ParamLike = None) -> float:
+        """−Σ gᵀ R_i m_i ρ_i, J (zero when every centre of mass is at the RCM's height)."""
+        alpha, theta = self._resolve(params)
+        kin = _Kin(x, alpha, None)
+        _, h = _inertia_matrices(theta)
+        return -float(np.einsum("a,kab,kb->", self.gravity, kin.rot, h))
+
+    def dyn_regressor(
+        self, x: np.ndarray, xdot: np.ndarray, xi1: np.ndarray, xi2: np.ndarray
+    ) -> np.ndarray:
+        """Y_m, shape (2, 38): ``M ξ1 + C(x, ẋ) ξ2 + G + F_v ẋ = Y_m θ_m`` (design α, model g)."""
+        v = _vec2(xdot, "xdot")
+        s1, s2 = _vec2(xi1, "xi1"), _vec2(xi2, "xi2")
+        kin = _Kin(x, ALPHA_RAD, v)
+        bm = _to_link(kin.rot, kin.jw)
+        pm = _to_link(kin.rot, kin.jw_dot)
+        acc = bm @ s1 + pm @ s2  # link-frame "angular acceleration" terms, (4, 3)
+        vel = bm @ s2
+        w = bm @ v
+        lin = _linear_inertia(acc) + _skew(w) @ _linear_inertia(vel)  # (4, 3, 6)
+        g_link = np.einsum("kai,a->ki", kin.rot, self.gravity)
+        fm = _skew(g_link)  # G_i = B_iᵀ (g_i × h_i) = B_iᵀ [g_i]× h_i
+        y = np.empty((2, 38))
+        blocks = np.concatenate((fm, lin), axis=-1)  # (4, 3, 9)
+        y[:, :36] = np.einsum("kai,kaj->ikj", bm, blocks).reshape(2, 36)
+        y[:, 36:] = np.diag(v)
+        return y
+
+    def inverse_dynamics(
+        self,
+        x: np.ndarray,
+        xdot: np.ndarray,
+        xddot: np.ndarray,
+        *,
+        params: ParamLike = "table2",
+        gravity: Sequence[float] | None = None,
+    ) -> np.ndarray:
+        """Rigid-body joint torques J⁻ᵀ(M ẍ + C ẋ + G), N·m, without friction (design α)."""
+        v = _vec2(xdot, "xdot")
+        acc = _vec2(xddot, "xddot")
+        alpha, theta = self._resolve(params)
+        g = self.gravity if gravity is None else _gravity_vector(gravity)
+        mass, bias, xi = self._mass_bias(x, v, alpha, theta, g)
+        force = mass @ acc + bias
+        # Jᵀ = [[1, 1], [−ξ, ξ]]; ξ > 0 inside the workspace
+        return np.array([0.5 * (force[0] - force[1] / xi), 0.5 * (force[0] + force[1] / xi)])
+
+    def forward_dynamics(
+        self, x: np.ndarray, xdot: np.ndarray, u: np.ndarray, params: ParameterSet
+    ) -> np.ndarray:
+        """Ẍ (rad/s²) solving ``M Ẍ = Jᵀ(x; θ_k) u − C ẋ − G − F_v ẋ`` with ``params``.
+
+        Raises:
+            ValueError: x outside the workspace, or wrong shapes / non-finite values.
+        """
+        v = _vec2(xdot, "xdot")
+        torque = _vec2(u, "u")
+        alpha, theta = self._resolve(params)
+        dyn = np.asarray(params.dyn, dtype=float)
+        mass, bias, xi = self._mass_bias(x, v, alpha, theta, self.gravity)
+        jt_u = np.array([torque[0] + torque[1], xi * (torque[1] - torque[0])])
+        r0, r1 = jt_u - bias - dyn[36:] * v
+        (m00, m01), (_, m11) = mass
+        det = m00 * m11 - m01 * m01  # M is symmetric positive definite: det > 0
+        return np.array([(m11 * r0 - m01 * r1) / det, (m00 * r1 - m01 * r0) / det])
+
+    def bounds(self, params: ParamLike = None, margin_rad: float = math.radians(5.0)) -> dict:
+        """λ_min, λ_max of M and κ_c with ‖C(x, ẋ) y‖ ≤ κ_c ‖ẋ‖ ‖y‖ over trajectory (48).
+
+        Sampled, not proven: a 21 × 21 grid of the box of (48) widened by ``margin_rad``
+        on each side (φ ∈ [π/2 − π/9 − m, π/2 + π/9 + m], γ ∈ [π/3 − π/9 − m,
+        π/3 + π/9 + m]); κ_c is the largest spectral norm of C(x, ẋ) over the grid and 72
+        unit directions of ẋ (C is linear in ẋ).
+
+        Returns:
+            dict with lambda_min_M, lambda_max_M (kg·m²), kappa_c (kg·m²), and the grid
+            description (phi_range_rad, gamma_range_rad, grid, directions).
+        Raises:
+            ValueError: the widened box leaves the workspace.
+        """
+        if not 0.0 <= margin_rad < math.pi / 2:
+            raise ValueError(f"margin_rad = {margin_rad} must be in [0, pi/2)")
+        off = TRAJECTORY_48["offset_rad"]
+        amp = TRAJECTORY_48["amplitude_rad"]
+        phis = np.linspace(off[0] - amp[0] - margin_rad, off[0] + amp[0] + margin_rad, 21)
+        gams = np.linspace(off[1] - amp[1] - margin_rad, off[1] + amp[1] + margin_rad, 21)
+        angles = np.linspace(0.0, math.pi, 72, endpoint=False)  # ±ẋ give the same norm
+        dirs = np.stack((np.cos(angles), np.sin(angles)), axis=-1)
+        lam_min, lam_max, kappa = math.inf, 0.0, 0.0
+        for phi in phis:
+            for gam in gams:
+                x = np.array([phi, gam])
+                ev = np.linalg.eigvalsh(self.mass_matrix(x, params))
+                lam_min, lam_max = min(lam_min, ev[0]), max(lam_max, ev[-1])
+                c1 = self.coriolis_matrix(x, np.array([1.0, 0.0]), params)
+                c2 = self.coriolis_matrix(x, np.array([0.0, 1.0]), params)
+                cs = dirs[:, 0, None, None] * c1 + dirs[:, 1, None, None] * c2
+                kappa = max(kappa, float(np.max(np.linalg.norm(cs, ord=2, axis=(1, 2)))))
+        return {
+            "lambda_min_M": float(lam_min),
+            "lambda_max_M": float(lam_max),
+            "kappa_c": kappa,
+            "phi_range_rad": [float(phis[0]), float(phis[-1])],
+            "gamma_range_rad": [float(gams[0]), float(gams[-1])],
+            "grid": [len(phis), len(gams)],
+            "directions": len(angles),
+        }
+
+    # --- helpers ----------------------------------------------------------------------
+    @staticmethod
+    def _mass_bias(
+        x: np.ndarray, v: np.ndarray, alpha: float, theta: np.ndarray, g: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, float]:
+        """(M, C ẋ + G, ξ) at (x, ẋ) for rigid parameters ``theta`` and gravity ``g``."""
+        kin = _Kin(x, alpha, v)
+        inertia, h = _inertia_matrices(theta)
+        bm = _to_link(kin.rot, kin.jw)
+        pm = _to_link(kin.rot, kin.jw_dot)
+        w = bm @ v
+        mass = np.einsum("kai,kab,kbj->ij", bm, inertia, bm)
+        iw = np.einsum("kab,kb->ka", inertia, w)
+        inner = np.einsum("kab,kb->ka", inertia, pm @ v) + _cross(w, iw)
+        g_link = np.einsum("kai,a->ki", kin.rot, g)
+        inner += _cross(g_link, h)  # G_i = B_iᵀ (g_i × h_i)
+        return mass, np.einsum("kai,ka->i", bm, inner), kin.xi
+
+    @staticmethod
+    def _resolve(params: ParamLike) -> tuple[float, np.ndarray]:
+        """(α, 36 rigid parameters) from a ParameterSet, a set name, or a 36/38-vector."""
+        if params is None:
+            params = "published"
+        if isinstance(params, str):
+            return ALPHA_RAD, rigid_parameters(params)
+        if isinstance(params, ParameterSet):
+            dyn = np.asarray(params.dyn, dtype=float)
+            if dyn.shape != (len(DYN_NAMES),):
+                raise ValueError(
+                    f"ARAS-Diamond dynamic parameters must have length {len(DYN_NAMES)} "
+                    f"(36 rigid-body + 2 friction); got shape {dyn.shape}"
+                )
+            if not np.all(np.isfinite(dyn)):
+                raise ValueError("ARAS-Diamond dynamic parameters contain a non-finite value")
+            return _alpha_of(params), dyn[:N_RIGID]
+        vec = np.asarray(params, dtype=float)
+        if vec.shape not in ((N_RIGID,), (len(DYN_NAMES),)):
+            raise ValueError(
+                f"ARAS-Diamond params vector must have length {N_RIGID} (rigid-body (46)-(47)) "
+                f"or {len(DYN_NAMES)} (with friction); got shape {vec.shape}"
+            )
+        if not np.all(np.isfinite(vec)):
+            raise ValueError("ARAS-Diamond params vector contains a non-finite value")
+        return ALPHA_RAD, vec[:N_RIGID]
+
+
+ParamLike = ParameterSet | str | np.ndarray | Sequence[float] | None
+
+
+def _alpha_of(params: ParameterSet) -> float:
+    """α = arccot(θ_k) in (0, π/2) from a parameter set, or ValueError."""
+    kin = np.asarray(params.kin, dtype=float)
+    if kin.shape != (1,) or not math.isfinite(kin[0]) or kin[0] <= 0.0:
+        raise ValueError(
+            f"ARAS-Diamond kinematic parameters must be [cot alpha] with cot alpha > 0; "
+            f"got {kin.tolist()}"
+        )
+    return math.atan2(1.0, float(kin[0]))
+
+
+def _vec2(v: np.ndarray | Sequence[float], what: str) -> np.ndarray:
+    arr = np.asarray(v, dtype=float)
+    if arr.shape != (2,):
+        raise ValueError(f"{what} must have shape (2,); got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{what} = {arr.tolist()} is not finite")
+    return arr
+
+
+def _gravity_vector(g: Sequence[float] | np.ndarray | None) -> np.ndarray:
+    arr = np.asarray(GRAVITY_DEFAULT if g is None else g, dtype=float)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise ValueError(
+            f"gravity must be a finite base-frame 3-vector in m/s²; got {arr.tolist()}"
+        )
+    return arr
+
+
+_DEFAULT_MODEL = ArasDiamond()
+
+
+def inverse_dynamics(
+    x: np.ndarray | Sequence[float],
+    xdot: np.ndarray | Sequence[float],
+    xddot: np.ndarray | Sequence[float],
+    *,
+    params: str | np.ndarray | Sequence[float] | None = None,
+    gravity: Sequence[float] | np.ndarray | None = None,
+) -> np.ndarray:
+    """Rigid-body joint torques [τ1, τ2] (N·m) of ARAS-Diamond, J⁻ᵀ(M ẍ + C ẋ + G).
+
+    Friction is not included.
+
+    Args:
+        x: pose [φ, γ], rad. xdot: rad/s. xddot: rad/s².
+        params: a 36-vector in the (46)–(47) order, or ``"table2"`` (default) or
+            ``"published"``.
+        gravity: base-frame gravity, m/s² (default [0, -9.81, 0]).
+    Raises:
+        ValueError: a pose outside the workspace (no real A, γ at a pole, sin A = 0),
+            a params vector of the wrong length (36 expected), an unknown set name,
+            or a wrong-shaped / non-finite argument.
+    """
+    if params is None:
+        params = "table2"
+    if not isinstance(params, str):
+        vec = np.asarray(params, dtype=float)
+        if vec.shape != (N_RIGID,):
+            raise ValueError(
+                f"params must be a vector of length {N_RIGID} in the (46)-(47) order "
+                f"or one of {list(_PARAM_SETS)}; got shape {vec.shape}"
+            )
+        params = vec
+    return _DEFAULT_MODEL.inverse_dynamics(
+        np.asarray(x, dtype=float),
+        np.asarray(xdot, dtype=float),
+        np.asarray(xddot, dtype=float),
+        params=params,
+        gravity=gravity,
+    )

@@ -1,0 +1,230 @@
+"""The fixed-rate control loop.
+
+One cycle: read encoders and tracker → supervise inputs → estimate X between camera
+samples → law update → supervise and clip the command → write the drives → log.
+Nothing in a cycle raises: backend statuses and law errors become faults, and a
+fault runs the supervisor's safe stop (ramp to the holding effort within
+``ramp_cycles`` ≤ 2 periods, then disable) before the loop returns.
+
+Time comes from a clock object: :class:`LockstepClock` advances a simulated rig
+instead of sleeping (deterministic, faster than real time); real-time clocks
+(absolute monotonic deadlines) live in :mod:`hal.rt`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from control.estimation import TaskEstimator
+from control.laws import Law, LawState
+from control.types import Measurement, Reference
+from hal.base import Rig, Status
+from hal.runlog import RunLog
+from hal.supervisor import Supervisor
+
+
+class LockstepClock:
+    """Simulated time: ``wait_next`` advances the rig's plant by one period."""
+
+    realtime = False
+
+    def __init__(self, rig: Rig, period_s: float) -> None:
+        if rig.lockstep is None:
+            raise ValueError(f"backend {rig.backend!r} has no lockstep mode")
+        self._adv = rig.lockstep.advance  # type: ignore[attr-defined]
+        self.period_s = period_s
+        self.overruns = 0
+
+    def start(self) -> None:
+        pass
+
+    def wait_next(self, k: int) -> None:
+        self._adv(self.period_s)
+
+
+@dataclass
+class LoopResult:
+    """What a loop run produced."""
+
+    cycles: int
+    state: LawState | None
+    faults: list[str] = field(default_factory=list)
+    interrupted: bool = False
+    stop_cycles: int = 0
+    saturations: int = 0
+
+
+def log_columns(robot, law: Law) -> list[str]:  # noqa: ANN001
+    """Column names of the run log for ``robot`` (units as suffixes)."""
+    unit = robot.task_unit
+    eff = "n" if robot.actuator_kind == "cable" else "nm"
+    qunit = "m" if robot.actuator_kind == "cable" else "rad"
+    ax = robot.task_axes
+    cols = ["t_s"]
+    cols += [f"{a}_{unit}" for a in ax]
+    cols += [f"{a}_d_{unit}" for a in ax]
+    cols += [f"e_{a}_{unit}" for a in ax]
+    cols += [f"nu_{a}_{unit}_per_s" for a in ax]
+    cols += [f"u{i + 1}_{eff}" for i in range(robot.m)]
+    cols += [f"est_{p}" for p in robot.kin_names + robot.dyn_names]
+    cols += [f"q{i + 1}_{qunit}" for i in range(robot.m)]
+    cols += [f"{name}_m" for name in getattr(robot, "extra_log_names", ())]
+    cols += [f"{a}_true_{unit}" for a in ax]
+    cols += ["saturated", "feasible"]
+    return cols
+
+
+class ControlLoop:
+    """Runs a law on a rig at a fixed rate; see the module docstring.
+
+    Args:
+        rig: configured devices (the loop activates and shuts them down).
+        law: the controller; its ``init_state`` is called at the first cycle.
+        ref: (x, xd, xdd) tables, each a list of per-cycle tuples.
+        period_s: control period, s.
+        supervisor: the safety supervisor.
+        estimator: X between camera samples.
+        x_home: the homing pose (anchors the estimator before the first frame).
+        log: the run log (or None).
+        clock: LockstepClock or a real-time clock.
+        velocity_fn: measured velocity for laws that need it (sim only).
+        progress: called as progress(k, t, err, u) every ``progress_every`` cycles.
+    """
+
+    def __init__(self, rig: Rig, law: Law, ref: tuple[list, list, list], period_s: float,
+                 supervisor: Supervisor, estimator: TaskEstimator, x_home: np.ndarray,
+                 log: RunLog | None, clock: object,
+                 velocity_fn: Callable[[], np.ndarray] | None = None,
+                 progress: Callable[[int, float, tuple, list], None] | None = None,
+                 progress_every: int = 500) -> None:
+        self.rig = rig
+        self.law = law
+        self.ref = ref
+        self.period_s = period_s
+        self.sup = supervisor
+        self.est = estimator
+        self.x_home = np.asarray(x_home, dtype=float)
+        self.log = log
+        self.clock = clock
+        self.velocity_fn = velocity_fn
+        self.progress = progress
+        self.progress_every = progress_every
+        robot = law.robot
+        self._extra = getattr(robot, "extra_log", None)
+
+    def run(self, n_cycles: int) -> LoopResult:
+        """Run up to n_cycles; always ends with the drives disabled and devices shut down."""
+        rig, law, sup, est = self.rig, self.law, self.sup, self.est
+        dt = self.period_s
+        xs, xds, xdds = self.ref
+        truth = rig.truth
+        result = LoopResult(0, None)
+        state: LawState | None = None
+        last_u: list[float] = list(sup.cfg.hold)
+        fault = ""
+        k = 0
+        try:
+            rig.activate()
+            _, enc0 = rig.encoders.read(0.0)
+            q_home = enc0.q if enc0 is not None else None
+            if q_home is None:
+                fault = "no encoder sample at start"
+            else:
+                est.update(0.0, q_home, self.x_home, 0.0, law.theta_k0)
+            self.clock.start()  # type: ignore[attr-defined]
+            last_cap: float | None = 0.0
+            while not fault and k < n_cycles:
+                t = k * dt
+                es, enc = rig.encoders.read(t)
+                ts_, trk = rig.tracker.read(t)
+                q = enc.q if enc is not None else None
+                fault = sup.check_encoders(es is Status.OK, q)
+                if not fault and es in (Status.ERROR, Status.FAULT):
+                    fault = f"encoders: {rig.encoders.fault or es.value}"
+                new = ts_ is Status.OK and trk is not None
+                if new:
+                    last_cap = trk.t_capture
+                if not fault and ts_ in (Status.ERROR, Status.FAULT):
+                    fault = f"tracker: {rig.tracker.fault or ts_.value}"
+                fault = fault or sup.check_camera(t, last_cap, trk.x if new else None)
+                if fault:
+                    break
+                theta_k = state.theta_k if state is not None else law.theta_k0
+                try:
+                    x_est = est.update(t, q, trk.x if new else None,
+                                       trk.t_capture if new else None, theta_k)
+                except (ValueError, ArithmeticError) as exc:
+                    fault = f"estimator: {exc}"
+                    break
+                r = Reference(xs[k], xds[k], xdds[k])
+                err = tuple(a - b for a, b in zip(x_est, xs[k], strict=True))
+                fault = sup.check_state(x_est, err)
+                if fault:
+                    break
+                meas = Measurement(t, x_est, q,  # type: ignore[arg-type]
+                                   self.velocity_fn() if self.velocity_fn else None)
+                try:
+                    if state is None:
+                        state = law.init_state(t, dt, meas, r)
+                    cmd, state = law.update(t, dt, meas, r, state)
+                except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+                    fault = f"controller: {exc}"
+                    break
+                u, reason = sup.limit(cmd.u)
+                if reason:
+                    fault = reason
+                    break
+                if rig.drives.write(t, np.asarray(u)) is not Status.OK:
+                    fault = f"drives: {rig.drives.fault or 'write failed'}"
+                    break
+                fault = sup.check_drives(rig.drives.status().fault_bits)
+                last_u = u
+                if self.log is not None:
+                    self._log_row(t, x_est, k, err, cmd, u, state, q, truth)
+                if self.progress and k % self.progress_every == 0:
+                    self.progress(k, t, err, u)
+                k += 1
+                if fault:
+                    break
+                self.clock.wait_next(k)  # type: ignore[attr-defined]
+        except KeyboardInterrupt:
+            result.interrupted = True
+            fault = "interrupted (Ctrl-C): safe stop"
+        finally:
+            result.cycles = k
+            result.state = state
+            if fault:
+                result.faults.append(f"t={k * dt:.3f} s: {fault}")
+                result.stop_cycles = self._safe_stop(k, last_u)
+            try:
+                rig.shutdown()
+            finally:
+                if self.log is not None:
+                    self.log.close()
+        result.saturations = state.saturations if state is not None else 0
+        return result
+
+    def _safe_stop(self, k: int, last_u: list[float]) -> int:
+        """Ramp to the holding effort, then disable. Returns the cycles it took."""
+        rig = self.rig
+        n = 0
+        try:
+            for u in self.sup.safe_stop_profile(last_u):
+                rig.drives.write((k + n) * self.period_s, np.asarray(u))
+                n += 1
+                self.clock.wait_next(k + n)  # type: ignore[attr-defined]
+        except Exception:  # the drives are disabled below whatever went wrong here
+            rig.drives.emergency_stop()
+        finally:
+            rig.drives.deactivate()
+        return n
+
+    def _log_row(self, t, x_est, k, err, cmd, u, state, q, truth) -> None:  # noqa: ANN001
+        xt = truth()[0] if truth is not None else [math.nan] * len(x_est)
+        extra = self._extra(q) if self._extra is not None else ()
+        self.log.write((t, *x_est, *self.ref[0][k], *err, *cmd.nu, *u, *state.theta_k,  # type: ignore[union-attr]
+                        *state.theta_m, *q, *extra, *xt, cmd.saturated, cmd.feasible))

@@ -1,0 +1,145 @@
+"""The safety supervisor: limits every command and turns bad inputs into a safe stop.
+
+Every effort is clipped to [limit_lo, limit_hi] (N for cables: never below the
+configured minimum, never above the configured maximum, which itself may not exceed
+the drive rating) before it reaches a backend, which checks the limit again at
+encode time. The supervisor faults on: non-finite values anywhere, stale encoder
+feedback (more than ``encoder_stale_cycles`` cycles without a fresh sample), a
+stale camera (last capture older than ``camera_stale_s``), leaving the workspace box,
+a tracking error above ``max_error``, drive fault bits, and any backend error.
+
+On a fault the loop runs :meth:`Supervisor.safe_stop_profile`: efforts ramp from the
+last command to the holding pretension over ``ramp_cycles`` (≤ 2) periods, then the
+drives are disabled; an emergency stop disables at once.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Supervisor limits (SI).
+
+    Attributes:
+        limit_lo, limit_hi: per-actuator effort clip (N or N·m); limit_hi ≤ rating.
+        rating: per-actuator drive rating (80 N for Kamal-ol-molk).
+        hold: per-actuator holding effort of the safe stop (N or N·m).
+        ramp_cycles: cycles of the ramp to ``hold`` before disabling (1 or 2).
+        encoder_stale_cycles: cycles without a fresh encoder sample before a fault.
+        camera_stale_s: age of the last camera capture before a fault, s.
+        workspace_lo, workspace_hi: task-space box (SI).
+        max_error: largest |X − X_d| per axis before a fault (SI).
+    """
+
+    limit_lo: tuple[float, ...]
+    limit_hi: tuple[float, ...]
+    rating: tuple[float, ...]
+    hold: tuple[float, ...]
+    ramp_cycles: int = 2
+    encoder_stale_cycles: int = 3
+    camera_stale_s: float = 0.05
+    workspace_lo: tuple[float, ...] = (-math.inf,)
+    workspace_hi: tuple[float, ...] = (math.inf,)
+    max_error: float = math.inf
+
+    def __post_init__(self) -> None:
+        for i, (lo, hi, rat) in enumerate(zip(self.limit_lo, self.limit_hi, self.rating,
+                                              strict=True)):
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+                raise ValueError(f"safety limit of actuator {i + 1}: [{lo}, {hi}] must be finite "
+                                 "with lo <= hi")
+            if hi > rat or lo < -rat:
+                raise ValueError(f"safety limit_hi={hi} of actuator {i + 1} exceeds the drive "
+                                 f"rating {rat}; allowed: [-{rat}, {rat}]")
+        if self.ramp_cycles not in (1, 2):
+            raise ValueError(f"ramp_cycles={self.ramp_cycles} must be 1 or 2 (safe stop within "
+                             "2 control periods)")
+        if self.encoder_stale_cycles < 1 or not (self.camera_stale_s > 0):
+            raise ValueError("encoder_stale_cycles >= 1 and camera_stale_s > 0 required")
+
+
+class Supervisor:
+    """Stateful checks of one run; see the module docstring."""
+
+    def __init__(self, cfg: SafetyConfig) -> None:
+        self.cfg = cfg
+        self._lo = cfg.limit_lo
+        self._hi = cfg.limit_hi
+        self._enc_stale = 0
+        self.clipped = 0
+
+    def limit(self, u: Sequence[float]) -> tuple[list[float], str]:
+        """Clip a command into the limits; a non-finite entry is a fault (reason returned)."""
+        out: list[float] = []
+        reason = ""
+        for i, (v, lo, hi) in enumerate(zip(u, self._lo, self._hi, strict=True)):
+            v = float(v)
+            if not math.isfinite(v):
+                reason = reason or f"non-finite command {v} on actuator {i + 1}"
+                out.append(lo)
+            elif v < lo:
+                out.append(lo)
+                self.clipped += 1
+            elif v > hi:
+                out.append(hi)
+                self.clipped += 1
+            else:
+                out.append(v)
+        return out, reason
+
+    def check_encoders(self, fresh: bool, q: Sequence[float] | None) -> str:
+        """'' or the fault reason for this cycle's encoder sample."""
+        if q is None:
+            return "no encoder sample"
+        if not all(math.isfinite(v) for v in q):
+            return f"non-finite encoder value {list(q)}"
+        self._enc_stale = 0 if fresh else self._enc_stale + 1
+        if self._enc_stale > self.cfg.encoder_stale_cycles:
+            return (f"stale encoder feedback: {self._enc_stale} cycles without a sample "
+                    f"(limit {self.cfg.encoder_stale_cycles})")
+        return ""
+
+    def check_camera(self, t: float, t_capture: float | None,
+                     x: Sequence[float] | None) -> str:
+        if x is not None and not all(math.isfinite(v) for v in x):
+            return f"non-finite camera measurement {list(x)}"
+        if t_capture is not None and t - t_capture > self.cfg.camera_stale_s + 1e-9:
+            return (f"stale camera: last frame {1e3 * (t - t_capture):.1f} ms old "
+                    f"(limit {1e3 * self.cfg.camera_stale_s:.0f} ms)")
+        return ""
+
+    def check_state(self, x: Sequence[float], err: Sequence[float]) -> str:
+        if not all(math.isfinite(v) for v in x):
+            return f"non-finite position estimate {list(x)}"
+        lo, hi = self.cfg.workspace_lo, self.cfg.workspace_hi
+        if len(lo) == len(x):
+            for i, v in enumerate(x):
+                if not lo[i] <= v <= hi[i]:
+                    return (f"workspace exit: axis {i + 1} at {v:.4g} outside "
+                            f"[{lo[i]:.4g}, {hi[i]:.4g}]")
+        for i, e in enumerate(err):
+            if abs(e) > self.cfg.max_error:
+                return (f"tracking error {e:.4g} on axis {i + 1} above the limit "
+                        f"{self.cfg.max_error:.4g}")
+        return ""
+
+    @staticmethod
+    def check_drives(fault_bits: Sequence[int]) -> str:
+        for i, bits in enumerate(fault_bits):
+            if bits:
+                return f"drive {i + 1} fault bits 0x{bits:04x}"
+        return ""
+
+    def safe_stop_profile(self, last: Sequence[float]) -> list[list[float]]:
+        """Commands of the ramp to the holding effort (``ramp_cycles`` of them), clipped."""
+        hold = np.asarray(self.cfg.hold, dtype=float)
+        start = np.array([v if math.isfinite(v) else h for v, h in zip(last, hold, strict=True)])
+        n = self.cfg.ramp_cycles
+        steps = [start + (hold - start) * (k + 1) / n for k in range(n)]
+        return [self.limit(s)[0] for s in steps]

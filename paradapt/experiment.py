@@ -1,0 +1,244 @@
+"""Run one scenario end to end: build the robot, law, rig and loop; write the outputs.
+
+Outputs in the run directory:
+
+* ``summary.json`` — the keys of :data:`SUMMARY_KEYS` (SI units; lists per task axis).
+  Errors are the *true* tracking error X − X_d where the backend knows the truth
+  (simulation), else the estimated one.
+* ``log.csv`` — the per-cycle log (:mod:`hal.runlog`), ``scenario.yaml`` — the
+  scenario as run, and the PNG plots of :mod:`paradapt.plots`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from control.estimation import TaskEstimator
+from control.laws import EffortConfig, Gains, Law, make_law
+from control.metrics import tracking_metrics
+from control.projection import box_about
+from control.robots import get_robot
+from control.robots.base import ParameterSet, RobotModel
+from control.stability import check_conditions
+from control.trajectories import make_trajectory
+from hal.base import Rig
+from hal.loop import ControlLoop, LockstepClock, LoopResult, log_columns
+from hal.registry import open_rig
+from hal.runlog import RunLog, read_log
+from hal.supervisor import SafetyConfig, Supervisor
+from paradapt.scenario import Scenario, ScenarioError
+
+SUMMARY_KEYS = (
+    "robot", "controller", "backend", "duration_s", "rate_hz", "seed", "rms_error",
+    "steady_rms_error", "max_error", "steady_max_error", "itae", "tension_min_n",
+    "tension_max_n", "saturations", "estimates", "initial_estimates", "true_parameters",
+    "stability_conditions", "sensor_model", "faults", "wall_time_s",
+)
+
+
+@dataclass
+class Built:
+    """The pieces of one run, before it runs."""
+
+    scenario: Scenario
+    robot: RobotModel
+    true: ParameterSet
+    law: Law
+    ref: tuple[list, list, list]
+    n_cycles: int
+    period_s: float
+    supervisor: Supervisor
+    x_home: np.ndarray
+
+
+def initial_estimates(robot: RobotModel, true: ParameterSet,
+                      errors: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
+    """True parameters scaled by (1 + error) per named parameter (missing names: 0)."""
+    names = robot.kin_names + robot.dyn_names
+    unknown = sorted(set(errors) - set(names))
+    if unknown:
+        raise ScenarioError(f"initial_error names unknown parameter(s) {unknown}; "
+                            f"{robot.name} has {list(names)}")
+    kin = np.array([v * (1 + errors.get(k, 0.0)) for k, v in zip(robot.kin_names, true.kin,
+                                                                   strict=True)])
+    dyn = np.array([v * (1 + errors.get(k, 0.0)) for k, v in zip(robot.dyn_names, true.dyn,
+                                                                   strict=True)])
+    return kin, dyn
+
+
+def build(scn: Scenario) -> Built:
+    """Everything but the rig, validated (raises ScenarioError / ValueError)."""
+    robot = get_robot(scn.robot)
+    true = robot.true_parameters()
+    k0, m0 = initial_estimates(robot, true, scn.initial_error)
+    g = scn.law_gains()
+    try:
+        gains = Gains(tuple(g["K1"]), tuple(g["K2"]), float(g["delta"]), float(g["rho"]),
+                      tuple(g["Gamma"]), tuple(g["gamma_k"]))
+        e = scn.effort
+        lo = tuple(max(float(e["limit_lo"]), float(v)) for v in robot.effort_min)
+        hi = tuple(min(float(e["limit_hi"]), float(v)) for v in robot.effort_max)
+        effort = EffortConfig(float(e["u_min"]), float(e["u_max"]), float(e["mu1"]),
+                              float(e["mu2"]), lo, hi)
+        law = make_law(scn.controller, robot, gains, effort, k0, m0,
+                       box_about(k0, scn.projection), box_about(m0, scn.projection))
+        period = 1.0 / scn.rate_hz
+        n = int(round(scn.duration_s * scn.rate_hz))
+        traj = make_trajectory(**scn.trajectory)
+        if traj.n != robot.n:
+            raise ValueError(f"trajectory has {traj.n} axes; {robot.name} has {robot.n}")
+        ts = np.arange(n + 1) * period
+        x, xd, xdd = traj.sample_many(ts)
+        x_home = x[0]
+        outside = [i for i in range(0, len(x), max(1, len(x) // 200)) if not robot.workspace_ok(x[i])]
+        if outside:
+            i = outside[0]
+            raise ValueError(f"the trajectory leaves the {robot.name} workspace at t={ts[i]:.3f} s "
+                             f"(X_d={x[i].round(4).tolist()})")
+        sf = scn.safety
+        rating = tuple(float(v) for v in robot.effort_max)
+        margin = float(sf["workspace_margin"])
+        ws_lo, ws_hi = _workspace_box(robot, true, margin)
+        sup = Supervisor(SafetyConfig(
+            limit_lo=lo, limit_hi=hi, rating=rating,
+            hold=tuple(min(max(float(sf["hold"]), a), b) for a, b in zip(lo, hi, strict=True)),
+            encoder_stale_cycles=int(sf["encoder_stale_cycles"]),
+            camera_stale_s=float(sf["camera_stale_s"]), workspace_lo=ws_lo, workspace_hi=ws_hi,
+            max_error=float(sf["max_error"])))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ScenarioError(str(exc)) from exc
+    return Built(scn, robot, true, law, (x.tolist(), xd.tolist(), xdd.tolist()), n, period,
+                 sup, x_home)
+
+
+def _workspace_box(robot: RobotModel, true: ParameterSet,
+                   margin: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    box = getattr(robot, "workspace_box", None)
+    if box is not None:
+        return box(margin)
+    if robot.name == "kamal":
+        c, d = (float(v) for v in true.kin)
+        return (margin, margin), (c - margin, d - margin)
+    return tuple([-math.inf] * robot.n), tuple([math.inf] * robot.n)
+
+
+def open_backend(b: Built, backend_options: dict[str, Any] | None = None) -> Rig:
+    """Build the rig of the scenario's backend (sim: lockstep plant with the true parameters)."""
+    scn = b.scenario
+    opts = dict(backend_options or {})
+    if scn.backend == "sim":
+        from sim_backend.rig import SimSpec  # the registry is the only runtime importer
+        from sim_backend.sensors import EncoderModel
+
+        s = scn.sensors
+        spec = SimSpec(
+            robot=b.robot, true_params=b.true, x0=b.x_home,
+            encoder=EncoderModel(4 * int(s["encoder_ppr"]), float(s["drum_radius_m"]),
+                                 b.robot.actuator_kind),
+            camera={"rate_hz": float(s["camera_rate_hz"]), "noise_m": float(s["camera_noise_m"]),
+                    "latency_s": float(s["camera_latency_s"]),
+                    "dropout": float(s["camera_dropout"])},
+            velocity_noise=float(s["velocity_noise"]), substep_s=scn.plant_substep_s,
+            seed=scn.seed)
+        opts.setdefault("tracker", scn.tracker if scn.tracker == "ideal" else "ideal")
+        return open_rig("sim", spec=spec, **opts)
+    return open_rig(scn.backend, built=b, **opts)
+
+
+def stability_report(b: Built) -> dict[str, Any]:
+    """Theorem 1's conditions for the scenario's gains (other laws: not applicable)."""
+    if b.scenario.controller != "theorem1":
+        return {"summary": f"not applicable to {b.scenario.controller}"}
+    law = b.law
+    bounds = b.robot.model_bounds(np.asarray(law.box_m[0]), np.asarray(law.box_m[1]))
+    if not math.isfinite(bounds["lambda_min_M"]):
+        return {"summary": f"not evaluated: {b.robot.name} provides no model bounds"}
+    xd = np.asarray(b.ref[1])
+    g = law.gains
+    return check_conditions(K1=list(g.K1), K2=list(g.K2), rho=g.rho, delta=g.delta,
+                            n=b.robot.n, kappa_xd=float(np.max(np.linalg.norm(xd, axis=1))),
+                            **bounds)
+
+
+def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
+              rig: Rig | None = None, clock: object | None = None) -> dict[str, Any]:
+    """Run a built scenario into ``out`` and return the summary (also written)."""
+    out.mkdir(parents=True, exist_ok=True)
+    scn = b.scenario
+    (out / "scenario.yaml").write_text(yaml.safe_dump(scn.to_dict(), sort_keys=False))
+    rig = rig or open_backend(b)
+    log = RunLog(out / "log.csv", log_columns(b.robot, b.law))
+    world = rig.info.get("world")
+    velocity = world.velocity if (b.law.uses_velocity and world is not None) else None
+    if b.law.uses_velocity and velocity is None:
+        log.close()
+        raise ScenarioError(f"controller {scn.controller} needs a velocity sensor, which backend "
+                            f"{scn.backend} does not have; use theorem1, nominal or pd")
+    t0 = time.perf_counter()
+    try:
+        rig.configure()
+    except Exception:
+        log.close()
+        rig.shutdown()
+        raise
+    clock = clock or LockstepClock(rig, b.period_s)
+    loop = ControlLoop(rig, b.law, b.ref, b.period_s, b.supervisor,
+                       TaskEstimator(b.robot, scn.estimator), b.x_home, log, clock,
+                       velocity_fn=velocity, progress=progress)
+    res = loop.run(b.n_cycles)
+    wall = time.perf_counter() - t0
+    summary = summarize(b, res, read_log(out / "log.csv"), wall, clock)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def summarize(b: Built, res: LoopResult, log: dict[str, np.ndarray], wall: float,
+              clock: object) -> dict[str, Any]:
+    """The summary dict of :data:`SUMMARY_KEYS` from the loop result and the log."""
+    robot, scn = b.robot, b.scenario
+    unit = robot.task_unit
+    t = log["t_s"]
+    xd = np.column_stack([log[f"{a}_d_{unit}"] for a in robot.task_axes]) if len(t) else (
+        np.zeros((0, robot.n)))
+    xt = np.column_stack([log[f"{a}_true_{unit}"] for a in robot.task_axes]) if len(t) else xd
+    err = xt - xd if len(t) and np.all(np.isfinite(xt)) else (
+        np.column_stack([log[f"e_{a}_{unit}"] for a in robot.task_axes]) if len(t) else xd)
+    met = tracking_metrics(t, err)
+    eff = "n" if robot.actuator_kind == "cable" else "nm"
+    u = np.column_stack([log[f"u{i + 1}_{eff}"] for i in range(robot.m)]) if len(t) else (
+        np.zeros((0, robot.m)))
+    st = res.state
+    est = {}
+    if st is not None:
+        est = dict(zip(robot.kin_names + robot.dyn_names, [*st.theta_k, *st.theta_m],
+                       strict=True))
+    init = dict(zip(robot.kin_names + robot.dyn_names, [*b.law.theta_k0, *b.law.theta_m0],
+                    strict=True))
+    s = scn.sensors
+    summary: dict[str, Any] = {
+        "robot": robot.name, "controller": scn.controller, "backend": scn.backend,
+        "duration_s": scn.duration_s, "rate_hz": scn.rate_hz, "seed": scn.seed,
+        **met,
+        "tension_min_n": u.min(axis=0).tolist() if len(u) else [],
+        "tension_max_n": u.max(axis=0).tolist() if len(u) else [],
+        "saturations": int(res.saturations),
+        "estimates": {k: float(v) for k, v in est.items()},
+        "initial_estimates": {k: float(v) for k, v in init.items()},
+        "true_parameters": b.true.as_dict(robot),
+        "stability_conditions": stability_report(b),
+        "sensor_model": {"camera_rate_hz": float(s["camera_rate_hz"]),
+                         "camera_noise_m": float(s["camera_noise_m"]),
+                         "encoder_counts_per_rev": 4 * int(s["encoder_ppr"])},
+        "faults": list(res.faults),
+        "wall_time_s": wall,
+    }
+    return {k: summary[k] for k in SUMMARY_KEYS}

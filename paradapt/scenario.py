@@ -1,0 +1,225 @@
+"""Scenarios: YAML files shipped in ``paradapt/scenarios/``, validated into typed objects.
+
+A scenario is loaded from ``<robot>.yaml`` (or a file given with ``--scenario``),
+then ``--set KEY=VALUE`` overrides are applied (dotted keys reach into sections:
+``sensors.camera_noise_m=2e-4``; values are parsed as YAML, so ``[1, 2]`` is a
+list), then every field is checked against :data:`RANGES`. Unknown keys and values
+outside their range are refused with a :class:`ScenarioError` naming the key and
+what is allowed — before anything runs.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, fields
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from control.estimation import MODES as ESTIMATOR_MODES
+from control.laws import LAWS
+from control.trajectories import KINDS as TRAJECTORY_KINDS
+
+
+class ScenarioError(ValueError):
+    """A scenario key or value is not allowed; the message says which and why."""
+
+
+#: numeric fields: dotted key -> (min, max, unit/meaning)
+RANGES: dict[str, tuple[float, float, str]] = {
+    "duration_s": (0.01, 86_400.0, "s"),
+    "rate_hz": (10.0, 10_000.0, "Hz"),
+    "seed": (0, 2**32 - 1, "integer"),
+    "projection": (0.0, 0.99, "fraction"),
+    "plant_substep_s": (1e-6, 1e-2, "s"),
+    "effort.u_min": (0.0, 1e4, "N"),
+    "effort.u_max": (0.0, 1e4, "N"),
+    "effort.mu1": (1e-9, 1e9, "weight > 0"),
+    "effort.mu2": (1e-9, 1e9, "weight > 0"),
+    "effort.limit_lo": (-1e4, 1e4, "N or N·m"),
+    "effort.limit_hi": (-1e4, 1e4, "N or N·m"),
+    "sensors.camera_rate_hz": (1.0, 10_000.0, "Hz"),
+    "sensors.camera_noise_m": (0.0, 0.1, "m (or rad)"),
+    "sensors.camera_latency_s": (0.0, 0.04, "s"),
+    "sensors.camera_dropout": (0.0, 0.9, "probability"),
+    "sensors.encoder_ppr": (1, 10_000_000, "pulses/rev"),
+    "sensors.drum_radius_m": (1e-3, 1.0, "m"),
+    "sensors.velocity_noise": (0.0, 10.0, "SI/s"),
+    "safety.max_error": (1e-4, 10.0, "m (or rad)"),
+    "safety.camera_stale_s": (1e-3, 1.0, "s"),
+    "safety.encoder_stale_cycles": (1, 1000, "cycles"),
+    "safety.hold": (0.0, 1e4, "N or N·m"),
+    "safety.workspace_margin": (0.0, 1.0, "m (or rad)"),
+}
+CHOICES: dict[str, tuple[str, ...]] = {
+    "robot": ("kamal", "diamond"),
+    "controller": LAWS,
+    "backend": ("sim", "can", "serial"),
+    "tracker": ("ideal", "vision"),
+    "estimator": ESTIMATOR_MODES,
+    "trajectory.kind": TRAJECTORY_KINDS,
+}
+GAIN_KEYS = ("K1", "K2", "delta", "rho", "Gamma", "gamma_k")
+
+
+@dataclass
+class Scenario:
+    """A validated scenario (see ``paradapt/scenarios/kamal.yaml`` for every key)."""
+
+    robot: str
+    controller: str
+    gains: str
+    duration_s: float
+    rate_hz: float
+    seed: int
+    backend: str
+    tracker: str
+    estimator: str
+    trajectory: dict[str, Any]
+    initial_error: dict[str, float]
+    projection: float
+    effort: dict[str, float]
+    sensors: dict[str, float]
+    safety: dict[str, float]
+    plant_substep_s: float
+    gain_presets: dict[str, dict[str, dict[str, Any]]]
+    hardware: dict[str, Any] | None = None
+
+    def law_gains(self) -> dict[str, Any]:
+        """The gains of the selected controller from the selected preset."""
+        return self.gain_presets[self.gains][self.controller]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {f.name: copy.deepcopy(getattr(self, f.name)) for f in fields(self)}
+
+
+def default_file(robot: str) -> Path:
+    """The shipped scenario file of a robot."""
+    return Path(str(resources.files("paradapt") / "scenarios" / f"{robot}.yaml"))
+
+
+def _parse_override(item: str) -> tuple[str, Any]:
+    if "=" not in item:
+        raise ScenarioError(f"--set {item!r}: expected KEY=VALUE")
+    key, _, raw = item.partition("=")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"--set {key}: value {raw!r} is not valid YAML: {exc}") from None
+    return key.strip(), value
+
+
+def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
+    parts = key.split(".")
+    node: Any = data
+    for i, part in enumerate(parts[:-1]):
+        if not isinstance(node, dict) or part not in node:
+            raise ScenarioError(f"unknown scenario key {'.'.join(parts[: i + 1])!r} "
+                                f"(in --set {key}); known: {sorted(node) if isinstance(node, dict) else []}")
+        node = node[part]
+    if not isinstance(node, dict):
+        raise ScenarioError(f"scenario key {key!r} is not inside a section")
+    last = parts[-1]
+    in_free_section = parts[0] in ("trajectory", "gain_presets", "hardware", "initial_error")
+    if last not in node and not in_free_section:
+        raise ScenarioError(f"unknown scenario key {key!r}; known keys here: {sorted(node)}")
+    node[last] = value
+
+
+def load_scenario(robot: str | None = None, path: str | Path | None = None,
+                  overrides: list[str] | None = None, **direct: Any) -> Scenario:
+    """Load, override and validate a scenario.
+
+    Args:
+        robot: robot whose shipped file is the base (default "kamal"), unless ``path``.
+        path: a scenario YAML file.
+        overrides: ``KEY=VALUE`` strings (``--set``).
+        direct: keyword overrides applied first (CLI options such as controller=...).
+
+    Raises:
+        ScenarioError: unreadable file, unknown key, or a value out of range.
+    """
+    if path is not None:
+        src = Path(path)
+    else:
+        rob = robot or "kamal"
+        if rob not in CHOICES["robot"]:
+            raise ScenarioError(f"robot={rob!r} unknown; allowed: {', '.join(CHOICES['robot'])}")
+        src = default_file(rob)
+    try:
+        data = yaml.safe_load(src.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ScenarioError(f"cannot read scenario file {src}: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"scenario file {src} is not valid YAML: {exc}") from None
+    if not isinstance(data, dict):
+        raise ScenarioError(f"scenario file {src} must hold a mapping at top level")
+    for key, value in direct.items():
+        if value is not None:
+            _set_dotted(data, key, value)
+    for item in overrides or []:
+        _set_dotted(data, *_parse_override(item))
+    return validate(data, source=str(src))
+
+
+def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
+    """Check every field of a scenario mapping and build the :class:`Scenario`."""
+    names = {f.name for f in fields(Scenario)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ScenarioError(f"{source}: unknown scenario key(s) {unknown}; known: {sorted(names)}")
+    required = {f.name for f in fields(Scenario) if f.name != "hardware"}
+    missing = sorted(required - set(data))
+    if missing:
+        raise ScenarioError(f"{source}: missing scenario key(s) {missing}")
+    for key, choices in CHOICES.items():
+        val = _get(data, key)
+        if val not in choices:
+            raise ScenarioError(f"{key}={val!r} not allowed; allowed: {', '.join(choices)}")
+    for key, (lo, hi, unit) in RANGES.items():
+        val = _get(data, key)
+        if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
+            raise ScenarioError(f"{key}={val!r} must be a finite number in [{lo:g}, {hi:g}] {unit}")
+        if not lo <= val <= hi:
+            raise ScenarioError(f"{key}={val!r} out of range: allowed [{lo:g}, {hi:g}] {unit}")
+    eff = data["effort"]
+    if not eff["u_min"] < eff["u_max"]:
+        raise ScenarioError(f"effort.u_min={eff['u_min']} must be below effort.u_max={eff['u_max']}")
+    if not eff["limit_lo"] <= eff["u_min"] or not eff["u_max"] <= eff["limit_hi"] + 1e-12:
+        raise ScenarioError("effort bounds must nest: limit_lo <= u_min < u_max <= limit_hi "
+                            f"(got {eff['limit_lo']}, {eff['u_min']}, {eff['u_max']}, "
+                            f"{eff['limit_hi']})")
+    presets = data["gain_presets"]
+    if data["gains"] not in presets:
+        raise ScenarioError(f"gains={data['gains']!r} unknown; presets: {', '.join(presets)}")
+    gains = presets[data["gains"]].get(data["controller"])
+    if not isinstance(gains, dict):
+        raise ScenarioError(f"gain preset {data['gains']!r} has no entry for controller "
+                            f"{data['controller']!r}")
+    bad = sorted(set(gains) ^ set(GAIN_KEYS))
+    if bad:
+        raise ScenarioError(f"gain_presets.{data['gains']}.{data['controller']}: keys must be "
+                            f"exactly {list(GAIN_KEYS)} (differs in {bad})")
+    for k, v in data["initial_error"].items():
+        if not isinstance(v, int | float) or not -0.5 <= v <= 0.5:
+            raise ScenarioError(f"initial_error.{k}={v!r} out of range: allowed [-0.5, 0.5] "
+                                "(fraction of the true value)")
+    if abs(data["rate_hz"] / data["sensors"]["camera_rate_hz"] - round(
+            data["rate_hz"] / data["sensors"]["camera_rate_hz"])) > 1e-9:
+        raise ScenarioError(f"rate_hz={data['rate_hz']} must be a multiple of "
+                            f"sensors.camera_rate_hz={data['sensors']['camera_rate_hz']}")
+    data = dict(data)
+    data["seed"] = int(data["seed"])
+    return Scenario(**data)
+
+
+def _get(data: dict[str, Any], dotted: str) -> Any:
+    node: Any = data
+    for part in dotted.split("."):
+        if not isinstance(node, dict) or part not in node:
+            raise ScenarioError(f"missing scenario key {dotted!r}")
+        node = node[part]
+    return node

@@ -1,0 +1,175 @@
+"""The ``sim`` HAL backend: drives, encoders and tracker over one simulated plant.
+
+In lockstep mode the loop calls ``rig.lockstep.advance(dt)`` instead of sleeping,
+so a run is deterministic for a seed and runs as fast as the CPU allows. The
+tracker is the sensor model of :mod:`sim_backend.sensors` (``tracker="ideal"``) or
+any :class:`hal.base.Tracker` given by ``tracker_factory(truth_fn)`` (for example
+the vision pipeline closing the loop from rendered pixels).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from control.robots.base import ParameterSet, RobotModel
+from hal.base import (
+    DriveStatus,
+    Drives,
+    Encoders,
+    EncoderSample,
+    Rig,
+    Status,
+    Tracker,
+    TrackerSample,
+)
+from sim_backend.plant import Plant
+from sim_backend.sensors import CameraModel, EncoderModel
+
+
+@dataclass
+class SimSpec:
+    """Everything the simulated rig needs.
+
+    Attributes:
+        robot, true_params: the model and the plant's true parameters.
+        x0: initial task position (the homing pose), SI.
+        encoder: encoder model; camera: camera model settings (rate_hz, noise_m,
+            latency_s, dropout); velocity_noise: std of the velocity sensor (SI/s).
+        substep_s: plant integration step, s.
+        seed: seed of every random stream of the rig.
+    """
+
+    robot: RobotModel
+    true_params: ParameterSet
+    x0: np.ndarray
+    encoder: EncoderModel = field(default_factory=EncoderModel)
+    camera: dict[str, float] = field(default_factory=dict)
+    velocity_noise: float = 0.0
+    substep_s: float = 5e-4
+    seed: int = 0
+
+
+class SimWorld:
+    """The plant, its sensors and simulated time."""
+
+    def __init__(self, spec: SimSpec) -> None:
+        self.spec = spec
+        self.rng = np.random.default_rng(spec.seed)
+        self.plant = Plant(spec.robot, spec.true_params, spec.x0, substep_s=spec.substep_s)
+        self.q_home = self.plant.actuator_positions()
+        self.t = 0.0
+        self.enabled = False
+
+    def advance(self, dt: float) -> None:
+        """Move simulated time on by dt (lockstep)."""
+        self.plant.advance(dt)
+        self.t += dt
+
+    def truth(self) -> tuple[np.ndarray, np.ndarray]:
+        """True (x, xdot)."""
+        return np.asarray(self.plant.x), np.asarray(self.plant.xdot)
+
+    def velocity(self) -> np.ndarray:
+        """The velocity sensor (Remark 1 only)."""
+        v = np.asarray(self.plant.xdot)
+        if self.spec.velocity_noise:
+            v = v + self.rng.standard_normal(len(v)) * self.spec.velocity_noise
+        return v
+
+
+class SimDrives(Drives):
+    """Tension (or torque) setpoints applied to the plant at once."""
+
+    def __init__(self, world: SimWorld) -> None:
+        super().__init__(world.spec.robot.m)
+        self.world = world
+
+    def _on_activate(self) -> None:
+        self.world.enabled = True
+
+    def _on_deactivate(self) -> None:
+        self.world.plant.set_efforts([0.0] * self.count)
+        self.world.enabled = False
+
+    def _write(self, t: float, effort: np.ndarray) -> Status:
+        self.world.plant.set_efforts(effort)
+        return Status.OK
+
+    def status(self) -> DriveStatus:
+        u = self.world.plant.efforts
+        return DriveStatus([self.world.enabled] * self.count, [0] * self.count,
+                           [float(v) for v in u])
+
+    def emergency_stop(self) -> None:
+        self.world.plant.set_efforts([0.0] * self.count)
+        self.world.enabled = False
+
+
+class SimEncoders(Encoders):
+    """Quantised actuator positions, a fresh sample every call."""
+
+    def __init__(self, world: SimWorld) -> None:
+        super().__init__()
+        self.world = world
+
+    def _read(self, t: float) -> tuple[Status, EncoderSample | None]:
+        w = self.world
+        enc = w.spec.encoder
+        q = w.plant.actuator_positions()
+        counts = enc.counts(q, w.q_home)
+        return Status.OK, EncoderSample(w.q_home + counts * enc.resolution, t,
+                                        [int(c) for c in counts])
+
+
+class SimTracker(Tracker):
+    """The camera model: noisy samples at the camera rate, delivered after the latency."""
+
+    def __init__(self, world: SimWorld) -> None:
+        super().__init__()
+        self.world = world
+        cam = dict(world.spec.camera)
+        self.camera = CameraModel(rng=np.random.default_rng([world.spec.seed, 1]), **cam)
+        self._last: TrackerSample | None = None
+
+    def _read(self, t: float) -> tuple[Status, TrackerSample | None]:
+        cam = self.camera
+        while cam.due(t):
+            cam.capture(t, np.asarray(self.world.plant.x))
+        got = cam.deliver(t)
+        if got is None:
+            return Status.STALE, self._last
+        t_cap, seq, x = got
+        self._last = TrackerSample(x, t_cap, seq)
+        return Status.OK, self._last
+
+
+class _Lockstep:
+    def __init__(self, world: SimWorld) -> None:
+        self.world = world
+
+    def advance(self, dt: float) -> None:
+        self.world.advance(dt)
+
+
+def open_sim_rig(spec: SimSpec, tracker: str = "ideal",
+                 tracker_factory: Callable[[Callable[[], np.ndarray]], Tracker] | None = None,
+                 **_: object) -> Rig:
+    """Build the sim rig (lockstep).
+
+    Args:
+        spec: see :class:`SimSpec`.
+        tracker: "ideal" (the camera model) or "custom" with ``tracker_factory``.
+        tracker_factory: builds a Tracker from a truth function returning the true x.
+    """
+    world = SimWorld(spec)
+    if tracker_factory is not None:
+        trk: Tracker = tracker_factory(lambda: np.asarray(world.plant.x))
+    elif tracker == "ideal":
+        trk = SimTracker(world)
+    else:
+        raise ValueError(f"sim tracker={tracker!r} unknown; allowed: ideal (or a tracker_factory)")
+    return Rig(SimDrives(world), SimEncoders(world), trk, "sim", lockstep=_Lockstep(world),
+               truth=world.truth, info={"world": world})
