@@ -1,0 +1,228 @@
+"""HAL tracker backends over :mod:`vision`: lockstep for simulation, threaded for cameras.
+
+:class:`LockstepVisionTracker` renders and processes a stereo pair from the simulated
+rig whenever the loop's time passes a frame time ``k / rate_hz``; it is deterministic
+and costs ~1 ms of CPU per pair. :class:`ThreadedVisionTracker` processes a
+:class:`vision.sources.FrameSource` in its own thread; ``read`` only takes the latest
+result under a lock and never waits for the cameras.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import deque
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from hal.base import Status, Tracker, TrackerSample
+from hal.errors import ConfigureError
+from vision.calibration import StereoCalibration
+from vision.errors import VisionError
+from vision.marker import MarkerParams
+from vision.sources import FrameSource
+from vision.tracker import StereoTracker, TrackResult
+
+#: slack when comparing loop times with frame times, s (absorbs float rounding of k·dt)
+_EPS_S = 1e-9
+
+
+class _Releaser:
+    """Holds processed samples until their release time; hands out the newest due one."""
+
+    def __init__(self) -> None:
+        self.pending: deque[tuple[float, TrackerSample]] = deque()
+        self.last: TrackerSample | None = None
+
+    def push(self, t_release: float, sample: TrackerSample) -> None:
+        self.pending.append((t_release, sample))
+
+    def pop(self, t: float) -> tuple[Status, TrackerSample | None]:
+        fresh = None
+        while self.pending and self.pending[0][0] <= t + _EPS_S:
+            fresh = self.pending.popleft()[1]
+        if fresh is None:
+            return Status.STALE, self.last
+        self.last = fresh
+        return Status.OK, fresh
+
+
+class LockstepVisionTracker(Tracker):
+    """Simulated camera + real tracker code, stepped by the loop's time.
+
+    Args:
+        truth_fn: returns the plant's true task position (2- or 3-vector, m) when called.
+        rig: the simulated stereo rig that renders the images.
+        calibration: the calibration the tracker uses (made from rendered views, or
+            the rig's truth).
+        rate_hz: camera frame rate, Hz (1–1000).
+        latency_s: delay from capture to availability, s (0–1).
+        params: marker detection settings.
+        t0_s: capture time of frame 0, s.
+
+    ``read(t)`` captures frame k when ``t ≥ t0 + k / rate_hz`` (the truth at the first
+    read past that time; frames the loop stepped over are counted in ``skipped``),
+    and returns the newest sample with ``t_capture + latency_s ≤ t``.
+    """
+
+    def __init__(
+        self,
+        truth_fn: Callable[[], np.ndarray],
+        rig: Any,
+        calibration: StereoCalibration,
+        rate_hz: float = 100.0,
+        latency_s: float = 0.0,
+        params: MarkerParams | None = None,
+        t0_s: float = 0.0,
+    ) -> None:
+        super().__init__()
+        if not 1.0 <= rate_hz <= 1000.0:
+            raise ValueError(f"rate_hz={rate_hz}: allowed [1, 1000] Hz")
+        if not 0.0 <= latency_s <= 1.0:
+            raise ValueError(f"latency_s={latency_s}: allowed [0, 1] s")
+        self.truth_fn = truth_fn
+        self.rig = rig
+        self.calibration = calibration
+        self.rate_hz = rate_hz
+        self.latency_s = latency_s
+        self.t0_s = t0_s
+        self.tracker = StereoTracker(calibration, params)
+        self._k = 0
+        self._out = _Releaser()
+        self.skipped = 0
+        self.last_result: TrackResult | None = None
+
+    def _on_configure(self) -> None:
+        self.tracker.reset()
+        self._k = 0
+        self._out = _Releaser()
+        self.skipped = 0
+
+    def _read(self, t: float) -> tuple[Status, TrackerSample | None]:
+        # index of the newest frame due at t
+        due = int(np.floor((t - self.t0_s) * self.rate_hz + 1e-6))
+        if due >= self._k:
+            self.skipped += due - self._k
+            k = due
+            t_cap = self.t0_s + k / self.rate_hz
+            imgs = self.rig.render(self.truth_fn(), frame=k)
+            res = (
+                self.tracker.process(None, None, t_cap)
+                if imgs is None
+                else self.tracker.process(imgs[0], imgs[1], t_cap)
+            )
+            self.last_result = res
+            self._k = k + 1
+            if res.ok:
+                self._out.push(t_cap + self.latency_s, TrackerSample(res.x, t_cap, k))
+                self.fault = ""
+            else:
+                self.fault = f"marker lost at t={t_cap:.3f} s (frame {k})"
+        return self._out.pop(t)
+
+    @property
+    def dropouts(self) -> int:
+        """Pairs on which the marker was lost (including dropped frames)."""
+        return self.tracker.dropouts
+
+
+class ThreadedVisionTracker(Tracker):
+    """Real cameras (or a replay) processed in a background thread.
+
+    Args:
+        source: the frame source; opened in ``configure``, closed in ``shutdown``.
+        calibration: registered stereo calibration.
+        params: marker detection settings.
+        history: how many recent samples are kept for ``read(t)`` to choose from.
+
+    ``read(t)`` returns the newest sample captured at or before ``t`` that it has not
+    returned yet (``Status.OK``), else ``(Status.STALE, last)``; ``Status.ERROR`` once
+    the thread has died of an exception (text in ``fault``).
+    """
+
+    def __init__(
+        self,
+        source: FrameSource,
+        calibration: StereoCalibration,
+        params: MarkerParams | None = None,
+        history: int = 16,
+    ) -> None:
+        super().__init__()
+        self.source = source
+        self.tracker = StereoTracker(calibration, params)
+        self._lock = threading.Lock()
+        self._cond = threading.Condition(self._lock)
+        self._samples: deque[TrackerSample] = deque(maxlen=history)
+        self._processed = 0
+        self._ended = False
+        self._error = ""
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._last_seq = -1
+        self._last: TrackerSample | None = None
+
+    def _on_configure(self) -> None:
+        try:
+            self.source.open()
+        except (VisionError, OSError) as exc:
+            raise ConfigureError(f"tracker source: {exc}") from exc
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="vision-tracker", daemon=True)
+        self._thread.start()
+
+    def _on_shutdown(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+        self.source.close()
+
+    def _run(self) -> None:
+        try:
+            while not self._stop.is_set():
+                pair = self.source.read()
+                if pair is None:
+                    break
+                res = self.tracker.process(pair.left, pair.right, pair.t_capture)
+                with self._cond:
+                    if res.ok:
+                        self._samples.append(TrackerSample(res.x, res.t_capture, res.seq))
+                    self._processed += 1
+                    self._cond.notify_all()
+        except Exception as exc:  # the loop must see the failure as a status, not a crash
+            with self._cond:
+                self._error = f"{type(exc).__name__}: {exc}"
+        finally:
+            with self._cond:
+                self._ended = True
+                self._cond.notify_all()
+
+    def wait_processed(self, count: int, timeout_s: float = 10.0) -> bool:
+        """Block until ``count`` pairs have been processed or the source ended (for
+        tools and tests; the control loop never calls it). True if reached."""
+        with self._cond:
+            self._cond.wait_for(lambda: self._processed >= count or self._ended, timeout_s)
+            return self._processed >= count
+
+    @property
+    def processed(self) -> int:
+        """Pairs processed so far."""
+        with self._lock:
+            return self._processed
+
+    def _read(self, t: float) -> tuple[Status, TrackerSample | None]:
+        with self._lock:
+            if self._error:
+                self.fault = self._error
+                return Status.ERROR, self._last
+            best = None
+            for s in reversed(self._samples):
+                if s.t_capture <= t + _EPS_S:
+                    best = s
+                    break
+        if best is None or best.seq <= self._last_seq:
+            return Status.STALE, self._last
+        self._last_seq = best.seq
+        self._last = best
+        return Status.OK, best
