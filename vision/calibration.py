@@ -576,7 +576,14 @@ def save_ros_camera_info(
     out_dir = Path(directory)
     out_dir.mkdir(parents=True, exist_ok=True)
     R1, R2, P1, P2, _, _, _ = cv2.stereoRectify(
-        calib.K1, calib.D1, calib.K2, calib.D2, calib.image_size, calib.R, calib.T, alpha=0
+        calib.K1,
+        calib.D1,
+        calib.K2,
+        calib.D2,
+        calib.image_size,
+        calib.R,
+        calib.T.reshape(3, 1),
+        alpha=0,
     )
     paths = []
     for name, K, D, Rr, P in (

@@ -1,0 +1,278 @@
+"""``paradapt calibrate``: stereo calibration from image pairs or two live cameras.
+
+Each camera is calibrated alone, then the pair with intrinsics fixed, then (unless
+``--no-joint-refine``) jointly; outlier views are dropped and listed; a half-split
+cross-check reports how far calibrations from the even and odd views disagree. The
+task frame is registered from a board laid in the cable plane (``--register-board``)
+or from marker images at known robot positions (``--register-points``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from paradapt.cli import EXIT_OK, ConfigError
+
+DEFAULT_SIZE = {"charuco": (10, 7), "chessboard": (9, 6)}
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    """Add the ``calibrate`` sub-command."""
+    p = subparsers.add_parser(
+        "calibrate",
+        help="calibrate the stereo camera and register the robot's task frame",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    src = p.add_argument_group("input (image pairs or live cameras)")
+    src.add_argument("--left", metavar="GLOB", help="left images, paired in sorted order")
+    src.add_argument("--right", metavar="GLOB", help="right images, paired in sorted order")
+    src.add_argument("--cameras", metavar="L,R", help="capture live from two camera indices")
+    src.add_argument("--views", type=int, default=20, help="views to capture live (default 20)")
+    src.add_argument(
+        "--grab",
+        choices=("interval", "enter"),
+        default="interval",
+        help="live: grab a view every --interval seconds, or on each Enter key",
+    )
+    src.add_argument("--interval", type=float, default=2.0, help="live grab interval, s")
+    src.add_argument("--width", type=int, default=1280, help="live resolution width, px")
+    src.add_argument("--height", type=int, default=720, help="live resolution height, px")
+    src.add_argument("--fps", type=float, default=100.0, help="live frame rate, Hz")
+    src.add_argument("--exposure", type=float, default=None, help="live exposure (driver units)")
+    src.add_argument("--save-views", metavar="DIR", help="live: save the grabbed pairs here")
+    b = p.add_argument_group("board")
+    b.add_argument("--board", choices=("charuco", "chessboard"), default="charuco")
+    b.add_argument("--cols", type=int, help="charuco: squares across; chessboard: inner corners")
+    b.add_argument("--rows", type=int, help="charuco: squares down; chessboard: inner corners")
+    b.add_argument("--square", type=float, default=0.07, help="square side, m")
+    b.add_argument("--marker", type=float, default=0.052, help="charuco marker side, m")
+    b.add_argument("--dictionary", default="DICT_4X4_50", help="charuco ArUco dictionary")
+    c = p.add_argument_group("calibration")
+    c.add_argument("--min-views", type=int, default=6, help="fewest usable views (default 6)")
+    c.add_argument("--outlier-factor", type=float, default=3.0, help="robust sigmas to drop")
+    c.add_argument("--no-joint-refine", action="store_true", help="skip the joint refinement")
+    c.add_argument("--free-k3", action="store_true", help="estimate k3 too (default fixed 0)")
+    r = p.add_argument_group("task-frame registration")
+    r.add_argument(
+        "--register-board",
+        nargs=2,
+        metavar=("LEFT", "RIGHT"),
+        help="a stereo pair of the same board laid in the cable plane",
+    )
+    r.add_argument(
+        "--register-origin",
+        metavar="X,Y",
+        default="0,0",
+        help="task position (m) of that board's top-left pattern corner",
+    )
+    r.add_argument(
+        "--register-points",
+        metavar="CSV",
+        help="CSV with columns left,right,x_m,y_m: marker images at known task positions",
+    )
+    o = p.add_argument_group("output")
+    o.add_argument("--out", metavar="FILE", help="calibration file (OpenCV FileStorage YAML)")
+    o.add_argument("--json", metavar="FILE", help="JSON report")
+    o.add_argument("--ros-dir", metavar="DIR", help="also write ROS camera_info files here")
+    o.add_argument("--plot", metavar="PNG", help="residual plot")
+    p.set_defaults(func=run)
+
+
+def _board(args: argparse.Namespace):  # noqa: ANN202 - BoardSpec, imported lazily
+    from vision.boards import BoardSpec
+
+    cols, rows = DEFAULT_SIZE[args.board]
+    try:
+        return BoardSpec(
+            kind=args.board,
+            cols=args.cols if args.cols is not None else cols,
+            rows=args.rows if args.rows is not None else rows,
+            square_m=args.square,
+            marker_m=args.marker,
+            dictionary=args.dictionary,
+        )
+    except ValueError as exc:
+        raise ConfigError(f"--board: {exc}") from exc
+
+
+def _xy(text: str, flag: str) -> tuple[float, float]:
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError as exc:
+        raise ConfigError(f"{flag} {text!r}: expected X,Y in metres") from exc
+    return x, y
+
+
+def _load_pairs(args: argparse.Namespace) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[str]]:
+    from vision.sources import pair_globs, read_gray
+
+    if args.cameras:
+        return _capture_live(args)
+    if not args.left or not args.right:
+        raise ConfigError("give --left GLOB and --right GLOB, or --cameras L,R")
+    pairs, names = [], []
+    for lp, rp in pair_globs(args.left, args.right):
+        left, right = read_gray(lp), read_gray(rp)
+        pairs.append((left, right))
+        names.append(Path(lp).name)
+    return pairs, names
+
+
+def _capture_live(
+    args: argparse.Namespace,
+) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[str]]:
+    from vision.sources import CameraPairSource
+
+    try:
+        left, right = (int(v) for v in args.cameras.split(","))
+    except ValueError as exc:
+        raise ConfigError(f"--cameras {args.cameras!r}: expected two indices L,R") from exc
+    if not 1 <= args.views <= 500:
+        raise ConfigError(f"--views {args.views}: allowed 1..500")
+    if not args.interval > 0:
+        raise ConfigError(f"--interval {args.interval}: allowed > 0 s")
+    src = CameraPairSource(left, right, args.width, args.height, args.fps, args.exposure)
+    src.open()
+    pairs, names = [], []
+    save = Path(args.save_views) if args.save_views else None
+    if save:
+        save.mkdir(parents=True, exist_ok=True)
+    try:
+        next_t = time.monotonic() + args.interval
+        while len(pairs) < args.views:
+            if args.grab == "enter":
+                input(f"view {len(pairs) + 1}/{args.views}: place the board, press Enter ")
+            fp = src.read()
+            if fp is None:
+                raise ConfigError("cameras stopped delivering frames")
+            if args.grab == "interval" and time.monotonic() < next_t:
+                continue
+            next_t = time.monotonic() + args.interval
+            pairs.append((fp.left, fp.right))
+            names.append(f"live{len(pairs):03d}")
+            print(f"grabbed view {len(pairs)}/{args.views}", file=sys.stderr)
+            if save:
+                cv2.imwrite(str(save / f"left_{len(pairs):03d}.png"), fp.left)
+                cv2.imwrite(str(save / f"right_{len(pairs):03d}.png"), fp.right)
+    finally:
+        src.close()
+    return pairs, names
+
+
+def _register_points(calib, path: str) -> None:  # noqa: ANN001
+    from vision.calibration import register_from_points
+    from vision.marker import MarkerParams, find_full_frame
+    from vision.sources import read_gray
+
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"--register-points {path}: file does not exist")
+    cam, task = [], []
+    with p.open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    for i, row in enumerate(rows, start=2):
+        try:
+            lp, rp, x, y = row["left"], row["right"], float(row["x_m"]), float(row["y_m"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ConfigError(
+                f"--register-points {path} line {i}: need columns left,right,x_m,y_m"
+            ) from exc
+        base = p.parent
+        a = find_full_frame(read_gray(base / lp), MarkerParams())
+        b = find_full_frame(read_gray(base / rp), MarkerParams())
+        if a is None or b is None:
+            raise ConfigError(f"--register-points {path} line {i}: marker not found")
+        pc, _ = calib.triangulate_px(a[0], b[0])
+        cam.append(pc[0])
+        task.append((x, y, 0.0))
+    if len(cam) < 3:
+        raise ConfigError(f"--register-points {path}: {len(cam)} points; need at least 3")
+    register_from_points(calib, np.array(cam), np.array(task))
+
+
+def run(args: argparse.Namespace) -> int:
+    """Handler of ``paradapt calibrate``."""
+    from vision import calibration as vc
+    from vision.errors import VisionError
+    from vision.sources import read_gray
+
+    spec = _board(args)
+    if args.min_views < 3:
+        raise ConfigError(f"--min-views {args.min_views}: allowed ≥ 3")
+    if not args.outlier_factor > 0:
+        raise ConfigError(f"--outlier-factor {args.outlier_factor}: allowed > 0")
+    if not (args.out or args.json):
+        raise ConfigError("give --out FILE and/or --json FILE: nothing would be saved")
+    try:
+        pairs, names = _load_pairs(args)
+        report = vc.calibrate_stereo(
+            pairs,
+            spec,
+            names=names,
+            min_views=args.min_views,
+            outlier_factor=args.outlier_factor,
+            joint_refine=not args.no_joint_refine,
+            fix_k3=not args.free_k3,
+        )
+        calib = report.calibration
+        if args.register_board:
+            origin = _xy(args.register_origin, "--register-origin")
+            R, t = vc.plane_board_pose(origin)
+            vc.register_from_board(
+                calib,
+                read_gray(args.register_board[0]),
+                read_gray(args.register_board[1]),
+                spec,
+                R,
+                t,
+            )
+        elif args.register_points:
+            _register_points(calib, args.register_points)
+    except (VisionError, ValueError) as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(str(exc)) from exc
+    if args.out:
+        vc.save(args.out, calib)
+    if args.json:
+        Path(args.json).write_text(json.dumps(report.to_json(), indent=2))
+    if args.ros_dir:
+        vc.save_ros_camera_info(args.ros_dir, calib)
+    if args.plot:
+        vc.plot_residuals(args.plot, report)
+    _print_summary(report)
+    return EXIT_OK
+
+
+def _print_summary(report) -> None:  # noqa: ANN001
+    c = report.calibration
+    print(f"views used {len(report.view_names)}, dropped {len(report.dropped_views)}")
+    for d in report.dropped_views:
+        print(f"  dropped {d['name']}: {d['reason']}")
+    print(
+        f"stereo RMS {c.rms_px:.3f} px (mono {report.mono_rms_px[0]:.3f} / "
+        f"{report.mono_rms_px[1]:.3f} px)"
+    )
+    for side, K in (("left", c.K1), ("right", c.K2)):
+        print(
+            f"{side:5s} f = ({K[0, 0]:.2f}, {K[1, 1]:.2f}) px, c = ({K[0, 2]:.2f}, "
+            f"{K[1, 2]:.2f}) px"
+        )
+    print(f"baseline {c.baseline_m * 1000:.2f} mm")
+    if report.half_split:
+        hs = report.half_split
+        print(
+            f"half split: f differs {100 * max(hs['fx_left_rel'], hs['fx_right_rel']):.3f} %, "
+            f"baseline {100 * hs['baseline_rel']:.3f} %"
+        )
+    if c.registered:
+        print(f"task frame registered, residual {c.registration_rms_m * 1000:.2f} mm")
