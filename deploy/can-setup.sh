@@ -11,7 +11,7 @@
 # (python -m firmware_bridge.busload) whether the message set of N drives at HZ fits
 # BITRATE, and refuses when it does not. --dry-run prints the `ip` commands instead of
 # running them. The Python that has paradapt installed is $PARADAPT_PYTHON (default:
-# python3 on PATH).
+# the python beside the `paradapt` command, else python3 on PATH).
 #
 # Exit status: 0 done (or printed); 1 refused, the message set does not fit the bitrate;
 # 2 bad usage, or the bus-load model or the interface is missing; other: `ip` failed.
@@ -79,7 +79,17 @@ is_uint "$txqueuelen" && [ "$txqueuelen" -ge 1 ] && [ "$txqueuelen" -le 10000 ] 
     || die "--txqueuelen '$txqueuelen' must be an integer in [1, 10000] frames"
 
 # 1. Refuse a bitrate the message set cannot fit, before anything is touched.
-python=${PARADAPT_PYTHON:-python3}
+# The Python that has paradapt: $PARADAPT_PYTHON, else the one beside the `paradapt`
+# command (its virtualenv, through a /usr/local/bin symlink too), else python3.
+python=${PARADAPT_PYTHON:-}
+if [ -z "$python" ]; then
+    python=python3
+    entry=$(command -v paradapt 2>/dev/null || true)
+    if [ -n "$entry" ]; then
+        beside="$(dirname "$(readlink -f "$entry")")/python"
+        [ -x "$beside" ] && python=$beside
+    fi
+fi
 command -v "$python" >/dev/null 2>&1 || die "no Python '$python' (set PARADAPT_PYTHON)"
 set +e
 "$python" -m firmware_bridge.busload --bitrate "$bitrate" --rate-hz "$rate_hz" --drives "$drives" >&2

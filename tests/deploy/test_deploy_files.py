@@ -336,3 +336,23 @@ def test_template_sample_values_are_consistent():
             "drum_radius_m"]
         assert tension_n == pytest.approx(robot["tension_max_n"])
     assert 0.002 <= robot["watchdog_timeout_s"] <= 1.0
+
+
+def test_can_setup_finds_the_python_beside_the_paradapt_command(tmp_path):
+    """No PARADAPT_PYTHON: the script follows the `paradapt` symlink to its virtualenv."""
+    venv_bin = tmp_path / "venv" / "bin"
+    venv_bin.mkdir(parents=True)
+    (venv_bin / "paradapt").write_text("#!/bin/sh\n")
+    (venv_bin / "python").write_text('#!/bin/sh\necho "$0 $*" > "$FAKE_ARGV"\nexit 0\n')
+    for exe in ("paradapt", "python"):
+        (venv_bin / exe).chmod(0o755)
+    path_bin = tmp_path / "bin"
+    path_bin.mkdir()
+    (path_bin / "paradapt").symlink_to(venv_bin / "paradapt")
+    env = {k: v for k, v in os.environ.items() if k != "PARADAPT_PYTHON"}
+    env.update(PATH=f"{path_bin}:/usr/bin:/bin", FAKE_ARGV=str(tmp_path / "argv"))
+    res = subprocess.run(["sh", str(CAN_SETUP), "--dry-run"], capture_output=True, text=True,
+                         timeout=60, env=env, check=False)
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "argv").read_text().split()[:3] == [
+        str(venv_bin / "python"), "-m", "firmware_bridge.busload"]
