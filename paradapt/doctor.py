@@ -714,6 +714,8 @@ def _can_state(ch: str, info: Mapping[str, Any], setup: str) -> Finding:
             "check termination (120 Ω at both ends), wiring and that every node uses the "
             f"same bitrate; then `sudo ip link set {ch} type can restart`",
         )
+    if state == "STOPPED":
+        return Finding(WARN, "can-state", f"{ch} controller STOPPED (interface down)", setup)
     if state in ("ERROR-PASSIVE", "ERROR-WARNING"):
         return Finding(
             WARN, "can-state", f"{ch} {state} ({counters})", "check termination and wiring"

@@ -376,6 +376,7 @@ def test_can_channel_that_is_not_can():
         (can_link(state="BUS-OFF"), "can-state", FAIL, "can0 BUS-OFF (tx errors 0, rx errors 0)"),
         (can_link(state="ERROR-PASSIVE"), "can-state", WARN, "can0 ERROR-PASSIVE"),
         (can_link(restart_ms=0), "can-state", WARN, "restart-ms 0"),
+        (can_link(state="ERROR-WARNING"), "can-state", WARN, "can0 ERROR-WARNING"),
         (can_link(kind="vcan", bitrate=None), "can-bitrate", WARN, "virtual vcan"),
     ],
 )
@@ -387,6 +388,17 @@ def test_can_link_faults(link, check, status, text):
     assert text in findings[check].finding
     others = [f.status for name, f in findings.items() if name != check]
     assert set(others) == {PASS}
+
+
+def test_can_down_reports_stopped_controller():
+    facts = FakeFacts()
+    facts.commands[IP] = CommandResult(0, can_link(up=False, state="STOPPED"), "")
+    findings = by_check(doctor.check_can(CAN, facts))
+    assert findings["can-up"].status == FAIL
+    assert findings["can-state"] == Finding(
+        WARN, "can-state", "can0 controller STOPPED (interface down)",
+        "sudo deploy/can-setup.sh can0 1000000",
+    )
 
 
 def test_can_ip_missing_or_failing():
