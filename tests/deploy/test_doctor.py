@@ -740,3 +740,21 @@ def test_doctor_on_this_machine_prints_every_check_and_fails(capsys):
             assert " -> fix: " in line, line
     assert "FAIL can-interface: can0 not present" in out
     assert "FAIL camera-left: /dev/paradapt-cam-left not present" in out
+
+
+def test_calibration_written_by_the_vision_helper_is_understood(tmp_path):
+    """The file `paradapt calibrate` writes (image_width / image_height) passes or fails."""
+    calibration = pytest.importorskip("vision.calibration")
+    import numpy as np
+
+    calib = calibration.StereoCalibration(
+        K1=np.eye(3), D1=np.zeros(5), K2=np.eye(3), D2=np.zeros(5), R=np.eye(3),
+        T=np.array([0.2, 0.0, 0.0]), image_size=(1280, 720),
+    )
+    path = tmp_path / "stereo.yaml"
+    calibration.save(path, calib)
+    cfg = replace(CAN, calibration=str(path))
+    f = only(doctor.check_calibration(cfg, SystemFacts()))
+    assert f.status == PASS and "image_width/image_height = 1280x720" in f.finding
+    small = replace(cfg, cameras=replace(cfg.cameras, width=640, height=480))
+    assert only(doctor.check_calibration(small, SystemFacts())).status == FAIL
