@@ -48,6 +48,7 @@ class TaskEstimator:
         self._hist: deque[tuple[float, tuple[float, ...]]] = deque()
         self._anchor_x: tuple[float, ...] | None = None
         self._anchor_q: tuple[float, ...] | None = None
+        self._gain: tuple[tuple[float, ...], ...] | None = None
 
     def _q_at(self, t: float) -> tuple[float, ...]:
         best = self._hist[-1][1]
@@ -74,14 +75,26 @@ class TaskEstimator:
         if cam_x is not None:
             self._anchor_x = tuple(float(v) for v in cam_x)
             self._anchor_q = self._q_at(cam_t if cam_t is not None else t)
+            self._gain = None
         if self._anchor_x is None:
             raise ValueError("no camera sample yet: the estimator needs one to start")
         if self.mode == "zoh":
             return self._anchor_x
-        dq = [a - b for a, b in zip(qt, self._anchor_q, strict=True)]  # type: ignore[arg-type]
-        x0 = self._anchor_x
+        if self._gain is None:
+            # (s Ĵ)⁺ at the anchor, with the estimates of the anchor's time: one
+            # evaluation per camera frame, not per control cycle
+            self._gain = self._propagation_gain(theta_k)
+        g = self._gain
+        aq = self._anchor_q
+        dq = [a - b for a, b in zip(qt, aq, strict=True)]  # type: ignore[arg-type]
+        return tuple(x0 + sum(gi * d for gi, d in zip(row, dq, strict=True))
+                     for x0, row in zip(self._anchor_x, g, strict=True))
+
+    def _propagation_gain(self, theta_k: Sequence[float]) -> tuple[tuple[float, ...], ...]:
+        """Rows of (s Ĵ)⁺ = s (ĴᵀĴ)⁻¹ Ĵᵀ at the anchor (Ĵᵀ = A is n × m)."""
+        x0, q0 = self._anchor_x, self._anchor_q
         if self._jt is not None:
-            y0, yks = self._jt(x0[0], x0[1], *self._anchor_q)  # type: ignore[misc]
+            y0, yks = self._jt(x0[0], x0[1], *q0)  # type: ignore[index, misc]
             a = list(y0)
             for th, yk in zip(theta_k, yks, strict=True):
                 for j in range(6):
@@ -90,12 +103,9 @@ class TaskEstimator:
             p00 = a0 * a0 + a1 * a1 + a2 * a2
             p01 = a0 * a3 + a1 * a4 + a2 * a5
             p11 = a3 * a3 + a4 * a4 + a5 * a5
-            r0 = a0 * dq[0] + a1 * dq[1] + a2 * dq[2]
-            r1 = a3 * dq[0] + a4 * dq[1] + a5 * dq[2]
-            det = p00 * p11 - p01 * p01
-            s = self.sign / det
-            return (x0[0] + s * (p11 * r0 - p01 * r1), x0[1] + s * (p00 * r1 - p01 * r0))
-        jt = self.robot.jacobian_t(np.asarray(x0), np.asarray(self._anchor_q),
-                                   np.asarray(theta_k, dtype=float))
-        dx = np.linalg.lstsq(self.sign * jt.T, np.asarray(dq), rcond=None)[0]
-        return tuple(float(a + b) for a, b in zip(x0, dx, strict=True))
+            s = self.sign / (p00 * p11 - p01 * p01)
+            return ((s * (p11 * a0 - p01 * a3), s * (p11 * a1 - p01 * a4), s * (p11 * a2 - p01 * a5)),
+                    (s * (p00 * a3 - p01 * a0), s * (p00 * a4 - p01 * a1), s * (p00 * a5 - p01 * a2)))
+        jt = self.robot.jacobian_t(np.asarray(x0), np.asarray(q0), np.asarray(theta_k, dtype=float))
+        pinv = np.linalg.pinv(self.sign * jt.T)
+        return tuple(tuple(float(v) for v in row) for row in pinv)

@@ -41,6 +41,8 @@ class Plant:
         self._lo = tuple(float(v) for v in robot.effort_min)
         self._hi = tuple(float(v) for v in robot.effort_max)
         self._accel = self._make_accel()
+        ik = getattr(robot, "actuator_function", None)
+        self._ik = ik(params) if ik is not None else None
 
     def _make_accel(self) -> Callable[..., tuple[float, ...]]:
         fn = getattr(self.robot, "accel_function", None)
@@ -72,6 +74,10 @@ class Plant:
         f = self._accel
         u = self._u
         n = self.n
+        if n == 2:
+            self._advance2(steps, h)
+            self.t += dt_s
+            return
         x, v = self.x, self.xdot
         for _ in range(steps):
             a1 = f(*x, *v, *u)
@@ -91,9 +97,50 @@ class Plant:
         self.x, self.xdot = x, v
         self.t += dt_s
 
+    def _advance2(self, steps: int, h: float) -> None:
+        """RK4 unrolled for two task coordinates (same arithmetic as the general loop)."""
+        f = self._accel
+        m = len(self._u)
+        u1, u2, u3 = self._u if m == 3 else (0.0, 0.0, 0.0)
+        x0, x1 = self.x
+        v0, v1 = self.xdot
+        hh = 0.5 * h
+        h6 = h / 6.0
+        for _ in range(steps):
+            if m == 3:
+                a0, a1 = f(x0, x1, v0, v1, u1, u2, u3)
+                b0, b1 = f(x0 + hh * v0, x1 + hh * v1, v0 + hh * a0, v1 + hh * a1, u1, u2, u3)
+                w0, w1 = v0 + hh * a0, v1 + hh * a1
+                c0, c1 = f(x0 + hh * w0, x1 + hh * w1, v0 + hh * b0, v1 + hh * b1, u1, u2, u3)
+                y0, y1 = v0 + hh * b0, v1 + hh * b1
+                z0, z1 = v0 + h * c0, v1 + h * c1
+                d0, d1 = f(x0 + h * y0, x1 + h * y1, z0, z1, u1, u2, u3)
+            else:
+                uu = self._u
+                a0, a1 = f(x0, x1, v0, v1, *uu)
+                b0, b1 = f(x0 + hh * v0, x1 + hh * v1, v0 + hh * a0, v1 + hh * a1, *uu)
+                w0, w1 = v0 + hh * a0, v1 + hh * a1
+                c0, c1 = f(x0 + hh * w0, x1 + hh * w1, v0 + hh * b0, v1 + hh * b1, *uu)
+                y0, y1 = v0 + hh * b0, v1 + hh * b1
+                z0, z1 = v0 + h * c0, v1 + h * c1
+                d0, d1 = f(x0 + h * y0, x1 + h * y1, z0, z1, *uu)
+            x0 += h6 * (v0 + 2.0 * w0 + 2.0 * y0 + z0)
+            x1 += h6 * (v1 + 2.0 * w1 + 2.0 * y1 + z1)
+            v0 += h6 * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
+            v1 += h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+        self.x = (x0, x1)
+        self.xdot = (v0, v1)
+
     def actuator_positions(self) -> np.ndarray:
         """True actuator positions (cable lengths m, or joint angles rad)."""
-        return self.robot.actuator_positions(np.asarray(self.x), self.params)
+        return np.asarray(self.actuator_tuple())
+
+    def actuator_tuple(self) -> tuple[float, ...]:
+        """:meth:`actuator_positions` as a tuple of floats (scalar fast path when offered)."""
+        if self._ik is not None:
+            return self._ik(*self.x)
+        return tuple(float(v) for v in self.robot.actuator_positions(np.asarray(self.x),
+                                                                      self.params))
 
     @property
     def efforts(self) -> tuple[float, ...]:

@@ -86,6 +86,7 @@ class SimDrives(Drives):
     def __init__(self, world: SimWorld) -> None:
         super().__init__(world.spec.robot.m)
         self.world = world
+        self._no_faults = [0] * self.count
 
     def _on_activate(self) -> None:
         self.world.enabled = True
@@ -99,9 +100,9 @@ class SimDrives(Drives):
         return Status.OK
 
     def status(self) -> DriveStatus:
+        """Enable state, no fault bits (the plain sim has no drive faults), effort as current."""
         u = self.world.plant.efforts
-        return DriveStatus([self.world.enabled] * self.count, [0] * self.count,
-                           [float(v) for v in u])
+        return DriveStatus([self.world.enabled] * self.count, self._no_faults, list(u))
 
     def emergency_stop(self) -> None:
         self.world.plant.set_efforts([0.0] * self.count)
@@ -109,19 +110,22 @@ class SimDrives(Drives):
 
 
 class SimEncoders(Encoders):
-    """Quantised actuator positions, a fresh sample every call."""
+    """Quantised actuator positions (see :class:`~sim_backend.sensors.EncoderModel`),
+    a fresh sample every call."""
 
     def __init__(self, world: SimWorld) -> None:
         super().__init__()
         self.world = world
+        self._res = world.spec.encoder.resolution
+        self._home = tuple(float(v) for v in world.q_home)
 
     def _read(self, t: float) -> tuple[Status, EncoderSample | None]:
         w = self.world
-        enc = w.spec.encoder
-        q = w.plant.actuator_positions()
-        counts = enc.counts(q, w.q_home)
-        return Status.OK, EncoderSample(w.q_home + counts * enc.resolution, t,
-                                        [int(c) for c in counts])
+        res = self._res
+        counts = [round((q - h) / res) for q, h in zip(w.plant.actuator_tuple(), self._home,
+                                                       strict=True)]
+        q_meas = tuple(h + c * res for h, c in zip(self._home, counts, strict=True))
+        return Status.OK, EncoderSample(q_meas, t, counts)  # type: ignore[arg-type]
 
 
 class SimTracker(Tracker):

@@ -150,6 +150,18 @@ class KamalOlMolk(RobotModel):
         l1, l3, l5, l7 = self.cable_lengths(x, params)
         return np.array([l1 + 2.0 * l3, l1 + 2.0 * l7, 2.0 * l5])
 
+    def actuator_function(self, params: ParameterSet):  # noqa: ANN201 - returns a closure
+        """A scalar closure (x, y) -> (q1, q2, q3) of :meth:`actuator_positions`."""
+        c = float(params.kin[0])
+        d = float(params.kin[1])
+        hypot = math.hypot
+
+        def ik(x: float, y: float) -> tuple[float, float, float]:
+            l1 = hypot(x, y - d)
+            return l1 + 2.0 * hypot(x - c, y - d), l1 + 2.0 * hypot(x, y), 2.0 * hypot(x - c, y)
+
+        return ik
+
     def accel_function(self, params: ParameterSet):  # noqa: ANN201 - returns a closure
         """A scalar closure (x, y, vx, vy, u1, u2, u3) -> (ax, ay) for the plant integrator."""
         c = float(params.kin[0])

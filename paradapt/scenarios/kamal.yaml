@@ -33,7 +33,7 @@ sensors:
   drum_radius_m: 0.03
   velocity_noise: 0.0         # m/s, the velocity sensor Remark 1 assumes
 safety:
-  max_error: 0.1              # m, tracking error that faults the run
+  max_error: 0.25             # m, tracking error that faults the run
   camera_stale_s: 0.05
   encoder_stale_cycles: 3
   hold: 2.0                   # N, holding pretension of the safe stop

@@ -1,0 +1,73 @@
+"""Options and helpers shared by ``run`` and ``compare``."""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import sys
+from pathlib import Path
+from typing import Any
+
+from paradapt.cli import ConfigError
+from paradapt.scenario import Scenario, ScenarioError, load_scenario
+
+
+def add_scenario_options(p: argparse.ArgumentParser, controller: bool = True) -> None:
+    p.add_argument("--robot", choices=["kamal", "diamond"], default=None,
+                   help="robot model (default: kamal, or the scenario file's)")
+    p.add_argument("--scenario", metavar="FILE", help="scenario YAML (default: the robot's shipped one)")
+    if controller:
+        p.add_argument("--controller", choices=["theorem1", "remark1", "nominal", "pd"])
+    p.add_argument("--gains", metavar="PRESET", help="gain preset: default | paper")
+    p.add_argument("--duration", type=float, metavar="S", help="experiment length, s")
+    p.add_argument("--seed", type=int, help="seed of every random stream")
+    p.add_argument("--backend", help="sim | can | serial (or an entry-point backend)")
+    p.add_argument("--tracker", choices=["ideal", "vision"], help="sim tracker")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override any scenario field (dotted keys, YAML values); repeatable")
+    p.add_argument("--out", metavar="DIR", help="output directory (default ./runs/<timestamp>)")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+
+
+def scenario_from_args(args: argparse.Namespace, **extra: Any) -> Scenario:
+    direct = {"controller": getattr(args, "controller", None), "gains": args.gains,
+              "duration_s": args.duration, "seed": args.seed, "backend": args.backend,
+              "tracker": args.tracker, **extra}
+    try:
+        return load_scenario(robot=args.robot, path=args.scenario, overrides=args.set, **direct)
+    except ScenarioError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def out_dir(args: argparse.Namespace, suffix: str = "") -> Path:
+    if args.out:
+        return Path(args.out)
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"{stamp}{suffix}"
+
+
+class Progress:
+    """A live status line on stderr: sim time, error, effort range."""
+
+    def __init__(self, duration_s: float, unit: str, quiet: bool, label: str = "") -> None:
+        self.duration_s = duration_s
+        self.k, self.u = (1e3, "mm") if unit == "m" else (57.29577951308232, "deg")
+        self.quiet = quiet
+        self.label = label
+        self.lo = float("inf")
+        self.hi = float("-inf")
+
+    def __call__(self, k: int, t: float, err: tuple, u: list) -> None:
+        if self.quiet:
+            return
+        self.lo = min(self.lo, *u)
+        self.hi = max(self.hi, *u)
+        e = ", ".join(f"{self.k * v:+7.2f}" for v in err)
+        sys.stderr.write(f"\r{self.label}t={t:6.2f}/{self.duration_s:.1f} s  e=[{e}] {self.u}  "
+                         f"u∈[{self.lo:.1f}, {self.hi:.1f}]   ")
+        sys.stderr.flush()
+
+    def done(self) -> None:
+        if not self.quiet:
+            sys.stderr.write("\n")
+            sys.stderr.flush()

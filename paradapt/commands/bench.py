@@ -1,0 +1,66 @@
+"""``paradapt bench``: run the benchmarks in ``benchmarks/`` and report their figures.
+
+Each module ``benchmarks/NAME.py`` with ``run(quick) -> dict`` contributes the
+section NAME (or, with ``TOP_LEVEL = True``, its keys at the top level). Figures are
+measurements on this machine, never pass/fail gates in tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pkgutil
+import platform
+import sys
+import time
+from importlib import import_module
+from pathlib import Path
+from typing import Any
+
+import benchmarks
+from paradapt.cli import EXIT_FAILED, EXIT_OK, ConfigError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="run the benchmarks and write their figures as JSON",
+                       description=__doc__)
+    p.add_argument("--json", metavar="FILE", help="write the report to FILE")
+    p.add_argument("--only", metavar="NAMES", help="comma-separated benchmark modules")
+    p.add_argument("--quick", action="store_true", help="fewer repetitions (smoke test)")
+    p.set_defaults(func=main)
+
+
+def available() -> list[str]:
+    return sorted(m.name for m in pkgutil.iter_modules(benchmarks.__path__)
+                  if not m.name.startswith("_"))
+
+
+def main(args: argparse.Namespace) -> int:
+    names = available()
+    if args.only:
+        wanted = [n.strip() for n in args.only.split(",") if n.strip()]
+        unknown = sorted(set(wanted) - set(names))
+        if unknown:
+            raise ConfigError(f"--only: unknown benchmark(s) {unknown}; available: {names}")
+        names = wanted
+    report: dict[str, Any] = {"machine": {"python": sys.version.split()[0],
+                                          "platform": platform.platform(),
+                                          "date": time.strftime("%Y-%m-%d %H:%M:%S")}}
+    status = EXIT_OK
+    for name in names:
+        mod = import_module(f"benchmarks.{name}")
+        print(f"bench {name} ...", file=sys.stderr, flush=True)
+        try:
+            res = mod.run(quick=args.quick)
+        except Exception as exc:  # a broken benchmark is reported, the others still run
+            res = {"error": f"{type(exc).__name__}: {exc}"}
+            status = EXIT_FAILED
+        if getattr(mod, "TOP_LEVEL", False) and "error" not in res:
+            report.update(res)
+        else:
+            report[name] = res
+    text = json.dumps(report, indent=2)
+    print(text)
+    if args.json:
+        Path(args.json).write_text(text + "\n")
+    return status

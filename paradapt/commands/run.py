@@ -1,0 +1,91 @@
+"""``paradapt run``: one experiment (default: Kamal-ol-molk, Theorem 1, sim backend, 20 s)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from paradapt.cli import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, ConfigError
+from paradapt.commands._common import Progress, add_scenario_options, out_dir, scenario_from_args
+from paradapt.scenario import ScenarioError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("run", help="run one experiment and write summary, log and plots",
+                       description=__doc__)
+    add_scenario_options(p)
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--interface", help="python-can interface for --backend can (e.g. virtual)")
+    p.add_argument("--channel", help="CAN channel for --backend can")
+    p.add_argument("--port", help="serial port or pyserial URL for --backend serial ('sim' "
+                   "starts the simulated firmware on a pseudo-terminal)")
+    p.add_argument("--config", metavar="FILE", help="hardware configuration YAML (deploy/)")
+    p.set_defaults(func=main)
+
+
+def backend_options(args: argparse.Namespace) -> dict[str, Any]:
+    opts = {}
+    for key in ("interface", "channel", "port", "config"):
+        val = getattr(args, key, None)
+        if val is not None:
+            opts[key] = val
+    return opts
+
+
+def execute(args: argparse.Namespace, label: str = "", **extra: Any) -> tuple[int, dict]:
+    """Run the scenario of ``args``; returns (exit status, summary)."""
+    from paradapt.experiment import build, run_built
+    from paradapt.plots import plot_run
+
+    scn = scenario_from_args(args, **extra)
+    out = out_dir(args, f"-{scn.robot}-{scn.controller}" if not args.out else "")
+    try:
+        b = build(scn)
+    except (ScenarioError, ValueError) as exc:
+        raise ConfigError(str(exc)) from None
+    rig = None
+    opts = backend_options(args)
+    if scn.backend != "sim" or scn.tracker != "ideal" or opts:
+        from paradapt.backends import open_for_scenario
+
+        try:
+            rig, clock = open_for_scenario(b, scn, opts)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+    else:
+        clock = None
+    prog = Progress(scn.duration_s, b.robot.task_unit, args.quiet, label)
+    summary = run_built(b, out, progress=prog, rig=rig, clock=clock)
+    prog.done()
+    if not getattr(args, "no_plots", False):
+        from hal.runlog import read_log
+
+        lim = (float(scn.effort["u_min"]), float(b.law.effort.limit_hi[0]))
+        plot_run(b.robot, read_log(out / "log.csv"), summary, out, lim)
+    status = EXIT_OK
+    if summary["faults"]:
+        status = EXIT_INTERRUPTED if any("Ctrl-C" in f for f in summary["faults"]) else EXIT_FAULT
+    return status, summary | {"_out": str(out)}
+
+
+def main(args: argparse.Namespace) -> int:
+    status, summary = execute(args)
+    out = summary.pop("_out")
+    k, u = (1e3, "mm") if summary["robot"] == "kamal" else (57.29577951308232, "deg")
+    fmt = lambda v: "[" + ", ".join(f"{k * x:.3f}" for x in v) + f"] {u}"  # noqa: E731
+    print(f"run: {summary['robot']} / {summary['controller']} / {summary['backend']}, "
+          f"{summary['duration_s']:g} s at {summary['rate_hz']:g} Hz, seed {summary['seed']}")
+    print(f"  steady-state RMS error {fmt(summary['steady_rms_error'])}, "
+          f"max {fmt(summary['steady_max_error'])} (last 5 s)")
+    print(f"  RMS {fmt(summary['rms_error'])}, peak {fmt(summary['max_error'])}")
+    print(f"  efforts [{min(summary['tension_min_n'], default=0):.2f}, "
+          f"{max(summary['tension_max_n'], default=0):.2f}], saturations {summary['saturations']}")
+    print(f"  estimates {json.dumps({a: round(b, 6) for a, b in summary['estimates'].items()})}"
+          f" (true {json.dumps(summary['true_parameters'])})")
+    print(f"  stability conditions: {summary['stability_conditions']['summary']}")
+    if summary["faults"]:
+        print("  FAULTS: " + "; ".join(summary["faults"]), file=sys.stderr)
+    print(f"  wall time {summary['wall_time_s']:.2f} s; outputs in {out}")
+    return status
