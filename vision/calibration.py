@@ -345,18 +345,24 @@ def calibrate_stereo(
     calib, per_view, mono, (rv, tv) = _calibrate_views(
         views, size, fix_k3=fix_k3, joint=joint_refine
     )
-    worst = per_view.max(axis=1)
-    med = float(np.median(worst))
-    mad = float(np.median(np.abs(worst - med))) * 1.4826
-    # relative test, with a floor so that uniformly excellent views are all kept
-    limit = max(med + outlier_factor * mad, 1.5 * med, min_outlier_px)
-    bad = [i for i, e in enumerate(worst) if e > limit]
-    if bad:
-        for i in bad:
-            dropped.append(
-                {"name": views[i].name, "reason": f"outlier: {worst[i]:.3f} px > {limit:.3f} px"}
-            )
-        views = [v for i, v in enumerate(views) if i not in set(bad)]
+    # Drop the single worst view while it is an outlier, then recalibrate: one bad view
+    # inflates the errors of the others, so dropping every view over the limit at once
+    # would throw good views away.
+    max_drops = len(views) // 3
+    while True:
+        worst = per_view.max(axis=1)
+        med = float(np.median(worst))
+        mad = float(np.median(np.abs(worst - med))) * 1.4826
+        # relative test, with a floor so that uniformly excellent views are all kept
+        limit = max(med + outlier_factor * mad, 1.5 * med, min_outlier_px)
+        i = int(np.argmax(worst))
+        if worst[i] <= limit or max_drops == 0:
+            break
+        max_drops -= 1
+        dropped.append(
+            {"name": views[i].name, "reason": f"outlier: {worst[i]:.3f} px > {limit:.3f} px"}
+        )
+        views = views[:i] + views[i + 1 :]
         need(len(views))
         calib, per_view, mono, (rv, tv) = _calibrate_views(
             views, size, fix_k3=fix_k3, joint=joint_refine
@@ -501,10 +507,9 @@ def load(
         raise CalibrationFileError(f"calibration file {p} does not exist")
     try:
         fs = cv2.FileStorage(str(p), cv2.FILE_STORAGE_READ)
-    except cv2.error as exc:
-        raise CalibrationFileError(
-            f"calibration file {p} is not FileStorage YAML: {exc.err}"
-        ) from exc
+    except (cv2.error, SystemError) as exc:
+        # OpenCV's parser raises cv2.error, or SystemError from the binding, on bad syntax
+        raise CalibrationFileError(f"calibration file {p} is not FileStorage YAML") from exc
     if not fs.isOpened():
         raise CalibrationFileError(f"calibration file {p} cannot be opened")
     try:
