@@ -209,12 +209,13 @@ def _half_angle(phi: float, gamma: float, alpha: float) -> tuple[float, float]:
             f"workspace: gamma must be in (0, pi) (0 < gamma < pi/2 for alpha = beta = pi/4)"
         )
     cos_a = (math.cos(BETA_RAD) - math.cos(gamma) * math.cos(alpha)) / (s_g * math.sin(alpha))
-    if not -1.0 <= cos_a <= 1.0:
+    if not -1.0 - 1e-12 <= cos_a <= 1.0 + 1e-12:  # rounding at the fold is not "no real A"
         raise ValueError(
             f"ARAS-Diamond pose [phi, gamma] = [{phi:.6g}, {gamma:.6g}] rad is outside the "
             f"workspace: no real A (cos A = {cos_a:.6g}, allowed [-1, 1]; "
             f"the workspace is 0 < gamma < pi/2 for alpha = beta = pi/4)"
         )
+    cos_a = min(1.0, max(-1.0, cos_a))
     sin_a = math.sqrt(1.0 - cos_a * cos_a)
     if sin_a < SINGULAR_TOL:
         raise ValueError(
@@ -522,7 +523,8 @@ class ArasDiamond(RobotModel):
         kin = _Kin(x, alpha, None)
         inertia, _ = _inertia_matrices(theta)
         bm = _to_link(kin.rot, kin.jw)  # B_i = R_iᵀ J_ωi
-        return np.einsum("kai,kab,kbj->ij", bm, inertia, bm)
+        mass = np.einsum("kai,kab,kbj->ij", bm, inertia, bm)
+        return 0.5 * (mass + mass.T)  # exactly symmetric, not just to rounding
 
     def coriolis_matrix(
         self, x: np.ndarray, xdot: np.ndarray, params: ParamLike = None
@@ -674,6 +676,7 @@ class ArasDiamond(RobotModel):
         pm = _to_link(kin.rot, kin.jw_dot)
         w = bm @ v
         mass = np.einsum("kai,kab,kbj->ij", bm, inertia, bm)
+        mass = 0.5 * (mass + mass.T)
         iw = np.einsum("kab,kb->ka", inertia, w)
         inner = np.einsum("kab,kb->ka", inertia, pm @ v) + _cross(w, iw)
         g_link = np.einsum("kai,a->ki", kin.rot, g)

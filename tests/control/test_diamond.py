@@ -1,0 +1,451 @@
+"""ARAS-Diamond model: kinematics, Jacobian regressor, dynamics, regressor, refusals."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from control.robots import get_robot
+from control.robots.base import ParameterSet
+from control.robots.diamond import (
+    DYN_NAMES,
+    PAPER_GAINS_REMARK1,
+    PERTURBATION_DYN,
+    PERTURBATION_KIN,
+    TRAJECTORY_48,
+    ArasDiamond,
+    _Kin,
+    inverse_dynamics,
+    rigid_parameters,
+)
+
+MASSES = (0.1170118419, 0.1121923268, 0.1555782254, 0.1453301931)
+
+
+@pytest.fixture(scope="module")
+def robot() -> ArasDiamond:
+    return ArasDiamond()
+
+
+@pytest.fixture(scope="module")
+def true_p(robot: ArasDiamond) -> ParameterSet:
+    return robot.true_parameters()
+
+
+def no_friction(p: ParameterSet) -> ParameterSet:
+    return ParameterSet(kin=p.kin, dyn=np.concatenate((p.dyn[:36], [0.0, 0.0])))
+
+
+def workspace_samples(n: int, seed: int) -> np.ndarray:
+    """Poses spread over the whole workspace 0 < γ < π/2 (kept 0.05 rad off its edges)."""
+    rng = np.random.default_rng(seed)
+    return np.column_stack((rng.uniform(-math.pi, math.pi, n), rng.uniform(0.05, 1.52, n)))
+
+
+def trajectory_48(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    off = np.array(TRAJECTORY_48["offset_rad"])
+    amp = np.array(TRAJECTORY_48["amplitude_rad"])
+    w = np.array(TRAJECTORY_48["omega_rad_s"])
+    return off + amp * np.sin(w * t), amp * w * np.cos(w * t), -amp * w**2 * np.sin(w * t)
+
+
+# --------------------------------------------------------------------------- contract
+
+
+def test_registry_builds_the_model_with_the_contract_attributes() -> None:
+    robot = get_robot("diamond")
+    assert isinstance(robot, ArasDiamond)
+    assert (robot.name, robot.n, robot.m) == ("diamond", 2, 2)
+    assert robot.task_axes == ("phi", "gamma")
+    assert (robot.task_unit, robot.actuator_kind) == ("rad", "revolute")
+    assert robot.kin_names == ("cot_alpha",)
+    assert len(robot.dyn_names) == 38 == len(set(robot.dyn_names))
+    assert robot.dyn_names[:9] == (
+        "m1rho1_x", "m1rho1_y", "m1rho1_z",
+        "I1_xx", "I1_xy", "I1_xz", "I1_yy", "I1_yz", "I1_zz",
+    )  # fmt: skip
+    assert robot.dyn_names[-2:] == ("fv_phi", "fv_gamma")
+    np.testing.assert_array_equal(robot.effort_max, [2.0, 2.0])
+    np.testing.assert_array_equal(robot.effort_min, [-2.0, -2.0])
+    for p in (robot.nominal_parameters(), robot.true_parameters()):
+        assert p.kin.shape == (1,) and p.dyn.shape == (38,)
+        np.testing.assert_allclose(p.kin, [1.0])
+        np.testing.assert_array_equal(p.dyn[36:], [0.034, 0.008])
+
+
+def test_paper_constants() -> None:
+    assert PAPER_GAINS_REMARK1 == {"K": 4.0, "Pi": 8.0, "Gamma": 1.0, "gamma_k": 3.0}
+    assert (PERTURBATION_KIN, PERTURBATION_DYN) == (0.10, 0.20)
+    np.testing.assert_allclose(TRAJECTORY_48["offset_rad"], [math.pi / 2, math.pi / 3])
+    np.testing.assert_allclose(TRAJECTORY_48["amplitude_rad"], [math.pi / 9, math.pi / 9])
+
+
+def test_published_set_from_masses_offsets_and_com_inertias() -> None:
+    p = rigid_parameters("published").reshape(4, 9)
+    # link 1: h = m L [sin t, 0, cos t]; Izz about the RCM = Izz_c + m L² sin² t
+    m1, ell, t = MASSES[0], 0.252, math.radians(22.9518)
+    np.testing.assert_allclose(p[0, :3], m1 * ell * np.array([math.sin(t), 0.0, math.cos(t)]))
+    np.testing.assert_allclose(p[0, 8], 1.7161749378e-5 + m1 * (ell * math.sin(t)) ** 2)
+    np.testing.assert_allclose(p[0, 3], 6.4413629155e-4 + m1 * (ell * math.cos(t)) ** 2)
+    np.testing.assert_allclose(p[0, 5], -m1 * ell**2 * math.sin(t) * math.cos(t))  # Ixz
+    np.testing.assert_allclose(p[:, [1, 4, 7]], 0.0, atol=1e-20)  # y-symmetric links
+
+
+def test_table2_set_corrects_the_izz_typo() -> None:
+    p = rigid_parameters("table2").reshape(4, 9)
+    np.testing.assert_allclose(p[:, :3], [[0.011, 0, 0.027], [0.009, 0, 0.023],
+                                          [0.016, 0, 0.039], [0.011, 0, 0.027]])  # fmt: skip
+    # CoM Izz 1.716e-5 (printed 1.716e-4) and 2.348e-5 (printed 2.348e-4) + h_x²/m
+    np.testing.assert_allclose(p[0, 8], 1.716e-5 + 0.011**2 / MASSES[0])
+    np.testing.assert_allclose(p[3, 8], 2.348e-5 + 0.011**2 / MASSES[3])
+    # Table II truncates the first moments (0.0098 -> 0.009): within 20 % of the published set
+    pub = rigid_parameters("published").reshape(4, 9)
+    np.testing.assert_allclose(p[:, [0, 2, 3, 6, 8]], pub[:, [0, 2, 3, 6, 8]], rtol=0.2)
+    with pytest.raises(ValueError, match="unknown ARAS-Diamond parameter set 'paper'"):
+        rigid_parameters("paper")
+
+
+# --------------------------------------------------------------------------- kinematics
+
+
+def test_inverse_kinematics_closes_the_loop_and_forward_kinematics_inverts_it(
+    robot: ArasDiamond, true_p: ParameterSet
+) -> None:
+    al = be = math.pi / 4
+    for x in workspace_samples(50, seed=1):
+        q = robot.actuator_positions(x, true_p)
+        d = np.array([math.sin(x[1]) * math.cos(x[0]), math.sin(x[1]) * math.sin(x[0]),
+                      math.cos(x[1])])  # fmt: skip
+        for th in q:
+            u = np.array([math.sin(al) * math.cos(th), math.sin(al) * math.sin(th), math.cos(al)])
+            assert u @ d == pytest.approx(math.cos(be), abs=1e-13)
+        assert q[0] > q[1]  # A > 0 branch
+        np.testing.assert_allclose(robot.forward_kinematics(q), x, atol=1e-9)
+
+
+def test_jt_terms_equal_the_finite_difference_jacobian_of_the_inverse_kinematics(
+    robot: ArasDiamond, true_p: ParameterSet
+) -> None:
+    h = 1e-6
+    for x in workspace_samples(40, seed=2):
+        q = robot.actuator_positions(x, true_p)
+        cols = [
+            (
+                robot.actuator_positions(x + h * e, true_p)
+                - robot.actuator_positions(x - h * e, true_p)
+            )
+            / (2 * h)
+            for e in np.eye(2)
+        ]
+        jac_fd = np.column_stack(cols)  # ∂q/∂x
+        y0, yk = robot.jt_terms(x, q)
+        assert y0.shape == (2, 2) and yk.shape == (1, 2, 2)
+        np.testing.assert_allclose(robot.jacobian_t(x, q, true_p.kin), jac_fd.T, atol=1e-7)
+        # the paper's printed (44) has the opposite sign in its second row
+        a_hat = 0.5 * (q[0] - q[1])
+        xi = (1.0 - math.cos(a_hat) / math.tan(x[1])) / math.sin(a_hat)
+        np.testing.assert_allclose(jac_fd.T[1], [-xi, xi], atol=1e-7)
+
+
+def test_jt_terms_are_affine_in_cot_alpha_with_measured_q(robot: ArasDiamond) -> None:
+    x, q = np.array([0.4, 0.9]), np.array([1.3, -0.2])  # q need not match x: it is measured
+    a_hat = 0.75
+    y0, yk = robot.jt_terms(x, q)
+    k = math.cos(a_hat) / math.tan(0.9) / math.sin(a_hat)
+    np.testing.assert_allclose(y0, [[1, 1], [k, -k]])
+    np.testing.assert_allclose(yk[0], [[0, 0], [-1 / math.sin(a_hat), 1 / math.sin(a_hat)]])
+
+
+def test_angular_velocity_jacobians_match_the_rotating_link_frames() -> None:
+    """Ṙ_i R_iᵀ = (J_ωi ẋ)× and dJ_ωi/dt by finite differences along a motion."""
+    h = 1e-6
+    rng = np.random.default_rng(3)
+    for x in workspace_samples(10, seed=3):
+        v = rng.normal(size=2)
+        k, kp, km = (
+            _Kin(x, math.pi / 4, v),
+            _Kin(x + h * v, math.pi / 4, None),
+            _Kin(x - h * v, math.pi / 4, None),
+        )
+        for i in range(4):
+            np.testing.assert_allclose(k.rot[i] @ k.rot[i].T, np.eye(3), atol=1e-14)
+            w_skew = (kp.rot[i] - km.rot[i]) / (2 * h) @ k.rot[i].T
+            w = np.array([w_skew[2, 1], w_skew[0, 2], w_skew[1, 0]])
+            np.testing.assert_allclose(w_skew + w_skew.T, 0.0, atol=1e-7)
+            np.testing.assert_allclose(w, k.jw[i] @ v, atol=1e-7)
+            np.testing.assert_allclose((kp.jw[i] - km.jw[i]) / (2 * h), k.jw_dot[i], atol=1e-6)
+
+
+# --------------------------------------------------------------------------- dynamics
+
+
+@pytest.mark.parametrize("name", ["published", "table2"])
+def test_mass_matrix_symmetric_positive_definite_over_the_workspace(
+    robot: ArasDiamond, name: str
+) -> None:
+    for x in workspace_samples(300, seed=4):
+        mass = robot.mass_matrix(x, name)
+        np.testing.assert_array_equal(mass, mass.T)
+        assert np.linalg.eigvalsh(mass)[0] > 1e-3  # kg·m²; the sampled minimum is ≈ 7e-3
+
+
+def test_mdot_minus_2c_is_skew_symmetric(robot: ArasDiamond, true_p: ParameterSet) -> None:
+    h = 1e-6
+    rng = np.random.default_rng(5)
+    for x in workspace_samples(40, seed=5):
+        v = rng.normal(size=2)
+        mdot = (robot.mass_matrix(x + h * v, true_p) - robot.mass_matrix(x - h * v, true_p)) / (
+            2 * h
+        )
+        c = robot.coriolis_matrix(x, v, true_p)
+        s = mdot - 2 * c
+        scale = max(np.abs(c).max(), np.abs(mdot).max())
+        assert np.abs(s + s.T).max() < 1e-6 * scale
+        # and C is not trivially symmetric-free: Ṁ − 2C is not zero
+        assert np.abs(s).max() > 1e-3 * scale
+
+
+def test_gravity_is_the_gradient_of_the_potential(robot: ArasDiamond, true_p: ParameterSet) -> None:
+    h = 1e-6
+    for x in workspace_samples(20, seed=6):
+        grad = [
+            (robot.potential_energy(x + h * e, true_p) - robot.potential_energy(x - h * e, true_p))
+            / (2 * h)
+            for e in np.eye(2)
+        ]
+        np.testing.assert_allclose(robot.gravity_vector(x, true_p), grad, atol=1e-8)
+
+
+def _free_motion_energy(robot: ArasDiamond, y0: np.ndarray, t_end: float) -> np.ndarray:
+    p = no_friction(robot.true_parameters())
+
+    def rhs(_t: float, y: np.ndarray) -> np.ndarray:
+        return np.concatenate((y[2:], robot.forward_dynamics(y[:2], y[2:], np.zeros(2), p)))
+
+    sol = solve_ivp(rhs, (0.0, t_end), y0, method="DOP853", rtol=1e-12, atol=1e-12,
+                    t_eval=np.linspace(0.0, t_end, 51))  # fmt: skip
+    assert sol.success
+    return np.array(
+        [[robot.kinetic_energy(y[:2], y[2:], p), robot.potential_energy(y[:2], p)] for y in sol.y.T]
+    )
+
+
+def test_energy_is_conserved_over_1s_of_free_motion() -> None:
+    """Zero torque, no friction: T + U constant to 1e-6 relative while T changes 400-fold.
+
+    g is reduced to 1 m/s²: at 9.81 m/s² the robot has no equilibrium inside its
+    workspace and every free motion reaches the folded pose γ = π/2 well within 1 s.
+    """
+    robot = ArasDiamond(gravity=[0.0, -1.0, 0.0])
+    e = _free_motion_energy(robot, np.array([0.776, 1.021, 0.678, 0.835]), 1.0)
+    total = e.sum(axis=1)
+    assert np.ptp(total) < 1e-6 * np.abs(total).max()
+    assert e[:, 0].max() > 100 * e[:, 0].min()  # energy really moves between T and U
+
+
+def test_energy_is_conserved_in_free_motion_at_full_gravity_and_without_gravity() -> None:
+    e = _free_motion_energy(ArasDiamond(), np.array([0.776, 1.021, 0.678, 0.835]), 0.15)
+    total = e.sum(axis=1)
+    assert np.ptp(total) < 1e-6 * np.abs(total).max()
+    assert np.ptp(e[:, 0]) > 0.5 * e[:, 0].max()
+    e = _free_motion_energy(
+        ArasDiamond(gravity=[0, 0, 0]), np.array([-1.18, 0.74, 1.97, -0.18]), 1.0
+    )
+    np.testing.assert_array_equal(e[:, 1], 0.0)
+    assert np.ptp(e[:, 0]) < 1e-6 * e[0, 0]
+
+
+def test_regressor_times_parameters_equals_the_dynamics(
+    robot: ArasDiamond, true_p: ParameterSet
+) -> None:
+    rng = np.random.default_rng(7)
+    nominal = robot.nominal_parameters()
+    for x in workspace_samples(50, seed=7):
+        v, xi1, xi2 = rng.normal(size=(3, 2))
+        y = robot.dyn_regressor(x, v, xi1, xi2)
+        assert y.shape == (2, 38)
+        for p in (true_p, nominal):
+            lhs = (
+                robot.mass_matrix(x, p) @ xi1
+                + robot.coriolis_matrix(x, v, p) @ xi2
+                + robot.gravity_vector(x, p)
+                + p.dyn[36:] * v
+            )
+            np.testing.assert_allclose(y @ p.dyn, lhs, rtol=0, atol=1e-10)
+
+
+def test_inverse_then_forward_dynamics_returns_the_acceleration(
+    robot: ArasDiamond, true_p: ParameterSet
+) -> None:
+    rng = np.random.default_rng(8)
+    p0 = no_friction(true_p)
+    for x in workspace_samples(40, seed=8):
+        v, acc = rng.normal(size=(2, 2))
+        tau = inverse_dynamics(x, v, acc, params="published")
+        np.testing.assert_allclose(robot.forward_dynamics(x, v, tau, p0), acc, atol=1e-9)
+        # with friction, the plant needs J⁻ᵀ F_v ẋ more torque for the same acceleration
+        jt = robot.jacobian_t(x, robot.actuator_positions(x, true_p), true_p.kin)
+        tau_f = tau + np.linalg.solve(jt, true_p.dyn[36:] * v)
+        np.testing.assert_allclose(robot.forward_dynamics(x, v, tau_f, true_p), acc, atol=1e-9)
+
+
+def test_perturbed_parameters_change_the_plant(robot: ArasDiamond, true_p: ParameterSet) -> None:
+    x, v, u = np.array([1.7, 1.0]), np.array([0.3, -0.5]), np.array([0.05, -0.02])
+    # 20 % more inertia, same first moments: gravity no longer scales with M
+    scale = np.ones(38)
+    scale[:36].reshape(4, 9)[:, 3:] = 1.2
+    heavier = ParameterSet(kin=true_p.kin, dyn=true_p.dyn * scale)
+    a_true = robot.forward_dynamics(x, v, u, true_p)
+    a_heavy = robot.forward_dynamics(x, v, u, heavier)
+    assert np.abs(a_true - a_heavy).max() > 0.05 * np.abs(a_true).max()
+
+
+# --------------------------------------------------------------------------- inverse_dynamics
+
+
+def test_inverse_dynamics_parameter_sets_vector_and_gravity() -> None:
+    x, v, acc = np.array([1.6, 0.9]), np.array([0.2, -0.4]), np.array([0.5, 0.3])
+    tau_t2 = inverse_dynamics(x, v, acc)
+    np.testing.assert_array_equal(tau_t2, inverse_dynamics(x, v, acc, params="table2"))
+    tau_pub = inverse_dynamics(x, v, acc, params="published")
+    np.testing.assert_array_equal(
+        tau_pub, inverse_dynamics(x, v, acc, params=list(rigid_parameters("published")))
+    )
+    assert tau_pub.shape == (2,) and np.all(np.isfinite(tau_pub))
+    assert 0.0 < np.abs(tau_t2 - tau_pub).max() < 0.2 * np.abs(tau_pub).max()
+    # static torques scale with g; no gravity and no motion: no torque
+    zero = np.zeros(2)
+    g981 = inverse_dynamics(x, zero, zero, params="published")
+    g10 = inverse_dynamics(x, zero, zero, params="published", gravity=[0.0, -10.0, 0.0])
+    np.testing.assert_allclose(g10, g981 * 10.0 / 9.81, rtol=1e-12)
+    np.testing.assert_array_equal(inverse_dynamics(x, zero, zero, gravity=[0, 0, 0]), zero)
+    # gravity along the base axis z: the proximal links' centres of mass keep their
+    # height, the distal links' do not, so a torque remains
+    gz = inverse_dynamics(x, zero, zero, gravity=[0.0, 0.0, -9.81])
+    assert np.abs(gz).max() > 1e-4
+    # the static torque balances the model's gravity vector
+    robot = ArasDiamond()
+    jt = robot.jacobian_t(x, robot.actuator_positions(x, robot.true_parameters()), [1.0])
+    np.testing.assert_allclose(jt @ g981, robot.gravity_vector(x, "published"), atol=1e-14)
+
+
+def test_inverse_dynamics_refuses_wrong_length_and_names() -> None:
+    x, z = np.array([1.6, 0.9]), np.zeros(2)
+    with pytest.raises(ValueError, match="length 36"):
+        inverse_dynamics(x, z, z, params=np.zeros(35))
+    with pytest.raises(ValueError, match=r"length 36.*got shape \(38,\)"):
+        inverse_dynamics(x, z, z, params=np.zeros(38))
+    with pytest.raises(ValueError, match="unknown ARAS-Diamond parameter set"):
+        inverse_dynamics(x, z, z, params="tableII")
+    with pytest.raises(ValueError, match="gravity must be a finite base-frame 3-vector"):
+        inverse_dynamics(x, z, z, gravity=[0.0, -9.81])
+    with pytest.raises(ValueError, match="xddot must have shape"):
+        inverse_dynamics(x, z, np.zeros(3))
+
+
+def test_model_refuses_wrong_length_parameter_sets(robot: ArasDiamond) -> None:
+    x, z = np.array([1.6, 0.9]), np.zeros(2)
+    bad = ParameterSet(kin=np.array([1.0]), dyn=np.zeros(36))
+    with pytest.raises(ValueError, match="length 38"):
+        robot.forward_dynamics(x, z, z, bad)
+    with pytest.raises(ValueError, match=r"cot alpha > 0"):
+        robot.actuator_positions(x, ParameterSet(kin=np.array([1.0, 2.0]), dyn=np.zeros(38)))
+
+
+# --------------------------------------------------------------------------- refusals
+
+BAD_POSES = [
+    (np.array([0.3, 0.0]), "pole"),
+    (np.array([0.3, math.pi]), "pole"),
+    (np.array([0.3, 2.0]), "no real A"),  # beyond γ = π/2
+    (np.array([0.3, math.pi / 2]), "singular: sin A"),  # proximal links folded
+    (np.array([0.3, -0.5]), "gamma must be in"),
+    (np.array([np.nan, 1.0]), "not finite"),
+]
+
+
+@pytest.mark.parametrize(("x", "why"), BAD_POSES)
+def test_poses_outside_the_workspace_are_refused_never_nan(
+    robot: ArasDiamond, true_p: ParameterSet, x: np.ndarray, why: str
+) -> None:
+    assert robot.workspace_ok(x) is False
+    z = np.zeros(2)
+    calls = [
+        lambda: robot.actuator_positions(x, true_p),
+        lambda: inverse_dynamics(x, z, z),
+        lambda: robot.forward_dynamics(x, z, z, true_p),
+        lambda: robot.dyn_regressor(x, z, z, z),
+        lambda: robot.mass_matrix(x),
+    ]
+    for call in calls:
+        with pytest.raises(ValueError, match=why) as err:
+            call()
+        if not np.isnan(x).any():
+            assert f"{x[1]:.6g}" in str(err.value)  # the message names the pose
+
+
+def test_workspace_ok_inside_and_next_to_the_fold(robot: ArasDiamond) -> None:
+    assert robot.workspace_ok(np.array([math.pi / 2, math.pi / 3]))
+    assert robot.workspace_ok(np.array([0.0, math.pi / 2 - 1e-3]))
+    assert not robot.workspace_ok(np.array([0.0, math.pi / 2 + 1e-3]))
+    assert not robot.workspace_ok(np.array([0.0, 1.0, 2.0]))
+
+
+def test_jt_terms_refuse_singular_measurements(robot: ArasDiamond) -> None:
+    with pytest.raises(ValueError, match=r"singular: sin A"):
+        robot.jt_terms(np.array([0.3, 1.0]), np.array([0.7, 0.7]))
+    with pytest.raises(ValueError, match="pole"):
+        robot.jt_terms(np.array([0.3, 0.0]), np.array([1.0, 0.0]))
+    with pytest.raises(ValueError, match="not finite"):
+        robot.jt_terms(np.array([0.3, np.inf]), np.array([1.0, 0.0]))
+    with pytest.raises(ValueError, match="joint angles q"):
+        robot.jt_terms(np.array([0.3, 1.0]), np.array([1.0, np.nan]))
+
+
+# --------------------------------------------------------------------------- limits, bounds
+
+
+def test_effort_limits_cover_trajectory_48(robot: ArasDiamond, true_p: ParameterSet) -> None:
+    """With the true set and friction, (48) needs ≈ 0.55 N·m: the ±2 N·m limit is 3.6× that."""
+    peak = 0.0
+    for t in np.linspace(0.0, 2 * math.pi, 400):
+        x, v, acc = trajectory_48(t)
+        jt = robot.jacobian_t(x, robot.actuator_positions(x, true_p), true_p.kin)
+        force = jt @ inverse_dynamics(x, v, acc, params="published") + true_p.dyn[36:] * v
+        peak = max(peak, np.abs(np.linalg.solve(jt, force)).max())
+    assert 0.4 < peak < robot.effort_max[0] / 3
+
+
+def test_bounds_enclose_sampled_values(robot: ArasDiamond, true_p: ParameterSet) -> None:
+    b = robot.bounds(true_p)
+    assert 0.0 < b["lambda_min_M"] < b["lambda_max_M"]
+    assert b["kappa_c"] > 0.0
+    lo = np.array([b["phi_range_rad"][0], b["gamma_range_rad"][0]])
+    hi = np.array([b["phi_range_rad"][1], b["gamma_range_rad"][1]])
+    np.testing.assert_allclose(lo, [math.pi / 2 - math.pi / 9 - math.radians(5),
+                                    math.pi / 3 - math.pi / 9 - math.radians(5)])  # fmt: skip
+    rng = np.random.default_rng(9)
+    worst = 0.0
+    for _ in range(200):
+        x = rng.uniform(lo, hi)
+        ev = np.linalg.eigvalsh(robot.mass_matrix(x, true_p))
+        assert ev[0] >= 0.99 * b["lambda_min_M"] and ev[1] <= 1.01 * b["lambda_max_M"]
+        v, y = rng.normal(size=(2, 2))
+        ratio = np.linalg.norm(robot.coriolis_matrix(x, v, true_p) @ y) / (
+            np.linalg.norm(v) * np.linalg.norm(y)
+        )
+        worst = max(worst, ratio)
+    assert worst <= 1.02 * b["kappa_c"]
+    assert worst > 0.2 * b["kappa_c"]  # the bound is not vacuous
+    with pytest.raises(ValueError, match="margin_rad"):
+        robot.bounds(true_p, margin_rad=-0.1)
+
+
+def test_dyn_names_order_matches_46_47() -> None:
+    assert DYN_NAMES[9:18] == (
+        "m2rho2_x", "m2rho2_y", "m2rho2_z",
+        "I2_xx", "I2_xy", "I2_xz", "I2_yy", "I2_yz", "I2_zz",
+    )  # fmt: skip
