@@ -137,7 +137,9 @@ class StereoTracker:
         p = self.calibration.to_task(p_cam)[0]
         if gap[0] > self.max_ray_gap_m or abs(p[2]) > self.max_plane_offset_m:
             return self._fail(t_capture, mode, seq, uvl, uvr, float(gap[0]))
-        if self._last is not None and t_capture > self._last[0]:
+        # velocity only from two consecutive tracked pairs: after a full-frame search the
+        # displacement may be a jump, not motion
+        if mode == "track" and self._last is not None and t_capture > self._last[0]:
             dt = t_capture - self._last[0]
             self._vel = ((uvl - self._last[1]) / dt, (uvr - self._last[2]) / dt)
         else:
