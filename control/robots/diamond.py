@@ -79,6 +79,9 @@ PERTURBATION_DYN = 0.20
 #: figure for a small geared servo.
 TORQUE_LIMIT_NM = 2.0
 
+#: margin around the region of trajectory (48) over which the model bounds are sampled, rad
+BOUNDS_MARGIN_RAD = math.radians(5.0)
+
 #: Table II viscous friction in task space [φ, γ], N·m·s/rad
 FRICTION_TABLE2 = (0.034, 0.008)
 
@@ -622,7 +625,7 @@ class ArasDiamond(RobotModel):
         det = m00 * m11 - m01 * m01  # M is symmetric positive definite: det > 0
         return np.array([(m11 * r0 - m01 * r1) / det, (m00 * r1 - m01 * r0) / det])
 
-    def bounds(self, params: ParamLike = None, margin_rad: float = math.radians(5.0)) -> dict:
+    def bounds(self, params: ParamLike = None, margin_rad: float = BOUNDS_MARGIN_RAD) -> dict:
         """λ_min, λ_max of M and κ_c with ‖C(x, ẋ) y‖ ≤ κ_c ‖ẋ‖ ‖y‖ over trajectory (48).
 
         Sampled, not proven: a 21 × 21 grid of the box of (48) widened by ``margin_rad``
@@ -634,14 +637,10 @@ class ArasDiamond(RobotModel):
             dict with lambda_min_M, lambda_max_M (kg·m²), kappa_c (kg·m²), and the grid
             description (phi_range_rad, gamma_range_rad, grid, directions).
         Raises:
-            ValueError: the widened box leaves the workspace.
+            ValueError: margin_rad outside [0, 0.15] rad (the widened box would reach
+                the fold at γ = π/2).
         """
-        if not 0.0 <= margin_rad < math.pi / 2:
-            raise ValueError(f"margin_rad = {margin_rad} must be in [0, pi/2)")
-        off = TRAJECTORY_48["offset_rad"]
-        amp = TRAJECTORY_48["amplitude_rad"]
-        phis = np.linspace(off[0] - amp[0] - margin_rad, off[0] + amp[0] + margin_rad, 21)
-        gams = np.linspace(off[1] - amp[1] - margin_rad, off[1] + amp[1] + margin_rad, 21)
+        phis, gams = _bounds_grid(margin_rad, 21)
         angles = np.linspace(0.0, math.pi, 72, endpoint=False)  # ±ẋ give the same norm
         dirs = np.stack((np.cos(angles), np.sin(angles)), axis=-1)
         lam_min, lam_max, kappa = math.inf, 0.0, 0.0
@@ -662,6 +661,79 @@ class ArasDiamond(RobotModel):
             "gamma_range_rad": [float(gams[0]), float(gams[-1])],
             "grid": [len(phis), len(gams)],
             "directions": len(angles),
+        }
+
+    def model_bounds(self, dyn_lo: np.ndarray, dyn_hi: np.ndarray) -> dict[str, float]:
+        """λ_min/λ_max of M, κ_c and the friction range over a box of θ_m, for the checker.
+
+        M and C are linear in the 24 inertia parameters, so for a fixed pose and fixed
+        unit vectors the extreme over the box is reached coordinate by coordinate:
+        ``λ_min = min_x min_y Σ_j min(lo_j yᵀM_j y, hi_j yᵀM_j y)`` (likewise λ_max), and
+        ``κ_c = max_x max_{v,y,z} Σ_j max(lo_j zᵀC_j(v) y, hi_j zᵀC_j(v) y)``, with the
+        unit vectors sampled (36 angles for M, 24 each for v, y, z) on an 11 × 11 grid
+        of the region of trajectory (48) widened by 5° (see :meth:`bounds`). Sampled, so
+        a slight under-estimate of the true extremes; exact for the sampled points.
+        About 1 s.
+
+        Args:
+            dyn_lo, dyn_hi: lower and upper corners of the θ_m box, shape (38,).
+        Returns:
+            dict lambda_min_M, lambda_max_M (kg·m²), kappa_c (kg·m²), fv_min, fv_max
+            (N·m·s/rad).
+        Raises:
+            ValueError: wrong shapes, non-finite values or dyn_lo > dyn_hi.
+        """
+        lo = np.asarray(dyn_lo, dtype=float)
+        hi = np.asarray(dyn_hi, dtype=float)
+        if lo.shape != (len(DYN_NAMES),) or hi.shape != (len(DYN_NAMES),):
+            raise ValueError(
+                f"dyn_lo and dyn_hi must have length {len(DYN_NAMES)}; "
+                f"got shapes {lo.shape}, {hi.shape}"
+            )
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))) or np.any(lo > hi):
+            bad = [DYN_NAMES[i] for i in np.flatnonzero(~(lo <= hi))]
+            raise ValueError(f"dyn_lo must be finite and <= dyn_hi; violated for {bad}")
+        cols = np.array([9 * k + j for k in range(4) for j in range(3, 9)])  # inertia columns
+        lo_i, hi_i = lo[cols], hi[cols]
+        ang = np.linspace(0.0, math.pi, 36, endpoint=False)
+        units = np.stack((np.cos(ang), np.sin(ang)), axis=-1)  # (36, 2)
+        ang_c = np.linspace(0.0, 2 * math.pi, 24, endpoint=False)  # v, y, z for κ_c
+        units_c = np.stack((np.cos(ang_c), np.sin(ang_c)), axis=-1)
+        z2 = np.zeros(2)
+        eye = np.eye(2)
+        lam_min, lam_max, kappa = math.inf, -math.inf, 0.0
+        phis, gams = _bounds_grid(BOUNDS_MARGIN_RAD, 11)
+        for phi in phis:
+            for gam in gams:
+                x = np.array([phi, gam])
+                # M_j[:, k] = column j of Y_m(x, 0, e_k, 0); C_j(e_m)[:, k] from ξ2 = e_k
+                mj = np.stack(
+                    [self.dyn_regressor(x, z2, eye[k], z2)[:, cols] for k in range(2)], axis=1
+                )  # (2 rows, 2 k, 24)
+                quad = np.einsum("ya,akj,yk->yj", units, mj, units)  # yᵀ M_j y, (36, 24)
+                lam_min = min(lam_min, float(np.min(np.minimum(lo_i * quad, hi_i * quad).sum(1))))
+                lam_max = max(lam_max, float(np.max(np.maximum(lo_i * quad, hi_i * quad).sum(1))))
+                cj = np.stack(
+                    [
+                        np.stack(
+                            [self.dyn_regressor(x, eye[m], z2, eye[k])[:, cols] for k in range(2)],
+                            axis=1,
+                        )
+                        for m in range(2)
+                    ]
+                )  # (2 m, 2 rows, 2 k, 24)
+                # zᵀ C_j(v) y over every (v, z, y) triple of sampled unit vectors
+                cv = np.tensordot(units_c, cj, axes=(1, 0))  # (v, rows a, k, j)
+                cvz = np.einsum("za,vakj->vzkj", units_c, cv)
+                tri = np.einsum("yk,vzkj->vzyj", units_c, cvz)
+                best = np.maximum(lo_i * tri, hi_i * tri).sum(-1)
+                kappa = max(kappa, float(np.max(np.abs(best))))
+        return {
+            "lambda_min_M": lam_min,
+            "lambda_max_M": lam_max,
+            "kappa_c": kappa,
+            "fv_min": float(np.min(lo[36:])),
+            "fv_max": float(np.max(hi[36:])),
         }
 
     # --- helpers ----------------------------------------------------------------------
@@ -712,6 +784,20 @@ class ArasDiamond(RobotModel):
 
 
 ParamLike = ParameterSet | str | np.ndarray | Sequence[float] | None
+
+
+def _bounds_grid(margin_rad: float, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """φ and γ samples (rad) over the box of trajectory (48) widened by ``margin_rad``."""
+    if not 0.0 <= margin_rad <= 0.15:
+        raise ValueError(
+            f"margin_rad = {margin_rad} rad must be in [0, 0.15] (the region of (48) ends "
+            f"at gamma = 4 pi/9; 0.15 rad more stays 0.02 rad short of the fold at pi/2)"
+        )
+    off = TRAJECTORY_48["offset_rad"]
+    amp = TRAJECTORY_48["amplitude_rad"]
+    phis = np.linspace(off[0] - amp[0] - margin_rad, off[0] + amp[0] + margin_rad, count)
+    gams = np.linspace(off[1] - amp[1] - margin_rad, off[1] + amp[1] + margin_rad, count)
+    return phis, gams
 
 
 def _alpha_of(params: ParameterSet) -> float:

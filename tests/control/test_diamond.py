@@ -442,6 +442,38 @@ def test_bounds_enclose_sampled_values(robot: ArasDiamond, true_p: ParameterSet)
     assert worst > 0.2 * b["kappa_c"]  # the bound is not vacuous
     with pytest.raises(ValueError, match="margin_rad"):
         robot.bounds(true_p, margin_rad=-0.1)
+    with pytest.raises(ValueError, match="margin_rad"):
+        robot.bounds(true_p, margin_rad=0.2)
+
+
+def test_model_bounds_over_a_parameter_box(robot: ArasDiamond, true_p: ParameterSet) -> None:
+    """Point box: the same figures as bounds(); 20 % box: encloses sampled members."""
+    point = robot.model_bounds(true_p.dyn, true_p.dyn)
+    ref = robot.bounds(true_p)
+    for key in ("lambda_min_M", "lambda_max_M", "kappa_c"):
+        assert point[key] == pytest.approx(ref[key], rel=0.01)
+    assert (point["fv_min"], point["fv_max"]) == (0.008, 0.034)
+    lo = np.minimum(0.8 * true_p.dyn, 1.2 * true_p.dyn)
+    hi = np.maximum(0.8 * true_p.dyn, 1.2 * true_p.dyn)
+    box = robot.model_bounds(lo, hi)
+    assert 0.0 < box["lambda_min_M"] < point["lambda_min_M"]
+    assert box["lambda_max_M"] > point["lambda_max_M"]
+    assert box["kappa_c"] > point["kappa_c"]
+    rng = np.random.default_rng(10)
+    x_lo = np.array([ref["phi_range_rad"][0], ref["gamma_range_rad"][0]])
+    x_hi = np.array([ref["phi_range_rad"][1], ref["gamma_range_rad"][1]])
+    for _ in range(100):
+        p = ParameterSet(kin=true_p.kin, dyn=rng.uniform(lo, hi))
+        x = rng.uniform(x_lo, x_hi)
+        ev = np.linalg.eigvalsh(robot.mass_matrix(x, p))
+        assert box["lambda_min_M"] * 0.99 <= ev[0] and ev[1] <= box["lambda_max_M"] * 1.01
+        v, y = rng.normal(size=(2, 2))
+        c_y = robot.coriolis_matrix(x, v, p) @ y
+        assert np.linalg.norm(c_y) <= 1.02 * box["kappa_c"] * np.linalg.norm(v) * np.linalg.norm(y)
+    with pytest.raises(ValueError, match=r"violated for \['m1rho1_x'\]"):
+        robot.model_bounds(hi + np.eye(38)[0], hi)
+    with pytest.raises(ValueError, match="length 38"):
+        robot.model_bounds(lo[:36], hi[:36])
 
 
 def test_dyn_names_order_matches_46_47() -> None:
