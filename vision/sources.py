@@ -243,14 +243,16 @@ class CameraPairSource(FrameSource):
             raise
 
     def _verify_rate(self) -> None:
-        t0 = self._clock()
-        for _ in range(self.verify_frames):
-            if self.read() is None:
+        stamps = []
+        for _ in range(max(self.verify_frames, 2)):
+            pair = self.read()
+            if pair is None:
                 raise SourceError("cameras stopped delivering frames during the rate check")
-        rate = self.verify_frames / max(self._clock() - t0, 1e-9)
+            stamps.append(pair.t_capture)
+        rate = (len(stamps) - 1) / max(stamps[-1] - stamps[0], 1e-9)
         if rate < self.fps * (1 - self.fps_tolerance):
             raise SourceError(
-                f"cameras deliver {rate:.1f} frames/s measured over {self.verify_frames} "
+                f"cameras deliver {rate:.1f} frames/s measured over {len(stamps)} "
                 f"pairs; asked {self.fps:g} (tolerance {self.fps_tolerance:.0%})"
             )
 
