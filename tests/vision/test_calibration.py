@@ -145,8 +145,9 @@ def test_save_load_roundtrip(tmp_path, rig) -> None:
 def test_load_refuses_wrong_files(tmp_path, rig) -> None:
     good = tmp_path / "good.yaml"
     vc.save(good, truth_calibration(rig))
-    with pytest.raises(CalibrationFileError, match="is for 1280x720 images; the cameras "
-                       "deliver 640x480"):
+    with pytest.raises(
+        CalibrationFileError, match="is for 1280x720 images; the cameras deliver 640x480"
+    ):
         vc.load(good, image_size=(640, 480))
     wrong = tmp_path / "wrong.yaml"
     wrong.write_text(good.read_text().replace("paradapt-stereo-calibration", "ros-camera"))
@@ -159,7 +160,7 @@ def test_load_refuses_wrong_files(tmp_path, rig) -> None:
     text = good.read_text()
     start = text.index("K2:")
     missing = tmp_path / "m.yaml"
-    missing.write_text(text[:start] + text[text.index("D2:"):])
+    missing.write_text(text[:start] + text[text.index("D2:") :])
     with pytest.raises(CalibrationFileError, match="matrix K2 missing"):
         vc.load(missing)
     with pytest.raises(CalibrationFileError, match="does not exist"):
