@@ -14,6 +14,7 @@ from collections import deque
 
 import can
 import serial
+from cobs import cobs
 
 from firmware_bridge.links import (
     BusLike,
@@ -129,13 +130,31 @@ class FaultyBus:
         self.bus.shutdown()
 
 
+def corrupt_crc(encoded: bytes) -> bytes:
+    """The same COBS frame (without delimiter) with one CRC bit flipped: a sure CRC error.
+
+    Bytes that are not valid COBS get one bit flipped instead (never creating a 0x00).
+    """
+    try:
+        packet = bytearray(cobs.decode(encoded))
+    except cobs.DecodeError:
+        packet = bytearray()
+    if len(packet) >= 2:
+        packet[-1] ^= 0x01
+        return cobs.encode(bytes(packet))
+    buf = bytearray(encoded)
+    if buf:
+        buf[-1] = buf[-1] ^ 0x40 or 0x20
+    return bytes(buf)
+
+
 class FaultySerial:
     """A pyserial port with injectable faults (duck-types the part SerialLink uses).
 
     Faults:
         ``drop_rx_frames(n)``: the next n received frames (up to their 0x00) vanish.
-        ``corrupt_rx(n)``: flip one bit in each of the next n received frames (a CRC
-            error; the flip never creates a 0x00).
+        ``corrupt_rx(n)``: flip one CRC bit in each of the next n complete frames
+            received (a sure CRC error, see :func:`corrupt_crc`).
         ``inject_garbage(data)``: bytes delivered before the next real ones.
         ``drop_tx_writes(n)``: the next n writes vanish.
         ``disconnect()``: every later read and write raises SerialException.
@@ -193,18 +212,12 @@ class FaultySerial:
             out += data.split(b"\x00")[-1]
             data = bytes(out)
         if self._corrupt and data:
-            buf = bytearray(data)
-            i = 0
-            while self._corrupt and i < len(buf):
-                if buf[i] != 0:
-                    flip = 0x40 if buf[i] != 0x40 else 0x20
-                    buf[i] ^= flip
+            parts = data.split(b"\x00")
+            for i, part in enumerate(parts[:-1]):  # complete frames only
+                if self._corrupt and part:
+                    parts[i] = corrupt_crc(part)
                     self._corrupt -= 1
-                    nxt = buf.find(b"\x00", i)  # one flip per frame
-                    i = len(buf) if nxt < 0 else nxt + 1
-                else:
-                    i += 1
-            data = bytes(buf)
+            data = b"\x00".join(parts)
         return data
 
     def write(self, data: bytes) -> int | None:

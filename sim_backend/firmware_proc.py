@@ -1,0 +1,299 @@
+"""The simulated drive firmware as a separate process behind a pseudo-terminal (serial).
+
+``python -m sim_backend.firmware_proc [--drives 3] [--inject KIND@SECONDS ...]`` opens a
+pty pair, prints ``PTY /dev/pts/N`` on its first stdout line and then serves the
+protocol's serial framing (COBS + CRC-16) on the master side in real time, with a
+:class:`sim_backend.firmware.FirmwareCore` driving a plant. Open the printed path with
+``firmware_bridge.links.SerialLink.open(path)``. Killing the process closes the
+master: the link's next read fails and it reports the firmware lost. On SIGTERM or
+SIGINT it prints ``STATS {json}`` and exits 0.
+
+Fault kinds for ``--inject`` (time in s since the first valid frame from the host,
+so that a fault cannot fire before anyone listens): ``drive-fault`` (drive 1),
+``encoder-jump`` (drive 1, +100 000 counts), ``stop-responding``, ``drop-feedback``
+(one tick's feedback), ``corrupt-frame`` (bad CRC in the next feedback frame),
+``garbage-bytes`` (64 random bytes). ``bus-off`` does not exist on a serial line and
+is refused (exit 2). :func:`spawn` starts the process from Python and waits for the
+path with a deadline.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib
+import json
+import os
+import random
+import select
+import signal
+import subprocess
+import sys
+import time
+import tty
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from types import FrameType
+
+from firmware_bridge import framing
+from firmware_bridge.codec import ID_FEEDBACK_BASE, MAX_NODES, Frame
+from firmware_bridge.faults import corrupt_crc
+from sim_backend.firmware import FirmwareConfig, FirmwareCore, PlantPort
+from sim_backend.firmware_plant import SpringCablePlant
+
+FAULT_KINDS = (
+    "drive-fault",
+    "encoder-jump",
+    "stop-responding",
+    "drop-feedback",
+    "corrupt-frame",
+    "garbage-bytes",
+)
+
+
+def parse_inject(text: str) -> tuple[str, float]:
+    """``KIND@SECONDS`` → (kind, seconds).
+
+    Raises:
+        ValueError: unknown kind (or one that does not apply to serial), bad time.
+    """
+    kind, sep, at = text.partition("@")
+    if kind == "bus-off":
+        raise ValueError("fault 'bus-off' does not apply to the serial transport (CAN only)")
+    if kind not in FAULT_KINDS:
+        raise ValueError(f"fault kind {kind!r} not one of {', '.join(FAULT_KINDS)}")
+    try:
+        seconds = float(at) if sep else 0.0
+    except ValueError:
+        raise ValueError(f"fault time {at!r} in {text!r} is not a number of seconds") from None
+    if not seconds >= 0:
+        raise ValueError(f"fault time {seconds!r} s must be >= 0")
+    return kind, seconds
+
+
+def _load_plant(spec: str, n_drives: int) -> PlantPort:
+    module, _, attr = spec.partition(":")
+    factory: Callable[[int], PlantPort] = getattr(importlib.import_module(module), attr)
+    return factory(n_drives)
+
+
+class PtyFirmware:
+    """The serve loop (one object so tests could drive it in-process too)."""
+
+    def __init__(
+        self,
+        core: FirmwareCore,
+        master_fd: int,
+        period_s: float = 0.001,
+        injections: Sequence[tuple[str, float]] = (),
+    ) -> None:
+        self.core = core
+        self.fd = master_fd
+        self.period_s = period_s
+        self.pending = sorted(injections, key=lambda x: x[1])
+        self.decoder = framing.StreamDecoder()
+        self.running = True
+        self.drop_feedback = 0
+        self.corrupt_feedback = 0
+        self.tx_overflow = 0
+        self.rng = random.Random(0)
+        os.set_blocking(master_fd, False)
+
+    def _apply(self, kind: str) -> bytes:
+        if kind == "drive-fault":
+            self.core.inject_drive_fault(0)
+        elif kind == "encoder-jump":
+            self.core.inject_encoder_jump(0, 100_000)
+        elif kind == "stop-responding":
+            self.core.stop_responding()
+        elif kind == "drop-feedback":
+            self.drop_feedback += len(self.core.drives)
+        elif kind == "corrupt-frame":
+            self.corrupt_feedback += 1
+        elif kind == "garbage-bytes":
+            return bytes(self.rng.randrange(256) for _ in range(64))
+        return b""
+
+    def _encode(self, frames: list[Frame]) -> bytes:
+        out = bytearray()
+        for f in frames:
+            is_fb = ID_FEEDBACK_BASE < f.arbitration_id <= ID_FEEDBACK_BASE + MAX_NODES
+            if is_fb and self.drop_feedback:
+                self.drop_feedback -= 1
+                continue
+            data = framing.encode_frame(f)
+            if is_fb and self.corrupt_feedback:
+                self.corrupt_feedback -= 1
+                data = corrupt_crc(data[:-1]) + framing.DELIMITER
+            out += data
+        return bytes(out)
+
+    def _write(self, data: bytes) -> None:
+        if not data:
+            return
+        try:
+            os.write(self.fd, data)
+        except BlockingIOError:
+            self.tx_overflow += 1  # nobody reads: the bytes are lost, as on a UART
+        except OSError:
+            self.tx_overflow += 1
+
+    def serve(self) -> None:
+        last = time.monotonic()
+        next_tick = last + self.period_s
+        link_up_s: float | None = None  # injection times count from the host's first frame
+        while self.running:
+            timeout = max(0.0, next_tick - time.monotonic())
+            try:
+                ready, _, _ = select.select([self.fd], [], [], timeout)
+            except InterruptedError:
+                continue
+            out: list[Frame] = []
+            if ready:
+                try:
+                    data = os.read(self.fd, 4096)
+                except (BlockingIOError, InterruptedError):
+                    data = b""
+                except OSError:  # no slave open (EIO): nothing to read
+                    data = b""
+                for frame in self.decoder.feed(data):
+                    if link_up_s is None:
+                        link_up_s = time.monotonic()
+                    out += self.core.handle(frame)
+            now = time.monotonic()
+            extra = b""
+            if now >= next_tick:
+                while (
+                    link_up_s is not None
+                    and self.pending
+                    and (self.pending[0][1] <= now - link_up_s)
+                ):
+                    extra += self._apply(self.pending.pop(0)[0])
+                out += self.core.advance(now - last)
+                last = now
+                next_tick = max(next_tick + self.period_s, now)
+            self._write(extra + self._encode(out))
+
+    def stats(self) -> dict[str, object]:
+        d = dataclasses.asdict(self.core.stats)
+        d.update(
+            crc_errors=self.decoder.stats.crc_errors,
+            framing_errors=self.decoder.stats.framing_errors,
+            tx_overflow=self.tx_overflow,
+            states=[s.state.name for s in self.core.drives],
+        )
+        return d
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Serve the firmware on a new pty until SIGTERM/SIGINT; 2 on bad arguments."""
+    parser = argparse.ArgumentParser(prog="python -m sim_backend.firmware_proc")
+    parser.add_argument("--drives", type=int, default=3)
+    parser.add_argument("--period-s", type=float, default=0.001, help="firmware tick, s")
+    parser.add_argument("--watchdog-ms", type=int, default=20)
+    parser.add_argument("--current-limit-ma", type=int, default=8000)
+    parser.add_argument("--inject", action="append", default=[], metavar="KIND@SECONDS")
+    parser.add_argument("--plant", default="", help="MODULE:FACTORY, called with n_drives")
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    try:
+        injections = [parse_inject(s) for s in args.inject]
+        if not 1e-4 <= args.period_s <= 0.1:
+            raise ValueError(f"--period-s {args.period_s} outside [0.0001, 0.1]")
+        config = FirmwareConfig(
+            n_drives=args.drives,
+            watchdog_timeout_s=args.watchdog_ms / 1000.0,
+            current_limit_ma=args.current_limit_ma,
+        )
+        if args.plant:
+            plant = _load_plant(args.plant, args.drives)
+        else:
+            plant = SpringCablePlant([1.0 + 0.1 * i for i in range(args.drives)])
+        core = FirmwareCore(plant, config)
+    except (ValueError, ImportError, AttributeError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    server = PtyFirmware(core, master, args.period_s, injections)
+
+    def stop(signum: int, frame: FrameType | None) -> None:
+        server.running = False
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    print(f"PTY {os.ttyname(slave)}", flush=True)
+    try:
+        server.serve()
+    finally:
+        print("STATS " + json.dumps(server.stats()), flush=True)
+        os.close(master)
+        os.close(slave)
+    return 0
+
+
+@dataclass
+class FirmwareProcess:
+    """A running firmware process and the pty path to open."""
+
+    proc: subprocess.Popen[str]
+    path: str
+
+    def kill(self) -> None:
+        """SIGKILL (the firmware vanishes without a word) and reap it."""
+        self.proc.kill()
+        self.proc.wait(timeout=10)
+
+    def stop(self, timeout_s: float = 10.0) -> dict[str, object]:
+        """SIGTERM, wait, and return the STATS the process printed ({} if none)."""
+        if self.proc.poll() is None:
+            self.proc.terminate()
+        out, _ = self.proc.communicate(timeout=timeout_s)
+        for line in (out or "").splitlines():
+            if line.startswith("STATS "):
+                result: dict[str, object] = json.loads(line[6:])
+                return result
+        return {}
+
+    def __enter__(self) -> FirmwareProcess:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.proc.poll() is None:
+            self.kill()
+        if self.proc.stdout:
+            self.proc.stdout.close()
+
+
+def spawn(args: Sequence[str] = (), *, timeout_s: float = 20.0) -> FirmwareProcess:
+    """Start ``python -m sim_backend.firmware_proc ARGS`` and wait (deadline) for its pty.
+
+    Raises:
+        RuntimeError: the process exited or printed no path before the deadline.
+    """
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sim_backend.firmware_proc", *args],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert proc.stdout is not None
+    deadline = time.monotonic() + timeout_s
+    while True:
+        remaining = deadline - time.monotonic()
+        if remaining <= 0 or proc.poll() is not None:
+            proc.kill()
+            proc.wait()
+            raise RuntimeError(f"firmware process gave no pty path (exit {proc.returncode})")
+        ready, _, _ = select.select([proc.stdout], [], [], remaining)
+        if ready:
+            line = proc.stdout.readline()
+            if line.startswith("PTY "):
+                return FirmwareProcess(proc, line[4:].strip())
+            if not line:
+                continue
+
+
+if __name__ == "__main__":
+    sys.exit(main())
