@@ -133,6 +133,10 @@ class Law:
 
     def __post_init__(self) -> None:
         self.gains.check(self.robot)
+        self.theta_k0 = tuple(float(v) for v in self.theta_k0)
+        self.theta_m0 = tuple(float(v) for v in self.theta_m0)
+        self.box_k = (tuple(map(float, self.box_k[0])), tuple(map(float, self.box_k[1])))
+        self.box_m = (tuple(map(float, self.box_m[0])), tuple(map(float, self.box_m[1])))
         r = self.robot
         if r.m - r.n not in (0, 1):
             raise ValueError(f"{r.name}: m - n = {r.m - r.n}; Remark 4 handles m - n in (0, 1)")

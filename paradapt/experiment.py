@@ -85,6 +85,16 @@ def build(scn: Scenario) -> Built:
         gains = Gains(tuple(g["K1"]), tuple(g["K2"]), float(g["delta"]), float(g["rho"]),
                       tuple(g["Gamma"]), tuple(g["gamma_k"]))
         e = scn.effort
+        rating = float(np.max(robot.effort_max))
+        unit = "N" if robot.actuator_kind == "cable" else "N·m"
+        for key in ("limit_hi", "u_max"):
+            if float(e[key]) > rating:
+                raise ScenarioError(f"effort.{key}={e[key]} exceeds the {robot.name} drive rating "
+                                    f"{rating:g} {unit}; allowed: <= {rating:g}")
+        if float(e["limit_lo"]) < float(np.min(robot.effort_min)):
+            raise ScenarioError(f"effort.limit_lo={e['limit_lo']} is below what the actuators can "
+                                f"apply ({float(np.min(robot.effort_min)):g} {unit}); allowed: >= "
+                                f"{float(np.min(robot.effort_min)):g}")
         lo = tuple(max(float(e["limit_lo"]), float(v)) for v in robot.effort_min)
         hi = tuple(min(float(e["limit_hi"]), float(v)) for v in robot.effort_max)
         effort = EffortConfig(float(e["u_min"]), float(e["u_max"]), float(e["mu1"]),

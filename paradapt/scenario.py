@@ -109,6 +109,12 @@ def _parse_override(item: str) -> tuple[str, Any]:
         value = yaml.safe_load(raw) if raw.strip() else ""
     except yaml.YAMLError as exc:
         raise ScenarioError(f"--set {key}: value {raw!r} is not valid YAML: {exc}") from None
+    if isinstance(value, str):
+        # YAML 1.1 reads "3e-4" (no dot) as a string; people type it as a number
+        try:
+            value = float(value)
+        except ValueError:
+            pass
     return key.strip(), value
 
 

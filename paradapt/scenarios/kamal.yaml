@@ -41,10 +41,10 @@ safety:
 plant_substep_s: 5.0e-4       # plant RK4 step, s
 
 gain_presets:
-  # Shipped defaults: tuned in simulation (README "Gains"). gamma_k is 40x below the
-  # paper's: with the paper's kinematic gains the estimates run to their bounds.
+  # Shipped defaults: tuned in simulation (README "Gains"); gamma_k is 10x below the
+  # paper's and rho 10x above it.
   default:
-    theorem1: {K1: [10.0, 10.0], K2: [50.0, 50.0], delta: 100.0, rho: 1.0, Gamma: [5.0], gamma_k: [0.05, 0.05]}
+    theorem1: {K1: [10.0, 10.0], K2: [50.0, 50.0], delta: 100.0, rho: 1.0, Gamma: [1.0], gamma_k: [0.2, 0.2]}
     nominal:  {K1: [10.0, 10.0], K2: [50.0, 50.0], delta: 100.0, rho: 1.0, Gamma: [0.0], gamma_k: [0.0, 0.0]}
     remark1:  {K1: [10.0, 10.0], K2: [5.0, 5.0], delta: 100.0, rho: 0.0, Gamma: [5.0], gamma_k: [0.05, 0.05]}
     pd:       {K1: [10.0, 10.0], K2: [50.0, 50.0], delta: 100.0, rho: 0.0, Gamma: [0.0], gamma_k: [0.0, 0.0]}

@@ -1,0 +1,73 @@
+"""The paradapt command: run, compare, bench, and refusals before anything runs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from paradapt.cli import main
+
+
+def test_run_writes_summary_log_and_plots(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    out = tmp_path / "r"
+    assert main(["run", "--duration", "1", "--out", str(out), "--quiet"]) == 0
+    for name in ("summary.json", "log.csv", "scenario.yaml", "error.png", "path.png",
+                 "efforts.png", "estimates.png"):
+        assert (out / name).stat().st_size > 0, name
+    s = json.loads((out / "summary.json").read_text())
+    assert s["controller"] == "theorem1" and s["backend"] == "sim" and s["duration_s"] == 1.0
+    text = capsys.readouterr().out
+    assert "steady-state RMS error" in text and str(out) in text
+
+
+def test_run_set_override_reaches_the_summary(tmp_path: Path) -> None:
+    out = tmp_path / "r"
+    assert main(["run", "--duration", "0.5", "--out", str(out), "--quiet", "--no-plots",
+                 "--set", "sensors.camera_noise_m=2e-4", "--seed", "3"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["sensor_model"]["camera_noise_m"] == 2e-4 and s["seed"] == 3
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["run", "--set", "effort.limit_hi=120"], "effort.limit_hi=120 exceeds the kamal drive rating"),
+    (["run", "--set", "bogus=1"], "unknown scenario key 'bogus'"),
+    (["run", "--duration", "0"], "duration_s=0.0 out of range"),
+    (["run", "--backend", "nope"], "backend='nope' not allowed"),
+])
+def test_bad_configuration_is_refused_with_exit_2(argv, message, capsys, tmp_path) -> None:  # noqa: ANN001
+    assert main([*argv, "--out", str(tmp_path / "x")]) == 2
+    import re
+
+    assert re.search(message, capsys.readouterr().err)
+    assert not (tmp_path / "x" / "log.csv").exists()
+
+
+def test_limit_above_drive_rating_is_refused(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    code = main(["run", "--set", "effort.limit_hi=90", "--set", "effort.u_max=85",
+                 "--out", str(tmp_path / "x")])
+    assert code == 2
+    assert "exceeds the kamal drive rating 80 N; allowed: <= 80" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_compare_prints_a_table_of_three_controllers(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    assert main(["compare", "--duration", "1", "--out", str(tmp_path), "--quiet"]) == 0
+    text = capsys.readouterr().out
+    lines = [ln for ln in text.splitlines() if ln.startswith("| ")]
+    assert [ln.split("|")[1].strip() for ln in lines[1:]] == ["theorem1", "remark1", "nominal"]
+    assert (tmp_path / "table.md").exists() and (tmp_path / "error.png").exists()
+
+
+def test_bench_reports_its_sections(tmp_path: Path) -> None:
+    out = tmp_path / "b.json"
+    assert main(["bench", "--quick", "--only", "control_step", "--json", str(out)]) == 0
+    rep = json.loads(out.read_text())
+    assert {"median_us", "p99_us", "baseline_median_us"} <= set(rep["control_step"])
+    assert main(["bench", "--only", "nosuch"]) == 2
+
+
+def test_no_command_prints_help(capsys) -> None:  # noqa: ANN001
+    assert main([]) == 2
+    assert "run" in capsys.readouterr().out
