@@ -226,3 +226,65 @@ class ThreadedVisionTracker(Tracker):
         self._last_seq = best.seq
         self._last = best
         return Status.OK, best
+
+
+def rendered_calibration(rig: Any, views: int = 10, seed: int = 1) -> StereoCalibration:
+    """Calibrate ``rig`` the way the lab does: ChArUco views, then a board laid in the
+    cable plane for the task-frame registration (~3 s for 10 views).
+
+    Args:
+        rig: a :class:`sim_backend.camera.SimStereoRig`.
+        views: calibration views to render (≥ 6).
+        seed: pose/noise seed of the views.
+    """
+    from vision.boards import BoardSpec
+    from vision.calibration import calibrate_stereo, plane_board_pose, register_from_board
+
+    spec = BoardSpec()
+    report = calibrate_stereo(rig.render_board_views(spec, views, seed), spec, half_split=False)
+    R, t = plane_board_pose((0.7, 1.3))
+    left, right = rig.render_board(spec, R, t)
+    return register_from_board(report.calibration, left, right, spec, R, t)
+
+
+def lockstep_vision_factory(
+    scn: Any, calibration: StereoCalibration | str = "rendered", rig: Any = None
+) -> Callable[[Callable[[], np.ndarray]], LockstepVisionTracker]:
+    """A ``tracker_factory`` for :func:`sim_backend.rig.open_sim_rig` from a scenario.
+
+    Reads ``scn.sensors`` keys ``camera_rate_hz``, ``camera_latency_s`` and
+    ``camera_dropout`` and ``scn.seed``; ``camera_noise_m`` does not apply (the noise
+    is the rendered images' pixel noise).
+
+    Args:
+        scn: a :class:`paradapt.scenario.Scenario`.
+        calibration: a calibration, ``"rendered"`` (calibrate from rendered views, as
+            in the lab) or ``"truth"`` (the rig's true parameters).
+        rig: the simulated stereo rig (default: ``SimStereoRig`` with the scenario's
+            dropout and seed).
+    """
+    from sim_backend.camera import SimStereoRig  # only the sim registry path gets here
+
+    s = scn.sensors
+    if rig is None:
+        rig = SimStereoRig(drop_prob=float(s.get("camera_dropout", 0.0)), seed=int(scn.seed))
+    if isinstance(calibration, str):
+        if calibration == "rendered":
+            calibration = rendered_calibration(rig)
+        elif calibration == "truth":
+            t = rig.truth
+            calibration = StereoCalibration(
+                t.K1, t.D1, t.K2, t.D2, t.R, t.T, t.image_size, 0.0, t.R_task_cam, t.t_task_cam
+            )
+        else:
+            raise ValueError(
+                f"calibration={calibration!r}: allowed 'rendered', 'truth' or a StereoCalibration"
+            )
+    calib: StereoCalibration = calibration
+    rate = float(s.get("camera_rate_hz", 100.0))
+    latency = float(s.get("camera_latency_s", 0.0))
+
+    def factory(truth_fn: Callable[[], np.ndarray]) -> LockstepVisionTracker:
+        return LockstepVisionTracker(truth_fn, rig, calib, rate_hz=rate, latency_s=latency)
+
+    return factory
