@@ -65,6 +65,8 @@ class CommandFlag(enum.IntFlag):
 
 
 COMMAND_RESERVED_MASK = 0xF0
+# plain-int copies for the 1 kHz path (IntFlag arithmetic costs microseconds a call)
+_F_ENABLE, _F_SYNC, _F_CLAMPED, _F_INVALID = 0x01, 0x02, 0x04, 0x08
 
 
 class Fault(enum.IntFlag):
@@ -75,6 +77,9 @@ class Fault(enum.IntFlag):
     ENCODER = 0x4  # encoder count jumped by more than physically possible
     DRIVER = 0x8  # power stage / internal fault
 
+
+_STATES = tuple(DriveState(i) for i in range(4))
+_FAULTS = tuple(Fault(i) for i in range(16))
 
 STATUS_STATE_MASK = 0x03
 STATUS_LIMITED = 0x04  # the drive clamped the setpoint to its current limit
@@ -260,12 +265,12 @@ def encode_command(cmd: Command, *, limit_ma: int = INT16_MAX) -> bytes:
     _check_int("limit_ma", limit_ma, 0, INT16_MAX)
     _check_int("current_ma", cmd.current_ma, -limit_ma, limit_ma)
     flags = (
-        (CommandFlag.ENABLE if cmd.enable else 0)
-        | (CommandFlag.SYNC if cmd.sync else 0)
-        | (CommandFlag.CLAMPED if cmd.clamped else 0)
-        | (CommandFlag.INVALID if cmd.invalid else 0)
+        (_F_ENABLE if cmd.enable else 0)
+        | (_F_SYNC if cmd.sync else 0)
+        | (_F_CLAMPED if cmd.clamped else 0)
+        | (_F_INVALID if cmd.invalid else 0)
     )
-    return _COMMAND.pack(int(flags), cmd.seq, cmd.current_ma)
+    return _COMMAND.pack(flags, cmd.seq, cmd.current_ma)
 
 
 def encode_feedback(fb: Feedback) -> bytes:
@@ -352,10 +357,10 @@ def decode_command(data: bytes, node: int) -> Command:
         node=node,
         current_ma=current,
         seq=seq,
-        enable=bool(flags & CommandFlag.ENABLE),
-        sync=bool(flags & CommandFlag.SYNC),
-        clamped=bool(flags & CommandFlag.CLAMPED),
-        invalid=bool(flags & CommandFlag.INVALID),
+        enable=bool(flags & _F_ENABLE),
+        sync=bool(flags & _F_SYNC),
+        clamped=bool(flags & _F_CLAMPED),
+        invalid=bool(flags & _F_INVALID),
     )
 
 
@@ -369,9 +374,9 @@ def decode_feedback(data: bytes, node: int) -> Feedback:
         node=node,
         count=count,
         current_ma=current,
-        state=DriveState(status & STATUS_STATE_MASK),
+        state=_STATES[status & STATUS_STATE_MASK],
         limited=bool(status & STATUS_LIMITED),
-        faults=Fault(status >> STATUS_FAULT_SHIFT),
+        faults=_FAULTS[status >> STATUS_FAULT_SHIFT],
         seq=seq,
     )
 
@@ -382,7 +387,7 @@ def decode_heartbeat(data: bytes, node: int) -> Heartbeat:
     state, counter = _HEARTBEAT.unpack(data)
     if state > DriveState.ESTOP:
         raise DecodeError(f"heartbeat: state {state} outside [0, 3]")
-    return Heartbeat(node=node, state=DriveState(state), counter=counter)
+    return Heartbeat(node=node, state=_STATES[state], counter=counter)
 
 
 def decode_estop(data: bytes) -> EStop:
@@ -631,7 +636,7 @@ class CommandEncoder:
             t = math.nan
         if not math.isfinite(t):
             self.invalid_count += 1
-            return 0, CommandFlag.INVALID
+            return 0, _F_INVALID
         flags = 0
         if t < self.tension_min_n or t > self.tension_max_n:
             if self.out_of_range == "refuse":
@@ -639,12 +644,12 @@ class CommandEncoder:
                     f"tension {t!r} N for drive {drive} outside "
                     f"[{self.tension_min_n}, {self.tension_max_n}] N"
                 )
-            flags = CommandFlag.CLAMPED
+            flags = _F_CLAMPED
         ma = round(t * self._k) if abs(t) < 1e9 else (self.max_ma if t > 0 else self.min_ma)
         if ma > self.max_ma:
-            ma, flags = self.max_ma, CommandFlag.CLAMPED
+            ma, flags = self.max_ma, _F_CLAMPED
         elif ma < self.min_ma:
-            ma, flags = self.min_ma, CommandFlag.CLAMPED
+            ma, flags = self.min_ma, _F_CLAMPED
         if flags:
             self.clamped_count += 1
         return ma, flags
@@ -659,10 +664,10 @@ class CommandEncoder:
             raise EncodeError(f"seq {seq!r} outside [0, 255]")
         ma, flags = self.current_ma(drive, tension_n)
         if enable:
-            flags |= CommandFlag.ENABLE
+            flags |= _F_ENABLE
         if sync:
-            flags |= CommandFlag.SYNC
-        return Frame(ID_COMMAND_BASE + 1 + drive, self._pack(int(flags), seq, ma))
+            flags |= _F_SYNC
+        return Frame(ID_COMMAND_BASE + 1 + drive, self._pack(flags, seq, ma))
 
     def build_tick(
         self,

@@ -93,9 +93,7 @@ def test_disable_and_heartbeat(rig: Rig) -> None:
     beats: list[Heartbeat] = []
     for _ in range(98):  # 100 ms since power-on in total
         beats += [m for m in rig.tick([0.0] * 3, enable=False) if isinstance(m, Heartbeat)]
-    assert [(b.node, b.state, b.counter) for b in beats] == [
-        (n, DriveState.DISABLED, 0) for n in (1, 2, 3)
-    ]
+    assert [(b.node, b.state, b.counter) for b in beats] == [(n, DriveState.DISABLED, 0) for n in (1, 2, 3)]
 
 
 def test_current_limit_and_config_handshake(rig: Rig) -> None:
@@ -346,3 +344,41 @@ def test_socketcan_vcan_round_trip() -> None:
         assert link.send_batch(CommandEncoder(3).build_tick([1.0] * 3, 0)) == 3
     finally:
         link.close()
+
+
+def test_sync_frame_mode_and_sync_only_polling(rig: Rig) -> None:
+    enc = CommandEncoder(3, sync="frame")
+    rig.link.send_batch(enc.build_tick([2.0, 4.0, 6.0], 77))
+    rig.fw.step(DT)
+    fb = rig.feedback(rig.link.poll())
+    assert [fb[n].current_ma for n in (1, 2, 3)] == [200, 400, 600] and fb[1].seq == 77
+    # commands without any SYNC are held, not applied
+    frames = CommandEncoder(3, sync="frame").build_tick([9.0] * 3, 78)[:-1]
+    rig.link.send_batch(frames)
+    rig.fw.step(DT)
+    assert rig.link.poll() == [] and rig.plant.u.tolist() == [2.0, 4.0, 6.0]
+
+
+def test_firmware_config_refusals() -> None:
+    with pytest.raises(ValueError, match=r"watchdog_timeout_s 0.001 outside \[0.002, 1\]"):
+        FirmwareConfig(watchdog_timeout_s=0.001)
+    with pytest.raises(ValueError, match=r"current_limit_ma 40000 outside \[0, 32767\]"):
+        FirmwareConfig(current_limit_ma=40000)
+    with pytest.raises(ValueError, match="initial_counts has 2 values, expected 3"):
+        FirmwareConfig(initial_counts=[0, 0])
+    with pytest.raises(ValueError, match=r"expected \(2,\)"):
+        VirtualCanFirmware(SpringCablePlant(), f"t-{uuid.uuid4().hex}", FirmwareConfig(n_drives=2))
+    with pytest.raises(ValueError, match="dt_s -0.001"):
+        r = Rig()
+        try:
+            r.fw.step(-0.001)
+        finally:
+            r.close()
+
+
+def test_codec_benchmark_reports_its_figures() -> None:
+    from benchmarks import codec as bench
+
+    out = bench.run(quick=True)
+    assert out["encode_decode_us_per_tick"] > 0 and out["cantools_us_per_tick"] > 0
+    assert out["load_worst"] == pytest.approx(0.69225) and out["load_worst_500k"] > 0.7

@@ -215,6 +215,4 @@ def test_unwrapper_crosses_int32_boundary_both_ways() -> None:
 
 def test_helpers_build_event_frames() -> None:
     assert codec.estop_frame(1) == Frame(0, bytes.fromhex("e5 01"))
-    assert codec.config_frame(2, ConfigKey.CLEAR_FAULTS, 0) == Frame(
-        0x602, bytes.fromhex("03 00 00 00")
-    )
+    assert codec.config_frame(2, ConfigKey.CLEAR_FAULTS, 0) == Frame(0x602, bytes.fromhex("03 00 00 00"))

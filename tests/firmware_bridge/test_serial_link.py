@@ -33,8 +33,7 @@ from sim_backend import firmware_proc
 DEADLINE_S = 10.0  # generous: the machine is shared; nothing here measures time
 
 FEEDBACKS = [
-    codec.encode(Feedback(n, 1000 * n, 100 * n, DriveState.ENABLED, False, Fault(0), 9))
-    for n in (1, 2, 3)
+    codec.encode(Feedback(n, 1000 * n, 100 * n, DriveState.ENABLED, False, Fault(0), 9)) for n in (1, 2, 3)
 ]
 
 
@@ -165,9 +164,7 @@ def test_pty_process_watchdog_trips_when_commands_stop() -> None:
         enc = CommandEncoder(3)
         _tick_until_feedback(link, enc, [30.0] * 3, 1)
         # stop commanding: the next heartbeats must report FAULT
-        hb, _ = link.wait_for(
-            lambda m: isinstance(m, Heartbeat) and m.state is DriveState.FAULT, DEADLINE_S
-        )
+        hb, _ = link.wait_for(lambda m: isinstance(m, Heartbeat) and m.state is DriveState.FAULT, DEADLINE_S)
         fb = _tick_until_feedback(link, enc, [30.0] * 3, 2)
         assert all(f.faults & Fault.WATCHDOG and f.current_ma == 0 for f in fb.values())
         link.close()
