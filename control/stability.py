@@ -38,9 +38,11 @@ def check_conditions(*, K1: list[float], K2: list[float], rho: float, delta: flo
     c15 = -kappa_c * kappa_xd + k1min + fv_min
     out["(15)"] = entry(0.0, c15, "0 < -kappa_c*kappa_xd + lambda_min(K1) + fv_min")
     b59 = min(lm / lM, k2min / lM)
-    out["(59)"] = entry(rho, b59, "rho < min(lambda_min(M)/lambda_max(M), lambda_min(K2)/lambda_max(M))")
+    out["(59)"] = entry(rho, b59, "rho < min(lambda_min(M)/lambda_max(M), "
+                                  "lambda_min(K2)/lambda_max(M))")
     b63 = c15 / (kappa_c * math.sqrt(n) + lM)
-    out["(63)"] = entry(rho, b63, "rho < (-kappa_c*kappa_xd + lambda_min(K1) + fv_min)/(kappa_c*sqrt(n) + lambda_max(M))")
+    out["(63)"] = entry(rho, b63, "rho < (-kappa_c*kappa_xd + lambda_min(K1) + fv_min)"
+                                  "/(kappa_c*sqrt(n) + lambda_max(M))")
     q11 = rho * k2min
     q12 = -rho * kappa_c * kappa_xd - rho * fv_max / 2 - rho * k1max / 2
     q22 = c15 - rho * kappa_c * math.sqrt(n) - rho * lM

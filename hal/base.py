@@ -45,7 +45,7 @@ class Status(enum.Enum):
     ERROR = "error"  # communication failed
 
 
-class Device(ABC):
+class Device(ABC):  # noqa: B024 - abstract by intent: roles add the abstract hooks
     """Lifecycle shared by every role."""
 
     def __init__(self) -> None:

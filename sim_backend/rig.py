@@ -16,8 +16,8 @@ import numpy as np
 
 from control.robots.base import ParameterSet, RobotModel
 from hal.base import (
-    DriveStatus,
     Drives,
+    DriveStatus,
     Encoders,
     EncoderSample,
     Rig,

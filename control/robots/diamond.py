@@ -38,7 +38,7 @@ Pure numpy: no I/O, no clock.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -190,9 +190,7 @@ def _pose(x: np.ndarray | Sequence[float]) -> tuple[float, float]:
     """(φ, γ) as floats, or ValueError for a wrong shape or a non-finite value."""
     arr = np.asarray(x, dtype=float)
     if arr.shape != (2,):
-        raise ValueError(
-            f"ARAS-Diamond pose x must have shape (2,) = [phi, gamma]; got {arr.shape}"
-        )
+        raise ValueError(f"ARAS-Diamond pose x must have shape (2,) = [phi, gamma]; got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"ARAS-Diamond pose x = {arr.tolist()} is not finite")
     return float(arr[0]), float(arr[1])
@@ -336,6 +334,124 @@ class _Kin:
 def _to_link(rot: np.ndarray, jac: np.ndarray) -> np.ndarray:
     """R_iᵀ J_i for each link: base-frame Jacobians (4, 3, 2) expressed in link frames."""
     return np.matmul(rot.transpose(0, 2, 1), jac)
+
+
+def _scalar_accel(
+    alpha: float, theta: np.ndarray, fv_phi: float, fv_gam: float, g: np.ndarray
+) -> Callable[..., tuple[float, float]]:
+    """Float-only forward dynamics; see :meth:`ArasDiamond.accel_function`.
+
+    Same derivation as :class:`_Kin` and :meth:`ArasDiamond._mass_bias`, specialised:
+    links 1, 2 turn about z, so only their Izz and first moments across z enter; for the
+    distal links, with R = [e1, e2, p] and J_ω = a ⊗ row + p ⊗ λ, the link-frame Jacobian
+    rows are ``e1_z row``, ``e2_z row`` and ``p_z row + λ``.
+    """
+    prm = [float(v) for v in theta]
+    gx, gy, gz = (float(v) for v in g)
+    s_al, c_al = math.sin(alpha), math.cos(alpha)
+    cot_al = c_al / s_al
+    c_be, s_be = math.cos(BETA_RAD), math.sin(BETA_RAD)
+    inv = 1.0 / (s_be * s_be)
+    # per link: (hx, hy, hz, Ixx, Ixy, Ixz, Iyy, Iyz, Izz)
+    l1, l2, l3, l4 = (prm[9 * k : 9 * k + 9] for k in range(4))
+
+    def accel(
+        phi: float, gamma: float, v_phi: float, v_g: float, tau1: float, tau2: float
+    ) -> tuple[float, float]:
+        sin_a, cos_a = _half_angle(phi, gamma, alpha)
+        s_g, c_g, s_p, c_p = math.sin(gamma), math.cos(gamma), math.sin(phi), math.cos(phi)
+        cot_g = c_g / s_g
+        xi = (cot_al - cos_a * cot_g) / sin_a
+        a_dot = -xi * v_g
+        xi_dot = (sin_a * a_dot * cot_g + cos_a * v_g / (s_g * s_g) - xi * cos_a * a_dot) / sin_a
+        big_a = math.atan2(sin_a, cos_a)
+        th1, th2 = phi + big_a, phi - big_a
+        s1, c1, s2, c2 = math.sin(th1), math.cos(th1), math.sin(th2), math.cos(th2)
+        th2_dot, th1_dot = v_phi - a_dot, v_phi + a_dot
+        d = (s_g * c_p, s_g * s_p, c_g)
+        d_phi = (-s_g * s_p, s_g * c_p, 0.0)
+        d_gam = (c_g * c_p, c_g * s_p, -s_g)
+        d_dot = (
+            d_phi[0] * v_phi + d_gam[0] * v_g,
+            d_phi[1] * v_phi + d_gam[1] * v_g,
+            d_phi[2] * v_phi + d_gam[2] * v_g,
+        )
+        d_phi_dot = (-s_g * c_p * v_phi - c_g * s_p * v_g, -s_g * s_p * v_phi + c_g * c_p * v_g, 0.0)
+        d_gam_dot = (
+            -c_g * s_p * v_phi - s_g * c_p * v_g,
+            c_g * c_p * v_phi - s_g * s_p * v_g,
+            -c_g * v_g,
+        )
+        s_ad = c_al - c_g * c_be
+        s_ad_dot = c_be * s_g * v_g
+        m00 = m01 = m11 = 0.0
+        f0 = f1 = 0.0
+        # proximal links: link 1 turns with θ2 (row [1, ξ]), link 2 with θ1 (row [1, -ξ])
+        for lk, sgn, cth, sth, th_dot in ((l1, 1.0, c2, s2, th2_dot), (l2, -1.0, c1, s1, th1_dot)):
+            del th_dot  # w × I w has no z component for a rotation about z
+            izz = lk[8]
+            r1 = sgn * xi
+            glx, gly = cth * gx + sth * gy, -sth * gx + cth * gy
+            inner = izz * sgn * xi_dot * v_g + glx * lk[1] - gly * lk[0]
+            m00 += izz
+            m01 += izz * r1
+            m11 += izz * r1 * r1
+            f0 += inner
+            f1 += r1 * inner
+        # distal links: link 3 on b = u(θ2) with row [1, ξ]; link 4 on c = u(θ1), [1, -ξ]
+        for lk, sgn, cth, sth, th_dot in ((l3, 1.0, c2, s2, th2_dot), (l4, -1.0, c1, s1, th1_dot)):
+            p = (s_al * cth, s_al * sth, c_al)
+            p_dot = (-s_al * sth * th_dot, s_al * cth * th_dot, 0.0)
+            r0, r1 = 1.0, sgn * xi
+            rd1 = sgn * xi_dot
+            n = _cross3(p, d)
+            lam0 = (_dot3(n, d_phi) - s_ad * r0) * inv
+            lam1 = (_dot3(n, d_gam) - s_ad * r1) * inv
+            pd_d = _cross3(p_dot, d)
+            p_dd = _cross3(p, d_dot)
+            n_dot = (pd_d[0] + p_dd[0], pd_d[1] + p_dd[1], pd_d[2] + p_dd[2])
+            ld0 = (_dot3(n_dot, d_phi) + _dot3(n, d_phi_dot) - s_ad_dot * r0) * inv
+            ld1 = (_dot3(n_dot, d_gam) + _dot3(n, d_gam_dot) - s_ad_dot * r1 - s_ad * rd1) * inv
+            nn = 1.0 / math.sqrt(_dot3(n, n))
+            e2 = (n[0] * nn, n[1] * nn, n[2] * nn)
+            e1 = _cross3(e2, p)
+            # link-frame Jacobian B (rows k = 0, 1, 2; columns φ, γ) and P = Rᵀ J̇
+            b00, b01 = e1[2] * r0, e1[2] * r1
+            b10, b11 = e2[2] * r0, e2[2] * r1
+            b20, b21 = p[2] * r0 + lam0, p[2] * r1 + lam1
+            e1pd, e2pd = _dot3(e1, p_dot), _dot3(e2, p_dot)  # p·ṗ = 0
+            pv0 = e1[2] * rd1 * v_g + e1pd * (lam0 * v_phi + lam1 * v_g)
+            pv1 = e2[2] * rd1 * v_g + e2pd * (lam0 * v_phi + lam1 * v_g)
+            pv2 = p[2] * rd1 * v_g + ld0 * v_phi + ld1 * v_g
+            w0 = b00 * v_phi + b01 * v_g
+            w1 = b10 * v_phi + b11 * v_g
+            w2 = b20 * v_phi + b21 * v_g
+            hx, hy, hz, ixx, ixy, ixz, iyy, iyz, izz = lk
+            # I·B columns for M
+            ib00 = ixx * b00 + ixy * b10 + ixz * b20
+            ib10 = ixy * b00 + iyy * b10 + iyz * b20
+            ib20 = ixz * b00 + iyz * b10 + izz * b20
+            ib01 = ixx * b01 + ixy * b11 + ixz * b21
+            ib11 = ixy * b01 + iyy * b11 + iyz * b21
+            ib21 = ixz * b01 + iyz * b11 + izz * b21
+            m00 += b00 * ib00 + b10 * ib10 + b20 * ib20
+            m01 += b00 * ib01 + b10 * ib11 + b20 * ib21
+            m11 += b01 * ib01 + b11 * ib11 + b21 * ib21
+            iw0 = ixx * w0 + ixy * w1 + ixz * w2
+            iw1 = ixy * w0 + iyy * w1 + iyz * w2
+            iw2 = ixz * w0 + iyz * w1 + izz * w2
+            gl0, gl1, gl2 = _dot3(e1, (gx, gy, gz)), _dot3(e2, (gx, gy, gz)), _dot3(p, (gx, gy, gz))
+            in0 = ixx * pv0 + ixy * pv1 + ixz * pv2 + w1 * iw2 - w2 * iw1 + gl1 * hz - gl2 * hy
+            in1 = ixy * pv0 + iyy * pv1 + iyz * pv2 + w2 * iw0 - w0 * iw2 + gl2 * hx - gl0 * hz
+            in2 = ixz * pv0 + iyz * pv1 + izz * pv2 + w0 * iw1 - w1 * iw0 + gl0 * hy - gl1 * hx
+            f0 += b00 * in0 + b10 * in1 + b20 * in2
+            f1 += b01 * in0 + b11 * in1 + b21 * in2
+        rhs0 = tau1 + tau2 - f0 - fv_phi * v_phi
+        rhs1 = xi * (tau2 - tau1) - f1 - fv_gam * v_g
+        det = m00 * m11 - m01 * m01
+        return (m11 * rhs0 - m01 * rhs1) / det, (m00 * rhs1 - m01 * rhs0) / det
+
+    return accel
 
 
 def _cross3(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float]:
@@ -529,9 +645,7 @@ class ArasDiamond(RobotModel):
         mass = np.einsum("kai,kab,kbj->ij", bm, inertia, bm)
         return 0.5 * (mass + mass.T)  # exactly symmetric, not just to rounding
 
-    def coriolis_matrix(
-        self, x: np.ndarray, xdot: np.ndarray, params: ParamLike = None
-    ) -> np.ndarray:
+    def coriolis_matrix(self, x: np.ndarray, xdot: np.ndarray, params: ParamLike = None) -> np.ndarray:
         """C(x, ẋ) of the re-derived (45), shape (2, 2), with Ṁ − 2C skew-symmetric."""
         alpha, theta = self._resolve(params)
         kin = _Kin(x, alpha, _vec2(xdot, "xdot"))
@@ -566,9 +680,7 @@ class ArasDiamond(RobotModel):
         _, h = _inertia_matrices(theta)
         return -float(np.einsum("a,kab,kb->", self.gravity, kin.rot, h))
 
-    def dyn_regressor(
-        self, x: np.ndarray, xdot: np.ndarray, xi1: np.ndarray, xi2: np.ndarray
-    ) -> np.ndarray:
+    def dyn_regressor(self, x: np.ndarray, xdot: np.ndarray, xi1: np.ndarray, xi2: np.ndarray) -> np.ndarray:
         """Y_m, shape (2, 38): ``M ξ1 + C(x, ẋ) ξ2 + G + F_v ẋ = Y_m θ_m`` (design α, model g)."""
         v = _vec2(xdot, "xdot")
         s1, s2 = _vec2(xi1, "xi1"), _vec2(xi2, "xi2")
@@ -624,6 +736,41 @@ class ArasDiamond(RobotModel):
         (m00, m01), (_, m11) = mass
         det = m00 * m11 - m01 * m01  # M is symmetric positive definite: det > 0
         return np.array([(m11 * r0 - m01 * r1) / det, (m00 * r1 - m01 * r0) / det])
+
+    # --- fast paths for the simulator (optional hooks of sim_backend.plant) ----------
+    def accel_function(self, params: ParameterSet) -> Callable[..., tuple[float, float]]:
+        """Scalar closure ``(φ, γ, φ̇, γ̇, τ1, τ2) -> (φ̈, γ̈)`` of :meth:`forward_dynamics`.
+
+        Same equations in plain float arithmetic (several times faster than the numpy
+        path for 2×2 systems); the parameters are read once here.
+
+        Raises:
+            ValueError: bad params here; a pose outside the workspace when called.
+        """
+        alpha, theta = self._resolve(params)
+        fv_phi, fv_gam = (float(v) for v in np.asarray(params.dyn, dtype=float)[36:])
+        return _scalar_accel(alpha, theta, fv_phi, fv_gam, self.gravity)
+
+    def actuator_function(self, params: ParameterSet) -> Callable[[float, float], tuple]:
+        """Scalar closure ``(φ, γ) -> (θ1, θ2)`` of :meth:`actuator_positions`."""
+        alpha = _alpha_of(params)
+
+        def ik(phi: float, gamma: float) -> tuple[float, float]:
+            sin_a, cos_a = _half_angle(phi, gamma, alpha)
+            big_a = math.atan2(sin_a, cos_a)
+            return phi + big_a, phi - big_a
+
+        return ik
+
+    def workspace_box(self, margin: float) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Box of allowed poses for the supervisor: φ free, γ ∈ [margin, π/2 − margin] (rad).
+
+        Raises:
+            ValueError: margin outside [0, π/4) rad.
+        """
+        if not 0.0 <= margin < math.pi / 4:
+            raise ValueError(f"workspace margin = {margin} rad must be in [0, pi/4)")
+        return (-math.inf, margin), (math.inf, math.pi / 2 - margin)
 
     def bounds(self, params: ParamLike = None, margin_rad: float = BOUNDS_MARGIN_RAD) -> dict:
         """λ_min, λ_max of M and κ_c with ‖C(x, ẋ) y‖ ≤ κ_c ‖ẋ‖ ‖y‖ over trajectory (48).
@@ -687,8 +834,7 @@ class ArasDiamond(RobotModel):
         hi = np.asarray(dyn_hi, dtype=float)
         if lo.shape != (len(DYN_NAMES),) or hi.shape != (len(DYN_NAMES),):
             raise ValueError(
-                f"dyn_lo and dyn_hi must have length {len(DYN_NAMES)}; "
-                f"got shapes {lo.shape}, {hi.shape}"
+                f"dyn_lo and dyn_hi must have length {len(DYN_NAMES)}; got shapes {lo.shape}, {hi.shape}"
             )
         if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))) or np.any(lo > hi):
             bad = [DYN_NAMES[i] for i in np.flatnonzero(~(lo <= hi))]
@@ -805,8 +951,7 @@ def _alpha_of(params: ParameterSet) -> float:
     kin = np.asarray(params.kin, dtype=float)
     if kin.shape != (1,) or not math.isfinite(kin[0]) or kin[0] <= 0.0:
         raise ValueError(
-            f"ARAS-Diamond kinematic parameters must be [cot alpha] with cot alpha > 0; "
-            f"got {kin.tolist()}"
+            f"ARAS-Diamond kinematic parameters must be [cot alpha] with cot alpha > 0; got {kin.tolist()}"
         )
     return math.atan2(1.0, float(kin[0]))
 
@@ -823,9 +968,7 @@ def _vec2(v: np.ndarray | Sequence[float], what: str) -> np.ndarray:
 def _gravity_vector(g: Sequence[float] | np.ndarray | None) -> np.ndarray:
     arr = np.asarray(GRAVITY_DEFAULT if g is None else g, dtype=float)
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise ValueError(
-            f"gravity must be a finite base-frame 3-vector in m/s²; got {arr.tolist()}"
-        )
+        raise ValueError(f"gravity must be a finite base-frame 3-vector in m/s²; got {arr.tolist()}")
     return arr
 
 
