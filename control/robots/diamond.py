@@ -387,8 +387,8 @@ def _scalar_accel(
         m00 = m01 = m11 = 0.0
         f0 = f1 = 0.0
         # proximal links: link 1 turns with θ2 (row [1, ξ]), link 2 with θ1 (row [1, -ξ])
-        for lk, sgn, cth, sth, th_dot in ((l1, 1.0, c2, s2, th2_dot), (l2, -1.0, c1, s1, th1_dot)):
-            del th_dot  # w × I w has no z component for a rotation about z
+        for lk, sgn, cth, sth in ((l1, 1.0, c2, s2), (l2, -1.0, c1, s1)):
+            # (w × I w) has no z component for a rotation about z: only Izz and G remain
             izz = lk[8]
             r1 = sgn * xi
             glx, gly = cth * gx + sth * gy, -sth * gx + cth * gy
@@ -723,19 +723,17 @@ class ArasDiamond(RobotModel):
     ) -> np.ndarray:
         """Ẍ (rad/s²) solving ``M Ẍ = Jᵀ(x; θ_k) u − C ẋ − G − F_v ẋ`` with ``params``.
 
+        Evaluated by the scalar kernel of :meth:`accel_function`; the matrices of
+        :meth:`mass_matrix` etc. use the independent numpy path (the tests compare them).
+
         Raises:
             ValueError: x outside the workspace, or wrong shapes / non-finite values.
         """
+        phi, gamma = _pose(x)
         v = _vec2(xdot, "xdot")
         torque = _vec2(u, "u")
-        alpha, theta = self._resolve(params)
-        dyn = np.asarray(params.dyn, dtype=float)
-        mass, bias, xi = self._mass_bias(x, v, alpha, theta, self.gravity)
-        jt_u = np.array([torque[0] + torque[1], xi * (torque[1] - torque[0])])
-        r0, r1 = jt_u - bias - dyn[36:] * v
-        (m00, m01), (_, m11) = mass
-        det = m00 * m11 - m01 * m01  # M is symmetric positive definite: det > 0
-        return np.array([(m11 * r0 - m01 * r1) / det, (m00 * r1 - m01 * r0) / det])
+        accel = self.accel_function(params)
+        return np.array(accel(phi, gamma, v[0], v[1], torque[0], torque[1]))
 
     # --- fast paths for the simulator (optional hooks of sim_backend.plant) ----------
     def accel_function(self, params: ParameterSet) -> Callable[..., tuple[float, float]]:

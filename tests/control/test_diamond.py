@@ -133,10 +133,7 @@ def test_jt_terms_equal_the_finite_difference_jacobian_of_the_inverse_kinematics
     for x in workspace_samples(40, seed=2):
         q = robot.actuator_positions(x, true_p)
         cols = [
-            (
-                robot.actuator_positions(x + h * e, true_p)
-                - robot.actuator_positions(x - h * e, true_p)
-            )
+            (robot.actuator_positions(x + h * e, true_p) - robot.actuator_positions(x - h * e, true_p))
             / (2 * h)
             for e in np.eye(2)
         ]
@@ -183,9 +180,7 @@ def test_angular_velocity_jacobians_match_the_rotating_link_frames() -> None:
 
 
 @pytest.mark.parametrize("name", ["published", "table2"])
-def test_mass_matrix_symmetric_positive_definite_over_the_workspace(
-    robot: ArasDiamond, name: str
-) -> None:
+def test_mass_matrix_symmetric_positive_definite_over_the_workspace(robot: ArasDiamond, name: str) -> None:
     for x in workspace_samples(300, seed=4):
         mass = robot.mass_matrix(x, name)
         np.testing.assert_array_equal(mass, mass.T)
@@ -197,9 +192,7 @@ def test_mdot_minus_2c_is_skew_symmetric(robot: ArasDiamond, true_p: ParameterSe
     rng = np.random.default_rng(5)
     for x in workspace_samples(40, seed=5):
         v = rng.normal(size=2)
-        mdot = (robot.mass_matrix(x + h * v, true_p) - robot.mass_matrix(x - h * v, true_p)) / (
-            2 * h
-        )
+        mdot = (robot.mass_matrix(x + h * v, true_p) - robot.mass_matrix(x - h * v, true_p)) / (2 * h)
         c = robot.coriolis_matrix(x, v, true_p)
         s = mdot - 2 * c
         scale = max(np.abs(c).max(), np.abs(mdot).max())
@@ -212,8 +205,7 @@ def test_gravity_is_the_gradient_of_the_potential(robot: ArasDiamond, true_p: Pa
     h = 1e-6
     for x in workspace_samples(20, seed=6):
         grad = [
-            (robot.potential_energy(x + h * e, true_p) - robot.potential_energy(x - h * e, true_p))
-            / (2 * h)
+            (robot.potential_energy(x + h * e, true_p) - robot.potential_energy(x - h * e, true_p)) / (2 * h)
             for e in np.eye(2)
         ]
         np.testing.assert_allclose(robot.gravity_vector(x, true_p), grad, atol=1e-8)
@@ -251,16 +243,12 @@ def test_energy_is_conserved_in_free_motion_at_full_gravity_and_without_gravity(
     total = e.sum(axis=1)
     assert np.ptp(total) < 1e-6 * np.abs(total).max()
     assert np.ptp(e[:, 0]) > 0.5 * e[:, 0].max()
-    e = _free_motion_energy(
-        ArasDiamond(gravity=[0, 0, 0]), np.array([-1.18, 0.74, 1.97, -0.18]), 1.0
-    )
+    e = _free_motion_energy(ArasDiamond(gravity=[0, 0, 0]), np.array([-1.18, 0.74, 1.97, -0.18]), 1.0)
     np.testing.assert_array_equal(e[:, 1], 0.0)
     assert np.ptp(e[:, 0]) < 1e-6 * e[0, 0]
 
 
-def test_regressor_times_parameters_equals_the_dynamics(
-    robot: ArasDiamond, true_p: ParameterSet
-) -> None:
+def test_regressor_times_parameters_equals_the_dynamics(robot: ArasDiamond, true_p: ParameterSet) -> None:
     rng = np.random.default_rng(7)
     nominal = robot.nominal_parameters()
     for x in workspace_samples(50, seed=7):
@@ -481,3 +469,50 @@ def test_dyn_names_order_matches_46_47() -> None:
         "m2rho2_x", "m2rho2_y", "m2rho2_z",
         "I2_xx", "I2_xy", "I2_xz", "I2_yy", "I2_yz", "I2_zz",
     )  # fmt: skip
+
+
+# --------------------------------------------------------------------------- simulator hooks
+
+
+def test_scalar_plant_kernel_matches_the_matrix_path(robot: ArasDiamond, true_p: ParameterSet) -> None:
+    """forward_dynamics (scalar kernel) against M⁻¹(Jᵀu − Cẋ − G − F_v ẋ) from the matrices."""
+    rng = np.random.default_rng(11)
+    accel = robot.accel_function(true_p)
+    for x in workspace_samples(60, seed=11):
+        v, u = rng.normal(size=(2, 2))
+        jt = robot.jacobian_t(x, robot.actuator_positions(x, true_p), true_p.kin)
+        rhs = (
+            jt @ u
+            - robot.coriolis_matrix(x, v, true_p) @ v
+            - robot.gravity_vector(x, true_p)
+            - true_p.dyn[36:] * v
+        )
+        expected = np.linalg.solve(robot.mass_matrix(x, true_p), rhs)
+        np.testing.assert_allclose(accel(*x, *v, *u), expected, rtol=1e-10, atol=1e-10)
+        np.testing.assert_array_equal(robot.forward_dynamics(x, v, u, true_p), accel(*x, *v, *u))
+    with pytest.raises(ValueError, match="no real A"):
+        accel(0.0, 2.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def test_actuator_function_and_workspace_box(robot: ArasDiamond, true_p: ParameterSet) -> None:
+    ik = robot.actuator_function(true_p)
+    for x in workspace_samples(10, seed=12):
+        np.testing.assert_array_equal(ik(*x), robot.actuator_positions(x, true_p))
+    lo, hi = robot.workspace_box(0.05)
+    assert lo == (-math.inf, 0.05) and hi == (math.inf, math.pi / 2 - 0.05)
+    with pytest.raises(ValueError, match=r"margin = 1.0 rad must be in \[0, pi/4\)"):
+        robot.workspace_box(1.0)
+
+
+def test_kinematic_parameter_sets_the_plant_geometry(robot: ArasDiamond) -> None:
+    """A set with cot α ≠ 1 describes a robot with another α: its IK closes its own loop."""
+    other = ParameterSet(kin=np.array([1.2]), dyn=robot.true_parameters().dyn)
+    alpha = math.atan2(1.0, 1.2)
+    x = np.array([0.5, 0.8])
+    q = robot.actuator_positions(x, other)
+    d = np.array([math.sin(0.8) * math.cos(0.5), math.sin(0.8) * math.sin(0.5), math.cos(0.8)])
+    for th in q:
+        u = np.array([math.sin(alpha) * math.cos(th), math.sin(alpha) * math.sin(th),
+                      math.cos(alpha)])  # fmt: skip
+        assert u @ d == pytest.approx(math.cos(math.pi / 4), abs=1e-13)
+    assert np.abs(q - robot.actuator_positions(x, robot.true_parameters())).max() > 0.01
