@@ -13,7 +13,9 @@ so that a fault cannot fire before anyone listens): ``drive-fault`` (drive 1),
 ``encoder-jump`` (drive 1, +100 000 counts), ``stop-responding``, ``drop-feedback``
 (one tick's feedback), ``corrupt-frame`` (bad CRC in the next feedback frame),
 ``garbage-bytes`` (64 random bytes). ``bus-off`` does not exist on a serial line and
-is refused (exit 2). :func:`spawn` starts the process from Python and waits for the
+is refused (exit 2). ``--truth-shm NAME`` publishes the plant's true state for the
+parent (a simulated camera, the log) in shared memory (:mod:`sim_backend.firmware_truth`).
+:func:`spawn` starts the process from Python and waits for the
 path with a deadline.
 """
 
@@ -35,11 +37,14 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import FrameType
 
+import numpy as np
+
 from firmware_bridge import framing
 from firmware_bridge.codec import ID_FEEDBACK_BASE, MAX_NODES, Frame
 from firmware_bridge.faults import corrupt_crc
 from sim_backend.firmware import FirmwareConfig, FirmwareCore, PlantPort
 from sim_backend.firmware_plant import SpringCablePlant
+from sim_backend.firmware_truth import TruthWriter
 
 FAULT_KINDS = (
     "drive-fault",
@@ -71,6 +76,18 @@ def parse_inject(text: str) -> tuple[str, float]:
     return kind, seconds
 
 
+def truth_vector(plant: PlantPort) -> np.ndarray:
+    """The plant's true state, flattened: ``plant.truth()`` (e.g. (x, xdot)) when it has
+    one, else its actuator positions."""
+    truth = getattr(plant, "truth", None)
+    if callable(truth):
+        parts = truth()
+        if isinstance(parts, tuple | list):
+            return np.concatenate([np.ravel(np.asarray(p, dtype=float)) for p in parts])
+        return np.ravel(np.asarray(parts, dtype=float))
+    return np.asarray(plant.actuator_positions(), dtype=float).ravel()
+
+
 def _load_plant(spec: str, n_drives: int) -> PlantPort:
     module, _, attr = spec.partition(":")
     factory: Callable[[int], PlantPort] = getattr(importlib.import_module(module), attr)
@@ -97,6 +114,7 @@ class PtyFirmware:
         self.corrupt_feedback = 0
         self.tx_overflow = 0
         self.rng = random.Random(0)
+        self.truth: TruthWriter | None = None
         os.set_blocking(master_fd, False)
 
     def _apply(self, kind: str) -> bytes:
@@ -163,14 +181,12 @@ class PtyFirmware:
             now = time.monotonic()
             extra = b""
             if now >= next_tick:
-                while (
-                    link_up_s is not None
-                    and self.pending
-                    and (self.pending[0][1] <= now - link_up_s)
-                ):
+                while link_up_s is not None and self.pending and (self.pending[0][1] <= now - link_up_s):
                     extra += self._apply(self.pending.pop(0)[0])
                 out += self.core.advance(now - last)
                 last = now
+                if self.truth is not None:
+                    self.truth.publish(self.core.time_s, truth_vector(self.core.plant))
                 next_tick = max(next_tick + self.period_s, now)
             self._write(extra + self._encode(out))
 
@@ -194,6 +210,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--current-limit-ma", type=int, default=8000)
     parser.add_argument("--inject", action="append", default=[], metavar="KIND@SECONDS")
     parser.add_argument("--plant", default="", help="MODULE:FACTORY, called with n_drives")
+    parser.add_argument(
+        "--truth-shm",
+        default="",
+        metavar="NAME",
+        help="publish the plant's true state in shared memory NAME (see firmware_truth)",
+    )
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:
@@ -218,6 +240,12 @@ def main(argv: list[str] | None = None) -> int:
     master, slave = os.openpty()
     tty.setraw(slave)
     server = PtyFirmware(core, master, args.period_s, injections)
+    if args.truth_shm:
+        try:
+            server.truth = TruthWriter(args.truth_shm, truth_vector(plant).size)
+        except (OSError, ValueError) as exc:
+            print(f"error: --truth-shm {args.truth_shm!r}: {exc}", file=sys.stderr)
+            return 2
 
     def stop(signum: int, frame: FrameType | None) -> None:
         server.running = False
@@ -231,6 +259,8 @@ def main(argv: list[str] | None = None) -> int:
         print("STATS " + json.dumps(server.stats()), flush=True)
         os.close(master)
         os.close(slave)
+        if server.truth is not None:
+            server.truth.close()
     return 0
 
 

@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import math
 import time
+import uuid
 from collections.abc import Iterator
 
+import numpy as np
 import pytest
 import serial
 
@@ -29,6 +31,7 @@ from firmware_bridge.errors import LinkError
 from firmware_bridge.faults import FaultySerial
 from firmware_bridge.links import SerialLink
 from sim_backend import firmware_proc
+from sim_backend.firmware_truth import TruthReader, TruthWriter
 
 DEADLINE_S = 10.0  # generous: the machine is shared; nothing here measures time
 
@@ -202,3 +205,40 @@ def test_framing_budget_constants() -> None:
     # 3 feedback frames of 8 bytes: 3 x 14 bytes on the wire per tick
     wire = framing.encode_frames(FEEDBACKS)
     assert len(wire) == 3 * (8 + 6)
+
+
+@pytest.mark.slow
+def test_pty_process_publishes_plant_truth() -> None:
+    name = f"paradapt-truth-{uuid.uuid4().hex[:12]}"
+    with firmware_proc.spawn(["--truth-shm", name]) as fw:
+        link = SerialLink.open(fw.path)
+        enc = CommandEncoder(3)
+        _tick_until_feedback(link, enc, [0.0] * 3, 1)  # the block exists once serving
+        reader = TruthReader(name)
+        first = reader.read()
+        assert first is not None and reader.n == 3
+        fb = _tick_until_feedback(link, enc, [0.0] * 3, 2)
+        second = reader.read()
+        assert second is not None and second[0] > first[0] and second[1] >= first[1]
+        # zero tension: the spring-loaded cables rest at 1.0, 1.1, 1.2 m, count ~ 0
+        assert second[2] == pytest.approx([1.0, 1.1, 1.2], abs=1e-6)
+        assert all(abs(f.count) <= 1 for f in fb.values())
+        reader.close()
+        link.close()
+        fw.stop()
+
+
+def test_truth_block_round_trip_in_process() -> None:
+    name = f"paradapt-truth-{uuid.uuid4().hex[:12]}"
+    writer = TruthWriter(name, 4)
+    try:
+        reader = TruthReader(name)
+        seq, t, values = reader.read() or (None, None, None)
+        assert seq == 0 and t == 0.0 and values is not None and np.isnan(values).all()
+        writer.publish(0.25, np.array([[1.0, 2.0], [3.0, 4.0]]))
+        assert reader.read() == (1, 0.25, pytest.approx([1.0, 2.0, 3.0, 4.0]))
+        with pytest.raises(ValueError, match="3 values, expected 4"):
+            writer.publish(0.5, np.zeros(3))
+        reader.close()
+    finally:
+        writer.close()
