@@ -288,3 +288,62 @@ def lockstep_vision_factory(
         return LockstepVisionTracker(truth_fn, rig, calib, rate_hz=rate, latency_s=latency)
 
     return factory
+
+
+#: keys of a camera tracker's configuration, with their defaults (None = required)
+CAMERA_CONFIG_KEYS: dict[str, Any] = {
+    "calibration": None,  # path of the calibration file (paradapt calibrate --out)
+    "left": 0,  # device index or URL of the left camera
+    "right": 1,
+    "width": 1280,  # px
+    "height": 720,  # px
+    "fps": 100.0,  # Hz
+    "exposure": None,  # CAP_PROP_EXPOSURE value, driver units; None leaves it
+    "verify_frames": 0,  # pairs grabbed at configure to measure the rate (0 = trust the driver)
+    "fps_tolerance": 0.05,  # relative shortfall accepted
+    "window_px": 32,  # tracking window side, px
+    "threshold_dn": 40.0,  # marker threshold above background, grey levels
+}
+
+
+def camera_tracker_from_config(
+    config: dict[str, Any], capture_factory: Callable[..., Any] | None = None
+) -> ThreadedVisionTracker:
+    """A :class:`ThreadedVisionTracker` over two live cameras from a configuration mapping
+    (for example the ``tracker:`` section of a deploy/ hardware YAML); keys and defaults
+    in :data:`CAMERA_CONFIG_KEYS`.
+
+    The calibration is loaded with the configured resolution, so a calibration made at
+    another image size is refused here, before any camera is opened.
+
+    Raises:
+        ValueError: an unknown or missing key, or a bad value (the message names it).
+        vision.errors.CalibrationFileError: the calibration file is missing, of the wrong
+            schema, or for another image size.
+    """
+    import cv2
+
+    from vision.calibration import load
+    from vision.sources import CameraPairSource
+
+    unknown = sorted(set(config) - set(CAMERA_CONFIG_KEYS))
+    if unknown:
+        raise ValueError(f"tracker config: unknown key(s) {unknown}; allowed: {sorted(CAMERA_CONFIG_KEYS)}")
+    cfg = {**CAMERA_CONFIG_KEYS, **config}
+    if cfg["calibration"] is None:
+        raise ValueError("tracker config: 'calibration' (path of the calibration file) missing")
+    width, height = int(cfg["width"]), int(cfg["height"])
+    calib = load(cfg["calibration"], image_size=(width, height))
+    source = CameraPairSource(
+        cfg["left"],
+        cfg["right"],
+        width=width,
+        height=height,
+        fps=float(cfg["fps"]),
+        exposure=None if cfg["exposure"] is None else float(cfg["exposure"]),
+        fps_tolerance=float(cfg["fps_tolerance"]),
+        verify_frames=int(cfg["verify_frames"]),
+        capture_factory=capture_factory or cv2.VideoCapture,
+    )
+    params = MarkerParams(threshold_dn=float(cfg["threshold_dn"]), window_px=int(cfg["window_px"]))
+    return ThreadedVisionTracker(source, calib, params)

@@ -280,3 +280,59 @@ def test_cli_camera_that_does_not_open_exits_2(tmp_path, capsys) -> None:
     status = main(["calibrate", "--cameras", "98,99", "--json", str(tmp_path / "o.json")])
     assert status == EXIT_USAGE
     assert "camera 98 did not open" in capsys.readouterr().err
+
+
+def test_camera_tracker_from_config(tmp_path, rig) -> None:
+    from hal.tracker_vision import camera_tracker_from_config
+    from vision.calibration import save
+    from vision.errors import CalibrationFileError
+
+    path = tmp_path / "c.yaml"
+    save(path, truth_calibration(rig))
+    caps = [_FakeCapture(), _FakeCapture()]
+    trk = camera_tracker_from_config(
+        {"calibration": str(path), "fps": 100, "exposure": 20}, capture_factory=_factory(*caps)
+    )
+    with trk:
+        assert trk.wait_processed(3)
+    assert caps[0].props[cv2.CAP_PROP_EXPOSURE] == 20.0 and caps[1].released
+    assert trk.tracker.dropouts >= 3  # the fake cameras see no marker
+    with pytest.raises(CalibrationFileError, match="is for 1280x720 images; the cameras "
+                       "deliver 640x480"):  # fmt: skip
+        camera_tracker_from_config({"calibration": str(path), "width": 640, "height": 480})
+    with pytest.raises(ValueError, match=r"unknown key\(s\) \['fsp'\]"):
+        camera_tracker_from_config({"calibration": str(path), "fsp": 100})
+    with pytest.raises(ValueError, match="'calibration' .* missing"):
+        camera_tracker_from_config({})
+
+
+def test_cli_live_capture_with_enter_key(tmp_path, monkeypatch, board_views, capsys) -> None:
+    """`paradapt calibrate --cameras` grabs a view per Enter from the two cameras."""
+    import vision.sources
+    from paradapt.cli import EXIT_OK, main
+
+    views = iter(board_views["charuco"])
+
+    class _Cameras:
+        def __init__(self, *args: object) -> None:
+            self.args = args
+
+        def open(self) -> None: ...
+
+        def close(self) -> None: ...
+
+        def read(self) -> FramePair:
+            left, right = next(views)
+            return FramePair(left, right, 0.0)
+
+    monkeypatch.setattr(vision.sources, "CameraPairSource", _Cameras)
+    monkeypatch.setattr("builtins.input", lambda prompt="": "")
+    out = tmp_path / "live.json"
+    status = main(["calibrate", "--cameras", "0,1", "--views", "8", "--grab", "enter",
+                   "--json", str(out), "--save-views", str(tmp_path / "saved")])  # fmt: skip
+    assert status == EXIT_OK
+    assert len(sorted((tmp_path / "saved").glob("left_*.png"))) == 8
+    assert "grabbed view 8/8" in capsys.readouterr().err
+    import json
+
+    assert json.loads(out.read_text())["rms_px"] < 0.3
