@@ -170,3 +170,36 @@ def test_dbc_frames_are_short_standard_ids() -> None:
     assert DB.get_message_by_name("COMMAND_1").length == 4
     assert DB.get_message_by_name("FEEDBACK_8").length == 8
     assert CommandFlag.SYNC == 2
+
+
+frames_st = st.lists(
+    st.builds(
+        codec.Frame,
+        arbitration_id=st.integers(min_value=0, max_value=0x7FF),
+        data=st.binary(max_size=8),
+    ),
+    max_size=8,
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    before=frames_st,
+    garbage=st.binary(max_size=64),
+    after=frames_st,
+    cut=st.integers(min_value=1, max_value=17),
+)
+def test_serial_round_trip_and_resync_after_garbage(
+    before: list[codec.Frame], garbage: bytes, after: list[codec.Frame], cut: int
+) -> None:
+    # garbage then a delimiter (any idle line or the next frame's end provides one)
+    stream = framing.encode_frames(before) + garbage + b"\x00" + framing.encode_frames(after)
+    dec = framing.StreamDecoder()
+    out: list[codec.Frame] = []
+    for i in range(0, len(stream), cut):
+        out += dec.feed(stream[i : i + cut])
+    assert out[: len(before)] == before
+    # whatever the garbage, every frame after the resync point arrives intact and in order
+    # (garbage may decode as extra frames only with CRC odds of 1 in 65 536, in the middle)
+    if after:
+        assert out[-len(after) :] == after

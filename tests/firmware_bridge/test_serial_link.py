@@ -137,7 +137,6 @@ def _tick_until_feedback(
     return got
 
 
-@pytest.mark.slow
 def test_pty_process_commands_feedback_and_kill_detected() -> None:
     with firmware_proc.spawn() as fw:
         link = SerialLink.open(fw.path)
@@ -160,7 +159,6 @@ def test_pty_process_commands_feedback_and_kill_detected() -> None:
         link.close()
 
 
-@pytest.mark.slow
 def test_pty_process_watchdog_trips_when_commands_stop() -> None:
     with firmware_proc.spawn(["--watchdog-ms", "5"]) as fw:
         link = SerialLink.open(fw.path)
@@ -175,7 +173,6 @@ def test_pty_process_watchdog_trips_when_commands_stop() -> None:
         assert isinstance(stats["watchdog_trips"], int) and stats["watchdog_trips"] >= 3
 
 
-@pytest.mark.slow
 def test_pty_process_injected_faults() -> None:
     args = ["--inject", "garbage-bytes@0", "--inject", "drive-fault@0"]
     args += ["--inject", "corrupt-frame@0.05"]
@@ -207,7 +204,6 @@ def test_framing_budget_constants() -> None:
     assert len(wire) == 3 * (8 + 6)
 
 
-@pytest.mark.slow
 def test_pty_process_publishes_plant_truth() -> None:
     name = f"paradapt-truth-{uuid.uuid4().hex[:12]}"
     with firmware_proc.spawn(["--truth-shm", name]) as fw:
