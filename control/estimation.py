@@ -68,10 +68,11 @@ class TaskEstimator:
             cam_x, cam_t: a *new* camera sample and its capture time, or None.
             theta_k: current kinematic estimates (for Ĵ).
         """
-        qt = tuple(float(v) for v in q)
-        self._hist.append((t, qt))
-        while self._hist and self._hist[0][0] < t - self.history_s:
-            self._hist.popleft()
+        qt = tuple(q)
+        hist = self._hist
+        hist.append((t, qt))
+        if hist[0][0] < t - self.history_s:
+            hist.popleft()
         if cam_x is not None:
             self._anchor_x = tuple(float(v) for v in cam_x)
             self._anchor_q = self._q_at(cam_t if cam_t is not None else t)
@@ -87,6 +88,11 @@ class TaskEstimator:
         g = self._gain
         aq = self._anchor_q
         dq = [a - b for a, b in zip(qt, aq, strict=True)]  # type: ignore[arg-type]
+        if len(dq) == 3 and len(g) == 2:
+            (g0, g1, g2), (h0, h1, h2) = g
+            d0, d1, d2 = dq
+            ax, ay = self._anchor_x
+            return (ax + g0 * d0 + g1 * d1 + g2 * d2, ay + h0 * d0 + h1 * d1 + h2 * d2)
         return tuple(x0 + sum(gi * d for gi, d in zip(row, dq, strict=True))
                      for x0, row in zip(self._anchor_x, g, strict=True))
 

@@ -29,7 +29,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -95,9 +96,8 @@ class EffortConfig:
     limit_hi: tuple[float, ...]
 
 
-@dataclass(frozen=True, slots=True)
-class LawState:
-    """Explicit controller state: observer q_c, θ̂_k, θ̂_m, and the counters."""
+class LawState(NamedTuple):
+    """Explicit controller state: observer q_c, θ̂_k, θ̂_m, and the counters (immutable)."""
 
     qc: tuple[float, ...]
     theta_k: tuple[float, ...]
@@ -237,7 +237,7 @@ class PD(Law):
         grav = self.robot.dyn_regressor(x, zero, zero, zero) @ np.asarray(state.theta_m)
         w = grav - np.asarray(g.K1) * nu - np.asarray(g.K2) * e
         u, nsat, feasible = self._effort(jt_hat, w)
-        new = replace(state, qc=tuple(float(v) for v in a * qc + b * e),
+        new = state._replace(qc=tuple(float(v) for v in a * qc + b * e),
                       saturations=state.saturations + (nsat > 0),
                       infeasible=state.infeasible + (not feasible))
         return Command(np.asarray(u), nu, nsat, feasible), new
@@ -315,10 +315,15 @@ class Theorem1Fast(Law):
         q = meas.q
         y0, yks = self._jt(x0, x1, float(q[0]), float(q[1]), float(q[2]))
         th_k = state.theta_k
-        a = list(y0)
-        for th, yk in zip(th_k, yks, strict=True):
-            for j in range(6):
-                a[j] += th * yk[j]
+        if len(th_k) == 2:
+            t1, t2 = th_k
+            k1, k2 = yks
+            a = [y0[j] + t1 * k1[j] + t2 * k2[j] for j in range(6)]
+        else:
+            a = list(y0)
+            for th, yk in zip(th_k, yks, strict=True):
+                for j in range(6):
+                    a[j] += th * yk[j]
         ym0, ym1 = self._ym(x0, x1, rxd[0], rxd[1], rxdd[0], rxdd[1])
         th_m = state.theta_m
         w0 = -k10 * nu0 - k20 * e0

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 
-@dataclass(frozen=True, slots=True)
-class Measurement:
+class Measurement(NamedTuple):
     """What the controller may see at one control tick.
 
     Attributes:
@@ -27,9 +27,11 @@ class Measurement:
     xdot: np.ndarray | None = None
 
 
-@dataclass(frozen=True, slots=True)
-class Reference:
-    """Desired trajectory sample: X_d, dX_d/dt, d²X_d/dt² at one time, each shape (n,)."""
+class Reference(NamedTuple):
+    """Desired trajectory sample: X_d, dX_d/dt, d²X_d/dt² at one time, each shape (n,).
+
+    (Measurement and Reference are named tuples: immutable, and cheap to build at 1 kHz.)
+    """
 
     x: np.ndarray
     xd: np.ndarray
@@ -53,4 +55,3 @@ class Command:
     nu: np.ndarray
     saturated: int = 0
     feasible: bool = True
-    extra: dict[str, float] = field(default_factory=dict)

@@ -178,7 +178,7 @@ class ControlLoop:
                 if reason:
                     fault = reason
                     break
-                if rig.drives.write(t, np.asarray(u)) is not Status.OK:
+                if rig.drives.write(t, u) is not Status.OK:  # type: ignore[arg-type]
                     fault = f"drives: {rig.drives.fault or 'write failed'}"
                     break
                 fault = sup.check_drives(rig.drives.status().fault_bits)
@@ -224,7 +224,7 @@ class ControlLoop:
         return n
 
     def _log_row(self, t, x_est, k, err, cmd, u, state, q, truth) -> None:  # noqa: ANN001
-        xt = truth()[0] if truth is not None else [math.nan] * len(x_est)
+        xt = truth()[0] if truth is not None else (math.nan,) * len(x_est)
         extra = self._extra(q) if self._extra is not None else ()
         self.log.write((t, *x_est, *self.ref[0][k], *err, *cmd.nu, *u, *state.theta_k,  # type: ignore[union-attr]
                         *state.theta_m, *q, *extra, *xt, cmd.saturated, cmd.feasible))

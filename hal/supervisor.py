@@ -97,8 +97,9 @@ class Supervisor:
         """'' or the fault reason for this cycle's encoder sample."""
         if q is None:
             return "no encoder sample"
-        if not all(math.isfinite(v) for v in q):
-            return f"non-finite encoder value {list(q)}"
+        for v in q:
+            if not math.isfinite(v):
+                return f"non-finite encoder value {list(q)}"
         self._enc_stale = 0 if fresh else self._enc_stale + 1
         if self._enc_stale > self.cfg.encoder_stale_cycles:
             return (f"stale encoder feedback: {self._enc_stale} cycles without a sample "
@@ -115,18 +116,18 @@ class Supervisor:
         return ""
 
     def check_state(self, x: Sequence[float], err: Sequence[float]) -> str:
-        if not all(math.isfinite(v) for v in x):
-            return f"non-finite position estimate {list(x)}"
         lo, hi = self.cfg.workspace_lo, self.cfg.workspace_hi
-        if len(lo) == len(x):
-            for i, v in enumerate(x):
-                if not lo[i] <= v <= hi[i]:
-                    return (f"workspace exit: axis {i + 1} at {v:.4g} outside "
-                            f"[{lo[i]:.4g}, {hi[i]:.4g}]")
+        check_box = len(lo) == len(x)
+        for i, v in enumerate(x):
+            if not math.isfinite(v):
+                return f"non-finite position estimate {list(x)}"
+            if check_box and not lo[i] <= v <= hi[i]:
+                return (f"workspace exit: axis {i + 1} at {v:.4g} outside "
+                        f"[{lo[i]:.4g}, {hi[i]:.4g}]")
+        lim = self.cfg.max_error
         for i, e in enumerate(err):
-            if abs(e) > self.cfg.max_error:
-                return (f"tracking error {e:.4g} on axis {i + 1} above the limit "
-                        f"{self.cfg.max_error:.4g}")
+            if not -lim <= e <= lim:
+                return f"tracking error {e:.4g} on axis {i + 1} above the limit {lim:.4g}"
         return ""
 
     @staticmethod

@@ -68,9 +68,9 @@ class SimWorld:
         self.plant.advance(dt)
         self.t += dt
 
-    def truth(self) -> tuple[np.ndarray, np.ndarray]:
+    def truth(self) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """True (x, xdot)."""
-        return np.asarray(self.plant.x), np.asarray(self.plant.xdot)
+        return self.plant.x, self.plant.xdot
 
     def velocity(self) -> np.ndarray:
         """The velocity sensor (Remark 1 only)."""

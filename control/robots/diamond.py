@@ -58,7 +58,8 @@ GRAVITY_DEFAULT = (0.0, -9.81, 0.0)
 #: At sin A = 1e-6 the inverse Jacobian already amplifies the γ force 10⁶-fold.
 SINGULAR_TOL = 1e-6
 
-#: Remark 1 gains (49) for the Slotine-Li law (16): K = 4 I, Π = 8 I, Γ = I, γ_1 = 3
+#: Remark 1 gains (49) for the Slotine-Li law (16)–(17): K = 4 I (on S), Π = 8 I (in
+#: S = dX̃/dt + Π X̃), Γ = I (dynamic adaptation), γ_1 = 3 (kinematic adaptation)
 PAPER_GAINS_REMARK1: dict[str, float] = {"K": 4.0, "Pi": 8.0, "Gamma": 1.0, "gamma_k": 3.0}
 
 #: trajectory (48): x_d(t) = offset + amplitude sin(ω t) per axis (φ, γ), rad and rad/s
@@ -72,11 +73,11 @@ TRAJECTORY_48: dict[str, tuple[float, float]] = {
 PERTURBATION_KIN = 0.10
 PERTURBATION_DYN = 0.20
 
-#: joint torque limit, N·m, symmetric. Trajectory (48) needs at most about 0.1 N·m of
-#: rigid-body torque (≈ 0.11 N·m with friction) with the true parameters and g = 9.81
-#: (see tests/control/test_diamond.py::test_effort_limits_cover_trajectory_48), so ±2 N·m
-#: leaves a wide margin for the transients of the adaptive laws while staying a realistic
-#: figure for a small geared servo.
+#: joint torque limit, N·m, symmetric. Trajectory (48) needs at most ≈ 0.55 N·m (mostly
+#: holding the links against g = 9.81 m/s², friction adds < 0.01 N·m) with the true
+#: parameters (tests/control/test_diamond.py::test_effort_limits_cover_trajectory_48), so
+#: ±2 N·m leaves a 3.6× margin for the adaptive laws' transients while staying a
+#: realistic rating for a small geared servo.
 TORQUE_LIMIT_NM = 2.0
 
 #: margin around the region of trajectory (48) over which the model bounds are sampled, rad
@@ -531,12 +532,12 @@ class ArasDiamond(RobotModel):
     def nominal_parameters(self) -> ParameterSet:
         """Table II ("table2" rigid-body set) with Table II friction; cot α = 1."""
         dyn = np.concatenate((rigid_parameters("table2"), FRICTION_TABLE2))
-        return ParameterSet(kin=np.array([1.0 / math.tan(ALPHA_RAD)]), dyn=dyn)
+        return ParameterSet(kin=np.array([1.0]), dyn=dyn)  # cot(π/4), exactly
 
     def true_parameters(self) -> ParameterSet:
         """The published exact set with Table II friction; cot α = 1 (α = π/4)."""
         dyn = np.concatenate((rigid_parameters("published"), FRICTION_TABLE2))
-        return ParameterSet(kin=np.array([1.0 / math.tan(ALPHA_RAD)]), dyn=dyn)
+        return ParameterSet(kin=np.array([1.0]), dyn=dyn)  # cot(π/4), exactly
 
     # --- kinematics ---------------------------------------------------------------
     def workspace_ok(self, x: np.ndarray) -> bool:
