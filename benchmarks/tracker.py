@@ -19,9 +19,7 @@ from vision.tracker import StereoTracker
 
 def _truth_calibration(rig: SimStereoRig) -> StereoCalibration:
     t = rig.truth
-    return StereoCalibration(
-        t.K1, t.D1, t.K2, t.D2, t.R, t.T, t.image_size, 0.0, t.R_task_cam, t.t_task_cam
-    )
+    return StereoCalibration(t.K1, t.D1, t.K2, t.D2, t.R, t.T, t.image_size, 0.0, t.R_task_cam, t.t_task_cam)
 
 
 def run(quick: bool) -> dict[str, float]:
@@ -33,16 +31,15 @@ def run(quick: bool) -> dict[str, float]:
         ``acquire_pairs_per_s``, ``centroid_error_px`` (RMS, window centroid against the
         projected disc centre), ``centroid_error_max_px``, ``position_error_mm``
         (RMS in the plane with the true calibration), ``render_ms_per_pair`` and
-        ``lockstep_s_per_20s_run`` (the simulated camera cost of a 20 s run at 100 Hz).
+        ``lockstep_s_per_20s_run`` (the simulated camera cost of a 20 s run at 100 Hz);
+        unless ``quick``, also :func:`calibration_figures`.
     """
     n = 150 if quick else 1000
     rig = SimStereoRig()
     calib = _truth_calibration(rig)
     t = np.arange(n) / 100.0
     # a Lissajous path over the experiments' workspace at up to ~0.6 m/s
-    path = np.column_stack(
-        [1.1 + 0.5 * np.sin(2 * np.pi * 0.2 * t), 0.9 + 0.4 * np.sin(2 * np.pi * 0.3 * t)]
-    )
+    path = np.column_stack([1.1 + 0.5 * np.sin(2 * np.pi * 0.2 * t), 0.9 + 0.4 * np.sin(2 * np.pi * 0.3 * t)])
     # Frames are rendered one at a time (untimed) and only the processing is timed, so
     # the benchmark holds two images, not n.
     tracker = StereoTracker(calib)
@@ -75,7 +72,7 @@ def run(quick: bool) -> dict[str, float]:
         acquire_s += time.perf_counter() - t0
     errs_a = np.array(errs)
     pos_a = np.array(pos)
-    return {
+    out = {
         "pairs_per_s": (n - 1) / track_s,
         "track_ms_per_pair": 1e3 * track_s / (n - 1),
         "track_mode_fraction": modes.count("track") / len(modes),
@@ -90,6 +87,45 @@ def run(quick: bool) -> dict[str, float]:
         "image_width_px": 1280.0,
         "image_height_px": 720.0,
     }
+    if not quick:
+        out.update(calibration_figures(rig))
+    return out
+
+
+def calibration_figures(rig: SimStereoRig, views: int = 10) -> dict[str, float]:
+    """Issue 4 items 1–2 as figures: calibrate from rendered views of each board (the
+    same pipeline as ``paradapt calibrate``), register with a board in the plane, and
+    triangulate a 15 × 12 grid over the whole 2.16 × 1.8 m frame."""
+    from vision.boards import BoardSpec
+    from vision.calibration import calibrate_stereo, plane_board_pose, register_from_board
+
+    truth = rig.truth
+    grid = np.array([(x, y) for x in np.linspace(0.03, 2.13, 15) for y in np.linspace(0.03, 1.77, 12)])
+    out: dict[str, float] = {}
+    boards = {"charuco": (BoardSpec(), 1), "chessboard": (BoardSpec("chessboard", 9, 6, 0.07), 2)}
+    for name, (spec, seed) in boards.items():
+        rep = calibrate_stereo(rig.render_board_views(spec, views, seed=seed), spec)
+        cal = rep.calibration
+        R, t = plane_board_pose((0.7, 1.3))
+        register_from_board(cal, *rig.render_board(spec, R, t), spec, R, t)
+        rel = [
+            abs(K[i, j] - Kt[i, j]) / Kt[i, j]
+            for K, Kt in ((cal.K1, truth.K1), (cal.K2, truth.K2))
+            for i, j in ((0, 0), (1, 1), (0, 2), (1, 2))
+        ]
+        out[f"calib_{name}_rms_px"] = cal.rms_px
+        out[f"calib_{name}_intrinsics_err_rel_max"] = float(max(rel))
+        out[f"calib_{name}_baseline_err_rel"] = abs(cal.baseline_m - truth.baseline_m) / (truth.baseline_m)
+        tracker = StereoTracker(cal)
+        err = []
+        for k, p in enumerate(grid):
+            tracker.reset()
+            res = tracker.process(*rig.render(p, frame=5000 + k), t_capture=0.0)
+            err.append(np.linalg.norm(res.x - p) if res.ok else np.inf)
+        e = np.array(err)
+        out[f"triangulation_{name}_rms_mm"] = float(1e3 * np.sqrt(np.mean(e**2)))
+        out[f"triangulation_{name}_max_mm"] = float(1e3 * e.max())
+    return out
 
 
 if __name__ == "__main__":  # pragma: no cover
