@@ -62,16 +62,22 @@ class Built:
 
 def initial_estimates(robot: RobotModel, true: ParameterSet,
                       errors: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
-    """True parameters scaled by (1 + error) per named parameter (missing names: 0)."""
+    """True parameters scaled by (1 + error).
+
+    ``errors`` names parameters individually; ``default_kin`` / ``default_dyn`` apply to
+    every kinematic / dynamic parameter not named (0 when absent).
+    """
     names = robot.kin_names + robot.dyn_names
-    unknown = sorted(set(errors) - set(names))
+    unknown = sorted(set(errors) - set(names) - {"default_kin", "default_dyn"})
     if unknown:
         raise ScenarioError(f"initial_error names unknown parameter(s) {unknown}; "
-                            f"{robot.name} has {list(names)}")
-    kin = np.array([v * (1 + errors.get(k, 0.0)) for k, v in zip(robot.kin_names, true.kin,
-                                                                   strict=True)])
-    dyn = np.array([v * (1 + errors.get(k, 0.0)) for k, v in zip(robot.dyn_names, true.dyn,
-                                                                   strict=True)])
+                            f"{robot.name} has {list(names)} (or default_kin, default_dyn)")
+    dk = errors.get("default_kin", 0.0)
+    dd = errors.get("default_dyn", 0.0)
+    kin = np.array([v * (1 + errors.get(k, dk)) for k, v in zip(robot.kin_names, true.kin,
+                                                                  strict=True)])
+    dyn = np.array([v * (1 + errors.get(k, dd)) for k, v in zip(robot.dyn_names, true.dyn,
+                                                                  strict=True)])
     return kin, dyn
 
 
@@ -82,8 +88,12 @@ def build(scn: Scenario) -> Built:
     k0, m0 = initial_estimates(robot, true, scn.initial_error)
     g = scn.law_gains()
     try:
-        gains = Gains(tuple(g["K1"]), tuple(g["K2"]), float(g["delta"]), float(g["rho"]),
-                      tuple(g["Gamma"]), tuple(g["gamma_k"]))
+        sizes = {"K1": robot.n, "K2": robot.n, "Gamma": len(robot.dyn_names),
+                 "gamma_k": len(robot.kin_names)}
+        vec = {k: _expand(g[k], n, f"gain_presets.{scn.gains}.{scn.controller}.{k}")
+               for k, n in sizes.items()}
+        gains = Gains(vec["K1"], vec["K2"], float(g["delta"]), float(g["rho"]), vec["Gamma"],
+                      vec["gamma_k"])
         e = scn.effort
         rating = float(np.max(robot.effort_max))
         unit = "N" if robot.actuator_kind == "cable" else "N·m"
@@ -128,6 +138,16 @@ def build(scn: Scenario) -> Built:
         raise ScenarioError(str(exc)) from exc
     return Built(scn, robot, true, law, (x.tolist(), xd.tolist(), xdd.tolist()), n, period,
                  sup, x_home)
+
+
+def _expand(value: object, size: int, key: str) -> tuple[float, ...]:
+    """A gain given as a number or a one-entry list applies to every axis / parameter."""
+    vals = [value] if isinstance(value, int | float) else list(value)  # type: ignore[call-overload]
+    if len(vals) == 1:
+        vals = vals * size
+    if len(vals) != size:
+        raise ScenarioError(f"{key} has {len(vals)} entries; expected 1 or {size}")
+    return tuple(float(v) for v in vals)
 
 
 def _workspace_box(robot: RobotModel, true: ParameterSet,

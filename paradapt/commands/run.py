@@ -82,8 +82,15 @@ def main(args: argparse.Namespace) -> int:
     print(f"  RMS {fmt(summary['rms_error'])}, peak {fmt(summary['max_error'])}")
     print(f"  efforts [{min(summary['tension_min_n'], default=0):.2f}, "
           f"{max(summary['tension_max_n'], default=0):.2f}], saturations {summary['saturations']}")
-    print(f"  estimates {json.dumps({a: round(b, 6) for a, b in summary['estimates'].items()})}"
-          f" (true {json.dumps(summary['true_parameters'])})")
+    est = summary["estimates"]
+    if len(est) <= 6:
+        print(f"  estimates {json.dumps({a: round(b, 6) for a, b in est.items()})}"
+              f" (true {json.dumps(summary['true_parameters'])})")
+    else:
+        names = list(est)[:3]
+        print(f"  {len(est)} estimates (see summary.json), e.g. "
+              + ", ".join(f"{n} {est[n]:.6g} (true {summary['true_parameters'][n]:.6g})"
+                          for n in names))
     print(f"  stability conditions: {summary['stability_conditions']['summary']}")
     if summary["faults"]:
         print("  FAULTS: " + "; ".join(summary["faults"]), file=sys.stderr)

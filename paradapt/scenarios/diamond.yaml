@@ -1,0 +1,56 @@
+# Default scenario of the ARAS-Diamond spherical robot (paper section IV-B).
+# Task coordinates X = [phi, gamma] in rad; efforts are joint torques in N*m.
+robot: diamond
+controller: theorem1          # theorem1 | remark1 | nominal | pd
+gains: default
+duration_s: 20.0
+rate_hz: 1000.0
+seed: 0
+backend: sim
+tracker: ideal
+estimator: zoh                # X is measured at the loop rate here: nothing to propagate
+trajectory:                   # (48): phi_d = pi/9 sin t + pi/2, gamma_d = pi/9 sin t + pi/3
+  kind: sinusoids
+  offset: [1.5707963267948966, 1.0471975511965976]
+  amplitude: [0.3490658503988659, 0.3490658503988659]
+  omega: [1.0, 1.0]
+  phase: [0.0, 0.0]
+initial_error:                # "about 10 % and 20 %": every kinematic / dynamic parameter
+  default_kin: 0.10
+  default_dyn: 0.20
+projection: 0.5               # the 20 % dynamic error needs room: box initial * (1 -/+ 0.5)
+effort:
+  u_min: -2.0                 # unused for m = n (no null space)
+  u_max: 2.0
+  mu1: 0.5
+  mu2: 0.5
+  limit_lo: -2.0              # N*m, joint torque limit (control/robots/diamond.py)
+  limit_hi: 2.0
+sensors:
+  camera_rate_hz: 1000.0      # the task-space angles, measured every cycle
+  camera_noise_m: 1.0e-4      # rad here
+  camera_latency_s: 0.0
+  camera_dropout: 0.0
+  encoder_ppr: 30000
+  drum_radius_m: 0.03         # unused for revolute joints
+  velocity_noise: 0.0
+safety:
+  max_error: 0.5              # rad
+  camera_stale_s: 0.05
+  encoder_stale_cycles: 3
+  hold: 0.0                   # N*m: the safe stop ramps the torques to zero
+  workspace_margin: 0.05      # rad
+plant_substep_s: 2.5e-4
+
+gain_presets:
+  default:
+    theorem1: {K1: [4.0, 4.0], K2: [16.0, 16.0], delta: 100.0, rho: 1.0, Gamma: [1.0], gamma_k: [3.0]}
+    nominal:  {K1: [4.0, 4.0], K2: [16.0, 16.0], delta: 100.0, rho: 1.0, Gamma: [0.0], gamma_k: [0.0]}
+    remark1:  {K1: [4.0, 4.0], K2: [8.0, 8.0], delta: 100.0, rho: 0.0, Gamma: [1.0], gamma_k: [3.0]}
+    pd:       {K1: [4.0, 4.0], K2: [16.0, 16.0], delta: 100.0, rho: 0.0, Gamma: [0.0], gamma_k: [0.0]}
+  # The paper's (49) for Remark 1: K = 4 I, Pi = 8 I, Gamma = I, gamma_1 = 3.
+  paper:
+    theorem1: {K1: [4.0, 4.0], K2: [8.0, 8.0], delta: 100.0, rho: 1.0, Gamma: [1.0], gamma_k: [3.0]}
+    nominal:  {K1: [4.0, 4.0], K2: [8.0, 8.0], delta: 100.0, rho: 1.0, Gamma: [0.0], gamma_k: [0.0]}
+    remark1:  {K1: [4.0, 4.0], K2: [8.0, 8.0], delta: 100.0, rho: 0.0, Gamma: [1.0], gamma_k: [3.0]}
+    pd:       {K1: [4.0, 4.0], K2: [8.0, 8.0], delta: 100.0, rho: 0.0, Gamma: [0.0], gamma_k: [0.0]}
