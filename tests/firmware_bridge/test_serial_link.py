@@ -138,7 +138,8 @@ def _tick_until_feedback(
 
 
 def test_pty_process_commands_feedback_and_kill_detected() -> None:
-    with firmware_proc.spawn() as fw:
+    # a long watchdog: a descheduled test process must not trip it between ticks
+    with firmware_proc.spawn(["--watchdog-ms", "1000"]) as fw:
         link = SerialLink.open(fw.path)
         enc = CommandEncoder(3)
         for seq in range(1, 6):
@@ -174,7 +175,7 @@ def test_pty_process_watchdog_trips_when_commands_stop() -> None:
 
 
 def test_pty_process_injected_faults() -> None:
-    args = ["--inject", "garbage-bytes@0", "--inject", "drive-fault@0"]
+    args = ["--watchdog-ms", "1000", "--inject", "garbage-bytes@0", "--inject", "drive-fault@0"]
     args += ["--inject", "corrupt-frame@0.05"]
     with firmware_proc.spawn(args) as fw:
         link = SerialLink.open(fw.path)
@@ -214,7 +215,12 @@ def test_pty_process_publishes_plant_truth() -> None:
         first = reader.read()
         assert first is not None and reader.n == 3
         fb = _tick_until_feedback(link, enc, [0.0] * 3, 2)
+        # the block is refreshed every firmware tick: wait (deadline) for a newer sample
+        deadline = time.monotonic() + DEADLINE_S
         second = reader.read()
+        while (second is None or second[0] <= first[0]) and time.monotonic() < deadline:
+            link.recv(0.005)
+            second = reader.read()
         assert second is not None and second[0] > first[0] and second[1] >= first[1]
         # zero tension: the spring-loaded cables rest at 1.0, 1.1, 1.2 m, count ~ 0
         assert second[2] == pytest.approx([1.0, 1.1, 1.2], abs=1e-6)
