@@ -337,98 +337,108 @@ def _to_link(rot: np.ndarray, jac: np.ndarray) -> np.ndarray:
     return np.matmul(rot.transpose(0, 2, 1), jac)
 
 
+def _scalar_links(
+    alpha: float, phi: float, gamma: float, v_phi: float, v_g: float
+) -> tuple[float, list[tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]]]:
+    """Float-only link kinematics at (x, ẋ): ξ and, per link, (B, P, Rᵀ) row-major.
+
+    B = Rᵀ J_ω and P = Rᵀ dJ_ω/dt (along ẋ) are 3×2 (6 floats), Rᵀ is 3×3 (9 floats).
+    Same derivation as :class:`_Kin`, specialised: links 1, 2 turn about z, so
+    B = z ⊗ row; for the distal links, with R = [e1, e2, p] and J_ω = a ⊗ row + p ⊗ λ,
+    the rows of B are ``e1_z row``, ``e2_z row`` and ``p_z row + λ``.
+
+    Raises:
+        ValueError: the pose is outside the workspace.
+    """
+    sin_a, cos_a = _half_angle(phi, gamma, alpha)
+    s_al, c_al = math.sin(alpha), math.cos(alpha)
+    c_be, s_be = math.cos(BETA_RAD), math.sin(BETA_RAD)
+    inv = 1.0 / (s_be * s_be)
+    s_g, c_g, s_p, c_p = math.sin(gamma), math.cos(gamma), math.sin(phi), math.cos(phi)
+    cot_g = c_g / s_g
+    xi = (c_al / s_al - cos_a * cot_g) / sin_a
+    a_dot = -xi * v_g
+    xi_dot = (sin_a * a_dot * cot_g + cos_a * v_g / (s_g * s_g) - xi * cos_a * a_dot) / sin_a
+    big_a = math.atan2(sin_a, cos_a)
+    th1, th2 = phi + big_a, phi - big_a
+    s1, c1, s2, c2 = math.sin(th1), math.cos(th1), math.sin(th2), math.cos(th2)
+    th2_dot, th1_dot = v_phi - a_dot, v_phi + a_dot
+    d = (s_g * c_p, s_g * s_p, c_g)
+    d_phi = (-s_g * s_p, s_g * c_p, 0.0)
+    d_gam = (c_g * c_p, c_g * s_p, -s_g)
+    d_dot = (
+        d_phi[0] * v_phi + d_gam[0] * v_g,
+        d_phi[1] * v_phi + d_gam[1] * v_g,
+        d_phi[2] * v_phi + d_gam[2] * v_g,
+    )
+    d_phi_dot = (-s_g * c_p * v_phi - c_g * s_p * v_g, -s_g * s_p * v_phi + c_g * c_p * v_g, 0.0)
+    d_gam_dot = (-c_g * s_p * v_phi - s_g * c_p * v_g, c_g * c_p * v_phi - s_g * s_p * v_g, -c_g * v_g)
+    s_ad = c_al - c_g * c_be
+    s_ad_dot = c_be * s_g * v_g
+    links = []
+    # proximal: link 1 turns with θ2 (row [1, ξ]), link 2 with θ1 (row [1, -ξ])
+    for sgn, cth, sth in ((1.0, c2, s2), (-1.0, c1, s1)):
+        links.append(
+            (
+                (0.0, 0.0, 0.0, 0.0, 1.0, sgn * xi),
+                (0.0, 0.0, 0.0, 0.0, 0.0, sgn * xi_dot),
+                (cth, sth, 0.0, -sth, cth, 0.0, 0.0, 0.0, 1.0),
+            )
+        )
+    # distal: link 3 on b = u(θ2) with row [1, ξ]; link 4 on c = u(θ1) with row [1, -ξ]
+    for sgn, cth, sth, th_dot in ((1.0, c2, s2, th2_dot), (-1.0, c1, s1, th1_dot)):
+        p = (s_al * cth, s_al * sth, c_al)
+        p_dot = (-s_al * sth * th_dot, s_al * cth * th_dot, 0.0)
+        r1, rd1 = sgn * xi, sgn * xi_dot
+        n = _cross3(p, d)
+        lam0 = (_dot3(n, d_phi) - s_ad) * inv
+        lam1 = (_dot3(n, d_gam) - s_ad * r1) * inv
+        pd_d = _cross3(p_dot, d)
+        p_dd = _cross3(p, d_dot)
+        n_dot = (pd_d[0] + p_dd[0], pd_d[1] + p_dd[1], pd_d[2] + p_dd[2])
+        ld0 = (_dot3(n_dot, d_phi) + _dot3(n, d_phi_dot) - s_ad_dot) * inv
+        ld1 = (_dot3(n_dot, d_gam) + _dot3(n, d_gam_dot) - s_ad_dot * r1 - s_ad * rd1) * inv
+        nn = 1.0 / math.sqrt(_dot3(n, n))
+        e2 = (n[0] * nn, n[1] * nn, n[2] * nn)
+        e1 = _cross3(e2, p)
+        e1pd, e2pd = _dot3(e1, p_dot), _dot3(e2, p_dot)  # and p·ṗ = 0
+        links.append(
+            (
+                (e1[2], e1[2] * r1, e2[2], e2[2] * r1, p[2] + lam0, p[2] * r1 + lam1),
+                (
+                    e1pd * lam0,
+                    e1[2] * rd1 + e1pd * lam1,
+                    e2pd * lam0,
+                    e2[2] * rd1 + e2pd * lam1,
+                    ld0,
+                    p[2] * rd1 + ld1,
+                ),  # fmt: skip
+                (*e1, *e2, *p),
+            )
+        )
+    return xi, links
+
+
 def _scalar_accel(
     alpha: float, theta: np.ndarray, fv_phi: float, fv_gam: float, g: np.ndarray
 ) -> Callable[..., tuple[float, float]]:
-    """Float-only forward dynamics; see :meth:`ArasDiamond.accel_function`.
-
-    Same derivation as :class:`_Kin` and :meth:`ArasDiamond._mass_bias`, specialised:
-    links 1, 2 turn about z, so only their Izz and first moments across z enter; for the
-    distal links, with R = [e1, e2, p] and J_ω = a ⊗ row + p ⊗ λ, the link-frame Jacobian
-    rows are ``e1_z row``, ``e2_z row`` and ``p_z row + λ``.
-    """
-    prm = [float(v) for v in theta]
+    """Float-only forward dynamics; see :meth:`ArasDiamond.accel_function`."""
+    prm = [tuple(float(v) for v in theta[9 * k : 9 * k + 9]) for k in range(4)]
     gx, gy, gz = (float(v) for v in g)
-    s_al, c_al = math.sin(alpha), math.cos(alpha)
-    cot_al = c_al / s_al
-    c_be, s_be = math.cos(BETA_RAD), math.sin(BETA_RAD)
-    inv = 1.0 / (s_be * s_be)
-    # per link: (hx, hy, hz, Ixx, Ixy, Ixz, Iyy, Iyz, Izz)
-    l1, l2, l3, l4 = (prm[9 * k : 9 * k + 9] for k in range(4))
 
     def accel(
         phi: float, gamma: float, v_phi: float, v_g: float, tau1: float, tau2: float
     ) -> tuple[float, float]:
-        sin_a, cos_a = _half_angle(phi, gamma, alpha)
-        s_g, c_g, s_p, c_p = math.sin(gamma), math.cos(gamma), math.sin(phi), math.cos(phi)
-        cot_g = c_g / s_g
-        xi = (cot_al - cos_a * cot_g) / sin_a
-        a_dot = -xi * v_g
-        xi_dot = (sin_a * a_dot * cot_g + cos_a * v_g / (s_g * s_g) - xi * cos_a * a_dot) / sin_a
-        big_a = math.atan2(sin_a, cos_a)
-        th1, th2 = phi + big_a, phi - big_a
-        s1, c1, s2, c2 = math.sin(th1), math.cos(th1), math.sin(th2), math.cos(th2)
-        th2_dot, th1_dot = v_phi - a_dot, v_phi + a_dot
-        d = (s_g * c_p, s_g * s_p, c_g)
-        d_phi = (-s_g * s_p, s_g * c_p, 0.0)
-        d_gam = (c_g * c_p, c_g * s_p, -s_g)
-        d_dot = (
-            d_phi[0] * v_phi + d_gam[0] * v_g,
-            d_phi[1] * v_phi + d_gam[1] * v_g,
-            d_phi[2] * v_phi + d_gam[2] * v_g,
-        )
-        d_phi_dot = (-s_g * c_p * v_phi - c_g * s_p * v_g, -s_g * s_p * v_phi + c_g * c_p * v_g, 0.0)
-        d_gam_dot = (
-            -c_g * s_p * v_phi - s_g * c_p * v_g,
-            c_g * c_p * v_phi - s_g * s_p * v_g,
-            -c_g * v_g,
-        )
-        s_ad = c_al - c_g * c_be
-        s_ad_dot = c_be * s_g * v_g
-        m00 = m01 = m11 = 0.0
-        f0 = f1 = 0.0
-        # proximal links: link 1 turns with θ2 (row [1, ξ]), link 2 with θ1 (row [1, -ξ])
-        for lk, sgn, cth, sth in ((l1, 1.0, c2, s2), (l2, -1.0, c1, s1)):
-            # (w × I w) has no z component for a rotation about z: only Izz and G remain
-            izz = lk[8]
-            r1 = sgn * xi
-            glx, gly = cth * gx + sth * gy, -sth * gx + cth * gy
-            inner = izz * sgn * xi_dot * v_g + glx * lk[1] - gly * lk[0]
-            m00 += izz
-            m01 += izz * r1
-            m11 += izz * r1 * r1
-            f0 += inner
-            f1 += r1 * inner
-        # distal links: link 3 on b = u(θ2) with row [1, ξ]; link 4 on c = u(θ1), [1, -ξ]
-        for lk, sgn, cth, sth, th_dot in ((l3, 1.0, c2, s2, th2_dot), (l4, -1.0, c1, s1, th1_dot)):
-            p = (s_al * cth, s_al * sth, c_al)
-            p_dot = (-s_al * sth * th_dot, s_al * cth * th_dot, 0.0)
-            r0, r1 = 1.0, sgn * xi
-            rd1 = sgn * xi_dot
-            n = _cross3(p, d)
-            lam0 = (_dot3(n, d_phi) - s_ad * r0) * inv
-            lam1 = (_dot3(n, d_gam) - s_ad * r1) * inv
-            pd_d = _cross3(p_dot, d)
-            p_dd = _cross3(p, d_dot)
-            n_dot = (pd_d[0] + p_dd[0], pd_d[1] + p_dd[1], pd_d[2] + p_dd[2])
-            ld0 = (_dot3(n_dot, d_phi) + _dot3(n, d_phi_dot) - s_ad_dot * r0) * inv
-            ld1 = (_dot3(n_dot, d_gam) + _dot3(n, d_gam_dot) - s_ad_dot * r1 - s_ad * rd1) * inv
-            nn = 1.0 / math.sqrt(_dot3(n, n))
-            e2 = (n[0] * nn, n[1] * nn, n[2] * nn)
-            e1 = _cross3(e2, p)
-            # link-frame Jacobian B (rows k = 0, 1, 2; columns φ, γ) and P = Rᵀ J̇
-            b00, b01 = e1[2] * r0, e1[2] * r1
-            b10, b11 = e2[2] * r0, e2[2] * r1
-            b20, b21 = p[2] * r0 + lam0, p[2] * r1 + lam1
-            e1pd, e2pd = _dot3(e1, p_dot), _dot3(e2, p_dot)  # p·ṗ = 0
-            pv0 = e1[2] * rd1 * v_g + e1pd * (lam0 * v_phi + lam1 * v_g)
-            pv1 = e2[2] * rd1 * v_g + e2pd * (lam0 * v_phi + lam1 * v_g)
-            pv2 = p[2] * rd1 * v_g + ld0 * v_phi + ld1 * v_g
+        xi, links = _scalar_links(alpha, phi, gamma, v_phi, v_g)
+        m00 = m01 = m11 = f0 = f1 = 0.0
+        for ((b00, b01, b10, b11, b20, b21), pm, rt), lk in zip(links, prm, strict=True):
+            hx, hy, hz, ixx, ixy, ixz, iyy, iyz, izz = lk
+            pv0 = pm[0] * v_phi + pm[1] * v_g
+            pv1 = pm[2] * v_phi + pm[3] * v_g
+            pv2 = pm[4] * v_phi + pm[5] * v_g
             w0 = b00 * v_phi + b01 * v_g
             w1 = b10 * v_phi + b11 * v_g
             w2 = b20 * v_phi + b21 * v_g
-            hx, hy, hz, ixx, ixy, ixz, iyy, iyz, izz = lk
-            # I·B columns for M
             ib00 = ixx * b00 + ixy * b10 + ixz * b20
             ib10 = ixy * b00 + iyy * b10 + iyz * b20
             ib20 = ixz * b00 + iyz * b10 + izz * b20
@@ -441,7 +451,9 @@ def _scalar_accel(
             iw0 = ixx * w0 + ixy * w1 + ixz * w2
             iw1 = ixy * w0 + iyy * w1 + iyz * w2
             iw2 = ixz * w0 + iyz * w1 + izz * w2
-            gl0, gl1, gl2 = _dot3(e1, (gx, gy, gz)), _dot3(e2, (gx, gy, gz)), _dot3(p, (gx, gy, gz))
+            gl0 = rt[0] * gx + rt[1] * gy + rt[2] * gz
+            gl1 = rt[3] * gx + rt[4] * gy + rt[5] * gz
+            gl2 = rt[6] * gx + rt[7] * gy + rt[8] * gz
             in0 = ixx * pv0 + ixy * pv1 + ixz * pv2 + w1 * iw2 - w2 * iw1 + gl1 * hz - gl2 * hy
             in1 = ixy * pv0 + iyy * pv1 + iyz * pv2 + w2 * iw0 - w0 * iw2 + gl2 * hx - gl0 * hz
             in2 = ixz * pv0 + iyz * pv1 + izz * pv2 + w0 * iw1 - w1 * iw0 + gl0 * hy - gl1 * hx
@@ -449,10 +461,57 @@ def _scalar_accel(
             f1 += b01 * in0 + b11 * in1 + b21 * in2
         rhs0 = tau1 + tau2 - f0 - fv_phi * v_phi
         rhs1 = xi * (tau2 - tau1) - f1 - fv_gam * v_g
-        det = m00 * m11 - m01 * m01
+        det = m00 * m11 - m01 * m01  # M is symmetric positive definite: det > 0
         return (m11 * rhs0 - m01 * rhs1) / det, (m00 * rhs1 - m01 * rhs0) / det
 
     return accel
+
+
+def _scalar_regressor(
+    alpha: float,
+    g: tuple[float, float, float],
+    x: tuple[float, float],
+    v: tuple[float, float],
+    s1: tuple[float, float],
+    s2: tuple[float, float],
+) -> list[list[float]]:
+    """Y_m as two row lists of 38 floats; see :meth:`ArasDiamond.dyn_regressor`."""
+    _, links = _scalar_links(alpha, x[0], x[1], v[0], v[1])
+    gx, gy, gz = g
+    row0: list[float] = []
+    row1: list[float] = []
+    for (b00, b01, b10, b11, b20, b21), pm, rt in links:
+        # link-frame vectors: acc = B ξ1 + P ξ2, vel = B ξ2, w = B ẋ, g_l = Rᵀ g
+        a0 = b00 * s1[0] + b01 * s1[1] + pm[0] * s2[0] + pm[1] * s2[1]
+        a1 = b10 * s1[0] + b11 * s1[1] + pm[2] * s2[0] + pm[3] * s2[1]
+        a2 = b20 * s1[0] + b21 * s1[1] + pm[4] * s2[0] + pm[5] * s2[1]
+        u0 = b00 * s2[0] + b01 * s2[1]
+        u1 = b10 * s2[0] + b11 * s2[1]
+        u2 = b20 * s2[0] + b21 * s2[1]
+        w0 = b00 * v[0] + b01 * v[1]
+        w1 = b10 * v[0] + b11 * v[1]
+        w2 = b20 * v[0] + b21 * v[1]
+        gl0 = rt[0] * gx + rt[1] * gy + rt[2] * gz
+        gl1 = rt[3] * gx + rt[4] * gy + rt[5] * gz
+        gl2 = rt[6] * gx + rt[7] * gy + rt[8] * gz
+        # 3-vectors multiplying each parameter: g_l × e_c for h, L(acc) + w × L(vel) for I
+        cols = (
+            (0.0, gl2, -gl1),
+            (-gl2, 0.0, gl0),
+            (gl1, -gl0, 0.0),
+            (a0, w2 * u0, -w1 * u0),  # Ixx: (a0, 0, 0) + w × (u0, 0, 0); and so on
+            (a1 - w2 * u0, a0 + w2 * u1, w0 * u0 - w1 * u1),
+            (a2 + w1 * u0, -w0 * u0 + w2 * u2, a0 - w1 * u2),
+            (-w2 * u1, a1, w0 * u1),
+            (w1 * u1 - w2 * u2, a2 - w0 * u1, a1 + w0 * u2),
+            (w1 * u2, -w0 * u2, a2),
+        )
+        for c0, c1, c2 in cols:
+            row0.append(b00 * c0 + b10 * c1 + b20 * c2)
+            row1.append(b01 * c0 + b11 * c1 + b21 * c2)
+    row0 += [v[0], 0.0]
+    row1 += [0.0, v[1]]
+    return [row0, row1]
 
 
 def _cross3(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float]:
@@ -682,7 +741,35 @@ class ArasDiamond(RobotModel):
         return -float(np.einsum("a,kab,kb->", self.gravity, kin.rot, h))
 
     def dyn_regressor(self, x: np.ndarray, xdot: np.ndarray, xi1: np.ndarray, xi2: np.ndarray) -> np.ndarray:
-        """Y_m, shape (2, 38): ``M ξ1 + C(x, ẋ) ξ2 + G + F_v ẋ = Y_m θ_m`` (design α, model g)."""
+        """Y_m, shape (2, 38): ``M ξ1 + C(x, ẋ) ξ2 + G + F_v ẋ = Y_m θ_m`` (design α, model g).
+
+        Per link, with the link-frame Jacobian B, P = Rᵀ dJ_ω/dt and g_l = Rᵀ g, the
+        columns are ``Bᵀ [g_l]×`` for m_i ρ_i and ``Bᵀ (L(B ξ1 + P ξ2) + (B ẋ)× L(B ξ2))``
+        for the inertias, where ``I a = L(a) [Ixx, Ixy, Ixz, Iyy, Iyz, Izz]``; then diag(ẋ).
+        Evaluated in float arithmetic (the control loop calls it every tick).
+
+        Raises:
+            ValueError: x outside the workspace or wrong shapes / non-finite values.
+        """
+        phi, gamma = _pose(x)
+        v = _vec2(xdot, "xdot")
+        s1, s2 = _vec2(xi1, "xi1"), _vec2(xi2, "xi2")
+        g = (float(self.gravity[0]), float(self.gravity[1]), float(self.gravity[2]))
+        return np.array(
+            _scalar_regressor(
+                ALPHA_RAD,
+                g,
+                (phi, gamma),
+                (float(v[0]), float(v[1])),
+                (float(s1[0]), float(s1[1])),
+                (float(s2[0]), float(s2[1])),
+            )
+        )
+
+    def _dyn_regressor_matrix(
+        self, x: np.ndarray, xdot: np.ndarray, xi1: np.ndarray, xi2: np.ndarray
+    ) -> np.ndarray:
+        """:meth:`dyn_regressor` by the numpy link-frame path (a cross-check for the tests)."""
         v = _vec2(xdot, "xdot")
         s1, s2 = _vec2(xi1, "xi1"), _vec2(xi2, "xi2")
         kin = _Kin(x, ALPHA_RAD, v)

@@ -265,6 +265,18 @@ def test_regressor_times_parameters_equals_the_dynamics(robot: ArasDiamond, true
             np.testing.assert_allclose(y @ p.dyn, lhs, rtol=0, atol=1e-10)
 
 
+def test_scalar_regressor_matches_the_numpy_link_frame_path(robot: ArasDiamond) -> None:
+    rng = np.random.default_rng(13)
+    for x in workspace_samples(50, seed=13):
+        v, xi1, xi2 = rng.normal(size=(3, 2))
+        np.testing.assert_allclose(
+            robot.dyn_regressor(x, v, xi1, xi2),
+            robot._dyn_regressor_matrix(x, v, xi1, xi2),
+            rtol=1e-12,
+            atol=1e-13,
+        )
+
+
 def test_inverse_then_forward_dynamics_returns_the_acceleration(
     robot: ArasDiamond, true_p: ParameterSet
 ) -> None:
