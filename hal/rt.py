@@ -1,0 +1,168 @@
+"""The real-time clock of the fixed-rate loop.
+
+Absolute monotonic deadlines (start + k·period, so errors never accumulate); each
+wait sleeps until ``spin_s`` before the deadline and then spins on the clock (a
+plain ``time.sleep`` wakes up to a kernel tick late: 4 ms at HZ = 250). When a
+deadline has already passed by a whole period, the missed periods are skipped and
+counted as overruns, as ros2_control's controller manager does, and
+:meth:`RealTimeClock.wait_next` returns the index of the cycle to run.
+
+When permitted, :meth:`RealTimeClock.start` switches the calling thread to
+SCHED_FIFO (priority 80 by default, within the 95 that deploy/ grants), locks memory
+(mlockall), pins the thread to ``cpu`` and disables the cyclic garbage collector
+(collected once before the loop, re-enabled by :meth:`stop`). Each setting that is
+not permitted falls back with one warning and is reported by :meth:`stats`.
+Because the thread sleeps most of every cycle, RT throttling
+(``sched_rt_runtime_us``) never stops it.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import gc
+import logging
+import os
+import time
+
+import numpy as np
+
+log = logging.getLogger("paradapt.rt")
+
+MCL_CURRENT = 1
+MCL_FUTURE = 2
+
+
+class RealTimeClock:
+    """Fixed-rate clock; same interface as :class:`hal.loop.LockstepClock`.
+
+    Args:
+        period_s: control period, s (> 0).
+        rt: try SCHED_FIFO, mlockall and affinity (False: plain timing only).
+        cpu: CPU to pin the loop thread to, or None to leave the affinity alone.
+        spin_s: how long before each deadline to stop sleeping and spin, s.
+        priority: SCHED_FIFO priority (1..99).
+        max_cycles: size of the per-cycle lateness record (older cycles are dropped).
+    """
+
+    realtime = True
+
+    def __init__(self, period_s: float, rt: bool = True, cpu: int | None = None,
+                 spin_s: float = 2e-4, priority: int = 80, max_cycles: int = 3_600_000) -> None:
+        if not (period_s > 0):
+            raise ValueError(f"period_s={period_s!r} must be > 0 s")
+        if not (0 <= spin_s < period_s):
+            raise ValueError(f"spin_s={spin_s!r} must be in [0, period_s)")
+        if not 1 <= priority <= 99:
+            raise ValueError(f"priority={priority} out of range [1, 99]")
+        self.period_s = period_s
+        self.rt = rt
+        self.cpu = cpu
+        self.spin_s = spin_s
+        self.priority = priority
+        self.overruns = 0
+        self.cycles = 0
+        self._late = np.zeros(min(max_cycles, 10_000_000))
+        self._n = 0
+        self._t0 = 0.0
+        self._gc_was_enabled = True
+        self.applied: dict[str, bool] = {"sched_fifo": False, "mlockall": False,
+                                         "affinity": False, "gc_disabled": False}
+        self.warnings: list[str] = []
+
+    # set-up ------------------------------------------------------------------------
+    def _warn(self, text: str) -> None:
+        self.warnings.append(text)
+        log.warning("real-time setting not applied: %s", text)
+
+    def _apply_rt(self) -> None:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
+            self.applied["sched_fifo"] = True
+        except (OSError, AttributeError) as exc:
+            self._warn(f"SCHED_FIFO priority {self.priority}: {exc}")
+        libc_name = ctypes.util.find_library("c")
+        try:
+            libc = ctypes.CDLL(libc_name, use_errno=True)
+            if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
+                raise OSError(ctypes.get_errno(), os.strerror(ctypes.get_errno()))
+            self.applied["mlockall"] = True
+        except (OSError, AttributeError) as exc:
+            self._warn(f"mlockall: {exc}")
+        if self.cpu is not None:
+            try:
+                os.sched_setaffinity(0, {self.cpu})
+                self.applied["affinity"] = True
+            except (OSError, AttributeError) as exc:
+                self._warn(f"CPU affinity {self.cpu}: {exc}")
+
+    def start(self) -> None:
+        """Apply the real-time settings and start the clock at the current time."""
+        if self.rt:
+            self._apply_rt()
+        gc.collect()
+        self._gc_was_enabled = gc.isenabled()
+        gc.disable()
+        self.applied["gc_disabled"] = True
+        self._t0 = time.monotonic()
+
+    def stop(self) -> None:
+        """Re-enable the garbage collector and return to SCHED_OTHER (idempotent)."""
+        if self.applied["gc_disabled"] and self._gc_was_enabled:
+            gc.enable()
+        self.applied["gc_disabled"] = False
+        if self.applied["sched_fifo"]:
+            try:
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            except OSError:
+                pass
+            self.applied["sched_fifo"] = False
+
+    # the cycle ---------------------------------------------------------------------
+    def now(self) -> float:
+        """Seconds since :meth:`start` on the monotonic clock."""
+        return time.monotonic() - self._t0
+
+    def wait_next(self, k: int) -> int:
+        """Wait for the deadline of cycle k; returns the cycle index to run (≥ k).
+
+        If cycle k's deadline passed more than one period ago, the missed cycles are
+        skipped (counted in ``overruns``) and the next future deadline is waited for.
+        """
+        period = self.period_s
+        deadline = self._t0 + k * period
+        now = time.monotonic()
+        if now > deadline + period:
+            missed = int((now - deadline) / period) + 1  # run at the next future deadline
+            self.overruns += missed
+            k += missed
+            deadline = self._t0 + k * period
+        remaining = deadline - now - self.spin_s
+        if remaining > 0:
+            time.sleep(remaining)
+        mono = time.monotonic
+        while True:
+            now = mono()
+            if now >= deadline:
+                break
+        if self._n < len(self._late):
+            self._late[self._n] = now - deadline
+            self._n += 1
+        self.cycles += 1
+        return k
+
+    def stats(self) -> dict[str, object]:
+        """Lateness percentiles (µs), overruns, and which RT settings took effect."""
+        late = self._late[: self._n] * 1e6
+        pct = (lambda q: float(np.percentile(late, q))) if len(late) else (lambda q: float("nan"))
+        return {
+            "cycles": self.cycles,
+            "overruns": self.overruns,
+            "overrun_fraction": self.overruns / max(1, self.cycles + self.overruns),
+            "late_p50_us": pct(50),
+            "late_p99_us": pct(99),
+            "late_p999_us": pct(99.9),
+            "late_max_us": float(late.max()) if len(late) else float("nan"),
+            **{f"rt_{k}": v for k, v in self.applied.items()},
+            "rt_warnings": list(self.warnings),
+        }

@@ -1,0 +1,88 @@
+"""The real-time clock: deadlines, skipping, fallbacks (outcomes only, never timing)."""
+
+from __future__ import annotations
+
+import gc
+
+import pytest
+
+import hal.rt as rt
+from hal.rt import RealTimeClock
+
+
+class FakeTime:
+    """A monotonic clock the test moves by hand; sleep advances it exactly."""
+
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def monotonic(self) -> float:
+        self.t += 1e-7  # every read costs a little, so spinning ends
+        return self.t
+
+    def sleep(self, s: float) -> None:
+        self.t += s
+
+
+@pytest.fixture
+def fake_time(monkeypatch) -> FakeTime:  # noqa: ANN001
+    ft = FakeTime()
+    monkeypatch.setattr(rt.time, "monotonic", ft.monotonic)
+    monkeypatch.setattr(rt.time, "sleep", ft.sleep)
+    return ft
+
+
+def test_waits_to_absolute_deadlines(fake_time: FakeTime) -> None:
+    clk = RealTimeClock(1e-3, rt=False)
+    clk.start()
+    t0 = fake_time.t
+    for k in range(1, 6):
+        assert clk.wait_next(k) == k
+        assert fake_time.t - t0 >= k * 1e-3
+        assert fake_time.t - t0 < k * 1e-3 + 1e-5
+    clk.stop()
+    assert clk.overruns == 0 and clk.stats()["cycles"] == 5
+
+
+def test_missed_periods_are_skipped_and_counted(fake_time: FakeTime) -> None:
+    clk = RealTimeClock(1e-3, rt=False)
+    clk.start()
+    clk.wait_next(1)
+    fake_time.t += 3.5e-3  # a 3.5 ms stall after cycle 1
+    k = clk.wait_next(2)
+    assert k == 5 and clk.overruns == 3
+    assert clk.stats()["overrun_fraction"] == pytest.approx(3 / 5)
+    clk.stop()
+
+
+def test_gc_disabled_in_the_loop_and_restored(fake_time: FakeTime) -> None:
+    gc.enable()
+    clk = RealTimeClock(1e-3, rt=False)
+    clk.start()
+    assert not gc.isenabled()
+    clk.stop()
+    clk.stop()
+    assert gc.isenabled()
+
+
+def test_refused_rt_settings_fall_back_with_one_warning_each(fake_time, monkeypatch) -> None:  # noqa: ANN001
+    def refuse(*a: object) -> None:
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(rt.os, "sched_setscheduler", refuse)
+    monkeypatch.setattr(rt.os, "sched_setaffinity", refuse)
+    clk = RealTimeClock(1e-3, rt=True, cpu=1)
+    clk.start()
+    clk.stop()
+    s = clk.stats()
+    assert s["rt_sched_fifo"] is False and s["rt_affinity"] is False
+    assert sum("SCHED_FIFO" in w for w in s["rt_warnings"]) == 1
+    assert sum("affinity" in w for w in s["rt_warnings"]) == 1
+
+
+@pytest.mark.parametrize("kw,msg", [({"period_s": 0.0}, "period_s"),
+                                    ({"period_s": 1e-3, "spin_s": 2e-3}, "spin_s"),
+                                    ({"period_s": 1e-3, "priority": 120}, "priority")])
+def test_bad_settings_are_refused(kw, msg) -> None:  # noqa: ANN001
+    with pytest.raises(ValueError, match=msg):
+        RealTimeClock(**kw)
