@@ -12,6 +12,7 @@ is skipped by :func:`read_log`.
 
 from __future__ import annotations
 
+import io
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -85,6 +86,15 @@ def read_log(path: str | Path) -> dict[str, np.ndarray]:
         if not header:
             raise ValueError(f"{path}: empty run log (no header row)")
         names = header.split(",")
+        body = fh.read()
+    if body.endswith("\n") or not body:
+        try:  # numpy's C parser; a damaged file falls through to the tolerant one
+            data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2).reshape(-1, len(names))
+            return {name: data[:, i] for i, name in enumerate(names)}
+        except ValueError:
+            pass
+    with open(path, encoding="ascii") as fh:
+        fh.readline()
         rows = []
         for line in fh:
             parts = line.rstrip("\n").split(",")

@@ -1,7 +1,10 @@
 """The simulated plant: the robot's dynamics (1) with its true parameters.
 
-Integrated by classical RK4 at ``substeps`` fixed steps per control period, with the
-actuator effort held (zero-order hold) over the period. Cable tensions can only
+Integrated at a fixed step ``substep_s`` finer than the control period, with the
+actuator effort held (zero-order hold) over the period: by velocity Verlet (one
+acceleration evaluation a step, symplectic, second order) for robots whose
+acceleration does not depend on the velocity (``robot.accel_uses_velocity`` False:
+Kamal-ol-molk, C = 0 and F_v = 0), by classical RK4 otherwise. Cable tensions can only
 pull: they are clipped to [0, rating] at the drum before they act.
 """
 
@@ -41,6 +44,8 @@ class Plant:
         self._lo = tuple(float(v) for v in robot.effort_min)
         self._hi = tuple(float(v) for v in robot.effort_max)
         self._accel = self._make_accel()
+        self.method = "rk4" if getattr(robot, "accel_uses_velocity", True) else "verlet"
+        self._a_last: tuple[float, ...] | None = None
         ik = getattr(robot, "actuator_function", None)
         self._ik = ik(params) if ik is not None else None
 
@@ -66,6 +71,7 @@ class Plant:
             val = float(val)
             u.append(lo if not (val >= lo) else hi if val > hi else val)
         self._u = tuple(u)
+        self._a_last = None
 
     def advance(self, dt_s: float) -> None:
         """Integrate over dt_s with the held efforts."""
@@ -74,6 +80,10 @@ class Plant:
         f = self._accel
         u = self._u
         n = self.n
+        if self.method == "verlet" and n == 2 and len(u) == 3:
+            self._verlet2(steps, h)
+            self.t += dt_s
+            return
         if n == 2:
             self._advance2(steps, h)
             self.t += dt_s
@@ -96,6 +106,27 @@ class Plant:
                       for i in range(n))
         self.x, self.xdot = x, v
         self.t += dt_s
+
+    def _verlet2(self, steps: int, h: float) -> None:
+        """Velocity Verlet for two coordinates and three efforts (acceleration x-only)."""
+        f = self._accel
+        u1, u2, u3 = self._u
+        x0, x1 = self.x
+        v0, v1 = self.xdot
+        a = self._a_last or f(x0, x1, v0, v1, u1, u2, u3)
+        a0, a1 = a
+        hh = 0.5 * h
+        for _ in range(steps):
+            v0 += hh * a0
+            v1 += hh * a1
+            x0 += h * v0
+            x1 += h * v1
+            a0, a1 = f(x0, x1, v0, v1, u1, u2, u3)
+            v0 += hh * a0
+            v1 += hh * a1
+        self._a_last = (a0, a1)
+        self.x = (x0, x1)
+        self.xdot = (v0, v1)
 
     def _advance2(self, steps: int, h: float) -> None:
         """RK4 unrolled for two task coordinates (same arithmetic as the general loop)."""

@@ -86,6 +86,8 @@ class KamalOlMolk(RobotModel):
     actuator_kind = "cable"
     kin_names = ("c", "d")
     dyn_names = ("m",)
+    #: C = 0 and F_v = 0: the acceleration depends on position and tension only
+    accel_uses_velocity = False
 
     def __init__(self, c_m: float = 2.16, d_m: float = 1.8, mass_kg: float = 0.25,
                  margin_m: float = 0.1) -> None:
@@ -94,6 +96,8 @@ class KamalOlMolk(RobotModel):
                 raise ValueError(f"{key}={val!r} out of range: must be a finite value >= {lo}")
         self._true = ParameterSet(np.array([c_m, d_m]), np.array([mass_kg]))
         self.margin_m = margin_m
+        #: task-space box sampled by control.identify (the frame less the margin)
+        self.sample_box = (np.array([margin_m, margin_m]), np.array([c_m - margin_m, d_m - margin_m]))
         self.effort_min = np.zeros(3)
         self.effort_max = np.full(3, TENSION_MAX_N)
 

@@ -47,16 +47,25 @@ def test_cables_only_pull_and_saturate_at_the_rating() -> None:
     assert p.efforts == (0.0, 80.0, 0.0)
 
 
-def test_rk4_matches_a_fine_reference() -> None:
+@pytest.mark.parametrize("method,step,tol", [("verlet", 2.5e-4, 2e-7), ("rk4", 5e-4, 1e-10)])
+def test_integrators_match_a_fine_reference(method: str, step: float, tol: float) -> None:
+    """0.1 s under large unbalanced tensions; the fine reference is RK4 at 1 µs.
+    (Verlet's 0.1 µm is 1/15 of one encoder count.)"""
     x0 = [1.0, 0.8]
     u = [12.0, 9.0, 6.0]
-    coarse = Plant(ROBOT, TRUE, x0, substep_s=5e-4)
-    fine = Plant(ROBOT, TRUE, x0, substep_s=1e-5)
+    coarse = Plant(ROBOT, TRUE, x0, substep_s=step)
+    fine = Plant(ROBOT, TRUE, x0, substep_s=1e-6)
+    coarse.method, fine.method = method, "rk4"
     for p in (coarse, fine):
         p.set_efforts(u)
         for _ in range(100):
             p.advance(1e-3)
-    np.testing.assert_allclose(coarse.x, fine.x, atol=1e-9)
+    np.testing.assert_allclose(coarse.x, fine.x, atol=tol)
+    assert abs(coarse.x[1] - x0[1]) > 0.01  # it did move
+
+
+def test_kamal_plant_uses_verlet() -> None:
+    assert Plant(ROBOT, TRUE, [1.0, 0.8]).method == "verlet"
 
 
 def test_encoder_quantisation_is_one_count_of_cable() -> None:
