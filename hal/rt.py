@@ -33,6 +33,11 @@ MCL_CURRENT = 1
 MCL_FUTURE = 2
 
 
+def _libc() -> ctypes.CDLL:
+    """The C library (for mlockall/munlockall, which the os module does not wrap)."""
+    return ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
+
+
 class RealTimeClock:
     """Fixed-rate clock; same interface as :class:`hal.loop.LockstepClock`.
 
@@ -81,9 +86,8 @@ class RealTimeClock:
             self.applied["sched_fifo"] = True
         except (OSError, AttributeError) as exc:
             self._warn(f"SCHED_FIFO priority {self.priority}: {exc}")
-        libc_name = ctypes.util.find_library("c")
         try:
-            libc = ctypes.CDLL(libc_name, use_errno=True)
+            libc = _libc()
             if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
                 raise OSError(ctypes.get_errno(), os.strerror(ctypes.get_errno()))
             self.applied["mlockall"] = True
@@ -117,6 +121,9 @@ class RealTimeClock:
             except OSError:
                 pass
             self.applied["sched_fifo"] = False
+        if self.applied["mlockall"]:
+            _libc().munlockall()
+            self.applied["mlockall"] = False
 
     # the cycle ---------------------------------------------------------------------
     def now(self) -> float:

@@ -69,15 +69,24 @@ def test_refused_rt_settings_fall_back_with_one_warning_each(fake_time, monkeypa
     def refuse(*a: object) -> None:
         raise PermissionError(1, "Operation not permitted")
 
+    class NoLock:
+        def mlockall(self, flags: int) -> int:
+            return -1  # as with RLIMIT_MEMLOCK too small (errno left as it is)
+
+        def munlockall(self) -> int:
+            return 0
+
     monkeypatch.setattr(rt.os, "sched_setscheduler", refuse)
     monkeypatch.setattr(rt.os, "sched_setaffinity", refuse)
+    monkeypatch.setattr(rt, "_libc", NoLock)
     clk = RealTimeClock(1e-3, rt=True, cpu=1)
     clk.start()
     clk.stop()
     s = clk.stats()
-    assert s["rt_sched_fifo"] is False and s["rt_affinity"] is False
+    assert s["rt_sched_fifo"] is False and s["rt_affinity"] is False and s["rt_mlockall"] is False
     assert sum("SCHED_FIFO" in w for w in s["rt_warnings"]) == 1
     assert sum("affinity" in w for w in s["rt_warnings"]) == 1
+    assert sum("mlockall" in w for w in s["rt_warnings"]) == 1
 
 
 @pytest.mark.parametrize("kw,msg", [({"period_s": 0.0}, "period_s"),
