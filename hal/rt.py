@@ -74,6 +74,7 @@ class RealTimeClock:
         self.applied: dict[str, bool] = {"sched_fifo": False, "mlockall": False,
                                          "affinity": False, "gc_disabled": False}
         self.warnings: list[str] = []
+        self._stopped = True
 
     # set-up ------------------------------------------------------------------------
     def _warn(self, text: str) -> None:
@@ -109,21 +110,25 @@ class RealTimeClock:
         gc.disable()
         self.applied["gc_disabled"] = True
         self._t0 = time.monotonic()
+        self._stopped = False
 
     def stop(self) -> None:
-        """Re-enable the garbage collector and return to SCHED_OTHER (idempotent)."""
+        """Re-enable the garbage collector, leave SCHED_FIFO, unlock memory (idempotent).
+
+        ``applied`` keeps saying what took effect during the run, for :meth:`stats`.
+        """
+        if self._stopped:
+            return
+        self._stopped = True
         if self.applied["gc_disabled"] and self._gc_was_enabled:
             gc.enable()
-        self.applied["gc_disabled"] = False
         if self.applied["sched_fifo"]:
             try:
                 os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
             except OSError:
                 pass
-            self.applied["sched_fifo"] = False
         if self.applied["mlockall"]:
             _libc().munlockall()
-            self.applied["mlockall"] = False
 
     # the cycle ---------------------------------------------------------------------
     def now(self) -> float:
