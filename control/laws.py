@@ -28,7 +28,6 @@ Python, for the 1 kHz path). Tests hold them equal to 1e-9.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -37,7 +36,7 @@ import numpy as np
 from control.observer import observer_coefficients, observer_initial_state
 from control.robots.base import RobotModel
 from control.tension import distribute, saturate
-from control.types import Command, Measurement, Reference
+from control.types import Command, Measurement, Reference, Vector
 
 LAWS = ("theorem1", "remark1", "nominal", "pd")
 
@@ -193,9 +192,10 @@ class Theorem1(Law):
         qc = np.asarray(state.qc)
         nu = qc + g.delta * e
         a, b = self._coef
-        y0, yk = self.robot.jt_terms(x, meas.q)
+        y0, yk = self.robot.jt_terms(x, np.asarray(meas.q, dtype=float))
         jt_hat = y0 + np.tensordot(np.asarray(state.theta_k), yk, axes=1)
-        ym = self.robot.dyn_regressor(x, ref.xd, ref.xdd, ref.xd)
+        xd_ref = np.asarray(ref.xd, dtype=float)
+        ym = self.robot.dyn_regressor(x, xd_ref, np.asarray(ref.xdd, dtype=float), xd_ref)
         w = ym @ np.asarray(state.theta_m) - np.asarray(g.K1) * nu - np.asarray(g.K2) * e
         u, nsat, feasible = self._effort(jt_hat, w)
         if self.adaptive:
@@ -231,7 +231,7 @@ class PD(Law):
         qc = np.asarray(state.qc)
         nu = qc + g.delta * e
         a, b = self._coef
-        y0, yk = self.robot.jt_terms(x, meas.q)
+        y0, yk = self.robot.jt_terms(x, np.asarray(meas.q, dtype=float))
         jt_hat = y0 + np.tensordot(np.asarray(state.theta_k), yk, axes=1)
         zero = np.zeros(self.robot.n)
         grav = self.robot.dyn_regressor(x, zero, zero, zero) @ np.asarray(state.theta_m)
@@ -265,7 +265,7 @@ class Remark1(Law):
         v = ref.xd - pi * e
         vdot = ref.xdd - pi * (xdot - ref.xd)
         s = xdot - v
-        y0, yk = self.robot.jt_terms(x, meas.q)
+        y0, yk = self.robot.jt_terms(x, np.asarray(meas.q, dtype=float))
         jt_hat = y0 + np.tensordot(np.asarray(state.theta_k), yk, axes=1)
         ym = self.robot.dyn_regressor(x, xdot, vdot, v)
         w = ym @ np.asarray(state.theta_m) - np.asarray(g.K1) * s
@@ -370,9 +370,8 @@ class Theorem1Fast(Law):
 
 
 def make_law(name: str, robot: RobotModel, gains: Gains, effort: EffortConfig,
-             theta_k0: Sequence[float], theta_m0: Sequence[float],
-             box_k: tuple[Sequence[float], Sequence[float]],
-             box_m: tuple[Sequence[float], Sequence[float]], fast: bool = True) -> Law:
+             theta_k0: Vector, theta_m0: Vector, box_k: tuple[Vector, Vector],
+             box_m: tuple[Vector, Vector], fast: bool = True) -> Law:
     """Build the law ``name`` (one of :data:`LAWS`).
 
     ``fast`` selects :class:`Theorem1Fast` for theorem1 where the robot allows it.

@@ -6,8 +6,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from control.types import Vector
 
-def box_about(initial: Sequence[float], fraction: float) -> tuple[np.ndarray, np.ndarray]:
+
+def box_about(initial: Vector, fraction: float) -> tuple[np.ndarray, np.ndarray]:
     """The box initial·(1 ± fraction) (bounds ordered for negative values too).
 
     Raises:

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+
+#: a vector argument: a numpy array or any sequence of floats (tuples on the 1 kHz path)
+Vector = Sequence[float] | np.ndarray
 
 
 class Measurement(NamedTuple):
@@ -22,9 +26,9 @@ class Measurement(NamedTuple):
     """
 
     t: float
-    x: np.ndarray
-    q: np.ndarray
-    xdot: np.ndarray | None = None
+    x: Vector
+    q: Vector
+    xdot: Vector | None = None
 
 
 class Reference(NamedTuple):
@@ -33,9 +37,9 @@ class Reference(NamedTuple):
     (Measurement and Reference are named tuples: immutable, and cheap to build at 1 kHz.)
     """
 
-    x: np.ndarray
-    xd: np.ndarray
-    xdd: np.ndarray
+    x: Vector
+    xd: Vector
+    xdd: Vector
 
 
 @dataclass(slots=True)

@@ -95,12 +95,12 @@ def build(scn: Scenario) -> Built:
         gains = Gains(vec["K1"], vec["K2"], float(g["delta"]), float(g["rho"]), vec["Gamma"],
                       vec["gamma_k"])
         e = scn.effort
-        rating = float(np.max(robot.effort_max))
+        top = float(np.max(robot.effort_max))
         unit = "N" if robot.actuator_kind == "cable" else "N·m"
         for key in ("limit_hi", "u_max"):
-            if float(e[key]) > rating:
+            if float(e[key]) > top:
                 raise ScenarioError(f"effort.{key}={e[key]} exceeds the {robot.name} drive rating "
-                                    f"{rating:g} {unit}; allowed: <= {rating:g}")
+                                    f"{top:g} {unit}; allowed: <= {top:g}")
         if float(e["limit_lo"]) < float(np.min(robot.effort_min)):
             raise ScenarioError(f"effort.limit_lo={e['limit_lo']} is below what the actuators can "
                                 f"apply ({float(np.min(robot.effort_min)):g} {unit}); allowed: >= "
@@ -207,7 +207,7 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
     (out / "scenario.yaml").write_text(yaml.safe_dump(scn.to_dict(), sort_keys=False))
     rig = rig or open_backend(b)
     log = RunLog(out / "log.csv", log_columns(b.robot, b.law))
-    world = rig.info.get("world")
+    world: Any = rig.info.get("world")
     velocity = world.velocity if (b.law.uses_velocity and world is not None) else None
     if b.law.uses_velocity and velocity is None:
         log.close()

@@ -10,11 +10,12 @@ pull: they are clipped to [0, rating] at the drum before they act.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 
 import numpy as np
 
 from control.robots.base import ParameterSet, RobotModel
+from control.types import Vector
 
 
 class Plant:
@@ -29,8 +30,8 @@ class Plant:
             ceil(period/substep_s) equal steps).
     """
 
-    def __init__(self, robot: RobotModel, params: ParameterSet, x0: Sequence[float],
-                 xdot0: Sequence[float] | None = None, substep_s: float = 5e-4) -> None:
+    def __init__(self, robot: RobotModel, params: ParameterSet, x0: Vector,
+                 xdot0: Vector | None = None, substep_s: float = 5e-4) -> None:
         if not (substep_s > 0):
             raise ValueError(f"plant substep_s={substep_s!r} must be > 0 s")
         self.robot = robot
@@ -64,7 +65,7 @@ class Plant:
         return accel
 
     # PlantPort ---------------------------------------------------------------------
-    def set_efforts(self, efforts: Sequence[float]) -> None:
+    def set_efforts(self, efforts: Vector) -> None:
         """Apply actuator efforts (held until the next call), clipped to the ratings."""
         u = []
         for val, lo, hi in zip(efforts, self._lo, self._hi, strict=True):
