@@ -19,6 +19,14 @@ _HEAD = struct.Struct("<QdQ")
 _CREATED_HERE: set[str] = set()  # blocks this process created (tracked once already)
 
 
+def _buffer(shm: shared_memory.SharedMemory) -> memoryview:
+    """The block's memory; a clear error instead of a None once the block is closed."""
+    buf = shm.buf
+    if buf is None:
+        raise ValueError(f"shared-memory block {shm.name!r} is closed")
+    return buf
+
+
 class TruthWriter:
     """Creates the block and publishes (t_s, values) into it."""
 
@@ -29,8 +37,9 @@ class TruthWriter:
         self.shm = shared_memory.SharedMemory(name=name, create=True, size=_HEAD.size + 8 * n_values)
         _CREATED_HERE.add(name)
         self._seq = 0
-        _HEAD.pack_into(self.shm.buf, 0, 0, 0.0, n_values)
-        self._values = np.ndarray((n_values,), dtype="<f8", buffer=self.shm.buf, offset=_HEAD.size)
+        buf = _buffer(self.shm)
+        _HEAD.pack_into(buf, 0, 0, 0.0, n_values)
+        self._values = np.ndarray((n_values,), dtype="<f8", buffer=buf, offset=_HEAD.size)
         self._values[:] = np.nan
 
     def publish(self, t_s: float, values: np.ndarray) -> None:
@@ -38,12 +47,13 @@ class TruthWriter:
         v = np.ravel(values)
         if v.shape != (self.n,):
             raise ValueError(f"{v.shape[0]} values, expected {self.n}")
+        buf = _buffer(self.shm)
         self._seq += 1  # odd: writing
-        struct.pack_into("<Q", self.shm.buf, 0, self._seq)
-        struct.pack_into("<d", self.shm.buf, 8, t_s)
+        struct.pack_into("<Q", buf, 0, self._seq)
+        struct.pack_into("<d", buf, 8, t_s)
         self._values[:] = v
         self._seq += 1  # even: stable
-        struct.pack_into("<Q", self.shm.buf, 0, self._seq)
+        struct.pack_into("<Q", buf, 0, self._seq)
 
     def close(self) -> None:
         """Release and remove the block."""
@@ -65,15 +75,16 @@ class TruthReader:
         # unlink the writer's block when this process exits: the writer owns it.
         if name not in _CREATED_HERE:
             try:
-                resource_tracker.unregister(self.shm._name, "shared_memory")  # noqa: SLF001
+                # _name is the tracker's key (with the leading "/"); private, so not in the stubs.
+                resource_tracker.unregister(self.shm._name, "shared_memory")  # type: ignore[attr-defined]
             except (AttributeError, KeyError):
                 pass
-        _, _, n = _HEAD.unpack_from(self.shm.buf, 0)
+        _, _, n = _HEAD.unpack_from(_buffer(self.shm), 0)
         self.n = int(n)
 
     def read(self, retries: int = 100) -> tuple[int, float, np.ndarray] | None:
         """(seq, t_s, values) of the latest sample, or None if none stable was seen."""
-        buf = self.shm.buf
+        buf = _buffer(self.shm)
         for _ in range(retries):
             seq1, t_s, _ = _HEAD.unpack_from(buf, 0)
             if seq1 % 2:
