@@ -137,7 +137,7 @@ def sample_regressor(
     Raises:
         ValueError: fewer than one in twenty box samples lie in the workspace.
     """
-    rows = []
+    rows: list[np.ndarray] = []
     tries = 0
     while len(rows) < samples:
         tries += 1

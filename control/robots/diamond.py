@@ -266,7 +266,7 @@ class _Kin:
         # θ̇2 = φ̇ + ξ γ̇ drives links 1 and 3, θ̇1 = φ̇ − ξ γ̇ links 2 and 4
         rows = ((1.0, xi), (1.0, -xi))
         jw = []
-        rot = [
+        rot: list[tuple[tuple[float, ...], ...]] = [
             ((c2, -s2, 0.0), (s2, c2, 0.0), (0.0, 0.0, 1.0)),
             ((c1, -s1, 0.0), (s1, c1, 0.0), (0.0, 0.0, 1.0)),
         ]
@@ -331,15 +331,29 @@ class _Kin:
             )
         self.jw_dot = np.array([(z2, z2, rows_dot[0]), (z2, z2, rows_dot[1]), jwd[0], jwd[1]])
 
+    def jw_dot_given(self) -> np.ndarray:
+        """:attr:`jw_dot`, for the callers that built this with ẋ.
+
+        Raises:
+            ValueError: built without ẋ (``xdot=None``), so dJ_ωi/dt was not computed.
+        """
+        if self.jw_dot is None:
+            raise ValueError("link kinematics built without xdot: dJ_w/dt is not available")
+        return self.jw_dot
+
 
 def _to_link(rot: np.ndarray, jac: np.ndarray) -> np.ndarray:
     """R_iᵀ J_i for each link: base-frame Jacobians (4, 3, 2) expressed in link frames."""
     return np.matmul(rot.transpose(0, 2, 1), jac)
 
 
+_LinkFloats = tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]
+"""One link's (B, P, Rᵀ) row-major floats, as :func:`_scalar_links` returns them."""
+
+
 def _scalar_links(
     alpha: float, phi: float, gamma: float, v_phi: float, v_g: float
-) -> tuple[float, list[tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]]]:
+) -> tuple[float, list[_LinkFloats]]:
     """Float-only link kinematics at (x, ẋ): ξ and, per link, (B, P, Rᵀ) row-major.
 
     B = Rᵀ J_ω and P = Rᵀ dJ_ω/dt (along ẋ) are 3×2 (6 floats), Rᵀ is 3×3 (9 floats).
@@ -375,7 +389,7 @@ def _scalar_links(
     d_gam_dot = (-c_g * s_p * v_phi - s_g * c_p * v_g, c_g * c_p * v_phi - s_g * s_p * v_g, -c_g * v_g)
     s_ad = c_al - c_g * c_be
     s_ad_dot = c_be * s_g * v_g
-    links = []
+    links: list[_LinkFloats] = []
     # proximal: link 1 turns with θ2 (row [1, ξ]), link 2 with θ1 (row [1, -ξ])
     for sgn, cth, sth in ((1.0, c2, s2), (-1.0, c1, s1)):
         links.append(
@@ -711,13 +725,13 @@ class ArasDiamond(RobotModel):
         kin = _Kin(x, alpha, _vec2(xdot, "xdot"))
         inertia, _ = _inertia_matrices(theta)
         bm = _to_link(kin.rot, kin.jw)
-        pm = _to_link(kin.rot, kin.jw_dot)
+        pm = _to_link(kin.rot, kin.jw_dot_given())
         w = bm @ _vec2(xdot, "xdot")
         inner = inertia @ pm + _skew(w) @ inertia @ bm
         return np.einsum("kai,kaj->ij", bm, inner)
 
     def gravity_vector(
-        self, x: np.ndarray, params: ParamLike = None, gravity: Sequence[float] | None = None
+        self, x: np.ndarray, params: ParamLike = None, gravity: Sequence[float] | np.ndarray | None = None
     ) -> np.ndarray:
         """G(x) of (45), N·m per rad of [φ, γ] (default gravity: the model's)."""
         alpha, theta = self._resolve(params)
@@ -774,7 +788,7 @@ class ArasDiamond(RobotModel):
         s1, s2 = _vec2(xi1, "xi1"), _vec2(xi2, "xi2")
         kin = _Kin(x, ALPHA_RAD, v)
         bm = _to_link(kin.rot, kin.jw)
-        pm = _to_link(kin.rot, kin.jw_dot)
+        pm = _to_link(kin.rot, kin.jw_dot_given())
         acc = bm @ s1 + pm @ s2  # link-frame "angular acceleration" terms, (4, 3)
         vel = bm @ s2
         w = bm @ v
@@ -794,7 +808,7 @@ class ArasDiamond(RobotModel):
         xddot: np.ndarray,
         *,
         params: ParamLike = "table2",
-        gravity: Sequence[float] | None = None,
+        gravity: Sequence[float] | np.ndarray | None = None,
     ) -> np.ndarray:
         """Rigid-body joint torques J⁻ᵀ(M ẍ + C ẋ + G), N·m, without friction (design α)."""
         v = _vec2(xdot, "xdot")
@@ -977,7 +991,7 @@ class ArasDiamond(RobotModel):
         kin = _Kin(x, alpha, v)
         inertia, h = _inertia_matrices(theta)
         bm = _to_link(kin.rot, kin.jw)
-        pm = _to_link(kin.rot, kin.jw_dot)
+        pm = _to_link(kin.rot, kin.jw_dot_given())
         w = bm @ v
         mass = np.einsum("kai,kab,kbj->ij", bm, inertia, bm)
         mass = 0.5 * (mass + mass.T)
