@@ -373,7 +373,9 @@ class SystemFacts:
                 head, _, tail = key.partition("/")
                 node = fs.getNode(head)
                 if tail:
-                    node = node.getNode(tail) if node.isMap() else None
+                    if not node.isMap():
+                        continue
+                    node = node.getNode(tail)
                 size = _node_size(node)
                 if size is not None:
                     sizes[key] = size

@@ -142,7 +142,8 @@ def _capture_live(
         raise ConfigError(f"--interval {args.interval}: allowed > 0 s")
     src = CameraPairSource(left, right, args.width, args.height, args.fps, args.exposure)
     src.open()
-    pairs, names = [], []
+    pairs: list[tuple[np.ndarray, np.ndarray]] = []
+    names: list[str] = []
     save = Path(args.save_views) if args.save_views else None
     if save:
         save.mkdir(parents=True, exist_ok=True)
