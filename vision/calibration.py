@@ -65,7 +65,13 @@ class StereoCalibration:
     @property
     def registered(self) -> bool:
         """True when the camera→task transform is known."""
-        return self.R_task_cam is not None and self.t_task_cam is not None
+        return self._task_pose() is not None
+
+    def _task_pose(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(R_task_cam, t_task_cam) once registered, else None."""
+        if self.R_task_cam is None or self.t_task_cam is None:
+            return None
+        return self.R_task_cam, self.t_task_cam
 
     def triangulate_px(
         self, uv_left: np.ndarray, uv_right: np.ndarray
@@ -80,12 +86,14 @@ class StereoCalibration:
 
     def to_task(self, p_cam: np.ndarray) -> np.ndarray:
         """Left-camera points (N, 3) expressed in the task frame (N, 3), m."""
-        if not self.registered:
+        pose = self._task_pose()
+        if pose is None:
             raise CalibrationError(
                 "calibration has no task-frame registration; register it with "
                 "`paradapt calibrate --register-board ...` or --register-points"
             )
-        return np.asarray(p_cam, float).reshape(-1, 3) @ self.R_task_cam.T + self.t_task_cam
+        R_task_cam, t_task_cam = pose
+        return np.asarray(p_cam, float).reshape(-1, 3) @ R_task_cam.T + t_task_cam
 
     def summary(self) -> dict[str, object]:
         """The JSON fields the issue asks for (K, D, image_size per camera, R, T in m)."""
@@ -105,9 +113,10 @@ class StereoCalibration:
             "T": self.T.reshape(-1).tolist(),
             "baseline_m": self.baseline_m,
         }
-        if self.registered:
-            out["R_task_cam"] = self.R_task_cam.tolist()
-            out["t_task_cam"] = self.t_task_cam.reshape(-1).tolist()
+        pose = self._task_pose()
+        if pose is not None:
+            out["R_task_cam"] = pose[0].tolist()
+            out["t_task_cam"] = pose[1].reshape(-1).tolist()
             out["registration_rms_m"] = self.registration_rms_m
         return out
 
@@ -458,7 +467,15 @@ def plane_board_pose(origin_xy_m: Sequence[float]) -> tuple[np.ndarray, np.ndarr
 
 
 # --- file I/O ---------------------------------------------------------------------------
-_MATRICES = {"K1": (3, 3), "D1": None, "K2": (3, 3), "D2": None, "R": (3, 3), "T": (3,)}
+#: The matrices of a file and their shapes (None: a distortion vector of any allowed length).
+_MATRICES: dict[str, tuple[int, ...] | None] = {
+    "K1": (3, 3),
+    "D1": None,
+    "K2": (3, 3),
+    "D2": None,
+    "R": (3, 3),
+    "T": (3,),
+}
 
 
 def save(path: str | os.PathLike[str], calib: StereoCalibration) -> None:
@@ -532,7 +549,7 @@ def load(
             if m is None:
                 raise CalibrationFileError(f"calibration file {p}: matrix {name} missing")
             m = np.asarray(m, float)
-            if name.startswith("D"):
+            if shape is None:
                 m = m.reshape(-1)
                 if m.size not in (4, 5, 8, 12, 14):
                     raise CalibrationFileError(
@@ -549,7 +566,14 @@ def load(
                 raise CalibrationFileError(f"calibration file {p}: {name} is not finite")
             mats[name] = m
         calib = StereoCalibration(
-            **mats, image_size=size, rms_px=float(fs.getNode("rms_px").real())
+            K1=mats["K1"],
+            D1=mats["D1"],
+            K2=mats["K2"],
+            D2=mats["D2"],
+            R=mats["R"],
+            T=mats["T"],
+            image_size=size,
+            rms_px=float(fs.getNode("rms_px").real()),
         )
         Rt = fs.getNode("R_task_cam").mat()
         tt = fs.getNode("t_task_cam").mat()
