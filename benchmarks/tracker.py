@@ -12,14 +12,16 @@ import time
 import numpy as np
 
 from sim_backend.camera import SimStereoRig
-from vision.calibration import StereoCalibration
 from vision.marker import MarkerParams, centroid_in_window
 from vision.tracker import StereoTracker
 
 
-def _truth_calibration(rig: SimStereoRig) -> StereoCalibration:
-    t = rig.truth
-    return StereoCalibration(t.K1, t.D1, t.K2, t.D2, t.R, t.T, t.image_size, 0.0, t.R_task_cam, t.t_task_cam)
+def _render(rig: SimStereoRig, p_task: np.ndarray, frame: int) -> tuple[np.ndarray, np.ndarray]:
+    """The rendered pair; the benchmark rig drops no frames, so None is a setup error."""
+    pair = rig.render(p_task, frame=frame)
+    if pair is None:
+        raise RuntimeError(f"frame {frame} dropped: the benchmark needs drop_prob = 0, not {rig.drop_prob}")
+    return pair
 
 
 def run(quick: bool) -> dict[str, float]:
@@ -36,7 +38,7 @@ def run(quick: bool) -> dict[str, float]:
     """
     n = 150 if quick else 1000
     rig = SimStereoRig()
-    calib = _truth_calibration(rig)
+    calib = rig.truth.calibration()
     t = np.arange(n) / 100.0
     # a Lissajous path over the experiments' workspace at up to ~0.6 m/s
     path = np.column_stack([1.1 + 0.5 * np.sin(2 * np.pi * 0.2 * t), 0.9 + 0.4 * np.sin(2 * np.pi * 0.3 * t)])
@@ -48,7 +50,7 @@ def run(quick: bool) -> dict[str, float]:
     modes, errs, pos = [], [], []
     for k in range(n):
         t0 = time.perf_counter()
-        frame = rig.render(path[k], frame=k)
+        frame = _render(rig, path[k], k)
         t1 = time.perf_counter()
         res = tracker.process(*frame, t_capture=t[k])
         t2 = time.perf_counter()
@@ -65,7 +67,7 @@ def run(quick: bool) -> dict[str, float]:
     m = min(n, 60)
     acquire_s = 0.0
     for k in range(m):
-        frame = rig.render(path[k], frame=k)
+        frame = _render(rig, path[k], k)
         tracker.reset()
         t0 = time.perf_counter()
         tracker.process(*frame, t_capture=t[k])
@@ -120,7 +122,7 @@ def calibration_figures(rig: SimStereoRig, views: int = 10) -> dict[str, float]:
         err = []
         for k, p in enumerate(grid):
             tracker.reset()
-            res = tracker.process(*rig.render(p, frame=5000 + k), t_capture=0.0)
+            res = tracker.process(*_render(rig, p, 5000 + k), t_capture=0.0)
             err.append(np.linalg.norm(res.x - p) if res.ok else np.inf)
         e = np.array(err)
         out[f"triangulation_{name}_rms_mm"] = float(1e3 * np.sqrt(np.mean(e**2)))

@@ -272,10 +272,7 @@ def lockstep_vision_factory(
         if calibration == "rendered":
             calibration = rendered_calibration(rig)
         elif calibration == "truth":
-            t = rig.truth
-            calibration = StereoCalibration(
-                t.K1, t.D1, t.K2, t.D2, t.R, t.T, t.image_size, 0.0, t.R_task_cam, t.t_task_cam
-            )
+            calibration = rig.truth.calibration()
         else:
             raise ValueError(
                 f"calibration={calibration!r}: allowed 'rendered', 'truth' or a StereoCalibration"

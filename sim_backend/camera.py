@@ -22,6 +22,7 @@ import cv2
 import numpy as np
 
 from vision.boards import BoardSpec
+from vision.calibration import StereoCalibration
 
 #: Frame of the Kamal-ol-molk robot, m (c × d).
 FRAME_WIDTH_M = 2.16
@@ -106,6 +107,21 @@ class RigTruth:
     def baseline_m(self) -> float:
         """Distance between the optical centres, m."""
         return float(np.linalg.norm(self.T))
+
+    def calibration(self) -> StereoCalibration:
+        """These true parameters as a registered calibration (reprojection RMS 0 px)."""
+        return StereoCalibration(
+            K1=self.K1,
+            D1=self.D1,
+            K2=self.K2,
+            D2=self.D2,
+            R=self.R,
+            T=self.T,
+            image_size=self.image_size,
+            rms_px=0.0,
+            R_task_cam=self.R_task_cam,
+            t_task_cam=self.t_task_cam,
+        )
 
 
 @dataclass
@@ -320,7 +336,7 @@ class SimStereoRig:
         tex = spec.texture(ppm)
         tex = cv2.GaussianBlur(tex, (0, 0), 1.0)
         white, black, paper = 200.0, 30.0, 90.0
-        tex_f = (black + (white - black) * (tex.astype(np.float32) / 255.0)).astype(np.float32)
+        tex_f: np.ndarray = (black + (white - black) * (tex.astype(np.float32) / 255.0)).astype(np.float32)
         # a white border around the pattern, as a printed sheet has
         margin = int(round(0.4 * spec.square_m * ppm))
         tex_f = cv2.copyMakeBorder(

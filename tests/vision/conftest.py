@@ -46,10 +46,7 @@ def rig() -> SimStereoRig:
 
 def truth_calibration(rig: SimStereoRig) -> StereoCalibration:
     """A StereoCalibration holding the rig's true parameters."""
-    t = rig.truth
-    return StereoCalibration(
-        t.K1, t.D1, t.K2, t.D2, t.R, t.T, t.image_size, 0.0, t.R_task_cam, t.t_task_cam
-    )
+    return rig.truth.calibration()
 
 
 @pytest.fixture(scope="session")
