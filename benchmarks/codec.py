@@ -75,7 +75,10 @@ def _cantools_tick() -> Callable[[], None] | None:
         import cantools
     except ImportError:
         return None
-    db = cantools.database.load_file(str(Path(codec.__file__).with_name("paradapt.dbc")))
+    dbc_path = Path(codec.__file__).with_name("paradapt.dbc")
+    db = cantools.database.load_file(str(dbc_path))
+    if not isinstance(db, cantools.database.can.Database):  # load_file may return a diagnostics db
+        raise TypeError(f"{dbc_path} did not load as a CAN database (got {type(db).__name__})")
     cmds = [db.get_message_by_frame_id(codec.ID_COMMAND_BASE + n) for n in (1, 2, 3)]
     fbs = [db.get_message_by_frame_id(codec.ID_FEEDBACK_BASE + n) for n in (1, 2, 3)]
     setpoints = [1.25, 4.0, 0.725]  # A
@@ -98,7 +101,8 @@ def _cantools_tick() -> Callable[[], None] | None:
             fb = fbs[i].encode(
                 {
                     "ENCODER_COUNT": 123_456,
-                    "CURRENT_MEASURED": sig["CURRENT_SETPOINT"],
+                    # not a container message, so decode gives a name -> value mapping
+                    "CURRENT_MEASURED": sig["CURRENT_SETPOINT"],  # type: ignore[call-overload]
                     "STATE": 1,
                     "LIMITED": 0,
                     "FAULT_WATCHDOG": 0,
