@@ -901,43 +901,32 @@ def check_bus_load(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
     if cfg.backend == "sim":
         return [Finding(SKIP, name, "not used (hardware.backend = sim)")]
     reinstall = "reinstall paradapt (pip install -e .): firmware_bridge.busload is missing"
-    if cfg.backend == "serial":
-        try:
-            sload = facts.serial_link_load(cfg.rate_hz, cfg.n_drives, cfg.serial.baudrate)
-        except ImportError as exc:
-            return [Finding(FAIL, name, f"bus-load model unavailable ({exc})", reinstall)]
-        what = (
-            f"{cfg.n_drives} drives at {cfg.rate_hz:g} Hz on {cfg.serial.baudrate} baud: "
-            f"{sload.to_firmware:.0%} to the drives, {sload.from_firmware:.0%} back"
-        )
-        if sload.worst > MAX_BUS_LOAD:
-            return [
-                Finding(
-                    FAIL,
-                    name,
-                    f"{what} > {MAX_BUS_LOAD:.0%} allowed",
-                    "set hardware.serial.baudrate to 1000000 (drives and adapter), or lower "
-                    "hardware.rate_hz",
-                )
-            ]
-        return [Finding(PASS, name, f"{what} <= {MAX_BUS_LOAD:.0%}")]
+    # one verdict for both links: the load (and its description) differs, the rule does not
     try:
-        load = facts.message_set_load(cfg.rate_hz, cfg.n_drives, cfg.can.bitrate)
+        if cfg.backend == "serial":
+            sload = facts.serial_link_load(cfg.rate_hz, cfg.n_drives, cfg.serial.baudrate)
+            what = (
+                f"{cfg.n_drives} drives at {cfg.rate_hz:g} Hz on {cfg.serial.baudrate} baud: "
+                f"{sload.to_firmware:.0%} to the drives, {sload.from_firmware:.0%} back"
+            )
+            worst, knob = float(sload.worst), "hardware.serial.baudrate"
+        else:
+            load = facts.message_set_load(cfg.rate_hz, cfg.n_drives, cfg.can.bitrate)
+            what = (
+                f"{cfg.n_drives} drives at {cfg.rate_hz:g} Hz on {cfg.can.bitrate} bit/s: "
+                f"{load.nominal:.0%} nominal, {load.worst_case:.0%} worst case, "
+                f"{load.frames_per_s:g} frames/s"
+            )
+            worst, knob = float(load.worst_case), "hardware.can.bitrate"
     except ImportError as exc:
         return [Finding(FAIL, name, f"bus-load model unavailable ({exc})", reinstall)]
-    what = (
-        f"{cfg.n_drives} drives at {cfg.rate_hz:g} Hz on {cfg.can.bitrate} bit/s: "
-        f"{load.nominal:.0%} nominal, {load.worst_case:.0%} worst case, "
-        f"{load.frames_per_s:g} frames/s"
-    )
-    if load.worst_case > MAX_BUS_LOAD:
+    if worst > MAX_BUS_LOAD:
         return [
             Finding(
                 FAIL,
                 name,
                 f"{what} > {MAX_BUS_LOAD:.0%} allowed",
-                "set hardware.can.bitrate to 1000000 (drives and adapter), or lower "
-                "hardware.rate_hz",
+                f"set {knob} to 1000000 (drives and adapter), or lower hardware.rate_hz",
             )
         ]
     return [Finding(PASS, name, f"{what} <= {MAX_BUS_LOAD:.0%}")]
