@@ -23,8 +23,19 @@ from control.estimation import TaskEstimator
 from control.laws import Law, LawState
 from control.types import Measurement, Reference
 from hal.base import Rig, Status
+from hal.errors import HalError
 from hal.runlog import RunLog
 from hal.supervisor import Supervisor
+
+
+class _Abort(Exception):
+    """Ends the run early with ``fault`` already set (internal to :meth:`ControlLoop.run`)."""
+
+
+def is_emergency(reason: str) -> bool:
+    """An emergency stop disables at once (no ramp): e-stop requests and a drive that
+    already latched ESTOP."""
+    return "emergency stop" in reason or "ESTOP" in reason
 
 
 class LockstepClock:
@@ -127,15 +138,26 @@ class ControlLoop:
         last_u: list[float] = list(sup.cfg.hold)
         fault = ""
         k = 0
+        realtime = bool(getattr(self.clock, "realtime", False))
         try:
-            rig.activate()
+            if realtime:
+                # the clock's set-up (mlockall, gc) takes tens of ms: do it before the
+                # drives are enabled, whose watchdog runs from activation on; the
+                # cycles the activation takes are skipped like overruns
+                self.clock.start()  # type: ignore[attr-defined]
+            try:
+                rig.activate()
+            except HalError as exc:  # a drive that does not come up: nothing runs
+                fault = f"activate: {exc}"
+                raise _Abort from None
             _, enc0 = rig.encoders.read(0.0)
             q_home = enc0.q if enc0 is not None else None
             if q_home is None:
                 fault = "no encoder sample at start"
             else:
                 est.update(0.0, q_home, self.x_home, 0.0, law.theta_k0)
-            self.clock.start()  # type: ignore[attr-defined]
+            if not realtime:
+                self.clock.start()  # type: ignore[attr-defined]
             last_cap: float | None = 0.0
             while not fault and k < n_cycles:
                 t = k * dt
@@ -190,29 +212,42 @@ class ControlLoop:
                 k += 1
                 if fault:
                     break
-                self.clock.wait_next(k)  # type: ignore[attr-defined]
+                nk = self.clock.wait_next(k)  # type: ignore[attr-defined]
+                if nk is not None and nk > k:  # a real-time clock skipped missed periods
+                    k = nk
+        except _Abort:
+            pass
         except KeyboardInterrupt:
             result.interrupted = True
             fault = "interrupted (Ctrl-C): safe stop"
+        except Exception as exc:  # noqa: BLE001 - nothing may skip the safe stop below
+            fault = f"internal error in the cycle: {exc!r}"
         finally:
             result.cycles = k
             result.state = state
             if fault:
                 result.faults.append(f"t={k * dt:.3f} s: {fault}")
-                result.stop_cycles = self._safe_stop(k, last_u)
+                result.stop_cycles = self._safe_stop(k, last_u, is_emergency(fault))
             try:
                 rig.shutdown()
             finally:
+                stop = getattr(self.clock, "stop", None)
+                if stop is not None:
+                    stop()  # a real-time clock re-enables gc, leaves SCHED_FIFO
                 if self.log is not None:
                     self.log.close()
         result.saturations = state.saturations if state is not None else 0
         return result
 
-    def _safe_stop(self, k: int, last_u: list[float]) -> int:
-        """Ramp to the holding effort, then disable. Returns the cycles it took."""
+    def _safe_stop(self, k: int, last_u: list[float], emergency: bool = False) -> int:
+        """Ramp to the holding effort, then disable (an emergency stop disables at once,
+        without the ramp). Returns the cycles it took."""
         rig = self.rig
         n = 0
         try:
+            if emergency:
+                rig.drives.emergency_stop()
+                return 0
             for u in self.sup.safe_stop_profile(last_u):
                 rig.drives.write((k + n) * self.period_s, np.asarray(u))
                 n += 1

@@ -1,0 +1,200 @@
+"""Hardware HAL backends: ``can`` (python-can) and ``serial`` (pyserial) over firmware_bridge.
+
+:func:`open_hardware_rig` is what ``paradapt run --backend can|serial`` calls (through
+:func:`paradapt.backends.open_for_scenario`): it validates the options and the
+hardware configuration before anything is opened, builds the rig and picks its
+clock — :class:`hal.loop.LockstepClock` when the simulated firmware runs in lockstep
+(deterministic, for tests), else the real-time clock of :mod:`hal.rt`.
+
+Options (``opts``; the CLI passes the first four):
+    interface, channel: python-can bus (``--interface virtual`` starts the simulated
+        firmware on the same virtual channel, attached to the plant).
+    port: serial device or pyserial URL (``sim`` spawns the simulated firmware process).
+    config: hardware YAML (deploy/kamal-lab.yaml's format, :mod:`hal.config`).
+    bitrate, baudrate: override the configuration's.
+    lockstep: simulated firmware in lockstep with the loop (virtual CAN only).
+    inject: ["KIND@SECONDS", ...] fault injection (see :data:`common.FAULT_KINDS`).
+    watchdog_s: drive watchdog override, s (generous in tests on a loaded machine).
+    rt: ask for SCHED_FIFO/mlockall in real-time runs (default True; falls back).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from hal.base import Rig
+from hal.config import HardwareConfig, HardwareConfigError, load_config, parse_config
+
+#: option names accepted by :func:`open_hardware_rig`
+OPTION_KEYS = ("interface", "channel", "port", "config", "bitrate", "baudrate", "lockstep",
+               "inject", "watchdog_s", "rt", "keep_history", "handshake_timeout_s")
+
+
+def resolve_config(opts: dict[str, Any], backend: str) -> HardwareConfig:
+    """The hardware configuration of ``opts`` (file, then option overrides), validated.
+
+    Raises:
+        HardwareConfigError: unknown option, bad file or value, missing port, a rate the
+            message set cannot fit on the transport.
+    """
+    unknown = sorted(set(opts) - set(OPTION_KEYS))
+    if unknown:
+        raise HardwareConfigError(f"unknown backend option(s) {unknown}; allowed: "
+                                  f"{', '.join(OPTION_KEYS)}")
+    cfg = load_config(opts["config"]) if opts.get("config") else parse_config({})
+    repl: dict[str, Any] = {"backend": backend}
+    if opts.get("interface"):
+        repl["can_interface"] = str(opts["interface"])
+    if opts.get("channel"):
+        repl["can_channel"] = str(opts["channel"])
+    if opts.get("port"):
+        repl["serial_port"] = str(opts["port"])
+    if opts.get("bitrate") is not None:
+        repl["can_bitrate"] = int(opts["bitrate"])
+    if opts.get("baudrate") is not None:
+        repl["serial_baudrate"] = int(opts["baudrate"])
+    if opts.get("watchdog_s") is not None:
+        wd = float(opts["watchdog_s"])
+        if not 0.002 <= wd <= 1.0:
+            raise HardwareConfigError(f"watchdog_s={wd!r} outside [0.002, 1.0] s")
+        repl["watchdog_timeout_s"] = wd
+    cfg = dataclasses.replace(cfg, **repl)
+    if backend == "serial" and not cfg.serial_port:
+        raise HardwareConfigError("backend serial needs a port: --port DEVICE|URL|sim (or "
+                                  "hardware.serial.port in --config); none was given")
+    cfg.check_transport(backend)
+    return cfg
+
+
+def check_against_model(cfg: HardwareConfig, b: Any) -> tuple[np.ndarray, list[float]]:
+    """Home lengths (m) and holding tensions (N) for the scenario ``b``, checked.
+
+    Raises:
+        HardwareConfigError: drive count, rate, limits or homing pose disagree with the model.
+    """
+    robot = b.robot
+    if cfg.n_drives != robot.m:
+        raise HardwareConfigError(f"robot.drives has {cfg.n_drives} entries; {robot.name} has "
+                                  f"{robot.m} actuators")
+    if abs(cfg.rate_hz - b.scenario.rate_hz) > 1e-9 and cfg.source:
+        raise HardwareConfigError(f"hardware.rate_hz={cfg.rate_hz:g} differs from the scenario's "
+                                  f"rate_hz={b.scenario.rate_hz:g}; allowed: the same rate")
+    sup = b.supervisor.cfg
+    for i, hi in enumerate(sup.limit_hi):
+        if hi > cfg.tension_max_n + 1e-9:
+            pass  # the encoder clamps to the configured maximum as well (second line)
+        if cfg.drives[i].current_limit_a * cfg.drives[i].torque_constant_nm_per_a / \
+                cfg.drives[i].drum_radius_m > sup.rating[i] * (1 + 1e-9):
+            raise HardwareConfigError(f"robot.drives[{i}].current_limit_a is above the "
+                                      f"{sup.rating[i]:g} N rating of actuator {i + 1}")
+    x_home = np.asarray(b.x_home, dtype=float)
+    if cfg.home_x_m is not None:
+        dist = float(np.max(np.abs(np.asarray(cfg.home_x_m) - x_home)))
+        if dist > 1e-3:
+            raise HardwareConfigError(
+                f"robot.home={list(cfg.home_x_m)} m is {dist * 1e3:.1f} mm from the scenario's "
+                f"start X_d(0)={x_home.round(4).tolist()} m; allowed: within 1 mm (the run "
+                f"starts at the homing pose)")
+    model = np.asarray(robot.actuator_positions(x_home, b.true), dtype=float)
+    home = np.array([d.home_length_m if d.home_length_m is not None else model[i]
+                     for i, d in enumerate(cfg.drives)])
+    hold = [min(max(h, cfg.tension_min_n), cfg.tension_max_n) for h in sup.hold]
+    return home, hold
+
+
+def camera_model(b: Any, salt: int) -> Any:
+    """The scenario's simulated camera model (rate, noise, latency, dropout), seeded."""
+    from sim_backend.sensors import CameraModel
+
+    s = b.scenario.sensors
+    return CameraModel(rate_hz=float(s["camera_rate_hz"]), noise_m=float(s["camera_noise_m"]),
+                       latency_s=float(s["camera_latency_s"]), dropout=float(s["camera_dropout"]),
+                       rng=np.random.default_rng([b.scenario.seed, salt]))
+
+
+class _SleepClock:
+    """Stand-in real-time clock used only while :mod:`hal.rt` is absent: absolute
+    monotonic deadlines, sleep then spin; missed periods are skipped and counted."""
+
+    realtime = True
+
+    def __init__(self, period_s: float, rt: bool = True, cpu: int | None = None,
+                 spin_s: float = 2e-4) -> None:
+        import time
+
+        self._time = time
+        self.period_s = period_s
+        self.spin_s = spin_s
+        self.overruns = 0
+        self._start = 0.0
+        self._skip = 0
+
+    def start(self) -> None:
+        self._start = self._time.monotonic()
+        self._skip = 0
+
+    def wait_next(self, k: int) -> None:
+        tm = self._time
+        deadline = self._start + (k + self._skip) * self.period_s
+        now = tm.monotonic()
+        if now > deadline + self.period_s:
+            missed = int((now - deadline) / self.period_s)
+            self.overruns += missed
+            self._skip += missed
+            deadline += missed * self.period_s
+        if deadline - now > self.spin_s:
+            tm.sleep(deadline - now - self.spin_s)
+        while tm.monotonic() < deadline:
+            pass
+
+    def stats(self) -> dict[str, Any]:
+        return {"overruns": self.overruns, "stand_in": True}
+
+
+def realtime_clock(period_s: float, rt: bool = True) -> Any:
+    """hal.rt.RealTimeClock when it exists, else the stand-in above."""
+    try:
+        from hal.rt import RealTimeClock
+    except ImportError:
+        return _SleepClock(period_s, rt)
+    return RealTimeClock(period_s, rt=rt)
+
+
+def open_hardware_rig(b: Any, scn: Any, opts: dict[str, Any]) -> tuple[Rig, Any]:
+    """(rig, clock) for ``scn.backend`` in ("can", "serial").
+
+    Raises:
+        ValueError: (HardwareConfigError) bad options or configuration, checked before
+            any bus, port or process is opened.
+    """
+    backend = scn.backend
+    if backend == "can":
+        from hal.backends.can import open_can_rig
+
+        rig = open_can_rig(built=b, **opts)
+    elif backend == "serial":
+        from hal.backends.serial import open_serial_rig
+
+        rig = open_serial_rig(built=b, **opts)
+    else:
+        from hal.registry import open_rig
+
+        rig = open_rig(backend, built=b, **opts)
+    if rig.lockstep is not None:
+        from hal.loop import LockstepClock
+
+        return rig, LockstepClock(rig, b.period_s)
+    clock = realtime_clock(b.period_s, bool(opts.get("rt", True)))
+    holder = rig.info.get("firmware")
+    if isinstance(holder, dict):
+        holder["clock"] = clock  # in-process firmware latches at the tick's deadline
+    return rig, clock
+
+
+def finite_or(value: float, default: float) -> float:
+    """``value`` when finite, else ``default`` (for recorded extremes)."""
+    return value if math.isfinite(value) else default

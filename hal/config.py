@@ -1,0 +1,243 @@
+"""Typed hardware configuration: the ``hardware:`` and ``robot:`` sections of a lab YAML.
+
+The file format is deploy/kamal-lab.yaml's (see deploy/README.md). Everything is
+validated before any hardware is touched: an unknown key, a value outside its range,
+a bitrate or baud rate the message set cannot fit (:mod:`firmware_bridge.busload`)
+and a current limit or tension limit above the drive rating are refused with a
+:class:`HardwareConfigError` naming the key, the value and what is allowed.
+SI units everywhere (m, N, A, N·m/A, s, Hz, bit/s).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from firmware_bridge import busload
+from firmware_bridge.codec import MAX_NODES, RATED_TENSION_N
+from hal.errors import ConfigureError
+
+
+class HardwareConfigError(ConfigureError, ValueError):
+    """A hardware configuration value is unknown or out of range (nothing was opened)."""
+
+
+_HARDWARE_KEYS = {"backend", "rate_hz", "can", "serial", "cameras", "calibration"}
+_CAN_KEYS = {"interface", "channel", "bitrate"}
+_SERIAL_KEYS = {"port", "baudrate"}
+_CAMERA_KEYS = {"left", "right", "width", "height", "fps"}
+_ROBOT_KEYS = {"model", "frame", "end_effector_mass_kg", "home", "drives",
+               "encoder_counts_per_rev", "tension_min_n", "tension_max_n",
+               "watchdog_timeout_s", "cameras", "serial_adapter_serial"}
+_DRIVE_KEYS = {"node_id", "drum_radius_m", "torque_constant_nm_per_a", "current_limit_a",
+               "home_length_m"}
+_TOP_KEYS = {"hardware", "robot"}
+
+
+@dataclass(frozen=True)
+class DriveConfig:
+    """One motor drive.
+
+    Attributes:
+        node_id: protocol node (drive index + 1).
+        drum_radius_m: cable drum radius, m.
+        torque_constant_nm_per_a: torque constant at the drum, N·m/A.
+        current_limit_a: the drive's own current limit, A (its tension ≤ the rating).
+        home_length_m: actuator length at the homing pose, m (None: from the model).
+    """
+
+    node_id: int
+    drum_radius_m: float = 0.03
+    torque_constant_nm_per_a: float = 0.3
+    current_limit_a: float = 8.0
+    home_length_m: float | None = None
+
+    @property
+    def current_limit_ma(self) -> int:
+        """The current limit in wire units (mA)."""
+        return int(round(self.current_limit_a * 1000.0))
+
+
+@dataclass(frozen=True)
+class HardwareConfig:
+    """Validated hardware configuration (defaults: the simulated firmware's).
+
+    Attributes:
+        backend: "sim" | "can" | "serial".
+        rate_hz: control rate, Hz.
+        can_interface, can_channel, can_bitrate: python-can bus.
+        serial_port, serial_baudrate: pyserial device path or URL, baud.
+        cameras: the camera keys (left, right, width, height, fps) plus calibration.
+        drives: one per actuator.
+        encoder_counts_per_rev: counts per drum turn (ppr × 4).
+        tension_min_n, tension_max_n: tension limits, N (max ≤ 80 N rating).
+        watchdog_timeout_s: drive watchdog, s (0.002 … 1.0).
+        home_x_m: homing pose, m (None: the scenario's start).
+    """
+
+    backend: str = "can"
+    rate_hz: float = 1000.0
+    can_interface: str = "virtual"
+    can_channel: str = "paradapt"
+    can_bitrate: int = 1_000_000
+    serial_port: str = ""
+    serial_baudrate: int = 1_000_000
+    cameras: dict[str, Any] = field(default_factory=dict)
+    drives: tuple[DriveConfig, ...] = (DriveConfig(1), DriveConfig(2), DriveConfig(3))
+    encoder_counts_per_rev: int = 120_000
+    tension_min_n: float = 0.0
+    tension_max_n: float = RATED_TENSION_N
+    watchdog_timeout_s: float = 0.020
+    home_x_m: tuple[float, ...] | None = None
+    source: str = ""
+
+    @property
+    def n_drives(self) -> int:
+        return len(self.drives)
+
+    def check_transport(self, transport: str) -> None:
+        """Refuse a rate the message set cannot fit on ``transport`` (before opening it)."""
+        try:
+            if transport == "can":
+                busload.check_can_fits(self.rate_hz, self.n_drives, self.can_bitrate)
+            elif transport == "serial":
+                busload.check_serial_fits(self.rate_hz, self.n_drives, self.serial_baudrate)
+        except ValueError as exc:
+            key = "hardware.can.bitrate" if transport == "can" else "hardware.serial.baudrate"
+            raise HardwareConfigError(f"{key}: {exc}") from None
+
+
+def _err(key: str, value: object, allowed: str) -> HardwareConfigError:
+    return HardwareConfigError(f"{key}={value!r} in the hardware configuration; allowed: {allowed}")
+
+
+def _check_keys(section: Mapping[str, Any], allowed: set[str], where: str) -> None:
+    if not isinstance(section, Mapping):
+        raise _err(where, section, "a mapping")
+    unknown = sorted(set(section) - allowed)
+    if unknown:
+        raise HardwareConfigError(f"unknown key(s) {[f'{where}.{k}' if where else k for k in unknown]}"
+                                  f"; allowed in {where or 'the top level'}: {sorted(allowed)}")
+
+
+def _num(sec: Mapping[str, Any], key: str, where: str, default: float, lo: float, hi: float,
+         *, lo_open: bool = False) -> float:
+    value = sec.get(key, default)
+    name = f"{where}.{key}"
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise _err(name, value, f"a number in {'(' if lo_open else '['}{lo:g}, {hi:g}]")
+    v = float(value)
+    ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and v <= hi
+    if not ok:
+        raise _err(name, value, f"{'(' if lo_open else '['}{lo:g}, {hi:g}]")
+    return v
+
+
+def _int(sec: Mapping[str, Any], key: str, where: str, default: int, lo: int, hi: int) -> int:
+    value = sec.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise _err(f"{where}.{key}", value, f"an integer in [{lo}, {hi}]")
+    return value
+
+
+def _str(sec: Mapping[str, Any], key: str, where: str, default: str) -> str:
+    value = sec.get(key, default)
+    if not isinstance(value, str):
+        raise _err(f"{where}.{key}", value, "a string")
+    return value
+
+
+def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareConfig:
+    """Validate a configuration mapping (the parsed YAML).
+
+    Raises:
+        HardwareConfigError: unknown key, value outside its range, message set that
+            does not fit the configured bitrate, a limit above the drive rating.
+    """
+    data = data or {}
+    _check_keys(data, _TOP_KEYS, "")
+    hw = data.get("hardware") or {}
+    rb = data.get("robot") or {}
+    _check_keys(hw, _HARDWARE_KEYS, "hardware")
+    _check_keys(rb, _ROBOT_KEYS, "robot")
+    backend = _str(hw, "backend", "hardware", "can")
+    if backend not in ("sim", "can", "serial"):
+        raise _err("hardware.backend", backend, "sim, can, serial")
+    rate = _num(hw, "rate_hz", "hardware", 1000.0, 0.0, 10_000.0, lo_open=True)
+    can_sec = hw.get("can") or {}
+    ser_sec = hw.get("serial") or {}
+    cam_sec = hw.get("cameras") or {}
+    _check_keys(can_sec, _CAN_KEYS, "hardware.can")
+    _check_keys(ser_sec, _SERIAL_KEYS, "hardware.serial")
+    _check_keys(cam_sec, _CAMERA_KEYS, "hardware.cameras")
+    bitrate = _int(can_sec, "bitrate", "hardware.can", 1_000_000, 10_000, 1_000_000)
+    baud = _int(ser_sec, "baudrate", "hardware.serial", 1_000_000, 1200, 20_000_000)
+    cameras = dict(cam_sec)
+    if "calibration" in hw:
+        cameras["calibration"] = _str(hw, "calibration", "hardware", "")
+
+    drives_raw = rb.get("drives")
+    if drives_raw is None:
+        drives_raw = [{"node_id": i + 1} for i in range(3)]
+    if not isinstance(drives_raw, list) or not 1 <= len(drives_raw) <= MAX_NODES:
+        raise _err("robot.drives", drives_raw, f"a list of 1 to {MAX_NODES} drives")
+    t_max = _num(rb, "tension_max_n", "robot", RATED_TENSION_N, 0.0, RATED_TENSION_N,
+                 lo_open=True)
+    t_min = _num(rb, "tension_min_n", "robot", 0.0, 0.0, t_max)
+    drives = []
+    for i, d in enumerate(drives_raw):
+        where = f"robot.drives[{i}]"
+        _check_keys(d, _DRIVE_KEYS, where)
+        node = _int(d, "node_id", where, i + 1, i + 1, i + 1)
+        r = _num(d, "drum_radius_m", where, 0.03, 0.0, 1.0, lo_open=True)
+        kt = _num(d, "torque_constant_nm_per_a", where, 0.3, 0.0, 100.0, lo_open=True)
+        # the drive's own limit may not allow more tension than the motor's rating
+        max_a = RATED_TENSION_N * r / kt
+        lim = _num(d, "current_limit_a", where, min(8.0, max_a), 0.0, 32.767, lo_open=True)
+        if lim > max_a * (1 + 1e-9):
+            raise HardwareConfigError(
+                f"{where}.current_limit_a={lim!r} A is {lim * kt / r:.1f} N of cable tension, above "
+                f"the {RATED_TENSION_N:g} N drive rating; allowed: <= {max_a:.4g} A with "
+                f"drum_radius_m={r:g}, torque_constant_nm_per_a={kt:g}")
+        home = d.get("home_length_m")
+        if home is not None:
+            home = _num(d, "home_length_m", where, 0.0, 0.0, 1000.0, lo_open=True)
+        drives.append(DriveConfig(node, r, kt, lim, home))
+    cpr = _int(rb, "encoder_counts_per_rev", "robot", 120_000, 1, 1 << 30)
+    wd = _num(rb, "watchdog_timeout_s", "robot", 0.020, 0.002, 1.0)
+    home_sec = rb.get("home")
+    home_x: tuple[float, ...] | None = None
+    if home_sec is not None:
+        _check_keys(home_sec, {"x_m", "y_m"}, "robot.home")
+        home_x = (_num(home_sec, "x_m", "robot.home", 0.0, -100.0, 100.0),
+                  _num(home_sec, "y_m", "robot.home", 0.0, -100.0, 100.0))
+    cfg = HardwareConfig(
+        backend=backend, rate_hz=rate,
+        can_interface=_str(can_sec, "interface", "hardware.can", "virtual"),
+        can_channel=str(can_sec.get("channel", "paradapt")), can_bitrate=bitrate,
+        serial_port=_str(ser_sec, "port", "hardware.serial", ""), serial_baudrate=baud,
+        cameras=cameras, drives=tuple(drives), encoder_counts_per_rev=cpr,
+        tension_min_n=t_min, tension_max_n=t_max, watchdog_timeout_s=wd, home_x_m=home_x,
+        source=source)
+    return cfg
+
+
+def load_config(path: str | Path) -> HardwareConfig:
+    """Read and validate a hardware YAML file.
+
+    Raises:
+        HardwareConfigError: missing or unreadable file, bad YAML, or a bad value.
+    """
+    p = Path(path)
+    try:
+        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise HardwareConfigError(f"--config {str(p)!r}: cannot read it ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        raise HardwareConfigError(f"--config {str(p)!r}: not valid YAML ({exc})") from None
+    return parse_config(data, str(p))
