@@ -268,16 +268,17 @@ def lockstep_vision_factory(
     s = scn.sensors
     if rig is None:
         rig = SimStereoRig(drop_prob=float(s.get("camera_dropout", 0.0)), seed=int(scn.seed))
-    if isinstance(calibration, str):
-        if calibration == "rendered":
-            calibration = rendered_calibration(rig)
-        elif calibration == "truth":
-            calibration = rig.truth.calibration()
-        else:
-            raise ValueError(
-                f"calibration={calibration!r}: allowed 'rendered', 'truth' or a StereoCalibration"
-            )
-    calib: StereoCalibration = calibration
+    calib: StereoCalibration
+    if not isinstance(calibration, str):
+        calib = calibration
+    elif calibration == "rendered":
+        calib = rendered_calibration(rig)
+    elif calibration == "truth":
+        calib = rig.truth.calibration()
+    else:
+        raise ValueError(
+            f"calibration={calibration!r}: allowed 'rendered', 'truth' or a StereoCalibration"
+        )
     rate = float(s.get("camera_rate_hz", 100.0))
     latency = float(s.get("camera_latency_s", 0.0))
 

@@ -15,11 +15,16 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
 from paradapt.cli import EXIT_OK, ConfigError
+
+if TYPE_CHECKING:  # vision is imported when the command runs, not when the CLI loads
+    from vision.boards import BoardSpec
+    from vision.calibration import CalibrationReport, StereoCalibration
 
 DEFAULT_SIZE = {"charuco": (10, 7), "chessboard": (9, 6)}
 
@@ -87,7 +92,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     p.set_defaults(func=run)
 
 
-def _board(args: argparse.Namespace):  # noqa: ANN202 - BoardSpec, imported lazily
+def _board(args: argparse.Namespace) -> BoardSpec:
     from vision.boards import BoardSpec
 
     cols, rows = DEFAULT_SIZE[args.board]
@@ -169,7 +174,7 @@ def _capture_live(
     return pairs, names
 
 
-def _register_points(calib, path: str) -> None:  # noqa: ANN001
+def _register_points(calib: StereoCalibration, path: str) -> None:
     from vision.calibration import register_from_points
     from vision.marker import MarkerParams, find_full_frame
     from vision.sources import read_gray
@@ -254,7 +259,7 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _print_summary(report) -> None:  # noqa: ANN001
+def _print_summary(report: CalibrationReport) -> None:
     c = report.calibration
     print(f"views used {len(report.view_names)}, dropped {len(report.dropped_views)}")
     for d in report.dropped_views:
