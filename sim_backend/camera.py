@@ -16,6 +16,7 @@ by the cables.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import cv2
@@ -222,13 +223,13 @@ class SimStereoRig:
         img = rng.normal(self.background_dn, self.noise_sigma_dn, (h, w))
         return np.clip(np.rint(img), 0, 255).astype(np.uint8)
 
-    def marker_pixels(self, p_task: np.ndarray) -> np.ndarray:
+    def marker_pixels(self, p_task: np.ndarray | Sequence[float]) -> np.ndarray:
         """True pixel position of the marker centre in (left, right), shape (2, 2)."""
         p = _as_task3(p_task)
         return np.stack([cam.project(p)[0] for cam in self.cameras])
 
     def render(
-        self, p_task: np.ndarray, frame: int | None = None
+        self, p_task: np.ndarray | Sequence[float], frame: int | None = None
     ) -> tuple[np.ndarray, np.ndarray] | None:
         """Left and right uint8 images of the marker at task position ``p_task``.
 
@@ -447,7 +448,7 @@ def _check(name: str, value: float, lo: float, hi: float) -> None:
         raise ValueError(f"{name}={value}: allowed [{lo}, {hi}]")
 
 
-def _as_task3(p_task: np.ndarray) -> np.ndarray:
+def _as_task3(p_task: np.ndarray | Sequence[float]) -> np.ndarray:
     p = np.asarray(p_task, dtype=float).reshape(-1)
     if p.size == 2:
         p = np.array([p[0], p[1], 0.0])
