@@ -174,6 +174,9 @@ def test_angular_velocity_jacobians_match_the_rotating_link_frames() -> None:
             np.testing.assert_allclose(w_skew + w_skew.T, 0.0, atol=1e-7)
             np.testing.assert_allclose(w, k.jw[i] @ v, atol=1e-7)
             np.testing.assert_allclose((kp.jw[i] - km.jw[i]) / (2 * h), k.jw_dot[i], atol=1e-6)
+        np.testing.assert_array_equal(k.jw_dot_given(), k.jw_dot)
+        with pytest.raises(ValueError, match="without xdot"):
+            kp.jw_dot_given()
 
 
 # --------------------------------------------------------------------------- dynamics

@@ -242,5 +242,7 @@ def test_truth_block_round_trip_in_process() -> None:
         with pytest.raises(ValueError, match="3 values, expected 4"):
             writer.publish(0.5, np.zeros(3))
         reader.close()
+        with pytest.raises(ValueError, match=f"block '{name}' is closed"):
+            reader.read()
     finally:
         writer.close()

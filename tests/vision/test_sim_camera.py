@@ -26,6 +26,14 @@ def test_truth_is_consistent_with_opencv_projection(rig) -> None:
     assert np.all(t.D1[:2] != 0)  # the lenses do distort
 
 
+def test_truth_calibration_carries_the_true_parameters(rig) -> None:
+    t, c = rig.truth, rig.truth.calibration()
+    for name in ("K1", "D1", "K2", "D2", "R", "T", "R_task_cam", "t_task_cam"):
+        np.testing.assert_array_equal(getattr(c, name), getattr(t, name))
+    assert c.image_size == t.image_size and c.rms_px == 0.0 and c.registered
+    np.testing.assert_allclose(c.to_task(np.zeros((1, 3)))[0], t.t_task_cam)
+
+
 def test_whole_frame_is_in_view_of_both_cameras(rig) -> None:
     corners = [(0, 0), (FRAME_WIDTH_M, 0), (0, FRAME_HEIGHT_M), (FRAME_WIDTH_M, FRAME_HEIGHT_M)]
     uv = np.array([rig.marker_pixels(c) for c in corners]).reshape(-1, 2)
