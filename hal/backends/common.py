@@ -17,6 +17,7 @@ with the int32 counts unwrapped by :class:`firmware_bridge.codec.Unwrapper`.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -438,6 +439,23 @@ class LinkEncoders(Encoders):
             raise ValueError(f"{len(self.home)} home lengths for {bus.n} drives")
         self._count_home: list[int] | None = None
         self._last: EncoderSample | None = None
+        #: real time: how long a read may wait for a tick's late feedback, s
+        self.feedback_wait_s = 0.0
+
+    def _wait_feedback(self) -> bool:
+        """Wait (bounded by ``feedback_wait_s``) for the rest of the tick's feedback."""
+        bus = self.bus
+        link = bus.link
+        assert link is not None
+        deadline = time.monotonic() + self.feedback_wait_s
+        nodes = bus.nodes
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return False
+            bus._handle(link.recv(remaining))  # noqa: SLF001 - same module
+            if all(s.fresh for s in nodes):
+                return True
 
     def _on_configure(self) -> None:
         self.bus.acquire()
@@ -457,7 +475,10 @@ class LinkEncoders(Encoders):
             self.fault = bus.health_reason()
             return Status.ERROR, self._last
         if not all(s.fresh for s in nodes):
-            return Status.STALE, self._last
+            if self.feedback_wait_s > 0 and not self._wait_feedback():
+                return Status.STALE, self._last
+            elif self.feedback_wait_s <= 0:
+                return Status.STALE, self._last
         counts = [s.count for s in nodes]
         for s in nodes:
             s.fresh = False
