@@ -154,11 +154,13 @@ class DriveBus:
         handshake_timeout_s: deadline of configuration and enable handshakes, s.
         crc_burst: (errors, cycles): that many serial CRC/framing errors within that
             many cycles is a fault.
+        max_speed_m_per_s: fastest plausible cable speed; a larger encoder step
+            between two samples is a fault (the firmware has its own detector too).
     """
 
     def __init__(self, open_link: Callable[[], Link], cfg: HardwareConfig, transport: str,
                  *, kick: Callable[[], None] | None = None, handshake_timeout_s: float = 2.0,
-                 crc_burst: tuple[int, int] = (3, 50), max_step_m: float = 0.01,
+                 crc_burst: tuple[int, int] = (3, 50), max_speed_m_per_s: float = 5.0,
                  on_close: Callable[[], None] | None = None,
                  after_tick: Callable[[float], None] | None = None) -> None:
         self._open_link = open_link
@@ -185,7 +187,7 @@ class DriveBus:
         self._t_of_seq = [0.0] * 256
         self.crc_burst = crc_burst
         self._crc_hist: list[int] = []
-        self.max_step_m = max_step_m
+        self.max_speed_m_per_s = max_speed_m_per_s
         self.injector: Injector | None = None
         self.estop_requested = ""
         self.config_acks: list[ConfigAck] = []
@@ -487,14 +489,18 @@ class LinkEncoders(Encoders):
         ch, home, mpc = self._count_home, self.home, bus.mpc
         q = tuple(home[i] + (counts[i] - ch[i]) * mpc[i] for i in range(bus.n))
         last = self._last
+        t_sample = bus.t_of(nodes[-1].seq)
         if last is not None:
+            # no cable moves faster than max_speed: a larger step is a glitch or a slip
+            lim = bus.max_speed_m_per_s * max(t_sample - last.t_sample, 1e-3) + 1e-3
             for i in range(bus.n):
                 step = q[i] - last.q[i]
-                if not -bus.max_step_m <= step <= bus.max_step_m:
-                    self.fault = (f"encoder {i + 1} jumped {step * 1e3:.1f} mm in one sample "
-                                  f"(limit {bus.max_step_m * 1e3:.0f} mm)")
+                if not -lim <= step <= lim:
+                    self.fault = (f"encoder {i + 1} jumped {step * 1e3:.1f} mm in "
+                                  f"{(t_sample - last.t_sample) * 1e3:.0f} ms (limit "
+                                  f"{bus.max_speed_m_per_s:g} m/s)")
                     return Status.FAULT, last
-        self._last = EncoderSample(q, bus.t_of(nodes[-1].seq), counts)  # type: ignore[arg-type]
+        self._last = EncoderSample(q, t_sample, counts)  # type: ignore[arg-type]
         return Status.OK, self._last
 
 

@@ -209,7 +209,7 @@ def _handlers(holder: dict[str, Any]) -> dict[str, Any]:
             proc.kill()
 
     return {
-        "drop-feedback": lambda: faulty().drop_rx_frames(30),
+        "drop-feedback": lambda: faulty().drop_rx_frames(300),  # 100 ticks
         "corrupt-frame": lambda: faulty().corrupt_rx(20),
         "garbage-bytes": garbage,
         "kill-firmware": kill,
