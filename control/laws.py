@@ -299,7 +299,8 @@ class Theorem1Fast(Law):
         self._k = (g.K1[0], g.K1[1], g.K2[0], g.K2[1], g.delta, g.rho)
         c = self.effort
         self._eff = (c.u_min, c.u_max, c.mu1, c.mu2, c.limit_lo, c.limit_hi)
-        self._boxes = (self.box_k[0], self.box_k[1], self.box_m[0], self.box_m[1])
+        self._adapt_consts = (g.gamma_k, g.Gamma, self.box_k[0], self.box_k[1], self.box_m[0],
+                              self.box_m[1])
 
     def update(self, t: float, dt: float, meas: Measurement, ref: Reference,
                state: LawState) -> tuple[Command, LawState]:
@@ -346,19 +347,22 @@ class Theorem1Fast(Law):
         if self.adaptive:
             s0 = nu0 + rho * math.tanh(e0)
             s1 = nu1 + rho * math.tanh(e1)
-            g = self.gains
             u_0, u_1, u_2 = u
-            kl, kh, ml, mh = self._boxes
+            gk, gm, kl, kh, ml, mh = self._adapt_consts
             new_k = []
-            for i, (th, yk) in enumerate(zip(th_k, yks, strict=True)):
-                rate = s0 * (yk[0] * u_0 + yk[1] * u_1 + yk[2] * u_2) + s1 * (
-                    yk[3] * u_0 + yk[4] * u_1 + yk[5] * u_2)
-                v = th + dt * g.gamma_k[i] * rate
-                new_k.append(kl[i] if v < kl[i] else kh[i] if v > kh[i] else v)
+            for i, th in enumerate(th_k):
+                yk = yks[i]
+                v = th + dt * gk[i] * (s0 * (yk[0] * u_0 + yk[1] * u_1 + yk[2] * u_2)
+                                       + s1 * (yk[3] * u_0 + yk[4] * u_1 + yk[5] * u_2))
+                lo = kl[i]
+                hi = kh[i]
+                new_k.append(lo if v < lo else hi if v > hi else v)
             new_m = []
-            for j, (yv0, yv1, th) in enumerate(zip(ym0, ym1, th_m, strict=True)):
-                v = th - dt * g.Gamma[j] * (yv0 * s0 + yv1 * s1)
-                new_m.append(ml[j] if v < ml[j] else mh[j] if v > mh[j] else v)
+            for j, th in enumerate(th_m):
+                v = th - dt * gm[j] * (ym0[j] * s0 + ym1[j] * s1)
+                lo = ml[j]
+                hi = mh[j]
+                new_m.append(lo if v < lo else hi if v > hi else v)
             th_k_new: tuple[float, ...] = tuple(new_k)
             th_m_new: tuple[float, ...] = tuple(new_m)
         else:

@@ -28,15 +28,20 @@ class RunLog:
         columns: column names (with unit suffixes).
         flush_rows: rows buffered between writes (≥ 1).
         fsync: also fsync at each flush (costly; for hardware runs).
+        int_columns: columns written as integers (``%d``); the others as ``%.9g``.
     """
 
     def __init__(self, path: str | Path, columns: Sequence[str], flush_rows: int = 250,
-                 fsync: bool = False) -> None:
+                 fsync: bool = False, int_columns: Sequence[str] = ()) -> None:
         if flush_rows < 1:
             raise ValueError(f"flush_rows={flush_rows} must be >= 1")
         self.path = Path(path)
         self.columns = list(columns)
-        self._fmt = ",".join(["%.9g"] * len(self.columns)) + "\n"
+        ints = set(int_columns)
+        unknown = sorted(ints - set(self.columns))
+        if unknown:
+            raise ValueError(f"int_columns {unknown} are not columns of the log")
+        self._fmt = ",".join("%d" if c in ints else "%.9g" for c in self.columns) + "\n"
         self._buf: list[str] = []
         self._flush_rows = flush_rows
         self._fsync = fsync

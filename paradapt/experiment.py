@@ -206,7 +206,8 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
     scn = b.scenario
     (out / "scenario.yaml").write_text(yaml.safe_dump(scn.to_dict(), sort_keys=False))
     rig = rig or open_backend(b)
-    log = RunLog(out / "log.csv", log_columns(b.robot, b.law))
+    log = RunLog(out / "log.csv", log_columns(b.robot, b.law),
+                 int_columns=("saturated", "feasible"))
     world: Any = rig.info.get("world")
     velocity = world.velocity if (b.law.uses_velocity and world is not None) else None
     if b.law.uses_velocity and velocity is None:

@@ -117,14 +117,15 @@ class SimEncoders(Encoders):
         super().__init__()
         self.world = world
         self._res = world.spec.encoder.resolution
+        self._inv_res = 1.0 / self._res
         self._home = tuple(float(v) for v in world.q_home)
 
     def _read(self, t: float) -> tuple[Status, EncoderSample | None]:
-        w = self.world
         res = self._res
-        counts = [round((q - h) / res) for q, h in zip(w.plant.actuator_tuple(), self._home,
-                                                       strict=True)]
-        q_meas = tuple(h + c * res for h, c in zip(self._home, counts, strict=True))
+        inv = self._inv_res
+        home = self._home
+        counts = [round((q - h) * inv) for q, h in zip(self.world.plant.actuator_tuple(), home, strict=True)]
+        q_meas = [h + c * res for h, c in zip(home, counts, strict=True)]
         return Status.OK, EncoderSample(q_meas, t, counts)  # type: ignore[arg-type]
 
 

@@ -222,9 +222,24 @@ class KamalOlMolk(RobotModel):
 
 def _kamal_jt_flat(x: float, y: float, q1: float, q2: float,
                    q3: float) -> tuple[tuple[float, ...], tuple[tuple[float, ...], ...]]:
-    a, b, e, f, g, h, p = KamalOlMolk.jt_terms_flat(x, y, q1, q2, q3)
+    # lengths_from_actuators inlined (same arithmetic) for the 1 kHz path
+    l5 = 0.5 * q3
+    s = q1 + q2
+    disc = s * s - 2.0 * (4.0 * l5 * l5 - q1 * q1 - q2 * q2)
+    if not disc >= 0.0:
+        lengths_from_actuators(q1, q2, q3)  # raises with the full message
+    l1 = 0.5 * (-s + math.sqrt(disc))
+    l3 = 0.5 * (q1 - l1)
+    l7 = 0.5 * (q2 - l1)
+    if not (l1 > 0.0 and l3 > 0.0 and l5 > 0.0 and l7 > 0.0):
+        lengths_from_actuators(q1, q2, q3)
+    i1 = 1.0 / l1
+    f = 2.0 / l3
+    e = 2.0 / l5
+    a = i1 + f
+    b = i1 + 2.0 / l7
     return ((-x * a, -x * b, -x * e, -y * a, -y * b, -y * e),
-            ((f, 0.0, g, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, h, p, 0.0)))
+            ((f, 0.0, e, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, a, i1, 0.0)))
 
 
 def _kamal_ym_flat(x: float, y: float, xd0: float, xd1: float, xdd0: float,

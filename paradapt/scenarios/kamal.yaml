@@ -38,7 +38,7 @@ safety:
   encoder_stale_cycles: 3
   hold: 2.0                   # N, holding pretension of the safe stop
   workspace_margin: 0.1       # m, workspace box = frame minus this margin
-plant_substep_s: 2.5e-4       # plant integration step, s (velocity Verlet for this robot)
+plant_substep_s: 5.0e-4       # plant integration step, s (velocity Verlet for this robot)
 
 gain_presets:
   # Shipped defaults: tuned in simulation (README "Gains"); gamma_k is 10x below the

@@ -151,3 +151,12 @@ def test_runlog_is_readable_before_close(tmp_path: Path) -> None:
     assert len(read_log(path)["t_s"]) == 20  # two buffers are on disk already
     log.close()
     assert len(read_log(path)["t_s"]) == 25
+
+
+def test_runlog_writes_flag_columns_as_integers(tmp_path: Path) -> None:
+    path = tmp_path / "log.csv"
+    with RunLog(path, ["t_s", "saturated"], int_columns=["saturated"]) as log:
+        log.write((0.001, 1))
+    assert path.read_text().splitlines()[1] == "0.001,1"
+    with pytest.raises(ValueError, match="not columns"):
+        RunLog(tmp_path / "x.csv", ["t_s"], int_columns=["nope"])

@@ -47,10 +47,10 @@ def test_cables_only_pull_and_saturate_at_the_rating() -> None:
     assert p.efforts == (0.0, 80.0, 0.0)
 
 
-@pytest.mark.parametrize("method,step,tol", [("verlet", 2.5e-4, 2e-7), ("rk4", 5e-4, 1e-10)])
+@pytest.mark.parametrize("method,step,tol", [("verlet", 5e-4, 6e-7), ("rk4", 5e-4, 1e-10)])
 def test_integrators_match_a_fine_reference(method: str, step: float, tol: float) -> None:
     """0.1 s under large unbalanced tensions; the fine reference is RK4 at 1 µs.
-    (Verlet's 0.1 µm is 1/15 of one encoder count.)"""
+    (Verlet's 0.4 µm at 0.5 ms is a quarter of one encoder count.)"""
     x0 = [1.0, 0.8]
     u = [12.0, 9.0, 6.0]
     coarse = Plant(ROBOT, TRUE, x0, substep_s=step)
