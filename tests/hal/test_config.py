@@ -1,0 +1,120 @@
+"""Bad hardware configuration is refused before any bus, port or process is touched,
+with a message naming the value and what is allowed; the lab template parses."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from hal.backends import open_hardware_rig
+from hal.config import HardwareConfigError, load_config, parse_config
+from hal.registry import open_rig
+from paradapt.cli import main
+from tests.hal._hw import built
+
+LAB = Path(__file__).resolve().parents[2] / "deploy" / "kamal-lab.yaml"
+
+
+@pytest.fixture
+def no_transport(monkeypatch: pytest.MonkeyPatch) -> list[str]:
+    """Fails the test if python-can, pyserial or the firmware process is touched."""
+    touched: list[str] = []
+    import can
+    import serial
+
+    from sim_backend import firmware_proc
+
+    monkeypatch.setattr(can, "Bus", lambda *a, **k: touched.append("can.Bus"))
+    monkeypatch.setattr(serial, "serial_for_url", lambda *a, **k: touched.append("serial"))
+    monkeypatch.setattr(firmware_proc, "spawn", lambda *a, **k: touched.append("spawn"))
+    return touched
+
+
+def _lab() -> dict:
+    return yaml.safe_load(LAB.read_text())
+
+
+def test_lab_template_parses_with_its_sample_values() -> None:
+    cfg = load_config(LAB)
+    assert cfg.n_drives == 3 and cfg.can_bitrate == 1_000_000
+    assert [d.home_length_m for d in cfg.drives] == [4.6177, 3.5563, 3.1762]
+    assert cfg.tension_min_n == 2.0 and cfg.watchdog_timeout_s == 0.02
+    assert cfg.home_x_m == (0.8, 0.82)
+
+
+def test_unknown_backend_is_refused() -> None:
+    with pytest.raises(Exception, match=r"backend='ethercat' unknown; available: can, serial, sim"):
+        open_rig("ethercat")
+
+
+@pytest.mark.parametrize(("mutate", "words"), [
+    (lambda d: d["hardware"]["can"].update(bitrate=500_000),
+     r"hardware.can.bitrate: bitrate 500000 bit/s cannot carry 3 drives at 1000 Hz.*needs >= "),
+    (lambda d: d["hardware"]["serial"].update(baudrate=115_200),
+     r"hardware.serial.baudrate: baudrate 115200 cannot carry 3 drives"),
+    (lambda d: d["robot"].update(tension_max_n=90.0),
+     r"robot.tension_max_n=90.0 .* allowed: \(0, 80\]"),
+    (lambda d: d["robot"]["drives"][1].update(current_limit_a=12.0),
+     r"robot.drives\[1\].current_limit_a=12.0 A is 120.0 N .* above the 80 N drive rating; "
+     r"allowed: <= 8 A"),
+    (lambda d: d["robot"].update(colour="red"),
+     r"unknown key\(s\) \['robot.colour'\]; allowed in robot: "),
+    (lambda d: d["hardware"]["can"].update(bitrat=1),
+     r"unknown key\(s\) \['hardware.can.bitrat'\]"),
+    (lambda d: d["robot"].update(watchdog_timeout_s=5.0),
+     r"robot.watchdog_timeout_s=5.0 .* allowed: \[0.002, 1\]"),
+    (lambda d: d["robot"]["drives"][0].update(node_id=4),
+     r"robot.drives\[0\].node_id=4 .* allowed: an integer in \[1, 1\]"),
+])
+def test_bad_values_are_refused_naming_value_and_range(mutate, words: str) -> None:  # noqa: ANN001
+    d = _lab()
+    mutate(d)
+    with pytest.raises(HardwareConfigError, match=words):
+        cfg = parse_config(d)
+        cfg.check_transport("can")
+        cfg.check_transport("serial")
+
+
+def test_refused_before_any_hardware_is_touched(tmp_path: Path, no_transport: list[str]) -> None:
+    d = _lab()
+    d["hardware"]["can"]["bitrate"] = 250_000
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(d))
+    b = built("can")
+    with pytest.raises(ValueError, match="bitrate 250000"):
+        open_hardware_rig(b, b.scenario, {"interface": "socketcan", "config": str(bad)})
+    bs = built("serial")
+    with pytest.raises(ValueError, match=r"backend serial needs a port: --port DEVICE\|URL\|sim"):
+        open_hardware_rig(bs, bs.scenario, {})
+    with pytest.raises(ValueError, match=r"unknown backend option\(s\) \['speed'\]"):
+        open_hardware_rig(b, b.scenario, {"interface": "virtual", "speed": 3})
+    with pytest.raises(ValueError, match=r"kind 'meteor' unknown; allowed: drop-feedback"):
+        open_hardware_rig(b, b.scenario, {"interface": "virtual", "inject": ["meteor@1"]})
+    with pytest.raises(ValueError, match="cannot read it"):
+        open_hardware_rig(b, b.scenario, {"config": str(tmp_path / "missing.yaml")})
+    assert no_transport == []
+
+
+def test_home_pose_must_match_the_scenario_start(tmp_path: Path) -> None:
+    d = _lab()
+    d["robot"]["home"]["x_m"] = 1.0
+    p = tmp_path / "lab.yaml"
+    p.write_text(yaml.safe_dump(d))
+    b = built("can")
+    with pytest.raises(ValueError, match=r"robot.home=\[1.0, 0.82\] m is 200.0 mm from the scenario"):
+        open_hardware_rig(b, b.scenario, {"interface": "virtual", "config": str(p)})
+
+
+def test_cli_refuses_bad_config_with_exit_2(tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    d = _lab()
+    d["robot"]["tension_max_n"] = 100.0
+    p = tmp_path / "lab.yaml"
+    p.write_text(yaml.safe_dump(d))
+    status = main(["run", "--backend", "can", "--interface", "virtual", "--config", str(p),
+                   "--duration", "0.1", "--out", str(tmp_path / "o"), "--no-plots", "--quiet"])
+    err = capsys.readouterr().err
+    assert status == 2, err
+    assert "robot.tension_max_n=100.0" in err and "allowed: (0, 80]" in err
