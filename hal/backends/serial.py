@@ -165,8 +165,9 @@ def open_serial_rig(built: Any, port: str | None = None, config: str | None = No
     drives = LinkDrives(bus, hold)
     encoders = LinkEncoders(bus, home)
     # the firmware process answers within ~0.2 ms typically but a few ms now and then on
-    # a loaded machine: a read may wait up to 40 % of a period for the tick's feedback
-    encoders.feedback_wait_s = 0.0
+    # a loaded machine (the pty's data passes through kernel worker threads): a read may
+    # wait up to 30 % of a period for the rest of the tick's feedback
+    encoders.feedback_wait_s = 0.3 / cfg.rate_hz
     tracker: Tracker
     if sim:
         tracker = TruthCameraTracker(truth.x, camera_model(built, 1))
