@@ -491,8 +491,10 @@ class LinkEncoders(Encoders):
         last = self._last
         t_sample = bus.t_of(nodes[-1].seq)
         if last is not None:
-            # no cable moves faster than max_speed: a larger step is a glitch or a slip
-            lim = bus.max_speed_m_per_s * max(t_sample - last.t_sample, 1e-3) + 1e-3
+            # no cable moves faster than max_speed: a larger step is a glitch or a slip.
+            # The margin covers a firmware that latched late (the host only knows when
+            # it sent the SYNC); the drives check the step against their own clock too.
+            lim = bus.max_speed_m_per_s * max(t_sample - last.t_sample, 1e-3) + 0.02
             for i in range(bus.n):
                 step = q[i] - last.q[i]
                 if not -lim <= step <= lim:
