@@ -84,13 +84,14 @@ def check_against_model(cfg: HardwareConfig, b: Any) -> tuple[np.ndarray, list[f
         raise HardwareConfigError(f"hardware.rate_hz={cfg.rate_hz:g} differs from the scenario's "
                                   f"rate_hz={b.scenario.rate_hz:g}; allowed: the same rate")
     sup = b.supervisor.cfg
-    for i, hi in enumerate(sup.limit_hi):
-        if hi > cfg.tension_max_n + 1e-9:
-            pass  # the encoder clamps to the configured maximum as well (second line)
-        if cfg.drives[i].current_limit_a * cfg.drives[i].torque_constant_nm_per_a / \
-                cfg.drives[i].drum_radius_m > sup.rating[i] * (1 + 1e-9):
-            raise HardwareConfigError(f"robot.drives[{i}].current_limit_a is above the "
-                                      f"{sup.rating[i]:g} N rating of actuator {i + 1}")
+    for i, d in enumerate(cfg.drives):
+        # (the command encoder also clamps to tension_max_n: a second line behind the
+        # supervisor's limit_hi)
+        if d.current_limit_a * d.torque_constant_nm_per_a / d.drum_radius_m > \
+                sup.rating[i] * (1 + 1e-9):
+            raise HardwareConfigError(f"robot.drives[{i}].current_limit_a={d.current_limit_a} A "
+                                      f"is above the {sup.rating[i]:g} N rating of actuator "
+                                      f"{i + 1}")
     x_home = np.asarray(b.x_home, dtype=float)
     if cfg.home_x_m is not None:
         dist = float(np.max(np.abs(np.asarray(cfg.home_x_m) - x_home)))
