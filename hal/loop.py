@@ -14,6 +14,7 @@ instead of sleeping (deterministic, faster than real time); real-time clocks
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -69,8 +70,13 @@ class LoopResult:
     saturations: int = 0
 
 
-def log_columns(robot, law: Law) -> list[str]:  # noqa: ANN001
-    """Column names of the run log for ``robot`` (units as suffixes)."""
+def log_columns(robot, law: Law, timing: bool = False) -> list[str]:  # noqa: ANN001
+    """Column names of the run log for ``robot`` (units as suffixes).
+
+    With ``timing`` (real-time runs) two more: ``late_us``, how late the cycle woke
+    after its deadline, and ``cycle_us``, how long its work took up to the wait.
+    Lockstep runs leave them out so that a seed's log stays identical bit for bit.
+    """
     unit = robot.task_unit
     eff = "n" if robot.actuator_kind == "cable" else "nm"
     qunit = "m" if robot.actuator_kind == "cable" else "rad"
@@ -86,6 +92,8 @@ def log_columns(robot, law: Law) -> list[str]:  # noqa: ANN001
     cols += [f"{name}_m" for name in getattr(robot, "extra_log_names", ())]
     cols += [f"{a}_true_{unit}" for a in ax]
     cols += ["saturated", "feasible"]
+    if timing:
+        cols += ["late_us", "cycle_us"]
     return cols
 
 
@@ -124,6 +132,10 @@ class ControlLoop:
         self.velocity_fn = velocity_fn
         self.progress = progress
         self.progress_every = progress_every
+        #: per-cycle timing columns (real-time clocks only; see log_columns)
+        self.timing = bool(getattr(clock, "realtime", False)) and log is not None and (
+            "cycle_us" in log.columns)
+        self._t_wake = 0.0
         robot = law.robot
         self._extra = getattr(robot, "extra_log", None)
 
@@ -159,6 +171,7 @@ class ControlLoop:
             if not realtime:
                 self.clock.start()  # type: ignore[attr-defined]
             last_cap: float | None = 0.0
+            self._t_wake = time.perf_counter()
             while not fault and k < n_cycles:
                 t = k * dt
                 es, enc = rig.encoders.read(t)
@@ -167,18 +180,19 @@ class ControlLoop:
                 fault = sup.check_encoders(es is Status.OK, q)
                 if not fault and es in (Status.ERROR, Status.FAULT):
                     fault = f"encoders: {rig.encoders.fault or es.value}"
-                new = ts_ is Status.OK and trk is not None
-                if new:
-                    last_cap = trk.t_capture
+                sample = trk if ts_ is Status.OK else None
+                if sample is not None:
+                    last_cap = sample.t_capture
                 if not fault and ts_ in (Status.ERROR, Status.FAULT):
                     fault = f"tracker: {rig.tracker.fault or ts_.value}"
-                fault = fault or sup.check_camera(t, last_cap, trk.x if new else None)
-                if fault:
+                fault = fault or sup.check_camera(t, last_cap,
+                                                  sample.x if sample is not None else None)
+                if fault or q is None:
                     break
                 theta_k = state.theta_k if state is not None else law.theta_k0
                 try:
-                    x_est = est.update(t, q, trk.x if new else None,
-                                       trk.t_capture if new else None, theta_k)
+                    x_est = est.update(t, q, sample.x if sample is not None else None,
+                                       sample.t_capture if sample is not None else None, theta_k)
                 except (ValueError, ArithmeticError) as exc:
                     fault = f"estimator: {exc}"
                     break
@@ -213,6 +227,7 @@ class ControlLoop:
                 if fault:
                     break
                 nk = self.clock.wait_next(k)  # type: ignore[attr-defined]
+                self._t_wake = time.perf_counter()
                 if nk is not None and nk > k:  # a real-time clock skipped missed periods
                     k = nk
         except _Abort:
@@ -261,5 +276,9 @@ class ControlLoop:
     def _log_row(self, t, x_est, k, err, cmd, u, state, q, truth) -> None:  # noqa: ANN001
         xt = truth()[0] if truth is not None else (math.nan,) * len(x_est)
         extra = self._extra(q) if self._extra is not None else ()
+        timing: tuple[float, ...] = ()
+        if self.timing:
+            late = float(getattr(self.clock, "last_late_s", 0.0))
+            timing = (1e6 * late, 1e6 * (time.perf_counter() - self._t_wake))
         self.log.write((t, *x_est, *self.ref[0][k], *err, *cmd.nu, *u, *state.theta_k,  # type: ignore[union-attr]
-                        *state.theta_m, *q, *extra, *xt, cmd.saturated, cmd.feasible))
+                        *state.theta_m, *q, *extra, *xt, cmd.saturated, cmd.feasible, *timing))

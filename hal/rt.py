@@ -67,6 +67,8 @@ class RealTimeClock:
         self.priority = priority
         self.overruns = 0
         self.cycles = 0
+        #: how late the last wait returned after its deadline, s
+        self.last_late_s = 0.0
         self._late = np.zeros(min(max_cycles, 10_000_000))
         self._n = 0
         self._t0 = 0.0
@@ -157,8 +159,9 @@ class RealTimeClock:
             now = mono()
             if now >= deadline:
                 break
+        self.last_late_s = now - deadline
         if self._n < len(self._late):
-            self._late[self._n] = now - deadline
+            self._late[self._n] = self.last_late_s
             self._n += 1
         self.cycles += 1
         return k

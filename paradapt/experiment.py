@@ -11,6 +11,7 @@ Outputs in the run directory:
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -206,7 +207,9 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
     scn = b.scenario
     (out / "scenario.yaml").write_text(yaml.safe_dump(scn.to_dict(), sort_keys=False))
     rig = rig or open_backend(b)
-    log = RunLog(out / "log.csv", log_columns(b.robot, b.law),
+    clock = clock or LockstepClock(rig, b.period_s)
+    timing = bool(getattr(clock, "realtime", False))
+    log = RunLog(out / "log.csv", log_columns(b.robot, b.law, timing=timing),
                  int_columns=("saturated", "feasible"))
     world: Any = rig.info.get("world")
     velocity = world.velocity if (b.law.uses_velocity and world is not None) else None
@@ -221,7 +224,8 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
         log.close()
         rig.shutdown()
         raise
-    clock = clock or LockstepClock(rig, b.period_s)
+    bus = rig.info.get("bus")
+    link_stats = getattr(getattr(bus, "link", None), "stats", None)  # kept past shutdown
     loop = ControlLoop(rig, b.law, b.ref, b.period_s, b.supervisor,
                        TaskEstimator(b.robot, scn.estimator), b.x_home, log, clock,
                        velocity_fn=velocity, progress=progress)
@@ -229,6 +233,17 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
     wall = time.perf_counter() - t0
     summary = summarize(b, res, read_log(out / "log.csv"), wall, clock)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    info = {
+        "estimator": scn.estimator,
+        "clock": "realtime" if timing else "lockstep",
+        "cycles": res.cycles,
+        "safe_stop_cycles": res.stop_cycles,
+        "loop": clock.stats() if hasattr(clock, "stats") else {},  # type: ignore[attr-defined]
+        "link": (dataclasses.asdict(link_stats)
+                 if dataclasses.is_dataclass(link_stats) and not isinstance(link_stats, type)
+                 else {}),
+    }
+    (out / "run.json").write_text(json.dumps(info, indent=2, default=str) + "\n")
     return summary
 
 

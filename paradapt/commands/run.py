@@ -21,13 +21,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--channel", help="CAN channel for --backend can")
     p.add_argument("--port", help="serial port or pyserial URL for --backend serial ('sim' "
                    "starts the simulated firmware on a pseudo-terminal)")
-    p.add_argument("--config", metavar="FILE", help="hardware configuration YAML (deploy/)")
+    p.add_argument("--config", metavar="FILE", help="hardware configuration YAML (deploy/); "
+                   "its hardware.backend is used when --backend is not given")
+    p.add_argument("--inject", action="append", metavar="KIND@SECONDS",
+                   help="inject a fault into the simulated firmware or its link (testing the "
+                   "safe stop): drop-feedback, corrupt-frame, garbage-bytes, bus-off, "
+                   "drive-fault, encoder-jump, kill-firmware, camera-dropout, nan-measurement, estop")
     p.set_defaults(func=main)
 
 
 def backend_options(args: argparse.Namespace) -> dict[str, Any]:
     opts = {}
-    for key in ("interface", "channel", "port", "config"):
+    for key in ("interface", "channel", "port", "config", "inject"):
         val = getattr(args, key, None)
         if val is not None:
             opts[key] = val
@@ -39,6 +44,13 @@ def execute(args: argparse.Namespace, label: str = "", **extra: Any) -> tuple[in
     from paradapt.experiment import build, run_built
     from paradapt.plots import plot_run
 
+    if getattr(args, "config", None) and args.backend is None:
+        from hal.config import HardwareConfigError, load_config
+
+        try:
+            args.backend = load_config(args.config).backend
+        except (HardwareConfigError, OSError) as exc:
+            raise ConfigError(str(exc)) from None
     scn = scenario_from_args(args, **extra)
     out = out_dir(args, f"-{scn.robot}-{scn.controller}" if not args.out else "")
     try:

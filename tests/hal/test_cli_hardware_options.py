@@ -1,0 +1,44 @@
+"""paradapt run on the simulated firmware from the command line: --inject, --config, run.json."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from hal.runlog import read_log
+from paradapt.cli import main
+
+LAB = Path(__file__).resolve().parents[2] / "deploy" / "kamal-lab.yaml"
+
+
+def test_injected_drive_fault_from_the_cli_ends_in_safe_stop(tmp_path: Path) -> None:
+    out = tmp_path / "r"
+    code = main(["run", "--backend", "can", "--interface", "virtual", "--duration", "1",
+                 "--inject", "drive-fault@0.3", "--out", str(out), "--quiet", "--no-plots"])
+    assert code == 3
+    s = json.loads((out / "summary.json").read_text())
+    assert len(s["faults"]) == 1 and "fault" in s["faults"][0]
+    log = read_log(out / "log.csv")
+    assert 0 < len(log["t_s"]) < 1000
+    assert log["u1_n"].max() <= 80.0
+    info = json.loads((out / "run.json").read_text())
+    assert info["clock"] == "realtime" and info["estimator"] == "encoders"
+    assert info["link"]["frames_sent"] > 0
+    assert "late_us" in log and "cycle_us" in log
+
+
+def test_config_file_chooses_the_backend(tmp_path: Path) -> None:
+    out = tmp_path / "r"
+    code = main(["run", "--config", str(LAB), "--interface", "virtual", "--duration", "0.5",
+                 "--out", str(out), "--quiet", "--no-plots"])
+    assert code == 0
+    assert json.loads((out / "summary.json").read_text())["backend"] == "can"
+
+
+def test_unknown_injection_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["run", "--backend", "can", "--interface", "virtual", "--inject", "meteor@1",
+                 "--out", str(tmp_path / "x")])
+    assert code == 2
+    assert "meteor" in capsys.readouterr().err
