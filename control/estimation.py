@@ -17,11 +17,11 @@ The camera gives X at 100 Hz; the loop runs at 1 kHz. Two estimates are offered:
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Sequence
 
 import numpy as np
 
 from control.robots.base import RobotModel
+from control.types import Vector
 
 MODES = ("zoh", "encoders")
 
@@ -58,8 +58,8 @@ class TaskEstimator:
                 break
         return best
 
-    def update(self, t: float, q: Sequence[float], cam_x: Sequence[float] | None,
-               cam_t: float | None, theta_k: Sequence[float]) -> tuple[float, ...]:
+    def update(self, t: float, q: Vector, cam_x: Vector | None,
+               cam_t: float | None, theta_k: Vector) -> tuple[float, ...]:
         """Estimate X at time t.
 
         Args:
@@ -96,7 +96,7 @@ class TaskEstimator:
         return tuple(x0 + sum(gi * d for gi, d in zip(row, dq, strict=True))
                      for x0, row in zip(self._anchor_x, g, strict=True))
 
-    def _propagation_gain(self, theta_k: Sequence[float]) -> tuple[tuple[float, ...], ...]:
+    def _propagation_gain(self, theta_k: Vector) -> tuple[tuple[float, ...], ...]:
         """Rows of (s Ĵ)⁺ = s (ĴᵀĴ)⁻¹ Ĵᵀ at the anchor (Ĵᵀ = A is n × m)."""
         x0, q0 = self._anchor_x, self._anchor_q
         if self._jt is not None:

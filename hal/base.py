@@ -24,6 +24,7 @@ from types import TracebackType
 
 import numpy as np
 
+from control.types import Vector
 from hal.errors import LifecycleError
 
 
@@ -174,7 +175,7 @@ class EncoderSample:
         counts: raw 32-bit counts per axis (wrap already unwrapped into q).
     """
 
-    q: np.ndarray
+    q: Vector
     t_sample: float
     counts: list[int] = field(default_factory=list)
 
@@ -203,7 +204,7 @@ class TrackerSample:
         seq: frame sequence number (gaps are dropped frames).
     """
 
-    x: np.ndarray
+    x: Vector
     t_capture: float
     seq: int
 

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from control.types import Vector
+
 
 @dataclass(frozen=True)
 class SafetyConfig:
@@ -74,7 +76,7 @@ class Supervisor:
         self._enc_stale = 0
         self.clipped = 0
 
-    def limit(self, u: Sequence[float]) -> tuple[list[float], str]:
+    def limit(self, u: Vector) -> tuple[list[float], str]:
         """Clip a command into the limits; a non-finite entry is a fault (reason returned)."""
         out: list[float] = []
         reason = ""
@@ -93,7 +95,7 @@ class Supervisor:
                 out.append(v)
         return out, reason
 
-    def check_encoders(self, fresh: bool, q: Sequence[float] | None) -> str:
+    def check_encoders(self, fresh: bool, q: Vector | None) -> str:
         """'' or the fault reason for this cycle's encoder sample."""
         if q is None:
             return "no encoder sample"
@@ -107,7 +109,7 @@ class Supervisor:
         return ""
 
     def check_camera(self, t: float, t_capture: float | None,
-                     x: Sequence[float] | None) -> str:
+                     x: Vector | None) -> str:
         if x is not None and not all(math.isfinite(v) for v in x):
             return f"non-finite camera measurement {list(x)}"
         if t_capture is not None and t - t_capture > self.cfg.camera_stale_s + 1e-9:
@@ -115,7 +117,7 @@ class Supervisor:
                     f"(limit {1e3 * self.cfg.camera_stale_s:.0f} ms)")
         return ""
 
-    def check_state(self, x: Sequence[float], err: Sequence[float]) -> str:
+    def check_state(self, x: Vector, err: Vector) -> str:
         lo, hi = self.cfg.workspace_lo, self.cfg.workspace_hi
         check_box = len(lo) == len(x)
         for i, v in enumerate(x):
@@ -137,7 +139,7 @@ class Supervisor:
                 return f"drive {i + 1} fault bits 0x{bits:04x}"
         return ""
 
-    def safe_stop_profile(self, last: Sequence[float]) -> list[list[float]]:
+    def safe_stop_profile(self, last: Vector) -> list[list[float]]:
         """Commands of the ramp to the holding effort (``ramp_cycles`` of them), clipped."""
         hold = np.asarray(self.cfg.hold, dtype=float)
         start = np.array([v if math.isfinite(v) else h for v, h in zip(last, hold, strict=True)])

@@ -32,6 +32,7 @@ from hal.backends.common import (
 )
 from hal.base import Rig, Tracker
 from hal.config import HardwareConfigError
+from hal.errors import ConfigureError
 
 
 class _Lockstep:
@@ -83,7 +84,9 @@ def open_can_rig(built: Any, interface: str | None = None, channel: str | None =
             from sim_backend.firmware_rig import realtime_can_firmware
 
             d0 = cfg.drives[0]
-            make = VirtualCanFirmware if lockstep else realtime_can_firmware
+            if plant is None:
+                raise ConfigureError("the simulated firmware has no plant to drive")
+            make: Any = VirtualCanFirmware if lockstep else realtime_can_firmware
             fw = make(plant, cfg.can_channel, FirmwareConfig(
                 n_drives=cfg.n_drives, current_limit_ma=d0.current_limit_ma,
                 scaling=DriveScaling(d0.drum_radius_m, d0.torque_constant_nm_per_a),
@@ -121,7 +124,7 @@ def open_can_rig(built: Any, interface: str | None = None, channel: str | None =
     def catch_up(t: float) -> None:
         fw = holder.get("fw")
         clock = holder.get("clock")
-        if fw is not None:
+        if fw is not None and clock is not None:
             # the tick's deadline on the monotonic clock: latch the encoders there
             until = time.monotonic() - clock.now() + t if hasattr(clock, "now") else None
             fw.catch_up(until)

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from control.types import Vector
 from firmware_bridge.codec import (
     CommandEncoder,
     ConfigAck,
@@ -296,10 +297,11 @@ class DriveBus:
             node = i + 1
             for key, value in ((ConfigKey.CLEAR_FAULTS, 0), (ConfigKey.WATCHDOG_TIMEOUT_MS, wd_ms),
                                (ConfigKey.CURRENT_LIMIT_MA, d.current_limit_ma)):
-                ack = self._exchange(
-                    [config_frame(node, key, value)],
-                    lambda m, node=node, key=key: isinstance(m, ConfigAck) and m.node == node
-                    and m.key == key, f"configuring drive {node} ({key.name}={value})")
+                def is_ack(m: object, node: int = node, key: ConfigKey = key) -> bool:
+                    return isinstance(m, ConfigAck) and m.node == node and m.key == key
+
+                ack = self._exchange([config_frame(node, key, value)], is_ack,
+                                     f"configuring drive {node} ({key.name}={value})")
                 assert isinstance(ack, ConfigAck)
                 if ack.result is not ConfigResult.OK:
                     raise ConfigureError(f"drive {node} refused {key.name}={value}: "
@@ -433,7 +435,7 @@ class LinkDrives(Drives):
 class LinkEncoders(Encoders):
     """Feedback counts → actuator lengths (m), homed at activation; see module docstring."""
 
-    def __init__(self, bus: DriveBus, home_lengths_m: Sequence[float]) -> None:
+    def __init__(self, bus: DriveBus, home_lengths_m: Vector) -> None:
         super().__init__()
         self.bus = bus
         self.home = tuple(float(v) for v in home_lengths_m)
@@ -513,7 +515,7 @@ class TruthCameraTracker(Tracker):
     firmware process's shared memory). For simulated firmware only.
     """
 
-    def __init__(self, truth_fn: Callable[[], Sequence[float]], camera: object,
+    def __init__(self, truth_fn: Callable[[], Vector], camera: object,
                  sync: Callable[[float], None] | None = None) -> None:
         super().__init__()
         self.truth_fn = truth_fn

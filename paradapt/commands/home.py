@@ -130,6 +130,7 @@ def home(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
     if not fault and (first is None or last is None):
         fault = "no encoder feedback while settling"
     if not fault:
+        assert first is not None and last is not None  # checked just above
         motion = float(np.max(np.abs(np.asarray(last.q) - np.asarray(first.q))))
         result["motion_m"] = motion
         if motion > args.tolerance:
@@ -138,6 +139,7 @@ def home(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
     if fault:
         result["faults"].append(f"t={k * b.period_s:.3f} s: {fault}")
         return EXIT_FAULT, result
+    assert last is not None
     result["home_pose_m"] = [float(v) for v in b.x_home]
     result["drives"] = [{"node_id": i + 1, "count": int(c), "home_length_m": float(q)}
                         for i, (c, q) in enumerate(zip(last.counts, last.q, strict=True))]
