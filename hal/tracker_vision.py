@@ -248,7 +248,7 @@ def rendered_calibration(rig: Any, views: int = 10, seed: int = 1) -> StereoCali
 
 
 def lockstep_vision_factory(
-    scn: Any, calibration: StereoCalibration | str = "rendered", rig: Any = None
+    scn: Any, rig: Any, calibration: StereoCalibration | str = "rendered"
 ) -> Callable[[Callable[[], np.ndarray]], LockstepVisionTracker]:
     """A ``tracker_factory`` for :func:`sim_backend.rig.open_sim_rig` from a scenario.
 
@@ -260,14 +260,10 @@ def lockstep_vision_factory(
         scn: a :class:`paradapt.scenario.Scenario`.
         calibration: a calibration, ``"rendered"`` (calibrate from rendered views, as
             in the lab) or ``"truth"`` (the rig's true parameters).
-        rig: the simulated stereo rig (default: ``SimStereoRig`` with the scenario's
-            dropout and seed).
+        rig: the simulated stereo rig (a :class:`sim_backend.camera.SimStereoRig`; the
+            caller builds it, so that the HAL does not import the simulator).
     """
-    from sim_backend.camera import SimStereoRig  # only the sim registry path gets here
-
     s = scn.sensors
-    if rig is None:
-        rig = SimStereoRig(drop_prob=float(s.get("camera_dropout", 0.0)), seed=int(scn.seed))
     calib: StereoCalibration
     if not isinstance(calibration, str):
         calib = calibration

@@ -23,8 +23,11 @@ def open_for_scenario(b: Built, scn: Scenario, opts: dict[str, Any]) -> tuple[Ri
     if scn.backend == "sim":
         if scn.tracker == "vision":
             from hal.tracker_vision import lockstep_vision_factory
+            from sim_backend.camera import SimStereoRig
 
-            rig = open_backend(b, {"tracker_factory": lockstep_vision_factory(scn)})
+            cams = SimStereoRig(drop_prob=float(scn.sensors.get("camera_dropout", 0.0)),
+                                seed=int(scn.seed))
+            rig = open_backend(b, {"tracker_factory": lockstep_vision_factory(scn, cams)})
         else:
             rig = open_backend(b, opts)
         return rig, LockstepClock(rig, b.period_s)
