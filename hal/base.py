@@ -161,6 +161,10 @@ class Drives(Device):
     def status(self) -> DriveStatus:
         """Latest drive status (enable, fault bits, current)."""
 
+    def fault_bits(self) -> list[int]:
+        """Per drive fault bits (0 = none); backends may answer without building a status."""
+        return self.status().fault_bits
+
     def emergency_stop(self) -> None:  # noqa: B027
         """Disable every drive at once, bypassing any ramp (backends override)."""
 

@@ -14,6 +14,7 @@ instead of sleeping (deterministic, faster than real time); real-time clocks
 from __future__ import annotations
 
 import math
+import operator
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -197,7 +198,7 @@ class ControlLoop:
                     fault = f"estimator: {exc}"
                     break
                 r = Reference(xs[k], xds[k], xdds[k])
-                err = tuple(a - b for a, b in zip(x_est, xs[k], strict=True))
+                err = tuple(map(operator.sub, x_est, xs[k]))
                 fault = sup.check_state(x_est, err)
                 if fault:
                     break
@@ -217,7 +218,7 @@ class ControlLoop:
                 if rig.drives.write(t, u) is not Status.OK:  # type: ignore[arg-type]
                     fault = f"drives: {rig.drives.fault or 'write failed'}"
                     break
-                fault = sup.check_drives(rig.drives.status().fault_bits)
+                fault = sup.check_drives(rig.drives.fault_bits())
                 last_u = u
                 if self.log is not None:
                     self._log_row(t, x_est, k, err, cmd, u, state, q, truth)

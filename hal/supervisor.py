@@ -78,22 +78,28 @@ class Supervisor:
 
     def limit(self, u: Vector) -> tuple[list[float], str]:
         """Clip a command into the limits; a non-finite entry is a fault (reason returned)."""
-        out: list[float] = []
-        reason = ""
-        for i, (v, lo, hi) in enumerate(zip(u, self._lo, self._hi, strict=True)):
-            v = float(v)
-            if not math.isfinite(v):
-                reason = reason or f"non-finite command {v} on actuator {i + 1}"
-                out.append(lo)
-            elif v < lo:
-                out.append(lo)
-                self.clipped += 1
-            elif v > hi:
-                out.append(hi)
-                self.clipped += 1
-            else:
-                out.append(v)
-        return out, reason
+        lo_, hi_ = self._lo, self._hi
+        if len(u) != len(lo_):
+            raise ValueError(f"command has {len(u)} entries; {len(lo_)} actuators")
+        out = [lo if v < lo else hi if v > hi else v for v, lo, hi in zip(u, lo_, hi_)]
+        if out != list(u):  # a clip or a NaN (NaN never compares equal): the slow path
+            out = []
+            reason = ""
+            for i, (v, lo, hi) in enumerate(zip(u, lo_, hi_)):
+                v = float(v)
+                if not math.isfinite(v):
+                    reason = reason or f"non-finite command {v} on actuator {i + 1}"
+                    out.append(lo)
+                elif v < lo:
+                    out.append(lo)
+                    self.clipped += 1
+                elif v > hi:
+                    out.append(hi)
+                    self.clipped += 1
+                else:
+                    out.append(v)
+            return out, reason
+        return out, ""
 
     def check_encoders(self, fresh: bool, q: Vector | None) -> str:
         """'' or the fault reason for this cycle's encoder sample."""

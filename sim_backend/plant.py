@@ -67,11 +67,11 @@ class Plant:
     # PlantPort ---------------------------------------------------------------------
     def set_efforts(self, efforts: Vector) -> None:
         """Apply actuator efforts (held until the next call), clipped to the ratings."""
-        u = []
-        for val, lo, hi in zip(efforts, self._lo, self._hi, strict=True):
-            val = float(val)
-            u.append(lo if not (val >= lo) else hi if val > hi else val)
-        self._u = tuple(u)
+        if len(efforts) != len(self._lo):
+            raise ValueError(f"{len(efforts)} efforts for {len(self._lo)} actuators")
+        # `not v >= lo` also maps NaN to lo (no tension): a cable cannot push
+        self._u = tuple(lo if not v >= lo else hi if v > hi else float(v)
+                        for v, lo, hi in zip(efforts, self._lo, self._hi))
         self._a_last = None
 
     def advance(self, dt_s: float) -> None:

@@ -104,6 +104,10 @@ class SimDrives(Drives):
         u = self.world.plant.efforts
         return DriveStatus([self.world.enabled] * self.count, self._no_faults, list(u))
 
+    def fault_bits(self) -> list[int]:
+        """The plain sim models no drive faults (the simulated firmware does)."""
+        return self._no_faults
+
     def emergency_stop(self) -> None:
         self.world.plant.set_efforts([0.0] * self.count)
         self.world.enabled = False
