@@ -81,11 +81,11 @@ class Supervisor:
         lo_, hi_ = self._lo, self._hi
         if len(u) != len(lo_):
             raise ValueError(f"command has {len(u)} entries; {len(lo_)} actuators")
-        out = [lo if v < lo else hi if v > hi else v for v, lo, hi in zip(u, lo_, hi_)]
+        out = [lo if v < lo else hi if v > hi else v for v, lo, hi in zip(u, lo_, hi_, strict=True)]
         if out != list(u):  # a clip or a NaN (NaN never compares equal): the slow path
             out = []
             reason = ""
-            for i, (v, lo, hi) in enumerate(zip(u, lo_, hi_)):
+            for i, (v, lo, hi) in enumerate(zip(u, lo_, hi_, strict=True)):
                 v = float(v)
                 if not math.isfinite(v):
                     reason = reason or f"non-finite command {v} on actuator {i + 1}"
