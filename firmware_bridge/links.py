@@ -235,9 +235,30 @@ class BusLike(Protocol):
     def shutdown(self) -> None: ...
 
 
+class _Message(can.Message):
+    """A ``can.Message`` that copies itself cheaply.
+
+    python-can's ``virtual`` bus deep-copies every frame it carries, once per
+    receiver; through ``copy.deepcopy`` that costs ~15 µs a frame, a third of a 1 kHz
+    tick for six frames. The fields are immutable but the payload, so copying it
+    directly gives the same independent message.
+    """
+
+    __slots__ = ()
+
+    def __deepcopy__(self, memo: dict[int, object] | None) -> _Message:
+        return _Message(
+            timestamp=self.timestamp, arbitration_id=self.arbitration_id,
+            is_extended_id=self.is_extended_id, is_remote_frame=self.is_remote_frame,
+            is_error_frame=self.is_error_frame, channel=self.channel, dlc=self.dlc,
+            data=bytearray(self.data), is_fd=self.is_fd, is_rx=self.is_rx,
+            bitrate_switch=self.bitrate_switch,
+            error_state_indicator=self.error_state_indicator, check=False)
+
+
 def can_message(frame: Frame) -> can.Message:
     """The python-can message for a protocol frame: always an 11-bit (2.0A) identifier."""
-    return can.Message(
+    return _Message(
         arbitration_id=frame.arbitration_id,
         data=frame.data,
         is_extended_id=False,

@@ -382,3 +382,17 @@ def test_codec_benchmark_reports_its_figures() -> None:
     out = bench.run(quick=True)
     assert out["encode_decode_us_per_tick"] > 0 and out["cantools_us_per_tick"] > 0
     assert out["load_worst"] == pytest.approx(0.69225) and out["load_worst_500k"] > 0.7
+
+
+def test_messages_copy_cheaply_and_independently() -> None:
+    """The virtual bus deep-copies every frame: the copy must equal and not alias it."""
+    import copy
+
+    from firmware_bridge.codec import Frame
+    from firmware_bridge.links import can_message
+
+    msg = can_message(Frame(0x201, b"\x01\x02\x03\x04"))
+    dup = copy.deepcopy(msg)
+    assert dup.equals(msg, timestamp_delta=None) and not dup.is_extended_id
+    dup.data[0] = 0xFF
+    assert msg.data[0] == 0x01
