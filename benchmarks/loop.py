@@ -4,7 +4,8 @@ Runs the default Kamal-ol-molk scenario with ``--backend can --interface virtual
 (the simulated drive firmware on python-can's virtual bus, in its own thread) on the
 real-time clock of :mod:`hal.rt` with SCHED_FIFO and mlockall where permitted, and
 reports the clock's lateness percentiles and overruns (a cycle whose deadline had
-passed by a whole period is skipped and counted, as ros2_control does), the tracking
+passed by a whole period is skipped and counted, as ros2_control does: ``overruns``
+counts the skipped periods, ``overrun_events`` the late cycles that caused them), the tracking
 result, and the CAN bus load of the configured message set at 1 kHz and 1 Mbit/s.
 The same run's figures for plain SCHED_OTHER (``rt=False``) are the baseline.
 """
@@ -46,6 +47,8 @@ def run(quick: bool = False) -> dict[str, Any]:
         "duration_s": duration,
         "overrun_fraction": c.get("overrun_fraction"),
         "overruns": c.get("overruns"),
+        "overrun_events": c.get("overrun_events"),
+        "overrun_event_fraction": c.get("overrun_event_fraction"),
         "late_p50_us": c.get("late_p50_us"),
         "late_p99_us": c.get("late_p99_us"),
         "late_p999_us": c.get("late_p999_us"),

@@ -65,7 +65,9 @@ class RealTimeClock:
         self.cpu = cpu
         self.spin_s = spin_s
         self.priority = priority
+        #: missed periods (skipped cycles) and the overruns that caused them
         self.overruns = 0
+        self.overrun_events = 0
         self.cycles = 0
         #: how late the last wait returned after its deadline, s
         self.last_late_s = 0.0
@@ -149,6 +151,7 @@ class RealTimeClock:
         if now > deadline + period:
             missed = int((now - deadline) / period) + 1  # run at the next future deadline
             self.overruns += missed
+            self.overrun_events += 1
             k += missed
             deadline = self._t0 + k * period
         remaining = deadline - now - self.spin_s
@@ -174,6 +177,8 @@ class RealTimeClock:
             "cycles": self.cycles,
             "overruns": self.overruns,
             "overrun_fraction": self.overruns / max(1, self.cycles + self.overruns),
+            "overrun_events": self.overrun_events,
+            "overrun_event_fraction": self.overrun_events / max(1, self.cycles + self.overruns),
             "late_p50_us": pct(50),
             "late_p99_us": pct(99),
             "late_p999_us": pct(99.9),

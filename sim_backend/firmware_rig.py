@@ -125,6 +125,11 @@ def raise_priority(pid: int = 0, priority: int = 70) -> bool:
     return True
 
 
+#: how often the real-time firmware thread wakes on its own, s (well below the 20 ms
+#: default watchdog, so a silent host is still caught within a few ms)
+IDLE_WAKE_S = 0.004
+
+
 def realtime_can_firmware(*args: object, **kwargs: object) -> object:
     """A :class:`sim_backend.firmware.VirtualCanFirmware` for real-time runs in-process.
 
@@ -157,10 +162,14 @@ def realtime_can_firmware(*args: object, **kwargs: object) -> object:
                 self.process_pending()
 
         def _run(self, period_s: float) -> None:
+            # The host's catch_up() after each batch does the per-tick work; this thread
+            # only keeps simulated time (watchdog, heartbeats) when the host falls
+            # silent, so it wakes every IDLE_WAKE_S rather than every period: waking each
+            # millisecond only contends with the loop for the GIL.
             raise_priority()
             stop: threading.Event = self._stop
             self.catch_up()
-            while not stop.wait(period_s):
+            while not stop.wait(max(period_s, IDLE_WAKE_S)):
                 self.catch_up()
 
     return _RtFirmware(*args, **kwargs)  # type: ignore[arg-type]

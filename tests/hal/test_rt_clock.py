@@ -50,7 +50,7 @@ def test_missed_periods_are_skipped_and_counted(fake_time: FakeTime) -> None:
     clk.wait_next(1)
     fake_time.t += 3.5e-3  # a 3.5 ms stall after cycle 1
     k = clk.wait_next(2)
-    assert k == 5 and clk.overruns == 3
+    assert k == 5 and clk.overruns == 3 and clk.overrun_events == 1
     assert clk.stats()["overrun_fraction"] == pytest.approx(3 / 5)
     clk.stop()
 
