@@ -1,0 +1,43 @@
+"""The default 20 s experiment in real time over both transports (issue 3, item 1).
+
+``paradapt run --backend can --interface virtual`` (simulated firmware on python-can's
+virtual bus, in-process) and ``paradapt run --backend serial --port sim`` (simulated
+firmware in its own process behind a pseudo-terminal), with the default settings,
+against the lockstep sim run of the same scenario and seed. Reported, not asserted:
+on a shared machine the pty path's latency depends on how the kernel schedules two
+processes (see the README); the CAN run is also a test (tests/hal/test_realtime.py).
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+from typing import Any
+
+TOP_LEVEL = False
+
+
+def run(quick: bool = False) -> dict[str, Any]:
+    from hal.backends import open_hardware_rig
+    from paradapt.experiment import build, run_built
+    from paradapt.scenario import load_scenario
+
+    duration = 5.0 if quick else 20.0
+    out: dict[str, Any] = {"duration_s": duration}
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        ref = run_built(build(load_scenario(duration_s=duration)), tmp / "sim")
+        out["lockstep_steady_rms_error_m"] = ref["steady_rms_error"]
+        for backend, opts in (("can", {"interface": "virtual"}), ("serial", {"port": "sim"})):
+            b = build(load_scenario(duration_s=duration, backend=backend))
+            rig, clock = open_hardware_rig(b, b.scenario, opts)
+            s = run_built(b, tmp / backend, rig=rig, clock=clock)
+            out[backend] = {
+                "faults": s["faults"],
+                "steady_rms_error_m": s["steady_rms_error"],
+                "ratio_to_lockstep": [a / r for a, r in zip(s["steady_rms_error"],
+                                                            ref["steady_rms_error"], strict=True)],
+                "loop": {k: v for k, v in clock.stats().items() if k.startswith(("late", "over"))}
+                if hasattr(clock, "stats") else {},
+            }
+    return out
