@@ -194,8 +194,7 @@ class Theorem1(Law):
         a, b = self._coef
         y0, yk = self.robot.jt_terms(x, np.asarray(meas.q, dtype=float))
         jt_hat = y0 + np.tensordot(np.asarray(state.theta_k), yk, axes=1)
-        xd_ref = np.asarray(ref.xd, dtype=float)
-        ym = self.robot.dyn_regressor(x, xd_ref, np.asarray(ref.xdd, dtype=float), xd_ref)
+        ym = self._feedforward_regressor(x, ref)
         w = ym @ np.asarray(state.theta_m) - np.asarray(g.K1) * nu - np.asarray(g.K2) * e
         u, nsat, feasible = self._effort(jt_hat, w)
         if self.adaptive:
@@ -206,6 +205,11 @@ class Theorem1(Law):
         new = LawState(tuple(float(v) for v in a * qc + b * e), th_k, th_m,
                        state.saturations + (nsat > 0), state.infeasible + (not feasible))
         return Command(np.asarray(u), nu, nsat, feasible), new
+
+    def _feedforward_regressor(self, x: np.ndarray, ref: Reference) -> np.ndarray:
+        """Y_m(Ẍ_d, Ẋ_d, X) of (11)."""
+        xd_ref = np.asarray(ref.xd, dtype=float)
+        return self.robot.dyn_regressor(x, xd_ref, np.asarray(ref.xdd, dtype=float), xd_ref)
 
 
 class Nominal(Theorem1):
@@ -218,29 +222,19 @@ class Nominal(Theorem1):
         self.adaptive = False
 
 
-class PD(Law):
-    """PD with gravity compensation: w = Ĝ(X) − K2 X̃ − K1 ν (ν from the observer)."""
+class PD(Theorem1):
+    """PD with gravity compensation: w = Ĝ(X) − K2 X̃ − K1 ν (ν from the observer);
+    Theorem 1's structure with the gravity term alone as feedforward and no adaptation."""
 
     name = "pd"
 
-    def update(self, t: float, dt: float, meas: Measurement, ref: Reference,
-               state: LawState) -> tuple[Command, LawState]:
-        g = self.gains
-        x = np.asarray(meas.x, dtype=float)
-        e = x - ref.x
-        qc = np.asarray(state.qc)
-        nu = qc + g.delta * e
-        a, b = self._coef
-        y0, yk = self.robot.jt_terms(x, np.asarray(meas.q, dtype=float))
-        jt_hat = y0 + np.tensordot(np.asarray(state.theta_k), yk, axes=1)
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.adaptive = False
+
+    def _feedforward_regressor(self, x: np.ndarray, ref: Reference) -> np.ndarray:
         zero = np.zeros(self.robot.n)
-        grav = self.robot.dyn_regressor(x, zero, zero, zero) @ np.asarray(state.theta_m)
-        w = grav - np.asarray(g.K1) * nu - np.asarray(g.K2) * e
-        u, nsat, feasible = self._effort(jt_hat, w)
-        new = state._replace(qc=tuple(float(v) for v in a * qc + b * e),
-                      saturations=state.saturations + (nsat > 0),
-                      infeasible=state.infeasible + (not feasible))
-        return Command(np.asarray(u), nu, nsat, feasible), new
+        return self.robot.dyn_regressor(x, zero, zero, zero)
 
 
 class Remark1(Law):

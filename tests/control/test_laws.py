@@ -133,3 +133,20 @@ def test_unknown_law_and_bad_gains_are_refused() -> None:
 def test_distribution_and_wrench_are_consistent_with_fast_law() -> None:
     u, aleph, ok = distribute((1.0, 2.0, 3.0), (1.0, 1.0, 1.0), 2.0, 80.0, 1.0, 1e-9)
     assert ok and min(u) == pytest.approx(2.0)
+
+
+def test_pd_compensates_gravity_only() -> None:
+    """At the reference with ν = 0, PD's wrench is the estimated gravity term Ĝ = [0, m̂ g]."""
+    from control.laws import PD
+
+    k0, m0 = tuple(TRUE.kin), (0.3,)
+    law = PD(ROBOT, GAINS, EFFORT, k0, m0, box_about(k0, 0.15), box_about(m0, 0.15))
+    x = (1.0, 0.8)
+    q = tuple(ROBOT.actuator_positions(np.array(x), TRUE))
+    ref = Reference(x, (0.2, 0.1), (1.0, -2.0))  # feedforward acceleration ignored
+    meas = Measurement(0.0, x, q)
+    st = law.init_state(0.0, 1e-3, meas, ref)
+    cmd, st2 = law.update(0.0, 1e-3, meas, ref, st)
+    jt = ROBOT.jacobian_t(np.array(x), np.array(q), TRUE.kin)
+    np.testing.assert_allclose(jt @ np.array(cmd.u), [0.0, 0.3 * 9.81], atol=1e-9)
+    assert st2.theta_m == m0 and st2.theta_k == k0
