@@ -47,13 +47,20 @@ def out_dir(args: argparse.Namespace, suffix: str = "") -> Path:
 
 
 class Progress:
-    """A live status line on stderr: sim time, error, effort range."""
+    """A live status line on stderr: sim time, error, effort range.
+
+    On a terminal the line is rewritten in place every 0.5 s of run time; when stderr is
+    a file or a pipe (CI, systemd's journal) a plain line is written every 5 s instead.
+    """
 
     def __init__(self, duration_s: float, unit: str, quiet: bool, label: str = "") -> None:
         self.duration_s = duration_s
         self.k, self.u = (1e3, "mm") if unit == "m" else (57.29577951308232, "deg")
         self.quiet = quiet
         self.label = label
+        self.tty = sys.stderr.isatty()
+        self.every_s = 0.5 if self.tty else 5.0
+        self._next_s = 0.0
         self.lo = float("inf")
         self.hi = float("-inf")
 
@@ -62,12 +69,16 @@ class Progress:
             return
         self.lo = min(self.lo, *u)
         self.hi = max(self.hi, *u)
+        if t + 1e-9 < self._next_s:
+            return
+        self._next_s = t + self.every_s
         e = ", ".join(f"{self.k * v:+7.2f}" for v in err)
-        sys.stderr.write(f"\r{self.label}t={t:6.2f}/{self.duration_s:.1f} s  e=[{e}] {self.u}  "
-                         f"u∈[{self.lo:.1f}, {self.hi:.1f}]   ")
+        line = (f"{self.label}t={t:6.2f}/{self.duration_s:.1f} s  e=[{e}] {self.u}  "
+                f"u∈[{self.lo:.1f}, {self.hi:.1f}]")
+        sys.stderr.write(f"\r{line}   " if self.tty else f"{line}\n")
         sys.stderr.flush()
 
     def done(self) -> None:
-        if not self.quiet:
+        if not self.quiet and self.tty:
             sys.stderr.write("\n")
             sys.stderr.flush()
