@@ -130,6 +130,18 @@ def make_trajectory(kind: str, **params: object) -> Trajectory:
     Raises:
         ValueError: unknown kind (lists the allowed ones) or bad parameters.
     """
+    required = {"min_jerk": ("start", "goal", "duration_s"),
+                "sinusoids": ("offset", "amplitude", "omega", "phase")}.get(kind, ())
+    missing = [k for k in required if k not in params]
+    if missing:
+        raise ValueError(f"trajectory kind={kind!r} needs trajectory.{', trajectory.'.join(missing)} "
+                         f"(all of: {', '.join(required)})")
+    allowed = {"figure_eight": (), "circle": ("center", "radius", "period_s"),
+               "min_jerk": ("start", "goal", "duration_s", "t0_s"),
+               "sinusoids": required}.get(kind)
+    if allowed is not None and set(params) - set(allowed):
+        raise ValueError(f"trajectory kind={kind!r}: unknown key(s) "
+                         f"{sorted(set(params) - set(allowed))}; allowed: {list(allowed) or 'none'}")
     if kind == "figure_eight":
         return figure_eight()
     if kind == "circle":

@@ -95,6 +95,10 @@ def test_min_jerk_ends_at_rest_at_the_goal() -> None:
 def test_unknown_trajectory_kind_is_refused() -> None:
     with pytest.raises(ValueError, match="allowed: figure_eight"):
         make_trajectory("spiral")
+    with pytest.raises(ValueError, match=r"needs trajectory.start, trajectory.goal, trajectory.duration_s"):
+        make_trajectory("min_jerk")
+    with pytest.raises(ValueError, match=r"unknown key\(s\) \['radius'\]"):
+        make_trajectory("figure_eight", radius=1.0)
 
 
 def test_metrics_on_known_signals() -> None:
