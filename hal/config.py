@@ -82,7 +82,7 @@ class HardwareConfig:
 
     backend: str = "can"
     rate_hz: float = 1000.0
-    can_interface: str = "virtual"
+    can_interface: str = "socketcan"
     can_channel: str = "paradapt"
     can_bitrate: int = 1_000_000
     serial_port: str = ""
@@ -218,7 +218,7 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
                   _num(home_sec, "y_m", "robot.home", 0.0, -100.0, 100.0))
     cfg = HardwareConfig(
         backend=backend, rate_hz=rate,
-        can_interface=_str(can_sec, "interface", "hardware.can", "virtual"),
+        can_interface=_str(can_sec, "interface", "hardware.can", "socketcan"),
         can_channel=str(can_sec.get("channel", "paradapt")), can_bitrate=bitrate,
         serial_port=_str(ser_sec, "port", "hardware.serial", ""), serial_baudrate=baud,
         cameras=cameras, drives=tuple(drives), encoder_counts_per_rev=cpr,

@@ -13,10 +13,13 @@ instead of sleeping (deterministic, faster than real time); real-time clocks
 
 from __future__ import annotations
 
+import contextlib
 import math
 import operator
+import signal
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -38,6 +41,22 @@ def is_emergency(reason: str) -> bool:
     """An emergency stop disables at once (no ramp): e-stop requests and a drive that
     already latched ESTOP."""
     return "emergency stop" in reason or "ESTOP" in reason
+
+
+@contextlib.contextmanager
+def _sigint_deferred() -> Iterator[list[bool]]:
+    """Hold off SIGINT for the duration (main thread only); yields a list that is truthy
+    when one arrived meanwhile. The safe stop and the shutdown run to their end."""
+    got: list[bool] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield got
+        return
+    old = signal.getsignal(signal.SIGINT)
+    signal.signal(signal.SIGINT, lambda *_: got.append(True))
+    try:
+        yield got
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 class LockstepClock:
@@ -241,17 +260,21 @@ class ControlLoop:
         finally:
             result.cycles = k
             result.state = state
-            if fault:
-                result.faults.append(f"t={k * dt:.3f} s: {fault}")
-                result.stop_cycles = self._safe_stop(k, last_u, is_emergency(fault))
-            try:
-                rig.shutdown()
-            finally:
-                stop = getattr(self.clock, "stop", None)
-                if stop is not None:
-                    stop()  # a real-time clock re-enables gc, leaves SCHED_FIFO
-                if self.log is not None:
-                    self.log.close()
+            # a second Ctrl-C must not cut the safe stop, the shutdown or the log short
+            with _sigint_deferred() as interrupted:
+                if fault:
+                    result.faults.append(f"t={k * dt:.3f} s: {fault}")
+                    result.stop_cycles = self._safe_stop(k, last_u, is_emergency(fault))
+                try:
+                    rig.shutdown()
+                finally:
+                    stop = getattr(self.clock, "stop", None)
+                    if stop is not None:
+                        stop()  # a real-time clock re-enables gc, leaves SCHED_FIFO
+                    if self.log is not None:
+                        self.log.close()
+            if interrupted:
+                result.interrupted = True
         result.saturations = state.saturations if state is not None else 0
         return result
 

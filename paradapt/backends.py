@@ -21,6 +21,9 @@ def open_for_scenario(b: Built, scn: Scenario, opts: dict[str, Any]) -> tuple[Ri
         ValueError: the combination is not available (the message says what is).
     """
     if scn.backend == "sim":
+        if opts.get("inject"):
+            raise ValueError("--inject needs the simulated drive firmware: --backend can "
+                             "--interface virtual, or --backend serial --port sim")
         if scn.tracker == "vision":
             from hal.tracker_vision import lockstep_vision_factory
             from sim_backend.camera import SimStereoRig

@@ -407,7 +407,7 @@ class LinkDrives(Drives):
             return Status.ERROR
         for i, s in enumerate(bus.nodes):
             if s.state is not DriveState.ENABLED:
-                self.fault = (f"drive {i + 1} left ENABLED: state {s.state.name}, faults "
+                self.fault = (f"drive {i + 1} is no longer ENABLED: state {s.state.name}, faults "
                               f"{Fault(s.faults & 0xF)!r}")
                 return Status.FAULT
         sent = bus.send_tick(t, effort, True)  # type: ignore[arg-type]

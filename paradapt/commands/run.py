@@ -57,6 +57,11 @@ def execute(args: argparse.Namespace, label: str = "", **extra: Any) -> tuple[in
         b = build(scn)
     except (ScenarioError, ValueError) as exc:
         raise ConfigError(str(exc)) from None
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {str(out)!r}: cannot create the output directory "
+                          f"({exc.strerror})") from None
     rig = None
     opts = backend_options(args)
     if scn.backend != "sim" or scn.tracker != "ideal" or opts:

@@ -22,7 +22,7 @@ effort:
   u_max: 80.0                 # N, upper tension bound of Remark 4
   mu1: 0.9                    # weight of the low-tension end (29)
   mu2: 0.1                    # weight of the high-tension end (29)
-  limit_lo: 0.0               # N, final saturation (a cable only pulls)
+  limit_lo: 2.0               # N, final saturation: never below u_min, cables stay taut
   limit_hi: 80.0              # N, final saturation (drive rating 80 N)
 sensors:
   camera_rate_hz: 100.0

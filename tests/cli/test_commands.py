@@ -71,3 +71,15 @@ def test_bench_reports_its_sections(tmp_path: Path) -> None:
 def test_no_command_prints_help(capsys) -> None:  # noqa: ANN001
     assert main([]) == 2
     assert "run" in capsys.readouterr().out
+
+
+def test_inject_without_simulated_firmware_is_refused(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    assert main(["run", "--inject", "drive-fault@1", "--out", str(tmp_path / "x")]) == 2
+    assert "--inject needs the simulated drive firmware" in capsys.readouterr().err
+
+
+def test_unwritable_output_directory_is_refused(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["run", "--duration", "0.1", "--out", str(blocker / "sub")]) == 2
+    assert "cannot create the output directory" in capsys.readouterr().err

@@ -24,7 +24,7 @@ CASES = {
     "drop-feedback": ("stale encoder feedback", 5 * DT),
     "corrupt-frame": ("stale encoder feedback", 5 * DT),
     "bus-off": ("CAN bus-off", 1 * DT),
-    "drive-fault": ("drive 1 left ENABLED: state FAULT", 2 * DT),
+    "drive-fault": ("drive 1 is no longer ENABLED: state FAULT", 2 * DT),
     "kill-firmware": ("stale encoder feedback", 5 * DT),
     "encoder-jump": ("encoder 1 jumped", 2 * DT),
     "camera-dropout": ("stale camera", 0.05 + 0.011),

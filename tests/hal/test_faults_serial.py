@@ -24,7 +24,7 @@ CASES = {
     "drop-feedback": "stale encoder feedback",
     "corrupt-frame": "serial CRC/framing error burst",
     "garbage-bytes": "serial CRC/framing error burst",
-    "drive-fault": "drive 1 left ENABLED: state FAULT",
+    "drive-fault": "drive 1 is no longer ENABLED: state FAULT",
     "kill-firmware": "serial link",
     "encoder-jump": "encoder 1",
     "camera-dropout": "stale camera",

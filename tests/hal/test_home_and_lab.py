@@ -40,7 +40,7 @@ def test_home_stops_on_a_drive_fault(tmp_path: Path, monkeypatch: pytest.MonkeyP
     out = tmp_path / "home.json"
     assert main(["home", "--settle", "0.2", "--out", str(out)]) == 3
     res = json.loads(out.read_text())
-    assert "drive 1 left ENABLED: state FAULT" in res["faults"][0]
+    assert "drive 1 is no longer ENABLED: state FAULT" in res["faults"][0]
     assert "drives" not in res
 
 

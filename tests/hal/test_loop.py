@@ -160,3 +160,39 @@ def test_runlog_writes_flag_columns_as_integers(tmp_path: Path) -> None:
     assert path.read_text().splitlines()[1] == "0.001,1"
     with pytest.raises(ValueError, match="not columns"):
         RunLog(tmp_path / "x.csv", ["t_s"], int_columns=["nope"])
+
+
+def test_second_ctrl_c_during_the_safe_stop_is_held_off(tmp_path: Path) -> None:
+    """Ctrl-C, then Ctrl-C again while the ramp runs: the stop, shutdown and log complete."""
+    import os
+    import signal
+
+    b = build(load_scenario(duration_s=2.0))
+    rig = open_backend(b)
+    inner_tracker = rig.tracker
+    adv = rig.lockstep.advance  # type: ignore[union-attr]
+    state = {"stopping": False}
+
+    class Interrupting:
+        def __getattr__(self, name: str):  # noqa: ANN204
+            return getattr(inner_tracker, name)
+
+        def read(self, t: float):  # noqa: ANN201
+            if t >= 0.3 and not state["stopping"]:
+                state["stopping"] = True
+                raise KeyboardInterrupt
+            return inner_tracker.read(t)
+
+    def advance(dt: float) -> None:
+        if state["stopping"]:
+            os.kill(os.getpid(), signal.SIGINT)  # the second Ctrl-C, inside the ramp
+        adv(dt)
+
+    rig.tracker = Interrupting()  # type: ignore[assignment]
+    rig.lockstep.advance = advance  # type: ignore[union-attr]
+    s = run_built(b, tmp_path, rig=rig)
+    assert any("Ctrl-C" in f for f in s["faults"])
+    assert (tmp_path / "summary.json").exists() and (tmp_path / "run.json").exists()
+    assert len(read_log(tmp_path / "log.csv")["t_s"]) == 300
+    assert not rig.info["world"].enabled  # drives disabled
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
