@@ -44,7 +44,7 @@ def plot_overlay(robot: RobotModel, logs: dict[str, dict[str, np.ndarray]],
     for i, a in enumerate(ax_names):
         axes[i].set_ylabel(f"{a} − {a}_d [{su}]")
         axes[i].grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8)
+    axes[0].legend(loc="best", fontsize=8)
     axes[-1].set_xlabel("t [s]")
     axes[0].set_title(f"{robot.name}: tracking error")
     paths.append(_save(fig, out / "error.png"))
@@ -76,31 +76,64 @@ def plot_overlay(robot: RobotModel, logs: dict[str, dict[str, np.ndarray]],
     for name, log in logs.items():
         for i in range(robot.m):
             axes[i].plot(log["t_s"], log[f"u{i + 1}_{eff}"], lw=0.8, label=name)
+    lo_all = min(float(np.min(log[f"u{i + 1}_{eff}"])) for log in logs.values()
+                 for i in range(robot.m))
+    hi_all = max(float(np.max(log[f"u{i + 1}_{eff}"])) for log in logs.values()
+                 for i in range(robot.m))
+    span = max(hi_all - lo_all, 1e-9)
+    shown: list[float] = []
+    off: list[float] = []
+    for lim in limits or ():
+        (shown if lo_all - 0.5 * span <= lim <= hi_all + 0.5 * span else off).append(lim)
     for i in range(robot.m):
-        if limits is not None:
-            for lim in limits:
-                axes[i].axhline(lim, color="r", ls=":", lw=0.8)
+        for lim in shown:
+            axes[i].axhline(lim, color="r", ls=":", lw=0.8)
         axes[i].set_ylabel(f"u{i + 1} {label}")
         axes[i].grid(alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8)
+    axes[0].legend(loc="best", fontsize=8)
     axes[-1].set_xlabel("t [s]")
-    axes[0].set_title("actuator efforts (dotted: limits)")
+    unit = "N" if eff == "n" else "N·m"
+    parts = []
+    if shown:
+        parts.append("dotted: limit " + ", ".join(f"{v:g}" for v in shown) + f" {unit}")
+    if off:
+        parts.append("limit " + ", ".join(f"{v:g}" for v in off) + f" {unit} off the scale")
+    axes[0].set_title("actuator efforts" + (f" ({'; '.join(parts)})" if parts else ""))
     paths.append(_save(fig, out / "efforts.png"))
 
-    names = list(summary["true_parameters"])
-    fig, axes = plt.subplots(len(names), 1, figsize=(7, 1.9 * len(names)), sharex=True,
-                             squeeze=False)
-    for j, p in enumerate(names):
-        axj = axes[j][0]
-        for name, log in logs.items():
-            if f"est_{p}" in log:
-                axj.plot(log["t_s"], log[f"est_{p}"], lw=0.9, label=name)
-        axj.axhline(summary["true_parameters"][p], color="k", ls="--", lw=1.0, label="true")
-        axj.set_ylabel(p)
-        axj.grid(alpha=0.3)
-    axes[0][0].legend(loc="upper right", fontsize=8)
-    axes[-1][0].set_xlabel("t [s]")
-    axes[0][0].set_title("parameter estimates vs truth")
+    truth = summary["true_parameters"]
+    names = list(truth)
+    units = getattr(robot, "param_units", {})
+    if len(names) <= 6:
+        fig, axes = plt.subplots(len(names), 1, figsize=(7, 1.9 * len(names)), sharex=True,
+                                 squeeze=False)
+        for j, p in enumerate(names):
+            axj = axes[j][0]
+            for name, log in logs.items():
+                if f"est_{p}" in log:
+                    axj.plot(log["t_s"], log[f"est_{p}"], lw=0.9, label=name)
+            axj.axhline(truth[p], color="k", ls="--", lw=1.0, label="true")
+            axj.set_ylabel(f"{p} [{units[p]}]" if p in units else p)
+            axj.grid(alpha=0.3)
+        axes[0][0].legend(loc="best", fontsize=8)
+        axes[-1][0].set_xlabel("t [s]")
+        axes[0][0].set_title("parameter estimates vs truth")
+    else:
+        # many parameters (ARAS-Diamond: 39): one panel of estimate / truth per parameter
+        fig, axes = plt.subplots(len(logs), 1, figsize=(7, 3.2 * len(logs)), sharex=True,
+                                 squeeze=False)
+        nonzero = [p for p in names if abs(truth[p]) > 0.0]
+        for ax_row, (name, log) in zip(axes, logs.items(), strict=True):
+            ax = ax_row[0]
+            for p in nonzero:
+                if f"est_{p}" in log:
+                    ax.plot(log["t_s"], log[f"est_{p}"] / truth[p], lw=0.7)
+            ax.axhline(1.0, color="k", ls="--", lw=1.0)
+            ax.set_ylabel(f"{name}: estimate / true")
+            ax.grid(alpha=0.3)
+        axes[0][0].set_title(f"{len(nonzero)} estimates / truth "
+                             f"({len(names) - len(nonzero)} zero-valued not shown)")
+        axes[-1][0].set_xlabel("t [s]")
     paths.append(_save(fig, out / "estimates.png"))
     return paths
 

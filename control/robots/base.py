@@ -52,6 +52,8 @@ class RobotModel(ABC):
     #: names of θ_k (length ℓ) and θ_m (length c), in regressor column order
     kin_names: tuple[str, ...]
     dyn_names: tuple[str, ...]
+    #: SI unit of each parameter (for plots and reports), name -> unit text
+    param_units: dict[str, str] = {}
     #: actuator effort limits, shape (m,) each (N or N·m)
     effort_min: np.ndarray
     effort_max: np.ndarray

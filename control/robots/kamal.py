@@ -86,6 +86,7 @@ class KamalOlMolk(RobotModel):
     actuator_kind = "cable"
     kin_names = ("c", "d")
     dyn_names = ("m",)
+    param_units = {"c": "m", "d": "m", "m": "kg"}
     #: C = 0 and F_v = 0: the acceleration depends on position and tension only
     accel_uses_velocity = False
 
