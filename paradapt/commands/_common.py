@@ -17,7 +17,10 @@ def add_scenario_options(p: argparse.ArgumentParser, controller: bool = True) ->
                    help="robot model (default: kamal, or the scenario file's)")
     p.add_argument("--scenario", metavar="FILE", help="scenario YAML (default: the robot's shipped one)")
     if controller:
-        p.add_argument("--controller", choices=["theorem1", "remark1", "nominal", "pd"])
+        p.add_argument("--controller", choices=["theorem1", "remark1", "nominal", "pd"],
+                       help="theorem1 (the paper's law, position feedback only), remark1 "
+                       "(Slotine-Li, needs velocity: sim only), nominal (law 7, no "
+                       "adaptation), pd (gravity compensation)")
     p.add_argument("--gains", metavar="PRESET", help="gain preset: default | paper")
     p.add_argument("--duration", type=float, metavar="S", help="experiment length, s")
     p.add_argument("--seed", type=int, help="seed of every random stream")

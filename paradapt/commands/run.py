@@ -94,8 +94,9 @@ def main(args: argparse.Namespace) -> int:
     fmt = lambda v: "[" + ", ".join(f"{k * x:.3f}" for x in v) + f"] {u}"  # noqa: E731
     print(f"run: {summary['robot']} / {summary['controller']} / {summary['backend']}, "
           f"{summary['duration_s']:g} s at {summary['rate_hz']:g} Hz, seed {summary['seed']}")
+    window = min(5.0, float(summary["duration_s"]))
     print(f"  steady-state RMS error {fmt(summary['steady_rms_error'])}, "
-          f"max {fmt(summary['steady_max_error'])} (last 5 s)")
+          f"max {fmt(summary['steady_max_error'])} (last {window:g} s)")
     print(f"  RMS {fmt(summary['rms_error'])}, peak {fmt(summary['max_error'])}")
     print(f"  efforts [{min(summary['tension_min_n'], default=0):.2f}, "
           f"{max(summary['tension_max_n'], default=0):.2f}], saturations {summary['saturations']}")
