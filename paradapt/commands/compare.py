@@ -24,6 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--controllers", default=",".join(CONTROLLERS),
                    help="comma-separated controllers (default: %(default)s)")
     p.add_argument("--markdown", metavar="FILE", help="also write the table to FILE")
+    p.add_argument("--no-plots", action="store_true", help="skip the overlaid PNG plots")
     p.set_defaults(func=main)
 
 
@@ -90,7 +91,8 @@ def main(args: argparse.Namespace) -> int:
     if args.markdown:
         Path(args.markdown).write_text(md + "\n")
     b = last_build
-    lim = (float(b.scenario.effort["u_min"]), float(b.law.effort.limit_hi[0]))  # type: ignore[union-attr]
-    plot_overlay(b.robot, logs, last_summary, base, lim)  # type: ignore[union-attr, arg-type]
+    if not args.no_plots:
+        lim = (float(b.law.effort.limit_lo[0]), float(b.law.effort.limit_hi[0]))  # type: ignore[union-attr]
+        plot_overlay(b.robot, logs, last_summary, base, lim)  # type: ignore[union-attr, arg-type]
     print(f"\noutputs in {base}")
     return status

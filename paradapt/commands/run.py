@@ -79,7 +79,7 @@ def execute(args: argparse.Namespace, label: str = "", **extra: Any) -> tuple[in
     if not getattr(args, "no_plots", False):
         from hal.runlog import read_log
 
-        lim = (float(scn.effort["u_min"]), float(b.law.effort.limit_hi[0]))
+        lim = (float(b.law.effort.limit_lo[0]), float(b.law.effort.limit_hi[0]))
         plot_run(b.robot, read_log(out / "log.csv"), summary, out, lim)
     status = EXIT_OK
     if summary["faults"]:
