@@ -128,7 +128,7 @@ def build(scn: Scenario) -> Built:
         sf = scn.safety
         rating = tuple(float(v) for v in robot.effort_max)
         margin = float(sf["workspace_margin"])
-        ws_lo, ws_hi = _workspace_box(robot, true, margin)
+        ws_lo, ws_hi = robot.workspace_box(margin)
         sup = Supervisor(SafetyConfig(
             limit_lo=lo, limit_hi=hi, rating=rating,
             hold=tuple(min(max(float(sf["hold"]), a), b) for a, b in zip(lo, hi, strict=True)),
@@ -149,17 +149,6 @@ def _expand(value: object, size: int, key: str) -> tuple[float, ...]:
     if len(vals) != size:
         raise ScenarioError(f"{key} has {len(vals)} entries; expected 1 or {size}")
     return tuple(float(v) for v in vals)
-
-
-def _workspace_box(robot: RobotModel, true: ParameterSet,
-                   margin: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    box = getattr(robot, "workspace_box", None)
-    if box is not None:
-        return box(margin)
-    if robot.name == "kamal":
-        c, d = (float(v) for v in true.kin)
-        return (margin, margin), (c - margin, d - margin)
-    return tuple([-math.inf] * robot.n), tuple([math.inf] * robot.n)
 
 
 def open_backend(b: Built, backend_options: dict[str, Any] | None = None) -> Rig:

@@ -16,6 +16,7 @@ robot's *true* parameters.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
@@ -107,6 +108,11 @@ class RobotModel(ABC):
         nan = float("nan")
         return {"lambda_min_M": nan, "lambda_max_M": nan, "kappa_c": nan,
                 "fv_min": 0.0, "fv_max": 0.0}
+
+    def workspace_box(self, margin: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """(lo, hi) task-space box the supervisor keeps the robot in, ``margin`` inside the
+        model's limits (SI). Default: unbounded."""
+        return (-math.inf,) * self.n, (math.inf,) * self.n
 
     def workspace_ok(self, x: np.ndarray) -> bool:
         """True when x is inside the model's valid workspace (default: finite)."""

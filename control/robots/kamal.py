@@ -215,10 +215,14 @@ class KamalOlMolk(RobotModel):
         return {"lambda_min_M": float(dyn_lo[0]), "lambda_max_M": float(dyn_hi[0]),
                 "kappa_c": 0.0, "fv_min": 0.0, "fv_max": 0.0}
 
+    def workspace_box(self, margin: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """The frame c × d (true size) less ``margin`` on every side, m."""
+        c, d = (float(v) for v in self._true.kin)
+        return (margin, margin), (c - margin, d - margin)
+
     def workspace_ok(self, x: np.ndarray) -> bool:
-        c, d = self._true.kin
-        mg = self.margin_m
-        return bool(np.all(np.isfinite(x)) and mg <= x[0] <= c - mg and mg <= x[1] <= d - mg)
+        (x_lo, y_lo), (x_hi, y_hi) = self.workspace_box(self.margin_m)
+        return bool(np.all(np.isfinite(x)) and x_lo <= x[0] <= x_hi and y_lo <= x[1] <= y_hi)
 
 
 def _kamal_jt_flat(x: float, y: float, q1: float, q2: float,
