@@ -20,6 +20,7 @@ from collections import deque
 
 import numpy as np
 
+from control.flat23 import gram, jt_hat
 from control.robots.base import RobotModel
 from control.types import Vector
 
@@ -101,14 +102,9 @@ class TaskEstimator:
         x0, q0 = self._anchor_x, self._anchor_q
         if self._jt is not None:
             y0, yks = self._jt(x0[0], x0[1], *q0)  # type: ignore[index, misc]
-            a = list(y0)
-            for th, yk in zip(theta_k, yks, strict=True):
-                for j in range(6):
-                    a[j] += th * yk[j]
+            a = jt_hat(y0, yks, theta_k)
             a0, a1, a2, a3, a4, a5 = a
-            p00 = a0 * a0 + a1 * a1 + a2 * a2
-            p01 = a0 * a3 + a1 * a4 + a2 * a5
-            p11 = a3 * a3 + a4 * a4 + a5 * a5
+            p00, p01, p11 = gram(a)
             s = self.sign / (p00 * p11 - p01 * p01)
             return ((s * (p11 * a0 - p01 * a3), s * (p11 * a1 - p01 * a4), s * (p11 * a2 - p01 * a5)),
                     (s * (p00 * a3 - p01 * a0), s * (p00 * a4 - p01 * a1), s * (p00 * a5 - p01 * a2)))

@@ -33,6 +33,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from control.flat23 import gram, jt_hat
 from control.observer import observer_coefficients, observer_initial_state
 from control.robots.base import RobotModel
 from control.tension import distribute, saturate
@@ -310,15 +311,7 @@ class Theorem1Fast(Law):
         q = meas.q
         y0, yks = self._jt(x0, x1, float(q[0]), float(q[1]), float(q[2]))
         th_k = state.theta_k
-        if len(th_k) == 2:
-            t1, t2 = th_k
-            k1, k2 = yks
-            a = [y0[j] + t1 * k1[j] + t2 * k2[j] for j in range(6)]
-        else:
-            a = list(y0)
-            for th, yk in zip(th_k, yks, strict=True):
-                for j in range(6):
-                    a[j] += th * yk[j]
+        a = jt_hat(y0, yks, th_k)
         ym0, ym1 = self._ym(x0, x1, rxd[0], rxd[1], rxdd[0], rxdd[1])
         th_m = state.theta_m
         w0 = -k10 * nu0 - k20 * e0
@@ -327,9 +320,7 @@ class Theorem1Fast(Law):
             w0 += yv0 * th
             w1 += yv1 * th
         a0, a1, a2, a3, a4, a5 = a
-        p00 = a0 * a0 + a1 * a1 + a2 * a2
-        p01 = a0 * a3 + a1 * a4 + a2 * a5
-        p11 = a3 * a3 + a4 * a4 + a5 * a5
+        p00, p01, p11 = gram(a)
         det = p00 * p11 - p01 * p01
         z0 = (p11 * w0 - p01 * w1) / det
         z1 = (p00 * w1 - p01 * w0) / det
