@@ -12,7 +12,7 @@ import json
 from pathlib import Path
 
 from paradapt.cli import EXIT_FAULT, EXIT_OK
-from paradapt.commands._common import add_scenario_options, out_dir
+from paradapt.commands._common import add_scenario_options, out_dir, scenario_from_args
 
 CONTROLLERS = ("theorem1", "remark1", "nominal")
 
@@ -67,7 +67,7 @@ def main(args: argparse.Namespace) -> int:
     logs = {}
     status = EXIT_OK
     last_summary = None
-    last_build = None
+    sub = args
     for name in [c.strip() for c in args.controllers.split(",") if c.strip()]:
         sub = copy.copy(args)
         sub.controller = name
@@ -79,9 +79,6 @@ def main(args: argparse.Namespace) -> int:
         rows[name] = summary
         logs[name] = read_log(Path(summary["_out"]) / "log.csv")
         last_summary = summary
-        from paradapt.commands._common import scenario_from_args
-
-        last_build = build(scenario_from_args(sub))
     md = table(rows, last_summary["robot"])  # type: ignore[index]
     print(md)
     (base / "table.md").write_text(md + "\n")
@@ -90,9 +87,9 @@ def main(args: argparse.Namespace) -> int:
         indent=2) + "\n")
     if args.markdown:
         Path(args.markdown).write_text(md + "\n")
-    b = last_build
     if not args.no_plots:
-        lim = (float(b.law.effort.limit_lo[0]), float(b.law.effort.limit_hi[0]))  # type: ignore[union-attr]
-        plot_overlay(b.robot, logs, last_summary, base, lim)  # type: ignore[union-attr, arg-type]
+        b = build(scenario_from_args(sub))  # the robot and the limits, for the plots
+        lim = (float(b.law.effort.limit_lo[0]), float(b.law.effort.limit_hi[0]))
+        plot_overlay(b.robot, logs, last_summary, base, lim)  # type: ignore[arg-type]
     print(f"\noutputs in {base}")
     return status
