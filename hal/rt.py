@@ -3,9 +3,11 @@
 Absolute monotonic deadlines (start + k·period, so errors never accumulate); each
 wait sleeps until ``spin_s`` before the deadline and then spins on the clock (a
 plain ``time.sleep`` wakes up to a kernel tick late: 4 ms at HZ = 250). When a
-deadline has already passed by a whole period, the missed periods are skipped and
-counted as overruns, as ros2_control's controller manager does, and
-:meth:`RealTimeClock.wait_next` returns the index of the cycle to run.
+deadline has already passed by a whole period, the cycle overran: as in
+ros2_control's controller manager (one "Overrun detected! ... missed cycles: N" per
+occurrence), the overrun is counted once in ``overruns`` and the periods it missed
+are skipped (counted in ``missed_periods``), and :meth:`RealTimeClock.wait_next`
+returns the index of the cycle to run.
 
 When permitted, :meth:`RealTimeClock.start` switches the calling thread to
 SCHED_FIFO (priority 80 by default, within the 95 that deploy/ grants), locks memory
@@ -65,9 +67,10 @@ class RealTimeClock:
         self.cpu = cpu
         self.spin_s = spin_s
         self.priority = priority
-        #: missed periods (skipped cycles) and the overruns that caused them
+        #: overruns (cycles that ended after the next deadline) and the periods they
+        #: made the loop skip
         self.overruns = 0
-        self.overrun_events = 0
+        self.missed_periods = 0
         self.cycles = 0
         #: how late the last wait returned after its deadline, s
         self.last_late_s = 0.0
@@ -79,6 +82,9 @@ class RealTimeClock:
                                          "affinity": False, "gc_disabled": False}
         self.warnings: list[str] = []
         self._stopped = True
+        self._affinity_before: set[int] | None = None
+        #: the CPUs the loop thread ran on (read at start)
+        self.cpus: list[int] = []
 
     # set-up ------------------------------------------------------------------------
     def _warn(self, text: str) -> None:
@@ -100,7 +106,10 @@ class RealTimeClock:
             self._warn(f"mlockall: {exc}")
         if self.cpu is not None:
             try:
-                os.sched_setaffinity(0, {self.cpu})
+                before = os.sched_getaffinity(0)
+                if before != {self.cpu}:
+                    os.sched_setaffinity(0, {self.cpu})
+                    self._affinity_before = before
                 self.applied["affinity"] = True
             except (OSError, AttributeError) as exc:
                 self._warn(f"CPU affinity {self.cpu}: {exc}")
@@ -109,6 +118,10 @@ class RealTimeClock:
         """Apply the real-time settings and start the clock at the current time."""
         if self.rt:
             self._apply_rt()
+        try:
+            self.cpus = sorted(os.sched_getaffinity(0))
+        except (OSError, AttributeError):
+            self.cpus = []
         gc.collect()
         self._gc_was_enabled = gc.isenabled()
         gc.disable()
@@ -117,7 +130,8 @@ class RealTimeClock:
         self._stopped = False
 
     def stop(self) -> None:
-        """Re-enable the garbage collector, leave SCHED_FIFO, unlock memory (idempotent).
+        """Re-enable the garbage collector, leave SCHED_FIFO, unlock memory, give back the
+        CPU affinity it changed (idempotent).
 
         ``applied`` keeps saying what took effect during the run, for :meth:`stats`.
         """
@@ -133,6 +147,12 @@ class RealTimeClock:
                 pass
         if self.applied["mlockall"]:
             _libc().munlockall()
+        if self._affinity_before is not None:
+            try:
+                os.sched_setaffinity(0, self._affinity_before)
+            except OSError:
+                pass
+            self._affinity_before = None
 
     # the cycle ---------------------------------------------------------------------
     def now(self) -> float:
@@ -142,16 +162,17 @@ class RealTimeClock:
     def wait_next(self, k: int) -> int:
         """Wait for the deadline of cycle k; returns the cycle index to run (≥ k).
 
-        If cycle k's deadline passed more than one period ago, the missed cycles are
-        skipped (counted in ``overruns``) and the next future deadline is waited for.
+        If cycle k's deadline passed more than one period ago, that is one overrun
+        (``overruns``); the missed cycles are skipped (``missed_periods``) and the next
+        future deadline is waited for.
         """
         period = self.period_s
         deadline = self._t0 + k * period
         now = time.monotonic()
         if now > deadline + period:
             missed = int((now - deadline) / period) + 1  # run at the next future deadline
-            self.overruns += missed
-            self.overrun_events += 1
+            self.missed_periods += missed
+            self.overruns += 1
             k += missed
             deadline = self._t0 + k * period
         remaining = deadline - now - self.spin_s
@@ -170,19 +191,22 @@ class RealTimeClock:
         return k
 
     def stats(self) -> dict[str, object]:
-        """Lateness percentiles (µs), overruns, and which RT settings took effect."""
+        """Lateness percentiles (µs), overruns (per cycle run) and missed periods (per
+        period of the run), and which RT settings took effect."""
         late = self._late[: self._n] * 1e6
         pct = (lambda q: float(np.percentile(late, q))) if len(late) else (lambda q: float("nan"))
         return {
             "cycles": self.cycles,
             "overruns": self.overruns,
-            "overrun_fraction": self.overruns / max(1, self.cycles + self.overruns),
-            "overrun_events": self.overrun_events,
-            "overrun_event_fraction": self.overrun_events / max(1, self.cycles + self.overruns),
+            "overrun_fraction": self.overruns / max(1, self.cycles),
+            "missed_periods": self.missed_periods,
+            "missed_fraction": self.missed_periods / max(1, self.cycles + self.missed_periods),
             "late_p50_us": pct(50),
             "late_p99_us": pct(99),
             "late_p999_us": pct(99.9),
             "late_max_us": float(late.max()) if len(late) else float("nan"),
             **{f"rt_{k}": v for k, v in self.applied.items()},
+            "rt_priority": self.priority if self.applied["sched_fifo"] else None,
+            "cpus": list(self.cpus),
             "rt_warnings": list(self.warnings),
         }

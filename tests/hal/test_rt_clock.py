@@ -50,8 +50,11 @@ def test_missed_periods_are_skipped_and_counted(fake_time: FakeTime) -> None:
     clk.wait_next(1)
     fake_time.t += 3.5e-3  # a 3.5 ms stall after cycle 1
     k = clk.wait_next(2)
-    assert k == 5 and clk.overruns == 3 and clk.overrun_events == 1
-    assert clk.stats()["overrun_fraction"] == pytest.approx(3 / 5)
+    # one overrun (as ros2_control reports one per occurrence) that skipped periods 2..4
+    assert k == 5 and clk.overruns == 1 and clk.missed_periods == 3
+    st = clk.stats()
+    assert st["overrun_fraction"] == pytest.approx(1 / 2)  # of the 2 cycles run
+    assert st["missed_fraction"] == pytest.approx(3 / 5)  # of the 5 periods elapsed
     clk.stop()
 
 
