@@ -11,6 +11,7 @@ SI units everywhere (m, N, A, N·m/A, s, Hz, bit/s).
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,7 +28,8 @@ class HardwareConfigError(ConfigureError, ValueError):
     """A hardware configuration value is unknown or out of range (nothing was opened)."""
 
 
-_HARDWARE_KEYS = {"backend", "rate_hz", "can", "serial", "cameras", "calibration"}
+_HARDWARE_KEYS = {"backend", "rate_hz", "can", "serial", "cameras", "calibration", "loop"}
+_LOOP_KEYS = {"cpu", "priority"}
 _CAN_KEYS = {"interface", "channel", "bitrate"}
 _SERIAL_KEYS = {"port", "baudrate"}
 _CAMERA_KEYS = {"left", "right", "width", "height", "fps"}
@@ -78,6 +80,10 @@ class HardwareConfig:
         tension_min_n, tension_max_n: tension limits, N (max ≤ 80 N rating).
         watchdog_timeout_s: drive watchdog, s (0.002 … 1.0).
         home_x_m: homing pose, m (None: the scenario's start).
+        loop_cpu: CPU the control loop is pinned to (``hardware.loop.cpu``; None: the
+            loop keeps the affinity it has, except with a simulated firmware, which
+            shares one CPU with the loop — see :func:`hal.backends.sim_firmware_cpu`).
+        loop_priority: SCHED_FIFO priority of the loop (``hardware.loop.priority``).
     """
 
     backend: str = "can"
@@ -94,6 +100,8 @@ class HardwareConfig:
     tension_max_n: float = RATED_TENSION_N
     watchdog_timeout_s: float = 0.020
     home_x_m: tuple[float, ...] | None = None
+    loop_cpu: int | None = None
+    loop_priority: int = 80
     source: str = ""
 
     @property
@@ -177,6 +185,14 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
     _check_keys(cam_sec, _CAMERA_KEYS, "hardware.cameras")
     bitrate = _int(can_sec, "bitrate", "hardware.can", 1_000_000, 10_000, 1_000_000)
     baud = _int(ser_sec, "baudrate", "hardware.serial", 1_000_000, 1200, 20_000_000)
+    loop_sec = hw.get("loop") or {}
+    _check_keys(loop_sec, _LOOP_KEYS, "hardware.loop")
+    n_cpu = os.cpu_count() or 1
+    loop_cpu = loop_sec.get("cpu")
+    if loop_cpu is not None:
+        loop_cpu = _int(loop_sec, "cpu", "hardware.loop", 0, 0, n_cpu - 1)
+    # 99 is left to the kernel's own threads (watchdogs, migration)
+    loop_prio = _int(loop_sec, "priority", "hardware.loop", 80, 1, 98)
     cameras = dict(cam_sec)
     if "calibration" in hw:
         cameras["calibration"] = _str(hw, "calibration", "hardware", "")
@@ -223,7 +239,7 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
         serial_port=_str(ser_sec, "port", "hardware.serial", ""), serial_baudrate=baud,
         cameras=cameras, drives=tuple(drives), encoder_counts_per_rev=cpr,
         tension_min_n=t_min, tension_max_n=t_max, watchdog_timeout_s=wd, home_x_m=home_x,
-        source=source)
+        loop_cpu=loop_cpu, loop_priority=loop_prio, source=source)
     return cfg
 
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from typing import Any
 
 import numpy as np
@@ -68,6 +69,22 @@ def resolve_config(opts: dict[str, Any], backend: str) -> HardwareConfig:
                                   "hardware.serial.port in --config); none was given")
     cfg.check_transport(backend)
     return cfg
+
+
+#: watchdog of *simulated* drives in real time when neither ``--config`` nor
+#: ``watchdog_s`` sets one, s. The simulated firmware shares the host's machine, so a
+#: stall of the whole VM (40 ms seen on CI) silences host and "drives" alike and a 20 ms
+#: watchdog would trip on it although no command was late in the host's own time. Real
+#: drives get the configuration's value (20 ms by default); the watchdog itself is
+#: tested in lockstep and with short timeouts.
+SIM_REALTIME_WATCHDOG_S = 0.1
+
+
+def sim_watchdog(cfg: HardwareConfig, opts: dict[str, Any]) -> HardwareConfig:
+    """``cfg`` with :data:`SIM_REALTIME_WATCHDOG_S` unless the watchdog was given."""
+    if opts.get("watchdog_s") is not None or cfg.source:
+        return cfg
+    return dataclasses.replace(cfg, watchdog_timeout_s=SIM_REALTIME_WATCHDOG_S)
 
 
 def check_against_model(cfg: HardwareConfig, b: Any) -> tuple[np.ndarray, list[float]]:
@@ -117,52 +134,56 @@ def camera_model(b: Any, salt: int) -> Any:
                        rng=np.random.default_rng([b.scenario.seed, salt]))
 
 
-class _SleepClock:
-    """Stand-in real-time clock used only while :mod:`hal.rt` is absent: absolute
-    monotonic deadlines, sleep then spin; missed periods are skipped and counted."""
+def realtime_clock(period_s: float, rt: bool = True, cpu: int | None = None,
+                   priority: int = 80) -> Any:
+    """The real-time clock of :mod:`hal.rt` (SCHED_FIFO at ``priority`` when ``rt``)."""
+    from hal.rt import RealTimeClock
 
-    realtime = True
-
-    def __init__(self, period_s: float, rt: bool = True, cpu: int | None = None,
-                 spin_s: float = 2e-4) -> None:
-        import time
-
-        self._time = time
-        self.period_s = period_s
-        self.spin_s = spin_s
-        self.overruns = 0
-        self._start = 0.0
-        self._skip = 0
-
-    def start(self) -> None:
-        self._start = self._time.monotonic()
-        self._skip = 0
-
-    def wait_next(self, k: int) -> None:
-        tm = self._time
-        deadline = self._start + (k + self._skip) * self.period_s
-        now = tm.monotonic()
-        if now > deadline + self.period_s:
-            missed = int((now - deadline) / self.period_s)
-            self.overruns += missed
-            self._skip += missed
-            deadline += missed * self.period_s
-        if deadline - now > self.spin_s:
-            tm.sleep(deadline - now - self.spin_s)
-        while tm.monotonic() < deadline:
-            pass
-
-    def stats(self) -> dict[str, Any]:
-        return {"overruns": self.overruns, "stand_in": True}
+    return RealTimeClock(period_s, rt=rt, cpu=cpu, priority=priority)
 
 
-def realtime_clock(period_s: float, rt: bool = True) -> Any:
-    """hal.rt.RealTimeClock when it exists, else the stand-in above."""
+def sim_firmware_cpu(cfg: HardwareConfig) -> int | None:
+    """The one CPU an in-process simulated firmware shares with the control loop.
+
+    ``hardware.loop.cpu`` when set, else the highest-numbered CPU this process may run
+    on. Why one CPU: the simulated firmware thread and the loop share the GIL, and a
+    GIL hand-over to a thread on another CPU waits for that CPU to wake. On this
+    project's CI VM (haltpoll idle, ``guest_halt_poll_ns=0``) an idle vCPU takes up to
+    several ms to wake, so a 1 kHz loop with the firmware thread on the other CPU
+    missed 0.2–2.5 % of its periods; on one CPU the hand-over is a local context
+    switch (0–0.02 %, ``paradapt bench --only loop``). None when affinity is not
+    available on this platform.
+    """
+    if cfg.loop_cpu is not None:
+        return cfg.loop_cpu
     try:
-        from hal.rt import RealTimeClock
-    except ImportError:
-        return _SleepClock(period_s, rt)
-    return RealTimeClock(period_s, rt=rt)
+        return max(os.sched_getaffinity(0))
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def pin_calling_thread(cpu: int | None) -> set[int] | None:
+    """Pin the calling thread (and the threads it starts afterwards) to ``cpu``;
+    returns the affinity it had, for :func:`restore_affinity` (None: nothing changed)."""
+    if cpu is None:
+        return None
+    try:
+        before = os.sched_getaffinity(0)
+        if before == {cpu}:
+            return None
+        os.sched_setaffinity(0, {cpu})
+    except (AttributeError, OSError):
+        return None
+    return before
+
+
+def restore_affinity(before: set[int] | None) -> None:
+    """Undo :func:`pin_calling_thread` (no-op for None)."""
+    if before is not None:
+        try:
+            os.sched_setaffinity(0, before)
+        except OSError:
+            pass
 
 
 def open_hardware_rig(b: Any, scn: Any, opts: dict[str, Any]) -> tuple[Rig, Any]:
@@ -189,7 +210,11 @@ def open_hardware_rig(b: Any, scn: Any, opts: dict[str, Any]) -> tuple[Rig, Any]
         from hal.loop import LockstepClock
 
         return rig, LockstepClock(rig, b.period_s)
-    clock = realtime_clock(b.period_s, bool(opts.get("rt", True)))
+    cfg = rig.info.get("config")
+    cpu = rig.info.get("loop_cpu", getattr(cfg, "loop_cpu", None))
+    clock = realtime_clock(b.period_s, bool(opts.get("rt", True)),
+                           cpu=cpu if isinstance(cpu, int) else None,
+                           priority=int(getattr(cfg, "loop_priority", 80)))
     holder = rig.info.get("firmware")
     if isinstance(holder, dict):
         holder["clock"] = clock  # in-process firmware latches at the tick's deadline

@@ -20,7 +20,15 @@ from typing import Any
 from firmware_bridge.codec import DriveScaling, EncoderScaling
 from firmware_bridge.faults import FaultyBus
 from firmware_bridge.links import CanLink, Link
-from hal.backends import camera_model, check_against_model, resolve_config
+from hal.backends import (
+    camera_model,
+    check_against_model,
+    pin_calling_thread,
+    resolve_config,
+    restore_affinity,
+    sim_firmware_cpu,
+    sim_watchdog,
+)
 from hal.backends.common import (
     DriveBus,
     FaultableTracker,
@@ -64,11 +72,15 @@ def open_can_rig(built: Any, interface: str | None = None, channel: str | None =
     if lockstep and not sim:
         raise HardwareConfigError(f"lockstep needs --interface virtual (the simulated firmware); "
                                   f"interface is {cfg.can_interface!r}")
+    if sim and not lockstep:
+        cfg = sim_watchdog(cfg, opts)
     if sim and channel is None:
         # a private channel: two rigs in one process must not hear each other
         cfg = _replace(cfg, can_channel=f"paradapt-{uuid.uuid4().hex[:8]}")
     holder: dict[str, Any] = {}
     plant = None
+    # in real time the simulated firmware thread shares the loop's CPU (sim_firmware_cpu)
+    loop_cpu = sim_firmware_cpu(cfg) if sim and not lockstep else cfg.loop_cpu
     if sim:
         from sim_backend.firmware_rig import RecordingPlant
         from sim_backend.plant import Plant
@@ -99,9 +111,11 @@ def open_can_rig(built: Any, interface: str | None = None, channel: str | None =
             link.bus = faulty
             holder["faulty"] = faulty
             if not lockstep:
-                # the firmware thread must get the GIL within a fraction of a period
+                # the firmware thread must get the GIL within a fraction of a period,
+                # and from a thread on the loop's own CPU (it inherits the pinning)
                 holder["switch"] = sys.getswitchinterval()
                 sys.setswitchinterval(1e-4)
+                holder["affinity"] = pin_calling_thread(loop_cpu)
                 fw.start(1.0 / cfg.rate_hz)
             return link
         return CanLink.open(cfg.can_interface, cfg.can_channel, cfg.can_bitrate,
@@ -115,6 +129,7 @@ def open_can_rig(built: Any, interface: str | None = None, channel: str | None =
             fw.close()
         if "switch" in holder:
             sys.setswitchinterval(holder.pop("switch"))
+        restore_affinity(holder.pop("affinity", None))
 
     def kick() -> None:
         fw = holder.get("fw")
@@ -156,6 +171,7 @@ def open_can_rig(built: Any, interface: str | None = None, channel: str | None =
         tracker = FaultableTracker(tracker, injector)
     return Rig(drives, encoders, tracker, "can", lockstep=_Lockstep(holder) if lockstep else None,
                truth=truth, info={"bus": bus, "firmware": holder, "plant": plant,
+                                  "loop_cpu": loop_cpu,
                                   "injector": injector, "config": cfg,
                                   "mode": "lockstep" if lockstep else "realtime"})
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from firmware_bridge.faults import FaultySerial
 from firmware_bridge.links import Link, SerialLink
-from hal.backends import camera_model, check_against_model, resolve_config
+from hal.backends import camera_model, check_against_model, resolve_config, sim_watchdog
 from hal.backends.common import (
     DriveBus,
     FaultableTracker,
@@ -91,6 +91,8 @@ def open_serial_rig(built: Any, port: str | None = None, config: str | None = No
     home, hold = check_against_model(cfg, built)
     schedule = parse_injections(inject, "serial")
     sim = cfg.serial_port == "sim"
+    if sim:
+        cfg = sim_watchdog(cfg, opts)
     if schedule and not sim:
         raise HardwareConfigError("--inject needs the simulated firmware (--port sim)")
     holder: dict[str, Any] = {}

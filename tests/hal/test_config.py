@@ -44,6 +44,14 @@ def test_lab_template_parses_with_its_sample_values() -> None:
     assert cfg.home_x_m == (0.8, 0.82)
 
 
+def test_loop_section_sets_cpu_and_priority() -> None:
+    d = _lab()
+    d["hardware"]["loop"] = {"cpu": 0, "priority": 70}
+    cfg = parse_config(d)
+    assert (cfg.loop_cpu, cfg.loop_priority) == (0, 70)
+    assert (parse_config({}).loop_cpu, parse_config({}).loop_priority) == (None, 80)
+
+
 def test_unknown_backend_is_refused() -> None:
     with pytest.raises(Exception, match=r"backend='ethercat' unknown; available: can, serial, sim"):
         open_rig("ethercat")
@@ -67,6 +75,12 @@ def test_unknown_backend_is_refused() -> None:
      r"robot.watchdog_timeout_s=5.0 .* allowed: \[0.002, 1\]"),
     (lambda d: d["robot"]["drives"][0].update(node_id=4),
      r"robot.drives\[0\].node_id=4 .* allowed: an integer in \[1, 1\]"),
+    (lambda d: d["hardware"].update(loop={"cpu": 64}),
+     r"hardware.loop.cpu=64 .* allowed: an integer in \[0, \d+\]"),
+    (lambda d: d["hardware"].update(loop={"priority": 99}),
+     r"hardware.loop.priority=99 .* allowed: an integer in \[1, 98\]"),
+    (lambda d: d["hardware"].update(loop={"isolcpus": 1}),
+     r"unknown key\(s\) \['hardware.loop.isolcpus'\]; allowed in hardware.loop: "),
 ])
 def test_bad_values_are_refused_naming_value_and_range(mutate, words: str) -> None:  # noqa: ANN001
     d = _lab()

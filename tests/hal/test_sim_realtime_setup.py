@@ -1,0 +1,75 @@
+"""How the simulated firmware is set up for real-time runs: one CPU shared with the
+loop (and given back afterwards), a watchdog that a stall of the whole VM does not
+trip unless one was asked for, and the loop/bus sections of the summary."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+from hal.backends import (
+    SIM_REALTIME_WATCHDOG_S,
+    open_hardware_rig,
+    pin_calling_thread,
+    restore_affinity,
+    sim_firmware_cpu,
+)
+from hal.config import parse_config
+from tests.hal._hw import built, run_hw
+
+LAB = Path(__file__).resolve().parents[2] / "deploy" / "kamal-lab.yaml"
+
+needs_affinity = pytest.mark.skipif(not hasattr(os, "sched_getaffinity"),
+                                    reason="no CPU affinity on this platform")
+
+
+@needs_affinity
+def test_sim_firmware_cpu_is_the_configured_one_or_the_last_allowed() -> None:
+    assert sim_firmware_cpu(parse_config({})) == max(os.sched_getaffinity(0))
+    assert sim_firmware_cpu(parse_config({"hardware": {"loop": {"cpu": 0}}})) == 0
+
+
+@needs_affinity
+def test_pinning_is_given_back() -> None:
+    before = os.sched_getaffinity(0)
+    cpu = max(before)
+    saved = pin_calling_thread(cpu)
+    try:
+        assert os.sched_getaffinity(0) == {cpu}
+    finally:
+        restore_affinity(saved)
+    assert os.sched_getaffinity(0) == before
+    assert pin_calling_thread(None) is None
+
+
+def _watchdog(opts: dict) -> float:
+    b = built("can", 0.2)
+    rig, _ = open_hardware_rig(b, b.scenario, {"interface": "virtual", **opts})
+    return rig.info["config"].watchdog_timeout_s
+
+
+def test_simulated_drives_in_real_time_get_a_stall_tolerant_watchdog() -> None:
+    assert _watchdog({}) == SIM_REALTIME_WATCHDOG_S == 0.1
+    assert _watchdog({"watchdog_s": 0.02}) == 0.02  # asked for: kept
+    assert _watchdog({"config": str(LAB)}) == 0.02  # the lab file's value: kept
+    assert _watchdog({"lockstep": True}) == 0.02  # lockstep: no stalls, the real default
+
+
+@needs_affinity
+def test_real_time_run_over_virtual_can_shares_one_cpu_and_gives_it_back(tmp_path: Path) -> None:
+    before = os.sched_getaffinity(0)
+    s, log, rig, clock = run_hw(tmp_path, "can", {"interface": "virtual"}, duration_s=0.3)
+    assert s["faults"] == []
+    st = clock.stats()
+    assert st["cpus"] == [rig.info["loop_cpu"]] == [max(before)]
+    assert os.sched_getaffinity(0) == before  # the rig and the clock gave the CPUs back
+    assert s["loop"]["cycles"] + st["missed_periods"] == 300
+
+
+def test_lockstep_summary_has_loop_and_bus_without_lateness(tmp_path: Path) -> None:
+    s, *_ = run_hw(tmp_path, "can", {"interface": "virtual", "lockstep": True}, duration_s=0.3)
+    assert s["loop"]["cycles"] == 300 and s["loop"]["overruns"] == 0
+    assert s["loop"]["late_p99_s"] is None  # nothing waits in lockstep
+    assert s["bus"]["frames_sent"] >= 900 and s["bus"]["errors"] == 0
