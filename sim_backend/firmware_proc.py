@@ -103,8 +103,15 @@ class PtyFirmware:
         master_fd: int,
         period_s: float = 0.001,
         injections: Sequence[tuple[str, float]] = (),
+        idle_periods: float = 2.0,
     ) -> None:
         self.core = core
+        self.idle_periods = idle_periods
+        #: longest silence between two reads of host bytes once the link is up, s,
+        #: and how many silences exceeded 3 periods (what the host's 3-cycle encoder
+        #: staleness limit can see): the transport's own stalls, for diagnosis
+        self.rx_gap_max_s = 0.0
+        self.rx_gaps_over_3_periods = 0
         self.fd = master_fd
         self.period_s = period_s
         self.pending = sorted(injections, key=lambda x: x[1])
@@ -157,16 +164,27 @@ class PtyFirmware:
             self.tx_overflow += 1
 
     def serve(self) -> None:
+        """Serve until :attr:`running` is cleared.
+
+        Event-driven: the process wakes when the host's bytes arrive, first moves
+        simulated time on to now (plant, watchdog, heartbeats, the published truth) and
+        then handles the frames, so a SYNC latches the encoders at the moment it
+        arrives. Only when the host is silent for ``idle_periods`` periods does it wake
+        on its own to keep time (the watchdog then trips on time). One wake-up per
+        host tick instead of two matters on a VM, where each wake-up of an idle CPU
+        can take milliseconds.
+        """
         last = time.monotonic()
-        next_tick = last + self.period_s
+        idle_s = self.idle_periods * self.period_s
         link_up_s: float | None = None  # injection times count from the host's first frame
+        prev_rx: float | None = None
         while self.running:
-            timeout = max(0.0, next_tick - time.monotonic())
+            timeout = max(0.0, last + idle_s - time.monotonic())
             try:
                 ready, _, _ = select.select([self.fd], [], [], timeout)
             except InterruptedError:
                 continue
-            out: list[Frame] = []
+            data = b""
             if ready:
                 try:
                     data = os.read(self.fd, 4096)
@@ -174,20 +192,30 @@ class PtyFirmware:
                     data = b""
                 except OSError:  # no slave open (EIO): nothing to read
                     data = b""
-                for frame in self.decoder.feed(data):
-                    if link_up_s is None:
-                        link_up_s = time.monotonic()
-                    out += self.core.handle(frame)
             now = time.monotonic()
+            if data:
+                if prev_rx is not None and link_up_s is not None:
+                    gap = now - prev_rx
+                    if gap > self.rx_gap_max_s:
+                        self.rx_gap_max_s = gap
+                    if gap > 3.0 * self.period_s:
+                        self.rx_gaps_over_3_periods += 1
+                prev_rx = now
+            frames = self.decoder.feed(data) if data else []
+            out: list[Frame] = []
             extra = b""
-            if now >= next_tick:
+            if frames and link_up_s is None:
+                link_up_s = now
+            if frames or now - last >= idle_s:
                 while link_up_s is not None and self.pending and (self.pending[0][1] <= now - link_up_s):
                     extra += self._apply(self.pending.pop(0)[0])
-                out += self.core.advance(now - last)
-                last = now
+                if now > last:
+                    out += self.core.advance(now - last)
+                    last = now
                 if self.truth is not None:
                     self.truth.publish(self.core.time_s, truth_vector(self.core.plant))
-                next_tick = max(next_tick + self.period_s, now)
+            for frame in frames:
+                out += self.core.handle(frame)
             self._write(extra + self._encode(out))
 
     def stats(self) -> dict[str, object]:
@@ -196,6 +224,8 @@ class PtyFirmware:
             crc_errors=self.decoder.stats.crc_errors,
             framing_errors=self.decoder.stats.framing_errors,
             tx_overflow=self.tx_overflow,
+            rx_gap_max_ms=round(self.rx_gap_max_s * 1e3, 3),
+            rx_gaps_over_3_periods=self.rx_gaps_over_3_periods,
             states=[s.state.name for s in self.core.drives],
         )
         return d

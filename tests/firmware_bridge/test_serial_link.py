@@ -172,6 +172,9 @@ def test_pty_process_watchdog_trips_when_commands_stop() -> None:
         link.close()
         stats = fw.stop()
         assert isinstance(stats["watchdog_trips"], int) and stats["watchdog_trips"] >= 3
+        # with the host silent the firmware kept time on its own (the trips above) and
+        # counted the silence as a gap in what it received
+        assert stats["rx_gap_max_ms"] > 5.0 and stats["rx_gaps_over_3_periods"] >= 1
 
 
 def test_pty_process_injected_faults() -> None:
