@@ -2,7 +2,8 @@
 
 Outputs in the run directory:
 
-* ``summary.json`` — the keys of :data:`SUMMARY_KEYS` (SI units; lists per task axis).
+* ``summary.json`` — the keys of :data:`SUMMARY_KEYS` (SI units; lists per task axis),
+  plus ``loop`` and ``bus`` (:func:`link_summary`) for runs over a firmware link.
   Errors are the *true* tracking error X − X_d where the backend knows the truth
   (simulation), else the estimated one.
 * ``log.csv`` — the per-cycle log (:mod:`hal.runlog`), ``scenario.yaml`` — the
@@ -44,6 +45,13 @@ SUMMARY_KEYS = (
     "tension_max_n", "saturations", "estimates", "initial_estimates", "true_parameters",
     "stability_conditions", "sensor_model", "faults", "wall_time_s",
 )
+#: what runs over a firmware link (``--backend can|serial``) add to :data:`SUMMARY_KEYS`;
+#: the in-process ``sim`` backend keeps exactly SUMMARY_KEYS (no bus, no real-time
+#: clock: its estimate between frames is in run.json and scenario.yaml)
+LINK_SUMMARY_KEYS = ("loop", "bus")
+LOOP_KEYS = ("rate_hz", "cycles", "overruns", "late_p50_s", "late_p99_s", "late_max_s",
+             "estimate_between_frames")
+BUS_KEYS = ("frames_sent", "frames_received", "errors")
 
 
 @dataclass
@@ -221,19 +229,69 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
     res = loop.run(b.n_cycles)
     wall = time.perf_counter() - t0
     summary = summarize(b, res, read_log(out / "log.csv"), wall, clock)
+    loop_stats = clock.stats() if hasattr(clock, "stats") else {}  # type: ignore[attr-defined]
+    link_dict = (dataclasses.asdict(link_stats)
+                 if dataclasses.is_dataclass(link_stats) and not isinstance(link_stats, type)
+                 else {})
+    if bus is not None:
+        summary.update(link_summary(b, res, loop_stats, link_dict))
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    fw = rig.info.get("firmware")
     info = {
         "estimator": scn.estimator,
         "clock": "realtime" if timing else "lockstep",
         "cycles": res.cycles,
         "safe_stop_cycles": res.stop_cycles,
-        "loop": clock.stats() if hasattr(clock, "stats") else {},  # type: ignore[attr-defined]
-        "link": (dataclasses.asdict(link_stats)
-                 if dataclasses.is_dataclass(link_stats) and not isinstance(link_stats, type)
-                 else {}),
+        "loop": loop_stats,
+        "link": link_dict,
+        # the simulated firmware's own counters (frames, faults, the serial process's
+        # longest silence from the host), when there is one
+        "firmware": _firmware_stats(fw),
     }
     (out / "run.json").write_text(json.dumps(info, indent=2, default=str) + "\n")
     return summary
+
+
+def _firmware_stats(holder: object) -> dict[str, Any]:
+    if not isinstance(holder, dict):
+        return {}
+    st = holder.get("stats")
+    if st is None:
+        return {}
+    if dataclasses.is_dataclass(st) and not isinstance(st, type):
+        return dataclasses.asdict(st)
+    return dict(st) if isinstance(st, dict) else {}
+
+
+def link_summary(b: Built, res: LoopResult, loop_stats: dict[str, Any],
+                 link: dict[str, Any]) -> dict[str, Any]:
+    """The ``loop`` and ``bus`` sections of a run over a firmware link.
+
+    ``loop``: rate, cycles run, ``overruns`` (periods skipped because a cycle ended
+    after the next deadline, as ros2_control counts them; 0 in lockstep), lateness
+    percentiles in s (None in lockstep, where nothing waits), and the estimate of X
+    between camera frames (``zoh`` or ``encoders``). ``bus``: protocol frames sent and
+    received by the host, and ``errors`` = send errors + undecodable frames + CAN error
+    frames + serial CRC, framing and overrun errors.
+    """
+    def sec(key: str) -> float | None:
+        v = loop_stats.get(key)
+        return None if v is None else float(v) * 1e-6
+
+    loop = {
+        "rate_hz": b.scenario.rate_hz,
+        "cycles": int(loop_stats.get("cycles", res.cycles)),
+        "overruns": int(loop_stats.get("overruns", 0)),
+        "late_p50_s": sec("late_p50_us"),
+        "late_p99_s": sec("late_p99_us"),
+        "late_max_s": sec("late_max_us"),
+        "estimate_between_frames": b.scenario.estimator,
+    }
+    errors = sum(int(link.get(k, 0)) for k in ("send_errors", "decode_errors", "error_frames",
+                                                "crc_errors", "framing_errors", "overruns"))
+    bus = {"frames_sent": int(link.get("frames_sent", 0)),
+           "frames_received": int(link.get("frames_received", 0)), "errors": errors}
+    return {"loop": {k: loop[k] for k in LOOP_KEYS}, "bus": {k: bus[k] for k in BUS_KEYS}}
 
 
 def summarize(b: Built, res: LoopResult, log: dict[str, np.ndarray], wall: float,

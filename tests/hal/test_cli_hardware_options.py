@@ -27,6 +27,18 @@ def test_injected_drive_fault_from_the_cli_ends_in_safe_stop(tmp_path: Path) -> 
     assert info["clock"] == "realtime" and info["estimator"] == "encoders"
     assert info["link"]["frames_sent"] > 0
     assert "late_us" in log and "cycle_us" in log
+    # over a firmware link the summary adds the loop and bus sections (issue 3)
+    from paradapt.experiment import BUS_KEYS, LOOP_KEYS, SUMMARY_KEYS
+
+    assert tuple(s) == (*SUMMARY_KEYS, "loop", "bus")
+    assert tuple(s["loop"]) == LOOP_KEYS and tuple(s["bus"]) == BUS_KEYS
+    assert s["loop"]["rate_hz"] == 1000.0 and s["loop"]["estimate_between_frames"] == "encoders"
+    assert 0 < s["loop"]["cycles"] <= 1000 and s["loop"]["overruns"] >= 0
+    assert 0.0 <= s["loop"]["late_p50_s"] <= s["loop"]["late_p99_s"] <= s["loop"]["late_max_s"]
+    assert s["bus"]["frames_sent"] == info["link"]["frames_sent"] > 0
+    assert s["bus"]["frames_received"] > 0 and s["bus"]["errors"] >= 0
+    # the simulated drives kept their own counters, reported beside the host's
+    assert info["firmware"]["frames_in"] > 0
 
 
 def test_config_file_chooses_the_backend(tmp_path: Path) -> None:
