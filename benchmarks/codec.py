@@ -14,6 +14,7 @@ import statistics
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from firmware_bridge import busload, codec
 from firmware_bridge.codec import CommandEncoder, DriveState, Fault, Feedback
@@ -117,7 +118,7 @@ def _cantools_tick() -> Callable[[], None] | None:
     return tick
 
 
-def run(quick: bool) -> dict[str, float | None]:
+def run(quick: bool) -> dict[str, Any]:
     """The ``codec`` section of ``paradapt bench``."""
     calls, rounds = (500, 5) if quick else (5000, 9)
     hand = _median_us_per_call(_hand_tick(), calls, rounds)
@@ -136,6 +137,12 @@ def run(quick: bool) -> dict[str, float | None]:
         "frames_per_s": can_load.frames_per_s,
         "load_worst_500k": busload.message_set_load(1000.0, N_DRIVES, 500_000).worst_case,
         "serial_load_1mbaud": serial.worst,
+        # the issue's top-level names: the encode+decode cost of a tick (host and
+        # firmware side together) and the CAN bus load of the configured message set
+        "_top": {"codec_us_per_tick": hand,
+                 "bus": {"load_nominal": can_load.nominal, "load_worst": can_load.worst_case,
+                         "frames_per_s": can_load.frames_per_s, "bitrate": 1_000_000,
+                         "rate_hz": 1000.0}},
     }
 
 

@@ -1,13 +1,21 @@
-"""The 1 kHz loop in real time over virtual CAN, the bus load, and the loop's timing.
+"""The 1 kHz loop in real time over virtual CAN, against the bare clock in the same run.
 
-Runs the default Kamal-ol-molk scenario with ``--backend can --interface virtual``
-(the simulated drive firmware on python-can's virtual bus, in its own thread) on the
-real-time clock of :mod:`hal.rt` with SCHED_FIFO and mlockall where permitted, and
-reports the clock's lateness percentiles and overruns (a cycle whose deadline had
-passed by a whole period is skipped and counted, as ros2_control does: ``overruns``
-counts the skipped periods, ``overrun_events`` the late cycles that caused them), the tracking
-result, and the CAN bus load of the configured message set at 1 kHz and 1 Mbit/s.
-The same run's figures for plain SCHED_OTHER (``rt=False``) are the baseline.
+Runs the default Kamal-ol-molk scenario for 10 s with ``--backend can --interface
+virtual`` (the simulated drive firmware on python-can's virtual bus, its thread on
+the loop's CPU: :func:`hal.backends.sim_firmware_cpu`) on the real-time clock of
+:mod:`hal.rt` with SCHED_FIFO and mlockall where permitted. Reported:
+
+* ``overruns``: cycles whose work ended after the next deadline, one per occurrence
+  as ros2_control's controller manager reports them ("Overrun detected! ... missed
+  cycles: N"); ``overrun_fraction`` = overruns / cycles run;
+* ``missed_periods``: the periods those overruns skipped (a 5 ms stall of the
+  machine is one overrun and 5 missed periods); ``missed_fraction`` of all periods;
+* lateness of the wake-up after each deadline, s: p50, p99, p99.9, max.
+
+Two baselines from the same run: ``floor_bare_loop``, the same clock with the same
+settings doing no work at all for as long (what the machine itself costs: on a VM,
+stalls of the virtual CPU), and ``baseline_sched_other``, the CAN run without
+SCHED_FIFO/mlockall.
 """
 
 from __future__ import annotations
@@ -19,7 +27,25 @@ from typing import Any
 TOP_LEVEL = False
 
 
-def _run(duration_s: float, rt: bool, tmp: Path) -> dict[str, Any]:
+def _figures(st: dict[str, Any]) -> dict[str, Any]:
+    def sec(key: str) -> float | None:
+        v = st.get(key)
+        return None if v is None else float(v) * 1e-6
+
+    return {
+        "cycles": st.get("cycles"),
+        "overruns": st.get("overruns"),
+        "overrun_fraction": st.get("overrun_fraction"),
+        "missed_periods": st.get("missed_periods"),
+        "missed_fraction": st.get("missed_fraction"),
+        "late_p50_s": sec("late_p50_us"),
+        "late_p99_s": sec("late_p99_us"),
+        "late_p999_s": sec("late_p999_us"),
+        "late_max_s": sec("late_max_us"),
+    }
+
+
+def _can_run(duration_s: float, rt: bool, tmp: Path) -> dict[str, Any]:
     from paradapt.backends import open_for_scenario
     from paradapt.experiment import build, run_built
     from paradapt.scenario import load_scenario
@@ -33,32 +59,42 @@ def _run(duration_s: float, rt: bool, tmp: Path) -> dict[str, Any]:
             "steady_rms_error_m": summary["steady_rms_error"]}
 
 
+def bare_loop(duration_s: float, rate_hz: float = 1000.0, rt: bool = True,
+              cpu: int | None = None) -> dict[str, Any]:
+    """The real-time clock doing nothing for ``duration_s``: the machine's own floor."""
+    from hal.rt import RealTimeClock
+
+    clock = RealTimeClock(1.0 / rate_hz, rt=rt, cpu=cpu)
+    n = int(round(duration_s * rate_hz))
+    clock.start()
+    try:
+        k = 0
+        while k < n:
+            k = clock.wait_next(k) + 1
+    finally:
+        clock.stop()
+    return clock.stats()
+
+
 def run(quick: bool = False) -> dict[str, Any]:
-    from firmware_bridge.busload import message_set_load
+    from hal.backends import sim_firmware_cpu
+    from hal.config import parse_config
 
     duration = 2.0 if quick else 10.0
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
-        rt = _run(duration, True, tmp)
-        other = _run(duration, False, tmp)
-    load = message_set_load(rate_hz=1000.0, n_drives=3, bitrate=1_000_000)
+        rt = _can_run(duration, True, tmp)
+        floor = bare_loop(duration, cpu=sim_firmware_cpu(parse_config({})))
+        other = _can_run(duration, False, tmp)
     c = rt["clock"]
     return {
+        "rate_hz": 1000.0,
         "duration_s": duration,
-        "overrun_fraction": c.get("overrun_fraction"),
-        "overruns": c.get("overruns"),
-        "overrun_events": c.get("overrun_events"),
-        "overrun_event_fraction": c.get("overrun_event_fraction"),
-        "late_p50_us": c.get("late_p50_us"),
-        "late_p99_us": c.get("late_p99_us"),
-        "late_p999_us": c.get("late_p999_us"),
-        "late_max_us": c.get("late_max_us"),
+        **_figures(c),
         "rt_applied": {k: v for k, v in c.items() if k.startswith("rt_") and k != "rt_warnings"},
+        "cpus": c.get("cpus"),
         "faults": rt["faults"],
         "steady_rms_error_m": rt["steady_rms_error_m"],
-        "baseline_sched_other": {k: other["clock"].get(k) for k in
-                                 ("overrun_fraction", "late_p99_us", "late_p999_us", "late_max_us")},
-        "bus_load_nominal": load.nominal,
-        "bus_load_worst_case": load.worst_case,
-        "bus_frames_per_s": load.frames_per_s,
+        "floor_bare_loop": _figures(floor),
+        "baseline_sched_other": _figures(other["clock"]),
     }

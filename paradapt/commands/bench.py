@@ -1,8 +1,9 @@
 """``paradapt bench``: run the benchmarks in ``benchmarks/`` and report their figures.
 
 Each module ``benchmarks/NAME.py`` with ``run(quick) -> dict`` contributes the
-section NAME (or, with ``TOP_LEVEL = True``, its keys at the top level). Figures are
-measurements on this machine, never pass/fail gates in tests.
+section NAME (or, with ``TOP_LEVEL = True``, its keys at the top level; a ``"_top"``
+mapping in its result is also put at the top level: ``codec_us_per_tick``, ``bus``).
+Figures are measurements on this machine, never pass/fail gates in tests.
 """
 
 from __future__ import annotations
@@ -55,6 +56,9 @@ def main(args: argparse.Namespace) -> int:
         except Exception as exc:  # a broken benchmark is reported, the others still run
             res = {"error": f"{type(exc).__name__}: {exc}"}
             status = EXIT_FAILED
+        top = res.pop("_top", None)
+        if isinstance(top, dict):
+            report.update(top)
         if getattr(mod, "TOP_LEVEL", False) and "error" not in res:
             report.update(res)
         else:
