@@ -37,7 +37,15 @@ def run(quick: bool = False) -> dict[str, Any]:
                 "steady_rms_error_m": s["steady_rms_error"],
                 "ratio_to_lockstep": [a / r for a, r in zip(s["steady_rms_error"],
                                                             ref["steady_rms_error"], strict=True)],
-                "loop": {k: v for k, v in clock.stats().items() if k.startswith(("late", "over"))}
+                "loop": {k: v for k, v in clock.stats().items()
+                         if k.startswith(("late", "over", "missed"))}
                 if hasattr(clock, "stats") else {},
             }
+            fw = rig.info.get("firmware")
+            st = fw.get("stats") if isinstance(fw, dict) else None
+            if isinstance(st, dict) and "rx_gap_max_ms" in st:
+                # the firmware process's own view: its longest silence from the host
+                # while the drives were enabled (a transport or scheduling stall)
+                out[backend]["firmware_rx_gap_max_ms"] = st["rx_gap_max_ms"]
+                out[backend]["firmware_rx_gaps_over_3_periods"] = st["rx_gaps_over_3_periods"]
     return out

@@ -40,7 +40,7 @@ from types import FrameType
 import numpy as np
 
 from firmware_bridge import framing
-from firmware_bridge.codec import ID_FEEDBACK_BASE, MAX_NODES, Frame
+from firmware_bridge.codec import ID_FEEDBACK_BASE, MAX_NODES, DriveState, Frame
 from firmware_bridge.faults import corrupt_crc
 from sim_backend.firmware import FirmwareConfig, FirmwareCore, PlantPort
 from sim_backend.firmware_plant import SpringCablePlant
@@ -107,7 +107,7 @@ class PtyFirmware:
     ) -> None:
         self.core = core
         self.idle_periods = idle_periods
-        #: longest silence between two reads of host bytes once the link is up, s,
+        #: longest silence between two reads of host bytes while a drive is enabled, s,
         #: and how many silences exceeded 3 periods (what the host's 3-cycle encoder
         #: staleness limit can see): the transport's own stalls, for diagnosis
         self.rx_gap_max_s = 0.0
@@ -194,7 +194,10 @@ class PtyFirmware:
                     data = b""
             now = time.monotonic()
             if data:
-                if prev_rx is not None and link_up_s is not None:
+                # only while a drive is enabled: the host streams a batch every period
+                # then (during the handshakes and after disable it need not)
+                if prev_rx is not None and any(d.state is DriveState.ENABLED
+                                               for d in self.core.drives):
                     gap = now - prev_rx
                     if gap > self.rx_gap_max_s:
                         self.rx_gap_max_s = gap

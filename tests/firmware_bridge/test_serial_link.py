@@ -172,9 +172,19 @@ def test_pty_process_watchdog_trips_when_commands_stop() -> None:
         link.close()
         stats = fw.stop()
         assert isinstance(stats["watchdog_trips"], int) and stats["watchdog_trips"] >= 3
-        # with the host silent the firmware kept time on its own (the trips above) and
-        # counted the silence as a gap in what it received
-        assert stats["rx_gap_max_ms"] > 5.0 and stats["rx_gaps_over_3_periods"] >= 1
+
+
+def test_pty_process_counts_a_silent_host_while_enabled() -> None:
+    with firmware_proc.spawn(["--watchdog-ms", "1000"]) as fw:
+        link = SerialLink.open(fw.path)
+        enc = CommandEncoder(3)
+        _tick_until_feedback(link, enc, [10.0] * 3, 1)
+        time.sleep(0.03)  # the stimulus: the host falls silent for 30 ms, drives enabled
+        fb = _tick_until_feedback(link, enc, [10.0] * 3, 2)
+        assert all(f.state is DriveState.ENABLED for f in fb.values())
+        link.close()
+        stats = fw.stop()
+    assert stats["rx_gap_max_ms"] >= 30.0 and stats["rx_gaps_over_3_periods"] >= 1
 
 
 def test_pty_process_injected_faults() -> None:
