@@ -256,11 +256,14 @@ def _firmware_stats(holder: object) -> dict[str, Any]:
     if not isinstance(holder, dict):
         return {}
     st = holder.get("stats")
-    if st is None:
-        return {}
+    out: dict[str, Any] = {}
     if dataclasses.is_dataclass(st) and not isinstance(st, type):
-        return dataclasses.asdict(st)
-    return dict(st) if isinstance(st, dict) else {}
+        out = dataclasses.asdict(st)
+    elif isinstance(st, dict):
+        out = dict(st)
+    if "workqueue_note" in holder:  # the serial simulation's kernel work-queue routing
+        out["kernel_workqueues"] = holder["workqueue_note"]
+    return out
 
 
 def link_summary(b: Built, res: LoopResult, loop_stats: dict[str, Any],

@@ -173,3 +173,49 @@ def realtime_can_firmware(*args: object, **kwargs: object) -> object:
                 self.catch_up()
 
     return _RtFirmware(*args, **kwargs)  # type: ignore[arg-type]
+
+
+#: the kernel's CPU mask for unbound work queues (root may write it)
+WORKQUEUE_CPUMASK = "/sys/devices/virtual/workqueue/cpumask"
+
+
+def route_unbound_workqueues(cpu: int | None, path: str = WORKQUEUE_CPUMASK) -> tuple[str | None, str]:
+    """Run the kernel's unbound work items on ``cpu`` (the simulated serial link only).
+
+    Returns ``(previous mask, note)``: the mask to give back with
+    :func:`restore_unbound_workqueues` (None when nothing was changed) and a one-line
+    note of what happened (for run.json). Why: bytes written to a pseudo-terminal are
+    handed to the reader by a kernel worker of an *unbound* work queue, which the
+    scheduler places on an idle CPU; on a VM whose idle vCPUs take milliseconds to
+    wake (this project's CI: haltpoll, ``guest_halt_poll_ns=0``) that hand-over
+    stalled 5–7 ms a few times in every 20 s run, past the host's 3-cycle encoder
+    staleness limit, while the host loop was on time. With the loop, the firmware
+    process and these workers on one CPU, 10 s runs finished without a fault
+    (README, "Serial over a pseudo-terminal"). Needs root; without it nothing changes.
+    It is a system-wide setting, held only for the run and given back on shutdown
+    (a run killed with SIGKILL leaves it: ``cat`` the file, write back ``ff…``).
+    """
+    if cpu is None:
+        return None, "not routed: no CPU affinity on this platform"
+    try:
+        with open(path, encoding="ascii") as f:
+            before = f.read().strip()
+        want = format(1 << cpu, "x")
+        if before == want:
+            return None, f"already on CPU {cpu}"
+        with open(path, "w", encoding="ascii") as f:
+            f.write(want)
+    except OSError as exc:
+        return None, f"not routed ({exc.strerror or exc}): pty hand-overs may stall on an idle CPU"
+    return before, f"routed to CPU {cpu} for the run (was mask {before})"
+
+
+def restore_unbound_workqueues(before: str | None, path: str = WORKQUEUE_CPUMASK) -> None:
+    """Give back the mask :func:`route_unbound_workqueues` replaced (no-op for None)."""
+    if before is None:
+        return
+    try:
+        with open(path, "w", encoding="ascii") as f:
+            f.write(before)
+    except OSError:
+        pass

@@ -5,7 +5,13 @@ firmware as a separate process on a pseudo-terminal (``python -m
 sim_backend.firmware_proc``) attached to the robot's plant with its true parameters
 (:func:`sim_backend.firmware_rig.plant_from_env`); the process publishes the plant's
 true state in shared memory (``--truth-shm``), which the simulated camera and the log
-read. Always real time (the process keeps its own clock).
+read. Always real time (the process keeps its own clock). The simulation runs the loop,
+the firmware process (SCHED_FIFO above the loop when permitted) and, when root may,
+the kernel's unbound work queues that carry the pty's bytes on one CPU
+(:func:`hal.backends.sim_firmware_cpu`,
+:func:`sim_backend.firmware_rig.route_unbound_workqueues`), all given back on shutdown;
+the simulated drives' watchdog is :data:`hal.backends.SIM_REALTIME_WATCHDOG_S` unless
+one is configured.
 
 Host-side faults are injected at the lowest seam, a
 :class:`firmware_bridge.faults.FaultySerial` between the link and the port; drive
@@ -25,7 +31,15 @@ import numpy as np
 
 from firmware_bridge.faults import FaultySerial
 from firmware_bridge.links import Link, SerialLink
-from hal.backends import camera_model, check_against_model, resolve_config, sim_watchdog
+from hal.backends import (
+    camera_model,
+    check_against_model,
+    pin_calling_thread,
+    resolve_config,
+    restore_affinity,
+    sim_firmware_cpu,
+    sim_watchdog,
+)
 from hal.backends.common import (
     DriveBus,
     FaultableTracker,
@@ -97,13 +111,21 @@ def open_serial_rig(built: Any, port: str | None = None, config: str | None = No
         raise HardwareConfigError("--inject needs the simulated firmware (--port sim)")
     holder: dict[str, Any] = {}
     truth = _ShmTruth(built.robot.n)
+    # the simulated firmware process, the loop and the pty's kernel workers share one
+    # CPU (sim_backend.firmware_rig.route_unbound_workqueues says why)
+    loop_cpu = sim_firmware_cpu(cfg) if sim else cfg.loop_cpu
 
     def open_link() -> Link:
         if not sim:
             return SerialLink.open(cfg.serial_port, cfg.serial_baudrate, rate_hz=cfg.rate_hz,
                                    n_drives=cfg.n_drives)
         from sim_backend import firmware_proc
-        from sim_backend.firmware_rig import ENV_VAR, plant_spec_json, raise_priority
+        from sim_backend.firmware_rig import (
+            ENV_VAR,
+            plant_spec_json,
+            raise_priority,
+            route_unbound_workqueues,
+        )
         from sim_backend.firmware_truth import TruthReader
 
         shm = f"paradapt-{uuid.uuid4().hex[:12]}"
@@ -114,12 +136,16 @@ def open_serial_rig(built: Any, port: str | None = None, config: str | None = No
         for kind, t_s in schedule:
             if kind in _PROCESS_KINDS:
                 args += ["--inject", f"{kind}@{t_s:.6g}"]
+        # pinned before the spawn: the child inherits the CPU
+        holder["affinity"] = pin_calling_thread(loop_cpu)
+        holder["workqueues"], holder["workqueue_note"] = route_unbound_workqueues(loop_cpu)
         old = os.environ.get(ENV_VAR)
         os.environ[ENV_VAR] = plant_spec_json(built.robot.name, built.x_home,
                                               built.scenario.plant_substep_s)
         try:
             proc = firmware_proc.spawn(args)
         except RuntimeError as exc:
+            _give_back(holder)
             raise ConfigureError(f"simulated serial firmware did not start: {exc}") from exc
         finally:
             if old is None:
@@ -129,13 +155,17 @@ def open_serial_rig(built: Any, port: str | None = None, config: str | None = No
         holder["proc"] = proc
         holder["shm"] = shm
         if rt:
-            raise_priority(proc.proc.pid)
+            # above the loop on their shared CPU: like a drive's own microcontroller,
+            # the simulated firmware is never starved by the host (its work per tick is
+            # ~0.1 ms); after a stall of the CPU it answers before the loop reads again
+            raise_priority(proc.proc.pid, min(98, cfg.loop_priority + 5))
         try:
             truth.reader = TruthReader(shm)
             link = SerialLink.open(proc.path, cfg.serial_baudrate, rate_hz=cfg.rate_hz,
                                    n_drives=cfg.n_drives)
         except Exception:
             proc.kill()
+            _give_back(holder)
             raise
         faulty = FaultySerial(link.port)
         link.port = faulty
@@ -157,6 +187,7 @@ def open_serial_rig(built: Any, port: str | None = None, config: str | None = No
             truth.reader.close()
             truth.reader = None
             _unlink_shm(holder.get("shm", ""))
+        _give_back(holder)
 
     bus = DriveBus(open_link, cfg, "serial", handshake_timeout_s=handshake_timeout_s,
                    on_close=on_close)
@@ -183,7 +214,15 @@ def open_serial_rig(built: Any, port: str | None = None, config: str | None = No
         tracker = FaultableTracker(tracker, injector)
     return Rig(drives, encoders, tracker, "serial", lockstep=None, truth=truth_fn,
                info={"bus": bus, "firmware": holder, "truth_shm": truth, "injector": injector,
-                     "config": cfg, "mode": "realtime"})
+                     "config": cfg, "mode": "realtime", "loop_cpu": loop_cpu})
+
+
+def _give_back(holder: dict[str, Any]) -> None:
+    """Undo the simulation's CPU pinning and work-queue routing (idempotent)."""
+    from sim_backend.firmware_rig import restore_unbound_workqueues
+
+    restore_affinity(holder.pop("affinity", None))
+    restore_unbound_workqueues(holder.pop("workqueues", None))
 
 
 def _unlink_shm(name: str) -> None:

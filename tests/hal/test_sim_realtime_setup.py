@@ -73,3 +73,34 @@ def test_lockstep_summary_has_loop_and_bus_without_lateness(tmp_path: Path) -> N
     assert s["loop"]["cycles"] == 300 and s["loop"]["overruns"] == 0
     assert s["loop"]["late_p99_s"] is None  # nothing waits in lockstep
     assert s["bus"]["frames_sent"] >= 900 and s["bus"]["errors"] == 0
+
+
+def test_workqueue_routing_writes_the_mask_and_gives_it_back(tmp_path: Path) -> None:
+    from sim_backend.firmware_rig import restore_unbound_workqueues, route_unbound_workqueues
+
+    mask = tmp_path / "cpumask"
+    mask.write_text("3\n")
+    before, note = route_unbound_workqueues(1, str(mask))
+    assert before == "3" and mask.read_text() == "2" and note.startswith("routed to CPU 1")
+    assert route_unbound_workqueues(1, str(mask))[0] is None  # already there: nothing to undo
+    restore_unbound_workqueues(before, str(mask))
+    assert mask.read_text() == "3"
+    gone, note = route_unbound_workqueues(0, str(tmp_path / "missing" / "cpumask"))
+    assert gone is None and note.startswith("not routed")
+
+
+@needs_affinity
+def test_serial_sim_gives_back_cpu_and_workqueues(tmp_path: Path) -> None:
+    from sim_backend.firmware_rig import WORKQUEUE_CPUMASK
+
+    def mask() -> str | None:
+        try:
+            return Path(WORKQUEUE_CPUMASK).read_text().strip()
+        except OSError:
+            return None
+
+    before, wq = os.sched_getaffinity(0), mask()
+    s, _, rig, clock = run_hw(tmp_path, "serial", {"port": "sim"}, duration_s=0.3)
+    assert clock.stats()["cpus"] == [rig.info["loop_cpu"]]
+    assert os.sched_getaffinity(0) == before and mask() == wq
+    assert rig.info["config"].watchdog_timeout_s == SIM_REALTIME_WATCHDOG_S
