@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import gc
 import importlib
 import json
 import os
@@ -286,9 +287,17 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
     print(f"PTY {os.ttyname(slave)}", flush=True)
+    # like the host's loop (hal.rt): no cyclic garbage collection while serving. A full
+    # collection over this process's start-up objects (numpy and the robot model
+    # loaded) takes milliseconds, and at SCHED_FIFO on the loop's CPU it would stall
+    # the loop too; the serve loop itself makes no reference cycles.
+    gc.collect()
+    gc.freeze()
+    gc.disable()
     try:
         server.serve()
     finally:
+        gc.enable()
         print("STATS " + json.dumps(server.stats()), flush=True)
         os.close(master)
         os.close(slave)
