@@ -26,6 +26,9 @@ hardware:
     height: 720                # px
     fps: 100                   # Hz
   calibration: /etc/paradapt/stereo.yaml    # written by `paradapt calibrate`; OpenCV FileStorage YAML with image_size
+  loop:
+    cpu: null                  # CPU to pin the 1 kHz loop thread to (the isolcpus core of deploy/README.md §3); null: leave the affinity alone
+    priority: 80               # SCHED_FIFO priority of the loop, 1..98 (deploy/limits.d grants up to 95)
 
 robot:
   model: kamal
