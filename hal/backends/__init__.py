@@ -73,11 +73,11 @@ def resolve_config(opts: dict[str, Any], backend: str) -> HardwareConfig:
 
 #: watchdog of *simulated* drives in real time when neither ``--config`` nor
 #: ``watchdog_s`` sets one, s. The simulated firmware shares the host's machine, so a
-#: stall of the whole VM (40 ms seen on CI) silences host and "drives" alike and a 20 ms
+#: stall of the whole VM (40–150 ms seen on CI) silences host and "drives" alike and a 20 ms
 #: watchdog would trip on it although no command was late in the host's own time. Real
 #: drives get the configuration's value (20 ms by default); the watchdog itself is
 #: tested in lockstep and with short timeouts.
-SIM_REALTIME_WATCHDOG_S = 0.1
+SIM_REALTIME_WATCHDOG_S = 0.25
 
 
 def sim_watchdog(cfg: HardwareConfig, opts: dict[str, Any]) -> HardwareConfig:

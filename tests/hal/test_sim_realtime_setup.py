@@ -51,7 +51,7 @@ def _watchdog(opts: dict) -> float:
 
 
 def test_simulated_drives_in_real_time_get_a_stall_tolerant_watchdog() -> None:
-    assert _watchdog({}) == SIM_REALTIME_WATCHDOG_S == 0.1
+    assert _watchdog({}) == SIM_REALTIME_WATCHDOG_S == 0.25
     assert _watchdog({"watchdog_s": 0.02}) == 0.02  # asked for: kept
     assert _watchdog({"config": str(LAB)}) == 0.02  # the lab file's value: kept
     assert _watchdog({"lockstep": True}) == 0.02  # lockstep: no stalls, the real default
