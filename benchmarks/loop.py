@@ -96,5 +96,5 @@ def run(quick: bool = False) -> dict[str, Any]:
         "faults": rt["faults"],
         "steady_rms_error_m": rt["steady_rms_error_m"],
         "floor_bare_loop": _figures(floor),
-        "baseline_sched_other": _figures(other["clock"]),
+        "baseline_sched_other": {**_figures(other["clock"]), "faults": other["faults"]},
     }

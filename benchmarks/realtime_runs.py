@@ -3,9 +3,10 @@
 ``paradapt run --backend can --interface virtual`` (simulated firmware on python-can's
 virtual bus, in-process) and ``paradapt run --backend serial --port sim`` (simulated
 firmware in its own process behind a pseudo-terminal), with the default settings,
-against the lockstep sim run of the same scenario and seed. Reported, not asserted:
-on a shared machine the pty path's latency depends on how the kernel schedules two
-processes (see the README); the CAN run is also a test (tests/hal/test_realtime.py).
+against the lockstep sim run of the same scenario and seed: faults, steady-state RMS
+and its ratio to lockstep, the clock's figures and, for serial, the firmware process's
+longest silence from the host. Both runs are also tests (tests/hal/test_realtime.py,
+asserting the outcome, never timing).
 """
 
 from __future__ import annotations
