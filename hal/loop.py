@@ -43,20 +43,55 @@ def is_emergency(reason: str) -> bool:
     return "emergency stop" in reason or "ESTOP" in reason
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP during a run (see :func:`terminate_gracefully`): the loop treats
+    it like Ctrl-C, a graceful safe stop, and records which signal it was."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+        self.signame = signal.Signals(signum).name
+
+
+#: the signals held off while a safe stop, the shutdown and the log are finishing
+_DEFERRED = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
 @contextlib.contextmanager
-def _sigint_deferred() -> Iterator[list[bool]]:
-    """Hold off SIGINT for the duration (main thread only); yields a list that is truthy
-    when one arrived meanwhile. The safe stop and the shutdown run to their end."""
-    got: list[bool] = []
+def terminate_gracefully() -> Iterator[None]:
+    """While inside, SIGTERM and SIGHUP raise :class:`Terminated` in the main thread, so
+    ``kill``, ``timeout`` or a closed terminal take the same safe-stop path as Ctrl-C
+    (main thread only; elsewhere a no-op)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    def raise_terminated(signum: int, _frame: object) -> None:
+        raise Terminated(signum)
+
+    names = [n for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)]
+    old = {n: signal.signal(getattr(signal, n), raise_terminated) for n in names}
+    try:
+        yield
+    finally:
+        for n, handler in old.items():
+            signal.signal(getattr(signal, n), handler)
+
+
+@contextlib.contextmanager
+def _signals_deferred() -> Iterator[list[int]]:
+    """Hold off SIGINT, SIGTERM and SIGHUP for the duration (main thread only); yields a
+    list of the signals that arrived meanwhile. The safe stop and the shutdown run to
+    their end."""
+    got: list[int] = []
     if threading.current_thread() is not threading.main_thread():
         yield got
         return
-    old = signal.getsignal(signal.SIGINT)
-    signal.signal(signal.SIGINT, lambda *_: got.append(True))
+    old = {sig: signal.signal(sig, lambda signum, _f: got.append(signum)) for sig in _DEFERRED}
     try:
         yield got
     finally:
-        signal.signal(signal.SIGINT, old)
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
 
 
 class LockstepClock:
@@ -86,6 +121,8 @@ class LoopResult:
     state: LawState | None
     faults: list[str] = field(default_factory=list)
     interrupted: bool = False
+    #: the signal that ended the run (SIGINT for Ctrl-C, SIGTERM, SIGHUP), if one did
+    signum: int | None = None
     stop_cycles: int = 0
     saturations: int = 0
 
@@ -156,6 +193,8 @@ class ControlLoop:
         self.timing = bool(getattr(clock, "realtime", False)) and log is not None and (
             "cycle_us" in log.columns)
         self._t_wake = 0.0
+        #: the last logged cycle's (x_est, err, cmd, state, q), held for the stop's rows
+        self._held: tuple | None = None
         robot = law.robot
         self._extra = getattr(robot, "extra_log", None)
 
@@ -241,6 +280,7 @@ class ControlLoop:
                 last_u = u
                 if self.log is not None:
                     self._log_row(t, x_est, k, err, cmd, u, state, q, truth)
+                    self._held = (x_est, err, cmd, state, q)
                 if self.progress and k % self.progress_every == 0:
                     self.progress(k, t, err, u)
                 k += 1
@@ -252,16 +292,22 @@ class ControlLoop:
                     k = nk
         except _Abort:
             pass
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
             result.interrupted = True
-            fault = "interrupted (Ctrl-C): safe stop"
+            if isinstance(exc, Terminated):
+                result.signum = exc.signum
+                fault = f"terminated ({exc.signame}): safe stop"
+            else:
+                result.signum = int(signal.SIGINT)
+                fault = "interrupted (Ctrl-C): safe stop"
         except Exception as exc:  # noqa: BLE001 - nothing may skip the safe stop below
             fault = f"internal error in the cycle: {exc!r}"
         finally:
             result.cycles = k
             result.state = state
-            # a second Ctrl-C must not cut the safe stop, the shutdown or the log short
-            with _sigint_deferred() as interrupted:
+            # a second Ctrl-C (or a SIGTERM) must not cut the safe stop, the shutdown or
+            # the log short
+            with _signals_deferred() as interrupted:
                 if fault:
                     result.faults.append(f"t={k * dt:.3f} s: {fault}")
                     result.stop_cycles = self._safe_stop(k, last_u, is_emergency(fault))
@@ -275,6 +321,8 @@ class ControlLoop:
                         self.log.close()
             if interrupted:
                 result.interrupted = True
+                if result.signum is None:
+                    result.signum = interrupted[0]
         result.saturations = state.saturations if state is not None else 0
         return result
 
@@ -288,7 +336,9 @@ class ControlLoop:
                 rig.drives.emergency_stop()
                 return 0
             for u in self.sup.safe_stop_profile(last_u):
-                rig.drives.write((k + n) * self.period_s, np.asarray(u))
+                t = (k + n) * self.period_s
+                rig.drives.write(t, np.asarray(u))
+                self._log_stop_row(t, k + n, list(u))
                 n += 1
                 self.clock.wait_next(k + n)  # type: ignore[attr-defined]
         except Exception:  # the drives are disabled below whatever went wrong here
@@ -296,6 +346,19 @@ class ControlLoop:
         finally:
             rig.drives.deactivate()
         return n
+
+    def _log_stop_row(self, t: float, k: int, u: list[float]) -> None:
+        """One row of the safe-stop ramp: the tensions sent, the rest held from the last
+        cycle (the loop no longer reads the sensors), so the log shows every command."""
+        held = self._held
+        if self.log is None or held is None or self.log.closed:
+            return
+        x_est, err, cmd, state, q = held
+        try:
+            self._log_row(t, x_est, min(k, len(self.ref[0]) - 1), err, cmd, u, state, q,
+                          self.rig.truth)
+        except Exception:  # noqa: BLE001 - logging never stops the safe stop
+            pass
 
     def _log_row(self, t, x_est, k, err, cmd, u, state, q, truth) -> None:  # noqa: ANN001
         xt = truth()[0] if truth is not None else (math.nan,) * len(x_est)

@@ -3,7 +3,7 @@
 Exit statuses: 0 success; 1 a check or criterion failed (doctor, bench gates);
 2 bad usage or bad configuration (refused before anything ran or touched hardware);
 3 the run ended in a supervised safe stop (a fault; see ``faults`` in summary.json);
-130 interrupted by Ctrl-C (after the safe stop).
+130 interrupted by Ctrl-C, 143 by SIGTERM, 129 by SIGHUP (each after the safe stop).
 """
 
 from __future__ import annotations
@@ -21,6 +21,9 @@ EXIT_FAILED = 1
 EXIT_USAGE = 2
 EXIT_FAULT = 3
 EXIT_INTERRUPTED = 130
+#: 128 + the signal, as a shell reports it, after the same safe stop as Ctrl-C
+EXIT_HANGUP = 129
+EXIT_TERMINATED = 143
 
 
 class ConfigError(ValueError):

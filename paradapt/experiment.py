@@ -217,7 +217,7 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
     t0 = time.perf_counter()
     try:
         rig.configure()
-    except Exception:
+    except BaseException:  # Ctrl-C or SIGTERM during configure too: close what opened
         log.close()
         rig.shutdown()
         raise

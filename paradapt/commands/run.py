@@ -7,7 +7,14 @@ import json
 import sys
 from typing import Any
 
-from paradapt.cli import EXIT_FAULT, EXIT_INTERRUPTED, EXIT_OK, ConfigError
+from paradapt.cli import (
+    EXIT_FAULT,
+    EXIT_HANGUP,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_TERMINATED,
+    ConfigError,
+)
 from paradapt.commands._common import Progress, add_scenario_options, out_dir, scenario_from_args
 from paradapt.scenario import ScenarioError
 
@@ -19,6 +26,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--interface", help="python-can interface for --backend can (e.g. virtual)")
     p.add_argument("--channel", help="CAN channel for --backend can")
+    p.add_argument("--bitrate", type=int, metavar="BIT_S",
+                   help="CAN bitrate for --backend can, bit/s (the message set must fit: "
+                   "1000000 for 3 drives at 1 kHz)")
     p.add_argument("--port", help="serial port or pyserial URL for --backend serial ('sim' "
                    "starts the simulated firmware on a pseudo-terminal)")
     p.add_argument("--config", metavar="FILE", help="hardware configuration YAML (deploy/); "
@@ -32,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def backend_options(args: argparse.Namespace) -> dict[str, Any]:
     opts = {}
-    for key in ("interface", "channel", "port", "config", "inject"):
+    for key in ("interface", "channel", "bitrate", "port", "config", "inject"):
         val = getattr(args, key, None)
         if val is not None:
             opts[key] = val
@@ -73,8 +83,11 @@ def execute(args: argparse.Namespace, label: str = "", **extra: Any) -> tuple[in
             raise ConfigError(str(exc)) from None
     else:
         clock = None
+    from hal.loop import terminate_gracefully
+
     prog = Progress(scn.duration_s, b.robot.task_unit, args.quiet, label)
-    summary = run_built(b, out, progress=prog, rig=rig, clock=clock)
+    with terminate_gracefully():  # SIGTERM/SIGHUP: the same safe stop as Ctrl-C
+        summary = run_built(b, out, progress=prog, rig=rig, clock=clock)
     prog.done()
     if not getattr(args, "no_plots", False):
         from hal.runlog import read_log
@@ -83,7 +96,14 @@ def execute(args: argparse.Namespace, label: str = "", **extra: Any) -> tuple[in
         plot_run(b.robot, read_log(out / "log.csv"), summary, out, lim)
     status = EXIT_OK
     if summary["faults"]:
-        status = EXIT_INTERRUPTED if any("Ctrl-C" in f for f in summary["faults"]) else EXIT_FAULT
+        status = EXIT_FAULT
+        for f in summary["faults"]:
+            if "Ctrl-C" in f:
+                status = EXIT_INTERRUPTED
+            elif "terminated (SIGTERM)" in f:
+                status = EXIT_TERMINATED
+            elif "terminated (SIGHUP)" in f:
+                status = EXIT_HANGUP
     return status, summary | {"_out": str(out)}
 
 

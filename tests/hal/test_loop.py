@@ -107,7 +107,7 @@ def test_nan_measurement_stops_safely_with_readable_log(tmp_path: Path) -> None:
     s, log = _run_with(tmp_path, mutate)
     assert len(s["faults"]) == 1 and "non-finite camera measurement" in s["faults"][0]
     assert s["faults"][0].startswith("t=0.500 s")
-    assert len(log["t_s"]) == 500
+    assert len(log["t_s"]) == 500 + 2  # every cycle before the fault, the 2-period ramp
     assert np.all(log["u1_n"] <= 80.0) and np.all(log["u1_n"] >= 0.0)
 
 
@@ -193,6 +193,36 @@ def test_second_ctrl_c_during_the_safe_stop_is_held_off(tmp_path: Path) -> None:
     s = run_built(b, tmp_path, rig=rig)
     assert any("Ctrl-C" in f for f in s["faults"])
     assert (tmp_path / "summary.json").exists() and (tmp_path / "run.json").exists()
-    assert len(read_log(tmp_path / "log.csv")["t_s"]) == 300
+    assert len(read_log(tmp_path / "log.csv")["t_s"]) == 300 + 2  # + the ramp's 2 rows
     assert not rig.info["world"].enabled  # drives disabled
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_sigterm_takes_the_same_safe_stop_as_ctrl_c(tmp_path: Path) -> None:
+    """``kill`` (SIGTERM) during a run: safe stop, drives disabled, log and summary
+    written, the reason and the signal recorded; the handlers are given back."""
+    import os
+    import signal
+
+    from hal.loop import terminate_gracefully
+
+    b = build(load_scenario(duration_s=1.0))
+    rig = open_backend(b)
+    adv = rig.lockstep.advance  # type: ignore[union-attr]
+    sent: list[bool] = []
+
+    def advance(dt: float) -> None:
+        if rig.info["world"].t >= 0.3 and not sent:
+            sent.append(True)
+            os.kill(os.getpid(), signal.SIGTERM)
+        adv(dt)
+
+    rig.lockstep.advance = advance  # type: ignore[union-attr]
+    before = signal.getsignal(signal.SIGTERM)
+    with terminate_gracefully():
+        s = run_built(b, tmp_path, rig=rig)
+    assert len(s["faults"]) == 1 and "terminated (SIGTERM): safe stop" in s["faults"][0]
+    assert not rig.info["world"].enabled
+    log = read_log(tmp_path / "log.csv")
+    assert 300 <= len(log["t_s"]) <= 305 and np.all(log["u1_n"] <= 80.0)
+    assert signal.getsignal(signal.SIGTERM) is before
