@@ -22,6 +22,7 @@ path with a deadline.
 from __future__ import annotations
 
 import argparse
+import ctypes
 import dataclasses
 import gc
 import importlib
@@ -235,6 +236,20 @@ class PtyFirmware:
         return d
 
 
+def _stop_with_parent() -> None:
+    """Ask Linux for SIGTERM when the parent dies (``PR_SET_PDEATHSIG``), so a host
+    killed outright (SIGKILL) does not leave a simulated firmware running at real-time
+    priority; a no-op where prctl is unavailable."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        pr_set_pdeathsig = 1
+        libc.prctl(pr_set_pdeathsig, int(signal.SIGTERM), 0, 0, 0)
+    except (OSError, AttributeError):
+        return
+    if os.getppid() == 1:  # the parent died before the request took effect
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Serve the firmware on a new pty until SIGTERM/SIGINT; 2 on bad arguments."""
     parser = argparse.ArgumentParser(prog="python -m sim_backend.firmware_proc")
@@ -286,6 +301,7 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
+    _stop_with_parent()
     print(f"PTY {os.ttyname(slave)}", flush=True)
     # like the host's loop (hal.rt): no cyclic garbage collection while serving. A full
     # collection over this process's start-up objects (numpy and the robot model
@@ -298,7 +314,10 @@ def main(argv: list[str] | None = None) -> int:
         server.serve()
     finally:
         gc.enable()
-        print("STATS " + json.dumps(server.stats()), flush=True)
+        try:
+            print("STATS " + json.dumps(server.stats()), flush=True)
+        except (BrokenPipeError, OSError):  # the parent is gone: nobody reads them
+            pass
         os.close(master)
         os.close(slave)
         if server.truth is not None:

@@ -10,6 +10,7 @@ Layout (little-endian): uint64 seq, float64 t_s, uint64 n, then n float64 values
 
 from __future__ import annotations
 
+import _posixshmem  # type: ignore[import-not-found]
 import struct
 from multiprocessing import resource_tracker, shared_memory
 
@@ -36,6 +37,13 @@ class TruthWriter:
         self.n = n_values
         self.shm = shared_memory.SharedMemory(name=name, create=True, size=_HEAD.size + 8 * n_values)
         _CREATED_HERE.add(name)
+        # not the resource tracker's: when this process is killed (the kill-firmware
+        # fault) the parent, which named the block, removes it; the tracker would only
+        # print a "leaked shared_memory" warning about it
+        try:
+            resource_tracker.unregister(self.shm._name, "shared_memory")  # type: ignore[attr-defined]
+        except (AttributeError, KeyError):
+            pass
         self._seq = 0
         buf = _buffer(self.shm)
         _HEAD.pack_into(buf, 0, 0, 0.0, n_values)
@@ -59,8 +67,8 @@ class TruthWriter:
         """Release and remove the block."""
         del self._values
         self.shm.close()
-        try:
-            self.shm.unlink()
+        try:  # shm_unlink without the tracker's unregister (see __init__)
+            _posixshmem.shm_unlink(self.shm._name)  # type: ignore[attr-defined]
         except FileNotFoundError:
             pass
         _CREATED_HERE.discard(self.shm.name.lstrip("/"))
