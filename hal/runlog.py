@@ -65,6 +65,10 @@ class RunLog:
             if self._fsync:
                 os.fsync(self._fh.fileno())
 
+    @property
+    def closed(self) -> bool:
+        return self._fh.closed
+
     def close(self) -> None:
         """Flush and close (idempotent)."""
         if not self._fh.closed:

@@ -69,4 +69,4 @@ def test_measured_pose_at_a_pole_faults_and_never_sends_nan(tmp_path: Path) -> N
     assert len(s["faults"]) == 1 and "workspace exit" in s["faults"][0]
     log = read_log(tmp_path / "log.csv")
     assert np.all(np.isfinite(log["u1_nm"])) and np.all(np.isfinite(log["u2_nm"]))
-    assert len(log["t_s"]) == 200
+    assert len(log["t_s"]) == 200 + 2  # the cycles before the fault, the 2-period ramp

@@ -7,6 +7,7 @@ cable, not only in what the host sent.
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -44,9 +45,16 @@ def test_injected_fault_ends_in_safe_stop(tmp_path: Path, kind: str) -> None:
     assert words in fault
     t_fault = fault_time(fault)
     assert T_INJ - 1e-9 <= t_fault <= T_INJ + latency + 1e-9
-    # the log is readable and has every cycle before the fault
-    assert len(log["t_s"]) == round(t_fault / DT)
+    # the log is readable: every cycle before the fault, then the safe stop's ramp (at
+    # most 2 periods; none on an emergency stop) with the tensions it sent
+    n_stop = json.loads((tmp_path / "run.json").read_text())["safe_stop_cycles"]
+    assert n_stop == (0 if kind == "estop" else 2)
+    assert len(log["t_s"]) == round(t_fault / DT) + n_stop
     assert np.all(np.isfinite(log["u1_n"]))
+    ramp = log["t_s"] >= t_fault - 1e-9
+    assert ramp.sum() == n_stop
+    for i in (1, 2, 3):
+        assert np.all((log[f"u{i}_n"][ramp] >= 2.0) & (log[f"u{i}_n"][ramp] <= 80.0))
     plant = rig.info["plant"]
     cfg = rig.info["config"]
     # at the cable: nothing above the maximum, nothing non-zero below the minimum
