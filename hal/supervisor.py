@@ -107,7 +107,7 @@ class Supervisor:
             return "no encoder sample"
         for v in q:
             if not math.isfinite(v):
-                return f"non-finite encoder value {list(q)}"
+                return f"non-finite encoder value {_fmt(q)}"
         self._enc_stale = 0 if fresh else self._enc_stale + 1
         if self._enc_stale > self.cfg.encoder_stale_cycles:
             return (f"stale encoder feedback: {self._enc_stale} cycles without a sample "
@@ -117,7 +117,7 @@ class Supervisor:
     def check_camera(self, t: float, t_capture: float | None,
                      x: Vector | None) -> str:
         if x is not None and not all(math.isfinite(v) for v in x):
-            return f"non-finite camera measurement {list(x)}"
+            return f"non-finite camera measurement {_fmt(x)}"
         if t_capture is not None and t - t_capture > self.cfg.camera_stale_s + 1e-9:
             return (f"stale camera: last frame {1e3 * (t - t_capture):.1f} ms old "
                     f"(limit {1e3 * self.cfg.camera_stale_s:.0f} ms)")
@@ -152,3 +152,8 @@ class Supervisor:
         n = self.cfg.ramp_cycles
         steps = [start + (hold - start) * (k + 1) / n for k in range(n)]
         return [self.limit(s)[0] for s in steps]
+
+
+def _fmt(values: object) -> str:
+    """``[0.8, nan]`` rather than numpy's ``[np.float64(0.8), np.float64(nan)]``."""
+    return "[" + ", ".join(f"{float(v):.6g}" for v in values) + "]"  # type: ignore[attr-defined]

@@ -23,6 +23,8 @@ from firmware_bridge.links import CanLink, Link
 from hal.backends import (
     camera_model,
     check_against_model,
+    check_injection_times,
+    hardware_tracker,
     pin_calling_thread,
     resolve_config,
     restore_affinity,
@@ -68,6 +70,7 @@ def open_can_rig(built: Any, interface: str | None = None, channel: str | None =
     cfg = resolve_config({k: v for k, v in all_opts.items() if v is not None}, "can")
     home, hold = check_against_model(cfg, built)
     schedule = parse_injections(inject, "can")
+    check_injection_times(schedule, float(built.scenario.duration_s))
     sim = cfg.can_interface == "virtual"
     if lockstep and not sim:
         raise HardwareConfigError(f"lockstep needs --interface virtual (the simulated firmware); "
@@ -163,9 +166,7 @@ def open_can_rig(built: Any, interface: str | None = None, channel: str | None =
                                      sync=None if lockstep else catch_up)
         truth = lambda: (plant.x, plant.xdot)  # noqa: E731
     else:
-        from hal.tracker_vision import camera_tracker_from_config
-
-        tracker = camera_tracker_from_config(cfg.cameras)
+        tracker = hardware_tracker(cfg)
         truth = None
     if schedule:
         tracker = FaultableTracker(tracker, injector)

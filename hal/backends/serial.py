@@ -34,6 +34,8 @@ from firmware_bridge.links import Link, SerialLink
 from hal.backends import (
     camera_model,
     check_against_model,
+    check_injection_times,
+    hardware_tracker,
     pin_calling_thread,
     resolve_config,
     restore_affinity,
@@ -104,6 +106,7 @@ def open_serial_rig(built: Any, port: str | None = None, config: str | None = No
     cfg = resolve_config({k: v for k, v in all_opts.items() if v is not None}, "serial")
     home, hold = check_against_model(cfg, built)
     schedule = parse_injections(inject, "serial")
+    check_injection_times(schedule, float(built.scenario.duration_s))
     sim = cfg.serial_port == "sim"
     if sim:
         cfg = sim_watchdog(cfg, opts)
@@ -206,9 +209,7 @@ def open_serial_rig(built: Any, port: str | None = None, config: str | None = No
         tracker = TruthCameraTracker(truth.x, camera_model(built, 1))
         truth_fn: Any = truth.truth
     else:
-        from hal.tracker_vision import camera_tracker_from_config
-
-        tracker = camera_tracker_from_config(cfg.cameras)
+        tracker = hardware_tracker(cfg)
         truth_fn = None
     if schedule:
         tracker = FaultableTracker(tracker, injector)

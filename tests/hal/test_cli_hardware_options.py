@@ -54,3 +54,19 @@ def test_unknown_injection_is_refused(tmp_path: Path, capsys: pytest.CaptureFixt
                  "--out", str(tmp_path / "x")])
     assert code == 2
     assert "meteor" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("argv", "words"), [
+    (["--backend", "can", "--interface", "virtual", "--bitrate", "500000"],
+     "bitrate 500000 bit/s cannot carry 3 drives at 1000 Hz"),
+    (["--backend", "can", "--interface", "virtual", "--duration", "1", "--inject",
+      "drop-feedback@25"], "--inject drop-feedback@25: 25 s is not within the 1 s run; "
+     "allowed: [0, 1) s"),
+    (["--backend", "can"], "the robot's stereo tracker needs hardware.calibration"),
+])
+def test_cli_refusals_name_the_value(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                     argv: list[str], words: str) -> None:
+    code = main(["run", *argv, "--out", str(tmp_path / "x"), "--quiet", "--no-plots"])
+    assert code == 2
+    assert words in capsys.readouterr().err
+    assert not (tmp_path / "x" / "summary.json").exists()
