@@ -189,11 +189,13 @@ def route_unbound_workqueues(cpu: int | None, path: str = WORKQUEUE_CPUMASK) -> 
     scheduler places on an idle CPU; on a VM whose idle vCPUs take milliseconds to
     wake (this project's CI: haltpoll, ``guest_halt_poll_ns=0``) that hand-over
     stalled 5–7 ms a few times in every 20 s run, past the host's 3-cycle encoder
-    staleness limit, while the host loop was on time. With the loop, the firmware
-    process and these workers on one CPU, 10 s runs finished without a fault
-    (README, "Serial over a pseudo-terminal"). Needs root; without it nothing changes.
-    It is a system-wide setting, held only for the run and given back on shutdown
-    (a run killed with SIGKILL leaves it: ``cat`` the file, write back ``ff…``).
+    staleness limit, while the host loop was on time (12 of 13 default runs stopped).
+    With the loop, the firmware process and these workers on one CPU, every default
+    20 s run we made finished without a fault (README, "Real time on this VM"). Needs
+    root; without it nothing changes. It is a system-wide setting, held only for the
+    run and given back on shutdown, also after Ctrl-C or SIGTERM. A host killed with
+    SIGKILL cannot give it back: write the mask that ``run.json`` →
+    ``firmware.kernel_workqueues`` recorded ("was mask …") back into the file.
     """
     if cpu is None:
         return None, "not routed: no CPU affinity on this platform"

@@ -87,6 +87,39 @@ def sim_watchdog(cfg: HardwareConfig, opts: dict[str, Any]) -> HardwareConfig:
     return dataclasses.replace(cfg, watchdog_timeout_s=SIM_REALTIME_WATCHDOG_S)
 
 
+def hardware_tracker(cfg: HardwareConfig) -> Any:
+    """The stereo tracker of the robot's cameras (``hardware.cameras`` and
+    ``hardware.calibration`` of ``--config``), checked before anything opens.
+
+    Raises:
+        HardwareConfigError: no calibration file configured, or a bad camera value.
+    """
+    from hal.tracker_vision import camera_tracker_from_config
+
+    if not cfg.cameras.get("calibration"):
+        where = f"--config {cfg.source}" if cfg.source else "no --config was given"
+        raise HardwareConfigError(
+            "the robot's stereo tracker needs hardware.calibration (the file `paradapt "
+            f"calibrate` writes) and hardware.cameras in the configuration ({where}); for a "
+            "run without hardware use --interface virtual (CAN) or --port sim (serial)")
+    try:
+        return camera_tracker_from_config(cfg.cameras)
+    except ValueError as exc:
+        raise HardwareConfigError(f"hardware.cameras / hardware.calibration: {exc}") from None
+
+
+def check_injection_times(schedule: list[tuple[str, float]], duration_s: float) -> None:
+    """Refuse an injected fault that would fall after the run's end (it would never fire).
+
+    Raises:
+        HardwareConfigError: naming the fault and the allowed range.
+    """
+    for kind, t_s in schedule:
+        if t_s >= duration_s:
+            raise HardwareConfigError(f"--inject {kind}@{t_s:g}: {t_s:g} s is not within the "
+                                      f"{duration_s:g} s run; allowed: [0, {duration_s:g}) s")
+
+
 def check_against_model(cfg: HardwareConfig, b: Any) -> tuple[np.ndarray, list[float]]:
     """Home lengths (m) and holding tensions (N) for the scenario ``b``, checked.
 
@@ -150,9 +183,10 @@ def sim_firmware_cpu(cfg: HardwareConfig) -> int | None:
     GIL hand-over to a thread on another CPU waits for that CPU to wake. On this
     project's CI VM (haltpoll idle, ``guest_halt_poll_ns=0``) an idle vCPU takes up to
     several ms to wake, so a 1 kHz loop with the firmware thread on the other CPU
-    missed 0.2–2.5 % of its periods; on one CPU the hand-over is a local context
-    switch (0–0.02 %, ``paradapt bench --only loop``). None when affinity is not
-    available on this platform.
+    missed 0.15–2.5 % of its periods; on one CPU the hand-over is a local context
+    switch and the loop sits near the machine's own floor (README, "Real time on this
+    VM"; ``paradapt bench --only loop``). None when affinity is not available on this
+    platform.
     """
     if cfg.loop_cpu is not None:
         return cfg.loop_cpu
