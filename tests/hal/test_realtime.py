@@ -34,7 +34,7 @@ def test_default_run_over_the_pty_serial_link_in_real_time(tmp_path: Path) -> No
     """``paradapt run --backend serial --port sim``: the firmware in its own process
     behind a pseudo-terminal, everything on one CPU (hal/backends/serial.py). Asserted:
     no fault in the default 20 s run, and the tracking within 5x of lockstep (a broken
-    link or estimator is mm, not 0.1 mm). The issue's 2x held in 14 of 16 runs on this
+    link or estimator is mm, not 0.1 mm). The issue's 2x held in 15 of 18 runs on this
     VM; a single multi-ms stall of the VM inside the steady-state window cost up to 4x
     on one axis once (the README's range, from ``paradapt bench --only realtime_runs``
     and ``paradapt run --backend serial --port sim``)."""
