@@ -213,8 +213,8 @@ class ControlLoop:
         try:
             if realtime:
                 # the clock's set-up (mlockall, gc) takes tens of ms: do it before the
-                # drives are enabled, whose watchdog runs from activation on; the
-                # cycles the activation takes are skipped like overruns
+                # drives are enabled, whose watchdog runs from activation on; the clock
+                # is rebased to the first cycle after activation (below)
                 self.clock.start()  # type: ignore[attr-defined]
             try:
                 rig.activate()
@@ -229,6 +229,10 @@ class ControlLoop:
                 est.update(0.0, q_home, self.x_home, 0.0, law.theta_k0)
             if not realtime:
                 self.clock.start()  # type: ignore[attr-defined]
+            else:
+                rebase = getattr(self.clock, "rebase", None)
+                if rebase is not None:
+                    rebase()  # cycle 0 is now; the activation was not an overrun
             last_cap: float | None = 0.0
             self._t_wake = time.perf_counter()
             while not fault and k < n_cycles:

@@ -129,6 +129,19 @@ class RealTimeClock:
         self._t0 = time.monotonic()
         self._stopped = False
 
+    def rebase(self) -> None:
+        """Make now the time of cycle 0 and clear the counters, keeping the RT settings.
+
+        The loop calls it after the drives are enabled: :meth:`start` (mlockall, gc)
+        runs before activation, and the time activation takes is not an overrun of
+        the control loop."""
+        self._t0 = time.monotonic()
+        self.overruns = 0
+        self.missed_periods = 0
+        self.cycles = 0
+        self._n = 0
+        self.last_late_s = 0.0
+
     def stop(self) -> None:
         """Re-enable the garbage collector, leave SCHED_FIFO, unlock memory, give back the
         CPU affinity it changed (idempotent).

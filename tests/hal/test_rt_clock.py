@@ -98,3 +98,14 @@ def test_refused_rt_settings_fall_back_with_one_warning_each(fake_time, monkeypa
 def test_bad_settings_are_refused(kw, msg) -> None:  # noqa: ANN001
     with pytest.raises(ValueError, match=msg):
         RealTimeClock(**kw)
+
+
+def test_rebase_makes_now_cycle_0_without_an_overrun(fake_time: FakeTime) -> None:
+    clk = RealTimeClock(1e-3, rt=False)
+    clk.start()
+    fake_time.t += 0.05  # the drives' enable handshake, between start() and cycle 0
+    clk.rebase()
+    assert clk.wait_next(1) == 1
+    assert clk.overruns == 0 and clk.missed_periods == 0 and clk.stats()["cycles"] == 1
+    assert clk.now() == pytest.approx(1e-3, abs=1e-5)
+    clk.stop()
