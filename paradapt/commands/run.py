@@ -120,6 +120,14 @@ def main(args: argparse.Namespace) -> int:
     print(f"  RMS {fmt(summary['rms_error'])}, peak {fmt(summary['max_error'])}")
     print(f"  efforts [{min(summary['tension_min_n'], default=0):.2f}, "
           f"{max(summary['tension_max_n'], default=0):.2f}], saturations {summary['saturations']}")
+    loop, bus = summary.get("loop"), summary.get("bus")
+    if loop and bus:
+        late = ("" if loop["late_p99_s"] is None else
+                f", late p99 {loop['late_p99_s'] * 1e6:.0f} µs, max {loop['late_max_s'] * 1e3:.2f} ms")
+        print(f"  loop {loop['cycles']} cycles at {loop['rate_hz']:g} Hz, {loop['overruns']} overruns"
+              f"{late}, X between frames: {loop['estimate_between_frames']}; bus "
+              f"{bus['frames_sent']} frames sent, {bus['frames_received']} received, "
+              f"{bus['errors']} errors")
     est = summary["estimates"]
     if len(est) <= 6:
         print(f"  estimates {json.dumps({a: round(b, 6) for a, b in est.items()})}"
