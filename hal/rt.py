@@ -115,7 +115,10 @@ class RealTimeClock:
                 self._warn(f"CPU affinity {self.cpu}: {exc}")
 
     def start(self) -> None:
-        """Apply the real-time settings and start the clock at the current time."""
+        """Apply the real-time settings and start the clock at the current time
+        (idempotent: a started clock is left as it is; :meth:`rebase` moves cycle 0)."""
+        if not self._stopped:
+            return
         if self.rt:
             self._apply_rt()
         try:

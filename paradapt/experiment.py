@@ -215,11 +215,20 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
         raise ScenarioError(f"controller {scn.controller} needs a velocity sensor, which backend "
                             f"{scn.backend} does not have; use theorem1, nominal or pd")
     t0 = time.perf_counter()
+    start = getattr(clock, "start", None) if timing else None
+    if start is not None:
+        # the real-time set-up (mlockall, a full gc) takes up to ~0.2 s with everything
+        # imported: done before the drives are configured, so that it neither starves a
+        # simulated firmware already running on the loop's CPU nor delays the enable
+        start()
     try:
         rig.configure()
     except BaseException:  # Ctrl-C or SIGTERM during configure too: close what opened
         log.close()
         rig.shutdown()
+        stop = getattr(clock, "stop", None)
+        if stop is not None:
+            stop()
         raise
     bus = rig.info.get("bus")
     link_stats = getattr(getattr(bus, "link", None), "stats", None)  # kept past shutdown
