@@ -171,6 +171,11 @@ class RealTimeClock:
             self._affinity_before = None
 
     # the cycle ---------------------------------------------------------------------
+    @property
+    def running(self) -> bool:
+        """Between :meth:`start` and :meth:`stop`."""
+        return not self._stopped
+
     def now(self) -> float:
         """Seconds since :meth:`start` on the monotonic clock."""
         return time.monotonic() - self._t0

@@ -249,6 +249,10 @@ def open_hardware_rig(b: Any, scn: Any, opts: dict[str, Any]) -> tuple[Rig, Any]
     clock = realtime_clock(b.period_s, bool(opts.get("rt", True)),
                            cpu=cpu if isinstance(cpu, int) else None,
                            priority=int(getattr(cfg, "loop_priority", 80)))
+    bus = rig.info.get("bus")
+    if bus is not None and hasattr(bus, "time_source"):
+        # ticks stamped when actually sent (DriveBus), once the clock runs
+        bus.time_source = lambda: clock.now() if clock.running else None
     holder = rig.info.get("firmware")
     if isinstance(holder, dict):
         holder["clock"] = clock  # in-process firmware latches at the tick's deadline

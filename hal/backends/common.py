@@ -186,6 +186,11 @@ class DriveBus:
                     for d in cfg.drives]
         self._seq = 0
         self._t_of_seq = [0.0] * 256
+        #: the loop's clock (real time): a tick is stamped with the time it is actually
+        #: sent, which after a stall of the host inside the cycle is later than the
+        #: tick's nominal t; the drives latch their encoders on receipt
+        #: (None from it: no running clock yet)
+        self.time_source: Callable[[], float | None] | None = None
         self.crc_burst = crc_burst
         self._crc_hist: list[int] = []
         self.max_speed_m_per_s = max_speed_m_per_s
@@ -264,7 +269,8 @@ class DriveBus:
     def send_tick(self, t: float, setpoints_n: Sequence[float], enable: bool) -> int:
         """Encode one tick (limits checked again per drive) and send it as one batch."""
         seq = self._seq = (self._seq + 1) & 0xFF
-        self._t_of_seq[seq] = t
+        now = self.time_source() if self.time_source is not None else None
+        self._t_of_seq[seq] = t if now is None else max(t, now)
         n = self.n
         encs = self.encoders
         frames = [encs[i].encode(i, setpoints_n[i], seq, enable=enable, sync=i == n - 1)
@@ -273,7 +279,7 @@ class DriveBus:
         return self.link.send_batch(frames)
 
     def t_of(self, seq: int) -> float:
-        """Loop time of the tick that carried ``seq``."""
+        """Loop time at which the tick that carried ``seq`` was sent."""
         return self._t_of_seq[seq & 0xFF]
 
     def _exchange(self, frames: list, predicate: Callable[[Message], bool], what: str) -> Message:

@@ -104,3 +104,26 @@ def test_serial_sim_gives_back_cpu_and_workqueues(tmp_path: Path) -> None:
     assert clock.stats()["cpus"] == [rig.info["loop_cpu"]]
     assert os.sched_getaffinity(0) == before and mask() == wq
     assert rig.info["config"].watchdog_timeout_s == SIM_REALTIME_WATCHDOG_S
+
+
+def test_ticks_are_stamped_when_actually_sent() -> None:
+    """A host stalled inside a cycle sends its tick late; the drives latch on receipt,
+    so the encoder sample is stamped with the send time (else a stall reads as an
+    encoder jump: 40 mm "in 1 ms" after a 30 ms stall)."""
+    from hal.backends.common import DriveBus
+
+    class Link:
+        def send_batch(self, frames: list) -> int:
+            return len(frames)
+
+    bus = DriveBus(lambda: Link(), parse_config({}), "can")  # type: ignore[arg-type, return-value]
+    bus.link = Link()  # type: ignore[assignment]
+    seq = bus._seq + 1  # noqa: SLF001
+    bus.send_tick(1.000, [10.0] * 3, True)
+    assert bus.t_of(seq) == 1.000  # lockstep: the nominal time
+    bus.time_source = lambda: None  # real time, clock not started yet
+    bus.send_tick(1.001, [10.0] * 3, True)
+    assert bus.t_of(seq + 1) == 1.001
+    bus.time_source = lambda: 1.032  # real time, 30 ms late
+    bus.send_tick(1.002, [10.0] * 3, True)
+    assert bus.t_of(seq + 2) == 1.032
