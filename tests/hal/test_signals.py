@@ -4,11 +4,13 @@ leave the simulated firmware process running."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -68,43 +70,45 @@ def _wait_until_running(proc: subprocess.Popen[bytes], out: Path) -> None:
 pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="Linux process semantics")
 
 
-@pytest.mark.slow
-def test_sigterm_is_a_graceful_safe_stop(tmp_path: Path) -> None:
-    mask = _mask()
-    proc = _start(tmp_path)
+@contextlib.contextmanager
+def _running_host(out: Path) -> Iterator[tuple[subprocess.Popen[bytes], int]]:
+    """A serial-sim run that is logging, with its one firmware child; killed on exit."""
+    proc = _start(out)
     try:
-        _wait_until_running(proc, tmp_path)
+        _wait_until_running(proc, out)
         children = _firmware_children(proc.pid)
         assert len(children) == 1
-        proc.send_signal(signal.SIGTERM)
-        assert proc.wait(timeout=DEADLINE_S) == 143
+        yield proc, children[0]
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+@pytest.mark.slow
+def test_sigterm_is_a_graceful_safe_stop(tmp_path: Path) -> None:
+    mask = _mask()
+    with _running_host(tmp_path) as (proc, child):
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=DEADLINE_S) == 143
     s = json.loads((tmp_path / "summary.json").read_text())
     assert len(s["faults"]) == 1 and "terminated (SIGTERM): safe stop" in s["faults"][0]
     assert (tmp_path / "log.csv").read_text().count("\n") > 300
-    assert not _alive(children[0])  # the firmware process was stopped with the run
+    assert not _alive(child)  # the firmware process was stopped with the run
     assert _mask() == mask  # the kernel work queues were given back
 
 
 @pytest.mark.slow
 def test_firmware_process_does_not_outlive_a_killed_host(tmp_path: Path) -> None:
     mask = _mask()
-    proc = _start(tmp_path)
     try:
-        _wait_until_running(proc, tmp_path)
-        children = _firmware_children(proc.pid)
-        assert len(children) == 1
-        proc.kill()  # SIGKILL: no safe stop, no cleanup in the host
-        proc.wait(timeout=DEADLINE_S)
-        deadline = time.monotonic() + DEADLINE_S
-        while _alive(children[0]) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert not _alive(children[0])  # PR_SET_PDEATHSIG took it down
+        with _running_host(tmp_path) as (proc, child):
+            proc.kill()  # SIGKILL: no safe stop, no cleanup in the host
+            proc.wait(timeout=DEADLINE_S)
+            deadline = time.monotonic() + DEADLINE_S
+            while _alive(child) and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert not _alive(child)  # PR_SET_PDEATHSIG took it down
     finally:
-        if proc.poll() is None:
-            proc.kill()
         if mask is not None and _mask() != mask:  # a killed host cannot give it back
             try:
                 Path(WORKQUEUE_CPUMASK).write_text(mask)
