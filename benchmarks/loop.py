@@ -28,9 +28,7 @@ TOP_LEVEL = False
 
 
 def _figures(st: dict[str, Any]) -> dict[str, Any]:
-    def sec(key: str) -> float | None:
-        v = st.get(key)
-        return None if v is None else float(v) * 1e-6
+    from hal.rt import stat_s
 
     return {
         "cycles": st.get("cycles"),
@@ -38,10 +36,10 @@ def _figures(st: dict[str, Any]) -> dict[str, Any]:
         "overrun_fraction": st.get("overrun_fraction"),
         "missed_periods": st.get("missed_periods"),
         "missed_fraction": st.get("missed_fraction"),
-        "late_p50_s": sec("late_p50_us"),
-        "late_p99_s": sec("late_p99_us"),
-        "late_p999_s": sec("late_p999_us"),
-        "late_max_s": sec("late_max_us"),
+        "late_p50_s": stat_s(st, "late_p50_us"),
+        "late_p99_s": stat_s(st, "late_p99_us"),
+        "late_p999_s": stat_s(st, "late_p999_us"),
+        "late_max_s": stat_s(st, "late_max_us"),
     }
 
 

@@ -26,6 +26,8 @@ import gc
 import logging
 import os
 import time
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -67,15 +69,8 @@ class RealTimeClock:
         self.cpu = cpu
         self.spin_s = spin_s
         self.priority = priority
-        #: overruns (cycles that ended after the next deadline) and the periods they
-        #: made the loop skip
-        self.overruns = 0
-        self.missed_periods = 0
-        self.cycles = 0
-        #: how late the last wait returned after its deadline, s
-        self.last_late_s = 0.0
         self._late = np.zeros(min(max_cycles, 10_000_000))
-        self._n = 0
+        self._reset_counters()
         self._t0 = 0.0
         self._gc_was_enabled = True
         self.applied: dict[str, bool] = {"sched_fifo": False, "mlockall": False,
@@ -139,11 +134,17 @@ class RealTimeClock:
         runs before activation, and the time activation takes is not an overrun of
         the control loop."""
         self._t0 = time.monotonic()
+        self._reset_counters()
+
+    def _reset_counters(self) -> None:
+        #: overruns (cycles that ended after the next deadline) and the periods they
+        #: made the loop skip
         self.overruns = 0
         self.missed_periods = 0
         self.cycles = 0
-        self._n = 0
+        #: how late the last wait returned after its deadline, s
         self.last_late_s = 0.0
+        self._n = 0
 
     def stop(self) -> None:
         """Re-enable the garbage collector, leave SCHED_FIFO, unlock memory, give back the
@@ -231,3 +232,10 @@ class RealTimeClock:
             "cpus": list(self.cpus),
             "rt_warnings": list(self.warnings),
         }
+
+
+def stat_s(stats: Mapping[str, Any], key_us: str) -> float | None:
+    """A figure of :meth:`RealTimeClock.stats` given in µs (``late_p99_us``) in s, None
+    when the clock has none (a lockstep clock has no stats)."""
+    v = stats.get(key_us)
+    return None if v is None else float(v) * 1e-6

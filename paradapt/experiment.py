@@ -286,17 +286,15 @@ def link_summary(b: Built, res: LoopResult, loop_stats: dict[str, Any],
     received by the host, and ``errors`` = send errors + undecodable frames + CAN error
     frames + serial CRC, framing and overrun errors.
     """
-    def sec(key: str) -> float | None:
-        v = loop_stats.get(key)
-        return None if v is None else float(v) * 1e-6
+    from hal.rt import stat_s
 
     loop = {
         "rate_hz": b.scenario.rate_hz,
         "cycles": int(loop_stats.get("cycles", res.cycles)),
         "overruns": int(loop_stats.get("overruns", 0)),
-        "late_p50_s": sec("late_p50_us"),
-        "late_p99_s": sec("late_p99_us"),
-        "late_max_s": sec("late_max_us"),
+        "late_p50_s": stat_s(loop_stats, "late_p50_us"),
+        "late_p99_s": stat_s(loop_stats, "late_p99_us"),
+        "late_max_s": stat_s(loop_stats, "late_max_us"),
         "estimate_between_frames": b.scenario.estimator,
     }
     errors = sum(int(link.get(k, 0)) for k in ("send_errors", "decode_errors", "error_frames",

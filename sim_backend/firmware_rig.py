@@ -199,17 +199,27 @@ def route_unbound_workqueues(cpu: int | None, path: str = WORKQUEUE_CPUMASK) -> 
     """
     if cpu is None:
         return None, "not routed: no CPU affinity on this platform"
+    before = read_unbound_workqueue_mask(path)
+    if before is None:
+        return None, f"not routed: {path} cannot be read"
+    want = format(1 << cpu, "x")
+    if before == want:
+        return None, f"already on CPU {cpu}"
     try:
-        with open(path, encoding="ascii") as f:
-            before = f.read().strip()
-        want = format(1 << cpu, "x")
-        if before == want:
-            return None, f"already on CPU {cpu}"
         with open(path, "w", encoding="ascii") as f:
             f.write(want)
     except OSError as exc:
         return None, f"not routed ({exc.strerror or exc}): pty hand-overs may stall on an idle CPU"
     return before, f"routed to CPU {cpu} for the run (was mask {before})"
+
+
+def read_unbound_workqueue_mask(path: str = WORKQUEUE_CPUMASK) -> str | None:
+    """The kernel's unbound work-queue CPU mask (hex), or None where it cannot be read."""
+    try:
+        with open(path, encoding="ascii") as f:
+            return f.read().strip()
+    except OSError:
+        return None
 
 
 def restore_unbound_workqueues(before: str | None, path: str = WORKQUEUE_CPUMASK) -> None:

@@ -28,6 +28,16 @@ def _buffer(shm: shared_memory.SharedMemory) -> memoryview:
     return buf
 
 
+def _untrack(shm: shared_memory.SharedMemory) -> None:
+    """Take ``shm`` out of this process's resource tracker (Python < 3.13 tracks every
+    block it creates or attaches, and unlinks or warns about it at exit)."""
+    try:
+        # _name is the tracker's key (with the leading "/"); private, so not in the stubs.
+        resource_tracker.unregister(shm._name, "shared_memory")  # type: ignore[attr-defined]
+    except (AttributeError, KeyError):
+        pass
+
+
 class TruthWriter:
     """Creates the block and publishes (t_s, values) into it."""
 
@@ -40,10 +50,7 @@ class TruthWriter:
         # not the resource tracker's: when this process is killed (the kill-firmware
         # fault) the parent, which named the block, removes it; the tracker would only
         # print a "leaked shared_memory" warning about it
-        try:
-            resource_tracker.unregister(self.shm._name, "shared_memory")  # type: ignore[attr-defined]
-        except (AttributeError, KeyError):
-            pass
+        _untrack(self.shm)
         self._seq = 0
         buf = _buffer(self.shm)
         _HEAD.pack_into(buf, 0, 0, 0.0, n_values)
@@ -82,11 +89,7 @@ class TruthReader:
         # Python < 3.13 registers attached blocks with the resource tracker, which would
         # unlink the writer's block when this process exits: the writer owns it.
         if name not in _CREATED_HERE:
-            try:
-                # _name is the tracker's key (with the leading "/"); private, so not in the stubs.
-                resource_tracker.unregister(self.shm._name, "shared_memory")  # type: ignore[attr-defined]
-            except (AttributeError, KeyError):
-                pass
+            _untrack(self.shm)
         _, _, n = _HEAD.unpack_from(_buffer(self.shm), 0)
         self.n = int(n)
 

@@ -15,16 +15,9 @@ from pathlib import Path
 
 import pytest
 
-from sim_backend.firmware_rig import WORKQUEUE_CPUMASK
+from sim_backend.firmware_rig import WORKQUEUE_CPUMASK, read_unbound_workqueue_mask
 
 DEADLINE_S = 60.0
-
-
-def _mask() -> str | None:
-    try:
-        return Path(WORKQUEUE_CPUMASK).read_text().strip()
-    except OSError:
-        return None
 
 
 def _firmware_children(ppid: int) -> list[int]:
@@ -86,7 +79,7 @@ def _running_host(out: Path) -> Iterator[tuple[subprocess.Popen[bytes], int]]:
 
 @pytest.mark.slow
 def test_sigterm_is_a_graceful_safe_stop(tmp_path: Path) -> None:
-    mask = _mask()
+    mask = read_unbound_workqueue_mask()
     with _running_host(tmp_path) as (proc, child):
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=DEADLINE_S) == 143
@@ -94,12 +87,12 @@ def test_sigterm_is_a_graceful_safe_stop(tmp_path: Path) -> None:
     assert len(s["faults"]) == 1 and "terminated (SIGTERM): safe stop" in s["faults"][0]
     assert (tmp_path / "log.csv").read_text().count("\n") > 300
     assert not _alive(child)  # the firmware process was stopped with the run
-    assert _mask() == mask  # the kernel work queues were given back
+    assert read_unbound_workqueue_mask() == mask  # the kernel work queues were given back
 
 
 @pytest.mark.slow
 def test_firmware_process_does_not_outlive_a_killed_host(tmp_path: Path) -> None:
-    mask = _mask()
+    mask = read_unbound_workqueue_mask()
     try:
         with _running_host(tmp_path) as (proc, child):
             proc.kill()  # SIGKILL: no safe stop, no cleanup in the host
@@ -109,7 +102,8 @@ def test_firmware_process_does_not_outlive_a_killed_host(tmp_path: Path) -> None
                 time.sleep(0.05)
             assert not _alive(child)  # PR_SET_PDEATHSIG took it down
     finally:
-        if mask is not None and _mask() != mask:  # a killed host cannot give it back
+        # a killed host cannot give the mask back
+        if mask is not None and read_unbound_workqueue_mask() != mask:
             try:
                 Path(WORKQUEUE_CPUMASK).write_text(mask)
             except OSError:

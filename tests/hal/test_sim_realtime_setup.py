@@ -91,13 +91,7 @@ def test_workqueue_routing_writes_the_mask_and_gives_it_back(tmp_path: Path) -> 
 
 @needs_affinity
 def test_serial_sim_gives_back_cpu_and_workqueues(tmp_path: Path) -> None:
-    from sim_backend.firmware_rig import WORKQUEUE_CPUMASK
-
-    def mask() -> str | None:
-        try:
-            return Path(WORKQUEUE_CPUMASK).read_text().strip()
-        except OSError:
-            return None
+    from sim_backend.firmware_rig import read_unbound_workqueue_mask as mask
 
     before, wq = os.sched_getaffinity(0), mask()
     s, _, rig, clock = run_hw(tmp_path, "serial", {"port": "sim"}, duration_s=0.3)
