@@ -43,9 +43,12 @@ def _alive(pid: int) -> bool:
 
 
 def _start(out: Path) -> subprocess.Popen[bytes]:
+    # what is tested is the signal's path, not the link: a generous encoder staleness
+    # keeps a stall of this VM from ending the run in a safe stop of its own first
     return subprocess.Popen([sys.executable, "-m", "paradapt.cli", "run", "--backend", "serial",
                              "--port", "sim", "--duration", "20", "--out", str(out), "--quiet",
-                             "--no-plots"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                             "--no-plots", "--set", "safety.encoder_stale_cycles=200"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
 
 def _wait_until_running(proc: subprocess.Popen[bytes], out: Path) -> None:
