@@ -16,6 +16,16 @@
 Every law ends with Remark 4's distribution (cable robots, m = n + 1) and a final
 saturation to the drive limits, counted in ``Command.saturated``.
 
+Where the Lyapunov argument does not hold, :class:`AdaptConfig` decides (the paper is
+silent): in a cycle whose command the final saturation clipped or whose distribution was
+infeasible, the estimates are held (``on_saturation="freeze"``) or integrated as printed
+(``"integrate"``); an optional σ-modification leaks every estimate toward its nominal
+value. Every cycle the estimated Jᵀ's condition number is computed and reported in
+``Command.condition``; above ``AdaptConfig.max_condition`` (or when Ĵᵀ is singular) the
+law computes no inverse, commands the lowest-magnitude admissible effort and does not
+adapt — the supervisor turns the reported value into a safe stop. Both Theorem-1
+implementations (and every law on the generic path) behave the same there; none raises.
+
 The reference (X_d, Ẋ_d, Ẍ_d) is passed in by the loop rather than evaluated inside
 the law, so the loop can tabulate it once; the state is an explicit immutable value.
 
@@ -28,6 +38,7 @@ Python, for the 1 kHz path). Tests hold them equal to 1e-9.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -40,6 +51,8 @@ from control.tension import distribute, saturate
 from control.types import Command, Measurement, Reference, Vector
 
 LAWS = ("theorem1", "remark1", "nominal", "pd")
+#: what the adaptation does in a cycle whose command was clipped or infeasible
+ON_SATURATION = ("freeze", "integrate")
 
 
 @dataclass(frozen=True)
@@ -96,14 +109,73 @@ class EffortConfig:
     limit_hi: tuple[float, ...]
 
 
+@dataclass(frozen=True)
+class AdaptConfig:
+    """How adaptation behaves where the paper's argument does not cover it (README).
+
+    Attributes:
+        on_saturation: ``"freeze"`` holds every estimate in a cycle where the final
+            saturation clipped or the distribution reported infeasible (the applied
+            tension is then not the one the Lyapunov derivative assumes), and for
+            ``hold_after_clip_s`` after it; ``"integrate"`` adapts as printed (the paper).
+        hold_after_clip_s: with ``freeze``, how long the estimates stay held after the
+            last clipped or infeasible cycle, s: the tracking error a clipped stretch
+            leaves behind (and the unclipped cycles inside an intermittently clipped
+            stretch) is not a parameter error, so it is not integrated into one.
+        leakage_per_s: σ of the σ-modification dθ̂/dt = (law) − σ (θ̂ − θ_nom), 1/s;
+            0 switches it off. It bounds the estimates near θ_nom at the price of a bias.
+        max_condition: largest condition number of the estimated Jᵀ the law inverts;
+            above it (or when Ĵᵀ is singular) the law returns the lowest-magnitude
+            admissible effort, does not adapt, and reports the value in
+            ``Command.condition`` for the supervisor's safe stop.
+        identify: optional ``identify(x, q) -> θ_k`` called by :meth:`Law.init_state` on
+            the first measurement (start-up identification at the homing pose); its
+            result is projected into the box.
+    """
+
+    on_saturation: str = "freeze"
+    hold_after_clip_s: float = 0.0
+    leakage_per_s: float = 0.0
+    max_condition: float = math.inf
+    identify: Callable[[Vector, Vector], Vector] | None = None
+
+    def __post_init__(self) -> None:
+        if self.on_saturation not in ON_SATURATION:
+            raise ValueError(f"adaptation.on_saturation={self.on_saturation!r} unknown; "
+                             f"allowed: {', '.join(ON_SATURATION)}")
+        if not (math.isfinite(self.hold_after_clip_s) and self.hold_after_clip_s >= 0.0):
+            raise ValueError(f"adaptation.hold_after_clip_s={self.hold_after_clip_s!r} must be "
+                             "finite and >= 0 (s)")
+        if not (math.isfinite(self.leakage_per_s) and self.leakage_per_s >= 0.0):
+            raise ValueError(f"adaptation.leakage_per_s={self.leakage_per_s!r} must be finite "
+                             "and >= 0 (1/s)")
+        if not self.max_condition > 1.0:
+            raise ValueError(f"max_condition={self.max_condition!r} must be > 1")
+
+
+def condition_from_gram(p00: float, p01: float, p11: float) -> float:
+    """cond(A) = σ_max/σ_min of a 2 × m matrix A from the entries of A Aᵀ; inf if singular."""
+    half = 0.5 * (p00 + p11)
+    disc = math.sqrt(0.25 * (p00 - p11) ** 2 + p01 * p01)
+    lmax = half + disc
+    det = p00 * p11 - p01 * p01
+    if not (lmax > 0.0 and det > 0.0):
+        return math.inf
+    lmin = det / lmax  # λ_min without the cancellation of half − disc
+    return math.sqrt(lmax / lmin) if lmin > 0.0 else math.inf
+
+
 class LawState(NamedTuple):
-    """Explicit controller state: observer q_c, θ̂_k, θ̂_m, and the counters (immutable)."""
+    """Explicit controller state: observer q_c, θ̂_k, θ̂_m, the counters and the end of an
+    adaptation hold after a clipped cycle (immutable)."""
 
     qc: tuple[float, ...]
     theta_k: tuple[float, ...]
     theta_m: tuple[float, ...]
     saturations: int = 0
     infeasible: int = 0
+    #: the estimates are held until this time, s (``AdaptConfig.hold_after_clip_s``)
+    hold_until_s: float = -math.inf
 
 
 @dataclass
@@ -116,6 +188,9 @@ class Law:
         effort: see :class:`EffortConfig`.
         theta_k0, theta_m0: initial estimates.
         box_k, box_m: (lo, hi) projection boxes for the estimates.
+        adapt: see :class:`AdaptConfig`.
+        theta_k_nom, theta_m_nom: nominal values the σ-modification leaks toward
+            (default: the centres of the boxes).
     """
 
     robot: RobotModel
@@ -126,7 +201,12 @@ class Law:
     box_k: tuple[tuple[float, ...], tuple[float, ...]]
     box_m: tuple[tuple[float, ...], tuple[float, ...]]
     adaptive: bool = True
+    adapt: AdaptConfig = field(default_factory=AdaptConfig)
+    theta_k_nom: tuple[float, ...] | None = None
+    theta_m_nom: tuple[float, ...] | None = None
     _coef: tuple[float, float] = field(default=(0.0, 0.0), init=False, repr=False)
+    #: the start-up identification's result (None when none ran), for the run's report
+    identified_k: tuple[float, ...] | None = field(default=None, init=False, repr=False)
 
     name = "law"
     uses_velocity = False
@@ -140,30 +220,71 @@ class Law:
         r = self.robot
         if r.m - r.n not in (0, 1):
             raise ValueError(f"{r.name}: m - n = {r.m - r.n}; Remark 4 handles m - n in (0, 1)")
+        if self.theta_k_nom is None:
+            self.theta_k_nom = tuple(0.5 * (a + b) for a, b in zip(*self.box_k, strict=True))
+        if self.theta_m_nom is None:
+            self.theta_m_nom = tuple(0.5 * (a + b) for a, b in zip(*self.box_m, strict=True))
+        self.theta_k_nom = tuple(map(float, self.theta_k_nom))
+        self.theta_m_nom = tuple(map(float, self.theta_m_nom))
+        lo = np.maximum(0.0, np.asarray(self.effort.limit_lo, dtype=float))
+        #: the lowest-magnitude admissible effort: what an ill-conditioned cycle commands
+        self._safe_u = [float(v) for v in np.minimum(lo, np.asarray(self.effort.limit_hi))]
 
     def init_state(self, t: float, dt: float, meas: Measurement, ref: Reference) -> LawState:
-        """The state before the first tick (ν(0) = 0)."""
+        """The state before the first tick (ν(0) = 0).
+
+        With ``adapt.identify`` the kinematic estimates start from its result at this
+        first measurement (projected into the box) instead of ``theta_k0``.
+        """
         self._coef = observer_coefficients(self.gains.delta, dt)
         err = tuple(float(a - b) for a, b in zip(meas.x, ref.x, strict=True))
-        return LawState(observer_initial_state(self.gains.delta, err), tuple(self.theta_k0),
+        th_k = tuple(self.theta_k0)
+        ident = self.adapt.identify
+        self.identified_k = None
+        if ident is not None and self.adaptive:
+            got = [float(v) for v in ident(meas.x, meas.q)]
+            if len(got) == len(th_k) and all(math.isfinite(v) for v in got):
+                th_k = tuple(min(max(v, a), b) for v, a, b in zip(got, *self.box_k, strict=True))
+                self.identified_k = th_k
+        return LawState(observer_initial_state(self.gains.delta, err), th_k,
                         tuple(self.theta_m0))
 
+    def _hold(self, t: float, nsat: int, feasible: bool, state: LawState) -> tuple[bool, float]:
+        """(hold the estimates this cycle?, the new hold end): with ``freeze``, a clipped or
+        infeasible cycle holds them, and so do the ``hold_after_clip_s`` after it."""
+        until = state.hold_until_s
+        if self.adapt.on_saturation != "freeze":
+            return False, until
+        if nsat > 0 or not feasible:
+            return True, t + self.adapt.hold_after_clip_s
+        return t < until, until
+
     # shared numpy pieces ---------------------------------------------------------
-    def _effort(self, jt_hat: np.ndarray, w: np.ndarray) -> tuple[list[float], int, bool]:
-        """u = 𝒥̂ w + J̄̂ ℵ (Remark 4), then the final saturation."""
+    def _effort(self, jt_hat: np.ndarray, w: np.ndarray) -> tuple[list[float], int, bool, float]:
+        """u = 𝒥̂ w + J̄̂ ℵ (Remark 4), then the final saturation; also cond(Ĵᵀ).
+
+        Above ``adapt.max_condition`` (or singular, or not finite) no inverse is formed:
+        the lowest-magnitude admissible effort is returned with feasible = False.
+        """
         r = self.robot
         cfg = self.effort
+        if not np.all(np.isfinite(jt_hat)):
+            return list(self._safe_u), 0, False, math.inf
+        _, sv, vt = np.linalg.svd(jt_hat)
+        cond = float(sv[0] / sv[-1]) if sv[-1] > 0.0 else math.inf
+        if not cond <= self.adapt.max_condition:
+            return list(self._safe_u), 0, False, cond
         if r.m == r.n:
             u0 = np.linalg.solve(jt_hat, w)
             u, feasible = list(u0), True
         else:
             pinv = np.linalg.pinv(jt_hat)
             u0 = pinv @ w
-            null = np.linalg.svd(jt_hat)[2][-1]
+            null = vt[-1]
             u, _, feasible = distribute(list(u0), list(null), cfg.u_min, cfg.u_max,
                                         cfg.mu1, cfg.mu2)
         u, nsat = saturate(u, cfg.limit_lo, cfg.limit_hi)
-        return u, nsat, feasible
+        return u, nsat, feasible, cond
 
     def _adapt(self, state: LawState, dt: float, s: np.ndarray, ym: np.ndarray,
                yk: np.ndarray, u: np.ndarray, sign_m: float) -> tuple[tuple[float, ...], ...]:
@@ -171,6 +292,10 @@ class Law:
         th_m = np.asarray(state.theta_m) + sign_m * dt * np.asarray(g.Gamma) * (ym.T @ s)
         th_k = np.asarray(state.theta_k) + dt * np.asarray(g.gamma_k) * np.einsum(
             "i,kij,j->k", s, yk, u)
+        sigma = self.adapt.leakage_per_s
+        if sigma > 0.0:
+            th_m = th_m - dt * sigma * (np.asarray(state.theta_m) - np.asarray(self.theta_m_nom))
+            th_k = th_k - dt * sigma * (np.asarray(state.theta_k) - np.asarray(self.theta_k_nom))
         th_m = np.clip(th_m, self.box_m[0], self.box_m[1])
         th_k = np.clip(th_k, self.box_k[0], self.box_k[1])
         return tuple(float(v) for v in th_k), tuple(float(v) for v in th_m)
@@ -197,15 +322,16 @@ class Theorem1(Law):
         jt_hat = y0 + np.tensordot(np.asarray(state.theta_k), yk, axes=1)
         ym = self._feedforward_regressor(x, ref)
         w = ym @ np.asarray(state.theta_m) - np.asarray(g.K1) * nu - np.asarray(g.K2) * e
-        u, nsat, feasible = self._effort(jt_hat, w)
-        if self.adaptive:
+        u, nsat, feasible, cond = self._effort(jt_hat, w)
+        hold, until = self._hold(t, nsat, feasible, state)
+        if self.adaptive and cond <= self.adapt.max_condition and not hold:
             s = nu + g.rho * np.tanh(e)
             th_k, th_m = self._adapt(state, dt, s, ym, yk, np.asarray(u), -1.0)
         else:
             th_k, th_m = state.theta_k, state.theta_m
         new = LawState(tuple(float(v) for v in a * qc + b * e), th_k, th_m,
-                       state.saturations + (nsat > 0), state.infeasible + (not feasible))
-        return Command(np.asarray(u), nu, nsat, feasible), new
+                       state.saturations + (nsat > 0), state.infeasible + (not feasible), until)
+        return Command(np.asarray(u), nu, nsat, feasible, cond), new
 
     def _feedforward_regressor(self, x: np.ndarray, ref: Reference) -> np.ndarray:
         """Y_m(Ẍ_d, Ẋ_d, X) of (11)."""
@@ -264,11 +390,15 @@ class Remark1(Law):
         jt_hat = y0 + np.tensordot(np.asarray(state.theta_k), yk, axes=1)
         ym = self.robot.dyn_regressor(x, xdot, vdot, v)
         w = ym @ np.asarray(state.theta_m) - np.asarray(g.K1) * s
-        u, nsat, feasible = self._effort(jt_hat, w)
-        th_k, th_m = self._adapt(state, dt, s, ym, yk, np.asarray(u), -1.0)
+        u, nsat, feasible, cond = self._effort(jt_hat, w)
+        hold, until = self._hold(t, nsat, feasible, state)
+        if cond <= self.adapt.max_condition and not hold:
+            th_k, th_m = self._adapt(state, dt, s, ym, yk, np.asarray(u), -1.0)
+        else:
+            th_k, th_m = state.theta_k, state.theta_m
         new = LawState(state.qc, th_k, th_m, state.saturations + (nsat > 0),
-                       state.infeasible + (not feasible))
-        return Command(np.asarray(u), s, nsat, feasible), new
+                       state.infeasible + (not feasible), until)
+        return Command(np.asarray(u), s, nsat, feasible, cond), new
 
 
 class Theorem1Fast(Law):
@@ -296,6 +426,9 @@ class Theorem1Fast(Law):
         self._eff = (c.u_min, c.u_max, c.mu1, c.mu2, c.limit_lo, c.limit_hi)
         self._adapt_consts = (g.gamma_k, g.Gamma, self.box_k[0], self.box_k[1], self.box_m[0],
                               self.box_m[1])
+        ad = self.adapt
+        self._guard = (ad.max_condition, ad.on_saturation == "freeze", ad.hold_after_clip_s,
+                       ad.leakage_per_s, self.theta_k_nom, self.theta_m_nom)
 
     def update(self, t: float, dt: float, meas: Measurement, ref: Reference,
                state: LawState) -> tuple[Command, LawState]:
@@ -321,6 +454,13 @@ class Theorem1Fast(Law):
             w1 += yv1 * th
         a0, a1, a2, a3, a4, a5 = a
         p00, p01, p11 = gram(a)
+        max_cond, freeze, hold_s, sigma, nom_k, nom_m = self._guard
+        cond = condition_from_gram(p00, p01, p11)
+        ca, cb = self._coef
+        if not cond <= max_cond:  # also NaN: no inverse, no adaptation (see AdaptConfig)
+            new = LawState((ca * qc0 + cb * e0, ca * qc1 + cb * e1), th_k, th_m,
+                           state.saturations, state.infeasible + 1, state.hold_until_s)
+            return Command(list(self._safe_u), (nu0, nu1), 0, False, cond), new  # type: ignore[arg-type]
         det = p00 * p11 - p01 * p01
         z0 = (p11 * w0 - p01 * w1) / det
         z1 = (p00 * w1 - p01 * w0) / det
@@ -329,7 +469,13 @@ class Theorem1Fast(Law):
         u_min, u_max, mu1, mu2, lim_lo, lim_hi = self._eff
         u, _, feasible = distribute(u0, null, u_min, u_max, mu1, mu2)
         u, nsat = saturate(u, lim_lo, lim_hi)
-        if self.adaptive:
+        until = state.hold_until_s
+        if freeze and (nsat or not feasible):
+            until = t + hold_s
+            hold = True
+        else:
+            hold = freeze and t < until
+        if self.adaptive and not hold:
             s0 = nu0 + rho * math.tanh(e0)
             s1 = nu1 + rho * math.tanh(e1)
             u_0, u_1, u_2 = u
@@ -339,12 +485,16 @@ class Theorem1Fast(Law):
                 yk = yks[i]
                 v = th + dt * gk[i] * (s0 * (yk[0] * u_0 + yk[1] * u_1 + yk[2] * u_2)
                                        + s1 * (yk[3] * u_0 + yk[4] * u_1 + yk[5] * u_2))
+                if sigma:
+                    v -= dt * sigma * (th - nom_k[i])  # type: ignore[index]
                 lo = kl[i]
                 hi = kh[i]
                 new_k.append(lo if v < lo else hi if v > hi else v)
             new_m = []
             for j, th in enumerate(th_m):
                 v = th - dt * gm[j] * (ym0[j] * s0 + ym1[j] * s1)
+                if sigma:
+                    v -= dt * sigma * (th - nom_m[j])  # type: ignore[index]
                 lo = ml[j]
                 hi = mh[j]
                 new_m.append(lo if v < lo else hi if v > hi else v)
@@ -352,18 +502,20 @@ class Theorem1Fast(Law):
             th_m_new: tuple[float, ...] = tuple(new_m)
         else:
             th_k_new, th_m_new = th_k, th_m
-        ca, cb = self._coef
         new = LawState((ca * qc0 + cb * e0, ca * qc1 + cb * e1), th_k_new, th_m_new,
-                       state.saturations + (nsat > 0), state.infeasible + (not feasible))
-        return Command(u, (nu0, nu1), nsat, feasible), new  # type: ignore[arg-type]
+                       state.saturations + (nsat > 0), state.infeasible + (not feasible), until)
+        return Command(u, (nu0, nu1), nsat, feasible, cond), new  # type: ignore[arg-type]
 
 
 def make_law(name: str, robot: RobotModel, gains: Gains, effort: EffortConfig,
              theta_k0: Vector, theta_m0: Vector, box_k: tuple[Vector, Vector],
-             box_m: tuple[Vector, Vector], fast: bool = True) -> Law:
+             box_m: tuple[Vector, Vector], fast: bool = True,
+             adapt: AdaptConfig | None = None, theta_k_nom: Vector | None = None,
+             theta_m_nom: Vector | None = None) -> Law:
     """Build the law ``name`` (one of :data:`LAWS`).
 
-    ``fast`` selects :class:`Theorem1Fast` for theorem1 where the robot allows it.
+    ``fast`` selects :class:`Theorem1Fast` for theorem1 where the robot allows it;
+    ``adapt`` (default :class:`AdaptConfig`) and the nominal values are passed on.
 
     Raises:
         ValueError: unknown name (lists the allowed ones) or gains of the wrong shape.
@@ -372,14 +524,17 @@ def make_law(name: str, robot: RobotModel, gains: Gains, effort: EffortConfig,
     bm = (tuple(map(float, box_m[0])), tuple(map(float, box_m[1])))
     args = (robot, gains, effort, tuple(map(float, theta_k0)), tuple(map(float, theta_m0)),
             bk, bm)
+    kw = {"adapt": adapt or AdaptConfig(),
+          "theta_k_nom": None if theta_k_nom is None else tuple(map(float, theta_k_nom)),
+          "theta_m_nom": None if theta_m_nom is None else tuple(map(float, theta_m_nom))}
     if name == "theorem1":
         if fast and (robot.n, robot.m) == (2, 3) and hasattr(robot, "fast_kernels"):
-            return Theorem1Fast(*args)
-        return Theorem1(*args)
+            return Theorem1Fast(*args, **kw)  # type: ignore[arg-type]
+        return Theorem1(*args, **kw)  # type: ignore[arg-type]
     if name == "nominal":
-        return Nominal(*args)
+        return Nominal(*args, **kw)  # type: ignore[arg-type]
     if name == "remark1":
-        return Remark1(*args)
+        return Remark1(*args, **kw)  # type: ignore[arg-type]
     if name == "pd":
-        return PD(*args)
+        return PD(*args, **kw)  # type: ignore[arg-type]
     raise ValueError(f"controller={name!r} unknown; allowed: {', '.join(LAWS)}")

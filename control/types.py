@@ -53,9 +53,12 @@ class Command:
         saturated: how many actuators the final saturation clipped this tick.
         feasible: False when the tension distribution found no ℵ meeting
             [u_min, u_max] (the command is then the best compromise, then saturated).
+        condition: condition number σ_max/σ_min of the estimated Jᵀ this tick (inf when
+            singular); the supervisor stops the run above its limit. 0 = not computed.
     """
 
     u: np.ndarray
     nu: np.ndarray
     saturated: int = 0
     feasible: bool = True
+    condition: float = 0.0

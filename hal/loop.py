@@ -273,6 +273,9 @@ class ControlLoop:
                 except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
                     fault = f"controller: {exc}"
                     break
+                fault = sup.check_command(cmd)  # cond(Ĵᵀ), reported by the law
+                if fault:
+                    break
                 u, reason = sup.limit(cmd.u)
                 if reason:
                     fault = reason

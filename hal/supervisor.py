@@ -6,7 +6,9 @@ the drive rating) before it reaches a backend, which checks the limit again at
 encode time. The supervisor faults on: non-finite values anywhere, stale encoder
 feedback (more than ``encoder_stale_cycles`` cycles without a fresh sample), a
 stale camera (last capture older than ``camera_stale_s``), leaving the workspace box,
-a tracking error above ``max_error``, drive fault bits, and any backend error.
+a tracking error above ``max_error``, an estimated Jᵀ whose condition number (reported
+by the law in ``Command.condition``) exceeds ``max_condition``, drive fault bits, and any
+backend error. Each check returns a reason string ('' = fine): faults are values.
 
 On a fault the loop runs :meth:`Supervisor.safe_stop_profile`: efforts ramp from the
 last command to the holding pretension over ``ramp_cycles`` (≤ 2) periods, then the
@@ -37,6 +39,8 @@ class SafetyConfig:
         camera_stale_s: age of the last camera capture before a fault, s.
         workspace_lo, workspace_hi: task-space box (SI).
         max_error: largest |X − X_d| per axis before a fault (SI).
+        max_condition: largest condition number of the estimated Jᵀ (reported by the
+            law every cycle) before a fault; inf disables the check.
     """
 
     limit_lo: tuple[float, ...]
@@ -49,6 +53,7 @@ class SafetyConfig:
     workspace_lo: tuple[float, ...] = (-math.inf,)
     workspace_hi: tuple[float, ...] = (math.inf,)
     max_error: float = math.inf
+    max_condition: float = math.inf
 
     def __post_init__(self) -> None:
         for i, (lo, hi, rat) in enumerate(zip(self.limit_lo, self.limit_hi, self.rating,
@@ -64,6 +69,9 @@ class SafetyConfig:
                              "2 control periods)")
         if self.encoder_stale_cycles < 1 or not (self.camera_stale_s > 0):
             raise ValueError("encoder_stale_cycles >= 1 and camera_stale_s > 0 required")
+        if not self.max_condition > 1.0:
+            raise ValueError(f"max_condition={self.max_condition!r} must be > 1 "
+                             "(a condition number is >= 1)")
 
 
 class Supervisor:
@@ -137,6 +145,17 @@ class Supervisor:
             if not -lim <= e <= lim:
                 return f"tracking error {e:.4g} on axis {i + 1} above the limit {lim:.4g}"
         return ""
+
+    def check_command(self, cmd: object) -> str:
+        """'' or the fault reason for the law's output this cycle: an estimated Jᵀ whose
+        condition number is above the limit (or singular) ends the run in a safe stop."""
+        cond = getattr(cmd, "condition", 0.0)
+        if cond <= self.cfg.max_condition:
+            return ""
+        value = "inf (singular)" if math.isinf(cond) else f"{cond:.4g}"
+        return (f"ill-conditioned estimated Jacobian: cond(J^T) = {value} above the limit "
+                f"{self.cfg.max_condition:.4g} (check the kinematic estimates and their "
+                "projection box)")
 
     @staticmethod
     def check_drives(fault_bits: Sequence[int]) -> str:

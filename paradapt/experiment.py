@@ -25,12 +25,13 @@ import numpy as np
 import yaml
 
 from control.estimation import TaskEstimator
-from control.laws import EffortConfig, Gains, Law, make_law
+from control.laws import AdaptConfig, EffortConfig, Gains, Law, make_law
 from control.metrics import tracking_metrics
-from control.projection import box_about
+from control.projection import box_about_nominal
 from control.robots import get_robot
 from control.robots.base import ParameterSet, RobotModel
 from control.stability import check_conditions
+from control.startup import kinematic_identifier, ramp_in
 from control.trajectories import make_trajectory
 from hal.base import Rig
 from hal.loop import ControlLoop, LockstepClock, LoopResult, log_columns
@@ -90,6 +91,27 @@ def initial_estimates(robot: RobotModel, true: ParameterSet,
     return kin, dyn
 
 
+def projection_boxes(robot: RobotModel, nominal: ParameterSet, proj: dict[str, float],
+                     k0: np.ndarray, m0: np.ndarray
+                     ) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """The boxes of θ_k and θ_m: nominal·(1 ± ``projection.kinematic`` / ``.dynamic``), an
+    entry of nominal 0 ± ``projection.zero_halfwidth``. An initial estimate outside its box
+    is refused (the projection would move it before the first cycle)."""
+    zero = float(proj.get("zero_halfwidth", 0.0))
+    box_k = box_about_nominal(nominal.kin, float(proj["kinematic"]), zero)
+    box_m = box_about_nominal(nominal.dyn, float(proj["dynamic"]), zero)
+    for names, init, (lo, hi), key in ((robot.kin_names, k0, box_k, "kinematic"),
+                                       (robot.dyn_names, m0, box_m, "dynamic")):
+        for name, v, a, b in zip(names, init, lo, hi, strict=True):
+            if not a - 1e-12 <= v <= b + 1e-12:
+                raise ScenarioError(
+                    f"initial estimate {name}={v:.6g} lies outside its projection box "
+                    f"[{a:.6g}, {b:.6g}] (nominal ± projection.{key}"
+                    f"{' or ± projection.zero_halfwidth' if a == -b else ''}); widen the box "
+                    "or reduce initial_error")
+    return box_k, box_m
+
+
 def build(scn: Scenario) -> Built:
     """Everything but the rig, validated (raises ScenarioError / ValueError)."""
     robot = get_robot(scn.robot)
@@ -118,15 +140,29 @@ def build(scn: Scenario) -> Built:
         hi = tuple(min(float(e["limit_hi"]), float(v)) for v in robot.effort_max)
         effort = EffortConfig(float(e["u_min"]), float(e["u_max"]), float(e["mu1"]),
                               float(e["mu2"]), lo, hi)
-        law = make_law(scn.controller, robot, gains, effort, k0, m0,
-                       box_about(k0, scn.projection), box_about(m0, scn.projection))
+        nom = robot.nominal_parameters()
+        box_k, box_m = projection_boxes(robot, nom, scn.projection, k0, m0)
+        smooth = scn.startup["mode"] == "smooth"
+        adapt = AdaptConfig(
+            on_saturation=str(scn.adaptation["on_saturation"]),
+            hold_after_clip_s=float(scn.adaptation["hold_after_clip_s"]),
+            leakage_per_s=float(scn.adaptation["leakage_per_s"]),
+            max_condition=float(scn.safety["max_condition"]),
+            identify=(kinematic_identifier(robot)
+                      if smooth and scn.startup["identify_kinematics"] else None))
+        law = make_law(scn.controller, robot, gains, effort, k0, m0, box_k, box_m,
+                       adapt=adapt, theta_k_nom=nom.kin, theta_m_nom=nom.dyn)
         period = 1.0 / scn.rate_hz
         n = int(round(scn.duration_s * scn.rate_hz))
         traj = make_trajectory(**scn.trajectory)
         if traj.n != robot.n:
             raise ValueError(f"trajectory has {traj.n} axes; {robot.name} has {robot.n}")
         ts = np.arange(n + 1) * period
-        x, xd, xdd = traj.sample_many(ts)
+        if smooth:
+            x, xd, xdd = ramp_in(traj.sample_many, ts, float(scn.startup["hold_s"]),
+                                 float(scn.startup["ramp_s"]))
+        else:
+            x, xd, xdd = traj.sample_many(ts)
         x_home = x[0]
         outside = [i for i in range(0, len(x), max(1, len(x) // 200)) if not robot.workspace_ok(x[i])]
         if outside:
@@ -142,7 +178,7 @@ def build(scn: Scenario) -> Built:
             hold=tuple(min(max(float(sf["hold"]), a), b) for a, b in zip(lo, hi, strict=True)),
             encoder_stale_cycles=int(sf["encoder_stale_cycles"]),
             camera_stale_s=float(sf["camera_stale_s"]), workspace_lo=ws_lo, workspace_hi=ws_hi,
-            max_error=float(sf["max_error"])))
+            max_error=float(sf["max_error"]), max_condition=float(sf["max_condition"])))
     except (KeyError, TypeError, ValueError) as exc:
         raise ScenarioError(str(exc)) from exc
     return Built(scn, robot, true, law, (x.tolist(), xd.tolist(), xdd.tolist()), n, period,
@@ -251,6 +287,7 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
         "clock": "realtime" if timing else "lockstep",
         "cycles": res.cycles,
         "safe_stop_cycles": res.stop_cycles,
+        "startup": startup_report(b),
         "loop": loop_stats,
         "link": link_dict,
         # the simulated firmware's own counters (frames, faults, the serial process's
@@ -259,6 +296,19 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
     }
     (out / "run.json").write_text(json.dumps(info, indent=2, default=str) + "\n")
     return summary
+
+
+def startup_report(b: Built) -> dict[str, Any]:
+    """How the run started (README "Start-up"): the mode, the reference's hold and ramp,
+    and the kinematic estimates the identification at the homing pose gave (or None)."""
+    st = b.scenario.startup
+    ident = b.law.identified_k
+    smooth = st["mode"] == "smooth"
+    return {"mode": st["mode"], "hold_s": float(st["hold_s"]) if smooth else 0.0,
+            "ramp_s": float(st["ramp_s"]) if smooth else 0.0,
+            "identified": (None if ident is None else
+                           dict(zip(b.robot.kin_names, map(float, ident), strict=True))),
+            "adaptation": dict(b.scenario.adaptation)}
 
 
 def _firmware_stats(holder: object) -> dict[str, Any]:

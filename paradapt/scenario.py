@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, fields
+from dataclasses import MISSING, dataclass, field, fields
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -20,7 +20,7 @@ from typing import Any
 import yaml
 
 from control.estimation import MODES as ESTIMATOR_MODES
-from control.laws import LAWS
+from control.laws import LAWS, ON_SATURATION
 from control.trajectories import KINDS as TRAJECTORY_KINDS
 
 
@@ -28,12 +28,22 @@ class ScenarioError(ValueError):
     """A scenario key or value is not allowed; the message says which and why."""
 
 
+#: ``smooth``: identify θ_k at the homing pose, hold, ramp the reference in; ``paper``:
+#: the paper's start (initial estimates, reference released at once)
+STARTUP_MODES = ("smooth", "paper")
 #: numeric fields: dotted key -> (min, max, unit/meaning)
 RANGES: dict[str, tuple[float, float, str]] = {
     "duration_s": (0.01, 86_400.0, "s"),
     "rate_hz": (10.0, 10_000.0, "Hz"),
     "seed": (0, 2**32 - 1, "integer"),
-    "projection": (0.0, 0.99, "fraction"),
+    "projection.kinematic": (0.0, 0.99, "fraction of the nominal value"),
+    "projection.dynamic": (0.0, 0.99, "fraction of the nominal value"),
+    "projection.zero_halfwidth": (0.0, 1e3, "SI unit of the parameter"),
+    "adaptation.leakage_per_s": (0.0, 100.0, "1/s"),
+    "adaptation.hold_after_clip_s": (0.0, 60.0, "s"),
+    "startup.hold_s": (0.0, 60.0, "s"),
+    "startup.ramp_s": (0.0, 60.0, "s"),
+    "safety.max_condition": (1.5, 1e12, "condition number"),
     "plant_substep_s": (1e-6, 1e-2, "s"),
     "effort.u_min": (-1e4, 1e4, "N or N·m"),
     "effort.u_max": (-1e4, 1e4, "N or N·m"),
@@ -61,7 +71,17 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "tracker": ("ideal", "vision"),
     "estimator": ESTIMATOR_MODES,
     "trajectory.kind": TRAJECTORY_KINDS,
+    "adaptation.on_saturation": ON_SATURATION,
+    "startup.mode": STARTUP_MODES,
 }
+#: sections added after the first scenario files: filled in when a file lacks them, so an
+#: older ``scenario.yaml`` still reruns (a bare number for ``projection`` is both fractions)
+SECTION_DEFAULTS: dict[str, dict[str, Any]] = {
+    "projection": {"kinematic": 0.15, "dynamic": 0.15, "zero_halfwidth": 0.0},
+    "adaptation": {"on_saturation": "freeze", "hold_after_clip_s": 1.0, "leakage_per_s": 0.0},
+    "startup": {"mode": "smooth", "identify_kinematics": True, "hold_s": 0.5, "ramp_s": 1.0},
+}
+SAFETY_DEFAULTS: dict[str, Any] = {"max_condition": 50.0}
 GAIN_KEYS = ("K1", "K2", "delta", "rho", "Gamma", "gamma_k")
 
 
@@ -80,13 +100,15 @@ class Scenario:
     estimator: str
     trajectory: dict[str, Any]
     initial_error: dict[str, float]
-    projection: float
+    projection: dict[str, float]
     effort: dict[str, float]
     sensors: dict[str, float]
     safety: dict[str, float]
     plant_substep_s: float
     gain_presets: dict[str, dict[str, dict[str, Any]]]
     hardware: dict[str, Any] | None = None
+    adaptation: dict[str, Any] = field(default_factory=lambda: dict(SECTION_DEFAULTS["adaptation"]))
+    startup: dict[str, Any] = field(default_factory=lambda: dict(SECTION_DEFAULTS["startup"]))
 
     def law_gains(self) -> dict[str, Any]:
         """The gains of the selected controller from the selected preset."""
@@ -177,7 +199,9 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     unknown = sorted(set(data) - names)
     if unknown:
         raise ScenarioError(f"{source}: unknown scenario key(s) {unknown}; known: {sorted(names)}")
-    required = {f.name for f in fields(Scenario) if f.name != "hardware"}
+    data = _fill_sections(data)
+    required = {f.name for f in fields(Scenario)
+                if f.default is MISSING and f.default_factory is MISSING}
     missing = sorted(required - set(data))
     if missing:
         raise ScenarioError(f"{source}: missing scenario key(s) {missing}")
@@ -217,9 +241,34 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
             data["rate_hz"] / data["sensors"]["camera_rate_hz"])) > 1e-9:
         raise ScenarioError(f"rate_hz={data['rate_hz']} must be a multiple of "
                             f"sensors.camera_rate_hz={data['sensors']['camera_rate_hz']}")
+    if not isinstance(data["startup"].get("identify_kinematics"), bool):
+        raise ScenarioError(f"startup.identify_kinematics={data['startup'].get('identify_kinematics')!r} "
+                            "must be true or false")
     data = dict(data)
     data["seed"] = int(data["seed"])
     return Scenario(**data)
+
+
+def _fill_sections(data: dict[str, Any]) -> dict[str, Any]:
+    """:data:`SECTION_DEFAULTS` and :data:`SAFETY_DEFAULTS` for what a file leaves out;
+    unknown keys inside these sections are refused."""
+    data = dict(data)
+    proj = data.get("projection")
+    if isinstance(proj, int | float) and not isinstance(proj, bool):
+        data["projection"] = {"kinematic": proj, "dynamic": proj}
+    for sec, defaults in SECTION_DEFAULTS.items():
+        given = data.get(sec, {})
+        if not isinstance(given, dict):
+            raise ScenarioError(f"{sec} must be a section with keys {sorted(defaults)}; "
+                                f"got {given!r}")
+        extra = sorted(set(given) - set(defaults))
+        if extra:
+            raise ScenarioError(f"unknown scenario key(s) {[f'{sec}.{k}' for k in extra]}; "
+                                f"known keys here: {sorted(defaults)}")
+        data[sec] = {**defaults, **given}
+    if isinstance(data.get("safety"), dict):
+        data["safety"] = {**SAFETY_DEFAULTS, **data["safety"]}
+    return data
 
 
 def _get(data: dict[str, Any], dotted: str) -> Any:

@@ -16,7 +16,10 @@ initial_error:                # initial estimate = true value * (1 + error)
   c: 0.10
   d: -0.10
   m: 0.10
-projection: 0.15              # box of every estimate: initial * (1 -/+ projection)
+projection:                   # projection boxes, centred on the robot's NOMINAL parameters
+  kinematic: 0.15             # c, d in nominal * (1 -/+ 0.15) (2.16, 1.8 m: [1.836, 2.484], [1.53, 2.07] m)
+  dynamic: 0.3                # m in nominal * (1 -/+ 0.3) (0.25 kg: [0.175, 0.325] kg)
+  zero_halfwidth: 0.0         # box +/- this (SI unit of the parameter) where the nominal is 0 (none here)
 effort:
   u_min: 2.0                  # N, lower tension bound of Remark 4
   u_max: 80.0                 # N, upper tension bound of Remark 4
@@ -37,7 +40,18 @@ safety:
   camera_stale_s: 0.05
   encoder_stale_cycles: 3
   hold: 2.0                   # N, holding pretension of the safe stop
+  max_condition: 50.0         # largest cond(estimated J^T) before a safe stop ((40), box edges: 1.2-1.5)
   workspace_margin: 0.1       # m, workspace box = frame minus this margin
+adaptation:                   # where the paper's Lyapunov argument does not hold (README "Gains")
+  on_saturation: freeze       # freeze: hold the estimates in a cycle whose tensions were clipped or
+                              # infeasible; integrate: adapt as printed (the paper)
+  hold_after_clip_s: 1.0      # s, with freeze: keep holding this long after the last such cycle
+  leakage_per_s: 0.0          # 1/s, sigma-modification toward the nominal values (0 = off)
+startup:                      # README "Start-up"
+  mode: smooth                # smooth: as below; paper: initial estimates, reference released at once
+  identify_kinematics: true   # kinematic estimates from the camera and the measured lengths at home
+  hold_s: 0.5                 # s, regulation at X_d(0) with adaptation running
+  ramp_s: 1.0                 # s, the reference's speed ramps from 0 to the trajectory's (time warp)
 plant_substep_s: 5.0e-4       # plant integration step, s (velocity Verlet for this robot)
 
 gain_presets:

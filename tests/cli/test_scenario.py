@@ -13,7 +13,8 @@ def test_default_scenario_is_the_paper_experiment() -> None:
         "kamal", "theorem1", "sim", 20.0, 1000.0)
     assert s.trajectory["kind"] == "figure_eight"
     assert all(abs(abs(v) - 0.10) < 1e-12 for v in s.initial_error.values())
-    assert s.projection == 0.15
+    # boxes centred on the nominal values, per parameter kind (issue 14)
+    assert s.projection == {"kinematic": 0.15, "dynamic": 0.3, "zero_halfwidth": 0.0}
     assert s.effort["limit_hi"] == 80.0
 
 
