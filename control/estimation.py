@@ -105,7 +105,12 @@ class TaskEstimator:
             a = jt_hat(y0, yks, theta_k)
             a0, a1, a2, a3, a4, a5 = a
             p00, p01, p11 = gram(a)
-            s = self.sign / (p00 * p11 - p01 * p01)
+            det = p00 * p11 - p01 * p01
+            if not det > 1e-12 * (p00 * p11):
+                # Ĵ singular: hold the frame (the law reports cond(Ĵᵀ) and the
+                # supervisor stops the run; nothing here may raise)
+                return ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+            s = self.sign / det
             return ((s * (p11 * a0 - p01 * a3), s * (p11 * a1 - p01 * a4), s * (p11 * a2 - p01 * a5)),
                     (s * (p00 * a3 - p01 * a0), s * (p00 * a4 - p01 * a1), s * (p00 * a5 - p01 * a2)))
         jt = self.robot.jacobian_t(np.asarray(x0), np.asarray(q0), np.asarray(theta_k, dtype=float))

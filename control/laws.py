@@ -53,6 +53,9 @@ from control.types import Command, Measurement, Reference, Vector
 LAWS = ("theorem1", "remark1", "nominal", "pd")
 #: what the adaptation does in a cycle whose command was clipped or infeasible
 ON_SATURATION = ("freeze", "integrate")
+#: a condition number above this is reported as inf ("singular"): the scalar path computes
+#: it from Ĵᵀ Ĵ, whose rounding cannot resolve more than about 1/√ε, so both paths agree
+SINGULAR_CONDITION = 1e7
 
 
 @dataclass(frozen=True)
@@ -154,15 +157,15 @@ class AdaptConfig:
 
 
 def condition_from_gram(p00: float, p01: float, p11: float) -> float:
-    """cond(A) = σ_max/σ_min of a 2 × m matrix A from the entries of A Aᵀ; inf if singular."""
-    half = 0.5 * (p00 + p11)
-    disc = math.sqrt(0.25 * (p00 - p11) ** 2 + p01 * p01)
-    lmax = half + disc
+    """cond(A) = σ_max/σ_min of a 2 × m matrix A from the entries of A Aᵀ: λ_max/√det
+    (σ² are the eigenvalues λ of A Aᵀ, and λ_min = det/λ_max); inf if singular or above
+    :data:`SINGULAR_CONDITION`. :class:`Theorem1Fast` inlines the same expression."""
     det = p00 * p11 - p01 * p01
-    if not (lmax > 0.0 and det > 0.0):
+    if not det > 0.0:
         return math.inf
-    lmin = det / lmax  # λ_min without the cancellation of half − disc
-    return math.sqrt(lmax / lmin) if lmin > 0.0 else math.inf
+    dd = p00 - p11
+    cond = 0.5 * (p00 + p11 + math.sqrt(dd * dd + 4.0 * p01 * p01)) / math.sqrt(det)
+    return cond if cond <= SINGULAR_CONDITION else math.inf
 
 
 class LawState(NamedTuple):
@@ -272,6 +275,8 @@ class Law:
             return list(self._safe_u), 0, False, math.inf
         _, sv, vt = np.linalg.svd(jt_hat)
         cond = float(sv[0] / sv[-1]) if sv[-1] > 0.0 else math.inf
+        if not cond <= SINGULAR_CONDITION:
+            cond = math.inf
         if not cond <= self.adapt.max_condition:
             return list(self._safe_u), 0, False, cond
         if r.m == r.n:
@@ -455,13 +460,18 @@ class Theorem1Fast(Law):
         a0, a1, a2, a3, a4, a5 = a
         p00, p01, p11 = gram(a)
         max_cond, freeze, hold_s, sigma, nom_k, nom_m = self._guard
-        cond = condition_from_gram(p00, p01, p11)
+        det = p00 * p11 - p01 * p01
+        # cond = σ_max/σ_min = λ_max/√det of A Aᵀ (condition_from_gram, inlined: 1 kHz)
+        dd = p00 - p11
+        cond = (0.5 * (p00 + p11 + math.sqrt(dd * dd + 4.0 * p01 * p01)) / math.sqrt(det)
+                if det > 0.0 else math.inf)
         ca, cb = self._coef
-        if not cond <= max_cond:  # also NaN: no inverse, no adaptation (see AdaptConfig)
+        if not cond <= max_cond or cond > SINGULAR_CONDITION:  # also NaN: no inverse
+            if cond > SINGULAR_CONDITION:
+                cond = math.inf
             new = LawState((ca * qc0 + cb * e0, ca * qc1 + cb * e1), th_k, th_m,
                            state.saturations, state.infeasible + 1, state.hold_until_s)
             return Command(list(self._safe_u), (nu0, nu1), 0, False, cond), new  # type: ignore[arg-type]
-        det = p00 * p11 - p01 * p01
         z0 = (p11 * w0 - p01 * w1) / det
         z1 = (p00 * w1 - p01 * w0) / det
         u0 = (a0 * z0 + a3 * z1, a1 * z0 + a4 * z1, a2 * z0 + a5 * z1)

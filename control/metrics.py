@@ -18,7 +18,9 @@ def tracking_metrics(t: np.ndarray, err: np.ndarray, steady_s: float = 5.0) -> d
         steady_rms_error, steady_max_error.
     """
     t = np.asarray(t, dtype=float)
-    err = np.asarray(err, dtype=float).reshape(len(t), -1)
+    err = np.asarray(err, dtype=float)
+    if err.ndim != 2:  # one axis as a flat array (an empty (0, n) array cannot be reshaped)
+        err = err.reshape(len(t), -1)
     if len(t) == 0:
         nan = [float("nan")] * err.shape[1]
         return {k: nan for k in ("rms_error", "itae", "max_error", "steady_rms_error",

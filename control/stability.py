@@ -62,3 +62,34 @@ def check_conditions(*, K1: list[float], K2: list[float], rho: float, delta: flo
             f"{k} fails: {out[k]['value']:.4g} not below {out[k]['bound']:.4g} "
             f"(by {-out[k]['margin']:.4g})" for k in failed)
     return out
+
+
+def adaptation_lag_condition(*, K1: list[float], rho: float, delta: float,
+                             adaptation_gain: list[float]) -> dict[str, Any]:
+    """A necessary condition on the adaptation gains, per task axis (not in the paper).
+
+    Linearised at rest on one axis, a parameter error acts as a wrench error φ with
+    dφ/dt = −k_a s, k_a = Σ_i γ_i (Y_k,i u)² + Σ_j Γ_j Y_m,j² (the regressor entries of
+    that axis at the operating point), and the observer (8) gives ν = δ p/(p + δ) X̃.
+    The loop m p² X̃ = −K1 ν − K2 X̃ − φ then has the characteristic polynomial
+    m p⁴ + m δ p³ + (K1 δ + K2) p² + (K2 δ + k_a (δ + ρ)) p + k_a ρ δ, whose Routh array
+    requires k_a < K1 δ² / (δ + ρ) — independent of the mass and of K2. Above it the
+    estimates oscillate from one edge of their box to the other whatever the
+    saturation handling: the observer's lag ε = 1/δ is too long for the adaptation, the
+    effect (64) bounds conservatively.
+
+    Returns:
+        an entry like those of :func:`check_conditions`, ``value`` the largest
+        k_a/bound ratio over the axes (must be below 1), plus ``per_axis`` details.
+    """
+    per_axis = []
+    worst = 0.0
+    for k1, ka in zip(K1, adaptation_gain, strict=True):
+        bound = k1 * delta * delta / (delta + rho)
+        ratio = ka / bound if bound > 0 else math.inf
+        worst = max(worst, ratio)
+        per_axis.append({"k_a": ka, "bound": bound, "ratio": ratio})
+    return {"satisfied": bool(worst < 1.0), "value": worst, "bound": 1.0,
+            "margin": 1.0 - worst, "per_axis": per_axis,
+            "condition": "k_a < K1*delta^2/(delta+rho) per axis, k_a = sum gamma_i (Y_k,i u)^2 "
+                         "+ sum Gamma_j Y_m,j^2 at the homing pose (necessary, linearised)"}

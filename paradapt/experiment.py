@@ -30,7 +30,7 @@ from control.metrics import tracking_metrics
 from control.projection import box_about_nominal
 from control.robots import get_robot
 from control.robots.base import ParameterSet, RobotModel
-from control.stability import check_conditions
+from control.stability import adaptation_lag_condition, check_conditions
 from control.startup import kinematic_identifier, ramp_in
 from control.trajectories import make_trajectory
 from hal.base import Rig
@@ -228,9 +228,37 @@ def stability_report(b: Built) -> dict[str, Any]:
         return {"summary": f"not evaluated: {b.robot.name} provides no model bounds"}
     xd = np.asarray(b.ref[1])
     g = law.gains
-    return check_conditions(K1=list(g.K1), K2=list(g.K2), rho=g.rho, delta=g.delta,
-                            n=b.robot.n, kappa_xd=float(np.max(np.linalg.norm(xd, axis=1))),
-                            **bounds)
+    out = check_conditions(K1=list(g.K1), K2=list(g.K2), rho=g.rho, delta=g.delta,
+                           n=b.robot.n, kappa_xd=float(np.max(np.linalg.norm(xd, axis=1))),
+                           **bounds)
+    try:
+        out["(lag)"] = adaptation_lag_condition(K1=list(g.K1), rho=g.rho, delta=g.delta,
+                                                adaptation_gain=_adaptation_gain_at_home(b))
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        out["(lag)"] = {"satisfied": None, "condition": f"not evaluated: {exc}"}
+    if out["(lag)"].get("satisfied") is False:
+        failed = f"(lag) fails: k_a/bound = {out['(lag)']['value']:.3g} not below 1"
+        out["summary"] = failed if out["summary"] == "satisfied" else (
+            f"{out['summary']}; {failed}")
+    return out
+
+
+def _adaptation_gain_at_home(b: Built) -> list[float]:
+    """k_a per task axis of :func:`control.stability.adaptation_lag_condition` at the
+    homing pose, at rest, with the nominal model and the tensions that hold it there."""
+    robot, law = b.robot, b.law
+    nom = robot.nominal_parameters()
+    x = np.asarray(b.x_home, dtype=float)
+    zero = np.zeros(robot.n)
+    q = robot.actuator_positions(x, nom)
+    y0, yk = robot.jt_terms(x, q)
+    jt = y0 + np.tensordot(nom.kin, yk, axes=1)
+    ym = robot.dyn_regressor(x, zero, zero, zero)
+    u, _, _, _ = law._effort(jt, ym @ nom.dyn)
+    g = law.gains
+    yku = np.einsum("kij,j->ki", yk, np.asarray(u))  # (ℓ, n)
+    return [float(np.sum(np.asarray(g.gamma_k) * yku[:, i] ** 2)
+                  + np.sum(np.asarray(g.Gamma) * ym[i] ** 2)) for i in range(robot.n)]
 
 
 def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
