@@ -130,3 +130,54 @@ def test_condition_from_gram_equals_the_svd_ratio() -> None:
                                                                                rel=1e-9)
     assert math.isinf(condition_from_gram(1.0, 1.0, 1.0))  # rank 1
     assert math.isinf(condition_from_gram(math.nan, 0.0, 1.0))
+
+
+@pytest.mark.parametrize("mode", ["freeze", "integrate"])
+def test_both_implementations_adapt_identically_through_clips_holds_and_leakage(mode: str) -> None:
+    """A sequence of steps with a low tension limit (some cycles clip), the hold after a
+    clip and σ-leakage: the numpy and the scalar step stay equal."""
+    eff = EffortConfig(2.0, 9.5, 0.9, 0.1, (2.0,) * 3, (9.5,) * 3)
+    ad = AdaptConfig(on_saturation=mode, hold_after_clip_s=0.003, leakage_per_s=0.5,
+                     max_condition=LIMIT)
+    k0, m0 = (2.3, 1.7), (0.27,)
+    args = (ROBOT, GAINS, eff, k0, m0, ((1.8, 1.5), (2.5, 2.1)), ((0.17,), (0.33,)))
+    slow = Theorem1(*args, adapt=ad, theta_k_nom=(2.16, 1.8), theta_m_nom=(0.25,))
+    fast = Theorem1Fast(*args, adapt=ad, theta_k_nom=(2.16, 1.8), theta_m_nom=(0.25,))
+    rng = np.random.default_rng(7)
+    x = (1.0, 0.8)
+    q = tuple(ROBOT.actuator_positions(np.array(x), TRUE))
+    ref0 = Reference((1.0, 0.8), (0.0, 0.0), (0.0, 0.0))
+    st1 = slow.init_state(0.0, 1e-3, Measurement(0.0, x, q), ref0)
+    st2 = fast.init_state(0.0, 1e-3, Measurement(0.0, x, q), ref0)
+    clipped = held = 0
+    for k in range(300):
+        t = k * 1e-3
+        ref = Reference((1.0 + rng.normal(0, 0.01), 0.8 + rng.normal(0, 0.01)),
+                        tuple(rng.normal(0, 0.2, 2)), tuple(rng.normal(0, 3.0, 2)))
+        meas = Measurement(t, x, q)
+        c1, st1 = slow.update(t, 1e-3, meas, ref, st1)
+        c2, st2 = fast.update(t, 1e-3, meas, ref, st2)
+        np.testing.assert_allclose(c1.u, c2.u, atol=1e-9)
+        np.testing.assert_allclose(st1.theta_k, st2.theta_k, atol=1e-12)
+        np.testing.assert_allclose(st1.theta_m, st2.theta_m, atol=1e-12)
+        assert st1.hold_until_s == st2.hold_until_s
+        clipped += bool(c1.saturated or not c1.feasible)
+        held += t < st1.hold_until_s
+    assert 0 < clipped < 300  # both kinds of cycle occurred
+    assert (held > 0) == (mode == "freeze")
+
+
+def test_leakage_pulls_the_estimates_toward_the_nominal_values() -> None:
+    """With s = 0 (at the reference, ν = 0) only the σ-modification acts:
+    θ̂⁺ = θ̂ − dt σ (θ̂ − θ_nom)."""
+    ad = AdaptConfig(leakage_per_s=2.0)
+    args = (ROBOT, GAINS, EFFORT, (2.3, 1.7), (0.27,), ((1.8, 1.5), (2.5, 2.1)), ((0.17,), (0.33,)))
+    for cls in (Theorem1, Theorem1Fast):
+        law = cls(*args, adapt=ad, theta_k_nom=(2.16, 1.8), theta_m_nom=(0.25,))
+        x = (1.0, 0.8)
+        q = tuple(ROBOT.actuator_positions(np.array(x), TRUE))
+        ref = Reference(x, (0.0, 0.0), (0.0, 0.0))
+        st = law.init_state(0.0, 0.01, Measurement(0.0, x, q), ref)
+        _, st = law.update(0.0, 0.01, Measurement(0.0, x, q), ref, st)
+        np.testing.assert_allclose(st.theta_k, (2.3 - 0.02 * 0.14, 1.7 + 0.02 * 0.1), rtol=1e-12)
+        np.testing.assert_allclose(st.theta_m, (0.27 - 0.02 * 0.02,), rtol=1e-12)

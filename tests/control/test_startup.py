@@ -134,3 +134,18 @@ def test_paper_gains_figures(paper_runs) -> None:  # noqa: ANN001
     assert tamed["stability_conditions"]["(lag)"]["satisfied"] is True
     assert max(tamed["steady_rms_error"]) < 5e-4
     assert _at_edge(tamed) == []
+
+
+def test_diamond_start_up_peak_before_and_after(tmp_path: Path) -> None:
+    """README: the ARAS-Diamond's start-up peak, the paper's start 0.124 / 0.140° at 0.011 s
+    (its reference starts at π/9 rad/s with the robot at rest), the default hold and
+    ramp-in 0.015 / 0.015° (no identification at its degenerate home pose)."""
+    peaks = {}
+    for mode in ("paper", "smooth"):
+        s = run_built(build(load_scenario("diamond", overrides=["duration_s=2",
+                                                                f"startup.mode={mode}"])),
+                      tmp_path / mode)
+        assert s["faults"] == []
+        peaks[mode] = np.degrees(s["max_error"])
+    assert np.all(peaks["paper"] > 0.1), peaks
+    assert np.all(peaks["smooth"] < 0.03), peaks
