@@ -21,7 +21,7 @@ initial_error:                # "about 10 % and 20 %": every kinematic / dynamic
 projection:                   # projection boxes, centred on the robot's NOMINAL parameters
   kinematic: 0.2              # cot(alpha) in 1 * (1 -/+ 0.2): xi stays >= 0.5 of its true value
   dynamic: 0.9                # wide: 19 of the 38 are identifiable (README); a box that clips the others mid-run (0.5) drives cot(alpha) to its edge
-  zero_halfwidth: 2.0e-4      # kg*m or kg*m^2: m_i rho_i,y and I_i,xy, I_i,yz (nominal 0); 0.002 costs 8x the steady error
+  zero_halfwidth: 2.0e-4      # kg*m or kg*m^2: m_i rho_i,y and I_i,xy, I_i,yz (nominal 0); 0.002 costs 6-8x the steady error
 effort:
   u_min: -2.0                 # unused for m = n (no null space)
   u_max: 2.0
