@@ -17,11 +17,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from firmware_bridge import busload
 from firmware_bridge.codec import MAX_NODES, RATED_TENSION_N
 from hal.errors import ConfigureError
+from hal.yamlfile import YamlFileError, load_file
 
 
 class HardwareConfigError(ConfigureError, ValueError):
@@ -127,7 +126,7 @@ def _err(key: str, value: object, allowed: str) -> HardwareConfigError:
 def _check_keys(section: Mapping[str, Any], allowed: set[str], where: str) -> None:
     if not isinstance(section, Mapping):
         raise _err(where, section, "a mapping")
-    unknown = sorted(set(section) - allowed)
+    unknown = sorted(set(section) - allowed, key=str)
     if unknown:
         raise HardwareConfigError(f"unknown key(s) {[f'{where}.{k}' if where else k for k in unknown]}"
                                   f"; allowed in {where or 'the top level'}: {sorted(allowed)}")
@@ -167,7 +166,13 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
         HardwareConfigError: unknown key, value outside its range, message set that
             does not fit the configured bitrate, a limit above the drive rating.
     """
-    data = data or {}
+    if data is None:
+        data = {}
+    if not isinstance(data, Mapping):
+        raise HardwareConfigError(
+            f"{source or 'the hardware configuration'}: the top level is a "
+            f"{type(data).__name__} ({_short(data)}); expected a mapping with the sections "
+            f"{sorted(_TOP_KEYS)}")
     _check_keys(data, _TOP_KEYS, "")
     hw = data.get("hardware") or {}
     rb = data.get("robot") or {}
@@ -193,9 +198,9 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
         loop_cpu = _int(loop_sec, "cpu", "hardware.loop", 0, 0, n_cpu - 1)
     # 99 is left to the kernel's own threads (watchdogs, migration)
     loop_prio = _int(loop_sec, "priority", "hardware.loop", 80, 1, 98)
-    cameras = dict(cam_sec)
+    cameras = _cameras(cam_sec)
     if "calibration" in hw:
-        cameras["calibration"] = _str(hw, "calibration", "hardware", "")
+        cameras["calibration"] = _name(hw, "calibration", "hardware", "")
 
     drives_raw = rb.get("drives")
     if drives_raw is None:
@@ -224,7 +229,11 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
         if home is not None:
             home = _num(d, "home_length_m", where, 0.0, 0.0, 1000.0, lo_open=True)
         drives.append(DriveConfig(node, r, kt, lim, home))
-    cpr = _int(rb, "encoder_counts_per_rev", "robot", 120_000, 1, 1 << 30)
+    cpr = _int(rb, "encoder_counts_per_rev", "robot", 120_000, 4, 1 << 30)
+    if cpr % 4:
+        raise _err("robot.encoder_counts_per_rev", cpr, "a positive multiple of 4 (pulses per "
+                   "revolution × 4 quadrature edges; e.g. 120000 for 30 000 ppr)")
+    _robot_description(rb)
     wd = _num(rb, "watchdog_timeout_s", "robot", 0.020, 0.002, 1.0)
     home_sec = rb.get("home")
     home_x: tuple[float, ...] | None = None
@@ -234,9 +243,9 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
                   _num(home_sec, "y_m", "robot.home", 0.0, -100.0, 100.0))
     cfg = HardwareConfig(
         backend=backend, rate_hz=rate,
-        can_interface=_str(can_sec, "interface", "hardware.can", "socketcan"),
-        can_channel=str(can_sec.get("channel", "paradapt")), can_bitrate=bitrate,
-        serial_port=_str(ser_sec, "port", "hardware.serial", ""), serial_baudrate=baud,
+        can_interface=_name(can_sec, "interface", "hardware.can", "socketcan"),
+        can_channel=_name(can_sec, "channel", "hardware.can", "paradapt"), can_bitrate=bitrate,
+        serial_port=_name(ser_sec, "port", "hardware.serial", ""), serial_baudrate=baud,
         cameras=cameras, drives=tuple(drives), encoder_counts_per_rev=cpr,
         tension_min_n=t_min, tension_max_n=t_max, watchdog_timeout_s=wd, home_x_m=home_x,
         loop_cpu=loop_cpu, loop_priority=loop_prio, source=source)
@@ -244,16 +253,106 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
 
 
 def load_config(path: str | Path) -> HardwareConfig:
-    """Read and validate a hardware YAML file.
+    """The validated configuration of a hardware YAML file (see :func:`load_config_data`)."""
+    return load_config_data(path)[1]
+
+
+def load_config_data(path: str | Path) -> tuple[dict[str, Any], HardwareConfig]:
+    """Read and validate a hardware YAML file: the one loader of ``paradapt run --config``,
+    ``home --config`` and ``doctor --config``.
+
+    The file is read strictly (:mod:`hal.yamlfile`: UTF-8 text, no repeated key, YAML 1.2
+    numbers) and must be complete: a ``hardware`` and a ``robot`` section, and
+    ``robot.drives`` (a file cut short would otherwise run on default drive values).
 
     Raises:
-        HardwareConfigError: missing or unreadable file, bad YAML, or a bad value.
+        HardwareConfigError: missing, unreadable, binary or non-UTF-8 file, bad YAML, a
+            repeated key, an empty or incomplete file, or a bad value; the message starts
+            with the file.
+
+    Returns:
+        (the parsed mapping, the validated configuration).
     """
     p = Path(path)
     try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise HardwareConfigError(f"--config {str(p)!r}: cannot read it ({exc.strerror})") from None
-    except yaml.YAMLError as exc:
-        raise HardwareConfigError(f"--config {str(p)!r}: not valid YAML ({exc})") from None
-    return parse_config(data, str(p))
+        data = load_file(p, "--config")
+    except YamlFileError as exc:
+        raise HardwareConfigError(str(exc)) from None
+    where = f"--config {str(p)!r}"
+    if data is None:
+        raise HardwareConfigError(f"{where}: the file is empty; expected the sections "
+                                  f"{sorted(_TOP_KEYS)} (see deploy/kamal-lab.yaml)")
+    try:
+        cfg = parse_config(data, str(p))
+    except HardwareConfigError as exc:
+        raise HardwareConfigError(f"{where}: {exc}") from None
+    missing = [k for k in ("hardware", "robot") if not data.get(k)]
+    if not missing and not isinstance(data["robot"].get("drives"), list):
+        missing = ["robot.drives"]
+    if missing:
+        raise HardwareConfigError(
+            f"{where}: missing {', '.join(missing)}; a configuration file must give its "
+            "hardware section, its robot section and the list robot.drives (is the file "
+            "complete? a file cut short would run on default drive values)")
+    return dict(data), cfg
+
+
+_CAMERA_NUM = {"width": (16, 16384), "height": (16, 16384)}
+
+
+def _cameras(sec: Mapping[str, Any]) -> dict[str, Any]:
+    """``hardware.cameras``: device names, image size (px) and frame rate (Hz), typed."""
+    out: dict[str, Any] = {}
+    for key in ("left", "right"):
+        if key in sec:
+            out[key] = _name(sec, key, "hardware.cameras", "")
+    for key, (lo, hi) in _CAMERA_NUM.items():
+        if key in sec:
+            out[key] = _int(sec, key, "hardware.cameras", lo, lo, hi)
+    if "fps" in sec:
+        out["fps"] = _num(sec, "fps", "hardware.cameras", 100.0, 1.0, 1000.0)
+    return out
+
+
+def _name(sec: Mapping[str, Any], key: str, where: str, default: str) -> str:
+    """A device, interface or channel name: a non-empty string when given."""
+    if key not in sec:
+        return default
+    value = sec[key]
+    if not isinstance(value, str) or not value.strip():
+        raise _err(f"{where}.{key}", value, "a non-empty string (a device path, URL or name)")
+    return value
+
+
+def _robot_description(rb: Mapping[str, Any]) -> None:
+    """Type the ``robot`` keys the loop does not use itself (model, frame, mass, udev serials),
+    so that a typo there is refused instead of read by someone else later."""
+    if "model" in rb:
+        from control.robots import ROBOTS
+
+        model = rb["model"]
+        if not isinstance(model, str) or model not in ROBOTS:
+            raise _err("robot.model", model, ", ".join(sorted(ROBOTS)))
+    frame = rb.get("frame")
+    if frame is not None:
+        if not isinstance(frame, Mapping) or not frame:
+            raise _err("robot.frame", frame, "a mapping of lengths in m (c_m, d_m)")
+        for key in frame:
+            if not isinstance(key, str) or not key.endswith("_m"):
+                raise _err(f"robot.frame.{key}", frame[key], "keys that are lengths in m, "
+                           "named *_m (c_m, d_m)")
+            _num(frame, key, "robot.frame", 1.0, 0.0, 100.0, lo_open=True)
+    if "end_effector_mass_kg" in rb:
+        _num(rb, "end_effector_mass_kg", "robot", 1.0, 0.0, 1000.0, lo_open=True)
+    cams = rb.get("cameras")
+    if cams is not None:
+        _check_keys(cams, {"left_serial", "right_serial"}, "robot.cameras")
+        for key in cams:
+            _name(cams, key, "robot.cameras", "")
+    if "serial_adapter_serial" in rb:
+        _name(rb, "serial_adapter_serial", "robot", "")
+
+
+def _short(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."

@@ -29,8 +29,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from paradapt.cli import ConfigError
 
 PASS = "PASS"
@@ -108,112 +106,93 @@ class DoctorConfig:
     source: str = "built-in defaults"
 
 
-def _section(data: Mapping[str, Any], key: str, where: str) -> Mapping[str, Any]:
-    value = data.get(key, {})
-    if value is None:
-        return {}
-    if not isinstance(value, Mapping):
-        raise ConfigError(f"{where}.{key} must be a mapping, got {type(value).__name__}")
-    return value
+def _given(data: Mapping[str, Any], *keys: str) -> Any:
+    """The value at ``data[k0][k1]...`` of an already validated mapping, or None."""
+    node: Any = data
+    for k in keys:
+        if not isinstance(node, Mapping) or node.get(k) is None:
+            return None
+        node = node[k]
+    return node
 
 
-def _number(
-    data: Mapping[str, Any], key: str, where: str, default: float, lo: float, hi: float
-) -> float:
-    value = data.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(f"{where}.{key} = {value!r} must be a number in [{lo:g}, {hi:g}]")
-    if not lo <= float(value) <= hi:
-        raise ConfigError(
-            f"{where}.{key} = {value!r} is outside the allowed range [{lo:g}, {hi:g}]"
-        )
-    return float(value)
+def _doctor_view(data: Mapping[str, Any], hw: Any, source: str) -> DoctorConfig:
+    """The doctor's view of a configuration validated by :mod:`hal.config`: the values it
+    gave, and for keys the file leaves out the lab template's (``deploy/kamal-lab.yaml``)."""
+    d = DoctorConfig()
+
+    def pick(default: Any, *keys: str) -> Any:
+        value = _given(data, *keys)
+        return default if value is None else value
+
+    cams = hw.cameras
+    return DoctorConfig(
+        backend=hw.backend,
+        rate_hz=float(hw.rate_hz),
+        can=CanConfig(interface=pick(d.can.interface, "hardware", "can", "interface"),
+                      channel=pick(d.can.channel, "hardware", "can", "channel"),
+                      bitrate=int(hw.can_bitrate)),
+        serial=SerialConfig(port=pick(d.serial.port, "hardware", "serial", "port"),
+                            baudrate=int(hw.serial_baudrate)),
+        cameras=CameraConfig(left=cams.get("left", d.cameras.left),
+                             right=cams.get("right", d.cameras.right),
+                             width=int(cams.get("width", d.cameras.width)),
+                             height=int(cams.get("height", d.cameras.height)),
+                             fps=float(cams.get("fps", d.cameras.fps))),
+        calibration=cams.get("calibration", d.calibration),
+        n_drives=hw.n_drives,
+        source=source,
+    )
 
 
-def _integer(
-    data: Mapping[str, Any], key: str, where: str, default: int, lo: int, hi: int
-) -> int:
-    value = data.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(f"{where}.{key} = {value!r} must be an integer in [{lo}, {hi}]")
-    if not lo <= value <= hi:
-        raise ConfigError(f"{where}.{key} = {value!r} is outside the allowed range [{lo}, {hi}]")
-    return value
-
-
-def _text(data: Mapping[str, Any], key: str, where: str, default: str) -> str:
-    value = data.get(key, default)
-    if not isinstance(value, str) or not value:
-        raise ConfigError(f"{where}.{key} = {value!r} must be a non-empty string")
-    return value
+def _check_message_set(hw: Any) -> None:
+    """Refuse, as ``paradapt run`` does, a message set its own transport cannot carry."""
+    if hw.backend in ("can", "serial"):
+        hw.check_transport(hw.backend)
 
 
 def parse_config(data: Mapping[str, Any] | None, source: str = "built-in defaults") -> DoctorConfig:
     """Build a :class:`DoctorConfig` from a parsed YAML document.
 
-    Missing keys take the defaults of ``deploy/kamal-lab.yaml``; unknown top-level
-    sections are ignored.
+    The mapping is validated by :func:`hal.config.parse_config`, the loader ``paradapt
+    run`` uses, so that the two accept and refuse the same configurations; keys it
+    leaves out take the defaults of ``deploy/kamal-lab.yaml``.
 
     Raises:
-        ConfigError: a key has the wrong type or is out of range (the message names
-            the key, the value and the allowed range).
+        ConfigError: a key is unknown, has the wrong type or is out of range (the message
+            names the key, the value and the allowed range).
     """
-    data = data or {}
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"{source}: the top level must be a mapping, got {type(data).__name__}")
-    hw = _section(data, "hardware", "")
-    backend = hw.get("backend", "can")
-    if backend not in BACKENDS:
-        raise ConfigError(f"hardware.backend = {backend!r}; allowed: {', '.join(BACKENDS)}")
-    can = _section(hw, "can", "hardware")
-    ser = _section(hw, "serial", "hardware")
-    cam = _section(hw, "cameras", "hardware")
-    robot = _section(data, "robot", "")
-    drives = robot.get("drives", [None] * 3)
-    if not isinstance(drives, Sequence) or isinstance(drives, str) or not 1 <= len(drives) <= 16:
-        raise ConfigError(f"robot.drives must be a list of 1 to 16 drives, got {drives!r}")
-    return DoctorConfig(
-        backend=backend,
-        rate_hz=_number(hw, "rate_hz", "hardware", 1000.0, 1.0, 10_000.0),
-        can=CanConfig(
-            interface=_text(can, "interface", "hardware.can", "socketcan"),
-            channel=_text(can, "channel", "hardware.can", "can0"),
-            bitrate=_integer(can, "bitrate", "hardware.can", 1_000_000, 10_000, 1_000_000),
-        ),
-        serial=SerialConfig(
-            port=_text(ser, "port", "hardware.serial", "/dev/paradapt-drives"),
-            baudrate=_integer(ser, "baudrate", "hardware.serial", 1_000_000, 9600, 12_000_000),
-        ),
-        cameras=CameraConfig(
-            left=_text(cam, "left", "hardware.cameras", "/dev/paradapt-cam-left"),
-            right=_text(cam, "right", "hardware.cameras", "/dev/paradapt-cam-right"),
-            width=_integer(cam, "width", "hardware.cameras", 1280, 16, 16384),
-            height=_integer(cam, "height", "hardware.cameras", 720, 16, 16384),
-            fps=_number(cam, "fps", "hardware.cameras", 100.0, 1.0, 1000.0),
-        ),
-        calibration=_text(hw, "calibration", "hardware", "/etc/paradapt/stereo.yaml"),
-        n_drives=len(drives),
-        source=source,
-    )
+    from hal.config import HardwareConfigError
+    from hal.config import parse_config as parse_hardware
+
+    try:
+        hw = parse_hardware(data, source)
+        _check_message_set(hw)
+    except HardwareConfigError as exc:
+        raise ConfigError(str(exc)) from None
+    return _doctor_view(data or {}, hw, source)
 
 
 def load_config(path: str | os.PathLike[str] | None) -> DoctorConfig:
-    """Read the lab configuration file (YAML); ``None`` gives the built-in defaults.
+    """Read the lab configuration file; ``None`` gives the built-in defaults.
+
+    The file goes through :func:`hal.config.load_config_data`, the one loader of
+    ``paradapt run --config`` and ``home --config``.
 
     Raises:
-        ConfigError: the file is missing, is not YAML, or has a bad value.
+        ConfigError: the file is missing, unreadable, not UTF-8 YAML, incomplete, or has
+            a bad value.
     """
     if path is None:
         return DoctorConfig()
+    from hal.config import HardwareConfigError, load_config_data
+
     try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"--config {path}: cannot read: {exc.strerror or exc}") from exc
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"--config {path}: not valid YAML: {exc}") from exc
-    return parse_config(data, source=str(path))
+        data, hw = load_config_data(path)
+        _check_message_set(hw)
+    except HardwareConfigError as exc:
+        raise ConfigError(str(exc)) from None
+    return _doctor_view(data, hw, str(path))
 
 
 # --------------------------------------------------------------------------------------

@@ -613,14 +613,35 @@ def test_template_values_are_the_built_in_defaults():
 @pytest.mark.parametrize(
     ("data", "text"),
     [
-        ({"hardware": {"backend": "ethercat"}}, "hardware.backend = 'ethercat'; allowed: sim, can"),
+        ({"hardware": {"backend": "ethercat"}},
+         "hardware.backend='ethercat' in the hardware configuration; allowed: sim, can, serial"),
         ({"hardware": {"can": {"bitrate": 2_000_000}}},
-         "hardware.can.bitrate = 2000000 is outside the allowed range [10000, 1000000]"),
-        ({"hardware": {"rate_hz": "fast"}}, "hardware.rate_hz = 'fast' must be a number"),
-        ({"hardware": {"cameras": [1, 2]}}, "hardware.cameras must be a mapping"),
-        ({"hardware": {"cameras": {"fps": 0}}}, "hardware.cameras.fps = 0 is outside"),
-        ({"robot": {"drives": []}}, "robot.drives must be a list of 1 to 16 drives"),
-        ([1, 2], "the top level must be a mapping"),
+         "hardware.can.bitrate=2000000 in the hardware configuration; allowed: an integer in "
+         "[10000, 1000000]"),
+        ({"hardware": {"rate_hz": "fast"}}, "hardware.rate_hz='fast' in the hardware "
+         "configuration; allowed: a number in (0, 10000]"),
+        ({"hardware": {"cameras": [1, 2]}}, "hardware.cameras=[1, 2] in the hardware "
+         "configuration; allowed: a mapping"),
+        ({"hardware": {"cameras": {"fps": 0}}}, "hardware.cameras.fps=0 in the hardware "
+         "configuration; allowed: [1, 1000]"),
+        ({"robot": {"drives": []}}, "robot.drives=[] in the hardware configuration; allowed: "
+         "a list of 1 to"),
+        ([1, 2], "the top level is a list ([1, 2]); expected a mapping"),
+        # what `paradapt run` refuses, the doctor refuses too (one loader, hal.config)
+        ({"robot": {"drives": [{"current_limit_a": 9}, {}, {}]}},
+         "robot.drives[0].current_limit_a=9.0 A is 90.0 N of cable tension, above the 80 N"),
+        ({"hardware": {"cameras": {"width": -1280}}},
+         "hardware.cameras.width=-1280 in the hardware configuration; allowed: an integer in "
+         "[16, 16384]"),
+        ({"robot": {"encoder_counts_per_rev": 3}}, "robot.encoder_counts_per_rev=3 in the "
+         "hardware configuration; allowed: an integer in [4, "),
+        ({"robot": {"encoder_counts_per_rev": 30_001}}, "a positive multiple of 4"),
+        ({"robot": {"end_effector_mass_kg": float("nan")}}, "robot.end_effector_mass_kg=nan"),
+        ({"robot": {"model": "delta"}}, "robot.model='delta' in the hardware configuration; "
+         "allowed: diamond, kamal"),
+        ({"hardware": {"can": {"bitrate": 500_000}}},
+         "hardware.can.bitrate: bitrate 500000 bit/s cannot carry 3 drives at 1000 Hz"),
+        ({"logging": {"x": 1}}, "unknown key(s) ['logging']"),
     ],
 )
 def test_bad_configuration_names_key_and_range(data, text):
@@ -629,10 +650,8 @@ def test_bad_configuration_names_key_and_range(data, text):
     assert text in str(info.value)
 
 
-def test_unknown_sections_ignored_and_drive_count_read():
-    cfg = doctor.parse_config(
-        {"logging": {"x": 1}, "robot": {"drives": [{}, {}]}, "hardware": {"backend": "sim"}}
-    )
+def test_drive_count_read():
+    cfg = doctor.parse_config({"robot": {"drives": [{}, {}]}, "hardware": {"backend": "sim"}})
     assert cfg.n_drives == 2 and cfg.backend == "sim"
 
 
