@@ -188,7 +188,7 @@ def load_config(path: str | os.PathLike[str] | None) -> DoctorConfig:
     from hal.config import HardwareConfigError, load_config_data
 
     try:
-        data, hw = load_config_data(path)
+        data, hw = load_config_data(os.fspath(path))
         _check_message_set(hw)
     except HardwareConfigError as exc:
         raise ConfigError(str(exc)) from None

@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -197,67 +198,168 @@ def stability_report(b: Built) -> dict[str, Any]:
                             **bounds)
 
 
+class CannotOpen(RuntimeError):
+    """The backend's devices could not be opened or configured (nothing was enabled)."""
+
+
+class OutputError(RuntimeError):
+    """The run ended but an output could not be written; ``summary`` holds the results and
+    ``rescued`` where they were written instead (None: printed only)."""
+
+    def __init__(self, message: str, summary: dict[str, Any], rescued: Path | None) -> None:
+        super().__init__(message)
+        self.summary = summary
+        self.rescued = rescued
+
+
+def _write(path: Path, text: str, failed: list[str]) -> None:
+    """Write an output; a failure (disk full, directory gone) is recorded, not raised."""
+    try:
+        path.write_text(text)
+    except OSError as exc:
+        failed.append(f"{path}: {exc.strerror or exc}")
+
+
+def rescue(name: str, text: str) -> Path | None:
+    """Write ``text`` to a fresh file in the temporary directory, for a result that could
+    not go where it was asked; None when that fails too."""
+    import tempfile
+
+    try:
+        fd, where = tempfile.mkstemp(prefix=f"paradapt-rescued-{os.getpid()}-", suffix=f"-{name}")
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        return Path(where)
+    except OSError:
+        return None
+
+
+def empty_log(b: Built, timing: bool = False) -> dict[str, np.ndarray]:
+    """A log with no rows (a run stopped before its first cycle)."""
+    return {c: np.zeros(0) for c in log_columns(b.robot, b.law, timing=timing)}
+
+
+def interrupted_summary(b: Built, exc: BaseException, phase: str, wall: float) -> dict[str, Any]:
+    """The summary of a run that a signal stopped before its loop ran (drives never
+    enabled): the same keys as any summary, the reason in ``faults``."""
+    from paradapt.signals import describe, signum_of
+
+    res = LoopResult(0, None, faults=[f"t=0.000 s: {describe(exc)} during {phase}: safe stop "
+                                      "(the drives were never enabled)"],
+                     interrupted=True, signum=signum_of(exc))
+    return summarize(b, res, empty_log(b), wall, None)
+
+
 def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
               rig: Rig | None = None, clock: object | None = None) -> dict[str, Any]:
-    """Run a built scenario into ``out`` and return the summary (also written)."""
+    """Run a built scenario into ``out`` and return the summary (also written).
+
+    A signal before the loop runs (real-time set-up, configure) closes what was opened
+    and writes a summary with the reason; one while the outputs are written is held until
+    they are complete, then raised.
+
+    Raises:
+        CannotOpen: the devices could not be opened or configured.
+        OutputError: an output could not be written (the results are in the exception).
+        KeyboardInterrupt: a signal that came while the outputs were written.
+    """
+    from hal.errors import ConfigureError
+    from paradapt.signals import deferred
+
     out.mkdir(parents=True, exist_ok=True)
     scn = b.scenario
-    (out / "scenario.yaml").write_text(yaml.safe_dump(scn.to_dict(), sort_keys=False))
-    rig = rig or open_backend(b)
-    clock = clock or LockstepClock(rig, b.period_s)
-    timing = bool(getattr(clock, "realtime", False))
-    log = RunLog(out / "log.csv", log_columns(b.robot, b.law, timing=timing),
-                 int_columns=("saturated", "feasible"))
-    world: Any = rig.info.get("world")
-    velocity = world.velocity if (b.law.uses_velocity and world is not None) else None
-    if b.law.uses_velocity and velocity is None:
-        log.close()
-        raise ScenarioError(f"controller {scn.controller} needs a velocity sensor, which backend "
-                            f"{scn.backend} does not have; use theorem1, nominal or pd")
     t0 = time.perf_counter()
-    start = getattr(clock, "start", None) if timing else None
-    if start is not None:
-        # the real-time set-up (mlockall, a full gc) takes up to ~0.2 s with everything
-        # imported: done before the drives are configured, so that it neither starves a
-        # simulated firmware already running on the loop's CPU nor delays the enable
-        start()
+    log: RunLog | None = None
+    phase = "start-up"
     try:
-        rig.configure()
-    except BaseException:  # Ctrl-C or SIGTERM during configure too: close what opened
-        log.close()
-        rig.shutdown()
-        stop = getattr(clock, "stop", None)
-        if stop is not None:
-            stop()
-        raise
-    bus = rig.info.get("bus")
-    link_stats = getattr(getattr(bus, "link", None), "stats", None)  # kept past shutdown
-    loop = ControlLoop(rig, b.law, b.ref, b.period_s, b.supervisor,
-                       TaskEstimator(b.robot, scn.estimator), b.x_home, log, clock,
-                       velocity_fn=velocity, progress=progress)
+        (out / "scenario.yaml").write_text(yaml.safe_dump(scn.to_dict(), sort_keys=False))
+        rig = rig or open_backend(b)
+        clock = clock or LockstepClock(rig, b.period_s)
+        timing = bool(getattr(clock, "realtime", False))
+        log = RunLog(out / "log.csv", log_columns(b.robot, b.law, timing=timing),
+                     int_columns=("saturated", "feasible"))
+        world: Any = rig.info.get("world")
+        velocity = world.velocity if (b.law.uses_velocity and world is not None) else None
+        if b.law.uses_velocity and velocity is None:
+            raise ScenarioError(f"controller {scn.controller} needs a velocity sensor, which "
+                                f"backend {scn.backend} does not have; use theorem1, nominal or pd")
+        start = getattr(clock, "start", None) if timing else None
+        if start is not None:
+            # the real-time set-up (mlockall, a full gc) takes up to ~0.2 s with everything
+            # imported: done before the drives are configured, so that it neither starves a
+            # simulated firmware already running on the loop's CPU nor delays the enable
+            phase = "the real-time set-up"
+            start()
+        phase = "configure"
+        try:
+            rig.configure()
+        except (ConfigureError, OSError) as exc:
+            raise CannotOpen(f"cannot open the {scn.backend} backend's devices: {exc}") from None
+        phase = "the start of the loop"
+        bus = rig.info.get("bus")
+        link_stats = getattr(getattr(bus, "link", None), "stats", None)  # kept past shutdown
+        loop = ControlLoop(rig, b.law, b.ref, b.period_s, b.supervisor,
+                           TaskEstimator(b.robot, scn.estimator), b.x_home, log, clock,
+                           velocity_fn=velocity, progress=progress)
+    except BaseException as exc:  # a signal, a refusal or an error: close what opened
+        with deferred():
+            if log is not None:
+                log.close()
+            if rig is not None:
+                rig.shutdown()
+            stop = getattr(clock, "stop", None)
+            if stop is not None:
+                stop()
+            if not isinstance(exc, KeyboardInterrupt):
+                raise
+            summary = interrupted_summary(b, exc, phase, time.perf_counter() - t0)
+            failed: list[str] = []
+            _write(out / "summary.json", json.dumps(summary, indent=2) + "\n", failed)
+            if failed:
+                raise OutputError(f"cannot write {failed[0]}", summary,
+                                  rescue("summary.json", json.dumps(summary, indent=2))) from None
+            return summary
     res = loop.run(b.n_cycles)
     wall = time.perf_counter() - t0
-    summary = summarize(b, res, read_log(out / "log.csv"), wall, clock)
-    loop_stats = clock.stats() if hasattr(clock, "stats") else {}  # type: ignore[attr-defined]
-    link_dict = (dataclasses.asdict(link_stats)
-                 if dataclasses.is_dataclass(link_stats) and not isinstance(link_stats, type)
-                 else {})
-    if bus is not None:
-        summary.update(link_summary(b, res, loop_stats, link_dict))
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    fw = rig.info.get("firmware")
-    info = {
-        "estimator": scn.estimator,
-        "clock": "realtime" if timing else "lockstep",
-        "cycles": res.cycles,
-        "safe_stop_cycles": res.stop_cycles,
-        "loop": loop_stats,
-        "link": link_dict,
-        # the simulated firmware's own counters (frames, faults, the serial process's
-        # longest silence from the host), when there is one
-        "firmware": _firmware_stats(fw),
-    }
-    (out / "run.json").write_text(json.dumps(info, indent=2, default=str) + "\n")
+    with deferred() as got:  # the outputs are written whole, whatever signal comes
+        failed = []
+        try:
+            rows = read_log(out / "log.csv")
+        except (OSError, ValueError) as exc:
+            failed.append(f"{out / 'log.csv'}: unreadable after the run ({exc})")
+            rows = empty_log(b, timing)
+        summary = summarize(b, res, rows, wall, clock)
+        if failed:
+            summary["faults"].append(f"output: {failed[0]}")
+        loop_stats = clock.stats() if hasattr(clock, "stats") else {}  # type: ignore[attr-defined]
+        link_dict = (dataclasses.asdict(link_stats)
+                     if dataclasses.is_dataclass(link_stats) and not isinstance(link_stats, type)
+                     else {})
+        if bus is not None:
+            summary.update(link_summary(b, res, loop_stats, link_dict))
+        text = json.dumps(summary, indent=2) + "\n"
+        _write(out / "summary.json", text, failed)
+        fw = rig.info.get("firmware")
+        info = {
+            "estimator": scn.estimator,
+            "clock": "realtime" if timing else "lockstep",
+            "cycles": res.cycles,
+            "safe_stop_cycles": res.stop_cycles,
+            "loop": loop_stats,
+            "link": link_dict,
+            # the simulated firmware's own counters (frames, faults, the serial process's
+            # longest silence from the host), when there is one
+            "firmware": _firmware_stats(fw),
+        }
+        _write(out / "run.json", json.dumps(info, indent=2, default=str) + "\n", failed)
+        if failed:
+            raise OutputError(f"cannot write {failed[0]}", summary, rescue("summary.json", text))
+    if got:  # the outputs are complete: now the signal ends the command
+        import signal as _signal
+
+        from paradapt.signals import Signalled
+
+        raise KeyboardInterrupt() if got[0] == _signal.SIGINT else Signalled(got[0])
     return summary
 
 

@@ -22,6 +22,8 @@ import yaml
 from control.estimation import MODES as ESTIMATOR_MODES
 from control.laws import LAWS
 from control.trajectories import KINDS as TRAJECTORY_KINDS
+from hal.yamlfile import YamlFileError, load_file
+from hal.yamlfile import loads as yaml_loads
 
 
 class ScenarioError(ValueError):
@@ -106,15 +108,14 @@ def _parse_override(item: str) -> tuple[str, Any]:
         raise ScenarioError(f"--set {item!r}: expected KEY=VALUE")
     key, _, raw = item.partition("=")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else ""
+        # the files' own reader (hal.yamlfile): "3e-4" and "1e3" are numbers in a --set
+        # exactly as in a scenario file (YAML 1.2 floats)
+        value = yaml_loads(raw) if raw.strip() else ""
     except yaml.YAMLError as exc:
-        raise ScenarioError(f"--set {key}: value {raw!r} is not valid YAML: {exc}") from None
-    if isinstance(value, str):
-        # YAML 1.1 reads "3e-4" (no dot) as a string; people type it as a number
-        try:
-            value = float(value)
-        except ValueError:
-            pass
+        raise ScenarioError(f"--set {key}: value {raw!r} is not valid YAML: "
+                            f"{str(exc).splitlines()[0]}") from None
+    if not key.strip():
+        raise ScenarioError(f"--set {item!r}: the key before '=' is empty")
     return key.strip(), value
 
 
@@ -156,19 +157,30 @@ def load_scenario(robot: str | None = None, path: str | Path | None = None,
             raise ScenarioError(f"robot={rob!r} unknown; allowed: {', '.join(CHOICES['robot'])}")
         src = default_file(rob)
     try:
-        data = yaml.safe_load(src.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ScenarioError(f"cannot read scenario file {src}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"scenario file {src} is not valid YAML: {exc}") from None
+        data = load_file(src, "scenario file")
+    except YamlFileError as exc:
+        raise ScenarioError(str(exc)) from None
+    if data is None:
+        raise ScenarioError(f"scenario file {str(src)!r}: the file is empty; expected a mapping "
+                            f"of the scenario keys (see {default_file('kamal')})")
     if not isinstance(data, dict):
-        raise ScenarioError(f"scenario file {src} must hold a mapping at top level")
+        raise ScenarioError(f"scenario file {str(src)!r}: the top level is a "
+                            f"{type(data).__name__}; expected a mapping of the scenario keys")
+    if path is not None and robot is not None and data.get("robot") != robot:
+        raise ScenarioError(f"--robot {robot} with scenario file {str(src)!r}, which is for "
+                            f"robot {data.get('robot')!r}: give one or the other, or a "
+                            f"{robot} scenario")
     for key, value in direct.items():
         if value is not None:
             _set_dotted(data, key, value)
     for item in overrides or []:
         _set_dotted(data, *_parse_override(item))
-    return validate(data, source=str(src))
+    try:
+        return validate(data, source=str(src))
+    except ScenarioError as exc:
+        if str(src) in str(exc):
+            raise
+        raise ScenarioError(f"{exc} (scenario file {str(src)!r}, after --set and options)") from None
 
 
 def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
@@ -217,9 +229,42 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
             data["rate_hz"] / data["sensors"]["camera_rate_hz"])) > 1e-9:
         raise ScenarioError(f"rate_hz={data['rate_hz']} must be a multiple of "
                             f"sensors.camera_rate_hz={data['sensors']['camera_rate_hz']}")
+    _check_cycles(data)
     data = dict(data)
     data["seed"] = int(data["seed"])
     return Scenario(**data)
+
+
+#: the most control cycles one run may have. The run holds its reference (x, ẋ, ẍ per
+#: cycle) in memory, and its summary and plots read the whole log back, so the peak
+#: memory grows with the cycle count: 150 MB for 20 s and 342 MB for 120 s at 1 kHz
+#: (Kamal-ol-molk, plots on), ~1.9 kB a cycle. 1.8 M cycles (30 min at 1 kHz) stays
+#: under ~3.6 GB; a longer experiment is several runs.
+MAX_CYCLES = 1_800_000
+
+
+def _check_cycles(data: dict[str, Any]) -> None:
+    """Refuse runs that cannot run: no control cycle, more cycles than memory allows, a
+    camera staleness limit that trips between two healthy frames."""
+    dur, rate = float(data["duration_s"]), float(data["rate_hz"])
+    n = int(round(dur * rate))
+    if n < 1:
+        raise ScenarioError(f"duration_s={dur:g} at rate_hz={rate:g} gives {n} control cycles; "
+                            f"allowed: duration_s >= {0.5 / rate:g} s (at least one cycle)")
+    if n > MAX_CYCLES:
+        raise ScenarioError(
+            f"duration_s={dur:g} at rate_hz={rate:g} is {n} control cycles; allowed: at most "
+            f"{MAX_CYCLES} (duration_s <= {MAX_CYCLES / rate:g} s at this rate): the run keeps "
+            "its reference and reads its log back in memory, ~1.9 kB a cycle")
+    sen, saf = data["sensors"], data["safety"]
+    period = 1.0 / float(sen["camera_rate_hz"])
+    age = period + float(sen["camera_latency_s"])
+    if float(saf["camera_stale_s"]) <= age:
+        raise ScenarioError(
+            f"safety.camera_stale_s={saf['camera_stale_s']} s trips between two healthy camera "
+            f"frames: a frame comes every {period:g} s (sensors.camera_rate_hz="
+            f"{sen['camera_rate_hz']}) and is {float(sen['camera_latency_s']):g} s old on "
+            f"arrival; allowed: camera_stale_s > {age:g} s")
 
 
 def _get(data: dict[str, Any], dotted: str) -> Any:

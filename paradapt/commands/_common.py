@@ -28,7 +28,10 @@ def add_scenario_options(p: argparse.ArgumentParser, controller: bool = True) ->
     p.add_argument("--tracker", choices=["ideal", "vision"], help="sim tracker")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override any scenario field (dotted keys, YAML values); repeatable")
-    p.add_argument("--out", metavar="DIR", help="output directory (default ./runs/<timestamp>)")
+    p.add_argument("--out", metavar="DIR", help="output directory, created if missing; must "
+                   "be empty (default ./runs/<timestamp>-..., unique)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="let --out name a non-empty directory: it is emptied first")
     p.add_argument("--quiet", action="store_true", help="no progress line")
 
 

@@ -37,6 +37,9 @@ def available() -> list[str]:
 
 
 def main(args: argparse.Namespace) -> int:
+    from paradapt.rundir import check_output_file
+
+    check_output_file(args.json, "--json")
     names = available()
     if args.only:
         wanted = [n.strip() for n in args.only.split(",") if n.strip()]
@@ -66,5 +69,10 @@ def main(args: argparse.Namespace) -> int:
     text = json.dumps(report, indent=2)
     print(text)
     if args.json:
-        Path(args.json).write_text(text + "\n")
+        try:
+            Path(args.json).write_text(text + "\n")
+        except OSError as exc:  # the report is printed above
+            print(f"paradapt bench: FAULT --json {args.json!r}: cannot write it "
+                  f"({exc.strerror or exc}); the report is printed above", file=sys.stderr)
+            return 3
     return status

@@ -20,7 +20,8 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
-from paradapt.cli import EXIT_OK, ConfigError
+from paradapt.cli import EXIT_FAULT, EXIT_OK, ConfigError
+from vision.errors import VisionError as VisionErrorBase
 
 if TYPE_CHECKING:  # vision is imported when the command runs, not when the CLI loads
     from vision.boards import BoardSpec
@@ -218,6 +219,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--outlier-factor {args.outlier_factor}: allowed > 0")
     if not (args.out or args.json):
         raise ConfigError("give --out FILE and/or --json FILE: nothing would be saved")
+    _check_outputs(args)
     try:
         pairs, names = _load_pairs(args)
         report = vc.calibrate_stereo(
@@ -247,15 +249,59 @@ def run(args: argparse.Namespace) -> int:
         if isinstance(exc, ConfigError):
             raise
         raise ConfigError(str(exc)) from exc
-    if args.out:
-        vc.save(args.out, calib)
-    if args.json:
-        Path(args.json).write_text(json.dumps(report.to_json(), indent=2))
-    if args.ros_dir:
-        vc.save_ros_camera_info(args.ros_dir, calib)
-    if args.plot:
-        vc.plot_residuals(args.plot, report)
     _print_summary(report)
+    return _write_outputs(args, calib, report)
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Every output path usable, before the (minutes-long) calibration starts."""
+    from paradapt.rundir import RunDirError, check_out, check_output_file
+
+    for flag, path in (("--out", args.out), ("--json", args.json), ("--plot", args.plot)):
+        check_output_file(path, flag)
+    for flag, path in (("--ros-dir", args.ros_dir), ("--save-views", args.save_views)):
+        if path is not None:
+            if not str(path).strip():
+                raise RunDirError(f"{flag}: the directory name is empty")
+            check_out(Path(path), overwrite=True, flag=flag)
+
+
+def _write_outputs(args: argparse.Namespace, calib: StereoCalibration,
+                   report: CalibrationReport) -> int:
+    """Write the outputs; one that fails (full disk, a path gone) is rescued to the
+    temporary directory and named, and the command exits 3 — the calibration is kept."""
+    import shutil
+    import tempfile
+
+    from vision import calibration as vc
+
+    failed = 0
+    keep = Path(tempfile.mkdtemp(prefix="paradapt-calibration-"))
+    vc.save(keep / "stereo.yaml", calib)  # a copy that survives a failed output
+    (keep / "report.json").write_text(json.dumps(report.to_json(), indent=2))
+    steps = []
+    if args.out:
+        steps.append(("--out", args.out, lambda: shutil.copyfile(keep / "stereo.yaml", args.out)))
+    if args.json:
+        steps.append(("--json", args.json,
+                      lambda: shutil.copyfile(keep / "report.json", args.json)))
+    if args.ros_dir:
+        steps.append(("--ros-dir", args.ros_dir,
+                      lambda: vc.save_ros_camera_info(args.ros_dir, calib)))
+    if args.plot:
+        steps.append(("--plot", args.plot, lambda: vc.plot_residuals(args.plot, report)))
+    for flag, path, write in steps:
+        try:
+            write()
+        except (OSError, VisionErrorBase) as exc:
+            failed += 1
+            print(f"paradapt calibrate: FAULT {flag} {path!r}: cannot write it "
+                  f"({getattr(exc, 'strerror', None) or exc})", file=sys.stderr)
+    if failed:
+        print(f"paradapt calibrate: the calibration and its report are in {keep}",
+              file=sys.stderr)
+        return EXIT_FAULT
+    shutil.rmtree(keep, ignore_errors=True)
     return EXIT_OK
 
 

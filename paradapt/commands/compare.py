@@ -9,10 +9,11 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import sys
 from pathlib import Path
 
-from paradapt.cli import EXIT_FAULT, EXIT_OK
-from paradapt.commands._common import add_scenario_options, out_dir, scenario_from_args
+from paradapt.cli import EXIT_FAULT, EXIT_OK, ConfigError
+from paradapt.commands._common import add_scenario_options
 
 CONTROLLERS = ("theorem1", "remark1", "nominal")
 
@@ -56,40 +57,88 @@ def table(rows: dict[str, dict], robot: str) -> str:
     return "\n".join(lines)
 
 
+def controller_list(text: str) -> list[str]:
+    """The ``--controllers`` list, refused when empty, with an empty, unknown or repeated entry."""
+    from control.laws import LAWS
+
+    names = [c.strip() for c in text.split(",")]
+    if not text.strip() or any(not n for n in names):
+        raise ConfigError(f"--controllers {text!r}: an empty entry; give a comma-separated list "
+                          f"of {', '.join(LAWS)}")
+    unknown = [n for n in names if n not in LAWS]
+    if unknown:
+        raise ConfigError(f"--controllers: unknown controller(s) {unknown}; allowed: "
+                          f"{', '.join(LAWS)}")
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise ConfigError(f"--controllers: {repeated} given more than once")
+    return names
+
+
 def main(args: argparse.Namespace) -> int:
     from hal.runlog import read_log
-    from paradapt.commands.run import execute
-    from paradapt.experiment import build
+    from paradapt.commands.run import execute, prepare
+    from paradapt.experiment import rescue
     from paradapt.plots import plot_overlay
+    from paradapt.rundir import check_out, check_output_file, claim
 
-    base = out_dir(args, "-compare")
+    names = controller_list(args.controllers)
+    check_output_file(args.markdown, "--markdown")
+    base_arg = Path(args.out) if args.out else None
+    if base_arg is not None:
+        check_out(base_arg, bool(args.overwrite))
+    prepared = {}
+    for name in names:  # every run checked before the first one starts
+        sub = copy.copy(args)
+        sub.controller = name
+        sub.out = str((base_arg or Path("runs") / "_") / name)
+        sub.overwrite = False
+        sub.no_plots = True
+        prepared[name] = (sub, prepare(sub))
+    rd = claim(base_arg, bool(args.overwrite), "-compare")
+    base = rd.path
     rows: dict[str, dict] = {}
     logs = {}
     status = EXIT_OK
     last_summary = None
-    sub = args
-    for name in [c.strip() for c in args.controllers.split(",") if c.strip()]:
-        sub = copy.copy(args)
-        sub.controller = name
-        sub.out = str(base / name)
-        sub.no_plots = True
-        st, summary = execute(sub, label=f"{name:9s} ")
-        if st == EXIT_FAULT:
-            status = EXIT_FAULT
-        rows[name] = summary
-        logs[name] = read_log(Path(summary["_out"]) / "log.csv")
-        last_summary = summary
-    md = table(rows, last_summary["robot"])  # type: ignore[index]
-    print(md)
-    (base / "table.md").write_text(md + "\n")
-    (base / "summaries.json").write_text(json.dumps(
-        {k: {kk: vv for kk, vv in v.items() if kk != "_out"} for k, v in rows.items()},
-        indent=2) + "\n")
-    if args.markdown:
-        Path(args.markdown).write_text(md + "\n")
-    if not args.no_plots:
-        b = build(scenario_from_args(sub))  # the robot and the limits, for the plots
-        lim = (float(b.law.effort.limit_lo[0]), float(b.law.effort.limit_hi[0]))
-        plot_overlay(b.robot, logs, last_summary, base, lim)  # type: ignore[arg-type]
+    try:
+        for name, (sub, p) in prepared.items():
+            sub.out = str(base / name)
+            p.out = base / name
+            st, summary = execute(sub, label=f"{name:9s} ", prepared=p)
+            if st == EXIT_FAULT:
+                status = EXIT_FAULT
+            elif st >= 128:  # a signal: the runs so far are kept, the rest not started
+                return st
+            rows[name] = summary
+            logs[name] = read_log(Path(summary["_out"]) / "log.csv")
+            last_summary = summary
+        md = table(rows, last_summary["robot"])  # type: ignore[index]
+        print(md)
+        failed = []
+        outputs = [(base / "table.md", md + "\n"),
+                   (base / "summaries.json", json.dumps(
+                       {k: {kk: vv for kk, vv in v.items() if kk != "_out"}
+                        for k, v in rows.items()}, indent=2) + "\n")]
+        if args.markdown:
+            outputs.append((Path(args.markdown), md + "\n"))
+        for path, text in outputs:
+            try:
+                path.write_text(text)
+            except OSError as exc:
+                failed.append(path)
+                where = rescue(path.name, text)
+                print(f"paradapt compare: FAULT cannot write {path} ({exc.strerror or exc})"
+                      + (f"; written to {where} instead" if where else "; printed above"),
+                      file=sys.stderr)
+        if failed:
+            return EXIT_FAULT
+        if not args.no_plots:
+            sub, p = prepared[names[-1]]
+            b = p.built  # the robot and the limits, for the plots
+            lim = (float(b.law.effort.limit_lo[0]), float(b.law.effort.limit_hi[0]))
+            plot_overlay(b.robot, logs, last_summary, base, lim)  # type: ignore[arg-type]
+    finally:
+        rd.release()
     print(f"\noutputs in {base}")
     return status

@@ -67,13 +67,18 @@ def home(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
     from hal.backends import open_hardware_rig
     from hal.base import Status
     from hal.config import load_config
+    from hal.errors import ConfigureError
     from paradapt.experiment import build
     from paradapt.scenario import ScenarioError, load_scenario
+    from paradapt.signals import describe, signum_of
 
     if not (0.0 < args.settle <= 60.0):
         raise ConfigError(f"--settle {args.settle} s outside (0, 60] s")
     if not (0.0 < args.tolerance <= 0.1):
         raise ConfigError(f"--tolerance {args.tolerance} m outside (0, 0.1] m")
+    from paradapt.rundir import check_output_file
+
+    check_output_file(args.out, "--out")
     try:
         backend = args.backend or (load_config(args.config).backend if args.config else "can")
         if backend not in ("can", "serial"):
@@ -91,8 +96,12 @@ def home(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
     fault = ""
     first = last = None
     k = 0
+    signum = 0
     try:
-        rig.configure()
+        try:
+            rig.configure()
+        except (ConfigureError, OSError) as exc:  # nothing was enabled: a refusal, exit 2
+            raise ConfigError(f"cannot open the {backend} backend's devices: {exc}") from None
         realtime = bool(getattr(clock, "realtime", False))
         if realtime:
             clock.start()
@@ -115,8 +124,11 @@ def home(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
             nk = clock.wait_next(k)
             if nk is not None and nk > k:
                 k = nk
-    except KeyboardInterrupt:
-        fault = "interrupted (Ctrl-C)"
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP (paradapt.signals)
+        fault = f"{describe(exc)}: drives disabled"
+        signum = signum_of(exc)
+    except ConfigError:
+        raise
     except Exception as exc:  # noqa: BLE001 - reported, the drives are shut down below
         fault = f"{type(exc).__name__}: {exc}"
     finally:
@@ -127,6 +139,9 @@ def home(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
             if stop is not None:
                 stop()
     result: dict[str, Any] = {"backend": backend, "settle_s": args.settle, "faults": []}
+    if signum:
+        result["faults"].append(f"t={k * b.period_s:.3f} s: {fault}")
+        return 128 + signum, result
     if not fault and (first is None or last is None):
         fault = "no encoder feedback while settling"
     if not fault:
@@ -156,5 +171,11 @@ def main(args: argparse.Namespace) -> int:
     else:
         print("home: FAULT " + "; ".join(result["faults"]), file=sys.stderr)
     if args.out:
-        Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
+        text = json.dumps(result, indent=2) + "\n"
+        try:
+            Path(args.out).write_text(text)
+        except OSError as exc:  # the latched counts are printed above and here
+            print(f"home: FAULT --out {args.out!r}: cannot write it ({exc.strerror or exc}); "
+                  f"the result:\n{text}", file=sys.stderr)
+            return EXIT_FAULT
     return status

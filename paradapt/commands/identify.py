@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from control.identify import RANK_RTOL, identifiability
 from control.robots import ROBOTS, get_robot
-from paradapt.cli import EXIT_OK, ConfigError
+from paradapt.cli import EXIT_FAULT, EXIT_OK, ConfigError
 
 MAX_SAMPLES = 100_000
 
@@ -46,6 +47,11 @@ def main(args: argparse.Namespace) -> int:
         raise ConfigError(f"--samples {args.samples} must be in [1, {MAX_SAMPLES}]")
     if args.seed < 0:
         raise ConfigError(f"--seed {args.seed} must be >= 0")
+    if not 0.0 < args.rtol < 1.0:
+        raise ConfigError(f"--rtol {args.rtol} must be in (0, 1)")
+    from paradapt.rundir import check_output_file
+
+    check_output_file(args.json, "--json")
     robot = get_robot(args.robot)
     try:
         report = identifiability(robot, samples=args.samples, seed=args.seed, rank_rtol=args.rtol)
@@ -57,6 +63,8 @@ def main(args: argparse.Namespace) -> int:
         out = {"robot": robot.name, **report.as_dict()}
         try:
             Path(args.json).write_text(json.dumps(out, indent=2) + "\n")
-        except OSError as exc:
-            raise ConfigError(f"--json {args.json!r}: cannot write: {exc}") from exc
+        except OSError as exc:  # the report is printed above; the file is what failed
+            print(f"paradapt identify: FAULT --json {args.json!r}: cannot write it "
+                  f"({exc.strerror or exc}); the report is printed above", file=sys.stderr)
+            return EXIT_FAULT
     return EXIT_OK

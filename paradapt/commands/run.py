@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from paradapt.cli import (
@@ -15,8 +18,8 @@ from paradapt.cli import (
     EXIT_TERMINATED,
     ConfigError,
 )
-from paradapt.commands._common import Progress, add_scenario_options, out_dir, scenario_from_args
-from paradapt.scenario import ScenarioError
+from paradapt.commands._common import Progress, add_scenario_options, scenario_from_args
+from paradapt.scenario import Scenario, ScenarioError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -49,51 +52,163 @@ def backend_options(args: argparse.Namespace) -> dict[str, Any]:
     return opts
 
 
-def execute(args: argparse.Namespace, label: str = "", **extra: Any) -> tuple[int, dict]:
-    """Run the scenario of ``args``; returns (exit status, summary)."""
-    from paradapt.experiment import build, run_built
-    from paradapt.plots import plot_run
+#: which backend each hardware option belongs to
+_OPTION_BACKENDS = {"interface": ("can",), "channel": ("can",), "bitrate": ("can",),
+                    "port": ("serial",)}
 
-    if getattr(args, "config", None) and args.backend is None:
+
+@dataclass
+class Prepared:
+    """A run checked in full and built, before anything is created or opened."""
+
+    scenario: Scenario
+    built: Any
+    options: dict[str, Any]
+    out: Path | None
+    suffix: str
+
+
+def prepare(args: argparse.Namespace, **extra: Any) -> Prepared:
+    """Check every option, the scenario, the hardware file, the output directory and the
+    controller/backend combination, and build the run — creating nothing.
+
+    Raises:
+        ConfigError: the first problem found (the message names the flag, key or file).
+    """
+    from paradapt.experiment import build
+    from paradapt.rundir import check_out
+
+    if getattr(args, "config", None):
         from hal.config import HardwareConfigError, load_config
 
-        try:
-            args.backend = load_config(args.config).backend
-        except (HardwareConfigError, OSError) as exc:
+        try:  # the file is validated whatever the backend
+            cfg = load_config(args.config)
+        except HardwareConfigError as exc:
             raise ConfigError(str(exc)) from None
+        if args.backend is None:
+            args.backend = cfg.backend
     scn = scenario_from_args(args, **extra)
-    out = out_dir(args, f"-{scn.robot}-{scn.controller}" if not args.out else "")
+    opts = backend_options(args)
+    if opts.get("config") and scn.backend == "sim":
+        raise ConfigError(f"--config {args.config!r} is a hardware configuration, and backend sim "
+                          "uses none; give --backend can|serial, or leave --config out")
+    for key, backends in _OPTION_BACKENDS.items():
+        if key in opts and scn.backend not in backends:
+            raise ConfigError(f"--{key} is an option of --backend {' / '.join(backends)}; this "
+                              f"run's backend is {scn.backend}")
     try:
         b = build(scn)
     except (ScenarioError, ValueError) as exc:
         raise ConfigError(str(exc)) from None
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"--out {str(out)!r}: cannot create the output directory "
-                          f"({exc.strerror})") from None
-    rig = None
-    opts = backend_options(args)
-    if scn.backend != "sim" or scn.tracker != "ideal" or opts:
+    if b.law.uses_velocity and scn.backend != "sim":
+        raise ConfigError(f"--controller {scn.controller} needs a velocity sensor, which backend "
+                          f"{scn.backend} does not have; allowed here: theorem1, nominal, pd "
+                          "(remark1 runs on --backend sim)")
+    out = Path(args.out) if args.out else None
+    if out is not None:
+        check_out(out, bool(getattr(args, "overwrite", False)))
+    return Prepared(scn, b, opts, out, f"-{scn.robot}-{scn.controller}")
+
+
+def open_rig(p: Prepared) -> tuple[Any, Any]:
+    """(rig, clock) of a prepared run: devices built, nothing opened yet (that is
+    ``configure``'s job). None, None for the default lockstep sim."""
+    scn = p.scenario
+    if scn.backend != "sim" or scn.tracker != "ideal" or p.options:
         from paradapt.backends import open_for_scenario
 
         try:
-            rig, clock = open_for_scenario(b, scn, opts)
+            return open_for_scenario(p.built, scn, p.options)
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
-    else:
-        clock = None
-    from hal.loop import terminate_gracefully
+    return None, None
 
+
+def execute(args: argparse.Namespace, label: str = "", prepared: Prepared | None = None,
+            **extra: Any) -> tuple[int, dict]:
+    """Run the scenario of ``args``; returns (exit status, summary).
+
+    Everything is checked first (:func:`prepare`); then the run directory is claimed
+    (:mod:`paradapt.rundir`), the devices opened and the loop run. A refusal at any step
+    up to opening the devices leaves nothing behind; a signal at any step after the claim
+    leaves a summary with the reason.
+    """
+    from hal.loop import terminate_gracefully
+    from paradapt.experiment import CannotOpen, OutputError, interrupted_summary, run_built
+    from paradapt.plots import plot_run
+    from paradapt.rundir import claim
+    from paradapt.signals import Signalled, deferred, signum_of
+
+    p = prepared or prepare(args, **extra)
+    b, scn = p.built, p.scenario
+    rig = clock = None
+    rd = None
     prog = Progress(scn.duration_s, b.robot.task_unit, args.quiet, label)
     with terminate_gracefully():  # SIGTERM/SIGHUP: the same safe stop as Ctrl-C
-        summary = run_built(b, out, progress=prog, rig=rig, clock=clock)
+        try:
+            rig, clock = open_rig(p)
+            with deferred() as got:  # a claim is made whole or not at all
+                rd = claim(p.out, bool(getattr(args, "overwrite", False)), p.suffix)
+            if got:
+                raise KeyboardInterrupt() if got[0] == signal.SIGINT else Signalled(got[0])
+            for note in rd.notes:
+                print(f"paradapt run: {note}", file=sys.stderr)
+            summary = run_built(b, rd.path, progress=prog, rig=rig, clock=clock)
+        except KeyboardInterrupt as exc:
+            with deferred():
+                if rig is not None:
+                    rig.shutdown()
+                if rd is None:
+                    raise  # nothing was created: the CLI says so and exits 128 + n
+                if not (rd.path / "summary.json").exists():
+                    summary = interrupted_summary(b, exc, "start-up", 0.0)
+                    (rd.path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+                else:
+                    summary = json.loads((rd.path / "summary.json").read_text())
+                rd.release()
+            prog.done()
+            print(f"paradapt run: {'; '.join(summary['faults']) or 'stopped by a signal'}; "
+                  f"outputs in {rd.path}", file=sys.stderr)
+            return 128 + signum_of(exc), summary | {"_out": str(rd.path)}
+        except CannotOpen as exc:
+            if rd is not None:
+                rd.discard()
+            raise ConfigError(str(exc)) from None
+        except OutputError as exc:
+            if rd is not None:
+                rd.release()
+            print(f"paradapt run: FAULT {exc}", file=sys.stderr)
+            if exc.rescued is not None:
+                print(f"paradapt run: the summary was written to {exc.rescued} instead",
+                      file=sys.stderr)
+            else:
+                print(json.dumps(exc.summary, indent=2))
+            return EXIT_FAULT, exc.summary | {"_out": str(rd.path if rd else "")}
+        except BaseException as exc:
+            if rig is not None:
+                rig.shutdown()
+            if rd is not None:
+                # a refusal found only now leaves nothing; a crash keeps what it wrote
+                if isinstance(exc, ConfigError | ScenarioError):
+                    rd.discard()
+                else:
+                    rd.release()
+            raise
+    out = rd.path
     prog.done()
-    if not getattr(args, "no_plots", False):
-        from hal.runlog import read_log
+    try:
+        if not getattr(args, "no_plots", False):
+            from hal.runlog import read_log
 
-        lim = (float(b.law.effort.limit_lo[0]), float(b.law.effort.limit_hi[0]))
-        plot_run(b.robot, read_log(out / "log.csv"), summary, out, lim)
+            lim = (float(b.law.effort.limit_lo[0]), float(b.law.effort.limit_hi[0]))
+            plot_run(b.robot, read_log(out / "log.csv"), summary, out, lim)
+    except OSError as exc:
+        summary["faults"].append(f"output: plots not written ({exc.strerror or exc})")
+        print(f"paradapt run: FAULT plots not written to {out}: {exc.strerror or exc}",
+              file=sys.stderr)
+        return EXIT_FAULT, summary | {"_out": str(out)}
+    finally:
+        rd.release()
     status = EXIT_OK
     if summary["faults"]:
         status = EXIT_FAULT

@@ -82,4 +82,4 @@ def test_unwritable_output_directory_is_refused(tmp_path: Path, capsys) -> None:
     blocker = tmp_path / "file"
     blocker.write_text("")
     assert main(["run", "--duration", "0.1", "--out", str(blocker / "sub")]) == 2
-    assert "cannot create the output directory" in capsys.readouterr().err
+    assert "is a file, so the directory cannot be created under it" in capsys.readouterr().err

@@ -46,7 +46,7 @@ def test_bad_values_are_refused_with_the_key_and_range(item: str, message: str) 
 
 
 def test_unreadable_scenario_file_is_refused(tmp_path) -> None:  # noqa: ANN001
-    with pytest.raises(ScenarioError, match="cannot read scenario file"):
+    with pytest.raises(ScenarioError, match=r"scenario file .*missing.yaml.: cannot read it"):
         load_scenario(path=tmp_path / "missing.yaml")
     bad = tmp_path / "bad.yaml"
     bad.write_text("robot: [unclosed\n")
