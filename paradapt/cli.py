@@ -50,10 +50,11 @@ def main(argv: list[str] | None = None) -> int:
     """Run ``paradapt`` with ``argv`` (default: sys.argv[1:]) and return the exit status."""
     from paradapt import signals
 
-    with signals.handling():  # SIGTERM/SIGHUP from here on end like Ctrl-C
-        command = "paradapt"
-        try:
-            parser = build_parser()
+    command = "paradapt"
+    try:
+        with signals.handling():  # SIGTERM/SIGHUP from here on end like Ctrl-C
+            with signals.held():  # the imports of every command, whole
+                parser = build_parser()
             args = parser.parse_args(argv)
             command = f"paradapt {args.command}" if getattr(args, "command", None) else command
             if not getattr(args, "func", None):
@@ -67,12 +68,12 @@ def main(argv: list[str] | None = None) -> int:
             except BrokenPipeError:  # `paradapt compare | head`: the reader left; not an error
                 sys.stderr.close()
                 return EXIT_OK
-        except KeyboardInterrupt as exc:
-            # a command that had created something has already closed it and written its
-            # summary (see paradapt.signals); here nothing is left to do but say so
-            with signals.deferred():
-                print(f"{command}: {signals.describe(exc)}: stopped", file=sys.stderr)
-            return 128 + signals.signum_of(exc)
+    except KeyboardInterrupt as exc:
+        # a command that had created something has already closed it and written its
+        # summary (see paradapt.signals); here nothing is left to do but say so
+        with signals.deferred():
+            print(f"{command}: {signals.describe(exc)}: stopped", file=sys.stderr)
+        return 128 + signals.signum_of(exc)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -264,7 +264,7 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
         KeyboardInterrupt: a signal that came while the outputs were written.
     """
     from hal.errors import ConfigureError
-    from paradapt.signals import deferred
+    from paradapt.signals import deferred, raise_pending
 
     out.mkdir(parents=True, exist_ok=True)
     scn = b.scenario
@@ -284,17 +284,27 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
             raise ScenarioError(f"controller {scn.controller} needs a velocity sensor, which "
                                 f"backend {scn.backend} does not have; use theorem1, nominal or pd")
         start = getattr(clock, "start", None) if timing else None
+        # The real-time set-up and configure (opening the bus or port, spawning a
+        # simulated firmware, routing its kernel work queues, the configuration
+        # handshake) run whole: a signal meanwhile is held and acted on as soon as they
+        # return (at most the handshake timeout), so that nothing they change is left
+        # half-done; then everything is closed below and the summary says why.
         if start is not None:
             # the real-time set-up (mlockall, a full gc) takes up to ~0.2 s with everything
             # imported: done before the drives are configured, so that it neither starves a
             # simulated firmware already running on the loop's CPU nor delays the enable
             phase = "the real-time set-up"
-            start()
+            with deferred() as got:
+                start()
+            raise_pending(got)
         phase = "configure"
-        try:
-            rig.configure()
-        except (ConfigureError, OSError) as exc:
-            raise CannotOpen(f"cannot open the {scn.backend} backend's devices: {exc}") from None
+        with deferred() as got:
+            try:
+                rig.configure()
+            except (ConfigureError, OSError) as exc:
+                raise CannotOpen(f"cannot open the {scn.backend} backend's devices: "
+                                 f"{exc}") from None
+        raise_pending(got)
         phase = "the start of the loop"
         bus = rig.info.get("bus")
         link_stats = getattr(getattr(bus, "link", None), "stats", None)  # kept past shutdown
@@ -315,6 +325,10 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
             summary = interrupted_summary(b, exc, phase, time.perf_counter() - t0)
             failed: list[str] = []
             _write(out / "summary.json", json.dumps(summary, indent=2) + "\n", failed)
+            fw = rig.info.get("firmware") if rig is not None else None
+            _write(out / "run.json", json.dumps(
+                {"estimator": scn.estimator, "cycles": 0, "stopped_during": phase,
+                 "firmware": _firmware_stats(fw)}, indent=2, default=str) + "\n", failed)
             if failed:
                 raise OutputError(f"cannot write {failed[0]}", summary,
                                   rescue("summary.json", json.dumps(summary, indent=2))) from None
@@ -417,7 +431,9 @@ def summarize(b: Built, res: LoopResult, log: dict[str, np.ndarray], wall: float
     xt = np.column_stack([log[f"{a}_true_{unit}"] for a in robot.task_axes]) if len(t) else xd
     err = xt - xd if len(t) and np.all(np.isfinite(xt)) else (
         np.column_stack([log[f"e_{a}_{unit}"] for a in robot.task_axes]) if len(t) else xd)
-    met = tracking_metrics(t, err)
+    met = tracking_metrics(t, err) if len(t) else {  # a run stopped before its first cycle
+        k: [math.nan] * robot.n for k in ("rms_error", "itae", "max_error", "steady_rms_error",
+                                          "steady_max_error")}
     eff = "n" if robot.actuator_kind == "cable" else "nm"
     u = np.column_stack([log[f"u{i + 1}_{eff}"] for i in range(robot.m)]) if len(t) else (
         np.zeros((0, robot.m)))

@@ -9,9 +9,13 @@ itself. Wherever such an exception lands, the command ends the same way: what ha
 opened is closed, a run directory that exists gets a summary with the reason, and the
 exit status is 128 + the signal (130, 143, 129).
 
-Before the interpreter runs the first line of ``paradapt`` (about 0.1 s after the
-process starts on a loaded 2-core machine) a signal has its default action: the
-process ends at once, having created nothing, and a shell reports 128 + the signal.
+Before the interpreter runs the first line of ``paradapt`` (0.05–0.1 s after the
+process starts on a loaded 2-core machine) no Python program can handle a signal:
+SIGTERM and SIGHUP end the process at once (a shell reports 128 + the signal) and
+SIGINT makes CPython's own start-up print a traceback; either way nothing was created.
+A launcher that must not lose such a signal starts ``paradapt`` with SIGINT, SIGTERM and
+SIGHUP blocked: :func:`handling` unblocks them once its handlers are in place, and a
+signal that came meanwhile is then handled like any other (the tests start it so).
 """
 
 from __future__ import annotations
@@ -65,6 +69,9 @@ def handling() -> Iterator[None]:
         if sig == signal.SIGINT:
             continue  # Python's own handler raises KeyboardInterrupt
         old[sig] = signal.signal(sig, raise_signalled)
+    # a launcher may start paradapt with these signals blocked, so that none is lost to the
+    # interpreter's own start-up: one that came meanwhile is delivered here, to the handler
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, GRACEFUL)
     try:
         yield
     finally:
@@ -86,3 +93,19 @@ def deferred() -> Iterator[list[int]]:
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
+
+
+def raise_pending(got: list[int]) -> None:
+    """Raise, as the handlers would have, the first of the signals ``deferred`` held."""
+    if got:
+        raise KeyboardInterrupt() if got[0] == signal.SIGINT else Signalled(got[0])
+
+
+@contextlib.contextmanager
+def held() -> Iterator[None]:
+    """Hold the signals over a block that must not be cut (the imports: numpy turns a
+    KeyboardInterrupt inside its C-extension import into an ImportError), then raise the
+    first one that came."""
+    with deferred() as got:
+        yield
+    raise_pending(got)

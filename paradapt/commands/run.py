@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import signal
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -75,9 +74,11 @@ def prepare(args: argparse.Namespace, **extra: Any) -> Prepared:
     Raises:
         ConfigError: the first problem found (the message names the flag, key or file).
     """
-    from paradapt.experiment import build
-    from paradapt.rundir import check_out
+    from paradapt.signals import held
 
+    with held():
+        from paradapt.experiment import build
+        from paradapt.rundir import check_out
     if getattr(args, "config", None):
         from hal.config import HardwareConfigError, load_config
 
@@ -115,10 +116,13 @@ def open_rig(p: Prepared) -> tuple[Any, Any]:
     ``configure``'s job). None, None for the default lockstep sim."""
     scn = p.scenario
     if scn.backend != "sim" or scn.tracker != "ideal" or p.options:
-        from paradapt.backends import open_for_scenario
+        from paradapt.signals import held
 
         try:
-            return open_for_scenario(p.built, scn, p.options)
+            with held():  # imports python-can / pyserial / OpenCV, builds, opens nothing
+                from paradapt.backends import open_for_scenario
+
+                return open_for_scenario(p.built, scn, p.options)
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
     return None, None
@@ -133,12 +137,13 @@ def execute(args: argparse.Namespace, label: str = "", prepared: Prepared | None
     up to opening the devices leaves nothing behind; a signal at any step after the claim
     leaves a summary with the reason.
     """
-    from hal.loop import terminate_gracefully
-    from paradapt.experiment import CannotOpen, OutputError, interrupted_summary, run_built
-    from paradapt.plots import plot_run
-    from paradapt.rundir import claim
-    from paradapt.signals import Signalled, deferred, signum_of
+    from paradapt.signals import deferred, held, raise_pending, signum_of
 
+    with held():  # the imports whole (see paradapt.signals.held)
+        from hal.loop import terminate_gracefully
+        from paradapt.experiment import CannotOpen, OutputError, interrupted_summary, run_built
+        from paradapt.plots import plot_run
+        from paradapt.rundir import claim
     p = prepared or prepare(args, **extra)
     b, scn = p.built, p.scenario
     rig = clock = None
@@ -149,8 +154,7 @@ def execute(args: argparse.Namespace, label: str = "", prepared: Prepared | None
             rig, clock = open_rig(p)
             with deferred() as got:  # a claim is made whole or not at all
                 rd = claim(p.out, bool(getattr(args, "overwrite", False)), p.suffix)
-            if got:
-                raise KeyboardInterrupt() if got[0] == signal.SIGINT else Signalled(got[0])
+            raise_pending(got)
             for note in rd.notes:
                 print(f"paradapt run: {note}", file=sys.stderr)
             summary = run_built(b, rd.path, progress=prog, rig=rig, clock=clock)
