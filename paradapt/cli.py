@@ -77,4 +77,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    # `python -m paradapt.cli` runs this file as __main__, a second copy of the module:
+    # the commands raise paradapt.cli.ConfigError, which only paradapt.cli's main catches
+    from paradapt.cli import main as _main
+
+    sys.exit(_main())

@@ -59,6 +59,7 @@ def check_out(path: Path, overwrite: bool = False, flag: str = "--out") -> None:
                               "directory (it is created when missing)")
         if not os.access(path, os.W_OK | os.X_OK):
             raise RunDirError(f"{flag} {str(path)!r}: the directory is not writable")
+        _refuse_if_locked(path, flag)  # a run in progress is named, whatever else is there
         entries = _entries(path)
         if entries and not overwrite:
             shown = ", ".join(entries[:5]) + (", ..." if len(entries) > 5 else "")
@@ -77,6 +78,24 @@ def check_out(path: Path, overwrite: bool = False, flag: str = "--out") -> None:
     if not os.access(parent, os.W_OK | os.X_OK):
         raise RunDirError(f"{flag} {str(path)!r}: cannot create it, {str(parent)!r} is not "
                           "writable")
+
+
+def _refuse_if_locked(path: Path, flag: str) -> None:
+    """Refuse a directory whose lock another run holds (a test-and-release: takes nothing)."""
+    lock = path / LOCK_NAME
+    try:
+        fd = os.open(lock, os.O_RDONLY | os.O_CLOEXEC)
+    except OSError:
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except OSError as exc:
+        if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN):
+            raise RunDirError(f"{flag} {str(path)!r} is in use by {_holder(lock, fd)} (lock "
+                              f"file {str(lock)!r}); wait for it to end or give another "
+                              "directory") from None
+    finally:
+        os.close(fd)
 
 
 def check_output_file(path: str | None, flag: str) -> None:
@@ -244,7 +263,7 @@ def claim(path: Path | None, overwrite: bool = False, suffix: str = "",
     """
     if path is None:
         base = default_path(suffix)
-        check_out(base.parent, flag="the runs directory")
+        check_out(base.parent, overwrite=True, flag="the runs directory")  # may hold runs
         created_parents = _mkdirs(base.parent)
         for i in range(1, 10_000):
             cand = base if i == 1 else base.with_name(f"{base.name}-{i}")

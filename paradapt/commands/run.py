@@ -108,6 +108,10 @@ def prepare(args: argparse.Namespace, **extra: Any) -> Prepared:
     out = Path(args.out) if args.out else None
     if out is not None:
         check_out(out, bool(getattr(args, "overwrite", False)))
+    else:  # runs/ holds earlier runs; it must only be a writable directory
+        from paradapt.rundir import DEFAULT_PARENT
+
+        check_out(DEFAULT_PARENT, overwrite=True, flag="the runs directory")
     return Prepared(scn, b, opts, out, f"-{scn.robot}-{scn.controller}")
 
 

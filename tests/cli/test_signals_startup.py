@@ -133,10 +133,11 @@ def _run(tmp_path: Path, backend: str, at_s: float, sig: signal.Signals, clock: 
 
 
 @pytest.mark.parametrize("backend", list(BACKENDS))
-@pytest.mark.parametrize(("at_s", "sig"), CASES, ids=[f"{t}s-{s.name}" for t, s in CASES])
-def test_signal_after_process_start(tmp_path: Path, backend: str, at_s: float,
-                                    sig: signal.Signals) -> None:
-    _run(tmp_path, backend, at_s, sig, "process")
+def test_signal_after_process_start(tmp_path: Path, backend: str) -> None:
+    """0.05 s after the process starts: the interpreter's start-up or the imports (the
+    later times from the process's start land in the imports too, on every backend)."""
+    _run(tmp_path, backend, 0.05, signal.SIGTERM, "process")
+    _run(tmp_path, backend, 0.5, signal.SIGINT, "process")
 
 
 @pytest.mark.parametrize("backend", list(BACKENDS))
