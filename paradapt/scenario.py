@@ -229,6 +229,9 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
             data["rate_hz"] / data["sensors"]["camera_rate_hz"])) > 1e-9:
         raise ScenarioError(f"rate_hz={data['rate_hz']} must be a multiple of "
                             f"sensors.camera_rate_hz={data['sensors']['camera_rate_hz']}")
+    hw = data.get("hardware")
+    if hw is not None and not isinstance(hw, dict):
+        raise ScenarioError(f"hardware={hw!r}: must be a mapping of hardware settings, or absent")
     _check_cycles(data)
     data = dict(data)
     data["seed"] = int(data["seed"])

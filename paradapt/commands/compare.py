@@ -77,7 +77,7 @@ def controller_list(text: str) -> list[str]:
 
 def main(args: argparse.Namespace) -> int:
     from hal.runlog import read_log
-    from paradapt.commands.run import execute, prepare
+    from paradapt.commands.run import execute, open_rig, prepare
     from paradapt.experiment import rescue
     from paradapt.plots import plot_overlay
     from paradapt.rundir import check_out, check_output_file, claim
@@ -95,6 +95,9 @@ def main(args: argparse.Namespace) -> int:
         sub.overwrite = False
         sub.no_plots = True
         prepared[name] = (sub, prepare(sub))
+        rig, _ = open_rig(prepared[name][1])  # the backend's options too (builds, opens nothing)
+        if rig is not None:
+            rig.shutdown()
     rd = claim(base_arg, bool(args.overwrite), "-compare")
     base = rd.path
     rows: dict[str, dict] = {}
@@ -105,7 +108,11 @@ def main(args: argparse.Namespace) -> int:
         for name, (sub, p) in prepared.items():
             sub.out = str(base / name)
             p.out = base / name
-            st, summary = execute(sub, label=f"{name:9s} ", prepared=p)
+            try:
+                st, summary = execute(sub, label=f"{name:9s} ", prepared=p)
+            except ConfigError:  # found only when opening (hardware absent): leave nothing
+                rd.discard()
+                raise
             if st == EXIT_FAULT:
                 status = EXIT_FAULT
             elif st >= 128:  # a signal: the runs so far are kept, the rest not started
