@@ -198,6 +198,42 @@ def stability_report(b: Built) -> dict[str, Any]:
                             **bounds)
 
 
+class LogWriteError(RuntimeError):
+    """The run log can no longer be written (full disk, directory gone): the loop takes it
+    as a fault in the cycle and makes its safe stop."""
+
+
+class _GuardedLog:
+    """The run log, with a write failure turned into :class:`LogWriteError` (a fault of the
+    cycle, so the loop stops safely and the run's results are still summarised) and
+    remembered, instead of an ``OSError`` escaping from the loop's own clean-up."""
+
+    def __init__(self, log: RunLog) -> None:
+        self._log = log
+        self.error = ""
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._log, name)
+
+    def _failed(self, exc: OSError) -> LogWriteError:
+        self.error = self.error or f"{self._log.path}: cannot write it ({exc.strerror or exc})"
+        return LogWriteError(f"output {self.error}")
+
+    def write(self, row: Any) -> None:
+        if self.error:
+            raise LogWriteError(f"output {self.error}")
+        try:
+            self._log.write(row)
+        except OSError as exc:
+            raise self._failed(exc) from None
+
+    def close(self) -> None:
+        try:
+            self._log.close()
+        except OSError as exc:
+            self._failed(exc)
+
+
 class CannotOpen(RuntimeError):
     """The backend's devices could not be opened or configured (nothing was enabled)."""
 
@@ -269,15 +305,15 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
     out.mkdir(parents=True, exist_ok=True)
     scn = b.scenario
     t0 = time.perf_counter()
-    log: RunLog | None = None
+    log: _GuardedLog | None = None
     phase = "start-up"
     try:
         (out / "scenario.yaml").write_text(yaml.safe_dump(scn.to_dict(), sort_keys=False))
         rig = rig or open_backend(b)
         clock = clock or LockstepClock(rig, b.period_s)
         timing = bool(getattr(clock, "realtime", False))
-        log = RunLog(out / "log.csv", log_columns(b.robot, b.law, timing=timing),
-                     int_columns=("saturated", "feasible"))
+        log = _GuardedLog(RunLog(out / "log.csv", log_columns(b.robot, b.law, timing=timing),
+                                 int_columns=("saturated", "feasible")))
         world: Any = rig.info.get("world")
         velocity = world.velocity if (b.law.uses_velocity and world is not None) else None
         if b.law.uses_velocity and velocity is None:
@@ -309,7 +345,7 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
         bus = rig.info.get("bus")
         link_stats = getattr(getattr(bus, "link", None), "stats", None)  # kept past shutdown
         loop = ControlLoop(rig, b.law, b.ref, b.period_s, b.supervisor,
-                           TaskEstimator(b.robot, scn.estimator), b.x_home, log, clock,
+                           TaskEstimator(b.robot, scn.estimator), b.x_home, log, clock,  # type: ignore[arg-type]
                            velocity_fn=velocity, progress=progress)
     except BaseException as exc:  # a signal, a refusal or an error: close what opened
         with deferred():
@@ -345,6 +381,9 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
         summary = summarize(b, res, rows, wall, clock)
         if failed:
             summary["faults"].append(f"output: {failed[0]}")
+        if isinstance(log, _GuardedLog) and log.error and not any(
+                log.error in f for f in summary["faults"]):
+            summary["faults"].append(f"output: {log.error}")
         loop_stats = clock.stats() if hasattr(clock, "stats") else {}  # type: ignore[attr-defined]
         link_dict = (dataclasses.asdict(link_stats)
                      if dataclasses.is_dataclass(link_stats) and not isinstance(link_stats, type)

@@ -399,3 +399,27 @@ def test_hardware_that_cannot_be_opened(tmp_path: Path, capsys) -> None:  # noqa
             "cannot open the serial backend's devices: cannot open serial port", "ttyNONE",
             left=out)
     refused(capsys, ["home", "--config", str(ser)], "cannot open the serial backend's devices")
+
+
+def test_a_log_that_cannot_be_written_mid_run_is_a_safe_stop(tmp_path: Path, capsys,  # noqa: ANN001
+                                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    from hal.runlog import RunLog
+
+    real = RunLog.flush
+    calls = {"n": 0}
+
+    def flush(self: RunLog) -> None:
+        calls["n"] += 1
+        if calls["n"] > 2:  # the disk fills after 500 rows
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(self)
+
+    monkeypatch.setattr(RunLog, "flush", flush)
+    out = tmp_path / "o"
+    got = main(["run", "--duration", "2", "--out", str(out), *FAST])
+    stdout, err = capsys.readouterr()
+    assert got == 3, err
+    assert "log.csv: cannot write it (No space left on device)" in err and "Traceback" not in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert any("No space left on device" in f for f in summary["faults"])
+    assert summary["duration_s"] == 2.0 and "outputs in" in stdout
