@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -170,7 +171,11 @@ def execute(args: argparse.Namespace, label: str = "", prepared: Prepared | None
                     raise  # nothing was created: the CLI says so and exits 128 + n
                 if not (rd.path / "summary.json").exists():
                     summary = interrupted_summary(b, exc, "start-up", 0.0)
-                    (rd.path / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+                    text = json.dumps(summary, indent=2) + "\n"
+                    try:
+                        (rd.path / "summary.json").write_text(text)
+                    except OSError:
+                        print(text)  # the disk is full: the summary goes to stdout
                 else:
                     summary = json.loads((rd.path / "summary.json").read_text())
                 rd.release()
@@ -209,7 +214,15 @@ def execute(args: argparse.Namespace, label: str = "", prepared: Prepared | None
             from hal.runlog import read_log
 
             lim = (float(b.law.effort.limit_lo[0]), float(b.law.effort.limit_hi[0]))
-            plot_run(b.robot, read_log(out / "log.csv"), summary, out, lim)
+            with warnings.catch_warnings():  # numpy warns on a log with no rows
+                warnings.simplefilter("ignore", UserWarning)
+                rows = read_log(out / "log.csv")
+            if len(rows["t_s"]):  # a run stopped before its first cycle has nothing to plot
+                plot_run(b.robot, rows, summary, out, lim)
+    except KeyboardInterrupt as exc:  # the run and its summary are complete: no plots
+        print(f"paradapt run: {'interrupted' if signum_of(exc) == 2 else 'terminated'} while "
+              f"plotting: plots skipped; outputs in {out}", file=sys.stderr)
+        return 128 + signum_of(exc), summary | {"_out": str(out)}
     except OSError as exc:
         summary["faults"].append(f"output: plots not written ({exc.strerror or exc})")
         print(f"paradapt run: FAULT plots not written to {out}: {exc.strerror or exc}",
