@@ -359,6 +359,8 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
             if not isinstance(exc, KeyboardInterrupt):
                 raise
             summary = interrupted_summary(b, exc, phase, time.perf_counter() - t0)
+            if rig is not None and rig.info.get("bus") is not None:  # keys of a link run
+                summary.update(link_summary(b, LoopResult(0, None), {}, {}))
             failed: list[str] = []
             _write(out / "summary.json", json.dumps(summary, indent=2) + "\n", failed)
             fw = rig.info.get("firmware") if rig is not None else None

@@ -52,9 +52,9 @@ def backend_options(args: argparse.Namespace) -> dict[str, Any]:
     return opts
 
 
-#: which backend each hardware option belongs to
-_OPTION_BACKENDS = {"interface": ("can",), "channel": ("can",), "bitrate": ("can",),
-                    "port": ("serial",)}
+#: which backends each hardware option belongs to ("cia402": the CiA 402 backend, on CAN)
+_OPTION_BACKENDS = {"interface": ("can", "cia402"), "channel": ("can", "cia402"),
+                    "bitrate": ("can", "cia402"), "port": ("serial",)}
 
 
 @dataclass

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import pytest
 
+from paradapt.experiment import LINK_SUMMARY_KEYS, SUMMARY_KEYS
 from paradapt.rundir import LOCK_NAME
 
 pytestmark = [pytest.mark.slow,
@@ -120,6 +121,8 @@ def _run(tmp_path: Path, backend: str, at_s: float, sig: signal.Signals, clock: 
         summary = json.loads((out / "summary.json").read_text())
         reason = "interrupted (Ctrl-C)" if sig == signal.SIGINT else f"terminated ({sig.name})"
         assert len(summary["faults"]) == 1 and reason in summary["faults"][0], summary["faults"]
+        keys = set(SUMMARY_KEYS) | (set(LINK_SUMMARY_KEYS) if backend != "sim" else set())
+        assert set(summary) == keys  # a summary like any other run's
         assert not (out / LOCK_NAME).exists()
         states = json.loads((out / "run.json").read_text())["firmware"].get("states")
         assert states is None or set(states) == {"DISABLED"}, states  # the drives disabled
