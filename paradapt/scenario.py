@@ -240,9 +240,10 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
 
 #: the most control cycles one run may have. The run holds its reference (x, ẋ, ẍ per
 #: cycle) in memory, and its summary and plots read the whole log back, so the peak
-#: memory grows with the cycle count: 150 MB for 20 s and 342 MB for 120 s at 1 kHz
-#: (Kamal-ol-molk, plots on), ~1.9 kB a cycle. 1.8 M cycles (30 min at 1 kHz) stays
-#: under ~3.6 GB; a longer experiment is several runs.
+#: memory grows with the cycle count: 145 MB for 20 s and 1.35 GB for 600 s at 1 kHz
+#: (Kamal-ol-molk, plots on; `/usr/bin/time -f %M paradapt run --duration 600`), ~2.1 kB
+#: a cycle. 1.8 M cycles (30 min at 1 kHz) stays under ~4 GB; a longer experiment is
+#: several runs.
 MAX_CYCLES = 1_800_000
 
 
@@ -258,7 +259,7 @@ def _check_cycles(data: dict[str, Any]) -> None:
         raise ScenarioError(
             f"duration_s={dur:g} at rate_hz={rate:g} is {n} control cycles; allowed: at most "
             f"{MAX_CYCLES} (duration_s <= {MAX_CYCLES / rate:g} s at this rate): the run keeps "
-            "its reference and reads its log back in memory, ~1.9 kB a cycle")
+            "its reference and reads its log back in memory, ~2.1 kB a cycle")
     sen, saf = data["sensors"], data["safety"]
     period = 1.0 / float(sen["camera_rate_hz"])
     age = period + float(sen["camera_latency_s"])
