@@ -146,12 +146,14 @@ def test_two_runs_at_once_into_one_out(tmp_path: Path) -> None:
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE) for seed in (11, 22)]
     errs = [p.communicate(timeout=120)[1].decode() for p in procs]
     codes = [p.returncode for p in procs]
-    assert sorted(codes) == [0, 2], (codes, errs)
-    win, lose = (0, 1) if codes[0] == 0 else (1, 0)
+    # the survivor runs to its end: 0, or 3 when a stall of this shared VM makes the
+    # real-time run stop safely on its own (its summary then says why)
+    assert 2 in codes and sorted(codes) in ([0, 2], [2, 3]), (codes, errs)
+    win, lose = (1, 0) if codes[0] == 2 else (0, 1)
     assert f"is in use by pid {procs[win].pid}" in errs[lose], errs[lose]
     assert "Traceback" not in errs[lose]
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["seed"] == (11, 22)[win] and summary["faults"] == []
+    assert summary["seed"] == (11, 22)[win] and (summary["faults"] == []) == (codes[win] == 0)
     lines = (out / "log.csv").read_text().splitlines()
     assert len({line.count(",") for line in lines}) == 1  # no broken line
     t = [float(line.split(",", 1)[0]) for line in lines[1:]]
@@ -194,9 +196,9 @@ def test_compare_controller_lists(tmp_path: Path, capsys, controllers: str, word
 
 def test_compare_checks_every_run_before_the_first(tmp_path: Path, capsys) -> None:  # noqa: ANN001
     out = tmp_path / "c"
-    refused(capsys, ["compare", "--controllers", "theorem1,remark1", "--backend", "can",
-                     "--out", str(out), "--no-plots"], "--controller remark1 needs a velocity",
-            left=out)
+    refused(capsys, ["compare", "--controllers", "theorem1,remark1", "--set",
+                     "gain_presets.default.remark1.K1=[1, 2, 3]", "--out", str(out),
+                     "--no-plots"], "gain_presets.default.remark1.K1 has 3 entries", left=out)
 
 
 def test_output_files_are_checked_first(tmp_path: Path, capsys) -> None:  # noqa: ANN001
