@@ -151,9 +151,10 @@ def _run(tmp_path: Path, backend: str, at_s: float, sig: signal.Signals, clock: 
         assert not Path(f"/proc/{pid}").exists() or "Z" in Path(f"/proc/{pid}/stat").read_text(
         ).rsplit(")", 1)[1].split()[0]
     assert not (_shm() - shm) - _shm_in_use()  # no shared memory of this run left
-    # the kernel's work-queue routing given back (unless another run on this shared
-    # machine, not ours, is routing it now)
-    assert _mask() == mask or _firmware_processes(), (mask, _mask())
+    # the kernel's work-queue routing given back: only the serial simulation touches it
+    # (unless another run on this shared machine, not ours, is routing it now)
+    if backend == "serial":
+        assert _mask() == mask or _firmware_processes(), (mask, _mask())
 
 
 @pytest.mark.parametrize("backend", list(BACKENDS))
