@@ -425,3 +425,34 @@ def test_a_log_that_cannot_be_written_mid_run_is_a_safe_stop(tmp_path: Path, cap
     summary = json.loads((out / "summary.json").read_text())
     assert any("No space left on device" in f for f in summary["faults"])
     assert summary["duration_s"] == 2.0 and "outputs in" in stdout
+
+
+@pytest.mark.slow
+def test_a_calibration_that_cannot_be_saved_is_kept(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    """Minutes of calibration are not lost to a full disk: exit 3, the failed output named,
+    the calibration and its report kept in a directory the message names."""
+    if not Path("/dev/full").exists():
+        pytest.skip("no /dev/full")
+    import cv2
+
+    from sim_backend.camera import SimStereoRig
+    from vision.boards import BoardSpec
+    from vision.calibration import load
+
+    for i, (left, right) in enumerate(SimStereoRig().render_board_views(BoardSpec(), 8, seed=1)):
+        cv2.imwrite(str(tmp_path / f"left_{i:02d}.png"), left)
+        cv2.imwrite(str(tmp_path / f"right_{i:02d}.png"), right)
+    got = main(["calibrate", "--left", str(tmp_path / "left_*.png"), "--right",
+                str(tmp_path / "right_*.png"), "--out", "/dev/full", "--json",
+                str(tmp_path / "report.json")])
+    out, err = capsys.readouterr()
+    assert got == 3, err
+    assert "FAULT --out '/dev/full': cannot write it (No space left on device)" in err
+    assert "Traceback" not in err and "stereo RMS" in out
+    kept = Path(err.split("the calibration and its report are in ")[1].strip())
+    assert load(kept / "stereo.yaml").rms_px > 0  # a whole, loadable calibration
+    assert json.loads((tmp_path / "report.json").read_text()) == json.loads(
+        (kept / "report.json").read_text())
+    import shutil
+
+    shutil.rmtree(kept)
