@@ -308,12 +308,18 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
     log: _GuardedLog | None = None
     phase = "start-up"
     try:
-        (out / "scenario.yaml").write_text(yaml.safe_dump(scn.to_dict(), sort_keys=False))
         rig = rig or open_backend(b)
         clock = clock or LockstepClock(rig, b.period_s)
         timing = bool(getattr(clock, "realtime", False))
-        log = _GuardedLog(RunLog(out / "log.csv", log_columns(b.robot, b.law, timing=timing),
-                                 int_columns=("saturated", "feasible")))
+        try:
+            (out / "scenario.yaml").write_text(yaml.safe_dump(scn.to_dict(), sort_keys=False))
+            log = _GuardedLog(RunLog(out / "log.csv", log_columns(b.robot, b.law, timing=timing),
+                                     int_columns=("saturated", "feasible")))
+        except OSError as exc:  # nothing ran: a refusal (exit 2), the directory removed
+            from paradapt.cli import ConfigError
+
+            raise ConfigError(f"{out}: cannot write the run's files ({exc.strerror or exc}); "
+                              "nothing was run") from None
         world: Any = rig.info.get("world")
         velocity = world.velocity if (b.law.uses_velocity and world is not None) else None
         if b.law.uses_velocity and velocity is None:

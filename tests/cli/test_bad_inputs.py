@@ -456,3 +456,19 @@ def test_a_calibration_that_cannot_be_saved_is_kept(tmp_path: Path, capsys) -> N
     import shutil
 
     shutil.rmtree(kept)
+
+
+def test_a_run_directory_that_cannot_be_written_at_the_start(tmp_path: Path, capsys,  # noqa: ANN001
+                                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    real = Path.write_text
+
+    def full(self: Path, text: str, *a: Any, **k: Any) -> int:
+        if self.name == "scenario.yaml":
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(self, text, *a, **k)
+
+    monkeypatch.setattr(Path, "write_text", full)
+    out = tmp_path / "o"
+    refused(capsys, ["run", "--duration", "0.05", "--out", str(out), *FAST],
+            f"{out}: cannot write the run's files (No space left on device); nothing was run",
+            left=out)
