@@ -193,6 +193,17 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     missing = sorted(required - set(data))
     if missing:
         raise ScenarioError(f"{source}: missing scenario key(s) {missing}")
+    for key in ("trajectory", "initial_error", "effort", "sensors", "safety", "gain_presets"):
+        if not isinstance(data[key], dict):
+            raise ScenarioError(f"{key}={data[key]!r}: must be a section (a mapping of keys); "
+                                f"see {default_file('kamal')}")
+    for key in ("robot", "controller", "gains", "backend", "tracker", "estimator"):
+        if not isinstance(data[key], str):
+            raise ScenarioError(f"{key}={data[key]!r} must be a name (a string)")
+    for name, preset in data["gain_presets"].items():
+        if not isinstance(preset, dict):
+            raise ScenarioError(f"gain_presets.{name}={preset!r}: must be a mapping of "
+                                "controller -> gains")
     for key, choices in CHOICES.items():
         val = _get(data, key)
         if val not in choices:

@@ -472,3 +472,14 @@ def test_a_run_directory_that_cannot_be_written_at_the_start(tmp_path: Path, cap
     refused(capsys, ["run", "--duration", "0.05", "--out", str(out), *FAST],
             f"{out}: cannot write the run's files (No space left on device); nothing was run",
             left=out)
+
+
+@pytest.mark.parametrize(("item", "words"), [
+    ("gain_presets=5", "gain_presets=5: must be a section"),
+    ("gain_presets.default=[1]", "gain_presets.default=[1]: must be a mapping"),
+    ("initial_error=null", "initial_error=None: must be a section"),
+    ("gains=[1]", "gains=[1] must be a name"),
+])
+def test_scenario_sections_of_the_wrong_type(tmp_path: Path, capsys, item: str, words: str) -> None:  # noqa: ANN001
+    out = tmp_path / "o"
+    refused(capsys, ["run", "--set", item, "--out", str(out), *FAST], words, left=out)
