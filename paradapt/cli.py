@@ -1,9 +1,11 @@
 """Entry point of the ``paradapt`` command.
 
 Exit statuses: 0 success; 1 a check or criterion failed (doctor, bench gates);
-2 bad usage or bad configuration (refused before anything ran or touched hardware);
-3 the run ended in a supervised safe stop (a fault; see ``faults`` in summary.json);
-130 interrupted by Ctrl-C, 143 by SIGTERM, 129 by SIGHUP (each after the safe stop).
+2 bad usage or bad configuration (refused before anything ran or touched hardware, and
+hardware that cannot be opened: nothing is left behind); 3 the run ended in a supervised
+safe stop (a fault; see ``faults`` in summary.json), or an output could not be written
+(the results are written elsewhere, named, or printed); 130 interrupted by Ctrl-C, 143 by
+SIGTERM, 129 by SIGHUP (each after the safe stop; see :mod:`paradapt.signals`).
 """
 
 from __future__ import annotations
