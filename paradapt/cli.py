@@ -1,9 +1,11 @@
 """Entry point of the ``paradapt`` command.
 
 Exit statuses: 0 success; 1 a check or criterion failed (doctor, bench gates);
-2 bad usage or bad configuration (refused before anything ran or touched hardware);
-3 the run ended in a supervised safe stop (a fault; see ``faults`` in summary.json);
-130 interrupted by Ctrl-C, 143 by SIGTERM, 129 by SIGHUP (each after the safe stop).
+2 bad usage or bad configuration (refused before anything ran or touched hardware, and
+hardware that cannot be opened: nothing is left behind); 3 the run ended in a supervised
+safe stop (a fault; see ``faults`` in summary.json), or an output could not be written
+(the results are written elsewhere, named, or printed); 130 interrupted by Ctrl-C, 143 by
+SIGTERM, 129 by SIGHUP (each after the safe stop; see :mod:`paradapt.signals`).
 """
 
 from __future__ import annotations
@@ -48,20 +50,37 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Run ``paradapt`` with ``argv`` (default: sys.argv[1:]) and return the exit status."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return EXIT_USAGE
+    from paradapt import signals
+
+    command = "paradapt"
     try:
-        return int(args.func(args))
-    except ConfigError as exc:
-        print(f"paradapt {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except BrokenPipeError:  # `paradapt compare | head`: the reader left; not an error
-        sys.stderr.close()
-        return EXIT_OK
+        with signals.handling():  # SIGTERM/SIGHUP from here on end like Ctrl-C
+            with signals.held():  # the imports of every command, whole
+                parser = build_parser()
+            args = parser.parse_args(argv)
+            command = f"paradapt {args.command}" if getattr(args, "command", None) else command
+            if not getattr(args, "func", None):
+                parser.print_help()
+                return EXIT_USAGE
+            try:
+                return int(args.func(args))
+            except ConfigError as exc:
+                print(f"{command}: error: {exc}", file=sys.stderr)
+                return EXIT_USAGE
+            except BrokenPipeError:  # `paradapt compare | head`: the reader left; not an error
+                sys.stderr.close()
+                return EXIT_OK
+    except KeyboardInterrupt as exc:
+        # a command that had created something has already closed it and written its
+        # summary (see paradapt.signals); here nothing is left to do but say so
+        with signals.deferred():
+            print(f"{command}: {signals.describe(exc)}: stopped", file=sys.stderr)
+        return 128 + signals.signum_of(exc)
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    # `python -m paradapt.cli` runs this file as __main__, a second copy of the module:
+    # the commands raise paradapt.cli.ConfigError, which only paradapt.cli's main catches
+    from paradapt.cli import main as _main
+
+    sys.exit(_main())

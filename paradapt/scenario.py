@@ -22,6 +22,8 @@ import yaml
 from control.estimation import MODES as ESTIMATOR_MODES
 from control.laws import LAWS, ON_SATURATION
 from control.trajectories import KINDS as TRAJECTORY_KINDS
+from hal.yamlfile import YamlFileError, load_file
+from hal.yamlfile import loads as yaml_loads
 
 
 class ScenarioError(ValueError):
@@ -128,15 +130,14 @@ def _parse_override(item: str) -> tuple[str, Any]:
         raise ScenarioError(f"--set {item!r}: expected KEY=VALUE")
     key, _, raw = item.partition("=")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else ""
+        # the files' own reader (hal.yamlfile): "3e-4" and "1e3" are numbers in a --set
+        # exactly as in a scenario file (YAML 1.2 floats)
+        value = yaml_loads(raw) if raw.strip() else ""
     except yaml.YAMLError as exc:
-        raise ScenarioError(f"--set {key}: value {raw!r} is not valid YAML: {exc}") from None
-    if isinstance(value, str):
-        # YAML 1.1 reads "3e-4" (no dot) as a string; people type it as a number
-        try:
-            value = float(value)
-        except ValueError:
-            pass
+        raise ScenarioError(f"--set {key}: value {raw!r} is not valid YAML: "
+                            f"{str(exc).splitlines()[0]}") from None
+    if not key.strip():
+        raise ScenarioError(f"--set {item!r}: the key before '=' is empty")
     return key.strip(), value
 
 
@@ -178,19 +179,30 @@ def load_scenario(robot: str | None = None, path: str | Path | None = None,
             raise ScenarioError(f"robot={rob!r} unknown; allowed: {', '.join(CHOICES['robot'])}")
         src = default_file(rob)
     try:
-        data = yaml.safe_load(src.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ScenarioError(f"cannot read scenario file {src}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"scenario file {src} is not valid YAML: {exc}") from None
+        data = load_file(src, "scenario file")
+    except YamlFileError as exc:
+        raise ScenarioError(str(exc)) from None
+    if data is None:
+        raise ScenarioError(f"scenario file {str(src)!r}: the file is empty; expected a mapping "
+                            f"of the scenario keys (see {default_file('kamal')})")
     if not isinstance(data, dict):
-        raise ScenarioError(f"scenario file {src} must hold a mapping at top level")
+        raise ScenarioError(f"scenario file {str(src)!r}: the top level is a "
+                            f"{type(data).__name__}; expected a mapping of the scenario keys")
+    if path is not None and robot is not None and data.get("robot") != robot:
+        raise ScenarioError(f"--robot {robot} with scenario file {str(src)!r}, which is for "
+                            f"robot {data.get('robot')!r}: give one or the other, or a "
+                            f"{robot} scenario")
     for key, value in direct.items():
         if value is not None:
             _set_dotted(data, key, value)
     for item in overrides or []:
         _set_dotted(data, *_parse_override(item))
-    return validate(data, source=str(src))
+    try:
+        return validate(data, source=str(src))
+    except ScenarioError as exc:
+        if str(src) in str(exc):
+            raise
+        raise ScenarioError(f"{exc} (scenario file {str(src)!r}, after --set and options)") from None
 
 
 def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
@@ -205,6 +217,17 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     missing = sorted(required - set(data))
     if missing:
         raise ScenarioError(f"{source}: missing scenario key(s) {missing}")
+    for key in ("trajectory", "initial_error", "effort", "sensors", "safety", "gain_presets"):
+        if not isinstance(data[key], dict):
+            raise ScenarioError(f"{key}={data[key]!r}: must be a section (a mapping of keys); "
+                                f"see {default_file('kamal')}")
+    for key in ("robot", "controller", "gains", "backend", "tracker", "estimator"):
+        if not isinstance(data[key], str):
+            raise ScenarioError(f"{key}={data[key]!r} must be a name (a string)")
+    for name, preset in data["gain_presets"].items():
+        if not isinstance(preset, dict):
+            raise ScenarioError(f"gain_presets.{name}={preset!r}: must be a mapping of "
+                                "controller -> gains")
     for key, choices in CHOICES.items():
         val = _get(data, key)
         if val not in choices:
@@ -244,6 +267,10 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     if not isinstance(data["startup"].get("identify_kinematics"), bool):
         raise ScenarioError(f"startup.identify_kinematics={data['startup'].get('identify_kinematics')!r} "
                             "must be true or false")
+    hw = data.get("hardware")
+    if hw is not None and not isinstance(hw, dict):
+        raise ScenarioError(f"hardware={hw!r}: must be a mapping of hardware settings, or absent")
+    _check_cycles(data)
     data = dict(data)
     data["seed"] = int(data["seed"])
     return Scenario(**data)
@@ -269,6 +296,39 @@ def _fill_sections(data: dict[str, Any]) -> dict[str, Any]:
     if isinstance(data.get("safety"), dict):
         data["safety"] = {**SAFETY_DEFAULTS, **data["safety"]}
     return data
+
+
+#: the most control cycles one run may have. The run holds its reference (x, ẋ, ẍ per
+#: cycle) in memory, and its summary and plots read the whole log back, so the peak
+#: memory grows with the cycle count: 145 MB for 20 s and 1.35 GB for 600 s at 1 kHz
+#: (Kamal-ol-molk, plots on; `/usr/bin/time -f %M paradapt run --duration 600`), ~2.1 kB
+#: a cycle. 1.8 M cycles (30 min at 1 kHz) stays under ~4 GB; a longer experiment is
+#: several runs.
+MAX_CYCLES = 1_800_000
+
+
+def _check_cycles(data: dict[str, Any]) -> None:
+    """Refuse runs that cannot run: no control cycle, more cycles than memory allows, a
+    camera staleness limit that trips between two healthy frames."""
+    dur, rate = float(data["duration_s"]), float(data["rate_hz"])
+    n = int(round(dur * rate))
+    if n < 1:
+        raise ScenarioError(f"duration_s={dur:g} at rate_hz={rate:g} gives {n} control cycles; "
+                            f"allowed: duration_s >= {0.5 / rate:g} s (at least one cycle)")
+    if n > MAX_CYCLES:
+        raise ScenarioError(
+            f"duration_s={dur:g} at rate_hz={rate:g} is {n} control cycles; allowed: at most "
+            f"{MAX_CYCLES} (duration_s <= {MAX_CYCLES / rate:g} s at this rate): the run keeps "
+            "its reference and reads its log back in memory, ~2.1 kB a cycle")
+    sen, saf = data["sensors"], data["safety"]
+    period = 1.0 / float(sen["camera_rate_hz"])
+    age = period + float(sen["camera_latency_s"])
+    if float(saf["camera_stale_s"]) <= age:
+        raise ScenarioError(
+            f"safety.camera_stale_s={saf['camera_stale_s']} s trips between two healthy camera "
+            f"frames: a frame comes every {period:g} s (sensors.camera_rate_hz="
+            f"{sen['camera_rate_hz']}) and is {float(sen['camera_latency_s']):g} s old on "
+            f"arrival; allowed: camera_stale_s > {age:g} s")
 
 
 def _get(data: dict[str, Any], dotted: str) -> Any:
