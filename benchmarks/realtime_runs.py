@@ -19,7 +19,7 @@ TOP_LEVEL = False
 
 
 def run(quick: bool = False) -> dict[str, Any]:
-    from hal.backends import open_hardware_rig
+    from paradapt.backends import open_hardware_rig
     from paradapt.experiment import build, run_built
     from paradapt.scenario import load_scenario
 

@@ -29,7 +29,7 @@ class HardwareConfigError(ConfigureError, ValueError):
 
 
 _HARDWARE_KEYS = {"backend", "rate_hz", "can", "serial", "cameras", "calibration", "loop"}
-_LOOP_KEYS = {"cpu", "priority"}
+_LOOP_KEYS = {"cpu", "priority", "route_workqueues"}
 _CAN_KEYS = {"interface", "channel", "bitrate"}
 _SERIAL_KEYS = {"port", "baudrate"}
 _CAMERA_KEYS = {"left", "right", "width", "height", "fps"}
@@ -84,6 +84,12 @@ class HardwareConfig:
             loop keeps the affinity it has, except with a simulated firmware, which
             shares one CPU with the loop — see :func:`hal.backends.sim_firmware_cpu`).
         loop_priority: SCHED_FIFO priority of the loop (``hardware.loop.priority``).
+        route_workqueues: route the kernel's unbound work queues (which carry a tty's
+            bytes) to the loop's CPU for the run and give the mask back after
+            (``hardware.loop.route_workqueues``, default false). It writes the
+            system-wide ``/sys/devices/virtual/workqueue/cpumask`` (root only): an
+            explicit opt-in for the lab PC's serial adapter, never for a simulation
+            (``hal.backends.serial``; ``deploy/route-workqueues.sh`` does it at boot).
     """
 
     backend: str = "can"
@@ -102,6 +108,7 @@ class HardwareConfig:
     home_x_m: tuple[float, ...] | None = None
     loop_cpu: int | None = None
     loop_priority: int = 80
+    route_workqueues: bool = False
     source: str = ""
 
     @property
@@ -193,6 +200,9 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
         loop_cpu = _int(loop_sec, "cpu", "hardware.loop", 0, 0, n_cpu - 1)
     # 99 is left to the kernel's own threads (watchdogs, migration)
     loop_prio = _int(loop_sec, "priority", "hardware.loop", 80, 1, 98)
+    route_wq = loop_sec.get("route_workqueues", False)
+    if not isinstance(route_wq, bool):
+        raise _err("hardware.loop.route_workqueues", route_wq, "true or false")
     cameras = dict(cam_sec)
     if "calibration" in hw:
         cameras["calibration"] = _str(hw, "calibration", "hardware", "")
@@ -239,7 +249,8 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
         serial_port=_str(ser_sec, "port", "hardware.serial", ""), serial_baudrate=baud,
         cameras=cameras, drives=tuple(drives), encoder_counts_per_rev=cpr,
         tension_min_n=t_min, tension_max_n=t_max, watchdog_timeout_s=wd, home_x_m=home_x,
-        loop_cpu=loop_cpu, loop_priority=loop_prio, source=source)
+        loop_cpu=loop_cpu, loop_priority=loop_prio, route_workqueues=route_wq,
+        source=source)
     return cfg
 
 

@@ -1,7 +1,8 @@
 """Backends chosen by name, like python-can's ``interface=`` argument.
 
-Built-in backends are imported lazily on first use; third-party ones register an
-entry point in the group ``paradapt.backends`` whose value is "module:factory".
+Backends are registered by the layer that composes rigs (:func:`register_backend`)
+and imported lazily on first use; third-party ones register an entry point in the
+group ``paradapt.backends`` whose value is "module:factory".
 A factory takes the backend-specific keyword arguments and returns a
 :class:`hal.base.Rig`.
 """
@@ -15,12 +16,17 @@ from typing import Any
 from hal.base import Rig
 from hal.errors import ConfigureError
 
-#: built-in backends: name -> "module:factory"
-BACKENDS: dict[str, str] = {
-    "sim": "sim_backend.rig:open_sim_rig",
-    "can": "hal.backends.can:open_can_rig",
-    "serial": "hal.backends.serial:open_serial_rig",
-}
+#: registered backends: name -> "module:factory". Empty in the HAL itself: whoever
+#: composes rigs registers its providers (:func:`register_backend`; ``paradapt``
+#: registers ``sim``, ``can`` and ``serial``), so that ``hal`` names no simulation and no
+#: application module.
+BACKENDS: dict[str, str] = {}
+
+
+def register_backend(name: str, target: str) -> None:
+    """Make ``open_rig(name, ...)`` call the factory ``target`` ("module:factory",
+    imported on first use); the first registration of a name wins."""
+    BACKENDS.setdefault(name, target)
 
 
 def available_backends() -> dict[str, str]:

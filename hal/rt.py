@@ -239,3 +239,61 @@ def stat_s(stats: Mapping[str, Any], key_us: str) -> float | None:
     when the clock has none (a lockstep clock has no stats)."""
     v = stats.get(key_us)
     return None if v is None else float(v) * 1e-6
+
+
+#: the kernel's CPU mask for unbound work queues (root may write it)
+WORKQUEUE_CPUMASK = "/sys/devices/virtual/workqueue/cpumask"
+
+
+def route_unbound_workqueues(cpu: int | None, path: str = WORKQUEUE_CPUMASK) -> tuple[str | None, str]:
+    """Run the kernel's unbound work items on ``cpu`` for a run (opt-in, lab PC only).
+
+    Returns ``(previous mask, note)``: the mask to give back with
+    :func:`restore_unbound_workqueues` (None when nothing was changed) and a one-line
+    note of what happened (for run.json). Why: bytes a tty receives (a USB-serial
+    adapter, a pty) are handed to the reader by a kernel worker of an *unbound* work
+    queue, which the scheduler places on an idle CPU; on a machine whose idle CPUs take
+    milliseconds to wake (this project's CI VM: haltpoll, ``guest_halt_poll_ns=0``)
+    that hand-over stalled 5–7 ms a few times in every 20 s run over a pty, past the
+    host's 3-cycle encoder staleness limit. With the loop and these workers on one CPU
+    the stalls went. It is a system-wide setting (root only; without root nothing
+    changes), so it is only ever done when ``hardware.loop.route_workqueues`` asks for
+    it, held for the run and given back on shutdown, also after Ctrl-C or SIGTERM. A
+    host killed with SIGKILL cannot give it back: write the mask that ``run.json`` →
+    ``kernel_workqueues`` recorded ("was mask …") back into the file, or use
+    ``deploy/route-workqueues.sh`` (a boot-time setting) instead.
+    """
+    if cpu is None:
+        return None, "not routed: no CPU affinity on this platform"
+    before = read_unbound_workqueue_mask(path)
+    if before is None:
+        return None, f"not routed: {path} cannot be read"
+    want = format(1 << cpu, "x")
+    if before == want:
+        return None, f"already on CPU {cpu}"
+    try:
+        with open(path, "w", encoding="ascii") as f:
+            f.write(want)
+    except OSError as exc:
+        return None, f"not routed ({exc.strerror or exc}): pty hand-overs may stall on an idle CPU"
+    return before, f"routed to CPU {cpu} for the run (was mask {before})"
+
+
+def read_unbound_workqueue_mask(path: str = WORKQUEUE_CPUMASK) -> str | None:
+    """The kernel's unbound work-queue CPU mask (hex), or None where it cannot be read."""
+    try:
+        with open(path, encoding="ascii") as f:
+            return f.read().strip()
+    except OSError:
+        return None
+
+
+def restore_unbound_workqueues(before: str | None, path: str = WORKQUEUE_CPUMASK) -> None:
+    """Give back the mask :func:`route_unbound_workqueues` replaced (no-op for None)."""
+    if before is None:
+        return
+    try:
+        with open(path, "w", encoding="ascii") as f:
+            f.write(before)
+    except OSError:
+        pass

@@ -1,4 +1,12 @@
-"""Opening non-default rigs for a scenario: the vision tracker on the sim, CAN, serial.
+"""Composing rigs for a scenario: the vision tracker on the sim, CAN, serial.
+
+This is the layer that knows both the HAL and the simulation: the HAL's hardware
+backends (``hal.backends.can``, ``hal.backends.serial``) are handed a validated
+hardware configuration and, when the drives are simulated, a peer that the providers
+of ``sim_backend.attach`` built (firmware on the virtual CAN channel, the firmware
+process on a socketpair). One function per backend composes it
+(:func:`compose_can_rig`, :func:`compose_serial_rig`); a new backend adds its own
+beside them and a line in :data:`COMPOSERS`.
 
 Kept apart from :mod:`paradapt.experiment` so that the default sim run imports
 neither OpenCV nor python-can.
@@ -6,9 +14,22 @@ neither OpenCV nor python-can.
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
+from hal.backends import (
+    check_injection_times,
+    clock_for,
+    resolve_config,
+    sim_firmware_cpu,
+    sim_watchdog,
+)
+from hal.backends.common import parse_injections
 from hal.base import Rig
+from hal.config import HardwareConfig, HardwareConfigError
 from hal.loop import LockstepClock
 from paradapt.experiment import Built, open_backend
 from paradapt.scenario import Scenario
@@ -34,6 +55,146 @@ def open_for_scenario(b: Built, scn: Scenario, opts: dict[str, Any]) -> tuple[Ri
         else:
             rig = open_backend(b, opts)
         return rig, LockstepClock(rig, b.period_s)
-    from hal.backends import open_hardware_rig
-
     return open_hardware_rig(b, scn, opts)
+
+
+def open_hardware_rig(b: Built, scn: Scenario, opts: dict[str, Any]) -> tuple[Rig, Any]:
+    """(rig, clock) for a hardware backend (``scn.backend``): the composed rig, and
+    its clock (:func:`hal.backends.clock_for`: lockstep when the simulated firmware
+    runs in lockstep, else real time).
+
+    Raises:
+        ValueError: (HardwareConfigError) bad options or configuration, checked before
+            any bus, port or process is opened.
+    """
+    compose = COMPOSERS.get(scn.backend)
+    if compose is not None:
+        rig = compose(b, **opts)
+    else:
+        from hal.registry import open_rig
+
+        rig = open_rig(scn.backend, built=b, **opts)
+    return rig, clock_for(rig, b.period_s, bool(opts.get("rt", True)))
+
+
+def check_against_model(cfg: HardwareConfig, b: Built) -> tuple[np.ndarray, list[float]]:
+    """Home lengths (m) and holding tensions (N) for the scenario ``b``, checked.
+
+    Raises:
+        HardwareConfigError: drive count, rate, limits or homing pose disagree with the model.
+    """
+    robot = b.robot
+    if cfg.n_drives != robot.m:
+        raise HardwareConfigError(f"robot.drives has {cfg.n_drives} entries; {robot.name} has "
+                                  f"{robot.m} actuators")
+    if abs(cfg.rate_hz - b.scenario.rate_hz) > 1e-9 and cfg.source:
+        raise HardwareConfigError(f"hardware.rate_hz={cfg.rate_hz:g} differs from the scenario's "
+                                  f"rate_hz={b.scenario.rate_hz:g}; allowed: the same rate")
+    sup = b.supervisor.cfg
+    for i, d in enumerate(cfg.drives):
+        # (the command encoder also clamps to tension_max_n: a second line behind the
+        # supervisor's limit_hi)
+        if d.current_limit_a * d.torque_constant_nm_per_a / d.drum_radius_m > \
+                sup.rating[i] * (1 + 1e-9):
+            raise HardwareConfigError(f"robot.drives[{i}].current_limit_a={d.current_limit_a} A "
+                                      f"is above the {sup.rating[i]:g} N rating of actuator "
+                                      f"{i + 1}")
+    x_home = np.asarray(b.x_home, dtype=float)
+    if cfg.home_x_m is not None:
+        dist = float(np.max(np.abs(np.asarray(cfg.home_x_m) - x_home)))
+        if dist > 1e-3:
+            raise HardwareConfigError(
+                f"robot.home={list(cfg.home_x_m)} m is {dist * 1e3:.1f} mm from the scenario's "
+                f"start X_d(0)={x_home.round(4).tolist()} m; allowed: within 1 mm (the run "
+                f"starts at the homing pose)")
+    model = np.asarray(robot.actuator_positions(x_home, b.true), dtype=float)
+    home = np.array([d.home_length_m if d.home_length_m is not None else model[i]
+                     for i, d in enumerate(cfg.drives)])
+    hold = [min(max(h, cfg.tension_min_n), cfg.tension_max_n) for h in sup.hold]
+    return home, hold
+
+
+def _common(b: Built, backend: str, opts: dict[str, Any],
+            inject: Any) -> tuple[HardwareConfig, np.ndarray, list[float], list[tuple[str, float]]]:
+    """The checks every hardware backend makes before anything opens."""
+    cfg = resolve_config({k: v for k, v in opts.items() if v is not None}, backend)
+    home, hold = check_against_model(cfg, b)
+    schedule = parse_injections(inject or (), backend)
+    check_injection_times(schedule, float(b.scenario.duration_s))
+    return cfg, home, hold, schedule
+
+
+def compose_can_rig(built: Built, interface: str | None = None, channel: str | None = None,
+                    config: str | None = None, lockstep: bool = False, inject: Any = (),
+                    keep_history: bool = False, rt: bool = True,
+                    handshake_timeout_s: float = 2.0, **opts: Any) -> Rig:
+    """The ``can`` rig: hardware on the configured interface, or with ``interface
+    virtual`` the simulated drives attached to a private virtual channel.
+
+    Raises:
+        HardwareConfigError: bad options or configuration (nothing opened).
+    """
+    from hal.backends.can import open_can_rig
+
+    cfg, home, hold, schedule = _common(
+        built, "can", {"interface": interface, "channel": channel, "config": config, **opts},
+        inject)
+    sim = cfg.can_interface == "virtual"
+    if lockstep and not sim:
+        raise HardwareConfigError(f"lockstep needs --interface virtual (the simulated firmware); "
+                                  f"interface is {cfg.can_interface!r}")
+    if not sim:
+        if schedule:
+            raise HardwareConfigError("--inject needs the simulated firmware (--interface virtual)")
+        return open_can_rig(cfg, home, hold, schedule, handshake_timeout_s=handshake_timeout_s)
+    from sim_backend.attach import can_peer, private_channel
+
+    if not lockstep:
+        cfg = sim_watchdog(cfg, opts)
+    if channel is None:
+        cfg = dataclasses.replace(cfg, can_channel=private_channel())
+    # in real time the simulated firmware thread shares the loop's CPU (sim_firmware_cpu)
+    loop_cpu = cfg.loop_cpu if lockstep else sim_firmware_cpu(cfg)
+    peer = can_peer(built, cfg, lockstep=lockstep, keep_history=keep_history, loop_cpu=loop_cpu)
+    return open_can_rig(cfg, home, hold, schedule, peer=peer,
+                        handshake_timeout_s=handshake_timeout_s)
+
+
+def compose_serial_rig(built: Built, port: str | None = None, config: str | None = None,
+                       inject: Any = (), rt: bool = True, handshake_timeout_s: float = 5.0,
+                       lockstep: bool = False, keep_history: bool = False,
+                       **opts: Any) -> Rig:
+    """The ``serial`` rig: hardware on the configured port, or with ``port sim`` the
+    simulated firmware process attached by a socketpair.
+
+    Raises:
+        HardwareConfigError: bad options or configuration, missing port (nothing opened).
+    """
+    from hal.backends.serial import open_serial_rig
+
+    if lockstep:
+        raise HardwareConfigError("lockstep is not available on the serial backend (the "
+                                  "firmware process keeps real time); use --backend can "
+                                  "--interface virtual")
+    cfg, home, hold, schedule = _common(built, "serial",
+                                        {"port": port, "config": config, **opts}, inject)
+    sim = cfg.serial_port == "sim"
+    if not sim:
+        if schedule:
+            raise HardwareConfigError("--inject needs the simulated firmware (--port sim)")
+        return open_serial_rig(cfg, home, hold, schedule,
+                               handshake_timeout_s=handshake_timeout_s)
+    from sim_backend.attach import serial_peer
+
+    cfg = sim_watchdog(cfg, opts)
+    # the simulated firmware process and the loop share one CPU
+    peer = serial_peer(built, cfg, schedule, rt=rt, loop_cpu=sim_firmware_cpu(cfg))
+    return open_serial_rig(cfg, home, hold, schedule, peer=peer,
+                           handshake_timeout_s=handshake_timeout_s)
+
+
+#: backend name -> the function that composes its rig (built scenario, **options)
+COMPOSERS: dict[str, Callable[..., Rig]] = {
+    "can": compose_can_rig,
+    "serial": compose_serial_rig,
+}

@@ -34,10 +34,15 @@ from control.stability import check_conditions
 from control.trajectories import make_trajectory
 from hal.base import Rig
 from hal.loop import ControlLoop, LockstepClock, LoopResult, log_columns
-from hal.registry import open_rig
+from hal.registry import open_rig, register_backend
 from hal.runlog import RunLog, read_log
 from hal.supervisor import SafetyConfig, Supervisor
 from paradapt.scenario import Scenario, ScenarioError
+
+# the rigs this application composes, by name (the HAL registers none itself)
+register_backend("sim", "sim_backend.rig:open_sim_rig")
+register_backend("can", "paradapt.backends:compose_can_rig")
+register_backend("serial", "paradapt.backends:compose_serial_rig")
 
 SUMMARY_KEYS = (
     "robot", "controller", "backend", "duration_s", "rate_hz", "seed", "rms_error",
@@ -257,6 +262,10 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
         # longest silence from the host), when there is one
         "firmware": _firmware_stats(fw),
     }
+    tuning = rig.info.get("link_tuning")
+    if isinstance(tuning, dict) and "workqueue_note" in tuning:
+        # hardware.loop.route_workqueues (opt-in): what was done to the kernel's mask
+        info["kernel_workqueues"] = tuning["workqueue_note"]
     (out / "run.json").write_text(json.dumps(info, indent=2, default=str) + "\n")
     return summary
 
@@ -270,8 +279,6 @@ def _firmware_stats(holder: object) -> dict[str, Any]:
         out = dataclasses.asdict(st)
     elif isinstance(st, dict):
         out = dict(st)
-    if "workqueue_note" in holder:  # the serial simulation's kernel work-queue routing
-        out["kernel_workqueues"] = holder["workqueue_note"]
     return out
 
 

@@ -124,6 +124,8 @@ class PtyFirmware:
         self.tx_overflow = 0
         self.rng = random.Random(0)
         self.truth: TruthWriter | None = None
+        #: a socket's end of file is the host gone (a pty master reads EIO instead)
+        self.stop_on_eof = False
         os.set_blocking(master_fd, False)
 
     def _apply(self, kind: str) -> bytes:
@@ -190,6 +192,8 @@ class PtyFirmware:
             if ready:
                 try:
                     data = os.read(self.fd, 4096)
+                    if not data and self.stop_on_eof:
+                        break  # the host closed its end of the socket
                 except (BlockingIOError, InterruptedError):
                     data = b""
                 except OSError:  # no slave open (EIO): nothing to read
@@ -260,6 +264,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--inject", action="append", default=[], metavar="KIND@SECONDS")
     parser.add_argument("--plant", default="", help="MODULE:FACTORY, called with n_drives")
     parser.add_argument(
+        "--socket-fd",
+        type=int,
+        default=-1,
+        metavar="FD",
+        help="serve on this inherited stream socket (one end of a socketpair) instead of a pty",
+    )
+    parser.add_argument(
         "--truth-shm",
         default="",
         metavar="NAME",
@@ -286,9 +297,17 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, ImportError, AttributeError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    master, slave = os.openpty()
-    tty.setraw(slave)
+    if args.socket_fd >= 0:
+        # a socketpair: the kernel hands the bytes to the reader directly, with no work
+        # queue in between (a pty's bytes pass through an unbound kernel worker)
+        master = slave = args.socket_fd
+        where = f"socket fd {args.socket_fd}"
+    else:
+        master, slave = os.openpty()
+        tty.setraw(slave)
+        where = os.ttyname(slave)
     server = PtyFirmware(core, master, args.period_s, injections)
+    server.stop_on_eof = args.socket_fd >= 0
     if args.truth_shm:
         try:
             server.truth = TruthWriter(args.truth_shm, truth_vector(plant).size)
@@ -302,7 +321,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
     _stop_with_parent()
-    print(f"PTY {os.ttyname(slave)}", flush=True)
+    print(f"PTY {where}", flush=True)
     # like the host's loop (hal.rt): no cyclic garbage collection while serving. A full
     # collection over this process's start-up objects (numpy and the robot model
     # loaded) takes milliseconds, and at SCHED_FIFO on the loop's CPU it would stall
@@ -319,7 +338,8 @@ def main(argv: list[str] | None = None) -> int:
         except (BrokenPipeError, OSError):  # the parent is gone: nobody reads them
             pass
         os.close(master)
-        os.close(slave)
+        if slave != master:
+            os.close(slave)
         if server.truth is not None:
             server.truth.close()
     return 0
@@ -358,8 +378,10 @@ class FirmwareProcess:
             self.proc.stdout.close()
 
 
-def spawn(args: Sequence[str] = (), *, timeout_s: float = 20.0) -> FirmwareProcess:
-    """Start ``python -m sim_backend.firmware_proc ARGS`` and wait (deadline) for its pty.
+def spawn(args: Sequence[str] = (), *, timeout_s: float = 20.0,
+          pass_fds: Sequence[int] = ()) -> FirmwareProcess:
+    """Start ``python -m sim_backend.firmware_proc ARGS`` and wait (deadline) for its pty
+    (or, with ``--socket-fd`` and that fd in ``pass_fds``, for it to serve the socket).
 
     Raises:
         RuntimeError: the process exited or printed no path before the deadline.
@@ -368,6 +390,7 @@ def spawn(args: Sequence[str] = (), *, timeout_s: float = 20.0) -> FirmwareProce
         [sys.executable, "-m", "sim_backend.firmware_proc", *args],
         stdout=subprocess.PIPE,
         text=True,
+        pass_fds=tuple(pass_fds),
     )
     assert proc.stdout is not None
     deadline = time.monotonic() + timeout_s

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from firmware_bridge.codec import Frame
 from sim_backend.plant import Plant
 
 #: environment variable with the child plant's spec: {"robot", "x0", "substep_s"}
@@ -125,109 +126,55 @@ def raise_priority(pid: int = 0, priority: int = 70) -> bool:
     return True
 
 
-#: how often the real-time firmware thread wakes on its own, s (well below the 20 ms
-#: default watchdog, so a silent host is still caught within a few ms)
+#: how often the real-time firmware thread wakes on its own when no frame comes, s (well
+#: below the 20 ms default watchdog, so a silent host is still caught within a few ms)
 IDLE_WAKE_S = 0.004
 
 
-def realtime_can_firmware(*args: object, **kwargs: object) -> object:
+def realtime_can_firmware(*args: object, priority: int = 70, **kwargs: object) -> object:
     """A :class:`sim_backend.firmware.VirtualCanFirmware` for real-time runs in-process.
 
-    Same arguments. Its thread (SCHED_FIFO when permitted, :func:`raise_priority`)
-    wakes every period and, under the firmware's lock, advances simulated time to
-    now (plant, watchdog, heartbeats) and answers every frame waiting; the host may
-    call ``catch_up()`` right after a tick's batch to do the same at once, so feedback
-    does not wait for the thread to get the GIL or a CPU (on a shared VM that can take
-    several ms). Frames are always handled in bus order, under the lock.
+    Same arguments, plus the SCHED_FIFO ``priority`` of its thread (when permitted,
+    :func:`raise_priority`). The thread is fed by the bus, off the control loop's
+    critical path: it blocks on the virtual bus and, for each frame that arrives, first
+    moves simulated time on to now (plant, watchdog, heartbeats) and then handles it,
+    so a SYNC latches the encoders and applies the setpoints when it is received, as a
+    drive does; with no frame for :data:`IDLE_WAKE_S` it wakes to keep time (the
+    watchdog trips on time when the host falls silent). Run it on the loop's CPU at a
+    priority *below* the loop's: it then runs while the loop sleeps between cycles and
+    never inside the host's cycle (the host's own work is what ``host_work_us``
+    measures).
     """
-    import threading
     import time
 
     from sim_backend.firmware import VirtualCanFirmware
 
     class _RtFirmware(VirtualCanFirmware):
-        def catch_up(self, until_s: float | None = None) -> None:
-            """Advance simulated time to ``until_s`` (monotonic; now if None or in the
-            future), then answer every frame waiting: a SYNC latches the encoders
-            and applies setpoints at ``until_s``, the tick's deadline."""
-            with self._lock:
-                now = time.monotonic()
-                target = now if until_s is None or until_s > now else until_s
-                last = getattr(self, "_last_s", None)
-                if last is None:
-                    self._last_s = target
-                elif target > last:
-                    self._emit(self.core.advance(target - last))
-                    self._last_s = target
-                self.process_pending()
-
         def _run(self, period_s: float) -> None:
-            # The host's catch_up() after each batch does the per-tick work; this thread
-            # only keeps simulated time (watchdog, heartbeats) when the host falls
-            # silent, so it wakes every IDLE_WAKE_S rather than every period: waking each
-            # millisecond only contends with the loop for the GIL.
-            raise_priority()
-            stop: threading.Event = self._stop
-            self.catch_up()
-            while not stop.wait(max(period_s, IDLE_WAKE_S)):
-                self.catch_up()
+            raise_priority(0, priority)
+            bus, stop, core = self.bus, self._stop, self.core
+            mono = time.monotonic
+            last = mono()
+            while not stop.is_set():
+                msg = bus.recv(timeout=IDLE_WAKE_S)
+                with self._lock:
+                    now = mono()
+                    if now > last:
+                        self._emit(core.advance(now - last))
+                        last = now
+                    while msg is not None:
+                        if not (msg.is_error_frame or msg.is_extended_id or msg.is_remote_frame):
+                            self._emit(core.handle(Frame(msg.arbitration_id, bytes(msg.data))))
+                        msg = bus.recv(timeout=0.0)
 
     return _RtFirmware(*args, **kwargs)  # type: ignore[arg-type]
 
 
-#: the kernel's CPU mask for unbound work queues (root may write it)
-WORKQUEUE_CPUMASK = "/sys/devices/virtual/workqueue/cpumask"
-
-
-def route_unbound_workqueues(cpu: int | None, path: str = WORKQUEUE_CPUMASK) -> tuple[str | None, str]:
-    """Run the kernel's unbound work items on ``cpu`` (the simulated serial link only).
-
-    Returns ``(previous mask, note)``: the mask to give back with
-    :func:`restore_unbound_workqueues` (None when nothing was changed) and a one-line
-    note of what happened (for run.json). Why: bytes written to a pseudo-terminal are
-    handed to the reader by a kernel worker of an *unbound* work queue, which the
-    scheduler places on an idle CPU; on a VM whose idle vCPUs take milliseconds to
-    wake (this project's CI: haltpoll, ``guest_halt_poll_ns=0``) that hand-over
-    stalled 5–7 ms a few times in every 20 s run, past the host's 3-cycle encoder
-    staleness limit, while the host loop was on time (12 of 13 default runs stopped).
-    With the loop, the firmware process and these workers on one CPU, every default
-    20 s run we made finished without a fault (README, "Real time on this VM"). Needs
-    root; without it nothing changes. It is a system-wide setting, held only for the
-    run and given back on shutdown, also after Ctrl-C or SIGTERM. A host killed with
-    SIGKILL cannot give it back: write the mask that ``run.json`` →
-    ``firmware.kernel_workqueues`` recorded ("was mask …") back into the file.
-    """
-    if cpu is None:
-        return None, "not routed: no CPU affinity on this platform"
-    before = read_unbound_workqueue_mask(path)
-    if before is None:
-        return None, f"not routed: {path} cannot be read"
-    want = format(1 << cpu, "x")
-    if before == want:
-        return None, f"already on CPU {cpu}"
-    try:
-        with open(path, "w", encoding="ascii") as f:
-            f.write(want)
-    except OSError as exc:
-        return None, f"not routed ({exc.strerror or exc}): pty hand-overs may stall on an idle CPU"
-    return before, f"routed to CPU {cpu} for the run (was mask {before})"
-
-
-def read_unbound_workqueue_mask(path: str = WORKQUEUE_CPUMASK) -> str | None:
-    """The kernel's unbound work-queue CPU mask (hex), or None where it cannot be read."""
-    try:
-        with open(path, encoding="ascii") as f:
-            return f.read().strip()
-    except OSError:
-        return None
-
-
-def restore_unbound_workqueues(before: str | None, path: str = WORKQUEUE_CPUMASK) -> None:
-    """Give back the mask :func:`route_unbound_workqueues` replaced (no-op for None)."""
-    if before is None:
-        return
-    try:
-        with open(path, "w", encoding="ascii") as f:
-            f.write(before)
-    except OSError:
-        pass
+# the kernel work-queue routing moved to hal.rt (an opt-in of the lab PC, never of a
+# simulation); these names stay for existing callers
+from hal.rt import (  # noqa: E402, F401
+    WORKQUEUE_CPUMASK,
+    read_unbound_workqueue_mask,
+    restore_unbound_workqueues,
+    route_unbound_workqueues,
+)

@@ -1,15 +1,17 @@
 """Hardware HAL backends: ``can`` (python-can) and ``serial`` (pyserial) over firmware_bridge.
 
-:func:`open_hardware_rig` is what ``paradapt run --backend can|serial`` calls (through
-:func:`paradapt.backends.open_for_scenario`): it validates the options and the
-hardware configuration before anything is opened, builds the rig and picks its
-clock — :class:`hal.loop.LockstepClock` when the simulated firmware runs in lockstep
-(deterministic, for tests), else the real-time clock of :mod:`hal.rt`.
+What every hardware backend shares: the options and the hardware configuration,
+validated before anything is opened (:func:`resolve_config`), the stereo tracker of the
+configuration, the real-time clock of a composed rig (:func:`clock_for`) and the CPU
+and watchdog choices for simulated drives. The HAL is handed a bus or a port and a
+configuration; it never builds simulated firmware: whoever composes the rig
+(``paradapt.backends.open_hardware_rig``, with the providers of ``sim_backend.attach``)
+attaches it to the bus or port as a :class:`hal.backends.common.Peer`.
 
 Options (``opts``; the CLI passes the first four):
-    interface, channel: python-can bus (``--interface virtual`` starts the simulated
-        firmware on the same virtual channel, attached to the plant).
-    port: serial device or pyserial URL (``sim`` spawns the simulated firmware process).
+    interface, channel: python-can bus (``--interface virtual``: simulated firmware on
+        the same virtual channel).
+    port: serial device or pyserial URL (``sim``: the simulated firmware process).
     config: hardware YAML (deploy/kamal-lab.yaml's format, :mod:`hal.config`).
     bitrate, baudrate: override the configuration's.
     lockstep: simulated firmware in lockstep with the loop (virtual CAN only).
@@ -24,8 +26,6 @@ import dataclasses
 import math
 import os
 from typing import Any
-
-import numpy as np
 
 from hal.base import Rig
 from hal.config import HardwareConfig, HardwareConfigError, load_config, parse_config
@@ -120,53 +120,6 @@ def check_injection_times(schedule: list[tuple[str, float]], duration_s: float) 
                                       f"{duration_s:g} s run; allowed: [0, {duration_s:g}) s")
 
 
-def check_against_model(cfg: HardwareConfig, b: Any) -> tuple[np.ndarray, list[float]]:
-    """Home lengths (m) and holding tensions (N) for the scenario ``b``, checked.
-
-    Raises:
-        HardwareConfigError: drive count, rate, limits or homing pose disagree with the model.
-    """
-    robot = b.robot
-    if cfg.n_drives != robot.m:
-        raise HardwareConfigError(f"robot.drives has {cfg.n_drives} entries; {robot.name} has "
-                                  f"{robot.m} actuators")
-    if abs(cfg.rate_hz - b.scenario.rate_hz) > 1e-9 and cfg.source:
-        raise HardwareConfigError(f"hardware.rate_hz={cfg.rate_hz:g} differs from the scenario's "
-                                  f"rate_hz={b.scenario.rate_hz:g}; allowed: the same rate")
-    sup = b.supervisor.cfg
-    for i, d in enumerate(cfg.drives):
-        # (the command encoder also clamps to tension_max_n: a second line behind the
-        # supervisor's limit_hi)
-        if d.current_limit_a * d.torque_constant_nm_per_a / d.drum_radius_m > \
-                sup.rating[i] * (1 + 1e-9):
-            raise HardwareConfigError(f"robot.drives[{i}].current_limit_a={d.current_limit_a} A "
-                                      f"is above the {sup.rating[i]:g} N rating of actuator "
-                                      f"{i + 1}")
-    x_home = np.asarray(b.x_home, dtype=float)
-    if cfg.home_x_m is not None:
-        dist = float(np.max(np.abs(np.asarray(cfg.home_x_m) - x_home)))
-        if dist > 1e-3:
-            raise HardwareConfigError(
-                f"robot.home={list(cfg.home_x_m)} m is {dist * 1e3:.1f} mm from the scenario's "
-                f"start X_d(0)={x_home.round(4).tolist()} m; allowed: within 1 mm (the run "
-                f"starts at the homing pose)")
-    model = np.asarray(robot.actuator_positions(x_home, b.true), dtype=float)
-    home = np.array([d.home_length_m if d.home_length_m is not None else model[i]
-                     for i, d in enumerate(cfg.drives)])
-    hold = [min(max(h, cfg.tension_min_n), cfg.tension_max_n) for h in sup.hold]
-    return home, hold
-
-
-def camera_model(b: Any, salt: int) -> Any:
-    """The scenario's simulated camera model (rate, noise, latency, dropout), seeded."""
-    from sim_backend.sensors import CameraModel
-
-    s = b.scenario.sensors
-    return CameraModel(rate_hz=float(s["camera_rate_hz"]), noise_m=float(s["camera_noise_m"]),
-                       latency_s=float(s["camera_latency_s"]), dropout=float(s["camera_dropout"]),
-                       rng=np.random.default_rng([b.scenario.seed, salt]))
-
-
 def realtime_clock(period_s: float, rt: bool = True, cpu: int | None = None,
                    priority: int = 80) -> Any:
     """The real-time clock of :mod:`hal.rt` (SCHED_FIFO at ``priority`` when ``rt``)."""
@@ -220,43 +173,24 @@ def restore_affinity(before: set[int] | None) -> None:
             pass
 
 
-def open_hardware_rig(b: Any, scn: Any, opts: dict[str, Any]) -> tuple[Rig, Any]:
-    """(rig, clock) for ``scn.backend`` in ("can", "serial").
-
-    Raises:
-        ValueError: (HardwareConfigError) bad options or configuration, checked before
-            any bus, port or process is opened.
-    """
-    backend = scn.backend
-    if backend == "can":
-        from hal.backends.can import open_can_rig
-
-        rig = open_can_rig(built=b, **opts)
-    elif backend == "serial":
-        from hal.backends.serial import open_serial_rig
-
-        rig = open_serial_rig(built=b, **opts)
-    else:
-        from hal.registry import open_rig
-
-        rig = open_rig(backend, built=b, **opts)
+def clock_for(rig: Rig, period_s: float, rt: bool = True) -> Any:
+    """The clock of a composed rig: :class:`hal.loop.LockstepClock` when its simulated
+    firmware runs in lockstep (deterministic, for tests), else the real-time clock of
+    :mod:`hal.rt` on the rig's loop CPU (``rig.info["loop_cpu"]``) at the configuration's
+    priority, with the bus stamping each tick with the time it is actually sent."""
     if rig.lockstep is not None:
         from hal.loop import LockstepClock
 
-        return rig, LockstepClock(rig, b.period_s)
+        return LockstepClock(rig, period_s)
     cfg = rig.info.get("config")
     cpu = rig.info.get("loop_cpu", getattr(cfg, "loop_cpu", None))
-    clock = realtime_clock(b.period_s, bool(opts.get("rt", True)),
-                           cpu=cpu if isinstance(cpu, int) else None,
+    clock = realtime_clock(period_s, rt, cpu=cpu if isinstance(cpu, int) else None,
                            priority=int(getattr(cfg, "loop_priority", 80)))
     bus = rig.info.get("bus")
     if bus is not None and hasattr(bus, "time_source"):
         # ticks stamped when actually sent (DriveBus), once the clock runs
         bus.time_source = lambda: clock.now() if clock.running else None
-    holder = rig.info.get("firmware")
-    if isinstance(holder, dict):
-        holder["clock"] = clock  # in-process firmware latches at the tick's deadline
-    return rig, clock
+    return clock
 
 
 def finite_or(value: float, default: float) -> float:

@@ -577,3 +577,40 @@ class FaultableTracker(Tracker):
     @property
     def state_inner(self) -> State:
         return self.inner.state
+
+
+@dataclass
+class Peer:
+    """Simulated hardware that whoever composes the rig attached to its bus or port.
+
+    The HAL never builds it (``hal`` imports no simulation): as python-can's
+    ``virtual`` interface is a peer of its hardware interfaces, the simulated drives are
+    a peer of the real ones on the same bus or port, started from outside
+    (``paradapt.backends`` with the providers of ``sim_backend.attach``).
+
+    Attributes:
+        start: called when the rig's link opens (at configure), before the host opens
+            its end. Returns what the host opens: for serial the port (a device path or
+            pyserial URL, or an open :class:`firmware_bridge.links.PortLike`); for CAN
+            None (the firmware already listens on the configuration's channel).
+        stop: called once after the host's link closed (give back what ``start`` took).
+        handlers: injected-fault kind → what the simulated drives do (the host-side
+            kinds are the backend's own).
+        tracker: the simulated camera (None: the configuration's stereo cameras).
+        truth: the plant's true ``(x, xdot)`` for the log, or None.
+        lockstep: an object with ``advance(dt)`` when the peer runs in lockstep with
+            the loop (:class:`hal.loop.LockstepClock`), else None (real time).
+        kick: in lockstep, lets the peer answer the frames just sent (handshakes).
+        info: entries for ``Rig.info`` (the firmware's counters, the plant …).
+        loop_cpu: the one CPU the peer shares with the loop, or None.
+    """
+
+    start: Callable[[], object]
+    stop: Callable[[], None]
+    handlers: dict[str, Callable[[], None]] = field(default_factory=dict)
+    tracker: Tracker | None = None
+    truth: Callable[[], object] | None = None
+    lockstep: object | None = None
+    kick: Callable[[], None] | None = None
+    info: dict[str, object] = field(default_factory=dict)
+    loop_cpu: int | None = None

@@ -64,9 +64,9 @@ def _options(args: argparse.Namespace, backend: str) -> dict[str, Any]:
 
 def home(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
     """Run the procedure; returns (exit status, result)."""
-    from hal.backends import open_hardware_rig
     from hal.base import Status
     from hal.config import load_config
+    from paradapt.backends import open_hardware_rig
     from paradapt.experiment import build
     from paradapt.scenario import ScenarioError, load_scenario
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from hal.backends import open_hardware_rig
 from hal.runlog import read_log
+from paradapt.backends import open_hardware_rig
 from paradapt.experiment import build, run_built
 from paradapt.scenario import load_scenario
 

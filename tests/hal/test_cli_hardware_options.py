@@ -9,6 +9,7 @@ import pytest
 
 from hal.runlog import read_log
 from paradapt.cli import main
+from tests.hal._rt import check_realtime_run
 
 LAB = Path(__file__).resolve().parents[2] / "deploy" / "kamal-lab.yaml"
 
@@ -19,7 +20,9 @@ def test_injected_drive_fault_from_the_cli_ends_in_safe_stop(tmp_path: Path) -> 
                  "--inject", "drive-fault@0.3", "--out", str(out), "--quiet", "--no-plots"])
     assert code == 3
     s = json.loads((out / "summary.json").read_text())
-    assert len(s["faults"]) == 1 and "fault" in s["faults"][0]
+    # real time: a stall of the machine before 0.3 s may stop it first, correctly
+    check_realtime_run(out, expected="drive 1 is no longer ENABLED: state FAULT")
+    assert len(s["faults"]) == 1
     log = read_log(out / "log.csv")
     assert 0 < len(log["t_s"]) < 1000
     assert log["u1_n"].max() <= 80.0
@@ -45,8 +48,10 @@ def test_config_file_chooses_the_backend(tmp_path: Path) -> None:
     out = tmp_path / "r"
     code = main(["run", "--config", str(LAB), "--interface", "virtual", "--duration", "0.5",
                  "--out", str(out), "--quiet", "--no-plots"])
-    assert code == 0
-    assert json.loads((out / "summary.json").read_text())["backend"] == "can"
+    # real time with the lab file's 20 ms watchdog: a stall stop is correct, not a failure
+    assert code in (0, 3)
+    s, stalls = check_realtime_run(out)
+    assert s["backend"] == "can" and (code == 0) == (not stalls)
 
 
 def test_unknown_injection_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from hal.backends import open_hardware_rig
 from hal.config import HardwareConfigError, load_config, parse_config
 from hal.registry import open_rig
+from paradapt.backends import open_hardware_rig
 from paradapt.cli import main
 from tests.hal._hw import built
 

@@ -94,7 +94,7 @@ def test_lockstep_can_is_deterministic(tmp_path: Path) -> None:
 
 
 def test_garbage_bytes_is_refused_on_can() -> None:
-    from hal.backends import open_hardware_rig
+    from paradapt.backends import open_hardware_rig
     from tests.hal._hw import built
 
     b = built("can")

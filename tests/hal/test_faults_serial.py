@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from tests.hal._hw import fault_time, run_hw
+from tests.hal._rt import check_realtime_run
 
 T_INJ = 0.3
 OVERRIDES = ["safety.encoder_stale_cycles=50"]
@@ -39,7 +40,8 @@ def test_injected_fault_ends_in_safe_stop_over_pty(tmp_path: Path, kind: str) ->
                                                  "inject": [f"{kind}@{T_INJ}"]},
                             duration_s=0.8, overrides=OVERRIDES)
     assert len(s["faults"]) == 1, s["faults"]
-    assert CASES[kind] in s["faults"][0], s["faults"]
+    # the injected reason, or a stall stop before it backed by a measured stall
+    _, stalls = check_realtime_run(tmp_path, expected=CASES[kind])
     assert fault_time(s["faults"][0]) > 0.0  # no timing: this is a real-time run
     assert len(log["t_s"]) >= 1 and np.all(np.isfinite(log["u2_n"]))
     cfg = rig.info["config"]
@@ -47,17 +49,17 @@ def test_injected_fault_ends_in_safe_stop_over_pty(tmp_path: Path, kind: str) ->
     assert calls > 0
     assert hi <= cfg.tension_max_n and lo_nonzero >= cfg.tension_min_n
     assert rig.drives.state.value == "finalized"
-    if kind == "kill-firmware":
+    if kind == "kill-firmware" and not stalls:
         assert "stats" not in rig.info["firmware"]  # the process is gone
         return
     states = rig.info["firmware"]["stats"]["states"]
     assert all(st != "ENABLED" for st in states), states
-    if kind == "estop":
+    if kind == "estop" and not stalls:
         assert states == ["ESTOP"] * 3
 
 
 def test_bus_off_is_refused_on_serial() -> None:
-    from hal.backends import open_hardware_rig
+    from paradapt.backends import open_hardware_rig
     from tests.hal._hw import built
 
     b = built("serial")

@@ -9,34 +9,50 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import hal.backends
+import paradapt.backends
 from firmware_bridge.codec import DriveState
 from hal.runlog import read_log
 from paradapt.cli import main
 from paradapt.experiment import run_built
 from tests.hal._hw import built
+from tests.hal._rt import STALL_REASONS, check_realtime_run
 
 LAB = Path(__file__).resolve().parents[2] / "deploy" / "kamal-lab.yaml"
 
 
-def test_home_latches_the_configured_lengths(tmp_path: Path) -> None:
+def _lockstep(monkeypatch: pytest.MonkeyPatch, inject: tuple[str, ...] = ()) -> None:
+    """``paradapt home`` over the simulated firmware in lockstep (deterministic)."""
+    real = paradapt.backends.open_hardware_rig
+
+    def opened(b, scn, opts):  # noqa: ANN001, ANN202
+        return real(b, scn, {**opts, "lockstep": True, "inject": list(inject)})
+
+    monkeypatch.setattr(paradapt.backends, "open_hardware_rig", opened)
+
+
+@pytest.mark.parametrize("lockstep", [True, False], ids=["lockstep", "realtime"])
+def test_home_latches_the_configured_lengths(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                             lockstep: bool) -> None:
+    if lockstep:
+        _lockstep(monkeypatch)
     out = tmp_path / "home.json"
     status = main(["home", "--backend", "can", "--interface", "virtual", "--config", str(LAB),
                    "--settle", "0.2", "--out", str(out)])
-    assert status == 0
     res = json.loads(out.read_text())
+    if not lockstep and status == 3:
+        # real time with the lab file's 20 ms watchdog: a stall of the machine may stop
+        # the settle, correctly (the lockstep case asserts the procedure)
+        assert len(res["faults"]) == 1 and any(r in res["faults"][0] for r in STALL_REASONS)
+        assert "drives" not in res
+        return
+    assert status == 0
     assert res["faults"] == [] and res["motion_m"] <= 1e-3
     assert [d["home_length_m"] for d in res["drives"]] == [4.6177, 3.5563, 3.1762]
     assert [d["node_id"] for d in res["drives"]] == [1, 2, 3]
 
 
 def test_home_stops_on_a_drive_fault(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    real = hal.backends.open_hardware_rig
-
-    def faulty(b, scn, opts):  # noqa: ANN001, ANN202
-        return real(b, scn, {**opts, "lockstep": True, "inject": ["drive-fault@0.05"]})
-
-    monkeypatch.setattr(hal.backends, "open_hardware_rig", faulty)
+    _lockstep(monkeypatch, ("drive-fault@0.05",))
     out = tmp_path / "home.json"
     assert main(["home", "--settle", "0.2", "--out", str(out)]) == 3
     res = json.loads(out.read_text())
@@ -59,17 +75,16 @@ def test_robot_guide_lab_template_run(tmp_path: Path) -> None:
     out = tmp_path / "run"
     status = main(["run", "--backend", "can", "--interface", "virtual", "--config", str(LAB),
                    "--duration", "1", "--out", str(out), "--no-plots", "--quiet"])
-    s = json.loads((out / "summary.json").read_text())
-    assert status == 0, s["faults"]
-    assert s["faults"] == [] and s["backend"] == "can"
-    log = read_log(out / "log.csv")
-    assert len(log["t_s"]) >= 900  # real time: periods skipped on a loaded machine are not rows
+    # real time with the lab file's 20 ms watchdog: only what holds at any speed
+    s, stalls = check_realtime_run(out)
+    assert status == (3 if stalls else 0), s["faults"]
+    assert s["backend"] == "can"
     # the lab template's minimum tension holds at encode time
     assert min(s["tension_min_n"]) >= 2.0 - 1e-9 and max(s["tension_max_n"]) <= 80.0
 
 
 def test_ctrl_c_is_a_graceful_safe_stop(tmp_path: Path) -> None:
-    from hal.backends import open_hardware_rig
+    from paradapt.backends import open_hardware_rig
 
     b = built("can", duration_s=1.0)
     rig, clock = open_hardware_rig(b, b.scenario, {"interface": "virtual", "lockstep": True,

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from sim_backend.firmware_rig import WORKQUEUE_CPUMASK, read_unbound_workqueue_mask
+from hal.rt import WORKQUEUE_CPUMASK, read_unbound_workqueue_mask
 
 DEADLINE_S = 60.0
 

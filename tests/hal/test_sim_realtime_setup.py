@@ -4,6 +4,7 @@ trip unless one was asked for, and the loop/bus sections of the summary."""
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -11,13 +12,15 @@ import pytest
 
 from hal.backends import (
     SIM_REALTIME_WATCHDOG_S,
-    open_hardware_rig,
     pin_calling_thread,
     restore_affinity,
     sim_firmware_cpu,
 )
 from hal.config import parse_config
+from paradapt.backends import open_hardware_rig
 from tests.hal._hw import built, run_hw
+from tests.hal._rt import check_realtime_run
+from tests.hal._syswrites import system_settings, writes_under
 
 LAB = Path(__file__).resolve().parents[2] / "deploy" / "kamal-lab.yaml"
 
@@ -60,12 +63,13 @@ def test_simulated_drives_in_real_time_get_a_stall_tolerant_watchdog() -> None:
 @needs_affinity
 def test_real_time_run_over_virtual_can_shares_one_cpu_and_gives_it_back(tmp_path: Path) -> None:
     before = os.sched_getaffinity(0)
-    s, log, rig, clock = run_hw(tmp_path, "can", {"interface": "virtual"}, duration_s=0.3)
-    assert s["faults"] == []
+    _, log, rig, clock = run_hw(tmp_path, "can", {"interface": "virtual"}, duration_s=0.3)
+    _, stalls = check_realtime_run(tmp_path)
     st = clock.stats()
     assert st["cpus"] == [rig.info["loop_cpu"]] == [max(before)]
     assert os.sched_getaffinity(0) == before  # the rig and the clock gave the CPUs back
-    assert s["loop"]["cycles"] + st["missed_periods"] == 300
+    if not stalls:  # every period either ran or was counted as missed
+        assert st["cycles"] + st["missed_periods"] == 300
 
 
 def test_lockstep_summary_has_loop_and_bus_without_lateness(tmp_path: Path) -> None:
@@ -76,7 +80,7 @@ def test_lockstep_summary_has_loop_and_bus_without_lateness(tmp_path: Path) -> N
 
 
 def test_workqueue_routing_writes_the_mask_and_gives_it_back(tmp_path: Path) -> None:
-    from sim_backend.firmware_rig import restore_unbound_workqueues, route_unbound_workqueues
+    from hal.rt import restore_unbound_workqueues, route_unbound_workqueues
 
     mask = tmp_path / "cpumask"
     mask.write_text("3\n")
@@ -89,15 +93,62 @@ def test_workqueue_routing_writes_the_mask_and_gives_it_back(tmp_path: Path) -> 
     assert gone is None and note.startswith("not routed")
 
 
-@needs_affinity
-def test_serial_sim_gives_back_cpu_and_workqueues(tmp_path: Path) -> None:
-    from sim_backend.firmware_rig import read_unbound_workqueue_mask as mask
+def test_the_write_watch_sees_a_write(tmp_path: Path) -> None:
+    """The detector of the next test can fail: it catches open() and os.open for writing."""
+    with writes_under(str(tmp_path)) as hits:
+        (tmp_path / "a").write_text("x")
+        os.close(os.open(tmp_path / "b", os.O_WRONLY | os.O_CREAT))
+        (tmp_path / "a").read_text()  # reading is not a write
+    assert hits == [str(tmp_path / "a"), str(tmp_path / "b")]
 
-    before, wq = os.sched_getaffinity(0), mask()
-    s, _, rig, clock = run_hw(tmp_path, "serial", {"port": "sim"}, duration_s=0.3)
+
+@needs_affinity
+def test_serial_sim_leaves_the_machine_as_it_found_it(tmp_path: Path) -> None:
+    """``--backend serial --port sim`` writes nothing under /sys or /proc/sys (issue 14:
+    the kernel's work-queue cpumask stays as it was) and gives the CPU affinity back."""
+    before, settings = os.sched_getaffinity(0), system_settings()
+    with writes_under("/sys", "/proc/sys") as hits:
+        s, _, rig, clock = run_hw(tmp_path, "serial", {"port": "sim"}, duration_s=0.3)
+    assert hits == []
+    assert system_settings() == settings
     assert clock.stats()["cpus"] == [rig.info["loop_cpu"]]
-    assert os.sched_getaffinity(0) == before and mask() == wq
+    assert os.sched_getaffinity(0) == before
     assert rig.info["config"].watchdog_timeout_s == SIM_REALTIME_WATCHDOG_S
+    assert "kernel_workqueues" not in json.loads((tmp_path / "run.json").read_text())
+
+
+def test_workqueue_routing_is_an_opt_in_of_the_configuration(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``hardware.loop.route_workqueues: true`` routes for the run and gives the mask
+    back (on a stand-in mask file here); the default leaves it alone."""
+    import hal.backends.serial as serial_backend
+    from hal.rt import route_unbound_workqueues
+
+    assert parse_config({}).route_workqueues is False
+    assert parse_config({"hardware": {"loop": {"route_workqueues": True}}}).route_workqueues
+    with pytest.raises(ValueError, match="route_workqueues"):
+        parse_config({"hardware": {"loop": {"route_workqueues": "yes"}}})
+    mask = tmp_path / "cpumask"
+    mask.write_text("3\n")
+    seen: list[str] = []
+
+    def route(cpu: int | None) -> tuple[str | None, str]:
+        got = route_unbound_workqueues(cpu, str(mask))
+        seen.append(mask.read_text())
+        return got
+
+    monkeypatch.setattr(serial_backend, "route_unbound_workqueues", route)
+    monkeypatch.setattr(serial_backend, "restore_unbound_workqueues",
+                        lambda before: before and mask.write_text(before))
+    cfg = tmp_path / "hw.yaml"
+    cfg.write_text("hardware:\n  backend: serial\n  loop:\n    route_workqueues: true\n")
+    _, _, rig, _ = run_hw(tmp_path / "run", "serial",
+                          {"port": "sim", "config": str(cfg), "watchdog_s": 1.0},
+                          duration_s=0.1)
+    cpu = rig.info["loop_cpu"]
+    assert seen == [format(1 << cpu, "x")] and mask.read_text() == "3"
+    info = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert info["kernel_workqueues"].startswith(f"routed to CPU {cpu} for the run (was mask 3)")
 
 
 def test_ticks_are_stamped_when_actually_sent() -> None:

@@ -1,0 +1,85 @@
+"""What a real-time test may assert: what holds at any speed of the machine.
+
+A run on the real-time clock shares a loaded machine with everything else; a stall of
+the VM (40–150 ms seen on CI) can end it early in a correct safe stop (stale encoder
+feedback, a stale camera, a drive watchdog). So a real-time test asserts that the run
+completed, left a valid summary, run.json and log, and that every fault it reports is
+either the one the test expects or such a stall stop *backed by a stall measured in the
+same run* (a gap between logged cycles, a late wake-up, an overrun, or the serial
+firmware process's longest silence from the host). A stall reason without a measured
+stall, or any other reason, fails. Timing figures are measured in ``benchmarks/``
+(``paradapt bench``), never asserted.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hal.runlog import read_log
+
+#: reasons a stall of the whole machine can produce (the supervisor's and the drives')
+STALL_REASONS = ("stale encoder feedback", "stale camera", "WATCHDOG")
+#: the smallest measured stall that can explain a stall stop, s (two 1 kHz periods: the
+#: default encoder staleness limit is 3 cycles)
+STALL_MIN_S = 0.002
+
+
+def measured_stall_s(out: Path, period_s: float = 1e-3) -> float:
+    """The longest stall the run itself measured, s: a gap between logged cycles beyond
+    one period, the latest wake-up (``late_us``), the longest cycle (``cycle_us``)
+    beyond a period, or the serial firmware's longest silence beyond a period."""
+    log = read_log(out / "log.csv")
+    worst = 0.0
+    t = log["t_s"]
+    if len(t) > 1:
+        worst = max(worst, float(np.diff(t).max()) - period_s)
+    for col, less in (("late_us", 0.0), ("cycle_us", period_s)):
+        if col in log and len(log[col]):
+            worst = max(worst, float(np.nanmax(log[col])) * 1e-6 - less)
+    info = json.loads((out / "run.json").read_text())
+    loop = info.get("loop", {})
+    if int(loop.get("overruns", 0) or 0) > 0:
+        worst = max(worst, period_s * (1 + int(loop.get("missed_periods", 0) or 0)))
+    late_max = loop.get("late_max_us")
+    if isinstance(late_max, int | float) and math.isfinite(late_max):
+        worst = max(worst, late_max * 1e-6)
+    gap = info.get("firmware", {}).get("rx_gap_max_ms")
+    if isinstance(gap, int | float):
+        worst = max(worst, gap * 1e-3 - period_s)
+    return worst
+
+
+def check_realtime_run(out: Path, expected: str | None = None) -> tuple[dict[str, Any], list[str]]:
+    """Assert the run in ``out`` left a valid record and only correct faults.
+
+    Args:
+        out: the run directory (summary.json, run.json, log.csv).
+        expected: words of the fault the test provokes (an injection), if any.
+
+    Returns:
+        (summary, stall_faults): the summary, and the faults accepted as stall stops
+        (empty when the run was not disturbed).
+    """
+    s = json.loads((out / "summary.json").read_text())
+    json.loads((out / "run.json").read_text())
+    log = read_log(out / "log.csv")
+    assert len(log["t_s"]) >= 1, "the log has no rows"
+    assert np.all(np.diff(log["t_s"]) > 0), "log times must increase"
+    for name, col in log.items():
+        if name.startswith("u") and name.endswith(("_n", "_nm")):
+            assert np.all(np.isfinite(col)), f"non-finite command in {name}"
+    stalls: list[str] = []
+    for fault in s["faults"]:
+        if expected is not None and expected in fault:
+            continue
+        assert any(r in fault for r in STALL_REASONS), f"wrong fault reason: {fault!r}"
+        stall = measured_stall_s(out)
+        assert stall >= STALL_MIN_S, (f"stall stop {fault!r} without a measured stall (longest "
+                                      f"{stall * 1e3:.2f} ms)")
+        stalls.append(fault)
+    return s, stalls
