@@ -25,6 +25,7 @@ import ctypes.util
 import gc
 import logging
 import os
+import sys
 import time
 from collections.abc import Mapping
 from typing import Any
@@ -70,6 +71,11 @@ class RealTimeClock:
         self.spin_s = spin_s
         self.priority = priority
         self._late = np.zeros(min(max_cycles, 10_000_000))
+        #: per cycle, the host's own work: from the wake-up to the next wait, s
+        self._work = np.zeros(len(self._late))
+        #: the interpreter's switch interval during the run, s (see start)
+        self.switch_interval_s = 1e-4
+        self._switch_before: float | None = None
         self._reset_counters()
         self._t0 = 0.0
         self._gc_was_enabled = True
@@ -124,8 +130,14 @@ class RealTimeClock:
         self._gc_was_enabled = gc.isenabled()
         gc.disable()
         self.applied["gc_disabled"] = True
+        # a helper thread holding the interpreter lock when the loop wakes (the run
+        # log's writer, an in-process simulated firmware) gives it up within this
+        # interval, well inside the spin before each deadline (default: 5 ms)
+        self._switch_before = sys.getswitchinterval()
+        sys.setswitchinterval(min(self._switch_before, self.switch_interval_s))
         self._t0 = time.monotonic()
         self._stopped = False
+        self._woke = self._t0
 
     def rebase(self) -> None:
         """Make now the time of cycle 0 and clear the counters, keeping the RT settings.
@@ -135,6 +147,7 @@ class RealTimeClock:
         the control loop."""
         self._t0 = time.monotonic()
         self._reset_counters()
+        self._woke = self._t0
 
     def _reset_counters(self) -> None:
         #: overruns (cycles that ended after the next deadline) and the periods they
@@ -145,6 +158,9 @@ class RealTimeClock:
         #: how late the last wait returned after its deadline, s
         self.last_late_s = 0.0
         self._n = 0
+        self._woke = 0.0
+        #: until when (monotonic) the loop sleeps in the current wait; 0 while it runs
+        self._idle_until = 0.0
 
     def stop(self) -> None:
         """Re-enable the garbage collector, leave SCHED_FIFO, unlock memory, give back the
@@ -155,6 +171,10 @@ class RealTimeClock:
         if self._stopped:
             return
         self._stopped = True
+        self._idle_until = 0.0
+        if self._switch_before is not None:
+            sys.setswitchinterval(self._switch_before)
+            self._switch_before = None
         if self.applied["gc_disabled"] and self._gc_was_enabled:
             gc.enable()
         if self.applied["sched_fifo"]:
@@ -191,6 +211,8 @@ class RealTimeClock:
         period = self.period_s
         deadline = self._t0 + k * period
         now = time.monotonic()
+        if self._n < len(self._work):
+            self._work[self._n] = now - self._woke
         if now > deadline + period:
             missed = int((now - deadline) / period) + 1  # run at the next future deadline
             self.missed_periods += missed
@@ -199,12 +221,15 @@ class RealTimeClock:
             deadline = self._t0 + k * period
         remaining = deadline - now - self.spin_s
         if remaining > 0:
+            self._idle_until = deadline - self.spin_s
             time.sleep(remaining)
+            self._idle_until = 0.0
         mono = time.monotonic
         while True:
             now = mono()
             if now >= deadline:
                 break
+        self._woke = now
         self.last_late_s = now - deadline
         if self._n < len(self._late):
             self._late[self._n] = self.last_late_s
@@ -212,11 +237,21 @@ class RealTimeClock:
         self.cycles += 1
         return k
 
+    def idle_left_s(self) -> float:
+        """How much longer the loop sleeps in its current wait, s (≤ 0 while it runs):
+        the time a helper thread on its CPU may use without delaying it."""
+        return self._idle_until - time.monotonic()
+
     def stats(self) -> dict[str, object]:
-        """Lateness percentiles (µs), overruns (per cycle run) and missed periods (per
-        period of the run), and which RT settings took effect."""
+        """Lateness percentiles (µs), the host's own work per cycle (µs: from each
+        wake-up to the next wait — read, estimate, law, supervisor, write, log), overruns
+        (per cycle run) and missed periods (per period of the run), and which RT
+        settings took effect."""
         late = self._late[: self._n] * 1e6
         pct = (lambda q: float(np.percentile(late, q))) if len(late) else (lambda q: float("nan"))
+        work = self._work[: self._n] * 1e6
+        wpct = (lambda q: float(np.percentile(work, q))) if len(work) else (
+            lambda q: float("nan"))
         return {
             "cycles": self.cycles,
             "overruns": self.overruns,
@@ -227,6 +262,9 @@ class RealTimeClock:
             "late_p99_us": pct(99),
             "late_p999_us": pct(99.9),
             "late_max_us": float(late.max()) if len(late) else float("nan"),
+            "host_work_p50_us": wpct(50),
+            "host_work_p99_us": wpct(99),
+            "host_work_max_us": float(work.max()) if len(work) else float("nan"),
             **{f"rt_{k}": v for k, v in self.applied.items()},
             "rt_priority": self.priority if self.applied["sched_fifo"] else None,
             "cpus": list(self.cpus),

@@ -5,16 +5,31 @@ cycle, comma-separated, floats in ``%.9g``. Column names carry their unit as a
 suffix (``t_s``, ``x_m``, ``u1_n`` …; ``_rad``, ``_nm`` for N·m; estimates are
 named ``est_<parameter>``), so the file opens as it is in pandas
 (``pandas.read_csv``), MATLAB (``readtable``), numpy (``genfromtxt(names=True)``)
-and :func:`read_log`. Rows are buffered and flushed every ``flush_rows`` rows and at
-close, so a killed run loses at most the last buffer; a partly written last line
-is skipped by :func:`read_log`.
+and :func:`read_log`. Rows are kept in a preallocated ring and written every
+``flush_rows`` rows and at close, so a killed run loses at most the last flush
+interval; a partly written last line is skipped by :func:`read_log`.
+
+Out of the cycle: :meth:`RunLog.write` only stores the row (the tuple the loop built)
+in its ring slot — no formatting, no allocation, no I/O in the 1 kHz cycle. Each full
+block of ``flush_rows`` rows is formatted and written either at once in the caller
+(lockstep: deterministic, no thread) or, with ``threaded=True`` (real time), by a
+writer thread that runs on the loop's CPU below the loop's priority and formats only
+while the loop sleeps: it asks ``window()`` (the real-time clock's
+:meth:`hal.rt.RealTimeClock.idle_left_s`) how long the loop will sleep and formats
+as many rows as fit in half of that, so it never holds the interpreter lock when the
+loop wakes. Should it fall a whole ring behind, the loop writes the block itself
+(counted in ``sync_flushes``). Each formatted block is also handed, as a (rows,
+columns) float array, to ``on_block`` when given (columnar consumers: statistics or a
+faster lockstep path need not re-read the CSV). The bytes are the same either way.
 """
 
 from __future__ import annotations
 
 import io
 import os
-from collections.abc import Sequence
+import threading
+import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -26,15 +41,24 @@ class RunLog:
     Args:
         path: the CSV file to create.
         columns: column names (with unit suffixes).
-        flush_rows: rows buffered between writes (≥ 1).
-        fsync: also fsync at each flush (costly; for hardware runs).
+        flush_rows: rows per block written (≥ 1).
+        fsync: also fsync at each write (costly; for hardware runs).
         int_columns: columns written as integers (``%d``); the others as ``%.9g``.
+        threaded: format and write in a writer thread (real time), see module docstring.
+        window: seconds the writer may use now (None: no limit); threaded only.
+        ring_blocks: ring capacity in blocks (≥ 2).
+        on_block: called with each written block as a (rows, columns) float array.
     """
 
     def __init__(self, path: str | Path, columns: Sequence[str], flush_rows: int = 250,
-                 fsync: bool = False, int_columns: Sequence[str] = ()) -> None:
+                 fsync: bool = False, int_columns: Sequence[str] = (), *,
+                 threaded: bool = False, window: Callable[[], float] | None = None,
+                 ring_blocks: int = 8,
+                 on_block: Callable[[np.ndarray], None] | None = None) -> None:
         if flush_rows < 1:
             raise ValueError(f"flush_rows={flush_rows} must be >= 1")
+        if ring_blocks < 2:
+            raise ValueError(f"ring_blocks={ring_blocks} must be >= 2")
         self.path = Path(path)
         self.columns = list(columns)
         ints = set(int_columns)
@@ -42,38 +66,134 @@ class RunLog:
         if unknown:
             raise ValueError(f"int_columns {unknown} are not columns of the log")
         self._fmt = ",".join("%d" if c in ints else "%.9g" for c in self.columns) + "\n"
-        self._buf: list[str] = []
         self._flush_rows = flush_rows
         self._fsync = fsync
+        self._cap = flush_rows * ring_blocks
+        self._ring: list[tuple[float, ...] | None] = [None] * self._cap
+        self._written = 0  # rows formatted and written to the file
+        self._lock = threading.Lock()  # one formatter at a time
+        self._threaded = threaded
+        self._window = window
+        self._on_block = on_block
+        self._wake = threading.Event()
+        self._stop = False
+        self._thread: threading.Thread | None = None
+        #: seconds one row takes to format (estimated by the writer)
+        self._row_s = 20e-6
+        #: blocks the loop had to write itself because the writer was a ring behind
+        self.sync_flushes = 0
         self._fh = open(self.path, "w", encoding="ascii")  # noqa: SIM115 - closed in close()
         self._fh.write(",".join(self.columns) + "\n")
         self._fh.flush()
         self.rows = 0
 
+    # ------------------------------------------------------------- the cycle's side
     def write(self, row: Sequence[float]) -> None:
-        """Append one row (len(columns) numbers)."""
-        self._buf.append(self._fmt % tuple(row))
-        self.rows += 1
-        if len(self._buf) >= self._flush_rows:
-            self.flush()
+        """Append one row (len(columns) numbers; a tuple is stored as it is)."""
+        n = self.rows
+        if n - self._written >= self._cap:  # the writer is a whole ring behind
+            self.sync_flushes += 1
+            self._drain(n)
+        self._ring[n % self._cap] = row if type(row) is tuple else tuple(row)
+        n += 1
+        self.rows = n
+        if n % self._flush_rows == 0:
+            if not self._threaded:
+                self._drain(n)
+            elif self._thread is None:
+                self._start_writer()
+            else:
+                self._wake.set()
 
     def flush(self) -> None:
-        if self._buf and not self._fh.closed:
-            self._fh.write("".join(self._buf))
-            self._buf.clear()
-            self._fh.flush()
-            if self._fsync:
-                os.fsync(self._fh.fileno())
+        """Write every row stored so far, now, in the calling thread."""
+        if not self._fh.closed:
+            self._drain(self.rows)
 
+    # ---------------------------------------------------------------- formatting
+    def _format(self, start: int, stop: int) -> str:
+        ring, cap, fmt = self._ring, self._cap, self._fmt
+        rows = [ring[i % cap] for i in range(start, stop)]
+        if self._on_block is not None and rows:
+            self._on_block(np.array(rows, dtype=float))
+        return "".join([fmt % r for r in rows])  # type: ignore[operator]
+
+    def _emit(self, text: str, upto: int) -> None:
+        fh = self._fh
+        if fh.closed:
+            return
+        fh.write(text)
+        fh.flush()
+        if self._fsync:
+            os.fsync(fh.fileno())
+        self._written = upto
+
+    def _drain(self, upto: int) -> None:
+        """Format and write rows [written, upto) in the calling thread."""
+        with self._lock:
+            start = self._written
+            if upto > start:
+                self._emit(self._format(start, upto), upto)
+
+    # -------------------------------------------------------------- writer thread
+    def start_writer(self) -> None:
+        """Start the writer thread (threaded logs; idempotent). Call it from the loop's
+        thread once that is pinned to its CPU (the real-time clock's ``start``): the
+        writer inherits the CPU and leaves the loop's SCHED_FIFO for SCHED_OTHER, so it
+        only runs while the loop sleeps. Without the call the first full block starts it."""
+        if self._threaded and self._thread is None and not self._fh.closed:
+            self._start_writer()
+
+    def _start_writer(self) -> None:
+        self._thread = threading.Thread(target=self._run, name="runlog-writer", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        except (OSError, AttributeError):
+            pass
+        while not self._stop:
+            self._wake.wait()
+            self._wake.clear()
+            while not self._stop and self._written < self.rows - self.rows % self._flush_rows:
+                self._drain_some()
+
+    def _drain_some(self) -> None:
+        """Format the rows that fit in the loop's current sleep (at least one when there
+        is no window function), then write them."""
+        window = self._window
+        budget = window() * 0.5 if window is not None else 1.0
+        n_fit = int(budget / self._row_s)
+        if n_fit < 1:
+            time.sleep(2e-4)  # the loop is running: its CPU is not ours before it sleeps
+            return
+        with self._lock:
+            start = self._written
+            upto = min(self.rows - self.rows % self._flush_rows, start + n_fit)
+            if upto <= start:
+                return
+            t0 = time.perf_counter()
+            text = self._format(start, upto)
+            self._row_s = 0.5 * self._row_s + 0.5 * (time.perf_counter() - t0) / (upto - start)
+            self._emit(text, upto)
+
+    # ------------------------------------------------------------------ lifecycle
     @property
     def closed(self) -> bool:
         return self._fh.closed
 
     def close(self) -> None:
-        """Flush and close (idempotent)."""
-        if not self._fh.closed:
-            self.flush()
-            self._fh.close()
+        """Stop the writer, write every row left and close (idempotent)."""
+        if self._fh.closed:
+            return
+        self._stop = True
+        self._wake.set()
+        if self._thread is not None:
+            self._thread.join(timeout=10.0)
+            self._thread = None
+        self._drain(self.rows)
+        self._fh.close()
 
     def __enter__(self) -> RunLog:
         return self

@@ -211,8 +211,10 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
     rig = rig or open_backend(b)
     clock = clock or LockstepClock(rig, b.period_s)
     timing = bool(getattr(clock, "realtime", False))
+    # real time: rows formatted and written by a writer thread while the loop sleeps
     log = RunLog(out / "log.csv", log_columns(b.robot, b.law, timing=timing),
-                 int_columns=("saturated", "feasible"))
+                 int_columns=("saturated", "feasible"), threaded=timing,
+                 window=getattr(clock, "idle_left_s", None) if timing else None)
     world: Any = rig.info.get("world")
     velocity = world.velocity if (b.law.uses_velocity and world is not None) else None
     if b.law.uses_velocity and velocity is None:
@@ -226,6 +228,7 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
         # imported: done before the drives are configured, so that it neither starves a
         # simulated firmware already running on the loop's CPU nor delays the enable
         start()
+        log.start_writer()  # on the loop's CPU, below it (hal.runlog)
     try:
         rig.configure()
     except BaseException:  # Ctrl-C or SIGTERM during configure too: close what opened

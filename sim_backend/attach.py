@@ -180,9 +180,10 @@ def serial_peer(built: Any, cfg: HardwareConfig, schedule: Sequence[tuple[str, f
         schedule: injected faults; ``drive-fault`` and ``encoder-jump`` are passed to
             the process (its time counts from the host's first frame, i.e. from
             configuration, slightly before the loop's t = 0); ``kill-firmware`` SIGKILLs it.
-        rt: raise the process to SCHED_FIFO above the loop (when permitted): like a
-            drive's own microcontroller, it is never starved by the host (its work per
-            tick is ~0.1 ms).
+        rt: run the process at SCHED_FIFO just below the loop (when permitted), on
+            the loop's CPU: it answers a tick while the loop sleeps, never inside the
+            host's cycle (the host's own work is what ``host_work_us`` measures), and
+            no other process on that CPU delays it.
         loop_cpu: the CPU the process shares with the loop (it inherits the pinning).
     """
     from sim_backend import firmware_proc
@@ -223,7 +224,7 @@ def serial_peer(built: Any, cfg: HardwareConfig, schedule: Sequence[tuple[str, f
         holder["proc"] = proc
         holder["shm"] = shm
         if rt:
-            raise_priority(proc.proc.pid, min(98, cfg.loop_priority + 5))
+            raise_priority(proc.proc.pid, max(1, cfg.loop_priority - 5))
         try:
             truth.reader = TruthReader(shm)
         except Exception:

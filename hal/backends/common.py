@@ -195,6 +195,7 @@ class DriveBus:
         self._crc_hist: list[int] = []
         self.max_speed_m_per_s = max_speed_m_per_s
         self.injector: Injector | None = None
+        self._pumped_t: float | None = None
         self.estop_requested = ""
         self.config_acks: list[ConfigAck] = []
 
@@ -241,9 +242,16 @@ class DriveBus:
             elif isinstance(m, ConfigAck):
                 self.config_acks.append(m)
 
-    def pump(self) -> None:
-        """Drain the link without blocking (never raises)."""
+    def pump(self, t: float | None = None) -> None:
+        """Drain the link without blocking (never raises). With the loop time ``t``, a
+        second call in the same cycle (the drives' write after the encoders' read) is
+        skipped: nothing the cycle needs arrives in between, and each empty poll of a
+        python-can bus costs several µs of the 1 kHz budget."""
         if self.link is not None:
+            if t is not None:
+                if t == self._pumped_t:
+                    return
+                self._pumped_t = t
             self._handle(self.link.poll())
 
     def health_reason(self) -> str:
@@ -406,7 +414,7 @@ class LinkDrives(Drives):
         if bus.estop_requested:
             self.fault = bus.estop_requested
             return Status.FAULT
-        bus.pump()
+        bus.pump(t)
         reason = bus.health_reason()
         if reason:
             self.fault = reason
@@ -420,7 +428,8 @@ class LinkDrives(Drives):
         if bus.after_tick is not None:
             bus.after_tick(t)
         if sent != bus.n:
-            self.fault = f"sent {sent} of {bus.n} command frames"
+            # a link that failed while sending says why (a peer gone, a bus-off)
+            self.fault = bus.health_reason() or f"sent {sent} of {bus.n} command frames"
             return Status.ERROR
         return Status.OK
 
@@ -479,7 +488,7 @@ class LinkEncoders(Encoders):
 
     def _read(self, t: float) -> tuple[Status, EncoderSample | None]:
         bus = self.bus
-        bus.pump()
+        bus.pump(t)
         nodes = bus.nodes
         if bus.link is None or not bus.link.health().ok:
             self.fault = bus.health_reason()

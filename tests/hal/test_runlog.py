@@ -1,0 +1,61 @@
+"""The run log's ring and writer (issue 14: logging out of the 1 kHz cycle): the same
+bytes whichever thread formats them, the writer only inside the window it is given, and
+a writer that falls a whole ring behind never loses a row."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from hal.runlog import RunLog, read_log
+
+COLS = ["t_s", "x_m", "saturated"]
+
+
+def _rows(n: int) -> list[tuple[float, ...]]:
+    return [(k * 1e-3, np.sin(k) * 1.23456789012, float(k % 2)) for k in range(n)]
+
+
+def test_threaded_and_inline_logs_write_the_same_bytes(tmp_path: Path) -> None:
+    blocks: list[np.ndarray] = []
+    inline = RunLog(tmp_path / "a.csv", COLS, flush_rows=7, int_columns=["saturated"],
+                    on_block=blocks.append)
+    threaded = RunLog(tmp_path / "b.csv", COLS, flush_rows=7, int_columns=["saturated"],
+                      threaded=True, window=lambda: 1.0)
+    for row in _rows(53):
+        inline.write(row)
+        threaded.write(row)
+    inline.close()
+    threaded.close()
+    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
+    assert len(read_log(tmp_path / "b.csv")["t_s"]) == 53
+    # the columnar blocks handed out are the rows written, block by block
+    np.testing.assert_array_equal(np.vstack(blocks), np.array(_rows(53)))
+    assert [len(b) for b in blocks] == [7] * 7 + [4]
+
+
+def test_the_writer_formats_only_inside_its_window(tmp_path: Path) -> None:
+    """A loop that never sleeps gives the writer no window: nothing is formatted in the
+    run; close writes it all."""
+    path = tmp_path / "log.csv"
+    log = RunLog(path, COLS, flush_rows=5, threaded=True, window=lambda: 0.0)
+    log.start_writer()
+    for row in _rows(12):
+        log.write(row)
+    assert path.read_text().count("\n") == 1  # the header only
+    log.close()
+    assert len(read_log(path)["t_s"]) == 12
+
+
+def test_a_writer_a_ring_behind_makes_the_loop_write_the_block(tmp_path: Path) -> None:
+    path = tmp_path / "log.csv"
+    log = RunLog(path, COLS, flush_rows=5, threaded=True, window=lambda: 0.0, ring_blocks=2)
+    for row in _rows(10):
+        log.write(row)
+    assert log.sync_flushes == 0
+    log.write(_rows(11)[10])  # the ring is full of unwritten rows: written inline first
+    assert log.sync_flushes == 1
+    assert len(read_log(path)["t_s"]) == 10  # on disk before close, as after a kill
+    log.close()
+    np.testing.assert_allclose(read_log(path)["x_m"], np.array(_rows(11))[:, 1], rtol=1e-8)
