@@ -509,15 +509,19 @@ class LinkEncoders(Encoders):
         t_sample = bus.t_of(nodes[-1].seq)
         if last is not None:
             # no cable moves faster than max_speed: a larger step is a glitch or a slip.
-            # The margin covers a firmware that latched late (the host only knows when
-            # it sent the SYNC); the drives check the step against their own clock too.
-            lim = bus.max_speed_m_per_s * max(t_sample - last.t_sample, 1e-3) + 0.02
+            # The drives latched the two samples somewhere between the previous SYNC's
+            # sending and now (the host knows when it sent a SYNC, not when it was
+            # latched: a drive, or a simulated one starved of its CPU, may latch late), so
+            # the motion took at most now − that sending; the margin covers rounding.
+            # The drives check the step against their own clock too.
+            now = bus.time_source() if bus.time_source is not None else None
+            span = max((t if now is None else max(t, now)) - last.t_sample, 1e-3)
+            lim = bus.max_speed_m_per_s * span + 0.02
             for i in range(bus.n):
                 step = q[i] - last.q[i]
                 if not -lim <= step <= lim:
-                    self.fault = (f"encoder {i + 1} jumped {step * 1e3:.1f} mm in "
-                                  f"{(t_sample - last.t_sample) * 1e3:.0f} ms (limit "
-                                  f"{bus.max_speed_m_per_s:g} m/s)")
+                    self.fault = (f"encoder {i + 1} jumped {step * 1e3:.1f} mm in at most "
+                                  f"{span * 1e3:.0f} ms (limit {bus.max_speed_m_per_s:g} m/s)")
                     return Status.FAULT, last
         self._last = EncoderSample(q, t_sample, counts)  # type: ignore[arg-type]
         return Status.OK, self._last
