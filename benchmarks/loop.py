@@ -1,10 +1,14 @@
 """The 1 kHz loop in real time over virtual CAN, against the bare clock in the same run.
 
 Runs the default Kamal-ol-molk scenario for 10 s with ``--backend can --interface
-virtual`` (the simulated drive firmware on python-can's virtual bus, its thread on
-the loop's CPU: :func:`hal.backends.sim_firmware_cpu`) on the real-time clock of
-:mod:`hal.rt` with SCHED_FIFO and mlockall where permitted. Reported:
+virtual`` (the simulated drive firmware on python-can's virtual bus, in its own thread
+fed by the bus, on the loop's CPU below the loop's priority:
+:func:`hal.backends.sim_firmware_cpu`) on the real-time clock of :mod:`hal.rt` with
+SCHED_FIFO and mlockall where permitted. Reported:
 
+* ``host_work_p50_us`` / ``host_work_p99_us`` / ``host_work_max_us``: per cycle, the
+  host's own work from the wake-up to the next wait (read, estimate, law, supervisor,
+  write, log; the simulated firmware runs while the loop sleeps and is not in it);
 * ``overruns``: cycles whose work ended after the next deadline, one per occurrence
   as ros2_control's controller manager reports them ("Overrun detected! ... missed
   cycles: N"); ``overrun_fraction`` = overruns / cycles run;
@@ -12,10 +16,14 @@ the loop's CPU: :func:`hal.backends.sim_firmware_cpu`) on the real-time clock of
   machine is one overrun and 5 missed periods); ``missed_fraction`` of all periods;
 * lateness of the wake-up after each deadline, s: p50, p99, p99.9, max.
 
-Two baselines from the same run: ``floor_bare_loop``, the same clock with the same
+Baselines from the same run: ``floor_bare_loop``, the same clock with the same
 settings doing no work at all for as long (what the machine itself costs: on a VM,
-stalls of the virtual CPU), and ``baseline_sched_other``, the CAN run without
-SCHED_FIFO/mlockall.
+stalls of the virtual CPU; other real-time work on the same CPU), with
+``overrun_ratio_to_bare_clock`` = the loop's overrun fraction / the bare clock's (an
+overrun-free bare clock counts as one overrun, so the ratio stays finite);
+``baseline_sched_other``, the CAN run without SCHED_FIFO/mlockall; and
+``pure_python_reference_s`` (:mod:`benchmarks._reference`) with the load average, to
+compare machines.
 """
 
 from __future__ import annotations
@@ -40,6 +48,9 @@ def _figures(st: dict[str, Any]) -> dict[str, Any]:
         "late_p99_s": stat_s(st, "late_p99_us"),
         "late_p999_s": stat_s(st, "late_p999_us"),
         "late_max_s": stat_s(st, "late_max_us"),
+        "host_work_p50_us": st.get("host_work_p50_us"),
+        "host_work_p99_us": st.get("host_work_p99_us"),
+        "host_work_max_us": st.get("host_work_max_us"),
     }
 
 
@@ -74,11 +85,24 @@ def bare_loop(duration_s: float, rate_hz: float = 1000.0, rt: bool = True,
     return clock.stats()
 
 
+def overrun_ratio(loop: dict[str, Any], floor: dict[str, Any]) -> float:
+    """The loop's overrun fraction over the bare clock's (at least one overrun counted for
+    the bare clock, so an overrun-free floor gives a finite ratio)."""
+    cycles = max(1, int(floor.get("cycles") or 0))
+    base = max(int(floor.get("overruns") or 0), 1) / cycles
+    return float(loop.get("overrun_fraction") or 0.0) / base
+
+
 def run(quick: bool = False) -> dict[str, Any]:
+    import os
+
+    from benchmarks._reference import pure_python_reference_s
     from hal.backends import sim_firmware_cpu
     from hal.config import parse_config
 
     duration = 2.0 if quick else 10.0
+    ref = pure_python_reference_s()
+    load = os.getloadavg() if hasattr(os, "getloadavg") else None
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         rt = _can_run(duration, True, tmp)
@@ -88,7 +112,10 @@ def run(quick: bool = False) -> dict[str, Any]:
     return {
         "rate_hz": 1000.0,
         "duration_s": duration,
+        "pure_python_reference_s": ref,
+        "load_average": [round(v, 2) for v in load] if load else None,
         **_figures(c),
+        "overrun_ratio_to_bare_clock": overrun_ratio(c, floor),
         "rt_applied": {k: v for k, v in c.items() if k.startswith("rt_") and k != "rt_warnings"},
         "cpus": c.get("cpus"),
         "faults": rt["faults"],

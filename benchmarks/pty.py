@@ -1,16 +1,19 @@
-"""Round-trip latency of a pseudo-terminal between two processes at 1 kHz.
+"""Round-trip latency between two processes at 1 kHz: a pseudo-terminal against a
+socketpair, in the same run.
 
-The serial sim (``--backend serial --port sim``) talks to the simulated firmware through
-a pty; this measures the transport alone: a child process echoes one byte, the parent
-sends one every millisecond and times the answer. Reported beside the loop figures to
-show what the pty path costs on this machine (its rare multi-ms stalls, not our code,
-are what trips the 3-cycle encoder staleness of the serial sim).
+The transport alone: a child process echoes one byte, the parent sends one every
+millisecond and times the answer. A pty's bytes pass through a kernel worker of an
+unbound work queue (woken on whichever CPU the scheduler picks: on this VM its rare
+multi-ms stalls tripped the serial sim's 3-cycle encoder staleness); a socketpair wakes
+the reader directly, which is why ``--port sim`` uses one (sim_backend/socket_port.py).
+The pty figures are the top-level keys (as before), the socketpair's under ``socketpair``.
 """
 
 from __future__ import annotations
 
 import os
 import select
+import socket
 import subprocess
 import sys
 import time
@@ -32,11 +35,21 @@ while True:
 """
 
 
-def run(quick: bool = False) -> dict[str, float]:
+def run(quick: bool = False) -> dict[str, object]:
     n = 2000 if quick else 10000
     master, slave = os.openpty()
     tty.setraw(master)
     tty.setraw(slave)
+    out: dict[str, object] = dict(_round_trips(master, slave, n))
+    a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
+    out["socketpair"] = _round_trips(os.dup(a.fileno()), os.dup(b.fileno()), n)
+    a.close()
+    b.close()
+    return out
+
+
+def _round_trips(master: int, slave: int, n: int) -> dict[str, float]:
+    """Echo round trips over the fd pair (the child gets ``slave``); closes both."""
     child = subprocess.Popen([sys.executable, "-c", _ECHO, str(slave)], pass_fds=(slave,))
     os.close(slave)
     rtt = np.empty(n)

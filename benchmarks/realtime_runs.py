@@ -1,8 +1,9 @@
-"""The default 20 s experiment in real time over both transports (issue 3, item 1).
+"""The default 20 s experiment in real time over both transports (issue 3, item 1;
+issue 14: overruns and the host's own work per cycle).
 
 ``paradapt run --backend can --interface virtual`` (simulated firmware on python-can's
-virtual bus, in-process) and ``paradapt run --backend serial --port sim`` (simulated
-firmware in its own process behind a pseudo-terminal), with the default settings,
+virtual bus, in-process, its own thread) and ``paradapt run --backend serial --port sim``
+(simulated firmware in its own process on a socketpair), with the default settings,
 against the lockstep sim run of the same scenario and seed: faults, steady-state RMS
 and its ratio to lockstep, the clock's figures and, for serial, the firmware process's
 longest silence from the host. Both runs are also tests (tests/hal/test_realtime.py,
@@ -19,12 +20,17 @@ TOP_LEVEL = False
 
 
 def run(quick: bool = False) -> dict[str, Any]:
+    import os
+
+    from benchmarks._reference import pure_python_reference_s
     from paradapt.backends import open_hardware_rig
     from paradapt.experiment import build, run_built
     from paradapt.scenario import load_scenario
 
     duration = 5.0 if quick else 20.0
-    out: dict[str, Any] = {"duration_s": duration}
+    out: dict[str, Any] = {"duration_s": duration,
+                           "pure_python_reference_s": pure_python_reference_s(),
+                           "load_average": [round(v, 2) for v in os.getloadavg()]}
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         ref = run_built(build(load_scenario(duration_s=duration)), tmp / "sim")
@@ -39,7 +45,7 @@ def run(quick: bool = False) -> dict[str, Any]:
                 "ratio_to_lockstep": [a / r for a, r in zip(s["steady_rms_error"],
                                                             ref["steady_rms_error"], strict=True)],
                 "loop": {k: v for k, v in clock.stats().items()
-                         if k.startswith(("late", "over", "missed"))}
+                         if k.startswith(("cycles", "late", "over", "missed", "host_work"))}
                 if hasattr(clock, "stats") else {},
             }
             fw = rig.info.get("firmware")

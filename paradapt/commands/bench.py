@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import pkgutil
 import platform
 import sys
@@ -44,9 +45,15 @@ def main(args: argparse.Namespace) -> int:
         if unknown:
             raise ConfigError(f"--only: unknown benchmark(s) {unknown}; available: {names}")
         names = wanted
+    from benchmarks._reference import pure_python_reference_s
+
     report: dict[str, Any] = {"machine": {"python": sys.version.split()[0],
                                           "platform": platform.platform(),
-                                          "date": time.strftime("%Y-%m-%d %H:%M:%S")}}
+                                          "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+                                          # 2 M additions in plain Python, s: divide
+                                          # figures by it to compare machines
+                                          "pure_python_reference_s": pure_python_reference_s(),
+                                          "load_average": _load_average()}}
     status = EXIT_OK
     for name in names:
         mod = import_module(f"benchmarks.{name}")
@@ -68,3 +75,11 @@ def main(args: argparse.Namespace) -> int:
     if args.json:
         Path(args.json).write_text(text + "\n")
     return status
+
+
+def _load_average() -> list[float] | None:
+    """The 1/5/15-minute load averages when the run started (other work on the machine)."""
+    try:
+        return [round(v, 2) for v in os.getloadavg()]
+    except (AttributeError, OSError):
+        return None

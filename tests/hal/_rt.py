@@ -27,6 +27,13 @@ STALL_REASONS = ("stale encoder feedback", "stale camera", "WATCHDOG")
 #: the smallest measured stall that can explain a stall stop, s (two 1 kHz periods: the
 #: default encoder staleness limit is 3 cycles)
 STALL_MIN_S = 0.002
+#: what a long stall leads to besides: the simulated platform drifts under the held
+#: tensions for as long (0.25 kg under up to 80 N: metres in a quarter of a second), so
+#: a correct stop may also be an implausible encoder step, the workspace or the
+#: tracking-error limit
+DRIFT_REASONS = ("jumped", "workspace exit", "tracking error")
+#: the smallest measured stall after which a drift stop is correct, s
+DRIFT_MIN_S = 0.020
 
 
 def measured_stall_s(out: Path, period_s: float = 1e-3) -> float:
@@ -77,9 +84,11 @@ def check_realtime_run(out: Path, expected: str | None = None) -> tuple[dict[str
     for fault in s["faults"]:
         if expected is not None and expected in fault:
             continue
-        assert any(r in fault for r in STALL_REASONS), f"wrong fault reason: {fault!r}"
+        drift = any(r in fault for r in DRIFT_REASONS)
+        assert drift or any(r in fault for r in STALL_REASONS), f"wrong fault reason: {fault!r}"
         stall = measured_stall_s(out)
-        assert stall >= STALL_MIN_S, (f"stall stop {fault!r} without a measured stall (longest "
-                                      f"{stall * 1e3:.2f} ms)")
+        need = DRIFT_MIN_S if drift else STALL_MIN_S
+        assert stall >= need, (f"stall stop {fault!r} without a measured stall of "
+                               f"{need * 1e3:.0f} ms (longest {stall * 1e3:.2f} ms)")
         stalls.append(fault)
     return s, stalls
