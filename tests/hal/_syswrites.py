@@ -65,3 +65,44 @@ def system_settings() -> dict[str, str]:
         except OSError:
             continue
     return out
+
+
+_SITECUSTOMIZE = '''\
+import os, sys
+_LOG = os.environ.get("PARADAPT_SYSWRITES_LOG")
+_PREFIXES = tuple(os.environ.get("PARADAPT_SYSWRITES_PREFIXES", "/sys/:/proc/sys/").split(":"))
+_FLAGS = os.O_WRONLY | os.O_RDWR | os.O_APPEND | os.O_CREAT | os.O_TRUNC
+def _paradapt_syswrites(event, args):
+    if event != "open":
+        return
+    path, mode, flags = args
+    if isinstance(path, bytes):
+        path = os.fsdecode(path)
+    if not isinstance(path, str):
+        return
+    writing = (isinstance(mode, str) and any(c in mode for c in "wax+")) or (
+        isinstance(flags, int) and bool(flags & _FLAGS))
+    full = os.path.abspath(path)
+    if writing and full.startswith(_PREFIXES) and full != _LOG:
+        with open(_LOG, "a") as f:
+            f.write(f"{os.getpid()} {full}\\n")
+if _LOG:
+    sys.addaudithook(_paradapt_syswrites)
+'''
+
+
+def watching_env(tmp: str, env: dict[str, str] | None = None,
+                 prefixes: tuple[str, ...] = ("/sys/", "/proc/sys/")) -> tuple[dict[str, str], str]:
+    """(environment, log path) for a child Python process (and its own children) that
+    records every file it opens for writing under /sys or /proc/sys into the log: a
+    ``sitecustomize`` on ``PYTHONPATH`` installs the audit hook at start-up."""
+    hook_dir = os.path.join(tmp, "syswrites-hook")
+    os.makedirs(hook_dir, exist_ok=True)
+    with open(os.path.join(hook_dir, "sitecustomize.py"), "w", encoding="ascii") as f:
+        f.write(_SITECUSTOMIZE)
+    log = os.path.join(tmp, "syswrites.log")
+    out = dict(os.environ if env is None else env)
+    out["PYTHONPATH"] = os.pathsep.join(p for p in (hook_dir, out.get("PYTHONPATH", "")) if p)
+    out["PARADAPT_SYSWRITES_LOG"] = log
+    out["PARADAPT_SYSWRITES_PREFIXES"] = ":".join(prefixes)
+    return out, log

@@ -109,3 +109,46 @@ def test_rebase_makes_now_cycle_0_without_an_overrun(fake_time: FakeTime) -> Non
     assert clk.overruns == 0 and clk.missed_periods == 0 and clk.stats()["cycles"] == 1
     assert clk.now() == pytest.approx(1e-3, abs=1e-5)
     clk.stop()
+
+
+def test_host_work_is_the_time_from_each_wake_up_to_the_next_wait(fake_time: FakeTime) -> None:
+    clk = RealTimeClock(1e-3, rt=False)
+    clk.start()
+    clk.rebase()
+    for k, work in enumerate((2e-4, 1e-4, 3e-4, 1e-4), start=1):
+        fake_time.t += work  # the cycle's work
+        clk.wait_next(k)
+    st = clk.stats()
+    clk.stop()
+    assert st["host_work_p50_us"] == pytest.approx(150.0, abs=1.0)
+    assert st["host_work_max_us"] == pytest.approx(300.0, abs=1.0)
+    assert st["host_work_p50_us"] <= st["host_work_p99_us"] <= st["host_work_max_us"]
+
+
+def test_idle_left_is_the_sleep_a_helper_thread_may_use(fake_time: FakeTime) -> None:
+    clk = RealTimeClock(1e-3, rt=False, spin_s=2e-4)
+    seen: list[float] = []
+    clk.start()
+    assert clk.idle_left_s() <= 0  # running, not waiting
+
+    def sleep(s: float) -> None:  # what a writer thread would see during the wait
+        seen.append(clk.idle_left_s())
+        fake_time.t += s
+
+    rt.time.sleep = sleep  # type: ignore[assignment]  (the fixture restores it)
+    fake_time.t += 3e-4
+    clk.wait_next(1)
+    assert seen and seen[0] == pytest.approx(1e-3 - 3e-4 - 2e-4, abs=1e-5)
+    assert clk.idle_left_s() <= 0
+    clk.stop()
+
+
+def test_the_switch_interval_is_short_during_the_run_and_restored() -> None:
+    import sys
+
+    before = sys.getswitchinterval()
+    clk = RealTimeClock(1e-3, rt=False)
+    clk.start()
+    assert sys.getswitchinterval() <= 1e-4
+    clk.stop()
+    assert sys.getswitchinterval() == before

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import shutil
 import signal
 import subprocess
 import sys
@@ -15,7 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from hal.rt import WORKQUEUE_CPUMASK, read_unbound_workqueue_mask
+from tests.hal._rt import check_realtime_run
+from tests.hal._syswrites import watching_env
 
 DEADLINE_S = 60.0
 
@@ -44,45 +46,69 @@ def _alive(pid: int) -> bool:
 
 def _start(out: Path) -> subprocess.Popen[bytes]:
     # what is tested is the signal's path, not the link: a generous encoder staleness
-    # keeps a stall of this VM from ending the run in a safe stop of its own first
+    # keeps a stall of this VM from ending the run in a safe stop of its own first. The
+    # host and its firmware child record any write under /sys or /proc/sys (none allowed)
+    env, _ = watching_env(str(out.parent))
     return subprocess.Popen([sys.executable, "-m", "paradapt.cli", "run", "--backend", "serial",
                              "--port", "sim", "--duration", "20", "--out", str(out), "--quiet",
                              "--no-plots", "--set", "safety.encoder_stale_cycles=200"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
 
 
-def _wait_until_running(proc: subprocess.Popen[bytes], out: Path) -> None:
-    """Until the loop has logged 300 rows (the log is flushed every 250)."""
+def _system_writes(out: Path) -> list[str]:
+    """What the run's processes opened for writing under /sys or /proc/sys."""
+    log = out.parent / "syswrites.log"
+    return log.read_text().splitlines() if log.exists() else []
+
+
+def _wait_until_running(proc: subprocess.Popen[bytes], out: Path) -> bool:
+    """Until the loop has logged 300 rows (the log is flushed every 250): True; False when
+    the run ended first (on its own)."""
     deadline = time.monotonic() + DEADLINE_S
     log = out / "log.csv"
     while time.monotonic() < deadline:
-        assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
+        if proc.poll() is not None:
+            return False
         if log.exists() and log.read_text().count("\n") > 300:
-            return
+            return True
         time.sleep(0.05)  # polling a condition with a deadline, not a timing assumption
     pytest.fail("the run did not start logging")
 
 
 pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="Linux process semantics")
 
+#: runs started before one is caught logging with its firmware child
+ATTEMPTS = 3
+
 
 @contextlib.contextmanager
 def _running_host(out: Path) -> Iterator[tuple[subprocess.Popen[bytes], int]]:
-    """A serial-sim run that is logging, with its one firmware child; killed on exit."""
-    proc = _start(out)
-    try:
-        _wait_until_running(proc, out)
-        children = _firmware_children(proc.pid)
-        assert len(children) == 1
-        yield proc, children[0]
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    """A serial-sim run that is logging, with its one firmware child; killed on exit.
+
+    Real time on a shared machine: a stall of the machine may end a run in a correct
+    safe stop of its own before it is signalled (checked: :mod:`tests.hal._rt`); then a
+    new run is started, up to :data:`ATTEMPTS`."""
+    for _ in range(ATTEMPTS):
+        shutil.rmtree(out, ignore_errors=True)
+        proc = _start(out)
+        try:
+            if _wait_until_running(proc, out):
+                children = _firmware_children(proc.pid)
+                if len(children) == 1:
+                    yield proc, children[0]
+                    return
+            proc.wait(timeout=DEADLINE_S)
+            _, stalls = check_realtime_run(out)  # ended on its own: only a stall stop
+            assert stalls, f"the run ended on its own without a stall stop (exit {proc.returncode})"
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    pytest.fail(f"{ATTEMPTS} runs in a row ended in a stall stop before the signal")
 
 
 @pytest.mark.slow
 def test_sigterm_is_a_graceful_safe_stop(tmp_path: Path) -> None:
-    mask = read_unbound_workqueue_mask()
+    tmp_path = tmp_path / "run"
     with _running_host(tmp_path) as (proc, child):
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=DEADLINE_S) == 143
@@ -90,24 +116,18 @@ def test_sigterm_is_a_graceful_safe_stop(tmp_path: Path) -> None:
     assert len(s["faults"]) == 1 and "terminated (SIGTERM): safe stop" in s["faults"][0]
     assert (tmp_path / "log.csv").read_text().count("\n") > 300
     assert not _alive(child)  # the firmware process was stopped with the run
-    assert read_unbound_workqueue_mask() == mask  # the kernel work queues were given back
+    assert _system_writes(tmp_path) == []  # nothing system-wide to give back (issue 14)
 
 
 @pytest.mark.slow
 def test_firmware_process_does_not_outlive_a_killed_host(tmp_path: Path) -> None:
-    mask = read_unbound_workqueue_mask()
-    try:
-        with _running_host(tmp_path) as (proc, child):
-            proc.kill()  # SIGKILL: no safe stop, no cleanup in the host
-            proc.wait(timeout=DEADLINE_S)
-            deadline = time.monotonic() + DEADLINE_S
-            while _alive(child) and time.monotonic() < deadline:
-                time.sleep(0.05)
-            assert not _alive(child)  # PR_SET_PDEATHSIG took it down
-    finally:
-        # a killed host cannot give the mask back
-        if mask is not None and read_unbound_workqueue_mask() != mask:
-            try:
-                Path(WORKQUEUE_CPUMASK).write_text(mask)
-            except OSError:
-                pass
+    tmp_path = tmp_path / "run"
+    with _running_host(tmp_path) as (proc, child):
+        proc.kill()  # SIGKILL: no safe stop, no cleanup in the host
+        proc.wait(timeout=DEADLINE_S)
+        deadline = time.monotonic() + DEADLINE_S
+        while _alive(child) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not _alive(child)  # PR_SET_PDEATHSIG took it down
+    # a killed host leaves nothing system-wide behind: it changed nothing
+    assert _system_writes(tmp_path) == []

@@ -20,7 +20,7 @@ from hal.config import parse_config
 from paradapt.backends import open_hardware_rig
 from tests.hal._hw import built, run_hw
 from tests.hal._rt import check_realtime_run
-from tests.hal._syswrites import system_settings, writes_under
+from tests.hal._syswrites import system_settings, watching_env, writes_under
 
 LAB = Path(__file__).resolve().parents[2] / "deploy" / "kamal-lab.yaml"
 
@@ -102,19 +102,44 @@ def test_the_write_watch_sees_a_write(tmp_path: Path) -> None:
     assert hits == [str(tmp_path / "a"), str(tmp_path / "b")]
 
 
+def test_the_child_process_write_watch_sees_a_write(tmp_path: Path) -> None:
+    """The watch tests/hal/test_signals.py puts on the host process and its firmware child
+    can fail: a child (and its own child) writing under a watched tree is recorded."""
+    import subprocess
+    import sys
+
+    watched = tmp_path / "watched"
+    watched.mkdir()
+    env, log = watching_env(str(tmp_path), prefixes=(str(watched) + "/",))
+    code = ("import os, subprocess, sys; open(sys.argv[1] + '/a', 'w').close(); "
+            "subprocess.run([sys.executable, '-c', "
+            "'import os, sys; os.close(os.open(sys.argv[1] + \"/b\", os.O_WRONLY | os.O_CREAT))', "
+            "sys.argv[1]], check=True); open(sys.argv[1] + '/a').read()")
+    subprocess.run([sys.executable, "-c", code, str(watched)], env=env, check=True)
+    lines = Path(log).read_text().splitlines()
+    assert [line.split()[1] for line in lines] == [str(watched / "a"), str(watched / "b")]
+
+
 @needs_affinity
-def test_serial_sim_leaves_the_machine_as_it_found_it(tmp_path: Path) -> None:
+def test_serial_sim_leaves_the_machine_as_it_found_it(tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
     """``--backend serial --port sim`` writes nothing under /sys or /proc/sys (issue 14:
-    the kernel's work-queue cpumask stays as it was) and gives the CPU affinity back."""
+    the kernel's work-queue cpumask stays as it was), neither this process nor the
+    firmware process it spawns, and gives the CPU affinity back."""
+    env, child_log = watching_env(str(tmp_path))
+    for key in ("PYTHONPATH", "PARADAPT_SYSWRITES_LOG", "PARADAPT_SYSWRITES_PREFIXES"):
+        monkeypatch.setenv(key, env[key])  # inherited by the firmware process
     before, settings = os.sched_getaffinity(0), system_settings()
     with writes_under("/sys", "/proc/sys") as hits:
-        s, _, rig, clock = run_hw(tmp_path, "serial", {"port": "sim"}, duration_s=0.3)
+        s, _, rig, clock = run_hw(tmp_path / "run", "serial", {"port": "sim"}, duration_s=0.3)
     assert hits == []
+    assert not Path(child_log).exists() or Path(child_log).read_text() == ""
+    assert rig.info["firmware"]["stats"]["frames_in"] > 0  # the watched child did serve
     assert system_settings() == settings
     assert clock.stats()["cpus"] == [rig.info["loop_cpu"]]
     assert os.sched_getaffinity(0) == before
     assert rig.info["config"].watchdog_timeout_s == SIM_REALTIME_WATCHDOG_S
-    assert "kernel_workqueues" not in json.loads((tmp_path / "run.json").read_text())
+    assert "kernel_workqueues" not in json.loads((tmp_path / "run" / "run.json").read_text())
 
 
 def test_workqueue_routing_is_an_opt_in_of_the_configuration(
