@@ -2,7 +2,7 @@
 
 Runs the default Kamal-ol-molk scenario for 10 s with ``--backend can --interface
 virtual`` (the simulated drive firmware on python-can's virtual bus, in its own thread
-fed by the bus, on the loop's CPU below the loop's priority:
+fed by the bus, on the loop's CPU just below the loop's priority:
 :func:`hal.backends.sim_firmware_cpu`) on the real-time clock of :mod:`hal.rt` with
 SCHED_FIFO and mlockall where permitted. Reported:
 

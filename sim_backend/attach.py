@@ -10,7 +10,7 @@ interfaces.
 * :func:`can_peer`: :class:`sim_backend.firmware.VirtualCanFirmware` on the
   configuration's virtual channel, driving the robot's plant with its true parameters;
   in lockstep (stepped by the loop's LockstepClock, deterministic) or in real time (its
-  own thread fed by the bus, on the loop's CPU below the loop's priority).
+  own thread fed by the bus, on the loop's CPU just below the loop's priority).
 * :func:`serial_peer`: ``python -m sim_backend.firmware_proc`` in its own process on
   one end of a socketpair (:mod:`sim_backend.socket_port` says why not a pty), the
   plant's true state shared back through shared memory (:mod:`sim_backend.firmware_truth`).
@@ -83,10 +83,16 @@ def can_peer(built: Any, cfg: HardwareConfig, *, lockstep: bool, keep_history: b
         if lockstep:
             holder["fw"] = VirtualCanFirmware(plant, cfg.can_channel, fw_cfg)
             return None
-        # the thread inherits the pinning: it shares the loop's CPU, below its priority
+        # the thread inherits the pinning: it shares the loop's CPU just below the loop's
+        # priority, so it answers while the loop sleeps, never inside its cycle, and the
+        # loop preempts it on waking (at the loop's own priority the loop waited behind
+        # it: late p99 ~1 ms against ~20 µs, 2.6–3.5 % overruns against 0.1–0.3 %). The
+        # price: another real-time task at the loop's priority on that CPU starves it
+        # while the loop still runs (a stale-encoder stop; seen when several sessions'
+        # real-time tests shared this machine's last CPU)
         holder["affinity"] = pin_calling_thread(loop_cpu)
         fw = realtime_can_firmware(plant, cfg.can_channel, fw_cfg,
-                                   priority=max(1, cfg.loop_priority - 10))
+                                   priority=max(1, cfg.loop_priority - 1))
         holder["fw"] = fw
         fw.start(1.0 / cfg.rate_hz)  # type: ignore[attr-defined]
         return None
@@ -180,10 +186,11 @@ def serial_peer(built: Any, cfg: HardwareConfig, schedule: Sequence[tuple[str, f
         schedule: injected faults; ``drive-fault`` and ``encoder-jump`` are passed to
             the process (its time counts from the host's first frame, i.e. from
             configuration, slightly before the loop's t = 0); ``kill-firmware`` SIGKILLs it.
-        rt: run the process at SCHED_FIFO just below the loop (when permitted), on
-            the loop's CPU: it answers a tick while the loop sleeps, never inside the
-            host's cycle (the host's own work is what ``host_work_us`` measures), and
-            no other process on that CPU delays it.
+        rt: run the process at SCHED_FIFO just below the loop (when permitted), on the
+            loop's CPU: it answers a tick while the loop sleeps, never inside the host's
+            cycle (the host's own work is what ``host_work_us`` measures), and no
+            ordinary process delays it (at the loop's own priority the loop waited
+            behind it on waking: 12 % overruns in one 10 s run).
         loop_cpu: the CPU the process shares with the loop (it inherits the pinning).
     """
     from sim_backend import firmware_proc
@@ -224,7 +231,7 @@ def serial_peer(built: Any, cfg: HardwareConfig, schedule: Sequence[tuple[str, f
         holder["proc"] = proc
         holder["shm"] = shm
         if rt:
-            raise_priority(proc.proc.pid, max(1, cfg.loop_priority - 5))
+            raise_priority(proc.proc.pid, max(1, cfg.loop_priority - 1))
         try:
             truth.reader = TruthReader(shm)
         except Exception:

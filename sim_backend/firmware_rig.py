@@ -118,7 +118,7 @@ def plant_from_env(n_drives: int) -> RecordingPlant:
 def raise_priority(pid: int = 0, priority: int = 70) -> bool:
     """SCHED_FIFO ``priority`` for thread/process ``pid`` (0: the calling thread) when
     permitted; True if it took effect. The simulated firmware answers within a period
-    on a loaded machine only with it (below the loop's priority 80)."""
+    on a loaded machine only with it (the callers give it the loop's priority)."""
     try:
         os.sched_setscheduler(pid, os.SCHED_FIFO, os.sched_param(priority))
     except (OSError, AttributeError):
@@ -140,10 +140,10 @@ def realtime_can_firmware(*args: object, priority: int = 70, **kwargs: object) -
     moves simulated time on to now (plant, watchdog, heartbeats) and then handles it,
     so a SYNC latches the encoders and applies the setpoints when it is received, as a
     drive does; with no frame for :data:`IDLE_WAKE_S` it wakes to keep time (the
-    watchdog trips on time when the host falls silent). Run it on the loop's CPU at a
-    priority *below* the loop's: it then runs while the loop sleeps between cycles and
+    watchdog trips on time when the host falls silent). Run it on the loop's CPU just
+    below the loop's SCHED_FIFO priority: it runs while the loop sleeps between cycles,
     never inside the host's cycle (the host's own work is what ``host_work_us``
-    measures).
+    measures), and the loop preempts it on waking.
     """
     import time
 
