@@ -62,11 +62,17 @@ def open_can_rig(cfg: HardwareConfig, home_m: Sequence[float] | np.ndarray, hold
     bus.injector = injector
     drives = LinkDrives(bus, hold_n)
     encoders = LinkEncoders(bus, np.asarray(home_m, dtype=float))
+    lockstep = peer.lockstep if peer is not None else None
+    if lockstep is None:
+        # real time: a read may wait up to 30 % of a period for the rest of the tick's
+        # feedback (as on serial), blocking, so a late drive — or a simulated one that
+        # shares the loop's CPU below its priority and got no CPU while the loop ran late
+        # for a few cycles in a row — can still answer within the cycle
+        encoders.feedback_wait_s = 0.3 / cfg.rate_hz
     tracker: Tracker = peer.tracker if peer is not None and peer.tracker is not None else (
         hardware_tracker(cfg))
     if schedule:
         tracker = FaultableTracker(tracker, injector)
-    lockstep = peer.lockstep if peer is not None else None
     return Rig(drives, encoders, tracker, "can", lockstep=lockstep,
                truth=peer.truth if peer is not None else None,
                info={**(peer.info if peer is not None else {}), "bus": bus,

@@ -242,17 +242,21 @@ class DriveBus:
             elif isinstance(m, ConfigAck):
                 self.config_acks.append(m)
 
-    def pump(self, t: float | None = None) -> None:
-        """Drain the link without blocking (never raises). With the loop time ``t``, a
-        second call in the same cycle (the drives' write after the encoders' read) is
-        skipped: nothing the cycle needs arrives in between, and each empty poll of a
-        python-can bus costs several µs of the 1 kHz budget."""
+    def pump(self, t: float | None = None, *, again: bool = True) -> None:
+        """Drain the link without blocking (never raises). ``t`` (the loop time) is
+        remembered; with ``again=False`` a call at the same ``t`` as the last one is
+        skipped — the drives' write right after the encoders' read in one cycle: nothing
+        the cycle needs arrives in between, and each empty poll of a python-can bus costs
+        several µs of the 1 kHz budget."""
         if self.link is not None:
-            if t is not None:
-                if t == self._pumped_t:
-                    return
-                self._pumped_t = t
+            if not again and t is not None and t == self._pumped_t:
+                return
+            self._pumped_t = t
             self._handle(self.link.poll())
+
+    def tick_outstanding(self) -> bool:
+        """A tick was sent whose feedback has not arrived yet (last drive's echo)."""
+        return self.nodes[-1].seq != self._seq
 
     def health_reason(self) -> str:
         """'' when the link can carry commands, else why not (bus-off, lost, CRC burst)."""
@@ -414,7 +418,7 @@ class LinkDrives(Drives):
         if bus.estop_requested:
             self.fault = bus.estop_requested
             return Status.FAULT
-        bus.pump(t)
+        bus.pump(t, again=False)
         reason = bus.health_reason()
         if reason:
             self.fault = reason
@@ -494,9 +498,10 @@ class LinkEncoders(Encoders):
             self.fault = bus.health_reason()
             return Status.ERROR, self._last
         if not all(s.fresh for s in nodes):
-            if self.feedback_wait_s > 0 and not self._wait_feedback():
+            # wait only for the feedback of a tick actually sent (not before the first)
+            if self.feedback_wait_s <= 0 or not bus.tick_outstanding():
                 return Status.STALE, self._last
-            elif self.feedback_wait_s <= 0:
+            if not self._wait_feedback():
                 return Status.STALE, self._last
         counts = [s.count for s in nodes]
         for s in nodes:

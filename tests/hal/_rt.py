@@ -39,7 +39,10 @@ DRIFT_MIN_S = 0.020
 def measured_stall_s(out: Path, period_s: float = 1e-3) -> float:
     """The longest stall the run itself measured, s: a gap between logged cycles beyond
     one period, the latest wake-up (``late_us``), the longest cycle (``cycle_us``)
-    beyond a period, or the serial firmware's longest silence beyond a period."""
+    beyond a period, the serial firmware's longest silence beyond a period, or the
+    longest run of cycles in which the loop never slept (late + work ≥ 90 % of the
+    period: a simulated firmware below the loop's priority on its CPU got no time to
+    answer — the machine too slow for real time then, which a stop must catch)."""
     log = read_log(out / "log.csv")
     worst = 0.0
     t = log["t_s"]
@@ -48,6 +51,13 @@ def measured_stall_s(out: Path, period_s: float = 1e-3) -> float:
     for col, less in (("late_us", 0.0), ("cycle_us", period_s)):
         if col in log and len(log[col]):
             worst = max(worst, float(np.nanmax(log[col])) * 1e-6 - less)
+    if "late_us" in log and "cycle_us" in log:
+        busy = (log["late_us"] + log["cycle_us"]) * 1e-6 >= 0.9 * period_s
+        run = longest = 0
+        for b in busy:
+            run = run + 1 if b else 0
+            longest = max(longest, run)
+        worst = max(worst, longest * period_s)
     info = json.loads((out / "run.json").read_text())
     loop = info.get("loop", {})
     if int(loop.get("overruns", 0) or 0) > 0:

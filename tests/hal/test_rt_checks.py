@@ -36,6 +36,14 @@ def test_a_stall_stop_without_a_stall_is_refused(tmp_path: Path) -> None:
         check_realtime_run(_run_dir(tmp_path, [fault], [0.0, 0.001, 0.002]))
 
 
+def test_a_stall_stop_after_cycles_that_never_slept_is_accepted(tmp_path: Path) -> None:
+    fault = "t=0.004 s: stale encoder feedback: 4 cycles without a sample (limit 3)"
+    d = _run_dir(tmp_path, [fault], [0.0, 0.001, 0.002, 0.003], late_us=300.0)
+    log = (d / "log.csv").read_text().replace(",100.0\n", ",800.0\n")
+    (d / "log.csv").write_text(log)  # 300 µs late + 800 µs of work: never slept
+    assert check_realtime_run(d)[1] == [fault]
+
+
 def test_a_drift_stop_needs_a_long_stall(tmp_path: Path) -> None:
     fault = "t=0.010 s: encoders: encoder 1 jumped 30.0 mm in at most 2 ms (limit 5 m/s)"
     with pytest.raises(AssertionError, match="without a measured stall of 20 ms"):
