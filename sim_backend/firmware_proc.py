@@ -2,7 +2,10 @@
 
 ``python -m sim_backend.firmware_proc [--drives 3] [--inject KIND@SECONDS ...]`` opens a
 pty pair, prints ``PTY /dev/pts/N`` on its first stdout line and then serves the
-protocol's serial framing (COBS + CRC-16) on the master side in real time, with a
+protocol's serial framing (COBS + CRC-16) on the master side in real time (with
+``--socket-fd N`` it serves an inherited socketpair end instead, prints ``PTY socket fd
+N`` and exits when the host closes its end: what ``--port sim`` uses, see
+:mod:`sim_backend.socket_port`), with a
 :class:`sim_backend.firmware.FirmwareCore` driving a plant. Open the printed path with
 ``firmware_bridge.links.SerialLink.open(path)``. Killing the process closes the
 master: the link's next read fails and it reports the firmware lost. On SIGTERM or
