@@ -53,7 +53,7 @@ def run(quick: bool = False) -> dict[str, Any]:
     rig.drives.write = _timed(rig.drives.write, rec["drives_write"])  # type: ignore[method-assign]
     b.law.update = _timed(b.law.update, rec["law"])  # type: ignore[method-assign]
     b.supervisor.limit = _timed(b.supervisor.limit, rec["supervisor_limit"])  # type: ignore[method-assign]
-    cls = loop_mod.ControlLoop
+    cls: Any = loop_mod.ControlLoop  # patched for the run, restored after
     orig_init, orig_row = cls.__init__, cls._log_row
 
     def init(self: Any, *a: Any, **k: Any) -> None:
