@@ -17,10 +17,11 @@ writer thread that runs on the loop's CPU below the loop's priority and formats 
 while the loop sleeps: it asks ``window()`` (the real-time clock's
 :meth:`hal.rt.RealTimeClock.idle_left_s`) how long the loop will sleep and formats
 as many rows as fit in half of that, so it never holds the interpreter lock when the
-loop wakes. Should it fall a whole ring behind, the loop writes the block itself
-(counted in ``sync_flushes``). Each formatted block is also handed, as a (rows,
-columns) float array, to ``on_block`` when given (columnar consumers: statistics or a
-faster lockstep path need not re-read the CSV). The bytes are the same either way.
+loop wakes. Should it fall two blocks behind, the loop writes them itself (counted
+in ``sync_flushes``), so a killed run keeps all but the last two blocks at worst.
+Each formatted block is also handed, as a (rows, columns) float array, to
+``on_block`` when given (columnar consumers: statistics or a faster lockstep path
+need not re-read the CSV). The bytes are the same either way.
 """
 
 from __future__ import annotations
@@ -69,6 +70,9 @@ class RunLog:
         self._flush_rows = flush_rows
         self._fsync = fsync
         self._cap = flush_rows * ring_blocks
+        #: rows the writer may lag before the caller writes them itself: a killed run
+        #: loses at most the block being filled and the one being written
+        self._lag_rows = min(self._cap, 2 * flush_rows)
         self._ring: list[tuple[float, ...] | None] = [None] * self._cap
         self._written = 0  # rows formatted and written to the file
         self._lock = threading.Lock()  # one formatter at a time
@@ -80,7 +84,7 @@ class RunLog:
         self._thread: threading.Thread | None = None
         #: seconds one row takes to format (estimated by the writer)
         self._row_s = 20e-6
-        #: blocks the loop had to write itself because the writer was a ring behind
+        #: times the loop had to write itself because the writer was two blocks behind
         self.sync_flushes = 0
         self._fh = open(self.path, "w", encoding="ascii")  # noqa: SIM115 - closed in close()
         self._fh.write(",".join(self.columns) + "\n")
@@ -91,7 +95,7 @@ class RunLog:
     def write(self, row: Sequence[float]) -> None:
         """Append one row (len(columns) numbers; a tuple is stored as it is)."""
         n = self.rows
-        if n - self._written >= self._cap:  # the writer is a whole ring behind
+        if n - self._written >= self._lag_rows:  # the writer is two blocks behind
             self.sync_flushes += 1
             self._drain(n)
         self._ring[n % self._cap] = row if type(row) is tuple else tuple(row)

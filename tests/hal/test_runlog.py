@@ -1,6 +1,6 @@
 """The run log's ring and writer (issue 14: logging out of the 1 kHz cycle): the same
 bytes whichever thread formats them, the writer only inside the window it is given, and
-a writer that falls a whole ring behind never loses a row."""
+a writer that falls two blocks behind never loses a row (the loop writes them)."""
 
 from __future__ import annotations
 
@@ -41,20 +41,20 @@ def test_the_writer_formats_only_inside_its_window(tmp_path: Path) -> None:
     path = tmp_path / "log.csv"
     log = RunLog(path, COLS, flush_rows=5, threaded=True, window=lambda: 0.0)
     log.start_writer()
-    for row in _rows(12):
+    for row in _rows(9):  # under two blocks: the loop does not write them itself
         log.write(row)
     assert path.read_text().count("\n") == 1  # the header only
     log.close()
-    assert len(read_log(path)["t_s"]) == 12
+    assert len(read_log(path)["t_s"]) == 9
 
 
-def test_a_writer_a_ring_behind_makes_the_loop_write_the_block(tmp_path: Path) -> None:
+def test_a_writer_two_blocks_behind_makes_the_loop_write_them(tmp_path: Path) -> None:
     path = tmp_path / "log.csv"
-    log = RunLog(path, COLS, flush_rows=5, threaded=True, window=lambda: 0.0, ring_blocks=2)
+    log = RunLog(path, COLS, flush_rows=5, threaded=True, window=lambda: 0.0)
     for row in _rows(10):
         log.write(row)
     assert log.sync_flushes == 0
-    log.write(_rows(11)[10])  # the ring is full of unwritten rows: written inline first
+    log.write(_rows(11)[10])  # two blocks unwritten: the loop writes them first
     assert log.sync_flushes == 1
     assert len(read_log(path)["t_s"]) == 10  # on disk before close, as after a kill
     log.close()
