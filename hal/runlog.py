@@ -7,7 +7,8 @@ named ``est_<parameter>``), so the file opens as it is in pandas
 (``pandas.read_csv``), MATLAB (``readtable``), numpy (``genfromtxt(names=True)``)
 and :func:`read_log`. Rows are kept in a preallocated ring and written every
 ``flush_rows`` rows and at close, so a killed run loses at most the last flush
-interval; a partly written last line is skipped by :func:`read_log`.
+interval (two in real time, see below); a partly written last line is skipped by
+:func:`read_log`.
 
 Out of the cycle: :meth:`RunLog.write` only stores the row (the tuple the loop built)
 in its ring slot — no formatting, no allocation, no I/O in the 1 kHz cycle. Each full
