@@ -27,13 +27,14 @@ STALL_REASONS = ("stale encoder feedback", "stale camera", "WATCHDOG")
 #: the smallest measured stall that can explain a stall stop, s (two 1 kHz periods: the
 #: default encoder staleness limit is 3 cycles)
 STALL_MIN_S = 0.002
-#: what a long stall leads to besides: the simulated platform drifts under the held
-#: tensions for as long (0.25 kg under up to 80 N: metres in a quarter of a second), so
-#: a correct stop may also be an implausible encoder step, the workspace or the
-#: tracking-error limit
+#: what a long stall leads to besides: the simulated platform (a free body: the cables
+#: are forces, not constraints) drifts under the held tensions for as long, and the
+#: controller's saturated answer after it accelerates it further (0.25 kg under up to
+#: 80 N: a 16 ms stall was once followed by a 30 mm encoder step in 2 ms), so a correct
+#: stop may also be an implausible encoder step, the workspace or the tracking-error limit
 DRIFT_REASONS = ("jumped", "workspace exit", "tracking error")
 #: the smallest measured stall after which a drift stop is correct, s
-DRIFT_MIN_S = 0.020
+DRIFT_MIN_S = 0.010
 
 
 def measured_stall_s(out: Path, period_s: float = 1e-3) -> float:

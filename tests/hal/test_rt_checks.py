@@ -46,7 +46,7 @@ def test_a_stall_stop_after_cycles_that_never_slept_is_accepted(tmp_path: Path) 
 
 def test_a_drift_stop_needs_a_long_stall(tmp_path: Path) -> None:
     fault = "t=0.010 s: encoders: encoder 1 jumped 30.0 mm in at most 2 ms (limit 5 m/s)"
-    with pytest.raises(AssertionError, match="without a measured stall of 20 ms"):
+    with pytest.raises(AssertionError, match="without a measured stall of 10 ms"):
         check_realtime_run(_run_dir(tmp_path, [fault], [0.0, 0.001, 0.006]))
     check_realtime_run(_run_dir(tmp_path, [fault], [0.0, 0.001, 0.2]))
 
