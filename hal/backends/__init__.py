@@ -30,7 +30,7 @@ from typing import Any
 from hal.base import Rig
 from hal.config import HardwareConfig, HardwareConfigError, load_config, parse_config
 
-#: option names accepted by :func:`open_hardware_rig`
+#: option names accepted by :func:`resolve_config` (``paradapt.backends.open_hardware_rig``'s options)
 OPTION_KEYS = ("interface", "channel", "port", "config", "bitrate", "baudrate", "lockstep",
                "inject", "watchdog_s", "rt", "keep_history", "handshake_timeout_s")
 
