@@ -36,10 +36,15 @@ from control.startup import kinematic_identifier, ramp_in
 from control.trajectories import make_trajectory
 from hal.base import Rig
 from hal.loop import ControlLoop, LockstepClock, LoopResult, log_columns
-from hal.registry import open_rig
+from hal.registry import open_rig, register_backend
 from hal.runlog import RunLog, read_log
 from hal.supervisor import SafetyConfig, Supervisor
 from paradapt.scenario import Scenario, ScenarioError
+
+# the rigs this application composes, by name (the HAL registers none itself)
+register_backend("sim", "sim_backend.rig:open_sim_rig")
+register_backend("can", "paradapt.backends:compose_can_rig")
+register_backend("serial", "paradapt.backends:compose_serial_rig")
 
 SUMMARY_KEYS = (
     "robot", "controller", "backend", "duration_s", "rate_hz", "seed", "rms_error",
@@ -377,8 +382,11 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
         timing = bool(getattr(clock, "realtime", False))
         try:
             (out / "scenario.yaml").write_text(yaml.safe_dump(scn.to_dict(), sort_keys=False))
+            # real time: rows formatted and written by a writer thread while the loop sleeps
             log = _GuardedLog(RunLog(out / "log.csv", log_columns(b.robot, b.law, timing=timing),
-                                     int_columns=("saturated", "feasible")))
+                                     int_columns=("saturated", "feasible"), threaded=timing,
+                                     window=getattr(clock, "idle_left_s", None) if timing
+                                     else None))
         except OSError as exc:  # nothing ran: a refusal (exit 2), the directory removed
             from paradapt.cli import ConfigError
 
@@ -402,6 +410,7 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
             phase = "the real-time set-up"
             with deferred() as got:
                 start()
+                log.start_writer()  # on the loop's CPU, below it (hal.runlog)
             raise_pending(got)
         phase = "configure"
         with deferred() as got:
@@ -477,6 +486,10 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
             # longest silence from the host), when there is one
             "firmware": _firmware_stats(fw),
         }
+        tuning = rig.info.get("link_tuning")
+        if isinstance(tuning, dict) and "workqueue_note" in tuning:
+            # hardware.loop.route_workqueues (opt-in): what was done to the kernel's mask
+            info["kernel_workqueues"] = tuning["workqueue_note"]
         _write(out / "run.json", json.dumps(info, indent=2, default=str) + "\n", failed)
         if failed:
             raise OutputError(f"cannot write {failed[0]}", summary, rescue("summary.json", text))
@@ -511,8 +524,6 @@ def _firmware_stats(holder: object) -> dict[str, Any]:
         out = dataclasses.asdict(st)
     elif isinstance(st, dict):
         out = dict(st)
-    if "workqueue_note" in holder:  # the serial simulation's kernel work-queue routing
-        out["kernel_workqueues"] = holder["workqueue_note"]
     return out
 
 

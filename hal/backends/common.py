@@ -195,6 +195,7 @@ class DriveBus:
         self._crc_hist: list[int] = []
         self.max_speed_m_per_s = max_speed_m_per_s
         self.injector: Injector | None = None
+        self._pumped_t: float | None = None
         self.estop_requested = ""
         self.config_acks: list[ConfigAck] = []
 
@@ -241,10 +242,21 @@ class DriveBus:
             elif isinstance(m, ConfigAck):
                 self.config_acks.append(m)
 
-    def pump(self) -> None:
-        """Drain the link without blocking (never raises)."""
+    def pump(self, t: float | None = None, *, again: bool = True) -> None:
+        """Drain the link without blocking (never raises). ``t`` (the loop time) is
+        remembered; with ``again=False`` a call at the same ``t`` as the last one is
+        skipped — the drives' write right after the encoders' read in one cycle: nothing
+        the cycle needs arrives in between, and each empty poll of a python-can bus costs
+        several µs of the 1 kHz budget."""
         if self.link is not None:
+            if not again and t is not None and t == self._pumped_t:
+                return
+            self._pumped_t = t
             self._handle(self.link.poll())
+
+    def tick_outstanding(self) -> bool:
+        """A tick was sent whose feedback has not arrived yet (last drive's echo)."""
+        return self.nodes[-1].seq != self._seq
 
     def health_reason(self) -> str:
         """'' when the link can carry commands, else why not (bus-off, lost, CRC burst)."""
@@ -406,7 +418,7 @@ class LinkDrives(Drives):
         if bus.estop_requested:
             self.fault = bus.estop_requested
             return Status.FAULT
-        bus.pump()
+        bus.pump(t, again=False)
         reason = bus.health_reason()
         if reason:
             self.fault = reason
@@ -420,7 +432,8 @@ class LinkDrives(Drives):
         if bus.after_tick is not None:
             bus.after_tick(t)
         if sent != bus.n:
-            self.fault = f"sent {sent} of {bus.n} command frames"
+            # a link that failed while sending says why (a peer gone, a bus-off)
+            self.fault = bus.health_reason() or f"sent {sent} of {bus.n} command frames"
             return Status.ERROR
         return Status.OK
 
@@ -479,15 +492,16 @@ class LinkEncoders(Encoders):
 
     def _read(self, t: float) -> tuple[Status, EncoderSample | None]:
         bus = self.bus
-        bus.pump()
+        bus.pump(t)
         nodes = bus.nodes
         if bus.link is None or not bus.link.health().ok:
             self.fault = bus.health_reason()
             return Status.ERROR, self._last
         if not all(s.fresh for s in nodes):
-            if self.feedback_wait_s > 0 and not self._wait_feedback():
+            # wait only for the feedback of a tick actually sent (not before the first)
+            if self.feedback_wait_s <= 0 or not bus.tick_outstanding():
                 return Status.STALE, self._last
-            elif self.feedback_wait_s <= 0:
+            if not self._wait_feedback():
                 return Status.STALE, self._last
         counts = [s.count for s in nodes]
         for s in nodes:
@@ -500,15 +514,19 @@ class LinkEncoders(Encoders):
         t_sample = bus.t_of(nodes[-1].seq)
         if last is not None:
             # no cable moves faster than max_speed: a larger step is a glitch or a slip.
-            # The margin covers a firmware that latched late (the host only knows when
-            # it sent the SYNC); the drives check the step against their own clock too.
-            lim = bus.max_speed_m_per_s * max(t_sample - last.t_sample, 1e-3) + 0.02
+            # The drives latched the two samples somewhere between the previous SYNC's
+            # sending and now (the host knows when it sent a SYNC, not when it was
+            # latched: a drive, or a simulated one starved of its CPU, may latch late), so
+            # the motion took at most now − that sending; the margin covers rounding.
+            # The drives check the step against their own clock too.
+            now = bus.time_source() if bus.time_source is not None else None
+            span = max((t if now is None else max(t, now)) - last.t_sample, 1e-3)
+            lim = bus.max_speed_m_per_s * span + 0.02
             for i in range(bus.n):
                 step = q[i] - last.q[i]
                 if not -lim <= step <= lim:
-                    self.fault = (f"encoder {i + 1} jumped {step * 1e3:.1f} mm in "
-                                  f"{(t_sample - last.t_sample) * 1e3:.0f} ms (limit "
-                                  f"{bus.max_speed_m_per_s:g} m/s)")
+                    self.fault = (f"encoder {i + 1} jumped {step * 1e3:.1f} mm in at most "
+                                  f"{span * 1e3:.0f} ms (limit {bus.max_speed_m_per_s:g} m/s)")
                     return Status.FAULT, last
         self._last = EncoderSample(q, t_sample, counts)  # type: ignore[arg-type]
         return Status.OK, self._last
@@ -577,3 +595,40 @@ class FaultableTracker(Tracker):
     @property
     def state_inner(self) -> State:
         return self.inner.state
+
+
+@dataclass
+class Peer:
+    """Simulated hardware that whoever composes the rig attached to its bus or port.
+
+    The HAL never builds it (``hal`` imports no simulation): as python-can's
+    ``virtual`` interface is a peer of its hardware interfaces, the simulated drives are
+    a peer of the real ones on the same bus or port, started from outside
+    (``paradapt.backends`` with the providers of ``sim_backend.attach``).
+
+    Attributes:
+        start: called when the rig's link opens (at configure), before the host opens
+            its end. Returns what the host opens: for serial the port (a device path or
+            pyserial URL, or an open :class:`firmware_bridge.links.PortLike`); for CAN
+            None (the firmware already listens on the configuration's channel).
+        stop: called once after the host's link closed (give back what ``start`` took).
+        handlers: injected-fault kind → what the simulated drives do (the host-side
+            kinds are the backend's own).
+        tracker: the simulated camera (None: the configuration's stereo cameras).
+        truth: the plant's true ``(x, xdot)`` for the log, or None.
+        lockstep: an object with ``advance(dt)`` when the peer runs in lockstep with
+            the loop (:class:`hal.loop.LockstepClock`), else None (real time).
+        kick: in lockstep, lets the peer answer the frames just sent (handshakes).
+        info: entries for ``Rig.info`` (the firmware's counters, the plant …).
+        loop_cpu: the one CPU the peer shares with the loop, or None.
+    """
+
+    start: Callable[[], object]
+    stop: Callable[[], None]
+    handlers: dict[str, Callable[[], None]] = field(default_factory=dict)
+    tracker: Tracker | None = None
+    truth: Callable[[], object] | None = None
+    lockstep: object | None = None
+    kick: Callable[[], None] | None = None
+    info: dict[str, object] = field(default_factory=dict)
+    loop_cpu: int | None = None
