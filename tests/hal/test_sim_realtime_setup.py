@@ -166,7 +166,9 @@ def test_workqueue_routing_is_an_opt_in_of_the_configuration(
     monkeypatch.setattr(serial_backend, "restore_unbound_workqueues",
                         lambda before: before and mask.write_text(before))
     cfg = tmp_path / "hw.yaml"
-    cfg.write_text("hardware:\n  backend: serial\n  loop:\n    route_workqueues: true\n")
+    cfg.write_text("hardware:\n  backend: serial\n  loop:\n    route_workqueues: true\n"
+                   "robot:\n  model: kamal\n  drives:\n    - {node_id: 1}\n    - {node_id: 2}\n"
+                   "    - {node_id: 3}\n")
     _, _, rig, _ = run_hw(tmp_path / "run", "serial",
                           {"port": "sim", "config": str(cfg), "watchdog_s": 1.0},
                           duration_s=0.1)
