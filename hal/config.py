@@ -28,7 +28,8 @@ class HardwareConfigError(ConfigureError, ValueError):
     """A hardware configuration value is unknown or out of range (nothing was opened)."""
 
 
-_HARDWARE_KEYS = {"backend", "rate_hz", "can", "serial", "cameras", "calibration", "loop"}
+_HARDWARE_KEYS = {"backend", "rate_hz", "can", "serial", "cameras", "calibration", "loop",
+                  "cia402"}  # cia402: raw here, typed by hal.cia402_config
 _LOOP_KEYS = {"cpu", "priority"}
 _CAN_KEYS = {"interface", "channel", "bitrate"}
 _SERIAL_KEYS = {"port", "baudrate"}
@@ -103,6 +104,9 @@ class HardwareConfig:
     loop_cpu: int | None = None
     loop_priority: int = 80
     source: str = ""
+    # --- cia402 backend: the raw ``hardware.cia402`` section; typed and validated by
+    # hal.cia402_config.parse_cia402 (the CANopen drive keys live there) ---
+    cia402: dict[str, Any] = field(default_factory=dict)
 
     @property
     def n_drives(self) -> int:
@@ -174,8 +178,8 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
     _check_keys(hw, _HARDWARE_KEYS, "hardware")
     _check_keys(rb, _ROBOT_KEYS, "robot")
     backend = _str(hw, "backend", "hardware", "can")
-    if backend not in ("sim", "can", "serial"):
-        raise _err("hardware.backend", backend, "sim, can, serial")
+    if backend not in ("sim", "can", "serial", "cia402"):
+        raise _err("hardware.backend", backend, "sim, can, serial, cia402")
     rate = _num(hw, "rate_hz", "hardware", 1000.0, 0.0, 10_000.0, lo_open=True)
     can_sec = hw.get("can") or {}
     ser_sec = hw.get("serial") or {}
@@ -239,8 +243,17 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
         serial_port=_str(ser_sec, "port", "hardware.serial", ""), serial_baudrate=baud,
         cameras=cameras, drives=tuple(drives), encoder_counts_per_rev=cpr,
         tension_min_n=t_min, tension_max_n=t_max, watchdog_timeout_s=wd, home_x_m=home_x,
-        loop_cpu=loop_cpu, loop_priority=loop_prio, source=source)
+        loop_cpu=loop_cpu, loop_priority=loop_prio, source=source,
+        cia402=_cia402_section(hw))
     return cfg
+
+
+def _cia402_section(hw: Mapping[str, Any]) -> dict[str, Any]:
+    """``hardware.cia402`` as given (checked by :func:`hal.cia402_config.parse_cia402`)."""
+    sec = hw.get("cia402") or {}
+    if not isinstance(sec, Mapping):
+        raise _err("hardware.cia402", sec, "a mapping")
+    return dict(sec)
 
 
 def load_config(path: str | Path) -> HardwareConfig:

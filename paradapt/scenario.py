@@ -57,7 +57,7 @@ RANGES: dict[str, tuple[float, float, str]] = {
 CHOICES: dict[str, tuple[str, ...]] = {
     "robot": ("kamal", "diamond"),
     "controller": LAWS,
-    "backend": ("sim", "can", "serial"),
+    "backend": ("sim", "can", "serial", "cia402"),
     "tracker": ("ideal", "vision"),
     "estimator": ESTIMATOR_MODES,
     "trajectory.kind": TRAJECTORY_KINDS,

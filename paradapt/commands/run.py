@@ -24,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description=__doc__)
     add_scenario_options(p)
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-    p.add_argument("--interface", help="python-can interface for --backend can (e.g. virtual)")
+    p.add_argument("--interface", help="python-can interface for --backend can|cia402 (e.g. virtual)")
     p.add_argument("--channel", help="CAN channel for --backend can")
     p.add_argument("--bitrate", type=int, metavar="BIT_S",
                    help="CAN bitrate for --backend can, bit/s (the message set must fit: "

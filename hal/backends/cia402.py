@@ -1,0 +1,878 @@
+"""The ``cia402`` HAL backend: commercial CANopen drives (CiA 402) in cyclic synchronous torque.
+
+The HAL is handed a python-can bus (``open_bus``) and the hardware configuration;
+whoever composes the rig (``paradapt.rig_cia402`` for ``paradapt run --backend
+cia402``) decides what is on the other side of that bus — real drives on socketcan, or
+simulated CiA 402 drives attached to a virtual channel. Nothing here knows which.
+
+canopen does everything it has (NOTES.md §3): the object dictionaries from the EDS/DCF
+files, SDO (every configuration read and write), the PDO mapping (``PdoMap.save`` writes
+the communication and mapping objects by SDO), NMT. What the backend writes by hand,
+and why:
+
+* **the power state machine walk** at activation: canopen's ``BaseNode402`` helpers
+  block for up to seconds in the cyclic path and poll through its PDO objects; here the
+  walk is SDO writes of 0x6040 and SDO reads of 0x6041 with a timeout per step (the
+  state named in any refusal), at activation only;
+* **the cyclic path**: each period the host sends the three RPDOs (controlword 0x6040 +
+  target torque 0x6071) and then the SYNC, from the loop itself (the SYNC period *is*
+  the loop's); the drives apply the targets at the SYNC and answer with their
+  SYNC-triggered TPDOs (statusword 0x6041 + position 0x6064 [+ torque 0x6077]), which
+  the next cycle reads as the encoder sample. Frames are built with ``struct``
+  (:class:`hal.cia402_codec.PdoCodec`) into pre-allocated messages and the bus is read
+  without blocking; canopen's per-variable PDO machinery costs tens of µs a tick
+  (``paradapt bench --only cia402``) and its notifier thread would put the feedback on
+  another thread's schedule. During configure and activate a canopen notifier (or, in
+  lockstep, the composer's ``kick``) serves the SDO client; it is stopped before the
+  first cycle;
+* **safety**: a TPDO with the statusword's fault bit, a drive leaving operation enabled,
+  an EMCY (its code and CiA 301/402 meaning in the fault), heartbeat loss (no heartbeat
+  within 1.5 × 0x1017 and no TPDO either), bus-off and error-passive (from error
+  frames, as the ``can`` backend) are faults of ``write``; the supervisor's own checks
+  (stale TPDOs, encoder jumps, NaN, workspace, tracking) apply unchanged. The safe stop's
+  ramp is sent to the drives; deactivation then commands quick stop and disable voltage
+  through the controlword; an emergency stop is a quick stop at once.
+
+Torque: per-mille of the rated torque ↔ N at the drum (:class:`hal.cia402_codec.
+TorqueEncoder`, rounded inwards, clamped, NaN → the minimum tension), and 0x6072 (max
+torque) set so that no drive can pull more than 80 N at its drum whatever the host sends.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import can
+import canopen
+from canopen.sdo import SdoAbortedError, SdoCommunicationError
+
+from control.types import Vector
+from firmware_bridge.codec import RATED_TENSION_N, Unwrapper
+from firmware_bridge.links import (
+    CAN_ERR_BUSOFF,
+    CAN_ERR_CRTL,
+    CAN_ERR_CRTL_ACTIVE,
+    CAN_ERR_CRTL_RX_PASSIVE,
+    CAN_ERR_CRTL_TX_PASSIVE,
+    CAN_ERR_RESTARTED,
+    LinkStats,
+)
+from hal.backends.common import Injector
+from hal.base import Drives, DriveStatus, Encoders, EncoderSample, Status
+from hal.cia402_codec import (
+    ENABLE_WALK,
+    MODE_CST,
+    RPDO_MAP,
+    SW_FAULT,
+    TORQUE_ACTUAL,
+    TPDO_MAP_BASE,
+    Controlword,
+    PdoCodec,
+    PowerState,
+    TorqueEncoder,
+    TorqueScaling,
+    emcy_text,
+    is_cia402_device_type,
+    map_entry,
+    pdo_set_load,
+    power_state,
+    state_name,
+)
+from hal.cia402_config import GENERIC_EDS, Cia402Config, Cia402DriveConfig
+from hal.config import HardwareConfig, HardwareConfigError
+from hal.errors import ConfigureError
+
+#: worst-case bus-load budget (as firmware_bridge.busload)
+MAX_LOAD = 0.7
+
+
+def sdo_error_text(exc: Exception) -> str:
+    """'SDO abort 0x06040041 (Object cannot be mapped to the PDO)' or the timeout."""
+    if isinstance(exc, SdoAbortedError):
+        desc = SdoAbortedError.CODES.get(exc.code, "see CiA 301 §7.2.4.3.17")
+        return f"SDO abort 0x{exc.code:08X} ({desc})"
+    return f"no SDO answer ({exc})"
+
+
+def torque_actual_fits(cfg: HardwareConfig, ccfg: Cia402Config) -> bool:
+    """Whether the TPDO carries 0x6077 (torque actual): by config, or when it fits the budget."""
+    if ccfg.torque_actual != "auto":
+        return ccfg.torque_actual == "true"
+    load = pdo_set_load(cfg.rate_hz, cfg.n_drives, cfg.can_bitrate, tpdo_bytes=8,
+                        heartbeat_period_s=ccfg.heartbeat_period_s)
+    return load.worst_case <= MAX_LOAD
+
+
+def check_fits(cfg: HardwareConfig, ccfg: Cia402Config) -> None:
+    """Refuse a rate/bitrate the PDO set cannot carry within 70 % worst case.
+
+    Raises:
+        HardwareConfigError: naming the load and the allowed range.
+    """
+    tpdo = 8 if torque_actual_fits(cfg, ccfg) else 6
+    load = pdo_set_load(cfg.rate_hz, cfg.n_drives, cfg.can_bitrate, tpdo_bytes=tpdo,
+                        heartbeat_period_s=ccfg.heartbeat_period_s)
+    if load.worst_case > MAX_LOAD:
+        from hal.cia402_codec import max_rate_hz
+
+        top = max_rate_hz(cfg.n_drives, cfg.can_bitrate, MAX_LOAD, tpdo_bytes=tpdo,
+                          heartbeat_period_s=ccfg.heartbeat_period_s)
+        raise HardwareConfigError(
+            f"hardware.can.bitrate={cfg.can_bitrate}: SYNC + {cfg.n_drives} RPDO + {cfg.n_drives} "
+            f"TPDO ({tpdo} bytes) at {cfg.rate_hz:g} Hz load the bus {100 * load.worst_case:.1f} % "
+            f"worst case; allowed: <= {100 * MAX_LOAD:.0f} % (<= {top:g} Hz at this bitrate)")
+
+
+@dataclass
+class NodeState:
+    """What the host knows of one CiA 402 drive (written by the bus pump)."""
+
+    node_id: int
+    unwrap: Unwrapper = field(default_factory=Unwrapper)
+    count: int = 0  # unwrapped position, increments
+    statusword: int | None = None
+    torque_actual: int | None = None
+    fresh: bool = False
+    seen: bool = False
+    tpdo_t: float = 0.0  # loop time of the last TPDO
+    hb_t: float = 0.0  # loop time of the last heartbeat
+    heartbeats: int = 0
+    bootups: int = 0
+    emcy_code: int = 0
+    emcy_count: int = 0
+    identity: dict[str, int] = field(default_factory=dict)
+
+
+class _KickBus:
+    """The bus canopen sends on, in lockstep: after each send the simulated drives
+    answer at once (``kick``) and their answers are dispatched, so a blocking SDO
+    request finds its response waiting (deterministic, no thread)."""
+
+    def __init__(self, owner: Cia402Bus) -> None:
+        self.owner = owner
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        owner = self.owner
+        assert owner.bus is not None
+        owner.bus.send(msg)
+        owner.stats.frames_sent += 1
+        if owner.kick is not None:
+            owner.kick()
+        owner.pump()
+
+    def shutdown(self) -> None:
+        pass
+
+
+class Cia402Bus:
+    """The CAN bus of one rig and its CiA 402 drives, shared by drives and encoders.
+
+    Args:
+        open_bus: opens the python-can bus (called by the first ``acquire``).
+        cfg: hardware configuration (rate, tension limits, watchdog, drum radii).
+        ccfg: the CiA 402 section (node ids, EDS, SYNC id, heartbeat, timeouts).
+        kick: lockstep only: lets the simulated drives answer what was sent, at once.
+        after_tick: called with the loop time after every tick's batch (real-time
+            simulation: the drives answer the SYNC in the loop's thread).
+        on_close: called after the bus is shut down (stops a simulation).
+        max_speed_m_per_s: fastest plausible cable speed (encoder jump check).
+    """
+
+    def __init__(self, open_bus: Callable[[], can.BusABC], cfg: HardwareConfig,
+                 ccfg: Cia402Config, *, kick: Callable[[], None] | None = None,
+                 after_tick: Callable[[float], None] | None = None,
+                 on_close: Callable[[], None] | None = None,
+                 max_speed_m_per_s: float = 5.0) -> None:
+        if len(ccfg.drives) != cfg.n_drives:
+            raise HardwareConfigError(f"hardware.cia402.drives has {len(ccfg.drives)} entries; "
+                                      f"robot.drives has {cfg.n_drives}")
+        self._open_bus = open_bus
+        self.cfg = cfg
+        self.ccfg = ccfg
+        self.kick = kick
+        self.after_tick = after_tick
+        self._on_close = on_close
+        self.max_speed_m_per_s = max_speed_m_per_s
+        self.n = cfg.n_drives
+        self.bus: can.BusABC | None = None
+        self.network: canopen.Network | None = None
+        self.remote: list[canopen.RemoteNode] = []
+        self._notifier: can.Notifier | None = None
+        self._users = 0
+        self.stats = LinkStats()
+        self.bus_state = "active"
+        self.nodes = [NodeState(d.node_id) for d in ccfg.drives]
+        self._tpdo_index = {0x180 + d.node_id: i for i, d in enumerate(ccfg.drives)}
+        self._emcy_index = {0x80 + d.node_id: i for i, d in enumerate(ccfg.drives)}
+        self._hb_index = {0x700 + d.node_id: i for i, d in enumerate(ccfg.drives)}
+        self.encoders: list[TorqueEncoder] = []
+        self.scalings: list[TorqueScaling] = []
+        self.mpc: list[float] = []  # metres of cable per increment
+        self.torque_actual = torque_actual_fits(cfg, ccfg)
+        self._rpdo_msgs: list[can.Message] = []
+        self._sync_msg = can.Message(arbitration_id=ccfg.sync_cob_id, data=b"",
+                                     is_extended_id=False)
+        self._pack = PdoCodec.RPDO.pack
+        self.t_now = 0.0
+        self.t_sync = 0.0
+        self.cyclic = False
+        self.injector: Injector | None = None
+        self.estop_requested = ""
+        self.faulted = ""
+        #: last SDO-read statuswords at activation, for the log of the walk
+        self.walk_log: list[str] = []
+
+    # for experiment.run_built (``bus.link.stats``)
+    @property
+    def link(self) -> Cia402Bus | None:
+        return self if self.bus is not None else None
+
+    # ------------------------------------------------------------- lifecycle
+    def acquire(self) -> None:
+        """Open the bus for one more user; the first also configures every drive.
+
+        Raises:
+            ConfigureError: the bus cannot be opened or a drive is refused (named).
+        """
+        if self.bus is None:
+            try:
+                self.bus = self._open_bus()
+            except (can.CanError, OSError, ValueError) as exc:
+                raise ConfigureError(f"cia402: cannot open CAN interface "
+                                     f"{self.cfg.can_interface!r} channel {self.cfg.can_channel!r}: "
+                                     f"{exc}") from exc
+            try:
+                self._configure()
+            except BaseException:
+                self._close()
+                raise
+        self._users += 1
+
+    def release(self) -> None:
+        """One user less; the last puts the drives in pre-operational and closes the bus."""
+        self._users = max(0, self._users - 1)
+        if self._users == 0 and self.bus is not None:
+            self._close()
+
+    def _close(self) -> None:
+        try:
+            if self.bus is not None and self.network is not None:
+                try:
+                    for nd in self.nodes:  # NMT enter pre-operational: no PDOs any more
+                        self._send_raw(0, bytes([0x80, nd.node_id]))
+                    if self.kick is not None:
+                        self.kick()
+                except (can.CanError, OSError):
+                    pass
+            self._stop_notifier()
+            if self.bus is not None:
+                self.bus.shutdown()
+        finally:
+            self.bus = None
+            self.cyclic = False
+            if self._on_close is not None:
+                self._on_close()
+
+    def _start_notifier(self) -> None:
+        if self.kick is None and self._notifier is None and self.bus is not None:
+            self._notifier = can.Notifier(self.bus, [self._on_message], timeout=0.02)
+
+    def _stop_notifier(self) -> None:
+        if self._notifier is not None:
+            self._notifier.stop(timeout=1.0)
+            self._notifier = None
+
+    def _on_message(self, msg: can.Message) -> None:
+        self._dispatch(msg)
+
+    # ---------------------------------------------------------------- traffic
+    def _send_raw(self, cob: int, data: bytes) -> None:
+        assert self.bus is not None
+        self.bus.send(can.Message(arbitration_id=cob, data=data, is_extended_id=False))
+        self.stats.frames_sent += 1
+
+    def _dispatch(self, msg: can.Message) -> None:
+        if msg.is_error_frame:
+            self._on_error_frame(msg)
+            return
+        if msg.is_extended_id or msg.is_remote_frame:
+            self.stats.decode_errors += 1
+            return
+        self.stats.frames_received += 1
+        ident = msg.arbitration_id
+        i = self._tpdo_index.get(ident)
+        if i is not None:
+            s = self.nodes[i]
+            try:
+                sw, pos, tq = PdoCodec.tpdo(msg.data)
+            except struct.error:
+                self.stats.decode_errors += 1
+                return
+            s.statusword = sw
+            s.count = s.unwrap.update(pos)
+            s.torque_actual = tq
+            s.fresh = s.seen = True
+            s.tpdo_t = self.t_now
+            return
+        i = self._emcy_index.get(ident)
+        if i is not None and len(msg.data) >= 3:
+            code, _reg = struct.unpack_from("<HB", msg.data)
+            s = self.nodes[i]
+            s.emcy_count += 1
+            s.emcy_code = code  # 0: "error reset" (a drive clearing its fault)
+            return
+        i = self._hb_index.get(ident)
+        if i is not None and len(msg.data) >= 1:
+            s = self.nodes[i]
+            if msg.data[0] == 0:
+                s.bootups += 1
+            else:
+                s.heartbeats += 1
+            s.hb_t = self.t_now
+        if self.network is not None:
+            self.network.notify(ident, msg.data, msg.timestamp)
+
+    def _on_error_frame(self, msg: can.Message) -> None:
+        # the SocketCAN layout, as firmware_bridge.links.CanLink reads it
+        self.stats.error_frames += 1
+        cls_bits = msg.arbitration_id
+        ctrl = msg.data[1] if len(msg.data) > 1 else 0
+        if cls_bits & CAN_ERR_BUSOFF:
+            if self.bus_state != "bus-off":
+                self.stats.bus_off_events += 1
+            self.bus_state = "bus-off"
+        elif cls_bits & CAN_ERR_RESTARTED:
+            self.bus_state = "active"
+        elif cls_bits & CAN_ERR_CRTL:
+            if ctrl & (CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_PASSIVE):
+                if self.bus_state != "bus-off":
+                    self.bus_state = "error-passive"
+            elif ctrl & CAN_ERR_CRTL_ACTIVE and self.bus_state != "bus-off":
+                self.bus_state = "active"
+
+    def pump(self) -> None:
+        """Drain the bus without blocking (cyclic phase; never raises)."""
+        bus = self.bus
+        if bus is None or self._notifier is not None:
+            return
+        dispatch = self._dispatch
+        try:
+            while True:
+                msg = bus.recv(0.0)
+                if msg is None:
+                    return
+                dispatch(msg)
+        except (can.CanError, OSError):
+            self.stats.send_errors += 0  # a receive failure shows as stale TPDOs
+            return
+
+    def health_reason(self) -> str:
+        """'' while the bus can carry commands, else why not."""
+        if self.bus is None:
+            return "CAN bus closed"
+        if self.bus_state == "bus-off":
+            return "CAN bus-off"
+        if self.bus_state == "error-passive":
+            return "CAN error-passive"
+        return ""
+
+    def send_tick(self, t: float, setpoints_n: Sequence[float],
+                  controlword: int = Controlword.ENABLE_OPERATION) -> int:
+        """The tick's RPDOs (encoded, limited) then the SYNC; returns RPDOs sent."""
+        bus = self.bus
+        assert bus is not None
+        pack = self._pack
+        encs = self.encoders
+        sent = 0
+        for i, msg in enumerate(self._rpdo_msgs):
+            msg.data = bytearray(pack(controlword, encs[i].permille(setpoints_n[i])))
+            try:
+                bus.send(msg)
+                sent += 1
+            except (can.CanError, OSError) as exc:
+                self.stats.send_errors += 1
+                if getattr(exc, "errno", None) == 105:
+                    self.stats.enobufs += 1
+                # never send the SYNC after a lost RPDO: its drive would apply stale torque
+                self.stats.dropped_tx += len(self._rpdo_msgs) - i
+                self.stats.frames_sent += sent
+                return sent
+        try:
+            bus.send(self._sync_msg)
+        except (can.CanError, OSError):
+            self.stats.send_errors += 1
+            self.stats.frames_sent += sent
+            return sent
+        self.stats.frames_sent += sent + 1
+        self.t_sync = t
+        return sent
+
+    def _settle(self, t: float, wait_s: float, done: Callable[[], bool]) -> None:
+        """After a batch: lockstep kicks the drives; real time waits (bounded) for ``done``."""
+        if self.kick is not None:
+            self.kick()
+            self.pump()
+            return
+        if self.after_tick is not None:
+            self.after_tick(t)
+        deadline = time.monotonic() + wait_s
+        while True:
+            self.pump()
+            if done() or time.monotonic() >= deadline:
+                return
+            time.sleep(0.0005)
+
+    # ------------------------------------------------------------- configure
+    def _sdo(self, node: int, what: str, fn: Callable[[], Any]) -> Any:
+        try:
+            return fn()
+        except (SdoAbortedError, SdoCommunicationError) as exc:
+            raise ConfigureError(f"cia402 node {node}: {what}: {sdo_error_text(exc)}") from None
+
+    def _configure(self) -> None:
+        """Boot-up, identity, device type, mode 10, scaling, torque limit, PDOs, SYNC,
+        heartbeat, NMT start — every drive refused by name before any is enabled."""
+        cfg, ccfg = self.cfg, self.ccfg
+        assert self.bus is not None
+        net = canopen.Network(_KickBus(self) if self.kick is not None else self.bus)
+        self.network = net
+        self._start_notifier()
+        self.remote = []
+        for d in ccfg.drives:
+            node = canopen.RemoteNode(d.node_id, d.eds_path)
+            node.sdo.RESPONSE_TIMEOUT = ccfg.sdo_timeout_s
+            net.add_node(node)
+            self.remote.append(node)
+        # NMT reset communication: every drive answers with its boot-up message
+        for nd in self.nodes:
+            nd.bootups = 0
+            self._send_nmt(0x82, nd.node_id)
+        self._wait(lambda: all(nd.bootups for nd in self.nodes), ccfg.step_timeout_s)
+        silent = [nd.node_id for nd in self.nodes if not nd.bootups]
+        for i, d in enumerate(ccfg.drives):
+            self._configure_node(i, d, booted=d.node_id not in silent)
+        self.encoders = [TorqueEncoder(s, cfg.tension_min_n, cfg.tension_max_n)
+                         for s in self.scalings]
+        self._rpdo_msgs = [can.Message(arbitration_id=0x200 + d.node_id, data=bytes(4),
+                                       is_extended_id=False) for d in ccfg.drives]
+        for nd in self.nodes:
+            self._send_nmt(0x01, nd.node_id)  # NMT start: PDOs from now on
+
+    def _send_nmt(self, cmd: int, node: int) -> None:
+        assert self.network is not None
+        self.network.send_message(0, bytes([cmd, node]))
+
+    def _wait(self, done: Callable[[], bool], timeout_s: float) -> bool:
+        if self.kick is not None:
+            self.kick()
+            self.pump()
+            return done()
+        deadline = time.monotonic() + timeout_s
+        while not done():
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.001)
+        return True
+
+    def _configure_node(self, i: int, d: Cia402DriveConfig, booted: bool) -> None:
+        cfg, ccfg = self.cfg, self.ccfg
+        node = self.remote[i]
+        nid = d.node_id
+        sdo = node.sdo
+        try:
+            device_type = sdo.upload(0x1000, 0)
+        except SdoCommunicationError:
+            raise ConfigureError(
+                f"cia402 node {nid} does not answer: no SDO answer to a read of 0x1000 within "
+                f"{ccfg.sdo_timeout_s:g} s" + ("" if booted else " and no boot-up after NMT reset "
+                                                "communication") + " (powered? node id? bitrate "
+                f"{cfg.can_bitrate}?)") from None
+        except SdoAbortedError as exc:
+            raise ConfigureError(f"cia402 node {nid}: reading device type 0x1000: "
+                                 f"{sdo_error_text(exc)}") from None
+        dt = int.from_bytes(device_type[:4], "little")
+        if not is_cia402_device_type(dt):
+            raise ConfigureError(
+                f"cia402 node {nid}: device type 0x1000 = 0x{dt:08X} (profile {dt & 0xFFFF}) is not a "
+                f"CiA 402 drive; allowed: profile 402 in the low 16 bits (e.g. 0x00020192, servo "
+                f"drive)")
+        ident = {}
+        for sub, key in ((1, "vendor_id"), (2, "product_code"), (3, "revision"), (4, "serial")):
+            ident[key] = self._sdo(nid, f"reading identity 0x1018:{sub}",
+                                   lambda sub=sub: node.sdo[0x1018][sub].raw)
+        self.nodes[i].identity = ident
+        if d.eds and not d.eds.endswith(GENERIC_EDS):
+            od = node.object_dictionary
+            for sub, key in ((1, "vendor_id"), (2, "product_code")):
+                want = getattr(od[0x1018][sub], "default", None) if 0x1018 in od else None
+                if want not in (None, 0) and want != ident[key]:
+                    raise ConfigureError(
+                        f"cia402 node {nid}: identity 0x1018:{sub} ({key}) is 0x{ident[key]:08X}, "
+                        f"its EDS {d.eds} describes 0x{want:08X}: wrong EDS or wrong node id")
+        # mode of operation 10 and its display
+        self._sdo(nid, f"setting mode of operation 0x6060 = {MODE_CST} (cyclic synchronous "
+                  "torque) refused",
+                  lambda: sdo.download(0x6060, 0, struct.pack("<b", MODE_CST)))
+        shown = self._sdo(nid, "reading 0x6061", lambda: node.sdo[0x6061].raw)
+        if shown != MODE_CST:
+            raise ConfigureError(f"cia402 node {nid}: mode of operation display 0x6061 = {shown} after "
+                                 f"writing 0x6060 = {MODE_CST}; the drive does not accept cyclic "
+                                 f"synchronous torque")
+        # scaling: rated torque, gear, encoder
+        rated = d.rated_torque_nm
+        if rated is None:
+            rated = self._sdo(nid, "reading rated torque 0x6076", lambda: node.sdo[0x6076].raw) / 1000.0
+        gear = d.gear_ratio
+        if gear is None:
+            motor = self._sdo(nid, "reading gear ratio 0x6091:1", lambda: node.sdo[0x6091][1].raw)
+            shaft = self._sdo(nid, "reading gear ratio 0x6091:2", lambda: node.sdo[0x6091][2].raw)
+            gear = motor / shaft if shaft else 0.0
+        incr = d.increments_per_rev
+        if incr is None:
+            inc = self._sdo(nid, "reading encoder resolution 0x608F:1", lambda: node.sdo[0x608F][1].raw)
+            revs = self._sdo(nid, "reading encoder resolution 0x608F:2", lambda: node.sdo[0x608F][2].raw)
+            incr = inc / revs if revs else 0
+        r = cfg.drives[i].drum_radius_m
+        try:
+            scaling = TorqueScaling(float(rated), float(gear), r)
+        except ValueError as exc:
+            raise ConfigureError(f"cia402 node {nid}: scaling: {exc} (0x6076/0x6091 or the config)") from None
+        if not incr or incr <= 0:
+            raise ConfigureError(f"cia402 node {nid}: encoder increments per revolution {incr!r}; "
+                                 "allowed: > 0 (0x608F or hardware.cia402.drives[].increments_per_rev)")
+        # torque limit: no more than the motor rating at the drum, whatever the host sends
+        limit = d.max_torque_permille
+        if limit is None:
+            limit = scaling.permille_floor(cfg.tension_max_n)
+        self._check_torque_limit(nid, limit, scaling, "would be set")
+        self._sdo(nid, f"writing max torque 0x6072 = {limit} ‰",
+                  lambda: sdo.download(0x6072, 0, struct.pack("<H", limit)))
+        got = self._sdo(nid, "reading max torque 0x6072", lambda: node.sdo[0x6072].raw)
+        self._check_torque_limit(nid, got, scaling, "reads back")
+        # communication: cycle period, SYNC, heartbeat
+        period_us = int(round(1e6 / cfg.rate_hz))
+        self._sdo(nid, f"writing communication cycle period 0x1006 = {period_us} µs",
+                  lambda: sdo.download(0x1006, 0, struct.pack("<I", period_us)))
+        self._sdo(nid, f"writing COB-ID SYNC 0x1005 = 0x{ccfg.sync_cob_id:X}",
+                  lambda: sdo.download(0x1005, 0, struct.pack("<I", ccfg.sync_cob_id)))
+        hb_ms = int(round(ccfg.heartbeat_period_s * 1000))
+        self._sdo(nid, f"writing producer heartbeat time 0x1017 = {hb_ms} ms",
+                  lambda: sdo.download(0x1017, 0, struct.pack("<H", hb_ms)))
+        self._map_pdos(i, node, nid)
+        self.scalings.append(scaling)
+        self.mpc.append(2.0 * math.pi * r / (incr * gear))
+
+    def _check_torque_limit(self, nid: int, permille: int, scaling: TorqueScaling, what: str) -> None:
+        at_drum = scaling.tension_n(permille)
+        if at_drum > RATED_TENSION_N * (1 + 1e-9):
+            allowed = scaling.permille_floor(RATED_TENSION_N)
+            raise ConfigureError(
+                f"cia402 node {nid}: max torque 0x6072 {what} {permille} ‰ of "
+                f"{scaling.rated_torque_nm:g} N·m = {at_drum:.1f} N at the drum (gear "
+                f"{scaling.gear_ratio:g}, drum radius {scaling.drum_radius_m:g} m), above the "
+                f"{RATED_TENSION_N:g} N motor rating; allowed: <= {allowed} ‰")
+
+    def _map_pdos(self, i: int, node: canopen.RemoteNode, nid: int) -> None:
+        """RPDO1 = controlword + target torque, TPDO1 (SYNC) = statusword + position
+        [+ torque actual]; the other PDOs off; written by canopen's PdoMap.save (SDO) and
+        read back by SDO."""
+        wd_ms = max(1, int(round(self.cfg.watchdog_timeout_s * 1000)))
+        tpdo_map = TPDO_MAP_BASE + ((TORQUE_ACTUAL,) if self.torque_actual else ())
+        for kind, pdos, first, entries, cob in (
+                ("RPDO", node.rpdo, 0x1400, RPDO_MAP, 0x200 + nid),
+                ("TPDO", node.tpdo, 0x1800, tpdo_map, 0x180 + nid)):
+            for n in (2, 3, 4):  # off: only PDO 1 is used
+                com = first + n - 1
+                if com in node.object_dictionary:
+                    base = (0x200 if kind == "RPDO" else 0x180) + 0x100 * (n - 1) + nid
+                    self._sdo(nid, f"disabling {kind}{n} (0x{com:04X}:1)",
+                              lambda com=com, base=base: node.sdo.download(
+                                  com, 1, struct.pack("<I", 0x80000000 | base)))
+            m = pdos[1]
+            m.clear()
+            for idx, sub, _bits in entries:
+                m.add_variable(idx, sub)
+            m.cob_id = cob
+            m.trans_type = 1  # synchronous: act on / answer every SYNC
+            m.enabled = True
+            if kind == "RPDO" and 5 in node.object_dictionary[first]:
+                m.event_timer = wd_ms  # the drive's RPDO timeout: a silent host faults it
+            names = ", ".join(f"0x{idx:04X}" for idx, _, _ in entries)
+            try:
+                m.save()
+            except (SdoAbortedError, SdoCommunicationError) as exc:
+                raise ConfigureError(f"cia402 node {nid} rejected the {kind}1 mapping ({names}): "
+                                     f"{sdo_error_text(exc)}") from None
+            # read back by SDO: what the drive holds is what the loop's codecs assume
+            mp = first + 0x200
+            count = self._sdo(nid, f"reading back 0x{mp:04X}:0", lambda mp=mp: node.sdo[mp][0].raw)
+            got = [self._sdo(nid, f"reading back 0x{mp:04X}:{k}", lambda mp=mp, k=k: node.sdo[mp][k].raw)
+                   for k in range(1, count + 1)]
+            want = [map_entry(*e) for e in entries]
+            if got != want:
+                raise ConfigureError(
+                    f"cia402 node {nid}: {kind}1 mapping reads back "
+                    f"{[hex(v) for v in got]}, expected {[hex(v) for v in want]}")
+
+    # -------------------------------------------------------------- activate
+    def _statusword(self, i: int) -> int:
+        nid = self.ccfg.drives[i].node_id
+        return int(self._sdo(nid, "reading statusword 0x6041", lambda: self.remote[i].sdo[0x6041].raw))
+
+    def _error_code(self, i: int) -> int:
+        try:
+            return int(self.remote[i].sdo[0x603F].raw)
+        except (SdoAbortedError, SdoCommunicationError, KeyError):
+            return 0
+
+    def _command(self, i: int, cw: int, want: PowerState, step: str) -> None:
+        nid = self.ccfg.drives[i].node_id
+        self._sdo(nid, f"writing controlword 0x{cw:04X} ({step})",
+                  lambda: self.remote[i].sdo.download(0x6040, 0, struct.pack("<H", cw)))
+        deadline = time.monotonic() + self.ccfg.step_timeout_s
+        while True:
+            sw = self._statusword(i)
+            if power_state(sw) is want:
+                self.walk_log.append(f"node {nid}: {step} -> {state_name(sw)}")
+                return
+            if self.kick is not None or time.monotonic() >= deadline:
+                raise ConfigureError(
+                    f"cia402 node {nid} did not reach '{want.value}' within "
+                    f"{self.ccfg.step_timeout_s:g} s after controlword 0x{cw:04X} ({step}): "
+                    f"state {state_name(sw)}")
+            time.sleep(0.002)
+
+    def enable(self, hold_n: Sequence[float]) -> None:
+        """Walk every drive to operation enabled at ``hold_n``, then the first tick.
+
+        Raises:
+            ConfigureError: a drive in fault (without ``fault_reset``), a step that timed
+                out (its state named), or no TPDO after the first SYNC.
+        """
+        if self.network is None:
+            raise ConfigureError("cia402: enable before configure")
+        self._start_notifier()
+        self.faulted = ""
+        for i, d in enumerate(self.ccfg.drives):
+            nid = d.node_id
+            sw = self._statusword(i)
+            st = power_state(sw)
+            if st in (PowerState.FAULT, PowerState.FAULT_REACTION_ACTIVE):
+                code = self._error_code(i)
+                if not self.ccfg.fault_reset:
+                    raise ConfigureError(
+                        f"cia402 node {nid} is in {state_name(sw)} with error code 0x603F = "
+                        f"{emcy_text(code)}; fix the cause, then reset it with "
+                        f"hardware.cia402.fault_reset: true (or `paradapt home`); never reset "
+                        f"silently")
+                self._command(i, 0x0000, PowerState.FAULT, "fault reset: bit 7 low")
+                self._command(i, Controlword.FAULT_RESET, PowerState.SWITCH_ON_DISABLED,
+                              f"fault reset of 0x603F {emcy_text(code)}")
+                self.nodes[i].emcy_code = 0
+            elif st not in (PowerState.SWITCH_ON_DISABLED, PowerState.READY_TO_SWITCH_ON,
+                            PowerState.SWITCHED_ON):
+                self._command(i, Controlword.DISABLE_VOLTAGE, PowerState.SWITCH_ON_DISABLED,
+                              f"disable voltage from {state_name(sw)}")
+            # the target the drive applies from its first SYNC on: the holding tension
+            p = self.encoders[i].permille(hold_n[i])
+            self._sdo(nid, f"writing target torque 0x6071 = {p} ‰",
+                      lambda i=i, p=p: self.remote[i].sdo.download(0x6071, 0, struct.pack("<h", p)))
+            for cw, want in ENABLE_WALK:
+                self._command(i, cw, want, f"{cw.name.lower().replace('_', ' ')}")
+        self._stop_notifier()
+        self.pump()
+        for s in self.nodes:
+            s.fresh = s.seen = False
+            s.emcy_code = 0
+            s.hb_t = s.tpdo_t = 0.0
+        self.t_now = 0.0
+        self.cyclic = True
+        self.send_tick(0.0, hold_n)
+        self._settle(0.0, self.ccfg.step_timeout_s, lambda: all(s.seen for s in self.nodes))
+        bad = [s.node_id for s in self.nodes if not s.seen]
+        if bad:
+            raise ConfigureError(f"cia402 node(s) {bad}: no TPDO within {self.ccfg.step_timeout_s:g} s "
+                                 f"after the first SYNC (0x{self.ccfg.sync_cob_id:X})")
+        for i, s in enumerate(self.nodes):
+            if power_state(s.statusword or 0) is not PowerState.OPERATION_ENABLED:
+                raise ConfigureError(f"cia402 node {s.node_id}: first TPDO reports "
+                                     f"{state_name(s.statusword)}, not operation enabled")
+
+    def stop_drives(self, emergency: bool = False) -> None:
+        """Quick stop, then disable voltage, through the RPDOs' controlword (best effort).
+
+        An emergency stop sends the quick stop at once and returns; the normal path then
+        waits (bounded) for the TPDOs to confirm the drives left operation enabled.
+        """
+        if self.bus is None or not self.encoders:
+            return
+        hold = [self.encoders[i].scaling.tension_n(self.encoders[i].min_permille)
+                for i in range(self.n)]
+        try:
+            self.send_tick(self.t_sync, hold, Controlword.QUICK_STOP)
+            if emergency:
+                if self.kick is not None:
+                    self.kick()
+                elif self.after_tick is not None:
+                    self.after_tick(self.t_sync)
+                return
+            self._settle(self.t_sync, 0.1, lambda: all(
+                power_state(s.statusword or 0) is not PowerState.OPERATION_ENABLED for s in self.nodes))
+            self.send_tick(self.t_sync, hold, Controlword.DISABLE_VOLTAGE)
+            self._settle(self.t_sync, 0.1, lambda: all(
+                power_state(s.statusword or 0) in (PowerState.SWITCH_ON_DISABLED, PowerState.FAULT)
+                for s in self.nodes))
+        except (can.CanError, OSError):
+            pass
+
+    # ------------------------------------------------------------ cyclic checks
+    def fault_reason(self, t: float) -> str:
+        """'' or why the drives may not be commanded (EMCY, fault bit, state, heartbeat)."""
+        hb = self.ccfg.heartbeat_period_s
+        for i, s in enumerate(self.nodes):
+            who = f"drive {i + 1} (node {s.node_id})"
+            if s.emcy_code:
+                return f"{who}: {emcy_text(s.emcy_code)}; state {state_name(s.statusword)}"
+            sw = s.statusword
+            if sw is not None and sw & SW_FAULT:
+                return f"{who} reports a fault: state {state_name(sw)}"
+            if sw is not None and power_state(sw) is not PowerState.OPERATION_ENABLED:
+                return f"{who} left operation enabled: state {state_name(sw)}"
+            if t - s.hb_t > 1.5 * hb + 1e-9 and t - s.tpdo_t > 1.5 * hb + 1e-9:
+                return (f"{who} lost: no heartbeat for {1e3 * (t - s.hb_t):.0f} ms (limit 1.5 x "
+                        f"{1e3 * hb:.0f} ms) and no TPDO")
+        return ""
+
+
+class Cia402Drives(Drives):
+    """Tension setpoints (N) → RPDOs + SYNC each period; faults as values (module doc)."""
+
+    def __init__(self, bus: Cia402Bus, hold_n: Sequence[float]) -> None:
+        super().__init__(bus.n)
+        self.bus = bus
+        self.hold_n = [float(v) for v in hold_n]
+
+    def _on_configure(self) -> None:
+        self.bus.acquire()
+
+    def _on_activate(self) -> None:
+        self.bus.estop_requested = ""
+        self.bus.enable(self.hold_n)
+
+    def _on_deactivate(self) -> None:
+        self.bus.stop_drives()
+
+    def _on_shutdown(self) -> None:
+        self.bus.release()
+
+    def _write(self, t: float, effort: Any) -> Status:
+        bus = self.bus
+        bus.t_now = t
+        if bus.injector is not None:
+            bus.injector.tick(t)
+        if bus.estop_requested:
+            self.fault = bus.estop_requested
+            return Status.FAULT
+        bus.pump()
+        reason = bus.health_reason()
+        if reason:
+            self.fault = reason
+            return Status.ERROR
+        reason = bus.fault_reason(t)
+        if reason and not bus.faulted:
+            # first fault: nothing is sent this tick; the loop's safe stop follows
+            bus.faulted = reason
+            self.fault = reason
+            return Status.FAULT
+        sent = bus.send_tick(t, effort)
+        if bus.after_tick is not None:
+            bus.after_tick(t)
+        if bus.faulted:  # the safe stop's ramp: sent to the drives still enabled
+            self.fault = bus.faulted
+            return Status.FAULT
+        if sent != bus.n:
+            self.fault = f"sent {sent} of {bus.n} RPDOs (SYNC withheld)"
+            return Status.ERROR
+        return Status.OK
+
+    def status(self) -> DriveStatus:
+        nodes = self.bus.nodes
+        return DriveStatus(
+            [power_state(s.statusword or 0) is PowerState.OPERATION_ENABLED for s in nodes],
+            self.fault_bits(),
+            [math.nan] * len(nodes))
+
+    def fault_bits(self) -> list[int]:
+        """Per drive: the EMCY code, or the statusword fault bit (0 = none)."""
+        return [s.emcy_code or ((s.statusword or 0) & SW_FAULT) for s in self.bus.nodes]
+
+    def emergency_stop(self) -> None:
+        """Quick stop through the controlword at once (no ramp)."""
+        self.bus.stop_drives(emergency=True)
+
+    def request_estop(self, reason: str = "emergency stop") -> None:
+        self.bus.estop_requested = reason
+
+
+class Cia402Encoders(Encoders):
+    """TPDO positions → actuator lengths (m), homed at activation, int32 unwrapped.
+
+    ``q = home_length + (count − count_home) · 2πr / (increments per motor turn · gear)``.
+    """
+
+    def __init__(self, bus: Cia402Bus, home_lengths_m: Vector) -> None:
+        super().__init__()
+        self.bus = bus
+        self.home = tuple(float(v) for v in home_lengths_m)
+        if len(self.home) != bus.n:
+            raise ValueError(f"{len(self.home)} home lengths for {bus.n} drives")
+        self._count_home: list[int] | None = None
+        self._last: EncoderSample | None = None
+
+    def _on_configure(self) -> None:
+        self.bus.acquire()
+
+    def _on_activate(self) -> None:
+        self._count_home = None
+        self._last = None
+
+    def _on_shutdown(self) -> None:
+        self.bus.release()
+
+    def _read(self, t: float) -> tuple[Status, EncoderSample | None]:
+        bus = self.bus
+        bus.t_now = t
+        bus.pump()
+        reason = bus.health_reason()
+        if reason:
+            self.fault = reason
+            return Status.ERROR, self._last
+        nodes = bus.nodes
+        for s in nodes:
+            if not s.fresh:
+                return Status.STALE, self._last
+        counts = [s.count for s in nodes]
+        for s in nodes:
+            s.fresh = False
+        if self._count_home is None:
+            self._count_home = counts
+        ch, home, mpc = self._count_home, self.home, bus.mpc
+        q = tuple(home[i] + (counts[i] - ch[i]) * mpc[i] for i in range(bus.n))
+        t_sample = bus.t_sync
+        last = self._last
+        if last is not None:
+            lim = bus.max_speed_m_per_s * max(t_sample - last.t_sample, 1e-3) + 0.02
+            for i in range(bus.n):
+                step = q[i] - last.q[i]
+                if not -lim <= step <= lim:
+                    self.fault = (f"encoder {i + 1} jumped {step * 1e3:.1f} mm in "
+                                  f"{(t_sample - last.t_sample) * 1e3:.0f} ms (limit "
+                                  f"{bus.max_speed_m_per_s:g} m/s)")
+                    return Status.FAULT, last
+        self._last = EncoderSample(q, t_sample, counts)  # type: ignore[arg-type]
+        return Status.OK, self._last

@@ -1,0 +1,224 @@
+"""Composing the ``cia402`` rig: the HAL backend on a bus, and on ``virtual`` the simulated drives.
+
+``paradapt run --backend cia402`` comes here (through :mod:`paradapt.backends`). The HAL
+backend (:mod:`hal.backends.cia402`) gets a bus factory and the hardware configuration
+and nothing else; this module decides what is on the other end:
+
+* ``--interface virtual``: three simulated CiA 402 drives (:mod:`sim_backend.cia402_drive`,
+  canopen ``LocalNode`` slaves) are attached to a private virtual channel and drive the
+  robot's plant with its true parameters — in lockstep (``lockstep=True``: the loop's
+  :class:`hal.loop.LockstepClock` steps drives and plant, deterministic for a seed) or in
+  real time (a drive thread keeps simulated time; the host answers each SYNC in its own
+  thread right after the batch, as for the ``can`` backend's simulated firmware);
+* any other interface (socketcan on the lab PC): the real drives, the robot's stereo
+  tracker of ``--config``.
+
+Options (``opts``): interface, channel, config, bitrate, lockstep, inject, watchdog_s, rt,
+keep_history, fault_reset (reset a drive found in fault at activation, never silently:
+``paradapt home`` or this flag), and for tests ``sim_drives`` ({node id: DriveSpec field
+overrides} of the simulated drives, e.g. a wrong device type).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+import uuid
+from typing import Any
+
+import can
+
+from hal.backends import (
+    camera_model,
+    check_against_model,
+    check_injection_times,
+    hardware_tracker,
+    pin_calling_thread,
+    realtime_clock,
+    resolve_config,
+    restore_affinity,
+    sim_firmware_cpu,
+    sim_watchdog,
+)
+from hal.backends.cia402 import Cia402Bus, Cia402Drives, Cia402Encoders, check_fits
+from hal.backends.common import FaultableTracker, Injector, TruthCameraTracker, parse_injections
+from hal.base import Rig, Tracker
+from hal.cia402_config import Cia402Config, parse_cia402
+from hal.config import HardwareConfig, HardwareConfigError
+
+#: options of this composer beyond hal.backends.OPTION_KEYS
+_OWN_KEYS = ("fault_reset", "sim_drives", "lockstep", "inject", "keep_history", "rt",
+             "handshake_timeout_s")
+
+
+def resolve(opts: dict[str, Any]) -> tuple[HardwareConfig, Cia402Config]:
+    """The hardware and CiA 402 configuration of ``opts``, validated (nothing opened).
+
+    Raises:
+        HardwareConfigError: a bad option, file or value; a PDO set the bus cannot carry.
+    """
+    base = {k: v for k, v in opts.items() if k not in _OWN_KEYS and v is not None}
+    cfg = resolve_config(base, "cia402")
+    ccfg = parse_cia402(cfg.cia402, cfg.n_drives)
+    if opts.get("fault_reset"):
+        ccfg = dataclasses.replace(ccfg, fault_reset=True)
+    check_fits(cfg, ccfg)
+    return cfg, ccfg
+
+
+def sim_specs(cfg: HardwareConfig, ccfg: Cia402Config, overrides: dict[int, dict[str, Any]]) -> list[Any]:
+    """The simulated drives matching the configuration (plus test overrides by node id)."""
+    from sim_backend.cia402_drive import DriveSpec
+
+    specs = []
+    for d, hw in zip(ccfg.drives, cfg.drives, strict=True):
+        kw: dict[str, Any] = {"node_id": d.node_id, "drum_radius_m": hw.drum_radius_m,
+                              "increments_per_rev": cfg.encoder_counts_per_rev}
+        if d.rated_torque_nm is not None:
+            kw["rated_torque_mnm"] = int(round(d.rated_torque_nm * 1000))
+        kw.update(overrides.get(d.node_id, {}))
+        if kw.pop("absent", False):
+            continue
+        specs.append(DriveSpec(**kw))
+    return specs
+
+
+def open_cia402(b: Any, scn: Any, opts: dict[str, Any]) -> tuple[Rig, Any]:
+    """(rig, clock) for ``--backend cia402``; see the module docstring.
+
+    Raises:
+        ValueError: (HardwareConfigError) bad options or configuration, before anything opens.
+    """
+    cfg, ccfg = resolve(opts)
+    home, hold = check_against_model(cfg, b)
+    inject = list(opts.get("inject") or ())
+    for spec in inject:
+        if str(spec).partition("@")[0] == "garbage-bytes":
+            raise HardwareConfigError(f"--inject {spec!r}: 'garbage-bytes' does not apply to the "
+                                      "cia402 backend (CAN frames, not a byte stream)")
+    schedule = parse_injections(inject, "can")
+    check_injection_times(schedule, float(b.scenario.duration_s))
+    lockstep = bool(opts.get("lockstep", False))
+    sim = cfg.can_interface == "virtual"
+    if lockstep and not sim:
+        raise HardwareConfigError(f"lockstep needs --interface virtual (the simulated drives); "
+                                  f"interface is {cfg.can_interface!r}")
+    if schedule and not sim:
+        raise HardwareConfigError("--inject needs the simulated drives (--interface virtual)")
+    if sim and not lockstep:
+        cfg = sim_watchdog(cfg, opts)
+    if sim and not opts.get("channel"):
+        cfg = dataclasses.replace(cfg, can_channel=f"paradapt-402-{uuid.uuid4().hex[:8]}")
+    holder: dict[str, Any] = {}
+    plant = None
+    loop_cpu = sim_firmware_cpu(cfg) if sim and not lockstep else cfg.loop_cpu
+    if sim:
+        from sim_backend.firmware_rig import RecordingPlant
+        from sim_backend.plant import Plant
+
+        plant = RecordingPlant(Plant(b.robot, b.true, b.x_home, substep_s=b.scenario.plant_substep_s),
+                               bool(opts.get("keep_history", False)))
+    specs = sim_specs(cfg, ccfg, dict(opts.get("sim_drives") or {})) if sim else []
+
+    def open_bus() -> can.BusABC:
+        if sim:
+            from sim_backend.cia402_drive import SimCia402Drives
+
+            drives = SimCia402Drives(plant, cfg.can_channel, specs)  # type: ignore[arg-type]
+            holder["sim"] = drives
+            if not lockstep:
+                holder["switch"] = sys.getswitchinterval()
+                sys.setswitchinterval(1e-4)
+                holder["affinity"] = pin_calling_thread(loop_cpu)
+                drives.start()
+            return can.Bus(interface="virtual", channel=cfg.can_channel)
+        return can.Bus(interface=cfg.can_interface, channel=cfg.can_channel, bitrate=cfg.can_bitrate)
+
+    def on_close() -> None:
+        drives = holder.pop("sim", None)
+        if drives is not None:
+            holder["stats"] = dataclasses.asdict(drives.stats)
+            holder["states"] = drives.states()
+            holder["closed_sim"] = drives
+            drives.close()
+        if "switch" in holder:
+            sys.setswitchinterval(holder.pop("switch"))
+        restore_affinity(holder.pop("affinity", None))
+
+    def kick() -> None:
+        drives = holder.get("sim")
+        if drives is not None:
+            drives.process_pending()
+
+    def catch_up(t: float) -> None:
+        drives = holder.get("sim")
+        clock = holder.get("clock")
+        if drives is None:
+            return
+        if clock is not None and getattr(clock, "running", False):
+            drives.catch_up(time.monotonic() - clock.now() + t)
+        else:
+            drives.catch_up(None)
+
+    bus = Cia402Bus(open_bus, cfg, ccfg, kick=kick if lockstep else None,
+                    after_tick=catch_up if sim and not lockstep else None, on_close=on_close)
+    injector = Injector(schedule, _handlers(holder, bus))
+    bus.injector = injector
+    drives_dev = Cia402Drives(bus, hold)
+    encoders = Cia402Encoders(bus, home)
+    tracker: Tracker
+    if sim:
+        assert plant is not None
+        tracker = TruthCameraTracker(lambda: plant.x, camera_model(b, 1),
+                                     sync=None if lockstep else catch_up)
+        truth = lambda: (plant.x, plant.xdot)  # noqa: E731
+    else:
+        tracker = hardware_tracker(cfg)
+        truth = None
+    if schedule:
+        tracker = FaultableTracker(tracker, injector)
+    rig = Rig(drives_dev, encoders, tracker, "cia402",
+              lockstep=_Lockstep(holder) if lockstep else None, truth=truth,
+              info={"bus": bus, "firmware": holder, "plant": plant, "loop_cpu": loop_cpu,
+                    "injector": injector, "config": cfg, "cia402": ccfg,
+                    "mode": "lockstep" if lockstep else "realtime"})
+    if lockstep:
+        from hal.loop import LockstepClock
+
+        return rig, LockstepClock(rig, b.period_s)
+    clock = realtime_clock(b.period_s, bool(opts.get("rt", True)),
+                           cpu=loop_cpu if isinstance(loop_cpu, int) else None,
+                           priority=int(cfg.loop_priority))
+    holder["clock"] = clock
+    return rig, clock
+
+
+class _Lockstep:
+    """Moves simulated time: the drives answer the tick's frames, then the plant runs."""
+
+    def __init__(self, holder: dict[str, Any]) -> None:
+        self.holder = holder
+
+    def advance(self, dt: float) -> None:
+        drives = self.holder.get("sim")
+        if drives is not None:
+            drives.step(dt)
+
+
+def _handlers(holder: dict[str, Any], bus: Cia402Bus) -> dict[str, Any]:
+    """Injected faults on the simulated drives / the host's bus (``--inject``)."""
+
+    def sim() -> Any:
+        return holder["sim"]
+
+    n = bus.n
+    return {
+        "drop-feedback": lambda: sim().drop_feedback(10 * n),  # 10 ticks of TPDOs
+        "corrupt-frame": lambda: sim().corrupt_feedback(10 * n),
+        "bus-off": lambda: sim().send_bus_off(),
+        "drive-fault": lambda: sim().inject_drive_fault(0, 0x2310),
+        "kill-firmware": lambda: sim().stop_responding(),
+        "encoder-jump": lambda: sim().inject_encoder_jump(0, 100_000),
+        "estop": lambda: setattr(bus, "estop_requested", "emergency stop (injected)"),
+    }
