@@ -210,11 +210,13 @@ class TorqueScaling:
 
     def permille_floor(self, tension_n: float) -> int:
         """The largest per-mille whose tension is ≤ ``tension_n`` (inward for a maximum)."""
-        return math.floor(tension_n / self.newton_per_permille + 1e-6)
+        x = tension_n / self.newton_per_permille
+        return math.floor(x + 1e-9 * abs(x))  # relative: binary noise, never a whole ‰
 
     def permille_ceil(self, tension_n: float) -> int:
         """The smallest per-mille whose tension is ≥ ``tension_n`` (inward for a minimum)."""
-        return math.ceil(tension_n / self.newton_per_permille - 1e-6)
+        x = tension_n / self.newton_per_permille
+        return math.ceil(x - 1e-9 * abs(x))
 
 
 INT16_MAX = 0x7FFF

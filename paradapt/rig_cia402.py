@@ -79,7 +79,7 @@ def sim_specs(cfg: HardwareConfig, ccfg: Cia402Config, overrides: dict[int, dict
             kw["rated_torque_mnm"] = int(round(d.rated_torque_nm * 1000))
         kw.update(overrides.get(d.node_id, {}))
         if kw.pop("absent", False):
-            continue
+            kw["present"] = False
         specs.append(DriveSpec(**kw))
     return specs
 
@@ -138,8 +138,13 @@ def open_cia402(b: Any, scn: Any, opts: dict[str, Any]) -> tuple[Rig, Any]:
     def on_close() -> None:
         drives = holder.pop("sim", None)
         if drives is not None:
-            holder["stats"] = dataclasses.asdict(drives.stats)
             holder["states"] = drives.states()
+            # run.json -> firmware: the drives' counters, final power states and the
+            # tensions they actually applied at the drums
+            holder["stats"] = dataclasses.asdict(drives.stats) | {
+                "states": [st.value for st in holder["states"]],
+                "applied_max_n": plant.applied_max_n if plant is not None else None,
+                "applied_min_nonzero_n": plant.applied_min_nonzero_n if plant is not None else None}
             holder["closed_sim"] = drives
             drives.close()
         if "switch" in holder:

@@ -107,6 +107,7 @@ class DriveSpec:
     ignore_max_torque: bool = False
     initial_count: int = 0
     serial: int = 0
+    present: bool = True  # False: no such node on the bus (it never answers)
 
 
 @dataclass
@@ -132,16 +133,18 @@ class SimCia402Drive:
         self.id = spec.node_id
         self.stats = stats
         self.node = canopen.LocalNode(spec.node_id, eds_path)
-        network.add_node(self.node)
         self.network = network
-        od = self.node.object_dictionary
-        self.od = od
+        self.od = self.node.object_dictionary
+        self.heartbeat_s = 0.0
+        if not spec.present:  # a node id nobody answers to: never on the network
+            self._reset_application()
+            return
+        network.add_node(self.node)
         # heartbeats in simulated time (canopen's is a wall-clock periodic task)
         self.node.nmt.start_heartbeat = self._heartbeat_time  # type: ignore[method-assign]
         self.node.add_write_callback(self._on_write)
         self.node.add_read_callback(self._on_read)
         network.subscribe(0, self._on_nmt)
-        self.heartbeat_s = 0.0
         self._since_hb = 0.0
         self._reset_application()
 
@@ -196,6 +199,8 @@ class SimCia402Drive:
 
     def boot(self) -> None:
         """Power-up: INITIALISING → boot-up message → PRE-OPERATIONAL."""
+        if not self.spec.present:
+            return
         self.node.nmt.send_command(0x81)  # state 0 → the boot-up frame
         self.node.nmt.send_command(0x80)  # pre-operational
 
@@ -370,7 +375,7 @@ class SimCia402Drive:
         else:
             self.applied = 0
         st = self.tpdo_struct
-        if st is None or not self.operational:
+        if st is None or not self.spec.present or not self.operational:
             return None
         values = []
         for idx in self.tpdo_fields:

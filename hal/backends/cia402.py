@@ -658,32 +658,45 @@ class Cia402Bus:
             raise ConfigureError("cia402: enable before configure")
         self._start_notifier()
         self.faulted = ""
+        # every drive's state first: a fault anywhere refuses before any drive is enabled
+        faulted = []
         for i, d in enumerate(self.ccfg.drives):
-            nid = d.node_id
             sw = self._statusword(i)
-            st = power_state(sw)
-            if st in (PowerState.FAULT, PowerState.FAULT_REACTION_ACTIVE):
-                code = self._error_code(i)
-                if not self.ccfg.fault_reset:
-                    raise ConfigureError(
-                        f"cia402 node {nid} is in {state_name(sw)} with error code 0x603F = "
-                        f"{emcy_text(code)}; fix the cause, then reset it with "
-                        f"hardware.cia402.fault_reset: true (or `paradapt home`); never reset "
-                        f"silently")
-                self._command(i, 0x0000, PowerState.FAULT, "fault reset: bit 7 low")
-                self._command(i, Controlword.FAULT_RESET, PowerState.SWITCH_ON_DISABLED,
-                              f"fault reset of 0x603F {emcy_text(code)}")
-                self.nodes[i].emcy_code = 0
-            elif st not in (PowerState.SWITCH_ON_DISABLED, PowerState.READY_TO_SWITCH_ON,
-                            PowerState.SWITCHED_ON):
-                self._command(i, Controlword.DISABLE_VOLTAGE, PowerState.SWITCH_ON_DISABLED,
-                              f"disable voltage from {state_name(sw)}")
-            # the target the drive applies from its first SYNC on: the holding tension
-            p = self.encoders[i].permille(hold_n[i])
-            self._sdo(nid, f"writing target torque 0x6071 = {p} ‰",
-                      lambda i=i, p=p: self.remote[i].sdo.download(0x6071, 0, struct.pack("<h", p)))
-            for cw, want in ENABLE_WALK:
-                self._command(i, cw, want, f"{cw.name.lower().replace('_', ' ')}")
+            if power_state(sw) in (PowerState.FAULT, PowerState.FAULT_REACTION_ACTIVE):
+                faulted.append((i, sw, self._error_code(i)))
+        if faulted and not self.ccfg.fault_reset:
+            desc = "; ".join(f"cia402 node {self.ccfg.drives[i].node_id} is in {state_name(sw)} with "
+                             f"error code 0x603F = {emcy_text(code)}" for i, sw, code in faulted)
+            raise ConfigureError(f"{desc}; fix the cause, then reset it with hardware.cia402."
+                                 f"fault_reset: true (or `paradapt home`); never reset silently")
+        for i, _sw, code in faulted:
+            self._command(i, 0x0000, PowerState.FAULT, "fault reset: bit 7 low")
+            self._command(i, Controlword.FAULT_RESET, PowerState.SWITCH_ON_DISABLED,
+                          f"fault reset of 0x603F {emcy_text(code)}")
+            self.nodes[i].emcy_code = 0
+        walked: list[int] = []
+        try:
+            for i, d in enumerate(self.ccfg.drives):
+                nid = d.node_id
+                sw = self._statusword(i)
+                if power_state(sw) not in (PowerState.SWITCH_ON_DISABLED, PowerState.READY_TO_SWITCH_ON,
+                                           PowerState.SWITCHED_ON):
+                    self._command(i, Controlword.DISABLE_VOLTAGE, PowerState.SWITCH_ON_DISABLED,
+                                  f"disable voltage from {state_name(sw)}")
+                # the target the drive applies from its first SYNC on: the holding tension
+                p = self.encoders[i].permille(hold_n[i])
+                self._sdo(nid, f"writing target torque 0x6071 = {p} ‰",
+                          lambda i=i, p=p: self.remote[i].sdo.download(0x6071, 0, struct.pack("<h", p)))
+                walked.append(i)
+                for cw, want in ENABLE_WALK:
+                    self._command(i, cw, want, f"{cw.name.lower().replace('_', ' ')}")
+        except ConfigureError:
+            for i in walked:  # no drive stays enabled after a refusal
+                try:
+                    self.remote[i].sdo.download(0x6040, 0, struct.pack("<H", Controlword.DISABLE_VOLTAGE))
+                except (SdoAbortedError, SdoCommunicationError):
+                    pass
+            raise
         self._stop_notifier()
         self.pump()
         for s in self.nodes:

@@ -37,12 +37,19 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="inject a fault into the simulated firmware or its link (testing the "
                    "safe stop): drop-feedback, corrupt-frame, garbage-bytes, bus-off, "
                    "drive-fault, encoder-jump, kill-firmware, camera-dropout, nan-measurement, estop")
+    p.add_argument("--lockstep", action="store_true", default=None,
+                   help="with --interface virtual: the simulated drives in lockstep with the loop "
+                   "(deterministic for a seed, faster than real time) instead of real time")
+    p.add_argument("--fault-reset", action="store_true", default=None,
+                   help="--backend cia402: reset a drive found in fault at activation (never "
+                   "done silently otherwise)")
     p.set_defaults(func=main)
 
 
 def backend_options(args: argparse.Namespace) -> dict[str, Any]:
     opts = {}
-    for key in ("interface", "channel", "bitrate", "port", "config", "inject"):
+    for key in ("interface", "channel", "bitrate", "port", "config", "inject", "lockstep",
+                "fault_reset"):
         val = getattr(args, key, None)
         if val is not None:
             opts[key] = val
