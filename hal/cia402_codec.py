@@ -211,12 +211,18 @@ class TorqueScaling:
     def permille_floor(self, tension_n: float) -> int:
         """The largest per-mille whose tension is ≤ ``tension_n`` (inward for a maximum)."""
         x = tension_n / self.newton_per_permille
-        return math.floor(x + 1e-9 * abs(x))  # relative: binary noise, never a whole ‰
+        p = math.floor(x + 1e-9 * abs(x))  # relative: binary noise, never a whole ‰
+        while self.tension_n(p) > tension_n + 1e-9 * abs(tension_n):
+            p -= 1  # (underflow of x)
+        return p
 
     def permille_ceil(self, tension_n: float) -> int:
         """The smallest per-mille whose tension is ≥ ``tension_n`` (inward for a minimum)."""
         x = tension_n / self.newton_per_permille
-        return math.ceil(x - 1e-9 * abs(x))
+        p = math.ceil(x - 1e-9 * abs(x))
+        while self.tension_n(p) < tension_n - 1e-9 * abs(tension_n):
+            p += 1  # (underflow of x: a denormal minimum is still above 0 ‰)
+        return p
 
 
 INT16_MAX = 0x7FFF

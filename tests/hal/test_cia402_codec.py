@@ -127,5 +127,6 @@ def test_bus_load_of_the_pdo_set() -> None:
     # heartbeats at 10 Hz add 3 x 65 bit x 10 / 1e6 = 0.195 %
     hb = pdo_set_load(1000, 3, 1_000_000, tpdo_bytes=6, heartbeat_period_s=0.1)
     assert hb.worst_case == pytest.approx(0.685 + 0.00195)
-    assert max_rate_hz(3, 1_000_000, tpdo_bytes=8) == 937
+    # (70 % - 0.195 %) x 1e6 bit/s / 745 bit = 936.97 Hz; / 685 bit = 1019.05 Hz
+    assert max_rate_hz(3, 1_000_000, tpdo_bytes=8) == 936
     assert max_rate_hz(3, 1_000_000, tpdo_bytes=6) == 1019
