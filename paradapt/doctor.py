@@ -49,7 +49,7 @@ MAX_BUS_LOAD = 0.7
 WANT_LATENCY_TIMER_MS = 1
 #: A camera must deliver at least this fraction of the configured frame rate.
 FPS_TOLERANCE = 0.95
-BACKENDS = ("sim", "can", "serial")
+BACKENDS = ("sim", "can", "serial", "cia402")
 
 
 # --------------------------------------------------------------------------------------
@@ -393,6 +393,22 @@ class SystemFacts:
 
         return message_set_load(rate_hz=rate_hz, n_drives=n_drives, bitrate=bitrate)
 
+    def cia402_probe(self, source: str) -> list[tuple[bool, int, str]]:
+        """Probe the CiA 402 drives of the configuration file ``source`` on its CAN bus
+        (:meth:`hal.backends.cia402.Cia402Bus.probe`): (ok, node id, text) per drive."""
+        import can
+
+        from hal.backends.cia402 import Cia402Bus
+        from hal.cia402_config import parse_cia402
+        from hal.config import load_config as load_hw
+        from hal.config import parse_config as parse_hw
+
+        hw = load_hw(source) if source and os.path.isfile(source) else parse_hw({})
+        ccfg = parse_cia402(hw.cia402, hw.n_drives)
+        bus = Cia402Bus(lambda: can.Bus(interface=hw.can_interface, channel=hw.can_channel,
+                                        bitrate=hw.can_bitrate), hw, ccfg)
+        return bus.probe()
+
     def serial_link_load(self, rate_hz: float, n_drives: int, baudrate: int) -> Any:
         """The serial line load of the message set (``firmware_bridge.busload.serial_load``).
 
@@ -621,7 +637,7 @@ def check_governor(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
 def check_can(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
     """The CAN interface is present, up, at the configured bitrate and not bus-off."""
     name = "can-interface"
-    if cfg.backend != "can":
+    if cfg.backend not in ("can", "cia402"):
         return [Finding(SKIP, name, f"not used (hardware.backend = {cfg.backend})")]
     ch = cfg.can.channel
     setup = f"sudo deploy/can-setup.sh {ch} {cfg.can.bitrate}"
@@ -900,6 +916,8 @@ def check_bus_load(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
     name = "bus-load"
     if cfg.backend == "sim":
         return [Finding(SKIP, name, "not used (hardware.backend = sim)")]
+    if cfg.backend == "cia402":  # the CANopen PDO set (check_cia402_bus_load)
+        return check_cia402_bus_load(cfg, facts)
     reinstall = "reinstall paradapt (pip install -e .): firmware_bridge.busload is missing"
     # one verdict for both links: the load (and its description) differs, the rule does not
     try:
@@ -943,6 +961,7 @@ CHECKS: tuple[tuple[str, Check], ...] = (
     ("cameras", check_cameras),
     ("calibration", check_calibration),
     ("bus-load", check_bus_load),
+    ("cia402-drives", lambda cfg, facts: check_cia402_drives(cfg, facts)),
 )
 
 
@@ -976,3 +995,43 @@ def failed(findings: Sequence[Finding]) -> bool:
 
 def _rlim(value: int) -> str:
     return "unlimited" if value == RLIM_INFINITY else str(value)
+
+
+# --------------------------------------------------------------------------------------
+# cia402 backend (commercial CANopen drives): the drives and the PDO set's bus load
+
+
+def check_cia402_drives(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
+    """Each configured CiA 402 node answers an SDO read of 0x1018, its EDS matches the
+    identity, mode 10 and the PDO mapping can be set (one line per node)."""
+    name = "cia402-drives"
+    if cfg.backend != "cia402":
+        return []  # no line at all: the other backends' reports stay as they were
+    out = []
+    for ok, node, text in facts.cia402_probe(cfg.source):
+        if ok:
+            out.append(Finding(PASS, name, f"node {node}: {text}"))
+        else:
+            out.append(Finding(FAIL, name, text,
+                               "check power, node id and bitrate in the drive's vendor tool; "
+                               "the EDS in hardware.cia402.drives[].eds; see deploy/README.md, "
+                               "'Commercial CANopen drives'"))
+    return out
+
+
+def check_cia402_bus_load(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
+    """SYNC + RPDOs + TPDOs (+ heartbeats) fit the CAN bitrate within the budget."""
+    from hal.cia402_codec import max_rate_hz, pdo_set_load
+
+    name = "bus-load"
+    load6 = pdo_set_load(cfg.rate_hz, cfg.n_drives, cfg.can.bitrate, tpdo_bytes=6)
+    load8 = pdo_set_load(cfg.rate_hz, cfg.n_drives, cfg.can.bitrate, tpdo_bytes=8)
+    what = (f"CiA 402 PDO set, {cfg.n_drives} drives at {cfg.rate_hz:g} Hz on {cfg.can.bitrate} "
+            f"bit/s: {load6.worst_case:.1%} worst case with 6-byte TPDOs, {load8.worst_case:.1%} "
+            f"with torque actual (8 bytes)")
+    if load6.worst_case > MAX_BUS_LOAD:
+        top = max_rate_hz(cfg.n_drives, cfg.can.bitrate, MAX_BUS_LOAD, tpdo_bytes=6)
+        return [Finding(FAIL, name, f"{what} > {MAX_BUS_LOAD:.0%} allowed",
+                        f"set hardware.can.bitrate to 1000000, or hardware.rate_hz <= {top:g}")]
+    note = "" if load8.worst_case <= MAX_BUS_LOAD else "; torque actual left out of the TPDO"
+    return [Finding(PASS, name, f"{what} <= {MAX_BUS_LOAD:.0%}{note}")]

@@ -136,6 +136,7 @@ class SimCia402Drive:
         self.network = network
         self.od = self.node.object_dictionary
         self.heartbeat_s = 0.0
+        self._position = spec.initial_count
         if not spec.present:  # a node id nobody answers to: never on the network
             self._reset_application()
             return
@@ -159,7 +160,8 @@ class SimCia402Drive:
         self.applied = 0
         self.count_offset = 0
         self.since_rpdo_s = 0.0
-        self.max_torque = int(self.od[0x6072].default)
+        mt: Any = self.od[0x6072]
+        self.max_torque = int(mt.default)
         s = self.spec
         ds = self.node.data_store
         ds.clear()
@@ -286,7 +288,8 @@ class SimCia402Drive:
     def _entry(self, map_index: int, sub: int) -> int:
         raw = self.node.data_store.get(map_index, {}).get(sub)
         if raw is None:
-            return int(self.od[map_index][sub].default or 0)
+            rec: Any = self.od[map_index]
+            return int(rec[sub].default or 0)
         return struct.unpack("<I", raw)[0]
 
     def _u32(self, index: int, sub: int) -> int:
@@ -317,10 +320,10 @@ class SimCia402Drive:
         for k in range(1, count + 1):
             e = self._entry(map_index, k)
             idx = e >> 16
-            obj = self.od[idx]
+            obj: Any = self.od[idx]
             if not isinstance(obj, canopen.objectdictionary.ODVariable):
                 obj = obj[(e >> 8) & 0xFF]
-            out.append((idx, _STRUCT_OF[obj.data_type]))
+            out.append((idx, _STRUCT_OF[int(obj.data_type)]))
         return out
 
     # ---------------------------------------------------------------- 402 behaviour
@@ -385,7 +388,8 @@ class SimCia402Drive:
         return st.pack(*values)
 
     def position(self) -> int:
-        return self._position if hasattr(self, "_position") else self.spec.initial_count
+        """0x6064 as latched at the last SYNC (or power-up), increments."""
+        return self._position
 
     def tension_n(self) -> float:
         """Tension this drive's torque produces at the drum, N."""

@@ -309,7 +309,7 @@ class Cia402Bus:
         if i is not None:
             s = self.nodes[i]
             try:
-                sw, pos, tq = PdoCodec.tpdo(msg.data)
+                sw, pos, tq = PdoCodec.tpdo(bytes(msg.data))
             except struct.error:
                 self.stats.decode_errors += 1
                 return
@@ -428,7 +428,7 @@ class Cia402Bus:
             time.sleep(0.0005)
 
     # ------------------------------------------------------------- configure
-    def _sdo(self, node: int, what: str, fn: Callable[[], Any]) -> Any:
+    def _sdo(self, node: int, what: str, fn: Callable[..., Any]) -> Any:
         try:
             return fn()
         except (SdoAbortedError, SdoCommunicationError) as exc:
@@ -438,22 +438,7 @@ class Cia402Bus:
         """Boot-up, identity, device type, mode 10, scaling, torque limit, PDOs, SYNC,
         heartbeat, NMT start — every drive refused by name before any is enabled."""
         cfg, ccfg = self.cfg, self.ccfg
-        assert self.bus is not None
-        net = canopen.Network(_KickBus(self) if self.kick is not None else self.bus)
-        self.network = net
-        self._start_notifier()
-        self.remote = []
-        for d in ccfg.drives:
-            node = canopen.RemoteNode(d.node_id, d.eds_path)
-            node.sdo.RESPONSE_TIMEOUT = ccfg.sdo_timeout_s
-            net.add_node(node)
-            self.remote.append(node)
-        # NMT reset communication: every drive answers with its boot-up message
-        for nd in self.nodes:
-            nd.bootups = 0
-            self._send_nmt(0x82, nd.node_id)
-        self._wait(lambda: all(nd.bootups for nd in self.nodes), ccfg.step_timeout_s)
-        silent = [nd.node_id for nd in self.nodes if not nd.bootups]
+        silent = self._open_network()
         for i, d in enumerate(ccfg.drives):
             self._configure_node(i, d, booted=d.node_id not in silent)
         self.encoders = [TorqueEncoder(s, cfg.tension_min_n, cfg.tension_max_n)
@@ -462,6 +447,64 @@ class Cia402Bus:
                                        is_extended_id=False) for d in ccfg.drives]
         for nd in self.nodes:
             self._send_nmt(0x01, nd.node_id)  # NMT start: PDOs from now on
+
+    def _open_network(self) -> list[int]:
+        """canopen's network and remote nodes on the bus, then NMT reset communication
+        (every drive answers with its boot-up message); returns the silent node ids."""
+        ccfg = self.ccfg
+        assert self.bus is not None
+        net = canopen.Network(_KickBus(self) if self.kick is not None else self.bus)  # type: ignore[arg-type]
+        self.network = net
+        self._start_notifier()
+        self.remote = []
+        for d in ccfg.drives:
+            node = canopen.RemoteNode(d.node_id, d.eds_path)
+            node.sdo.RESPONSE_TIMEOUT = ccfg.sdo_timeout_s
+            net.add_node(node)
+            self.remote.append(node)
+        for nd in self.nodes:
+            nd.bootups = 0
+            self._send_nmt(0x82, nd.node_id)
+        self._wait(lambda: all(nd.bootups for nd in self.nodes), ccfg.step_timeout_s)
+        return [nd.node_id for nd in self.nodes if not nd.bootups]
+
+    def probe(self) -> list[tuple[bool, int, str]]:
+        """``paradapt doctor``: each node answers 0x1018, its EDS matches the identity, the
+        mode and the PDO mapping can be set (and read back). Returns (ok, node id, what
+        was found or what is wrong) per drive; nothing is enabled, and the drives are
+        left in pre-operational. Opens and closes the bus itself.
+        """
+        out: list[tuple[bool, int, str]] = []
+        try:
+            self.bus = self._open_bus()
+        except (can.CanError, OSError, ValueError) as exc:
+            return [(False, d.node_id, f"cannot open CAN interface {self.cfg.can_interface!r} "
+                     f"channel {self.cfg.can_channel!r}: {exc}") for d in self.ccfg.drives]
+        try:
+            silent = self._open_network()
+            for i, d in enumerate(self.ccfg.drives):
+                try:
+                    self._configure_node(i, d, booted=d.node_id not in silent)
+                except ConfigureError as exc:
+                    out.append((False, d.node_id, str(exc)))
+                    self.scalings.append(TorqueScaling(1.0, 1.0, 1.0))  # keep the index
+                    self.mpc.append(0.0)
+                    continue
+                ident = self.nodes[i].identity
+                eds = "the shipped generic EDS (identity not compared)" if (
+                    not d.eds or d.eds.endswith(GENERIC_EDS)) else f"EDS {d.eds} matches"
+                out.append((True, d.node_id,
+                            f"vendor 0x{ident['vendor_id']:08X} product 0x{ident['product_code']:08X} "
+                            f"revision 0x{ident['revision']:08X} serial {ident['serial']}; {eds}; "
+                            f"mode 10 accepted; PDO mapping set and read back; max torque "
+                            f"{self._limit_n(i):.1f} N at the drum"))
+        finally:
+            self._close()
+        return out
+
+    def _limit_n(self, i: int) -> float:
+        sc = self.scalings[i]
+        return sc.tension_n(sc.permille_floor(self.cfg.tension_max_n))
 
     def _send_nmt(self, cmd: int, node: int) -> None:
         assert self.network is not None
@@ -507,7 +550,7 @@ class Cia402Bus:
                                    lambda sub=sub: node.sdo[0x1018][sub].raw)
         self.nodes[i].identity = ident
         if d.eds and not d.eds.endswith(GENERIC_EDS):
-            od = node.object_dictionary
+            od: Any = node.object_dictionary
             for sub, key in ((1, "vendor_id"), (2, "product_code")):
                 want = getattr(od[0x1018][sub], "default", None) if 0x1018 in od else None
                 if want not in (None, 0) and want != ident[key]:
@@ -600,7 +643,8 @@ class Cia402Bus:
             m.cob_id = cob
             m.trans_type = 1  # synchronous: act on / answer every SYNC
             m.enabled = True
-            if kind == "RPDO" and 5 in node.object_dictionary[first]:
+            com_od: Any = node.object_dictionary[first]
+            if kind == "RPDO" and 5 in com_od:
                 m.event_timer = wd_ms  # the drive's RPDO timeout: a silent host faults it
             names = ", ".join(f"0x{idx:04X}" for idx, _, _ in entries)
             try:
@@ -660,7 +704,7 @@ class Cia402Bus:
         self.faulted = ""
         # every drive's state first: a fault anywhere refuses before any drive is enabled
         faulted = []
-        for i, d in enumerate(self.ccfg.drives):
+        for i in range(self.n):
             sw = self._statusword(i)
             if power_state(sw) in (PowerState.FAULT, PowerState.FAULT_REACTION_ACTIVE):
                 faulted.append((i, sw, self._error_code(i)))
@@ -711,7 +755,7 @@ class Cia402Bus:
         if bad:
             raise ConfigureError(f"cia402 node(s) {bad}: no TPDO within {self.ccfg.step_timeout_s:g} s "
                                  f"after the first SYNC (0x{self.ccfg.sync_cob_id:X})")
-        for i, s in enumerate(self.nodes):
+        for s in self.nodes:
             if power_state(s.statusword or 0) is not PowerState.OPERATION_ENABLED:
                 raise ConfigureError(f"cia402 node {s.node_id}: first TPDO reports "
                                      f"{state_name(s.statusword)}, not operation enabled")

@@ -150,3 +150,34 @@ def test_a_drive_in_fault_is_not_reset_silently_and_reset_when_asked() -> None:
                 assert any("fault reset" in w for w in rig.info["bus"].walk_log)
         finally:
             rig.shutdown()
+
+
+def test_doctor_checks_each_node_and_the_pdo_set(tmp_path: Path) -> None:
+    """``paradapt doctor`` for cia402, against simulated drives in real time on a virtual bus
+    (node 3 answers with a non-402 device type)."""
+    import uuid
+
+    from paradapt import doctor
+    from sim_backend.cia402_drive import DriveSpec, SimCia402Drives
+    from sim_backend.firmware_plant import SpringCablePlant
+
+    ch = f"doc-{uuid.uuid4().hex[:8]}"
+    p = tmp_path / "lab.yaml"
+    p.write_text(yaml.safe_dump({"hardware": {"backend": "cia402",
+                                              "can": {"interface": "virtual", "channel": ch}}}))
+    specs = [DriveSpec(1), DriveSpec(2), DriveSpec(3, device_type=0x00000191)]
+    with SimCia402Drives(SpringCablePlant(), ch, specs) as sim:
+        sim.start()
+        findings = doctor.run_checks(doctor.load_config(str(p)), doctor.SystemFacts(),
+                                     [(n, c) for n, c in doctor.CHECKS
+                                      if n in ("cia402-drives", "bus-load")])
+        states = sim.states()
+    lines = [f.line() for f in findings]
+    drives = [f for f in findings if f.check == "cia402-drives"]
+    assert [f.status for f in drives] == ["PASS", "PASS", "FAIL"], lines
+    assert "node 1: vendor 0x00000BAD product 0x00000402" in drives[0].line()
+    assert "mode 10 accepted; PDO mapping set and read back" in drives[0].line()
+    assert "node 3: device type 0x1000 = 0x00000191" in drives[2].line()
+    load = next(f for f in findings if f.check == "bus-load")
+    assert load.status == "PASS" and "68.7% worst case with 6-byte TPDOs" in load.line()
+    assert all(st is PowerState.SWITCH_ON_DISABLED for st in states)
