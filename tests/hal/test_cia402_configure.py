@@ -181,3 +181,15 @@ def test_doctor_checks_each_node_and_the_pdo_set(tmp_path: Path) -> None:
     load = next(f for f in findings if f.check == "bus-load")
     assert load.status == "PASS" and "68.7% worst case with 6-byte TPDOs" in load.line()
     assert all(st is PowerState.SWITCH_ON_DISABLED for st in states)
+
+
+def test_the_deploy_template_runs_against_the_simulated_drives(tmp_path: Path) -> None:
+    from paradapt.cli import EXIT_OK, main
+
+    template = Path(__file__).resolve().parents[2] / "deploy" / "kamal-lab-cia402.yaml"
+    status = main(["run", "--config", str(template), "--interface", "virtual", "--lockstep",
+                   "--duration", "0.3", "--out", str(tmp_path), "--no-plots", "--quiet"])
+    assert status == EXIT_OK
+    import json
+
+    assert json.loads((tmp_path / "summary.json").read_text())["backend"] == "cia402"

@@ -1,0 +1,89 @@
+# paradapt lab configuration for the Kamal-ol-molk cable robot on commercial CiA 402
+# (CANopen) drives: Maxon EPOS4, Elmo, Copley, Nanotec, Faulhaber, ... (template).
+#
+# Same as deploy/kamal-lab.yaml except hardware.backend and the hardware.cia402 section
+# (see deploy/README.md, "Commercial CANopen drives"). With the sample values the file
+# runs as is against the simulated CiA 402 drives:
+#   paradapt run --config deploy/kamal-lab-cia402.yaml --interface virtual
+# `paradapt doctor --config FILE` checks each drive (0x1018, EDS, mode 10, PDO mapping).
+
+hardware:
+  backend: cia402              # sim | can | serial | cia402
+  rate_hz: 1000                # control-loop rate, Hz
+  can:
+    interface: socketcan       # python-can interface name
+    channel: can0              # set up by deploy/can-setup.sh or deploy/systemd/80-paradapt-can.network
+    bitrate: 1000000           # bit/s; 3 drives at 1 kHz do not fit in 500 kbit/s
+  serial:
+    port: /dev/paradapt-drives # stable name from deploy/udev/99-paradapt.rules
+    baudrate: 1000000          # bit/s; 115200 cannot carry 1 kHz feedback for 3 axes
+  cameras:
+    left: /dev/paradapt-cam-left
+    right: /dev/paradapt-cam-right
+    width: 1280                # px
+    height: 720                # px
+    fps: 100                   # Hz
+  calibration: /etc/paradapt/stereo.yaml    # written by `paradapt calibrate`; OpenCV FileStorage YAML with image_size
+  loop:
+    cpu: null                  # CPU to pin the 1 kHz loop thread to (the isolcpus core of deploy/README.md §3); null: leave the affinity alone
+    priority: 80               # SCHED_FIFO priority of the loop, 1..98 (deploy/limits.d grants up to 95)
+  cia402:                      # the CANopen drives (hal/cia402_config.py); drum radius and home length stay in robot.drives
+    sync_cob_id: 0x80          # the host is the SYNC producer; written to 0x1005 of every drive
+    heartbeat_period_s: 0.1    # 0x1017 producer heartbeat; a drive silent for 1.5x this (and no TPDO) is lost
+    step_timeout_s: 0.5        # each step of the power state machine walk at activation, s
+    sdo_timeout_s: 0.3         # one SDO request, s
+    fault_reset: false         # reset a drive found in FAULT at activation (never silently; or --fault-reset / paradapt home)
+    torque_actual: auto        # 0x6077 in the TPDO: auto (only if the PDO set stays <= 70 % worst case), true, false
+    drives:                    # one per robot.drives entry, same order
+      - node_id: 1             # MEASURE: the drive's CANopen node id (vendor tool / DIP switches), 1..127
+        eds: ""                # MEASURE: the vendor's EDS/DCF for this drive and firmware; "" = shipped generic CiA 402 EDS
+        rated_torque_nm: null  # null: read 0x6076 (mN·m); else the motor's rated torque, N·m
+        gear_ratio: null       # null: read 0x6091 (motor turns / drum turns); else e.g. 4.8
+        increments_per_rev: null   # null: read 0x608F (increments per motor turn)
+        max_torque_permille: null  # null: 0x6072 from robot.tension_max_n (never above 80 N at the drum)
+      - node_id: 2             # MEASURE
+        eds: ""
+      - node_id: 3             # MEASURE
+        eds: ""
+
+robot:
+  model: kamal
+  # Frame geometry (paper Fig. 2): the cable anchors form a c × d rectangle,
+  # anchors of cables 1, 2 at (0, d), 3, 4 at (c, d), 5, 6 at (c, 0), 7, 8 at (0, 0).
+  # The controller adapts c and d; these are its initial estimates.
+  frame:
+    c_m: 2.16                  # MEASURE: horizontal distance between the anchor columns, m (tape, ±2 mm)
+    d_m: 1.80                  # MEASURE: vertical distance between the anchor rows, m (tape, ±2 mm)
+  end_effector_mass_kg: 0.25   # MEASURE: end-effector mass with marker and pen, kg (scale); adapted online
+  # Homing pose: where the end-effector is held when the encoders are zeroed.
+  # The actuator lengths there set the encoders' initial lengths:
+  # q1 = l1 + 2 l3, q2 = l1 + 2 l7, q3 = 2 l5 (actuator 1 winds cables 1, 3, 4;
+  # 2 winds 2, 7, 8; 3 winds 5, 6), with l1 = |X - (0, d)|, l3 = |X - (c, d)|,
+  # l5 = |X - (c, 0)|, l7 = |X|.
+  home:
+    x_m: 0.80                  # MEASURE: homing pose x from anchor (0, 0), m
+    y_m: 0.82                  # MEASURE: homing pose y from anchor (0, 0), m
+  drives:                      # one entry per actuator, in actuator order 1, 2, 3
+    - node_id: 1               # actuator index + 1 (the CANopen node id is hardware.cia402.drives[].node_id)
+      drum_radius_m: 0.030     # MEASURE: drum radius at the cable's mid-layer, m (calliper; or cable paid out per turn / 2π)
+      torque_constant_nm_per_a: 0.30   # MEASURE: torque constant at the drum incl. gearbox, N·m/A (data sheet, check with a spring scale)
+      current_limit_a: 8.0     # MEASURE: drive current limit, A (80 N × r / k_t; not above the motor's rating)
+      home_length_m: 4.6177    # MEASURE: actuator 1 length at the homing pose, l1 + 2 l3, m
+    - node_id: 2
+      drum_radius_m: 0.030     # MEASURE: drum radius of actuator 2, m
+      torque_constant_nm_per_a: 0.30   # MEASURE: torque constant of actuator 2, N·m/A
+      current_limit_a: 8.0     # MEASURE: current limit of drive 2, A
+      home_length_m: 3.5563    # MEASURE: actuator 2 length at the homing pose, l1 + 2 l7, m
+    - node_id: 3
+      drum_radius_m: 0.030     # MEASURE: drum radius of actuator 3, m
+      torque_constant_nm_per_a: 0.30   # MEASURE: torque constant of actuator 3, N·m/A
+      current_limit_a: 8.0     # MEASURE: current limit of drive 3, A
+      home_length_m: 3.1762    # MEASURE: actuator 3 length at the homing pose, 2 l5, m
+  encoder_counts_per_rev: 120000   # MEASURE: encoder counts per drum turn (30 000 ppr × 4 quadrature)
+  tension_min_n: 2.0           # keep every cable taut, N
+  tension_max_n: 80.0          # 24.4 kg·cm on a 3 cm drum, N
+  watchdog_timeout_s: 0.020    # MEASURE: drive watchdog, s (drive zeroes its current after this long without a command; 0.002..1.0)
+  cameras:                     # for deploy/udev/99-paradapt.rules (ATTRS{serial} / ENV{ID_SERIAL_SHORT})
+    left_serial: "CAM-LEFT-SERIAL"     # MEASURE: udevadm info -q property -n /dev/video0 | grep ID_SERIAL_SHORT
+    right_serial: "CAM-RIGHT-SERIAL"   # MEASURE: same for the right camera
+  serial_adapter_serial: "FTDI-SERIAL" # MEASURE: udevadm info -a -n /dev/ttyUSB0 | grep '{serial}' (serial backend only)
