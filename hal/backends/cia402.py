@@ -794,7 +794,7 @@ class Cia402Bus:
         for i, s in enumerate(self.nodes):
             who = f"drive {i + 1} (node {s.node_id})"
             if s.emcy_code:
-                return f"{who}: {emcy_text(s.emcy_code)}; state {state_name(s.statusword)}"
+                return f"{who}: {emcy_text(s.emcy_code)}; last TPDO statusword {state_name(s.statusword)}"
             sw = s.statusword
             if sw is not None and sw & SW_FAULT:
                 return f"{who} reports a fault: state {state_name(sw)}"

@@ -35,7 +35,7 @@ from paradapt.cli import EXIT_FAULT, EXIT_OK, ConfigError
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("home", help="homing: latch the encoders at the configured home lengths",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--backend", help="can | serial (default: the config's hardware.backend, "
+    p.add_argument("--backend", help="can | serial | cia402 (default: the config's hardware.backend, "
                    "else can)")
     p.add_argument("--config", metavar="FILE", help="hardware configuration YAML (deploy/)")
     p.add_argument("--interface", help="python-can interface (virtual: simulated firmware)")
@@ -57,8 +57,10 @@ def _options(args: argparse.Namespace, backend: str) -> dict[str, Any]:
         val = getattr(args, key, None)
         if val is not None:
             opts[key] = val
-    if backend == "can" and not opts.get("interface") and not opts.get("config"):
+    if backend in ("can", "cia402") and not opts.get("interface") and not opts.get("config"):
         opts["interface"] = "virtual"
+    if backend == "cia402":
+        opts["fault_reset"] = True  # homing is where an operator resets a drive's fault
     return opts
 
 
@@ -76,13 +78,18 @@ def home(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
         raise ConfigError(f"--tolerance {args.tolerance} m outside (0, 0.1] m")
     try:
         backend = args.backend or (load_config(args.config).backend if args.config else "can")
-        if backend not in ("can", "serial"):
+        if backend not in ("can", "serial", "cia402"):
             raise ConfigError(f"--backend {backend!r}: homing needs drives with encoders; "
-                              "allowed: can, serial")
+                              "allowed: can, serial, cia402")
         scn = load_scenario(robot=args.robot, path=args.scenario, backend=backend,
                             duration_s=args.settle)
         b = build(scn)
-        rig, clock = open_hardware_rig(b, scn, _options(args, backend))
+        if backend == "cia402":
+            from paradapt.backends import open_for_scenario
+
+            rig, clock = open_for_scenario(b, scn, _options(args, backend))
+        else:
+            rig, clock = open_hardware_rig(b, scn, _options(args, backend))
     except (ScenarioError, ValueError) as exc:
         raise ConfigError(str(exc)) from None
     sup = b.supervisor

@@ -193,3 +193,14 @@ def test_the_deploy_template_runs_against_the_simulated_drives(tmp_path: Path) -
     import json
 
     assert json.loads((tmp_path / "summary.json").read_text())["backend"] == "cia402"
+
+
+def test_home_on_cia402_drives(tmp_path: Path) -> None:
+    import json
+
+    from paradapt.cli import EXIT_OK, main
+
+    out = tmp_path / "home.json"
+    assert main(["home", "--backend", "cia402", "--settle", "0.2", "--out", str(out)]) == EXIT_OK
+    res = json.loads(out.read_text())
+    assert res["faults"] == [] and len(res["drives"]) == 3 and res["motion_m"] < 1e-3
