@@ -95,6 +95,9 @@ class HardwareConfig:
     serial_port: str = ""
     serial_baudrate: int = 1_000_000
     cameras: dict[str, Any] = field(default_factory=dict)
+    # --- cia402 backend: the raw ``hardware.cia402`` section; typed and validated by
+    # hal.cia402_config.parse_cia402 (the CANopen drive keys live there) ---
+    cia402: dict[str, Any] = field(default_factory=dict)
     drives: tuple[DriveConfig, ...] = (DriveConfig(1), DriveConfig(2), DriveConfig(3))
     encoder_counts_per_rev: int = 120_000
     tension_min_n: float = 0.0
@@ -104,9 +107,6 @@ class HardwareConfig:
     loop_cpu: int | None = None
     loop_priority: int = 80
     source: str = ""
-    # --- cia402 backend: the raw ``hardware.cia402`` section; typed and validated by
-    # hal.cia402_config.parse_cia402 (the CANopen drive keys live there) ---
-    cia402: dict[str, Any] = field(default_factory=dict)
 
     @property
     def n_drives(self) -> int:
@@ -238,13 +238,13 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
                   _num(home_sec, "y_m", "robot.home", 0.0, -100.0, 100.0))
     cfg = HardwareConfig(
         backend=backend, rate_hz=rate,
+        cia402=_cia402_section(hw),
         can_interface=_str(can_sec, "interface", "hardware.can", "socketcan"),
         can_channel=str(can_sec.get("channel", "paradapt")), can_bitrate=bitrate,
         serial_port=_str(ser_sec, "port", "hardware.serial", ""), serial_baudrate=baud,
         cameras=cameras, drives=tuple(drives), encoder_counts_per_rev=cpr,
         tension_min_n=t_min, tension_max_n=t_max, watchdog_timeout_s=wd, home_x_m=home_x,
-        loop_cpu=loop_cpu, loop_priority=loop_prio, source=source,
-        cia402=_cia402_section(hw))
+        loop_cpu=loop_cpu, loop_priority=loop_prio, source=source)
     return cfg
 
 

@@ -30,8 +30,6 @@ from typing import Any
 import can
 
 from hal.backends import (
-    camera_model,
-    check_against_model,
     check_injection_times,
     hardware_tracker,
     pin_calling_thread,
@@ -84,14 +82,60 @@ def sim_specs(cfg: HardwareConfig, ccfg: Cia402Config, overrides: dict[int, dict
     return specs
 
 
+def _check_against_model(cfg: HardwareConfig, b: Any) -> Any:
+    """Home lengths and hold tensions checked against the model (the composing layer's
+    check; it lives in ``hal.backends`` or, after the layering refactor, in
+    ``paradapt.backends``)."""
+    try:
+        from paradapt.backends import check_against_model  # type: ignore[attr-defined,unused-ignore]
+    except ImportError:
+        from hal.backends import check_against_model
+    return check_against_model(cfg, b)
+
+
+def _camera_model(b: Any, salt: int) -> Any:
+    """The scenario's simulated camera model, seeded (``hal.backends.camera_model``; after
+    the layering refactor ``sim_backend.attach.camera_model``)."""
+    try:
+        from sim_backend.attach import camera_model  # type: ignore[import-not-found]
+    except ImportError:
+        from hal.backends import camera_model  # type: ignore[attr-defined,no-redef]
+    return camera_model(b, salt)
+
+
 def open_cia402(b: Any, scn: Any, opts: dict[str, Any]) -> tuple[Rig, Any]:
-    """(rig, clock) for ``--backend cia402``; see the module docstring.
+    """(rig, clock) for ``--backend cia402``: :func:`compose_cia402_rig` and its clock
+    (lockstep, or the real-time clock of :mod:`hal.rt` on the rig's loop CPU).
 
     Raises:
         ValueError: (HardwareConfigError) bad options or configuration, before anything opens.
     """
+    rig = compose_cia402_rig(b, **opts)
+    if rig.lockstep is not None:
+        from hal.loop import LockstepClock
+
+        return rig, LockstepClock(rig, b.period_s)
+    cfg = rig.info["config"]
+    cpu = rig.info.get("loop_cpu")
+    clock = realtime_clock(b.period_s, bool(opts.get("rt", True)),
+                           cpu=cpu if isinstance(cpu, int) else None,
+                           priority=int(getattr(cfg, "loop_priority", 80)))
+    bus = rig.info["bus"]
+    bus.time_source = lambda: clock.now() if clock.running else None  # type: ignore[attr-defined]
+    return rig, clock
+
+
+def compose_cia402_rig(built: Any, **opts: Any) -> Rig:
+    """The ``cia402`` rig (devices UNCONFIGURED) for the built scenario; options as in the
+    module docstring. The clock is the caller's (lockstep when ``rig.lockstep`` is set);
+    a real-time clock sets ``rig.info["bus"].time_source``.
+
+    Raises:
+        ValueError: (HardwareConfigError) bad options or configuration, before anything opens.
+    """
+    b = built
     cfg, ccfg = resolve(opts)
-    home, hold = check_against_model(cfg, b)
+    home, hold = _check_against_model(cfg, b)
     inject = list(opts.get("inject") or ())
     for spec in inject:
         if str(spec).partition("@")[0] == "garbage-bytes":
@@ -158,13 +202,11 @@ def open_cia402(b: Any, scn: Any, opts: dict[str, Any]) -> tuple[Rig, Any]:
 
     def catch_up(t: float) -> None:
         drives = holder.get("sim")
-        clock = holder.get("clock")
         if drives is None:
             return
-        if clock is not None and getattr(clock, "running", False):
-            drives.catch_up(time.monotonic() - clock.now() + t)
-        else:
-            drives.catch_up(None)
+        now = bus.time_source() if bus.time_source is not None else None
+        # the tick's deadline on the monotonic clock: the drives latch at the SYNC's time
+        drives.catch_up(None if now is None else time.monotonic() - now + t)
 
     bus = Cia402Bus(open_bus, cfg, ccfg, kick=kick if lockstep else None,
                     after_tick=catch_up if sim and not lockstep else None, on_close=on_close)
@@ -175,7 +217,7 @@ def open_cia402(b: Any, scn: Any, opts: dict[str, Any]) -> tuple[Rig, Any]:
     tracker: Tracker
     if sim:
         assert plant is not None
-        tracker = TruthCameraTracker(lambda: plant.x, camera_model(b, 1),
+        tracker = TruthCameraTracker(lambda: plant.x, _camera_model(b, 1),
                                      sync=None if lockstep else catch_up)
         truth = lambda: (plant.x, plant.xdot)  # noqa: E731
     else:
@@ -183,20 +225,11 @@ def open_cia402(b: Any, scn: Any, opts: dict[str, Any]) -> tuple[Rig, Any]:
         truth = None
     if schedule:
         tracker = FaultableTracker(tracker, injector)
-    rig = Rig(drives_dev, encoders, tracker, "cia402",
-              lockstep=_Lockstep(holder) if lockstep else None, truth=truth,
-              info={"bus": bus, "firmware": holder, "plant": plant, "loop_cpu": loop_cpu,
-                    "injector": injector, "config": cfg, "cia402": ccfg,
-                    "mode": "lockstep" if lockstep else "realtime"})
-    if lockstep:
-        from hal.loop import LockstepClock
-
-        return rig, LockstepClock(rig, b.period_s)
-    clock = realtime_clock(b.period_s, bool(opts.get("rt", True)),
-                           cpu=loop_cpu if isinstance(loop_cpu, int) else None,
-                           priority=int(cfg.loop_priority))
-    holder["clock"] = clock
-    return rig, clock
+    return Rig(drives_dev, encoders, tracker, "cia402",
+               lockstep=_Lockstep(holder) if lockstep else None, truth=truth,
+               info={"bus": bus, "firmware": holder, "plant": plant, "loop_cpu": loop_cpu,
+                     "injector": injector, "config": cfg, "cia402": ccfg,
+                     "mode": "lockstep" if lockstep else "realtime"})
 
 
 class _Lockstep:

@@ -220,6 +220,9 @@ class Cia402Bus:
         self._pack = PdoCodec.RPDO.pack
         self.t_now = 0.0
         self.t_sync = 0.0
+        #: the loop clock's now (s) once it runs, else None; set by whoever makes the
+        #: real-time clock (``hal.backends.clock_for``), used by a real-time simulation
+        self.time_source: Callable[[], float | None] | None = None
         self.cyclic = False
         self.injector: Injector | None = None
         self.estop_requested = ""
