@@ -38,6 +38,8 @@ hardware:
       - node_id: 1             # MEASURE: the drive's CANopen node id (vendor tool / DIP switches), 1..127
         eds: ""                # MEASURE: the vendor's EDS/DCF for this drive and firmware; "" = shipped generic CiA 402 EDS
         rated_torque_nm: null  # null: read 0x6076 (mN·m); else the motor's rated torque, N·m
+        torque_constant_nm_per_a: null  # instead of the rated torque: k_t x rated_current_a (or 0x6075), written to 0x6076
+        rated_current_a: null  # with torque_constant_nm_per_a; null: read 0x6075 (mA)
         gear_ratio: null       # null: read 0x6091 (motor turns / drum turns); else e.g. 4.8
         increments_per_rev: null   # null: read 0x608F (increments per motor turn)
         max_torque_permille: null  # null: 0x6072 from robot.tension_max_n (never above 80 N at the drum)

@@ -18,7 +18,8 @@ not the drive); everything about the CANopen drive is here::
         drives:
           - node_id: 1             # CANopen node id 1..127
             eds: vendor.eds        # its EDS or DCF (default: the shipped generic one)
-            rated_torque_nm: null  # null: read 0x6076
+            rated_torque_nm: null  # null: read 0x6076 (or torque_constant_nm_per_a x
+                                   # rated_current_a / 0x6075)
             gear_ratio: null       # motor turns per drum turn; null: read 0x6091
             increments_per_rev: null  # per motor turn; null: read 0x608F
             max_torque_permille: null # 0x6072; null: from robot.tension_max_n
@@ -48,8 +49,8 @@ def generic_eds_path() -> str:
 
 _KEYS = {"sync_cob_id", "heartbeat_period_s", "step_timeout_s", "sdo_timeout_s", "fault_reset",
          "torque_actual", "drives"}
-_DRIVE_KEYS = {"node_id", "eds", "rated_torque_nm", "gear_ratio", "increments_per_rev",
-               "max_torque_permille"}
+_DRIVE_KEYS = {"node_id", "eds", "rated_torque_nm", "torque_constant_nm_per_a", "rated_current_a",
+               "gear_ratio", "increments_per_rev", "max_torque_permille"}
 
 
 @dataclass(frozen=True)
@@ -59,7 +60,12 @@ class Cia402DriveConfig:
     Attributes:
         node_id: CANopen node id, 1..127.
         eds: path of its EDS/DCF ('' = the shipped generic one).
-        rated_torque_nm: motor rated torque, N·m (None: read 0x6076, mN·m).
+        rated_torque_nm: motor rated torque, N·m (None: read 0x6076, mN·m, or from
+            the torque constant).
+        torque_constant_nm_per_a: the motor's torque constant, N·m/A; with it (and no
+            rated torque) rated torque = k_t × rated current (``rated_current_a``, else
+            0x6075 in mA) — for drives whose 0x6076 is not set.
+        rated_current_a: motor rated current, A (None: read 0x6075).
         gear_ratio: motor revolutions per drum revolution (None: read 0x6091).
         increments_per_rev: encoder increments per motor revolution (None: 0x608F).
         max_torque_permille: the drive's torque limit 0x6072, ‰ (None: the limit of
@@ -69,6 +75,8 @@ class Cia402DriveConfig:
     node_id: int
     eds: str = ""
     rated_torque_nm: float | None = None
+    torque_constant_nm_per_a: float | None = None
+    rated_current_a: float | None = None
     gear_ratio: float | None = None
     increments_per_rev: int | None = None
     max_torque_permille: int | None = None
@@ -173,6 +181,8 @@ def parse_cia402(raw: Mapping[str, Any] | None, n_drives: int) -> Cia402Config:
         drives.append(Cia402DriveConfig(
             node_id=node, eds=eds,
             rated_torque_nm=_num(d, "rated_torque_nm", where, 0.0, 1000.0, None),
+            torque_constant_nm_per_a=_num(d, "torque_constant_nm_per_a", where, 0.0, 100.0, None),
+            rated_current_a=_num(d, "rated_current_a", where, 0.0, 1000.0, None),
             gear_ratio=_num(d, "gear_ratio", where, 0.0, 10_000.0, None),
             increments_per_rev=_int(d, "increments_per_rev", where, 1, 1 << 30, None),
             max_torque_permille=_int(d, "max_torque_permille", where, 1, 0xFFFF, None)))

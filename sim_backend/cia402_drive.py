@@ -262,6 +262,8 @@ class SimCia402Drive:
             self.mode = mode
         elif index == 0x6071:
             self.target = struct.unpack("<h", data)[0]
+        elif index == 0x6076:
+            self.spec.rated_torque_mnm = struct.unpack("<I", data)[0]  # its torque scaling
         elif index == 0x6072:
             if not self.spec.ignore_max_torque:
                 self.max_torque = struct.unpack("<H", data)[0]

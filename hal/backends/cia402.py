@@ -571,6 +571,16 @@ class Cia402Bus:
                                  f"synchronous torque")
         # scaling: rated torque, gear, encoder
         rated = d.rated_torque_nm
+        if rated is None and d.torque_constant_nm_per_a is not None:
+            amps = d.rated_current_a
+            if amps is None:
+                amps = self._sdo(nid, "reading rated current 0x6075", lambda: node.sdo[0x6075].raw) / 1000.0
+            rated = d.torque_constant_nm_per_a * amps
+            # the drive scales 0x6071 by its 0x6076: make it the torque the host assumes
+            mnm = int(round(rated * 1000))
+            self._sdo(nid, f"writing rated torque 0x6076 = {mnm} mN·m (k_t x rated current)",
+                      lambda: sdo.download(0x6076, 0, struct.pack("<I", mnm)))
+            rated = mnm / 1000.0
         if rated is None:
             rated = self._sdo(nid, "reading rated torque 0x6076", lambda: node.sdo[0x6076].raw) / 1000.0
         gear = d.gear_ratio

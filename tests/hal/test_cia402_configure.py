@@ -204,3 +204,18 @@ def test_home_on_cia402_drives(tmp_path: Path) -> None:
     assert main(["home", "--backend", "cia402", "--settle", "0.2", "--out", str(out)]) == EXIT_OK
     res = json.loads(out.read_text())
     assert res["faults"] == [] and len(res["drives"]) == 3 and res["motion_m"] < 1e-3
+
+
+def test_rated_torque_from_the_torque_constant_is_written_to_the_drive(tmp_path: Path) -> None:
+    # k_t 0.25 N·m/A x 0x6075 = 2.667 A -> 0x6076 = 667 mN·m; 80 N at 3 cm = 2.4 N·m = 3598 ‰
+    cfg = _config(tmp_path, [{"node_id": 1, "torque_constant_nm_per_a": 0.25}, {"node_id": 2},
+                             {"node_id": 3}])
+    b, rig, _ = open402({**LOCK, "config": cfg, "watchdog_s": 0.02})
+    rig.configure()
+    try:
+        sdo = rig.info["bus"].remote[0].sdo
+        assert sdo[0x6076].raw == 667
+        assert sdo[0x6072].raw == 3598
+        assert rig.info["bus"].scalings[0].rated_torque_nm == pytest.approx(0.667)
+    finally:
+        rig.shutdown()
