@@ -412,7 +412,10 @@ class Cia402Bus:
             self.stats.frames_sent += sent
             return sent
         self.stats.frames_sent += sent + 1
-        self.t_sync = t
+        # stamped with the time the SYNC actually left (real time): after a stall of the
+        # host inside the cycle it is later than the tick's t, and the drives latch on it
+        now = self.time_source() if self.time_source is not None else None
+        self.t_sync = t if now is None else max(t, now)
         return sent
 
     def _settle(self, t: float, wait_s: float, done: Callable[[], bool]) -> None:
@@ -936,13 +939,16 @@ class Cia402Encoders(Encoders):
         t_sample = bus.t_sync
         last = self._last
         if last is not None:
-            lim = bus.max_speed_m_per_s * max(t_sample - last.t_sample, 1e-3) + 0.02
+            # the motion between two samples took at most from the previous SYNC's sending
+            # until now (a drive, or a starved simulated one, may latch late)
+            now = bus.time_source() if bus.time_source is not None else None
+            elapsed = (t_sample if now is None else max(now, t_sample)) - last.t_sample
+            lim = bus.max_speed_m_per_s * max(elapsed, 1e-3) + 0.02
             for i in range(bus.n):
                 step = q[i] - last.q[i]
                 if not -lim <= step <= lim:
                     self.fault = (f"encoder {i + 1} jumped {step * 1e3:.1f} mm in "
-                                  f"{(t_sample - last.t_sample) * 1e3:.0f} ms (limit "
-                                  f"{bus.max_speed_m_per_s:g} m/s)")
+                                  f"{elapsed * 1e3:.0f} ms (limit {bus.max_speed_m_per_s:g} m/s)")
                     return Status.FAULT, last
         self._last = EncoderSample(q, t_sample, counts)  # type: ignore[arg-type]
         return Status.OK, self._last
