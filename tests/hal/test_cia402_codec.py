@@ -130,3 +130,45 @@ def test_bus_load_of_the_pdo_set() -> None:
     # (70 % - 0.195 %) x 1e6 bit/s / 745 bit = 936.97 Hz; / 685 bit = 1019.05 Hz
     assert max_rate_hz(3, 1_000_000, tpdo_bytes=8) == 936
     assert max_rate_hz(3, 1_000_000, tpdo_bytes=6) == 1019
+
+
+def test_no_rpdo_on_the_wire_outside_the_limits_for_any_tension() -> None:
+    """The backend's own send path, configured against simulated drives (lockstep): every
+    RPDO a tick puts on the bus carries a torque inside the limits, NaN/inf included."""
+    import can
+    from hypothesis import HealthCheck
+
+    from tests.hal._cia402 import open402
+
+    from pathlib import Path
+
+    lab = Path(__file__).resolve().parents[2] / "deploy" / "kamal-lab-cia402.yaml"
+    b, rig, _ = open402({"interface": "virtual", "lockstep": True, "config": str(lab)})
+    rig.configure()
+    bus = rig.info["bus"]
+    lo, hi = rig.info["config"].tension_min_n, rig.info["config"].tension_max_n
+    assert (lo, hi) == (2.0, 80.0)
+    tap = can.Bus(interface="virtual", channel=rig.info["config"].can_channel)
+    floats = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                       st.sampled_from([0.0, 2.0, 80.0, 80.0000001, -0.0, 1e308]))
+
+    @settings(max_examples=200, deadline=None, suppress_health_check=list(HealthCheck))
+    @given(st.lists(floats, min_size=3, max_size=3))
+    def check(tensions: list[float]) -> None:
+        assert bus.send_tick(0.0, tensions) == 3
+        frames = []
+        while (m := tap.recv(0.0)) is not None:
+            frames.append(m)
+        rpdos = [m for m in frames if 0x201 <= m.arbitration_id <= 0x203]
+        assert [m.arbitration_id for m in frames] == [0x201, 0x202, 0x203, 0x80]
+        for m, enc in zip(rpdos, bus.encoders, strict=True):
+            cw, permille = PdoCodec.RPDO.unpack(bytes(m.data))
+            assert cw == 0x000F
+            assert enc.min_permille <= permille <= enc.max_permille
+            assert lo - 1e-9 <= enc.scaling.tension_n(permille) <= hi + 1e-9
+
+    try:
+        check()
+    finally:
+        tap.shutdown()
+        rig.shutdown()
