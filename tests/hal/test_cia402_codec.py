@@ -135,12 +135,12 @@ def test_bus_load_of_the_pdo_set() -> None:
 def test_no_rpdo_on_the_wire_outside_the_limits_for_any_tension() -> None:
     """The backend's own send path, configured against simulated drives (lockstep): every
     RPDO a tick puts on the bus carries a torque inside the limits, NaN/inf included."""
+    from pathlib import Path
+
     import can
     from hypothesis import HealthCheck
 
     from tests.hal._cia402 import open402
-
-    from pathlib import Path
 
     lab = Path(__file__).resolve().parents[2] / "deploy" / "kamal-lab-cia402.yaml"
     b, rig, _ = open402({"interface": "virtual", "lockstep": True, "config": str(lab)})
