@@ -172,3 +172,15 @@ def test_no_rpdo_on_the_wire_outside_the_limits_for_any_tension() -> None:
     finally:
         tap.shutdown()
         rig.shutdown()
+
+
+def test_bench_bus_figures_and_tick_codecs_run() -> None:
+    from benchmarks.cia402 import _canopen_tick, _struct_tick, bus_figures
+
+    fig = bus_figures()
+    assert fig["tpdo_8_bytes"]["worst_case"] == 0.747  # 74.5 % + 0.195 % heartbeats
+    assert fig["tpdo_6_bytes"]["worst_case"] == 0.6869
+    assert (fig["tpdo_8_bytes"]["max_rate_hz_at_70pct"], fig["tpdo_6_bytes"]["max_rate_hz_at_70pct"]) == (
+        936.0, 1019.0)
+    _struct_tick()()
+    _canopen_tick()()  # canopen's PdoMap path does the same work (measured, not asserted)
