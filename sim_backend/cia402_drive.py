@@ -351,14 +351,16 @@ class SimCia402Drive:
             self.since_rpdo_s = 0.0
         self._set_state(new)
 
-    def fault(self, code: int, register: int = 0x01) -> None:
-        """The drive faults: torque off, statusword fault, 0x603F = ``code``, EMCY sent."""
+    def fault(self, code: int, register: int = 0x01, send: bool = True) -> None:
+        """The drive faults: torque off, statusword fault, 0x603F = ``code``, EMCY sent
+        (unless its communication is dead, ``send`` False)."""
         self._set_state(PowerState.FAULT)
         self.error_code = code
         self.error_register = register
         self.stats.faults.append(f"node {self.id}: 0x{code:04X}")
-        self.node.emcy.send(code, register)
-        self.stats.emcys_sent += 1
+        if send:
+            self.node.emcy.send(code, register)
+            self.stats.emcys_sent += 1
 
     def on_rpdo(self, data: bytes) -> None:
         st = self.rpdo_struct
@@ -512,13 +514,14 @@ class SimCia402Drives:
     def advance(self, dt_s: float) -> None:
         """Simulated time on by ``dt_s``: RPDO timeouts, the plant, heartbeats."""
         self.time_s += dt_s
-        if not self.hung:
-            for d in self.drives:
-                if d.state is PowerState.OPERATION_ENABLED and d.rpdo_timeout_s > 0:
-                    d.since_rpdo_s += dt_s
-                    if d.since_rpdo_s > d.rpdo_timeout_s + 1e-12:
-                        d.fault(0x8250)
-                        self._apply()
+        # the drives' own RPDO timeout runs even when their communication is dead
+        # (kill-firmware): a drive that hears no host takes its torque off by itself
+        for d in self.drives:
+            if d.state is PowerState.OPERATION_ENABLED and d.rpdo_timeout_s > 0:
+                d.since_rpdo_s += dt_s
+                if d.since_rpdo_s > d.rpdo_timeout_s + 1e-12:
+                    d.fault(0x8250, send=not self.hung)
+                    self._apply()
         self.plant.advance(dt_s)
         if self.hung:
             return
@@ -608,7 +611,8 @@ class SimCia402Drives:
             self.drives[drive].count_offset += counts
 
     def stop_responding(self, hung: bool = True) -> None:
-        """Every drive falls silent (no TPDO, no heartbeat, no SDO); torques stay."""
+        """Every drive's communication dies (no TPDO, heartbeat, EMCY or SDO; frames are
+        ignored). Their application keeps running: the RPDO timeout takes the torque off."""
         with self._lock:
             self.hung = hung
 

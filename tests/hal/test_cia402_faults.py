@@ -61,8 +61,15 @@ def test_injected_fault_ends_in_safe_stop(tmp_path: Path, kind: str) -> None:
         assert all(v == 0.0 or cfg.tension_min_n - 1e-9 <= v <= cfg.tension_max_n for v in u)
     states = rig.info["firmware"]["states"]
     if kind == "kill-firmware":
-        # a dead drive ignores everything; the host stopped commanding it and closed
-        assert rig.drives.state.value == "finalized"
+        # drives whose communication died ignore the host's stop; their own RPDO timeout
+        # (0x1400:05 = the watchdog) takes the torque off once it has run out (lockstep
+        # time ends with the run: move the drives' clock on by hand)
+        sim = rig.info["firmware"]["closed_sim"]
+        wd = cfg.watchdog_timeout_s
+        sim.advance(T_INJ + wd + 2 * DT - sim.time_s)
+        assert sim.states() == [PowerState.FAULT] * 3, sim.states()
+        assert [d.error_code for d in sim.drives] == [0x8250] * 3  # RPDO timeout
+        assert not any(plant.history[-1][1])
         return
     if kind == "drive-fault":
         assert states[0] is PowerState.FAULT and all(st in SAFE for st in states[1:]), states
