@@ -392,8 +392,10 @@ class Cia402Bus:
         pack = self._pack
         encs = self.encoders
         sent = 0
+        last = self.last_permille
         for i, msg in enumerate(self._rpdo_msgs):
-            msg.data = bytearray(pack(controlword, encs[i].permille(setpoints_n[i])))
+            p = last[i] = encs[i].permille(setpoints_n[i])
+            msg.data = bytearray(pack(controlword, p))
             try:
                 bus.send(msg)
                 sent += 1
@@ -451,6 +453,7 @@ class Cia402Bus:
                          for s in self.scalings]
         self._rpdo_msgs = [can.Message(arbitration_id=0x200 + d.node_id, data=bytes(4),
                                        is_extended_id=False) for d in ccfg.drives]
+        self.last_permille = [0] * self.n
         for nd in self.nodes:
             self._send_nmt(0x01, nd.node_id)  # NMT start: PDOs from now on
 
@@ -874,11 +877,23 @@ class Cia402Drives(Drives):
         return Status.OK
 
     def status(self) -> DriveStatus:
-        nodes = self.bus.nodes
+        """Enabled (operation enabled), fault bits, and the motor current *equivalent* of
+        the torque: CiA 402 reports torque, not current, so ``current_a`` is the torque
+        actual (0x6077, else the last target sent) at the drum over the configured torque
+        constant (``robot.drives[i].torque_constant_nm_per_a``)."""
+        bus = self.bus
+        nodes = bus.nodes
+        amps = []
+        for i, s in enumerate(nodes):
+            if i >= len(bus.encoders):
+                amps.append(0.0)
+                continue
+            p = s.torque_actual if s.torque_actual is not None else bus.last_permille[i]
+            d = bus.cfg.drives[i]
+            amps.append(bus.scalings[i].tension_n(p) * d.drum_radius_m / d.torque_constant_nm_per_a)
         return DriveStatus(
             [power_state(s.statusword or 0) is PowerState.OPERATION_ENABLED for s in nodes],
-            self.fault_bits(),
-            [math.nan] * len(nodes))
+            self.fault_bits(), amps)
 
     def fault_bits(self) -> list[int]:
         """Per drive: the EMCY code, or the statusword fault bit (0 = none)."""
