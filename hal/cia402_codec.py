@@ -10,9 +10,10 @@ backend and the simulated CiA 402 drives, and tested by golden values:
   (0x6071, 0x6076) ↔ cable tension in N at the drum, through the gear ratio
   (motor revolutions per drum revolution) and the drum radius; rounded inwards and
   clamped at encode time, so no RPDO leaves the limits whatever the host computed;
-* :class:`PdoCodec`: the cyclic PDOs as ``struct`` codecs (≈0.2 µs a frame, against
-  ≈10–30 µs for canopen's per-variable ``PdoMap`` machinery — ``paradapt bench --only
-  cia402`` measures both), the reason the 1 kHz path does not use canopen's PDO objects;
+* :class:`PdoCodec`: the cyclic PDOs as ``struct`` codecs (a tick of 3 RPDOs and 3 TPDOs
+  2.5–8 µs, against 145–194 µs for canopen's per-variable ``PdoMap`` machinery on this
+  project's VM — ``paradapt bench --only cia402`` measures both), the reason the 1 kHz path
+  does not use canopen's PDO objects;
 * :func:`emcy_meaning`: an EMCY error code's meaning after CiA 301 (classes) and
   CiA 402 (drive codes);
 * :func:`pdo_set_load`: the bus load of the cyclic message set (SYNC + RPDOs + TPDOs +
