@@ -16,7 +16,8 @@ What ``LocalNode`` does not have is written here (NOTES.md §3):
   next SYNC (cyclic synchronous torque) and every SYNC is answered by the
   SYNC-triggered TPDO (transmission type 1..240), latched at the SYNC;
 * the heartbeat (0x1017) and the RPDO timeout (RPDO event timer 0x1400:05: a drive in
-  operation enabled that has no RPDO for that long faults with EMCY 0x8250), both in
+  operation enabled that has no RPDO for that long, once the first arrived, faults with
+  EMCY 0x8250), both in
   *simulated* time, so a lockstep run is deterministic (canopen's own heartbeat is a
   wall-clock thread, which is why :meth:`SimCia402Drive._heartbeat_time` replaces it);
 * the torque → cable tension at the drum through 0x6076 (rated torque, mN·m), 0x6091
@@ -179,6 +180,7 @@ class SimCia402Drive:
         self.rpdo_fields: list[tuple[int, str]] = []
         self.rpdo_struct: struct.Struct | None = None
         self.rpdo_timeout_s = 0.0
+        self.rpdo_armed = False  # CiA 301: the RPDO deadline is watched from the first RPDO on
         self.tpdo_cob: int | None = None
         self.tpdo_fields: list[int] = []
         self.tpdo_struct: struct.Struct | None = None
@@ -368,6 +370,7 @@ class SimCia402Drive:
             return
         self.stats.rpdos += 1
         self.since_rpdo_s = 0.0
+        self.rpdo_armed = True
         for (idx, _), v in zip(self.rpdo_fields, st.unpack(data), strict=True):
             if idx == 0x6040:
                 if v != self.controlword:
@@ -517,7 +520,7 @@ class SimCia402Drives:
         # the drives' own RPDO timeout runs even when their communication is dead
         # (kill-firmware): a drive that hears no host takes its torque off by itself
         for d in self.drives:
-            if d.state is PowerState.OPERATION_ENABLED and d.rpdo_timeout_s > 0:
+            if d.state is PowerState.OPERATION_ENABLED and d.rpdo_timeout_s > 0 and d.rpdo_armed:
                 d.since_rpdo_s += dt_s
                 if d.since_rpdo_s > d.rpdo_timeout_s + 1e-12:
                     d.fault(0x8250, send=not self.hung)
