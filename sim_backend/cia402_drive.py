@@ -93,6 +93,7 @@ class DriveSpec:
         modes: modes of operation 0x6060 accepts.
         unmappable: objects it refuses to map (tests).
         ignore_max_torque: keeps its factory 0x6072 whatever is written (tests).
+        read_only: objects whose writes it refuses with 0x06010002 (tests).
         initial_count: 0x6064 at power-up (near 2^31 exercises the int32 wrap).
     """
 
@@ -108,6 +109,7 @@ class DriveSpec:
     ignore_max_torque: bool = False
     initial_count: int = 0
     serial: int = 0
+    read_only: tuple[int, ...] = ()  # objects whose SDO writes it refuses (0x06010002)
     present: bool = True  # False: no such node on the bus (it never answers)
 
 
@@ -255,6 +257,8 @@ class SimCia402Drive:
 
     def _on_write(self, index: int, subindex: int, od: Any, data: bytes) -> None:
         self.stats.sdo_requests += 1
+        if index in self.spec.read_only:
+            raise SdoAbortedError(0x06010002)
         if index == 0x6040:
             self.apply_controlword(struct.unpack("<H", data)[0])
         elif index == 0x6060:

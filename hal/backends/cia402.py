@@ -618,16 +618,30 @@ class Cia402Bus:
         self._check_torque_limit(nid, got, scaling, "reads back")
         # communication: cycle period, SYNC, heartbeat
         period_us = int(round(1e6 / cfg.rate_hz))
-        self._sdo(nid, f"writing communication cycle period 0x1006 = {period_us} µs",
-                  lambda: sdo.download(0x1006, 0, struct.pack("<I", period_us)))
-        self._sdo(nid, f"writing COB-ID SYNC 0x1005 = 0x{ccfg.sync_cob_id:X}",
-                  lambda: sdo.download(0x1005, 0, struct.pack("<I", ccfg.sync_cob_id)))
+        self._write_u(nid, node, 0x1006, "<I", period_us, f"communication cycle period 0x1006 = "
+                      f"{period_us} µs")
+        self._write_u(nid, node, 0x1005, "<I", ccfg.sync_cob_id,
+                      f"COB-ID SYNC 0x1005 = 0x{ccfg.sync_cob_id:X}")
         hb_ms = int(round(ccfg.heartbeat_period_s * 1000))
-        self._sdo(nid, f"writing producer heartbeat time 0x1017 = {hb_ms} ms",
-                  lambda: sdo.download(0x1017, 0, struct.pack("<H", hb_ms)))
+        self._write_u(nid, node, 0x1017, "<H", hb_ms, f"producer heartbeat time 0x1017 = {hb_ms} ms")
         self._map_pdos(i, node, nid)
         self.scalings.append(scaling)
         self.mpc.append(2.0 * math.pi * r / (incr * gear))
+
+    def _write_u(self, nid: int, node: canopen.RemoteNode, index: int, fmt: str, value: int,
+                 what: str) -> None:
+        """SDO write of an unsigned value; a drive that refuses the write (e.g. a read-only
+        0x1005 fixed at 0x80) but already holds the value is accepted."""
+        try:
+            node.sdo.download(index, 0, struct.pack(fmt, value))
+        except (SdoAbortedError, SdoCommunicationError) as exc:
+            try:
+                held = node.sdo.upload(index, 0)
+            except (SdoAbortedError, SdoCommunicationError):
+                held = b""
+            if held[: struct.calcsize(fmt)] != struct.pack(fmt, value):
+                raise ConfigureError(f"cia402 node {nid}: writing {what}: {sdo_error_text(exc)}"
+                                     ) from None
 
     def _check_torque_limit(self, nid: int, permille: int, scaling: TorqueScaling, what: str) -> None:
         at_drum = scaling.tension_n(permille)

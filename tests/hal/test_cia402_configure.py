@@ -219,3 +219,15 @@ def test_rated_torque_from_the_torque_constant_is_written_to_the_drive(tmp_path:
         assert rig.info["bus"].scalings[0].rated_torque_nm == pytest.approx(0.667)
     finally:
         rig.shutdown()
+
+
+def test_a_read_only_object_already_holding_the_value_is_accepted(tmp_path: Path) -> None:
+    # a drive whose COB-ID SYNC 0x1005 is fixed at 0x80: fine for SYNC 0x80, refused for 0x090
+    b, rig, _ = open402({**LOCK, "sim_drives": {2: {"read_only": (0x1005,)}}})
+    rig.configure()
+    rig.shutdown()
+    p = tmp_path / "lab.yaml"
+    p.write_text(yaml.safe_dump({"hardware": {"backend": "cia402", "cia402": {"sync_cob_id": 0x090}}}))
+    _configure_refused({"config": str(p), "watchdog_s": 0.02, "sim_drives": {2: {"read_only": (0x1005,)}}},
+                       r"cia402 node 2: writing COB-ID SYNC 0x1005 = 0x90: SDO abort 0x06010002 "
+                       r"\(Attempt to write a read only object\)")
