@@ -110,6 +110,7 @@ class DriveSpec:
     initial_count: int = 0
     serial: int = 0
     read_only: tuple[int, ...] = ()  # objects whose SDO writes it refuses (0x06010002)
+    initial_fault: int = 0  # an error code it powers up latched in (0: none)
     present: bool = True  # False: no such node on the bus (it never answers)
 
 
@@ -151,6 +152,9 @@ class SimCia402Drive:
         network.subscribe(0, self._on_nmt)
         self._since_hb = 0.0
         self._reset_application()
+        if spec.initial_fault:  # e.g. an over-temperature latched before the host came up
+            self.state = PowerState.FAULT
+            self.error_code, self.error_register = spec.initial_fault, 0x01
 
     # ---------------------------------------------------------------- state
     def _reset_application(self) -> None:

@@ -195,15 +195,31 @@ def test_the_deploy_template_runs_against_the_simulated_drives(tmp_path: Path) -
     assert json.loads((tmp_path / "summary.json").read_text())["backend"] == "cia402"
 
 
-def test_home_on_cia402_drives(tmp_path: Path) -> None:
+def test_home_on_cia402_drives_resets_a_latched_fault(tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    """``paradapt home`` is where an operator resets a drive's fault (a run refuses it:
+    test_a_drive_in_fault_is_not_reset_silently_and_reset_when_asked); lockstep here."""
     import json
 
+    import paradapt.backends
     from paradapt.cli import EXIT_OK, main
 
+    real = paradapt.backends.open_for_scenario
+    seen: dict = {}
+
+    def lockstep(b, scn, opts):  # noqa: ANN001, ANN202
+        rig, clock = real(b, scn, {**opts, "lockstep": True,
+                                   "sim_drives": {2: {"initial_fault": 0x4310}}})
+        seen["rig"] = rig
+        return rig, clock
+
+    monkeypatch.setattr(paradapt.backends, "open_for_scenario", lockstep)
     out = tmp_path / "home.json"
     assert main(["home", "--backend", "cia402", "--settle", "0.2", "--out", str(out)]) == EXIT_OK
     res = json.loads(out.read_text())
     assert res["faults"] == [] and len(res["drives"]) == 3 and res["motion_m"] < 1e-3
+    walk = seen["rig"].info["bus"].walk_log
+    assert any("node 2: fault reset of 0x603F EMCY 0x4310" in w for w in walk), walk
 
 
 def test_rated_torque_from_the_torque_constant_is_written_to_the_drive(tmp_path: Path) -> None:
