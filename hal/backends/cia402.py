@@ -206,6 +206,7 @@ class Cia402Bus:
         self._users = 0
         self.stats = LinkStats()
         self.bus_state = "active"
+        self.lost_reason = ""
         self.nodes = [NodeState(d.node_id) for d in ccfg.drives]
         self._tpdo_index = {0x180 + d.node_id: i for i, d in enumerate(ccfg.drives)}
         self._emcy_index = {0x80 + d.node_id: i for i, d in enumerate(ccfg.drives)}
@@ -370,14 +371,16 @@ class Cia402Bus:
                 if msg is None:
                     return
                 dispatch(msg)
-        except (can.CanError, OSError):
-            self.stats.send_errors += 0  # a receive failure shows as stale TPDOs
+        except (can.CanError, OSError) as exc:
+            self.lost_reason = f"CAN receive failed: {exc}"  # as CanLink marks a link lost
             return
 
     def health_reason(self) -> str:
         """'' while the bus can carry commands, else why not."""
         if self.bus is None:
             return "CAN bus closed"
+        if self.lost_reason:
+            return self.lost_reason
         if self.bus_state == "bus-off":
             return "CAN bus-off"
         if self.bus_state == "error-passive":
