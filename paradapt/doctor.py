@@ -1011,6 +1011,9 @@ def check_cia402_drives(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
     for ok, node, text in facts.cia402_probe(cfg.source):
         if ok:
             out.append(Finding(PASS, name, f"node {node}: {text}"))
+        elif node == 0:  # the bus itself
+            out.append(Finding(FAIL, name, text, "set up the CAN interface first: section 4a "
+                               "of deploy/README.md (sudo deploy/can-setup.sh)"))
         else:
             out.append(Finding(FAIL, name, text,
                                "check power, node id and bitrate in the drive's vendor tool; "

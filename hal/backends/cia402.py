@@ -483,15 +483,16 @@ class Cia402Bus:
     def probe(self) -> list[tuple[bool, int, str]]:
         """``paradapt doctor``: each node answers 0x1018, its EDS matches the identity, the
         mode and the PDO mapping can be set (and read back). Returns (ok, node id, what
-        was found or what is wrong) per drive; nothing is enabled, and the drives are
-        left in pre-operational. Opens and closes the bus itself.
+        was found or what is wrong) per drive, or one entry with node id 0 when the bus
+        itself cannot be opened; nothing is enabled, and the drives are left in
+        pre-operational. Opens and closes the bus itself.
         """
         out: list[tuple[bool, int, str]] = []
         try:
             self.bus = self._open_bus()
         except (can.CanError, OSError, ValueError) as exc:
-            return [(False, d.node_id, f"cannot open CAN interface {self.cfg.can_interface!r} "
-                     f"channel {self.cfg.can_channel!r}: {exc}") for d in self.ccfg.drives]
+            return [(False, 0, f"cannot open CAN interface {self.cfg.can_interface!r} "
+                     f"channel {self.cfg.can_channel!r}: {exc}")]  # node 0: the bus itself
         try:
             silent = self._open_network()
             for i, d in enumerate(self.ccfg.drives):
