@@ -28,8 +28,7 @@ class HardwareConfigError(ConfigureError, ValueError):
     """A hardware configuration value is unknown or out of range (nothing was opened)."""
 
 
-_HARDWARE_KEYS = {"backend", "rate_hz", "can", "serial", "cameras", "calibration", "loop",
-                  "cia402"}  # cia402: raw here, typed by hal.cia402_config
+_HARDWARE_KEYS = {"backend", "rate_hz", "can", "serial", "cameras", "calibration", "loop"}
 _LOOP_KEYS = {"cpu", "priority"}
 _CAN_KEYS = {"interface", "channel", "bitrate"}
 _SERIAL_KEYS = {"port", "baudrate"}
@@ -40,6 +39,8 @@ _ROBOT_KEYS = {"model", "frame", "end_effector_mass_kg", "home", "drives",
 _DRIVE_KEYS = {"node_id", "drum_radius_m", "torque_constant_nm_per_a", "current_limit_a",
                "home_length_m"}
 _TOP_KEYS = {"hardware", "robot"}
+# --- cia402 backend: hardware.cia402 is kept raw here and typed by hal.cia402_config ---
+_HARDWARE_KEYS = _HARDWARE_KEYS | {"cia402"}
 
 
 @dataclass(frozen=True)
