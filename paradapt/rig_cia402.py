@@ -89,7 +89,7 @@ def _check_against_model(cfg: HardwareConfig, b: Any) -> Any:
     try:
         from paradapt.backends import check_against_model  # type: ignore[attr-defined,unused-ignore]
     except ImportError:
-        from hal.backends import check_against_model
+        from hal.backends import check_against_model  # type: ignore[attr-defined,no-redef,unused-ignore]
     return check_against_model(cfg, b)
 
 
@@ -97,9 +97,9 @@ def _camera_model(b: Any, salt: int) -> Any:
     """The scenario's simulated camera model, seeded (``hal.backends.camera_model``; after
     the layering refactor ``sim_backend.attach.camera_model``)."""
     try:
-        from sim_backend.attach import camera_model  # type: ignore[import-not-found]
+        from sim_backend.attach import camera_model  # type: ignore[import-not-found,unused-ignore]
     except ImportError:
-        from hal.backends import camera_model  # type: ignore[attr-defined,no-redef]
+        from hal.backends import camera_model  # type: ignore[attr-defined,no-redef,unused-ignore]
     return camera_model(b, salt)
 
 
