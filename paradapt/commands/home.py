@@ -57,9 +57,11 @@ def _options(args: argparse.Namespace, backend: str) -> dict[str, Any]:
         val = getattr(args, key, None)
         if val is not None:
             opts[key] = val
-    if backend in ("can", "cia402") and not opts.get("interface") and not opts.get("config"):
+    if backend == "can" and not opts.get("interface") and not opts.get("config"):
         opts["interface"] = "virtual"
     if backend == "cia402":
+        if not opts.get("interface") and not opts.get("config"):
+            opts["interface"] = "virtual"
         opts["fault_reset"] = True  # homing is where an operator resets a drive's fault
     return opts
 

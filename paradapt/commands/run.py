@@ -48,11 +48,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def backend_options(args: argparse.Namespace) -> dict[str, Any]:
     opts = {}
-    for key in ("interface", "channel", "bitrate", "port", "config", "inject", "lockstep",
-                "fault_reset"):
+    for key in ("interface", "channel", "bitrate", "port", "config", "inject"):
         val = getattr(args, key, None)
         if val is not None:
             opts[key] = val
+    for key in ("lockstep", "fault_reset"):  # simulated drives in lockstep; cia402 fault reset
+        if getattr(args, key, None) is not None:
+            opts[key] = getattr(args, key)
     return opts
 
 
