@@ -239,11 +239,11 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
                   _num(home_sec, "y_m", "robot.home", 0.0, -100.0, 100.0))
     cfg = HardwareConfig(
         backend=backend, rate_hz=rate,
-        cia402=_cia402_section(hw),
         can_interface=_str(can_sec, "interface", "hardware.can", "socketcan"),
         can_channel=str(can_sec.get("channel", "paradapt")), can_bitrate=bitrate,
         serial_port=_str(ser_sec, "port", "hardware.serial", ""), serial_baudrate=baud,
         cameras=cameras, drives=tuple(drives), encoder_counts_per_rev=cpr,
+        cia402=_cia402_section(hw),
         tension_min_n=t_min, tension_max_n=t_max, watchdog_timeout_s=wd, home_x_m=home_x,
         loop_cpu=loop_cpu, loop_priority=loop_prio, source=source)
     return cfg
