@@ -34,10 +34,6 @@ def open_for_scenario(b: Built, scn: Scenario, opts: dict[str, Any]) -> tuple[Ri
         else:
             rig = open_backend(b, opts)
         return rig, LockstepClock(rig, b.period_s)
-    if scn.backend == "cia402":  # CiA 402 drives over CANopen (paradapt/rig_cia402.py)
-        from paradapt.rig_cia402 import open_cia402
-
-        return open_cia402(b, scn, opts)
     from hal.backends import open_hardware_rig
 
     return open_hardware_rig(b, scn, opts)

@@ -1,6 +1,8 @@
 """Composing the ``cia402`` rig: the HAL backend on a bus, and on ``virtual`` the simulated drives.
 
-``paradapt run --backend cia402`` comes here (through :mod:`paradapt.backends`). The HAL
+``paradapt run --backend cia402`` comes here: :func:`compose_cia402_rig` is registered as the
+backend ``cia402`` (entry point ``paradapt.backends`` in pyproject.toml, the way a third-party
+backend registers), so ``open_hardware_rig`` builds it and gives it its clock. The HAL
 backend (:mod:`hal.backends.cia402`) gets a bus factory and the hardware configuration
 and nothing else; this module decides what is on the other end:
 
@@ -33,7 +35,6 @@ from hal.backends import (
     check_injection_times,
     hardware_tracker,
     pin_calling_thread,
-    realtime_clock,
     resolve_config,
     restore_affinity,
     sim_firmware_cpu,
@@ -103,32 +104,10 @@ def _camera_model(b: Any, salt: int) -> Any:
     return camera_model(b, salt)
 
 
-def open_cia402(b: Any, scn: Any, opts: dict[str, Any]) -> tuple[Rig, Any]:
-    """(rig, clock) for ``--backend cia402``: :func:`compose_cia402_rig` and its clock
-    (lockstep, or the real-time clock of :mod:`hal.rt` on the rig's loop CPU).
-
-    Raises:
-        ValueError: (HardwareConfigError) bad options or configuration, before anything opens.
-    """
-    rig = compose_cia402_rig(b, **opts)
-    if rig.lockstep is not None:
-        from hal.loop import LockstepClock
-
-        return rig, LockstepClock(rig, b.period_s)
-    cfg = rig.info["config"]
-    cpu = rig.info.get("loop_cpu")
-    clock = realtime_clock(b.period_s, bool(opts.get("rt", True)),
-                           cpu=cpu if isinstance(cpu, int) else None,
-                           priority=int(getattr(cfg, "loop_priority", 80)))
-    bus = rig.info["bus"]
-    bus.time_source = lambda: clock.now() if clock.running else None  # type: ignore[attr-defined]
-    return rig, clock
-
-
 def compose_cia402_rig(built: Any, **opts: Any) -> Rig:
     """The ``cia402`` rig (devices UNCONFIGURED) for the built scenario; options as in the
-    module docstring. The clock is the caller's (lockstep when ``rig.lockstep`` is set);
-    a real-time clock sets ``rig.info["bus"].time_source``.
+    module docstring. The clock is the caller's (``open_hardware_rig``: lockstep when
+    ``rig.lockstep`` is set; a real-time clock sets ``rig.info["bus"].time_source``).
 
     Raises:
         ValueError: (HardwareConfigError) bad options or configuration, before anything opens.

@@ -86,12 +86,7 @@ def home(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
         scn = load_scenario(robot=args.robot, path=args.scenario, backend=backend,
                             duration_s=args.settle)
         b = build(scn)
-        if backend == "cia402":
-            from paradapt.backends import open_for_scenario
-
-            rig, clock = open_for_scenario(b, scn, _options(args, backend))
-        else:
-            rig, clock = open_hardware_rig(b, scn, _options(args, backend))
+        rig, clock = open_hardware_rig(b, scn, _options(args, backend))
     except (ScenarioError, ValueError) as exc:
         raise ConfigError(str(exc)) from None
     sup = b.supervisor

@@ -201,19 +201,19 @@ def test_home_on_cia402_drives_resets_a_latched_fault(tmp_path: Path,
     test_a_drive_in_fault_is_not_reset_silently_and_reset_when_asked); lockstep here."""
     import json
 
-    import paradapt.backends
+    import paradapt.rig_cia402
     from paradapt.cli import EXIT_OK, main
 
-    real = paradapt.backends.open_for_scenario
+    real = paradapt.rig_cia402.compose_cia402_rig
     seen: dict = {}
 
-    def lockstep(b, scn, opts):  # noqa: ANN001, ANN202
-        rig, clock = real(b, scn, {**opts, "lockstep": True,
-                                   "sim_drives": {2: {"initial_fault": 0x4310}}})
+    def lockstep(built, **opts):  # noqa: ANN001, ANN003, ANN202
+        rig = real(built, **{**opts, "lockstep": True,
+                             "sim_drives": {2: {"initial_fault": 0x4310}}})
         seen["rig"] = rig
-        return rig, clock
+        return rig
 
-    monkeypatch.setattr(paradapt.backends, "open_for_scenario", lockstep)
+    monkeypatch.setattr(paradapt.rig_cia402, "compose_cia402_rig", lockstep)
     out = tmp_path / "home.json"
     assert main(["home", "--backend", "cia402", "--settle", "0.2", "--out", str(out)]) == EXIT_OK
     res = json.loads(out.read_text())
