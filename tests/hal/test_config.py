@@ -53,7 +53,7 @@ def test_loop_section_sets_cpu_and_priority() -> None:
 
 
 def test_unknown_backend_is_refused() -> None:
-    with pytest.raises(Exception, match=r"backend='ethercat' unknown; available: can, serial, sim"):
+    with pytest.raises(Exception, match=r"backend='ethercat' unknown; available: can, cia402, serial, sim"):
         open_rig("ethercat")
 
 
