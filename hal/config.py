@@ -38,6 +38,8 @@ _ROBOT_KEYS = {"model", "frame", "end_effector_mass_kg", "home", "drives",
 _DRIVE_KEYS = {"node_id", "drum_radius_m", "torque_constant_nm_per_a", "current_limit_a",
                "home_length_m"}
 _TOP_KEYS = {"hardware", "robot"}
+# --- cia402 backend: hardware.cia402 is kept raw here and typed by hal.cia402_config ---
+_HARDWARE_KEYS = _HARDWARE_KEYS | {"cia402"}
 
 
 @dataclass(frozen=True)
@@ -99,6 +101,9 @@ class HardwareConfig:
     serial_port: str = ""
     serial_baudrate: int = 1_000_000
     cameras: dict[str, Any] = field(default_factory=dict)
+    # --- cia402 backend: the raw ``hardware.cia402`` section; typed and validated by
+    # hal.cia402_config.parse_cia402 (the CANopen drive keys live there) ---
+    cia402: dict[str, Any] = field(default_factory=dict)
     drives: tuple[DriveConfig, ...] = (DriveConfig(1), DriveConfig(2), DriveConfig(3))
     encoder_counts_per_rev: int = 120_000
     tension_min_n: float = 0.0
@@ -186,8 +191,8 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
     _check_keys(hw, _HARDWARE_KEYS, "hardware")
     _check_keys(rb, _ROBOT_KEYS, "robot")
     backend = _str(hw, "backend", "hardware", "can")
-    if backend not in ("sim", "can", "serial"):
-        raise _err("hardware.backend", backend, "sim, can, serial")
+    if backend not in ("sim", "can", "serial", "cia402"):
+        raise _err("hardware.backend", backend, "sim, can, serial, cia402")
     rate = _num(hw, "rate_hz", "hardware", 1000.0, 0.0, 10_000.0, lo_open=True)
     can_sec = hw.get("can") or {}
     ser_sec = hw.get("serial") or {}
@@ -257,10 +262,19 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
         can_channel=_name(can_sec, "channel", "hardware.can", "paradapt"), can_bitrate=bitrate,
         serial_port=_name(ser_sec, "port", "hardware.serial", ""), serial_baudrate=baud,
         cameras=cameras, drives=tuple(drives), encoder_counts_per_rev=cpr,
+        cia402=_cia402_section(hw),
         tension_min_n=t_min, tension_max_n=t_max, watchdog_timeout_s=wd, home_x_m=home_x,
         loop_cpu=loop_cpu, loop_priority=loop_prio, route_workqueues=route_wq,
         source=source)
     return cfg
+
+
+def _cia402_section(hw: Mapping[str, Any]) -> dict[str, Any]:
+    """``hardware.cia402`` as given (checked by :func:`hal.cia402_config.parse_cia402`)."""
+    sec = hw.get("cia402") or {}
+    if not isinstance(sec, Mapping):
+        raise _err("hardware.cia402", sec, "a mapping")
+    return dict(sec)
 
 
 def load_config(path: str | Path) -> HardwareConfig:

@@ -27,7 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description=__doc__)
     add_scenario_options(p)
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-    p.add_argument("--interface", help="python-can interface for --backend can (e.g. virtual)")
+    p.add_argument("--interface", help="python-can interface for --backend can|cia402 (e.g. virtual)")
     p.add_argument("--channel", help="CAN channel for --backend can")
     p.add_argument("--bitrate", type=int, metavar="BIT_S",
                    help="CAN bitrate for --backend can, bit/s (the message set must fit: "
@@ -40,6 +40,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="inject a fault into the simulated firmware or its link (testing the "
                    "safe stop): drop-feedback, corrupt-frame, garbage-bytes, bus-off, "
                    "drive-fault, encoder-jump, kill-firmware, camera-dropout, nan-measurement, estop")
+    p.add_argument("--lockstep", action="store_true", default=None,
+                   help="with --interface virtual: the simulated drives in lockstep with the loop "
+                   "(deterministic for a seed, faster than real time) instead of real time")
+    p.add_argument("--fault-reset", action="store_true", default=None,
+                   help="--backend cia402: reset a drive found in fault at activation (never "
+                   "done silently otherwise)")
     p.set_defaults(func=main)
 
 
@@ -49,6 +55,9 @@ def backend_options(args: argparse.Namespace) -> dict[str, Any]:
         val = getattr(args, key, None)
         if val is not None:
             opts[key] = val
+    for key in ("lockstep", "fault_reset"):  # simulated drives in lockstep; cia402 fault reset
+        if getattr(args, key, None) is not None:
+            opts[key] = getattr(args, key)
     return opts
 
 
