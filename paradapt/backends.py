@@ -194,7 +194,16 @@ def compose_serial_rig(built: Built, port: str | None = None, config: str | None
 
 
 #: backend name -> the function that composes its rig (built scenario, **options)
+def compose_cia402_rig(built: Built, **opts: Any) -> Rig:
+    """The ``cia402`` rig (:mod:`paradapt.rig_cia402`; imported on use, since it needs
+    ``canopen``)."""
+    from paradapt.rig_cia402 import compose_cia402_rig as compose
+
+    return compose(built, **opts)
+
+
 COMPOSERS: dict[str, Callable[..., Rig]] = {
     "can": compose_can_rig,
     "serial": compose_serial_rig,
+    "cia402": compose_cia402_rig,
 }

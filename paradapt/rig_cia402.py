@@ -85,22 +85,16 @@ def sim_specs(cfg: HardwareConfig, ccfg: Cia402Config, overrides: dict[int, dict
 
 def _check_against_model(cfg: HardwareConfig, b: Any) -> Any:
     """Home lengths and hold tensions checked against the model (the composing layer's
-    check; it lives in ``hal.backends`` or, after the layering refactor, in
-    ``paradapt.backends``)."""
-    try:
-        from paradapt.backends import check_against_model  # type: ignore[attr-defined,unused-ignore]
-    except ImportError:
-        from hal.backends import check_against_model  # type: ignore[attr-defined,no-redef,unused-ignore]
+    check, shared with the ``can`` and ``serial`` rigs)."""
+    from paradapt.backends import check_against_model
+
     return check_against_model(cfg, b)
 
 
 def _camera_model(b: Any, salt: int) -> Any:
-    """The scenario's simulated camera model, seeded (``hal.backends.camera_model``; after
-    the layering refactor ``sim_backend.attach.camera_model``)."""
-    try:
-        from sim_backend.attach import camera_model  # type: ignore[import-not-found,unused-ignore]
-    except ImportError:
-        from hal.backends import camera_model  # type: ignore[attr-defined,no-redef,unused-ignore]
+    """The scenario's simulated camera model, seeded."""
+    from sim_backend.attach import camera_model
+
     return camera_model(b, salt)
 
 

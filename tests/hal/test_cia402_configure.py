@@ -15,6 +15,9 @@ from hal.cia402_codec import PowerState, map_entry
 from hal.errors import ConfigureError
 from tests.hal._cia402 import open402
 
+#: the robot section every configuration file must have (hal.config.load_config)
+ROBOT = {"robot": {"model": "kamal", "drives": [{"node_id": i} for i in (1, 2, 3)]}}
+
 LOCK = {"interface": "virtual", "lockstep": True}
 
 
@@ -55,7 +58,7 @@ def test_a_rejected_pdo_mapping_names_the_sdo_abort_code() -> None:
 
 def _config(tmp_path: Path, drives: list[dict]) -> str:
     p = tmp_path / "lab.yaml"
-    p.write_text(yaml.safe_dump({"hardware": {"backend": "cia402", "cia402": {"drives": drives}}}))
+    p.write_text(yaml.safe_dump({**ROBOT, "hardware": {"backend": "cia402", "cia402": {"drives": drives}}}))
     return str(p)
 
 
@@ -106,7 +109,7 @@ def test_pdo_mapping_and_communication_objects_read_back_by_sdo() -> None:
 
 def test_torque_actual_is_mapped_where_the_bus_has_room(tmp_path: Path) -> None:
     p = tmp_path / "lab.yaml"
-    p.write_text(yaml.safe_dump({"hardware": {"rate_hz": 500, "backend": "cia402"}}))
+    p.write_text(yaml.safe_dump({**ROBOT, "hardware": {"rate_hz": 500, "backend": "cia402"}}))
     b, rig, _ = open402({**LOCK, "config": str(p)}, overrides=["rate_hz=500"])
     rig.configure()
     try:
@@ -127,7 +130,7 @@ def test_a_rate_the_pdo_set_cannot_carry_is_refused_before_anything_opens() -> N
 
 def test_unknown_cia402_key_is_named(tmp_path: Path) -> None:
     p = tmp_path / "lab.yaml"
-    p.write_text(yaml.safe_dump({"hardware": {"cia402": {"drives": [{"node_id": 1, "gear": 3}] * 3}}}))
+    p.write_text(yaml.safe_dump({**ROBOT, "hardware": {"cia402": {"drives": [{"node_id": 1, "gear": 3}] * 3}}}))
     with pytest.raises(ValueError, match=r"hardware.cia402.drives\[0\].gear"):
         open402({**LOCK, "config": str(p)})
 
@@ -163,7 +166,7 @@ def test_doctor_checks_each_node_and_the_pdo_set(tmp_path: Path) -> None:
 
     ch = f"doc-{uuid.uuid4().hex[:8]}"
     p = tmp_path / "lab.yaml"
-    p.write_text(yaml.safe_dump({"hardware": {"backend": "cia402",
+    p.write_text(yaml.safe_dump({**ROBOT, "hardware": {"backend": "cia402",
                                               "can": {"interface": "virtual", "channel": ch}}}))
     specs = [DriveSpec(1), DriveSpec(2), DriveSpec(3, device_type=0x00000191)]
     with SimCia402Drives(SpringCablePlant(), ch, specs) as sim:
@@ -243,7 +246,7 @@ def test_a_read_only_object_already_holding_the_value_is_accepted(tmp_path: Path
     rig.configure()
     rig.shutdown()
     p = tmp_path / "lab.yaml"
-    p.write_text(yaml.safe_dump({"hardware": {"backend": "cia402", "cia402": {"sync_cob_id": 0x090}}}))
+    p.write_text(yaml.safe_dump({**ROBOT, "hardware": {"backend": "cia402", "cia402": {"sync_cob_id": 0x090}}}))
     _configure_refused({"config": str(p), "watchdog_s": 0.02, "sim_drives": {2: {"read_only": (0x1005,)}}},
                        r"cia402 node 2: writing COB-ID SYNC 0x1005 = 0x90: SDO abort 0x06010002 "
                        r"\(Attempt to write a read only object\)")
