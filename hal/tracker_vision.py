@@ -317,7 +317,7 @@ def camera_tracker_from_config(
     """
     import cv2
 
-    from vision.calibration import load
+    from vision.interop import load_calibration as load  # any supported format
     from vision.sources import CameraPairSource
 
     unknown = sorted(set(config) - set(CAMERA_CONFIG_KEYS))

@@ -594,14 +594,40 @@ def load(
     return calib
 
 
+#: ROS ``distortion_model`` for each OpenCV coefficient count it has a name for (4 is
+#: written as plumb_bob's 5 with k3 = 0, the same lens)
+ROS_MODEL_FOR_COUNT = {4: "plumb_bob", 5: "plumb_bob", 8: "rational_polynomial"}
+
+
+def ros_distortion_model(D: np.ndarray) -> str:
+    """The ROS ``distortion_model`` naming OpenCV coefficients ``D``.
+
+    Raises:
+        CalibrationFileError: a count ROS has no model for (12: thin prism, 14: tilted).
+    """
+    n = int(np.asarray(D).size)
+    if n not in ROS_MODEL_FOR_COUNT:
+        raise CalibrationFileError(
+            f"{n} distortion coefficients (OpenCV's thin-prism/tilted model) have no ROS "
+            f"distortion_model; ROS knows 5 (plumb_bob) or 8 (rational_polynomial)")
+    return ROS_MODEL_FOR_COUNT[n]
+
+
 def save_ros_camera_info(
     directory: str | os.PathLike[str],
     calib: StereoCalibration,
     names: tuple[str, str] = ("left", "right"),
 ) -> list[Path]:
-    """Write ROS ``camera_info`` YAML files (with stereo rectification) for both cameras."""
+    """Write ROS ``camera_info`` YAML files (with stereo rectification) for both cameras,
+    each with the ``distortion_model`` of the coefficients it stores
+    (:func:`ros_distortion_model`).
+
+    Raises:
+        CalibrationFileError: coefficients ROS has no model for (12 or 14).
+    """
     import yaml
 
+    models = (ros_distortion_model(calib.D1), ros_distortion_model(calib.D2))
     out_dir = Path(directory)
     out_dir.mkdir(parents=True, exist_ok=True)
     R1, R2, P1, P2, _, _, _ = cv2.stereoRectify(
@@ -615,16 +641,19 @@ def save_ros_camera_info(
         alpha=0,
     )
     paths = []
-    for name, K, D, Rr, P in (
-        (names[0], calib.K1, calib.D1, R1, P1),
-        (names[1], calib.K2, calib.D2, R2, P2),
+    for name, K, D, Rr, P, model in (
+        (names[0], calib.K1, calib.D1, R1, P1, models[0]),
+        (names[1], calib.K2, calib.D2, R2, P2, models[1]),
     ):
+        D = np.asarray(D, float).reshape(-1)
+        if D.size == 4:  # plumb_bob carries k3: the same lens with k3 = 0
+            D = np.append(D, 0.0)
         doc = {
             "image_width": int(calib.image_size[0]),
             "image_height": int(calib.image_size[1]),
             "camera_name": name,
             "camera_matrix": {"rows": 3, "cols": 3, "data": K.reshape(-1).tolist()},
-            "distortion_model": "plumb_bob",
+            "distortion_model": model,
             "distortion_coefficients": {
                 "rows": 1,
                 "cols": int(D.size),
@@ -640,13 +669,12 @@ def save_ros_camera_info(
 
 
 def plot_residuals(path: str | os.PathLike[str], report: CalibrationReport) -> None:
-    """Residual plot PNG: per-view RMS bars and the residual vectors of both cameras."""
-    import matplotlib
+    """Residual plot PNG: per-view RMS bars and the residual vectors of both cameras
+    (a :class:`matplotlib.figure.Figure` of its own: no pyplot state, no backend switched)."""
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    fig = Figure(figsize=(14, 4.2))
+    axes = fig.subplots(1, 3)
     pv = np.asarray(report.per_view_rms_px).reshape(-1, 2)
     idx = np.arange(len(pv))
     axes[0].bar(idx - 0.2, pv[:, 0], 0.4, label="left")
@@ -668,4 +696,3 @@ def plot_residuals(path: str | os.PathLike[str], report: CalibrationReport) -> N
         ax.set_title(f"{('left', 'right')[side]} residuals")
     fig.tight_layout()
     fig.savefig(str(path), dpi=80)
-    plt.close(fig)

@@ -41,6 +41,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     src.add_argument("--left", metavar="GLOB", help="left images, paired in sorted order")
     src.add_argument("--right", metavar="GLOB", help="right images, paired in sorted order")
     src.add_argument("--cameras", metavar="L,R", help="capture live from two camera indices")
+    src.add_argument(
+        "--from",
+        dest="from_file",
+        metavar="FILE[,FILE]",
+        help="no images: import an existing calibration (paradapt, OpenCV stereo "
+        "M1/D1/M2/D2/R/T FileStorage, a ROS camera_info pair LEFT,RIGHT or directory, "
+        "or a Kalibr camchain YAML), then register and write it like a new one",
+    )
+    src.add_argument(
+        "--image-size",
+        metavar="WxH",
+        help="--from: the cameras' resolution, px (checked against the file; needed for "
+        "OpenCV files that store none)",
+    )
     src.add_argument("--views", type=int, default=20, help="views to capture live (default 20)")
     src.add_argument(
         "--grab",
@@ -212,6 +226,8 @@ def run(args: argparse.Namespace) -> int:
     from vision.sources import read_gray
 
     spec = _board(args)
+    if args.from_file:
+        return _import(args, spec)
     if args.min_views < 3:
         raise ConfigError(f"--min-views {args.min_views}: allowed ≥ 3")
     if not args.outlier_factor > 0:
@@ -256,6 +272,61 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         vc.plot_residuals(args.plot, report)
     _print_summary(report)
+    return EXIT_OK
+
+
+def _image_size(text: str | None) -> tuple[int, int] | None:
+    if text is None:
+        return None
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError as exc:
+        raise ConfigError(f"--image-size {text!r}: expected WIDTHxHEIGHT in px") from exc
+    if w <= 0 or h <= 0:
+        raise ConfigError(f"--image-size {text!r}: width and height must be > 0 px")
+    return w, h
+
+
+def _import(args: argparse.Namespace, spec: BoardSpec) -> int:
+    """``--from``: read a calibration of any supported format, optionally register the
+    task frame, and write it in the project's own format (and ROS, JSON)."""
+    from vision import calibration as vc
+    from vision.errors import VisionError
+    from vision.interop import detect_format, load_calibration
+    from vision.sources import read_gray
+
+    if args.left or args.right or args.cameras:
+        raise ConfigError("--from imports a calibration: give no --left/--right/--cameras")
+    if args.plot:
+        raise ConfigError("--plot needs calibration views; an imported calibration has none")
+    if not (args.out or args.json or args.ros_dir):
+        raise ConfigError("give --out FILE, --json FILE and/or --ros-dir DIR: nothing would "
+                          "be saved")
+    try:
+        calib = load_calibration(args.from_file, _image_size(args.image_size))
+        if args.register_board:
+            R, t = vc.plane_board_pose(_xy(args.register_origin, "--register-origin"))
+            vc.register_from_board(calib, read_gray(args.register_board[0]),
+                                   read_gray(args.register_board[1]), spec, R, t)
+        elif args.register_points:
+            _register_points(calib, args.register_points)
+        if args.ros_dir:
+            vc.save_ros_camera_info(args.ros_dir, calib)
+    except (VisionError, ValueError) as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(str(exc)) from exc
+    if args.out:
+        vc.save(args.out, calib)
+    if args.json:
+        Path(args.json).write_text(json.dumps(calib.summary(), indent=2))
+    first = Path(args.from_file.split(",")[0])
+    kind = "ros-camera-info" if first.is_dir() else detect_format(first)
+    w, h = calib.image_size
+    print(f"imported {kind} calibration {args.from_file}: {w}x{h} px, "
+          f"baseline {calib.baseline_m * 1000:.2f} mm")
+    if calib.registered:
+        print(f"task frame registered, residual {calib.registration_rms_m * 1000:.2f} mm")
     return EXIT_OK
 
 
