@@ -257,6 +257,10 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
         # longest silence from the host), when there is one
         "firmware": _firmware_stats(fw),
     }
+    cap = rig.info.get("capture")
+    if isinstance(cap, dict) and cap.get("bus") is not None:  # --can-log
+        info["can_log"] = {"path": cap["path"], "frames": cap["bus"].recorded,
+                           "dropped": cap["bus"].dropped, "write_errors": cap["bus"].write_errors}
     (out / "run.json").write_text(json.dumps(info, indent=2, default=str) + "\n")
     return summary
 

@@ -31,6 +31,7 @@ from hal.backends import (
     sim_firmware_cpu,
     sim_watchdog,
 )
+from hal.backends.can_capture import capture_link, capture_request, python_can_defaults
 from hal.backends.common import (
     DriveBus,
     FaultableTracker,
@@ -60,12 +61,18 @@ class _Lockstep:
 def open_can_rig(built: Any, interface: str | None = None, channel: str | None = None,
                  config: str | None = None, lockstep: bool = False,
                  inject: Sequence[str] = (), keep_history: bool = False,
-                 rt: bool = True, handshake_timeout_s: float = 2.0, **opts: Any) -> Rig:
+                 rt: bool = True, handshake_timeout_s: float = 2.0, can_log: str | None = None,
+                 **opts: Any) -> Rig:
     """Build the CAN rig for the built scenario ``built`` (devices UNCONFIGURED).
+
+    ``can_log``: capture every frame there; python-can's own configuration applies
+    without ``interface`` and ``config`` (:mod:`hal.backends.can_capture`).
 
     Raises:
         HardwareConfigError: bad options or configuration (nothing opened).
     """
+    interface, channel, opts = python_can_defaults(interface, channel, config, opts)
+    capture = capture_request(can_log)
     all_opts = {"interface": interface, "channel": channel, "config": config, **opts}
     cfg = resolve_config({k: v for k, v in all_opts.items() if v is not None}, "can")
     home, hold = check_against_model(cfg, built)
@@ -120,9 +127,10 @@ def open_can_rig(built: Any, interface: str | None = None, channel: str | None =
                 sys.setswitchinterval(1e-4)
                 holder["affinity"] = pin_calling_thread(loop_cpu)
                 fw.start(1.0 / cfg.rate_hz)
-            return link
-        return CanLink.open(cfg.can_interface, cfg.can_channel, cfg.can_bitrate,
-                            rate_hz=cfg.rate_hz, n_drives=cfg.n_drives)
+            return capture_link(link, capture, cfg.can_channel)
+        return capture_link(CanLink.open(cfg.can_interface, cfg.can_channel, cfg.can_bitrate,
+                                         rate_hz=cfg.rate_hz, n_drives=cfg.n_drives),
+                            capture, cfg.can_channel)
 
     def on_close() -> None:
         fw = holder.pop("fw", None)
@@ -171,7 +179,7 @@ def open_can_rig(built: Any, interface: str | None = None, channel: str | None =
     if schedule:
         tracker = FaultableTracker(tracker, injector)
     return Rig(drives, encoders, tracker, "can", lockstep=_Lockstep(holder) if lockstep else None,
-               truth=truth, info={"bus": bus, "firmware": holder, "plant": plant,
+               truth=truth, info={"bus": bus, "firmware": holder, "plant": plant, "capture": capture,
                                   "loop_cpu": loop_cpu,
                                   "injector": injector, "config": cfg,
                                   "mode": "lockstep" if lockstep else "realtime"})

@@ -33,6 +33,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "starts the simulated firmware on a pseudo-terminal)")
     p.add_argument("--config", metavar="FILE", help="hardware configuration YAML (deploy/); "
                    "its hardware.backend is used when --backend is not given")
+    p.add_argument("--can-log", metavar="FILE", help="--backend can: record every frame sent "
+                   "and received to FILE with python-can's writers (.blf, .asc or .log by "
+                   "extension; see README 'Watching and opening runs')")
     p.add_argument("--inject", action="append", metavar="KIND@SECONDS",
                    help="inject a fault into the simulated firmware or its link (testing the "
                    "safe stop): drop-feedback, corrupt-frame, garbage-bytes, bus-off, "
@@ -42,7 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def backend_options(args: argparse.Namespace) -> dict[str, Any]:
     opts = {}
-    for key in ("interface", "channel", "bitrate", "port", "config", "inject"):
+    for key in ("interface", "channel", "bitrate", "port", "config", "inject", "can_log"):
         val = getattr(args, key, None)
         if val is not None:
             opts[key] = val
@@ -74,6 +77,9 @@ def execute(args: argparse.Namespace, label: str = "", **extra: Any) -> tuple[in
                           f"({exc.strerror})") from None
     rig = None
     opts = backend_options(args)
+    if opts.get("can_log") is not None and scn.backend != "can":
+        raise ConfigError(f"--can-log records CAN frames: it needs --backend can (the backend is "
+                          f"{scn.backend})")
     if scn.backend != "sim" or scn.tracker != "ideal" or opts:
         from paradapt.backends import open_for_scenario
 
