@@ -169,6 +169,9 @@ class ControlLoop:
         clock: LockstepClock or a real-time clock.
         velocity_fn: measured velocity for laws that need it (sim only).
         progress: called as progress(k, t, err, u) every ``progress_every`` cycles.
+        observer: called as observer(row, stopping) with each row written to the log
+            (the tuple in ``log.columns`` order; ``stopping`` on the safe stop's rows),
+            in the loop's thread: it must only hand the row on (telemetry queues it).
     """
 
     def __init__(self, rig: Rig, law: Law, ref: tuple[list, list, list], period_s: float,
@@ -176,8 +179,10 @@ class ControlLoop:
                  log: RunLog | None, clock: object,
                  velocity_fn: Callable[[], np.ndarray] | None = None,
                  progress: Callable[[int, float, tuple, list], None] | None = None,
-                 progress_every: int = 500) -> None:
+                 progress_every: int = 500,
+                 observer: Callable[[tuple, bool], None] | None = None) -> None:
         self.rig = rig
+        self.observer = observer
         self.law = law
         self.ref = ref
         self.period_s = period_s
@@ -360,16 +365,20 @@ class ControlLoop:
         x_est, err, cmd, state, q = held
         try:
             self._log_row(t, x_est, min(k, len(self.ref[0]) - 1), err, cmd, u, state, q,
-                          self.rig.truth)
+                          self.rig.truth, stopping=True)
         except Exception:  # noqa: BLE001 - logging never stops the safe stop
             pass
 
-    def _log_row(self, t, x_est, k, err, cmd, u, state, q, truth) -> None:  # noqa: ANN001
+    def _log_row(self, t, x_est, k, err, cmd, u, state, q, truth,  # noqa: ANN001
+                 stopping: bool = False) -> None:
         xt = truth()[0] if truth is not None else (math.nan,) * len(x_est)
         extra = self._extra(q) if self._extra is not None else ()
         timing: tuple[float, ...] = ()
         if self.timing:
             late = float(getattr(self.clock, "last_late_s", 0.0))
             timing = (1e6 * late, 1e6 * (time.perf_counter() - self._t_wake))
-        self.log.write((t, *x_est, *self.ref[0][k], *err, *cmd.nu, *u, *state.theta_k,  # type: ignore[union-attr]
-                        *state.theta_m, *q, *extra, *xt, cmd.saturated, cmd.feasible, *timing))
+        row = (t, *x_est, *self.ref[0][k], *err, *cmd.nu, *u, *state.theta_k, *state.theta_m, *q,
+               *extra, *xt, cmd.saturated, cmd.feasible, *timing)
+        self.log.write(row)  # type: ignore[union-attr]
+        if self.observer is not None:
+            self.observer(row, stopping)

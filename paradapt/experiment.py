@@ -198,8 +198,15 @@ def stability_report(b: Built) -> dict[str, Any]:
 
 
 def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
-              rig: Rig | None = None, clock: object | None = None) -> dict[str, Any]:
-    """Run a built scenario into ``out`` and return the summary (also written)."""
+              rig: Rig | None = None, clock: object | None = None,
+              telemetry: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Run a built scenario into ``out`` and return the summary (also written).
+
+    ``telemetry``: options of :func:`paradapt.telemetry.make_telemetry` (``mcap``: write
+    ``run.mcap``, as every ``paradapt run`` does; ``live``: ``[HOST:]PORT``;
+    ``live_wait_s``: wait that long for a viewer to subscribe before the run starts);
+    None (library callers, tests): no telemetry.
+    """
     out.mkdir(parents=True, exist_ok=True)
     scn = b.scenario
     (out / "scenario.yaml").write_text(yaml.safe_dump(scn.to_dict(), sort_keys=False))
@@ -214,6 +221,7 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
         log.close()
         raise ScenarioError(f"controller {scn.controller} needs a velocity sensor, which backend "
                             f"{scn.backend} does not have; use theorem1, nominal or pd")
+    tele = _open_telemetry(b, out, log, rig, telemetry)
     t0 = time.perf_counter()
     start = getattr(clock, "start", None) if timing else None
     if start is not None:
@@ -225,6 +233,8 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
         rig.configure()
     except BaseException:  # Ctrl-C or SIGTERM during configure too: close what opened
         log.close()
+        if tele is not None:
+            tele.finish()
         rig.shutdown()
         stop = getattr(clock, "stop", None)
         if stop is not None:
@@ -234,9 +244,11 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
     link_stats = getattr(getattr(bus, "link", None), "stats", None)  # kept past shutdown
     loop = ControlLoop(rig, b.law, b.ref, b.period_s, b.supervisor,
                        TaskEstimator(b.robot, scn.estimator), b.x_home, log, clock,
-                       velocity_fn=velocity, progress=progress)
+                       velocity_fn=velocity, progress=progress,
+                       observer=tele.observe if tele is not None else None)
     res = loop.run(b.n_cycles)
     wall = time.perf_counter() - t0
+    tele_info = tele.finish(res.faults) if tele is not None else None
     summary = summarize(b, res, read_log(out / "log.csv"), wall, clock)
     loop_stats = clock.stats() if hasattr(clock, "stats") else {}  # type: ignore[attr-defined]
     link_dict = (dataclasses.asdict(link_stats)
@@ -257,12 +269,38 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
         # longest silence from the host), when there is one
         "firmware": _firmware_stats(fw),
     }
+    if tele_info is not None:
+        info["telemetry"] = tele_info
     cap = rig.info.get("capture")
     if isinstance(cap, dict) and cap.get("bus") is not None:  # --can-log
         info["can_log"] = {"path": cap["path"], "frames": cap["bus"].recorded,
                            "dropped": cap["bus"].dropped, "write_errors": cap["bus"].write_errors}
     (out / "run.json").write_text(json.dumps(info, indent=2, default=str) + "\n")
     return summary
+
+
+def _open_telemetry(b: Built, out: Path, log: RunLog, rig: Rig,
+                    opts: dict[str, Any] | None) -> Any:
+    """The run's :class:`paradapt.telemetry.Telemetry` (or None), opened before the rig is
+    configured; a bad ``--live`` closes the log and the rig and raises ScenarioError."""
+    if opts is None:
+        return None
+    o = dict(opts)
+    wait_s = float(o.pop("live_wait_s", 0.0) or 0.0)
+    if not o.get("mcap", True) and not o.get("live"):
+        return None
+    from paradapt.telemetry import make_telemetry
+
+    o.setdefault("images", False)
+    try:
+        tele = make_telemetry(b, log.columns, rig.truth is not None, out, **o)
+    except ValueError as exc:
+        log.close()
+        rig.shutdown()
+        raise ScenarioError(str(exc)) from None
+    if tele is not None and wait_s > 0:
+        tele.wait_subscribed(wait_s)  # before anything is configured or enabled
+    return tele
 
 
 def _firmware_stats(holder: object) -> dict[str, Any]:

@@ -36,11 +36,58 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--can-log", metavar="FILE", help="--backend can: record every frame sent "
                    "and received to FILE with python-can's writers (.blf, .asc or .log by "
                    "extension; see README 'Watching and opening runs')")
+    add_telemetry_options(p)
     p.add_argument("--inject", action="append", metavar="KIND@SECONDS",
                    help="inject a fault into the simulated firmware or its link (testing the "
                    "safe stop): drop-feedback, corrupt-frame, garbage-bytes, bus-off, "
                    "drive-fault, encoder-jump, kill-firmware, camera-dropout, nan-measurement, estop")
     p.set_defaults(func=main)
+
+
+def add_telemetry_options(p: argparse.ArgumentParser) -> None:
+    """--live, --live-rate, --live-wait, --no-mcap, --mcap-decimation, --image-decimation."""
+    p.add_argument("--live", metavar="[HOST:]PORT", help="serve the run's channels over the "
+                   "Foxglove WebSocket protocol (host default 127.0.0.1: this machine only; "
+                   "see README before binding a lab network address)")
+    p.add_argument("--live-rate", type=float, default=50.0, metavar="HZ",
+                   help="live messages per channel per second of run time (default 50)")
+    p.add_argument("--live-wait", type=float, default=0.0, metavar="S",
+                   help="wait up to S seconds for a viewer to subscribe before starting")
+    p.add_argument("--no-mcap", action="store_true", help="do not write run.mcap")
+    p.add_argument("--mcap-decimation", type=int, default=10, metavar="N",
+                   help="write every N-th cycle to run.mcap (default 10: 100 Hz at 1 kHz; "
+                   "log.csv keeps every cycle)")
+    p.add_argument("--image-decimation", type=int, default=10, metavar="N",
+                   help="--tracker vision: record every N-th camera pair (default 10)")
+
+
+def telemetry_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``telemetry`` argument of :func:`paradapt.experiment.run_built` from ``args``
+    (checked: values out of range raise ConfigError)."""
+    dec = getattr(args, "mcap_decimation", 10)
+    if dec < 1:
+        raise ConfigError(f"--mcap-decimation {dec}: allowed >= 1")
+    img = getattr(args, "image_decimation", 10)
+    if img < 1:
+        raise ConfigError(f"--image-decimation {img}: allowed >= 1")
+    rate = getattr(args, "live_rate", 50.0)
+    if not 0.1 <= rate <= 1000.0:
+        raise ConfigError(f"--live-rate {rate:g}: allowed [0.1, 1000] Hz")
+    wait = getattr(args, "live_wait", 0.0)
+    if not 0.0 <= wait <= 3600.0:
+        raise ConfigError(f"--live-wait {wait:g}: allowed [0, 3600] s")
+    opts: dict[str, Any] = {"mcap": not getattr(args, "no_mcap", False),
+                            "mcap_decimation": dec, "live_rate_hz": rate}
+    if getattr(args, "live", None):
+        from paradapt.telemetry import parse_live
+
+        try:
+            parse_live(args.live)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+        opts["live"] = args.live
+        opts["live_wait_s"] = wait
+    return opts
 
 
 def backend_options(args: argparse.Namespace) -> dict[str, Any]:
@@ -76,6 +123,7 @@ def execute(args: argparse.Namespace, label: str = "", **extra: Any) -> tuple[in
         raise ConfigError(f"--out {str(out)!r}: cannot create the output directory "
                           f"({exc.strerror})") from None
     rig = None
+    tele = telemetry_options(args)
     opts = backend_options(args)
     if opts.get("can_log") is not None and scn.backend != "can":
         raise ConfigError(f"--can-log records CAN frames: it needs --backend can (the backend is "
@@ -93,7 +141,10 @@ def execute(args: argparse.Namespace, label: str = "", **extra: Any) -> tuple[in
 
     prog = Progress(scn.duration_s, b.robot.task_unit, args.quiet, label)
     with terminate_gracefully():  # SIGTERM/SIGHUP: the same safe stop as Ctrl-C
-        summary = run_built(b, out, progress=prog, rig=rig, clock=clock)
+        try:
+            summary = run_built(b, out, progress=prog, rig=rig, clock=clock, telemetry=tele)
+        except ScenarioError as exc:
+            raise ConfigError(str(exc)) from None
     prog.done()
     if not getattr(args, "no_plots", False):
         from hal.runlog import read_log

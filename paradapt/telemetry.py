@@ -1,0 +1,767 @@
+"""Telemetry of a run: ``run.mcap`` and the live Foxglove view, off the control thread.
+
+The loop hands each logged row to :meth:`Telemetry.observe` (the observer hook of
+:class:`hal.loop.ControlLoop`); the rows to record (every ``mcap_decimation``-th, 10 by
+default, and the last) or to show live (``live_rate_hz`` of run time, 50 by default)
+are written, packed, to a pipe into a writer *process* (``python -m
+paradapt.telemetry``), which encodes the messages, writes ``run.mcap`` and serves the
+live view. One non-blocking ``os.write`` per sent row is all the loop's thread does: a
+full pipe drops the row and counts it (``run.json`` → ``telemetry.dropped_rows``), the
+loop never waits, and no thread of ours competes with it for the GIL (why a process:
+:class:`Telemetry`). Telemetry cannot change control.
+
+Channels (JSON messages with a JSON schema each, which Foxglove's Plot, State
+Transitions, Raw Messages and Image panels read without setup; times are the run's
+time from the first cycle, stamped on the wall clock of that cycle):
+
+========================  ==========================================================
+``/pose``                 measured (estimated) X, desired X_d, true X (simulation)
+``/error``                X − X_d per axis and its norm (estimated; ``true`` in sim)
+``/nu``                   the observer's ν
+``/tensions``             efforts sent, the limits, saturated / feasible flags
+``/estimates``            θ̂ per parameter with its truth (sim) and projection box
+``/encoders``             actuator lengths q (and the cable lengths derived)
+``/supervisor``           state (``active`` / ``safe_stop`` / ``stopped``) and fault
+``/faults``               each fault with its reason (at the fault's time)
+``/loop``                 late_us, cycle_us (real-time runs)
+``/camera/{left,right}``  ``foxglove.CompressedImage`` JPEG (``--tracker vision``)
+``/camera/detections``    ``foxglove.ImageAnnotations``: the marker centroids
+========================  ==========================================================
+
+The MCAP file is chunked (lz4) and flushed every ``flush_s`` (0.25 s), so a run killed
+with SIGKILL leaves every message up to its last flush readable (the file then lacks
+its summary: read it with ``mcap.stream_reader.StreamReader`` or ``mcap recover``).
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+import math
+import os
+import queue
+import re
+import select
+import struct
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+#: JSON schema of a timestamp as Foxglove reads it (``{sec, nsec}``)
+_TIME = {"type": "object", "properties": {"sec": {"type": "integer"},
+                                          "nsec": {"type": "integer"}}}
+_NUM = {"type": "number"}
+#: one encoder for every message (json.dumps with options builds one per call)
+_ENCODER = json.JSONEncoder(separators=(",", ":"))
+_NAN = re.compile(r"(?<=[:\[,\s])(NaN|-?Infinity)(?=[,\]\}\s])")
+
+
+def _obj(props: dict[str, Any], title: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {"type": "object", "properties": props}
+    if title:
+        out["title"] = title
+    return out
+
+
+def _nums(names: Iterable[str]) -> dict[str, Any]:
+    return _obj({n: _NUM for n in names})
+
+
+def _stamp(ns: int) -> dict[str, int]:
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
+def encode_json(msg: dict[str, Any]) -> bytes:
+    """JSON bytes of ``msg``, non-finite numbers as ``null`` (JSON has no NaN)."""
+    text = _ENCODER.encode(msg)
+    if "NaN" in text or "Infinity" in text:
+        text = _NAN.sub("null", text)
+    return text.encode()
+
+
+@dataclass(frozen=True)
+class ChannelSpec:
+    """One channel: topic, schema name, JSON schema."""
+
+    topic: str
+    schema_name: str
+    schema: dict[str, Any]
+
+
+@dataclass
+class Layout:
+    """How a log row (``columns`` order, :func:`hal.loop.log_columns`) becomes messages.
+
+    Args:
+        columns: the log's column names.
+        axes: task axis names; unit: task unit suffix (m or rad).
+        efforts: effort column names (``u1_n`` ...); limits: (lo, hi) per actuator.
+        params: estimated parameter names; truth: their true values (None on hardware);
+        box: (lo, hi) projection box per parameter.
+        has_truth: whether the ``*_true_*`` columns hold the plant's state.
+    """
+
+    columns: Sequence[str]
+    axes: Sequence[str]
+    unit: str
+    efforts: Sequence[str]
+    limits: tuple[Sequence[float], Sequence[float]]
+    params: Sequence[str]
+    truth: dict[str, float] | None
+    box: tuple[Sequence[float], Sequence[float]]
+    has_truth: bool
+    _ix: dict[str, int] = field(default_factory=dict, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self._ix = {c: i for i, c in enumerate(self.columns)}
+        u = self.unit
+        ax = list(self.axes)
+        ix = self._ix
+        self._meas = [(a, ix[f"{a}_{u}"]) for a in ax]
+        self._des = [(a, ix[f"{a}_d_{u}"]) for a in ax]
+        self._true = [(a, ix[f"{a}_true_{u}"]) for a in ax]
+        self._err = [(a, ix[f"e_{a}_{u}"]) for a in ax]
+        self._nu = [(a, ix[f"nu_{a}_{u}_per_s"]) for a in ax]
+        self._u = [(c.split("_")[0], ix[c]) for c in self.efforts]
+        self._est = [(p, ix[f"est_{p}"]) for p in self.params]
+        self._q = [(c.rsplit("_", 1)[0], i) for c, i in ix.items()
+                   if re.fullmatch(r"q\d+_(m|rad)", c)]
+        self._l = [(c.rsplit("_", 1)[0], i) for c, i in ix.items()
+                   if re.fullmatch(r"l\d+_m", c)]
+        self._sat = ix["saturated"]
+        self._feas = ix["feasible"]
+        self._late = ix.get("late_us")
+        self._cycle = ix.get("cycle_us")
+        self._lo = {p: float(v) for p, v in zip(self.params, self.box[0], strict=True)}
+        self._hi = {p: float(v) for p, v in zip(self.params, self.box[1], strict=True)}
+        self._limits = {"lo": [float(v) for v in self.limits[0]],
+                        "hi": [float(v) for v in self.limits[1]]}
+
+    @property
+    def timing(self) -> bool:
+        return self._late is not None
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data (JSON) to rebuild the layout in the writer process."""
+        return {"columns": list(self.columns), "axes": list(self.axes), "unit": self.unit,
+                "efforts": list(self.efforts),
+                "limits": [list(map(float, self.limits[0])), list(map(float, self.limits[1]))],
+                "params": list(self.params), "truth": self.truth,
+                "box": [list(map(float, self.box[0])), list(map(float, self.box[1]))],
+                "has_truth": self.has_truth}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Layout:
+        return cls(columns=d["columns"], axes=d["axes"], unit=d["unit"], efforts=d["efforts"],
+                   limits=(d["limits"][0], d["limits"][1]), params=d["params"],
+                   truth=d["truth"], box=(d["box"][0], d["box"][1]), has_truth=d["has_truth"])
+
+    def channels(self) -> list[ChannelSpec]:
+        """The per-row channels of this layout (plus faults and images, always listed)."""
+        ax = list(self.axes)
+        pose = {"timestamp": _TIME, "measured": _nums(ax), "desired": _nums(ax)}
+        err = {"timestamp": _TIME, **{a: _NUM for a in ax}, "norm": _NUM}
+        if self.has_truth:
+            pose["true"] = _nums(ax)
+            err["true"] = _nums([*ax, "norm"])
+        est: dict[str, Any] = {"timestamp": _TIME, "estimate": _nums(self.params),
+                               "lower": _nums(self.params), "upper": _nums(self.params)}
+        if self.truth is not None:
+            est["truth"] = _nums(self.params)
+            est["ratio"] = _nums(self.params)
+        enc: dict[str, Any] = {"timestamp": _TIME, "q": _nums(n for n, _ in self._q)}
+        if self._l:
+            enc["cables"] = _nums(n for n, _ in self._l)
+        eff_names = [n for n, _ in self._u]
+        out = [
+            ChannelSpec("/pose", "paradapt.Pose", _obj(pose, "task-space pose, SI")),
+            ChannelSpec("/error", "paradapt.TrackingError", _obj(err, "X - X_d, SI")),
+            ChannelSpec("/nu", "paradapt.Observer", _obj({"timestamp": _TIME, **{
+                a: _NUM for a in ax}}, "observer state nu, SI per s")),
+            ChannelSpec("/tensions", "paradapt.Efforts", _obj({
+                "timestamp": _TIME, **{n: _NUM for n in eff_names},
+                "u": {"type": "array", "items": _NUM},
+                "limit_lo": {"type": "array", "items": _NUM},
+                "limit_hi": {"type": "array", "items": _NUM},
+                "saturated": {"type": "boolean"}, "feasible": {"type": "boolean"}},
+                "efforts sent, N (N m for joints), with the saturation limits")),
+            ChannelSpec("/estimates", "paradapt.Estimates", _obj(est, "parameter estimates, SI")),
+            ChannelSpec("/encoders", "paradapt.Encoders", _obj(enc, "actuator lengths, m or rad")),
+            ChannelSpec("/supervisor", "paradapt.Supervisor", _obj({
+                "timestamp": _TIME, "state": {"type": "string",
+                                              "enum": ["active", "safe_stop", "stopped"]},
+                "state_code": {"type": "integer"}, "saturated": {"type": "boolean"},
+                "feasible": {"type": "boolean"}, "fault": {"type": "string"}})),
+            ChannelSpec("/faults", "paradapt.Fault", _obj({
+                "timestamp": _TIME, "reason": {"type": "string"}})),
+        ]
+        if self.timing:
+            out.append(ChannelSpec("/loop", "paradapt.LoopTiming", _obj({
+                "timestamp": _TIME, "late_us": _NUM, "cycle_us": _NUM},
+                "wake-up lateness and work time of each cycle, us")))
+        return out
+
+    def messages(self, row: Sequence[float], stopping: bool,
+                 ns: int) -> list[tuple[str, dict[str, Any]]]:
+        """The per-row messages of ``row`` stamped ``ns``."""
+        ts = _stamp(ns)
+        meas = {a: row[i] for a, i in self._meas}
+        des = {a: row[i] for a, i in self._des}
+        err = {a: row[i] for a, i in self._err}
+        err_msg: dict[str, Any] = {"timestamp": ts, **err,
+                                   "norm": math.sqrt(sum(v * v for v in err.values()))}
+        pose: dict[str, Any] = {"timestamp": ts, "measured": meas, "desired": des}
+        if self.has_truth:
+            tr = {a: row[i] for a, i in self._true}
+            pose["true"] = tr
+            te = {a: tr[a] - des[a] for a in tr}
+            te["norm"] = math.sqrt(sum(v * v for v in te.values()))
+            err_msg["true"] = te
+        u = [row[i] for _, i in self._u]
+        est = {p: row[i] for p, i in self._est}
+        est_msg: dict[str, Any] = {"timestamp": ts, "estimate": est, "lower": self._lo,
+                                   "upper": self._hi}
+        if self.truth is not None:
+            est_msg["truth"] = self.truth
+            est_msg["ratio"] = {p: (v / self.truth[p] if self.truth[p] else None)
+                                for p, v in est.items()}
+        enc: dict[str, Any] = {"timestamp": ts, "q": {n: row[i] for n, i in self._q}}
+        if self._l:
+            enc["cables"] = {n: row[i] for n, i in self._l}
+        sat, feas = bool(row[self._sat]), bool(row[self._feas])
+        out = [
+            ("/pose", pose), ("/error", err_msg),
+            ("/nu", {"timestamp": ts, **{a: row[i] for a, i in self._nu}}),
+            ("/tensions", {"timestamp": ts, **{n: row[i] for n, i in self._u}, "u": u,
+                           "limit_lo": self._limits["lo"], "limit_hi": self._limits["hi"],
+                           "saturated": sat, "feasible": feas}),
+            ("/estimates", est_msg), ("/encoders", enc),
+            ("/supervisor", {"timestamp": ts, "state": "safe_stop" if stopping else "active",
+                             "state_code": 1 if stopping else 0, "saturated": sat,
+                             "feasible": feas, "fault": ""}),
+        ]
+        if self._late is not None and self._cycle is not None:
+            out.append(("/loop", {"timestamp": ts, "late_us": row[self._late],
+                                  "cycle_us": row[self._cycle]}))
+        return out
+
+
+#: image channels (registered when the run has a camera)
+IMAGE_CHANNELS = [
+    ChannelSpec(f"/camera/{side}", "foxglove.CompressedImage", _obj({
+        "timestamp": _TIME, "frame_id": {"type": "string"},
+        "data": {"type": "string", "contentEncoding": "base64"},
+        "format": {"type": "string"}}, "foxglove.CompressedImage")) for side in ("left", "right")
+] + [ChannelSpec("/camera/detections", "foxglove.ImageAnnotations", _obj({
+    "points": {"type": "array", "items": _obj({
+        "timestamp": _TIME, "type": {"type": "integer"},
+        "points": {"type": "array", "items": _nums(["x", "y"])},
+        "outline_color": _nums("rgba"), "thickness": _NUM})},
+    "circles": {"type": "array", "items": _obj({
+        "timestamp": _TIME, "position": _nums(["x", "y"]), "diameter": _NUM,
+        "thickness": _NUM, "outline_color": _nums("rgba"), "fill_color": _nums("rgba")})}},
+    "foxglove.ImageAnnotations"))]
+
+
+class Sink:
+    """Where encoded messages go (MCAP file, live server)."""
+
+    def register(self, specs: Sequence[ChannelSpec]) -> None:
+        raise NotImplementedError
+
+    def write(self, topic: str, ns: int, data: bytes) -> None:
+        raise NotImplementedError
+
+    def tick(self) -> None:
+        """Called by the writer thread at every wake-up (periodic work: flushing)."""
+
+    def close(self) -> None:
+        raise NotImplementedError
+
+
+class McapSink(Sink):
+    """A chunked, zstd-compressed MCAP file flushed every ``flush_s`` seconds."""
+
+    def __init__(self, path: str | Path, flush_s: float = 0.25,
+                 chunk_size: int = 256 * 1024) -> None:
+        from mcap.writer import CompressionType, Writer
+
+        self.path = Path(path)
+        self._fh = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        # lz4: a fraction of zstd's CPU per chunk (the writer shares the machine, and the
+        # GIL, with a real-time loop); Foxglove and the mcap readers read both
+        self._w = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.LZ4)
+        self._w.start(profile="", library="paradapt")
+        self._ids: dict[str, int] = {}
+        self.counts: dict[str, int] = collections.Counter()
+        self.flush_s = flush_s
+        self._next_flush = time.monotonic() + flush_s
+        self._closed = False
+
+    def register(self, specs: Sequence[ChannelSpec]) -> None:
+        for s in specs:
+            if s.topic in self._ids:
+                continue
+            sid = self._w.register_schema(s.schema_name, "jsonschema",
+                                          json.dumps(s.schema).encode())
+            self._ids[s.topic] = self._w.register_channel(s.topic, "json", sid)
+
+    def write(self, topic: str, ns: int, data: bytes) -> None:
+        self._w.add_message(self._ids[topic], log_time=ns, data=data, publish_time=ns)
+        self.counts[topic] += 1
+
+    def tick(self) -> None:
+        now = time.monotonic()
+        if now >= self._next_flush:
+            self._w.flush()  # ends the chunk in progress: readable after a kill
+            self._next_flush = now + self.flush_s
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            self._w.finish()
+            self._fh.close()
+
+
+class LiveSink(Sink):
+    """The Foxglove WebSocket server (foxglove-sdk) on ``host:port``, in a context of its
+    own (no global state); connects appear in ``clients``. ``first_subscribe`` is set
+    when a client first subscribes to a channel (``--live-wait``)."""
+
+    def __init__(self, host: str, port: int, name: str = "paradapt",
+                 on_subscribe: Callable[[], None] | None = None) -> None:
+        import foxglove
+
+        self.host = host
+        self._ctx = foxglove.Context()
+        self.first_subscribe = threading.Event()
+        self.subscriptions = 0
+        self.on_subscribe = on_subscribe
+        listener: Any = _Listener(self)
+        self.server = foxglove.start_server(name=name, host=host, port=port, context=self._ctx,
+                                            server_listener=listener)
+        self.port = self.server.port
+        self._channels: dict[str, Any] = {}
+        self.counts: dict[str, int] = collections.Counter()
+
+    def register(self, specs: Sequence[ChannelSpec]) -> None:
+        import foxglove
+
+        for s in specs:
+            if s.topic in self._channels:
+                continue
+            schema = foxglove.Schema(name=s.schema_name, encoding="jsonschema",
+                                     data=json.dumps(s.schema).encode())
+            self._channels[s.topic] = foxglove.Channel(s.topic, schema=schema,
+                                                       message_encoding="json",
+                                                       context=self._ctx)
+
+    def write(self, topic: str, ns: int, data: bytes) -> None:
+        self._channels[topic].log(data, log_time=ns)
+        self.counts[topic] += 1
+
+    def close(self) -> None:
+        for ch in self._channels.values():
+            ch.close()
+        self.server.stop()
+
+
+class _Listener:
+    """foxglove-sdk's ServerListener protocol: only subscriptions matter here."""
+
+    def __init__(self, sink: LiveSink) -> None:
+        self.sink = sink
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        self.sink.subscriptions += 1
+        if not self.sink.first_subscribe.is_set():
+            self.sink.first_subscribe.set()
+            if self.sink.on_subscribe is not None:
+                self.sink.on_subscribe()
+
+    def on_unsubscribe(self, client: Any, channel: Any) -> None:
+        self.sink.subscriptions -= 1
+
+
+def parse_live(text: str) -> tuple[str, int]:
+    """``[HOST:]PORT`` → (host, port); host defaults to 127.0.0.1 (this machine only).
+
+    Raises:
+        ValueError: naming the value and the allowed form and range.
+    """
+    host, _, port_s = text.rpartition(":")
+    host = host.strip("[]") or "127.0.0.1"
+    try:
+        port = int(port_s)
+    except ValueError:
+        raise ValueError(f"--live {text!r}: expected [HOST:]PORT, PORT an integer in "
+                         f"[0, 65535] (0: any free port)") from None
+    if not 0 <= port <= 65535:
+        raise ValueError(f"--live {text!r}: port {port} outside [0, 65535]")
+    return host, port
+
+
+class Telemetry:
+    """The loop's side of the telemetry: rows to a writer *process* through a pipe.
+
+    The writer runs in a process of its own (``python -m paradapt.telemetry``), not a
+    thread: a Python thread shares the GIL with the loop, and the loop's sleep-then-spin
+    wait hands the GIL to any runnable thread for at least ``sys.getswitchinterval()``
+    (0.1 ms in simulation, 5 ms by default) — measured here, a writer thread raised the
+    real-time loop's late p99 from ~10 µs to 0.3–0.6 ms. The loop's side is one
+    ``struct.pack`` and one non-blocking ``os.write`` of ~250 bytes per recorded row
+    (below ``PIPE_BUF``, so atomic); a full pipe drops the row (counted), never blocks.
+    The writer process reads the rows, encodes the messages, writes ``run.mcap`` and
+    serves the live view; when the run's process dies (even by SIGKILL) it reads the end
+    of its input, finishes the MCAP file and exits.
+
+    Args:
+        layout: how rows become messages (sent to the writer once).
+        mcap_path: the MCAP file (or None); mcap_decimation: every n-th row goes to it,
+            and the last row (so the file ends where the log does).
+        live: ``[HOST:]PORT`` of the live view (or None); live_rate_hz: rows sent to it
+            per second of run time (the first row at or after each 1/rate step).
+        images: register the camera channels.
+        startup_timeout_s: how long the writer may take to start (imports, binding).
+
+    Raises:
+        ValueError: the writer could not start or bind the live port (its message).
+    """
+
+    def __init__(self, layout: Layout, mcap_path: Path | None = None,
+                 mcap_decimation: int = 10, live: str | None = None,
+                 live_rate_hz: float = 50.0, images: bool = False,
+                 startup_timeout_s: float = 60.0) -> None:
+        if mcap_decimation < 1:
+            raise ValueError(f"mcap decimation {mcap_decimation} must be >= 1")
+        if not 0.1 <= live_rate_hz <= 1000.0:
+            raise ValueError(f"live rate {live_rate_hz:g} Hz outside [0.1, 1000] Hz")
+        host_port = parse_live(live) if live is not None else None
+        self.layout = layout
+        self.mcap_path = mcap_path
+        self.mcap_decimation = mcap_decimation
+        self.live_period_s = 1.0 / live_rate_hz
+        self.has_live = host_port is not None
+        self._row = struct.Struct(f"<cB{len(layout.columns)}d")
+        header = {"layout": layout.to_dict(), "mcap": str(mcap_path) if mcap_path else None,
+                  "live": list(host_port) if host_port else None, "images": images,
+                  "row_format": self._row.format}
+        env = dict(os.environ)
+        root = str(Path(__file__).resolve().parents[1])
+        env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH")
+                                    else "")
+        self._proc = subprocess.Popen([sys.executable, "-m", "paradapt.telemetry"],
+                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                      stderr=subprocess.PIPE, env=env, close_fds=True)
+        assert self._proc.stdin is not None and self._proc.stdout is not None
+        self._fd = self._proc.stdin.fileno()
+        try:  # Linux: a 1 MiB pipe (~4 000 rows) rides out a writer's pause
+            import fcntl
+
+            fcntl.fcntl(self._fd, getattr(fcntl, "F_SETPIPE_SZ", 1031), 1 << 20)
+        except (ImportError, OSError):
+            pass
+        os.write(self._fd, json.dumps(header).encode() + b"\n")
+        ready = self._line(startup_timeout_s)
+        if not ready.startswith("ready"):
+            err = self._stderr_tail()
+            self._proc.kill()
+            self._proc.wait()
+            raise ValueError(ready.partition(" ")[2] if ready.startswith("error") else
+                             f"the telemetry writer did not start: {err or ready!r}")
+        self.live_port = int(ready.split()[1]) if self.has_live else None
+        self.live_host = host_port[0] if host_port else None
+        os.set_blocking(self._fd, False)
+        self.rows_seen = 0
+        self.rows_sent = 0
+        self.dropped_rows = 0
+        self._k = 0
+        self._next_live = 0.0
+        self._t0_ns: int | None = None
+        self._last: tuple[tuple, bool] | None = None
+        self._last_to_mcap = False
+        self._dead = False
+        self._subscribed = False
+
+    # the loop's side -------------------------------------------------------------
+    def observe(self, row: tuple, stopping: bool = False) -> None:
+        """The loop's observer hook: send ``row`` if it is recorded or due live (one
+        non-blocking write; a full pipe drops it and counts)."""
+        self.rows_seen += 1
+        k = self._k
+        self._k = k + 1
+        t = row[0]
+        to_mcap = self.mcap_path is not None and k % self.mcap_decimation == 0
+        to_live = self.has_live and t + 1e-9 >= self._next_live
+        self._last = (row, stopping)
+        self._last_to_mcap = to_mcap
+        if not (to_mcap or to_live) or self._dead:
+            return
+        if to_live:
+            self._next_live = t + self.live_period_s if not self._next_live else max(
+                self._next_live + self.live_period_s, t)
+        if self._t0_ns is None:
+            self._t0_ns = time.time_ns() - int(round(t * 1e9))
+            self._send(b"T" + struct.pack("<q", self._t0_ns))
+        self._send(self._row.pack(b"R", (1 if stopping else 0) | (2 if to_mcap else 0)
+                                  | (4 if to_live else 0), *row))
+
+    def _send(self, data: bytes) -> None:
+        try:
+            os.write(self._fd, data)
+            self.rows_sent += data[:1] == b"R"
+        except BlockingIOError:
+            self.dropped_rows += 1
+        except OSError:  # the writer died: stop sending, keep counting
+            self.dropped_rows += 1
+            self._dead = True
+
+    # set-up and end --------------------------------------------------------------
+    def _line(self, timeout_s: float) -> str:
+        out = self._proc.stdout
+        assert out is not None
+        ready, _, _ = select.select([out], [], [], timeout_s)
+        if not ready:
+            return ""
+        return out.readline().decode(errors="replace").strip()
+
+    def _stderr_tail(self) -> str:
+        err = self._proc.stderr
+        if err is None or self._proc.poll() is None:
+            return ""
+        return err.read().decode(errors="replace").strip()[-500:]
+
+    def wait_subscribed(self, timeout_s: float) -> bool:
+        """Wait (before the run starts) until a live viewer subscribes to a channel."""
+        if not self.has_live or self._subscribed:
+            return self._subscribed
+        deadline = time.monotonic() + timeout_s
+        while (left := deadline - time.monotonic()) > 0:
+            line = self._line(left)
+            if line == "subscribed":
+                self._subscribed = True
+                return True
+            if not line and self._proc.poll() is not None:
+                return False
+        return False
+
+    def finish(self, faults: Sequence[str] = (), timeout_s: float = 120.0) -> dict[str, Any]:
+        """Send the last row (always recorded), the faults and the end; wait for the
+        writer to finish the file; returns the figures for ``run.json``."""
+        out: dict[str, Any] = {"rows_seen": self.rows_seen, "rows_sent": self.rows_sent,
+                               "dropped_rows": self.dropped_rows,
+                               "mcap_decimation": self.mcap_decimation}
+        try:
+            os.set_blocking(self._fd, True)
+            if self._last is not None and self.mcap_path is not None and not self._last_to_mcap:
+                row, stopping = self._last
+                if self._t0_ns is None:
+                    self._t0_ns = time.time_ns() - int(round(row[0] * 1e9))
+                    os.write(self._fd, b"T" + struct.pack("<q", self._t0_ns))
+                os.write(self._fd, self._row.pack(b"R", (1 if stopping else 0) | 2, *row))
+            end = {"faults": list(faults),
+                   "end_t": float(self._last[0][0]) if self._last is not None else 0.0}
+            blob = json.dumps(end).encode()
+            os.write(self._fd, b"F" + struct.pack("<I", len(blob)) + blob)
+        except OSError as exc:
+            out["errors"] = [f"writer input: {exc}"]
+        try:
+            self._proc.stdin.close()  # type: ignore[union-attr]
+        except OSError:
+            pass
+        deadline = time.monotonic() + timeout_s
+        while (left := deadline - time.monotonic()) > 0:
+            line = self._line(left)
+            if line.startswith("stats "):
+                out.update(json.loads(line[6:]))
+                break
+            if not line and self._proc.poll() is not None:
+                out.setdefault("errors", []).append(
+                    f"the telemetry writer exited {self._proc.returncode}: {self._stderr_tail()}")
+                break
+        try:
+            self._proc.wait(timeout=max(1.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            self._proc.wait()
+            out.setdefault("errors", []).append("the telemetry writer did not end: killed")
+        for f in (self._proc.stdout, self._proc.stderr):
+            if f is not None:
+                f.close()
+        out.setdefault("errors", [])
+        return out
+
+
+def _child_main() -> int:
+    """The writer process: header line, then records on stdin; events on stdout."""
+    inp = sys.stdin.buffer
+    lock = threading.Lock()
+
+    def say(text: str) -> None:
+        with lock:
+            try:
+                sys.stdout.write(text + "\n")
+                sys.stdout.flush()
+            except (BrokenPipeError, ValueError, OSError):  # the run's process is gone
+                pass
+
+    header = json.loads(inp.readline())
+    layout = Layout.from_dict(header["layout"])
+    sinks: list[Sink] = []
+    mcap: McapSink | None = None
+    live: LiveSink | None = None
+    try:
+        if header["mcap"]:
+            mcap = McapSink(header["mcap"])
+            sinks.append(mcap)
+        if header["live"]:
+            host, port = header["live"]
+            live = LiveSink(host, int(port), on_subscribe=lambda: say("subscribed"))
+            sinks.append(live)
+    except Exception as exc:  # noqa: BLE001 - reported to the run, which refuses to start
+        where = f"{header['live'][0]}:{header['live'][1]}" if header["live"] else header["mcap"]
+        say(f"error --live/--mcap: cannot open {where}: {exc}")
+        return 2
+    specs = layout.channels() + (IMAGE_CHANNELS if header["images"] else [])
+    for s in sinks:
+        s.register(specs)
+    say(f"ready {live.port if live is not None else 0}")
+    row_st = struct.Struct(header["row_format"])
+    t0 = time.time_ns()
+    last: tuple | None = None
+    errors: list[str] = []
+    end: dict[str, Any] = {}
+
+    def ns_of(t_s: float) -> int:
+        return t0 + int(round(t_s * 1e9))
+
+    records: queue.SimpleQueue[tuple[bytes, Any]] = queue.SimpleQueue()
+
+    def read_input() -> None:
+        """Drain the pipe into memory as fast as it fills, so the run's side never finds
+        it full while this process is busy encoding (the rows wait here instead)."""
+        try:
+            while True:
+                kind = inp.read(1)
+                if not kind:
+                    break  # the run ended, or its process died: finish the file
+                if kind == b"T":
+                    records.put((kind, struct.unpack("<q", inp.read(8))[0]))
+                elif kind == b"R":
+                    body = inp.read(row_st.size - 1)
+                    if len(body) < row_st.size - 1:
+                        break
+                    records.put((kind, row_st.unpack(kind + body)))
+                elif kind == b"F":
+                    (n,) = struct.unpack("<I", inp.read(4))
+                    records.put((kind, json.loads(inp.read(n))))
+                else:
+                    errors.append(f"unknown record {kind!r}")
+                    break
+        finally:
+            records.put((b"", None))
+
+    threading.Thread(target=read_input, name="telemetry-input", daemon=True).start()
+    while True:
+        kind, value = records.get()
+        if not kind:
+            break
+        try:
+            if kind == b"T":
+                t0 = value
+            elif kind == b"R":
+                _, flags, *row = value
+                last = tuple(row)
+                ns = ns_of(row[0])
+                for topic, msg in layout.messages(row, bool(flags & 1), ns):
+                    data = encode_json(msg)
+                    if flags & 2 and mcap is not None:
+                        mcap.write(topic, ns, data)
+                    if flags & 4 and live is not None:
+                        live.write(topic, ns, data)
+            elif kind == b"F":
+                end = value
+            for s in sinks:
+                s.tick()
+        except Exception as exc:  # noqa: BLE001 - keep what was written readable
+            errors.append(repr(exc))
+            if len(errors) > 20:
+                break
+    t_end = float(end.get("end_t", last[0] if last else 0.0))
+    faults = list(end.get("faults", []))
+    for f in faults:
+        ns = ns_of(_fault_time(f, t_end))
+        data = encode_json({"timestamp": _stamp(ns), "reason": f})
+        for s in sinks:
+            s.write("/faults", ns, data)
+    ns = ns_of(t_end)
+    final = encode_json({"timestamp": _stamp(ns), "state": "stopped", "state_code": 2,
+                         "saturated": False, "feasible": True,
+                         "fault": faults[0] if faults else ""})
+    for s in sinks:
+        s.write("/supervisor", ns, final)
+    stats: dict[str, Any] = {"errors": errors}
+    if mcap is not None:
+        stats["mcap"] = {"path": str(mcap.path), "messages": dict(mcap.counts)}
+    if live is not None:
+        stats["live"] = {"host": live.host, "port": live.port, "messages": dict(live.counts)}
+    for s in sinks:
+        try:
+            s.close()
+        except Exception as exc:  # noqa: BLE001
+            errors.append(repr(exc))
+    say("stats " + json.dumps(stats))
+    return 0
+
+
+
+
+def _fault_time(fault: str, default: float) -> float:
+    """The t of a fault string ``t=0.503 s: ...`` (``default`` when absent)."""
+    m = re.match(r"t=([0-9.eE+-]+) s", fault)
+    return float(m.group(1)) if m else default
+
+
+def layout_for(built: Any, columns: Sequence[str], has_truth: bool) -> Layout:
+    """The :class:`Layout` of a built scenario (:class:`paradapt.experiment.Built`)."""
+    robot, law = built.robot, built.law
+    eff = "n" if robot.actuator_kind == "cable" else "nm"
+    params = list(robot.kin_names) + list(robot.dyn_names)
+    truth = built.true.as_dict(robot) if has_truth else None
+    lo = [*law.box_k[0], *law.box_m[0]]
+    hi = [*law.box_k[1], *law.box_m[1]]
+    cfg = built.supervisor.cfg
+    return Layout(columns=list(columns), axes=list(robot.task_axes), unit=robot.task_unit,
+                  efforts=[f"u{i + 1}_{eff}" for i in range(robot.m)],
+                  limits=(list(cfg.limit_lo), list(cfg.limit_hi)), params=params, truth=truth,
+                  box=(lo, hi), has_truth=has_truth)
+
+
+#: default MCAP decimation: 100 Hz of a 1 kHz loop, what plots need; each recorded cycle
+#: costs the writer thread ~0.1 ms of CPU (JSON), which at every cycle would take a tenth
+#: of a core from the real-time loop's machine. log.csv keeps every cycle.
+MCAP_DECIMATION = 10
+
+
+def make_telemetry(built: Any, columns: Sequence[str], has_truth: bool, out_dir: Path,
+                   mcap: bool = True, mcap_decimation: int = MCAP_DECIMATION,
+                   live: str | None = None, live_rate_hz: float = 50.0,
+                   images: bool = False) -> Telemetry | None:
+    """The run's telemetry (None when neither MCAP nor live view is asked for).
+
+    Raises:
+        ValueError: a bad ``live`` address or rate, or a port that cannot be bound.
+    """
+    if not mcap and live is None:
+        return None
+    return Telemetry(layout_for(built, columns, has_truth), out_dir / "run.mcap" if mcap else None,
+                     mcap_decimation, live, live_rate_hz, images=images)
+
+
+if __name__ == "__main__":
+    sys.exit(_child_main())

@@ -1,0 +1,187 @@
+"""run.mcap: every run's typed channels, read back with the mcap reader."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader
+
+from hal.runlog import read_log
+from paradapt.cli import main
+
+PER_ROW = ("/pose", "/error", "/nu", "/tensions", "/estimates", "/encoders", "/supervisor")
+
+
+def read_mcap(path: Path) -> tuple[dict[str, list], dict[str, dict]]:
+    """topic -> [(log_time, message)], topic -> JSON schema, from an mcap reader."""
+    msgs: dict[str, list] = {}
+    schemas: dict[str, dict] = {}
+    with path.open("rb") as fh:
+        reader = make_reader(fh)
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            assert channel.message_encoding == "json"
+            assert schema.encoding == "jsonschema"
+            schemas[channel.topic] = json.loads(schema.data)
+            msgs.setdefault(channel.topic, []).append((message.log_time,
+                                                       json.loads(message.data)))
+    return msgs, schemas
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    base = tmp_path_factory.mktemp("mcap")
+    out = {}
+    for name, extra in (("rec", []), ("dec1", ["--mcap-decimation", "1"]),
+                        ("plain", ["--no-mcap"])):
+        out[name] = base / name
+        assert main(["run", "--duration", "1.5", "--quiet", "--no-plots", "--out",
+                     str(out[name]), *extra]) == 0
+    return out
+
+
+@pytest.mark.parametrize("name, dec", [("rec", 10), ("dec1", 1)])
+def test_counts_schemas_and_poses_match_the_log(runs: dict[str, Path], name: str,
+                                                dec: int) -> None:
+    d = runs[name]
+    log = read_log(d / "log.csv")
+    rows = len(log["t_s"])
+    msgs, schemas = read_mcap(d / "run.mcap")
+    # every dec-th cycle and the last one (1500 rows: 0, 10, ..., 1490, and 1499)
+    expected = math.ceil(rows / dec) + (1 if (rows - 1) % dec else 0)
+    for topic in PER_ROW:
+        extra = 1 if topic == "/supervisor" else 0  # the final 'stopped' state
+        assert len(msgs[topic]) == expected + extra, topic
+    assert "/faults" not in msgs  # no fault in this run
+    info = json.loads((d / "run.json").read_text())["telemetry"]
+    assert info["dropped_rows"] == 0 and info["rows_seen"] == rows and not info["errors"]
+    assert info["mcap"]["messages"]["/pose"] == expected
+    # every message is valid against its channel's schema (an independent validator)
+    for topic, items in msgs.items():
+        jsonschema.Draft202012Validator.check_schema(schemas[topic])
+        v = jsonschema.Draft202012Validator(schemas[topic])
+        for _, m in items:
+            v.validate(m)
+    # monotonic time, one cycle's period times the decimation apart
+    pose = msgs["/pose"]
+    t = np.array([lt for lt, _ in pose], dtype=np.int64)
+    assert np.all(np.diff(t) > 0)
+    assert np.diff(t)[0] == pytest.approx(dec * 1e6, abs=2)  # ns
+    ts = pose[0][1]["timestamp"]
+    assert ts["sec"] * 1_000_000_000 + ts["nsec"] == t[0]
+    # the first and last pose are the CSV's first and last rows
+    for (_, m), i in ((pose[0], 0), (pose[-1], rows - 1)):
+        for a in ("x", "y"):
+            assert m["measured"][a] == pytest.approx(log[f"{a}_m"][i], rel=1e-8, abs=1e-12)
+            assert m["desired"][a] == pytest.approx(log[f"{a}_d_m"][i], rel=1e-8, abs=1e-12)
+            assert m["true"][a] == pytest.approx(log[f"{a}_true_m"][i], rel=1e-8, abs=1e-12)
+    # a middle record: tensions, estimates with truth and box, encoders, error
+    k = len(pose) // 2
+    row = k * dec
+    tm = msgs["/tensions"][k][1]
+    assert tm["u"] == pytest.approx([log[f"u{i}_n"][row] for i in (1, 2, 3)], rel=1e-8)
+    assert tm["limit_lo"] == [2.0, 2.0, 2.0] and tm["limit_hi"] == [80.0, 80.0, 80.0]
+    em = msgs["/estimates"][k][1]
+    assert em["estimate"]["c"] == pytest.approx(log["est_c"][row], rel=1e-8)
+    assert em["truth"] == {"c": 2.16, "d": 1.8, "m": 0.25}
+    assert em["lower"]["c"] < em["estimate"]["c"] < em["upper"]["c"]
+    assert msgs["/encoders"][k][1]["q"]["q2"] == pytest.approx(log["q2_m"][row], rel=1e-8)
+    assert msgs["/error"][k][1]["x"] == pytest.approx(log["e_x_m"][row], rel=1e-8, abs=1e-15)
+    states = [m["state"] for _, m in msgs["/supervisor"]]
+    assert set(states[:-1]) == {"active"} and states[-1] == "stopped"
+
+
+def test_recording_changes_nothing_in_the_run(runs: dict[str, Path]) -> None:
+    a = json.loads((runs["rec"] / "summary.json").read_text())
+    b = json.loads((runs["plain"] / "summary.json").read_text())
+    assert not (runs["plain"] / "run.mcap").exists()
+    for key in a:
+        if key == "wall_time_s":
+            continue
+        np.testing.assert_allclose(np.array(_flat(a[key])), np.array(_flat(b[key])),
+                                   rtol=1e-12, atol=0, err_msg=key)
+    assert (runs["rec"] / "log.csv").read_bytes() == (runs["plain"] / "log.csv").read_bytes()
+
+
+def _flat(v: object) -> list:
+    if isinstance(v, dict):
+        return [x for k in sorted(v) for x in [hash(k) % 1000, *_flat(v[k])]]
+    if isinstance(v, list | tuple):
+        return [x for item in v for x in _flat(item)]
+    if isinstance(v, str):
+        return [hash(v) % 1000]
+    if isinstance(v, bool) or v is None:
+        return [float(bool(v))]
+    return [float(v)]  # type: ignore[arg-type]
+
+
+def test_a_fault_is_recorded_with_its_reason(tmp_path: Path) -> None:
+    out = tmp_path / "fault"
+    # a tracking-error limit the start-up transient exceeds: a supervised safe stop
+    assert main(["run", "--duration", "1", "--quiet", "--no-plots", "--out", str(out),
+                 "--set", "safety.max_error=0.01"]) == 3
+    msgs, _ = read_mcap(out / "run.mcap")
+    (t_f, fault), = msgs["/faults"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert fault["reason"] == summary["faults"][0]
+    states = [m["state"] for _, m in msgs["/supervisor"]]
+    assert states[-1] == "stopped" and "safe_stop" in states
+    assert msgs["/supervisor"][-1][1]["fault"] == summary["faults"][0]
+
+
+def read_truncated(path: Path) -> list[tuple[str, int]]:
+    """(topic, log_time) of every message readable from an MCAP cut short by a kill."""
+    from mcap.records import Channel, Message
+
+    out = []
+    topics: dict[int, str] = {}
+    with path.open("rb") as fh:
+        try:
+            for rec in StreamReader(fh, skip_magic=False).records:
+                if isinstance(rec, Channel):
+                    topics[rec.id] = rec.topic
+                elif isinstance(rec, Message):
+                    out.append((topics[rec.channel_id], rec.log_time))
+        except Exception:  # noqa: BLE001 - the cut record at the end
+            pass
+    return out
+
+
+@pytest.mark.slow
+def test_a_sigkilled_realtime_run_leaves_a_readable_mcap(tmp_path: Path) -> None:
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "paradapt.cli", "run", "--backend", "can", "--interface",
+           "virtual", "--duration", "30", "--quiet", "--no-plots", "--out", str(out),
+           "--set", "safety.encoder_stale_cycles=200"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        # wait for the real-time loop to have run ~2 s (the CSV is flushed every 250 rows)
+        while time.monotonic() < deadline and proc.poll() is None:
+            log = out / "log.csv"
+            if log.exists() and log.read_bytes().count(b"\n") > 2000:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
+        kill_ns = time.time_ns()
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    msgs = read_truncated(out / "run.mcap")
+    pose = [t for topic, t in msgs if topic == "/pose"]
+    assert len(pose) > 100
+    assert kill_ns - max(pose) <= 1_000_000_000, f"{(kill_ns - max(pose)) / 1e9:.3f} s"
+    assert {"/loop", "/tensions", "/estimates"} <= {topic for topic, _ in msgs}
