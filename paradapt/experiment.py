@@ -292,6 +292,9 @@ def _open_telemetry(b: Built, out: Path, log: RunLog, rig: Rig,
     from paradapt.telemetry import make_telemetry
 
     o.setdefault("images", False)
+    cpu = rig.info.get("loop_cpu")
+    if isinstance(cpu, int) and getattr(rig, "lockstep", None) is None:
+        o.setdefault("avoid_cpu", cpu)  # the writer off the real-time loop's CPU
     try:
         tele = make_telemetry(b, log.columns, rig.truth is not None, out, **o)
     except ValueError as exc:

@@ -428,6 +428,8 @@ class Telemetry:
             per second of run time (the first row at or after each 1/rate step).
         images: register the camera channels.
         startup_timeout_s: how long the writer may take to start (imports, binding).
+        avoid_cpu: keep the writer process off this CPU (the real-time loop's, which it
+            shares with the simulated firmware thread), when another one is allowed.
 
     Raises:
         ValueError: the writer could not start or bind the live port (its message).
@@ -436,7 +438,7 @@ class Telemetry:
     def __init__(self, layout: Layout, mcap_path: Path | None = None,
                  mcap_decimation: int = 10, live: str | None = None,
                  live_rate_hz: float = 50.0, images: bool = False,
-                 startup_timeout_s: float = 60.0) -> None:
+                 startup_timeout_s: float = 60.0, avoid_cpu: int | None = None) -> None:
         if mcap_decimation < 1:
             raise ValueError(f"mcap decimation {mcap_decimation} must be >= 1")
         if not 0.1 <= live_rate_hz <= 1000.0:
@@ -459,6 +461,13 @@ class Telemetry:
                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                       stderr=subprocess.PIPE, env=env, close_fds=True)
         assert self._proc.stdin is not None and self._proc.stdout is not None
+        if avoid_cpu is not None:
+            try:
+                allowed = os.sched_getaffinity(self._proc.pid) - {avoid_cpu}
+                if allowed:
+                    os.sched_setaffinity(self._proc.pid, allowed)
+            except (AttributeError, OSError):
+                pass
         self._fd = self._proc.stdin.fileno()
         try:  # Linux: a 1 MiB pipe (~4 000 rows) rides out a writer's pause
             import fcntl
@@ -751,7 +760,7 @@ MCAP_DECIMATION = 10
 def make_telemetry(built: Any, columns: Sequence[str], has_truth: bool, out_dir: Path,
                    mcap: bool = True, mcap_decimation: int = MCAP_DECIMATION,
                    live: str | None = None, live_rate_hz: float = 50.0,
-                   images: bool = False) -> Telemetry | None:
+                   images: bool = False, avoid_cpu: int | None = None) -> Telemetry | None:
     """The run's telemetry (None when neither MCAP nor live view is asked for).
 
     Raises:
@@ -760,7 +769,7 @@ def make_telemetry(built: Any, columns: Sequence[str], has_truth: bool, out_dir:
     if not mcap and live is None:
         return None
     return Telemetry(layout_for(built, columns, has_truth), out_dir / "run.mcap" if mcap else None,
-                     mcap_decimation, live, live_rate_hz, images=images)
+                     mcap_decimation, live, live_rate_hz, images=images, avoid_cpu=avoid_cpu)
 
 
 if __name__ == "__main__":
