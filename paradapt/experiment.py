@@ -289,9 +289,10 @@ def _open_telemetry(b: Built, out: Path, log: RunLog, rig: Rig,
     wait_s = float(o.pop("live_wait_s", 0.0) or 0.0)
     if not o.get("mcap", True) and not o.get("live"):
         return None
-    from paradapt.telemetry import make_telemetry
+    from paradapt.telemetry import attach_camera, has_camera, make_telemetry
 
-    o.setdefault("images", False)
+    image_dec = int(o.pop("image_decimation", 10))
+    o.setdefault("images", has_camera(rig.tracker))
     cpu = rig.info.get("loop_cpu")
     if isinstance(cpu, int) and getattr(rig, "lockstep", None) is None:
         o.setdefault("avoid_cpu", cpu)  # the writer off the real-time loop's CPU
@@ -301,6 +302,8 @@ def _open_telemetry(b: Built, out: Path, log: RunLog, rig: Rig,
         log.close()
         rig.shutdown()
         raise ScenarioError(str(exc)) from None
+    if tele is not None and o["images"]:
+        attach_camera(tele, rig.tracker, image_dec)
     if tele is not None and wait_s > 0:
         tele.wait_subscribed(wait_s)  # before anything is configured or enabled
     return tele

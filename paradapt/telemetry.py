@@ -35,6 +35,7 @@ its summary: read it with ``mcap.stream_reader.StreamReader`` or ``mcap recover`
 
 from __future__ import annotations
 
+import base64
 import collections
 import json
 import math
@@ -51,6 +52,8 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 #: JSON schema of a timestamp as Foxglove reads it (``{sec, nsec}``)
 _TIME = {"type": "object", "properties": {"sec": {"type": "integer"},
@@ -457,9 +460,17 @@ class Telemetry:
         root = str(Path(__file__).resolve().parents[1])
         env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH")
                                     else "")
+        img_r = -1
+        self._img_w = -1
+        if images:  # a pipe of its own: image records exceed PIPE_BUF (not atomic)
+            img_r, self._img_w = os.pipe()
+            header["image_fd"] = img_r
         self._proc = subprocess.Popen([sys.executable, "-m", "paradapt.telemetry"],
                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                      stderr=subprocess.PIPE, env=env, close_fds=True)
+                                      stderr=subprocess.PIPE, env=env, close_fds=True,
+                                      pass_fds=(img_r,) if images else ())
+        if images:
+            os.close(img_r)
         assert self._proc.stdin is not None and self._proc.stdout is not None
         if avoid_cpu is not None:
             try:
@@ -496,6 +507,16 @@ class Telemetry:
         self._last_to_mcap = False
         self._dead = False
         self._subscribed = False
+        self.images_sent = 0
+        self.dropped_images = 0
+        self._img_q: collections.deque[bytes] = collections.deque()
+        self._img_evt = threading.Event()
+        self._img_stop = False
+        self._img_thread: threading.Thread | None = None
+        if images:
+            self._img_thread = threading.Thread(target=self._send_images, name="telemetry-images",
+                                                daemon=True)
+            self._img_thread.start()
 
     # the loop's side -------------------------------------------------------------
     def observe(self, row: tuple, stopping: bool = False) -> None:
@@ -519,6 +540,49 @@ class Telemetry:
             self._send(b"T" + struct.pack("<q", self._t0_ns))
         self._send(self._row.pack(b"R", (1 if stopping else 0) | (2 if to_mcap else 0)
                                   | (4 if to_live else 0), *row))
+
+    def image(self, t_s: float, left: Any, right: Any,
+              points: Sequence[tuple[str, float, float]] = ()) -> None:
+        """A stereo pair (grey or BGR uint8) captured at run time ``t_s``, with the marker
+        detections (side, u, v) px: JPEG-encoded here (OpenCV releases the GIL) and
+        queued for a thread that writes it to the image pipe; more than 4 pairs waiting
+        drop the new one (counted)."""
+        if self._img_w < 0 or self._dead:
+            return
+        if len(self._img_q) >= 4:
+            self.dropped_images += 1
+            return
+        import cv2
+
+        if self._t0_ns is None:  # the first frame may come before the first row
+            self._t0_ns = time.time_ns() - int(round(t_s * 1e9))
+            self._send(b"T" + struct.pack("<q", self._t0_ns))
+        jpgs = []
+        for img in (left, right):
+            ok, jpg = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 80])
+            jpgs.append(jpg.tobytes() if ok else b"")
+        meta = json.dumps({"ns": self._t0_ns + int(round(t_s * 1e9)),
+                           "points": [list(p) for p in points]}).encode()
+        rec = b"".join([b"I", struct.pack("<III", len(meta), len(jpgs[0]), len(jpgs[1])), meta,
+                        *jpgs])
+        self._img_q.append(rec)
+        self._img_evt.set()
+
+    def _send_images(self) -> None:
+        while True:
+            self._img_evt.wait()
+            self._img_evt.clear()
+            while self._img_q:
+                rec = self._img_q.popleft()
+                try:
+                    view = memoryview(rec)
+                    while view:
+                        view = view[os.write(self._img_w, view):]
+                    self.images_sent += 1
+                except OSError:
+                    self.dropped_images += 1
+            if self._img_stop:
+                return
 
     def _send(self, data: bytes) -> None:
         try:
@@ -579,6 +643,15 @@ class Telemetry:
             os.write(self._fd, b"F" + struct.pack("<I", len(blob)) + blob)
         except OSError as exc:
             out["errors"] = [f"writer input: {exc}"]
+        if self._img_thread is not None:
+            self._img_stop = True
+            self._img_evt.set()
+            self._img_thread.join(timeout_s)
+            out["images_sent"] = self.images_sent
+            out["dropped_images"] = self.dropped_images
+        if self._img_w >= 0:
+            os.close(self._img_w)
+            self._img_w = -1
         try:
             self._proc.stdin.close()  # type: ignore[union-attr]
         except OSError:
@@ -675,10 +748,32 @@ def _child_main() -> int:
         finally:
             records.put((b"", None))
 
+    def read_images(fd: int) -> None:
+        """The image pipe: 'I', three uint32 lengths, meta JSON, left JPEG, right JPEG."""
+        src = os.fdopen(fd, "rb")
+        try:
+            while True:
+                kind = src.read(1)
+                if kind != b"I":
+                    break
+                n_meta, n_l, n_r = struct.unpack("<III", src.read(12))
+                meta = json.loads(src.read(n_meta))
+                records.put((b"I", (meta, src.read(n_l), src.read(n_r))))
+        finally:
+            records.put((b"", None))
+
+    readers = 1
     threading.Thread(target=read_input, name="telemetry-input", daemon=True).start()
+    if header.get("image_fd") is not None:
+        readers += 1
+        threading.Thread(target=read_images, args=(int(header["image_fd"]),),
+                         name="telemetry-images", daemon=True).start()
     while True:
         kind, value = records.get()
         if not kind:
+            readers -= 1
+            if readers:
+                continue
             break
         try:
             if kind == b"T":
@@ -695,6 +790,9 @@ def _child_main() -> int:
                         live.write(topic, ns, data)
             elif kind == b"F":
                 end = value
+            elif kind == b"I":
+                meta, jl, jr = value
+                _write_images(sinks, meta["ns"], jl, jr, meta["points"])
             for s in sinks:
                 s.tick()
         except Exception as exc:  # noqa: BLE001 - keep what was written readable
@@ -728,6 +826,77 @@ def _child_main() -> int:
     return 0
 
 
+
+
+def _write_images(sinks: Sequence[Sink], ns: int, left: bytes, right: bytes,
+                  points: Sequence[Sequence[Any]]) -> None:
+    """The camera channels of one stereo pair: two ``foxglove.CompressedImage`` and the
+    left image's marker detection as ``foxglove.ImageAnnotations`` circles."""
+    ts = _stamp(ns)
+    for side, jpg in (("left", left), ("right", right)):
+        if not jpg:
+            continue
+        data = encode_json({"timestamp": ts, "frame_id": side, "format": "jpeg",
+                            "data": base64.b64encode(jpg).decode()})
+        for s in sinks:
+            s.write(f"/camera/{side}", ns, data)
+    circles = [{"timestamp": ts, "position": {"x": float(u), "y": float(v)}, "diameter": 12.0,
+                "thickness": 2.0, "outline_color": {"r": 1.0, "g": 0.2, "b": 0.2, "a": 1.0},
+                "fill_color": {"r": 0.0, "g": 0.0, "b": 0.0, "a": 0.0}}
+               for side, u, v in points if side == "left"]
+    data = encode_json({"points": [], "circles": circles})
+    for s in sinks:
+        s.write("/camera/detections", ns, data)
+
+
+class CameraTap:
+    """Wraps a tracker's :class:`vision.tracker.StereoTracker` (``process(left, right,
+    t_capture)``) so that every ``decimation``-th pair, with the detections it gave, goes
+    to the telemetry. Composed by :func:`attach_camera`; the tracker sees no change."""
+
+    def __init__(self, inner: Any, telemetry: Telemetry, decimation: int) -> None:
+        self.inner = inner
+        self.telemetry = telemetry
+        self.decimation = decimation
+        self._n = 0
+
+    def process(self, left: Any, right: Any, t_capture: float) -> Any:
+        res = self.inner.process(left, right, t_capture)
+        n = self._n
+        self._n += 1
+        if left is not None and right is not None and n % self.decimation == 0:
+            pts = []
+            for side, uv in (("left", getattr(res, "uv_left", None)),
+                             ("right", getattr(res, "uv_right", None))):
+                if uv is not None and np.all(np.isfinite(uv)):
+                    pts.append((side, float(uv[0]), float(uv[1])))
+            self.telemetry.image(float(t_capture), left, right, pts)
+        return res
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
+
+
+def _camera_holder(tracker: Any) -> Any:
+    t = tracker
+    while t is not None and not hasattr(getattr(t, "tracker", None), "process"):
+        t = getattr(t, "inner", None)
+    return t
+
+
+def has_camera(tracker: Any) -> bool:
+    """Whether ``tracker`` (or the tracker a fault-injection wrapper holds) sees images."""
+    return _camera_holder(tracker) is not None
+
+
+def attach_camera(telemetry: Telemetry, tracker: Any, decimation: int) -> bool:
+    """Tap the stereo images of ``tracker`` (unwrapping fault-injection wrappers); True
+    when it has cameras (a vision tracker), False otherwise (nothing changed)."""
+    t = _camera_holder(tracker)
+    if t is None:
+        return False
+    t.tracker = CameraTap(t.tracker, telemetry, decimation)
+    return True
 
 
 def _fault_time(fault: str, default: float) -> float:

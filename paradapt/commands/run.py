@@ -77,7 +77,8 @@ def telemetry_options(args: argparse.Namespace) -> dict[str, Any]:
     if not 0.0 <= wait <= 3600.0:
         raise ConfigError(f"--live-wait {wait:g}: allowed [0, 3600] s")
     opts: dict[str, Any] = {"mcap": not getattr(args, "no_mcap", False),
-                            "mcap_decimation": dec, "live_rate_hz": rate}
+                            "mcap_decimation": dec, "live_rate_hz": rate,
+                            "image_decimation": img}
     if getattr(args, "live", None):
         from paradapt.telemetry import parse_live
 

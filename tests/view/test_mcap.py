@@ -185,3 +185,35 @@ def test_a_sigkilled_realtime_run_leaves_a_readable_mcap(tmp_path: Path) -> None
     assert len(pose) > 100
     assert kill_ns - max(pose) <= 1_000_000_000, f"{(kill_ns - max(pose)) / 1e9:.3f} s"
     assert {"/loop", "/tensions", "/estimates"} <= {topic for topic, _ in msgs}
+
+
+@pytest.mark.slow
+def test_vision_runs_record_decimated_camera_images_with_detections(tmp_path: Path) -> None:
+    import base64
+
+    import cv2
+
+    out = tmp_path / "vision"
+    assert main(["run", "--tracker", "vision", "--duration", "0.5", "--quiet", "--no-plots",
+                 "--out", str(out), "--image-decimation", "5"]) == 0
+    msgs, schemas = read_mcap(out / "run.mcap")
+    # 100 fps for 0.5 s: pairs 0..49, every 5th recorded
+    for topic in ("/camera/left", "/camera/right", "/camera/detections"):
+        assert len(msgs[topic]) == 10, topic
+    assert schemas["/camera/left"]["title"] == "foxglove.CompressedImage"
+    t_img = [lt for lt, _ in msgs["/camera/left"]]
+    assert np.all(np.diff(t_img) > 0)
+    np.testing.assert_allclose(np.diff(t_img), 0.05e9, atol=1e3)  # 5 frames at 100 fps
+    for (_, img), (_, det) in zip(msgs["/camera/left"], msgs["/camera/detections"],
+                                  strict=True):
+        assert img["format"] == "jpeg" and img["frame_id"] == "left"
+        pix = cv2.imdecode(np.frombuffer(base64.b64decode(img["data"]), np.uint8),
+                           cv2.IMREAD_UNCHANGED)
+        assert pix.shape[:2] == (720, 1280)
+        (circle,) = det["circles"]
+        u, v = circle["position"]["x"], circle["position"]["y"]
+        # the detection sits on the bright marker of the image it annotates
+        patch = pix[int(v) - 2:int(v) + 3, int(u) - 2:int(u) + 3]
+        assert patch.mean() > pix.mean() + 50
+    info = json.loads((out / "run.json").read_text())["telemetry"]
+    assert info["images_sent"] == 10 and info["dropped_images"] == 0
