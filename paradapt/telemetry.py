@@ -453,7 +453,7 @@ class Telemetry:
         self.live_period_s = 1.0 / live_rate_hz
         self.has_live = host_port is not None
         self._row = struct.Struct(f"<cB{len(layout.columns)}d")
-        header = {"layout": layout.to_dict(), "mcap": str(mcap_path) if mcap_path else None,
+        header: dict[str, Any] = {"layout": layout.to_dict(), "mcap": str(mcap_path) if mcap_path else None,
                   "live": list(host_port) if host_port else None, "images": images,
                   "row_format": self._row.format}
         env = dict(os.environ)
