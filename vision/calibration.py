@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -268,8 +268,10 @@ def detect_views(
     pairs: Sequence[tuple[np.ndarray, np.ndarray]],
     spec: BoardSpec,
     names: Sequence[str] | None = None,
+    progress: Callable[[int], None] | None = None,
 ) -> tuple[list[_View], list[dict[str, str]], tuple[int, int]]:
     """Detect the board in every pair; returns (usable views, unusable views, image size).
+    ``progress(i)`` is called after pair i (for a progress bar).
 
     Raises:
         CalibrationError: no pairs, or the pairs' images differ in size.
@@ -282,7 +284,9 @@ def detect_views(
     detector = BoardDetector(spec)
     size = pairs[0][0].shape[1], pairs[0][0].shape[0]
     views, dropped = [], []
-    for name, (left, right) in zip(names, pairs, strict=True):
+    for i, (name, (left, right)) in enumerate(zip(names, pairs, strict=True)):
+        if progress is not None and i:
+            progress(i - 1)
         for side, img in (("left", left), ("right", right)):
             if (img.shape[1], img.shape[0]) != size:
                 raise CalibrationError(
@@ -302,6 +306,8 @@ def detect_views(
             )
             continue
         views.append(v)
+    if progress is not None:
+        progress(len(pairs) - 1)
     return views, dropped, size
 
 
@@ -316,6 +322,7 @@ def calibrate_stereo(
     fix_k3: bool = True,
     half_split: bool = True,
     min_outlier_px: float = 0.15,
+    progress: Callable[[int], None] | None = None,
 ) -> CalibrationReport:
     """Calibrate a stereo pair from views of ``spec``.
 
@@ -331,6 +338,7 @@ def calibrate_stereo(
             extrapolates better to the image corners).
         half_split: also calibrate the even and the odd views and report the difference.
         min_outlier_px: views at or below this RMS (px) are never dropped as outliers.
+        progress: called with each pair's index once its board detection is done.
     Raises:
         CalibrationError: fewer than ``min_views`` usable views (the message says how
             many were usable and why the others were not).
@@ -339,7 +347,7 @@ def calibrate_stereo(
         raise ValueError(f"min_views={min_views}: allowed ≥ 3")
     if not outlier_factor > 0:
         raise ValueError(f"outlier_factor={outlier_factor}: allowed > 0")
-    views, dropped, size = detect_views(pairs, spec, names)
+    views, dropped, size = detect_views(pairs, spec, names, progress)
 
     def need(kept: int) -> None:
         if kept < min_views:

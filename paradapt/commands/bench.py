@@ -48,9 +48,14 @@ def main(args: argparse.Namespace) -> int:
                                           "platform": platform.platform(),
                                           "date": time.strftime("%Y-%m-%d %H:%M:%S")}}
     status = EXIT_OK
+    from paradapt.progress import bar
+
+    pb = bar(len(names), "bench", unit="benchmark")
     for name in names:
         mod = import_module(f"benchmarks.{name}")
-        print(f"bench {name} ...", file=sys.stderr, flush=True)
+        if pb.disable:  # no terminal: a plain line per benchmark instead of the bar
+            print(f"bench {name} ...", file=sys.stderr, flush=True)
+        pb.set_description(f"bench {name}")
         try:
             res = mod.run(quick=args.quick)
         except Exception as exc:  # a broken benchmark is reported, the others still run
@@ -63,6 +68,8 @@ def main(args: argparse.Namespace) -> int:
             report.update(res)
         else:
             report[name] = res
+        pb.update(1)
+    pb.close()
     text = json.dumps(report, indent=2)
     print(text)
     if args.json:

@@ -164,6 +164,9 @@ def _capture_live(
     pairs: list[tuple[np.ndarray, np.ndarray]] = []
     names: list[str] = []
     save = Path(args.save_views) if args.save_views else None
+    from paradapt.progress import bar
+
+    pb = bar(args.views, "grabbing views", unit="view")
     if save:
         save.mkdir(parents=True, exist_ok=True)
     try:
@@ -179,11 +182,14 @@ def _capture_live(
             next_t = time.monotonic() + args.interval
             pairs.append((fp.left, fp.right))
             names.append(f"live{len(pairs):03d}")
-            print(f"grabbed view {len(pairs)}/{args.views}", file=sys.stderr)
+            pb.update(1)
+            if pb.disable:  # no terminal: a plain line per view instead of the bar
+                print(f"grabbed view {len(pairs)}/{args.views}", file=sys.stderr)
             if save:
                 cv2.imwrite(str(save / f"left_{len(pairs):03d}.png"), fp.left)
                 cv2.imwrite(str(save / f"right_{len(pairs):03d}.png"), fp.right)
     finally:
+        pb.close()
         src.close()
     return pairs, names
 
@@ -236,15 +242,19 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("give --out FILE and/or --json FILE: nothing would be saved")
     try:
         pairs, names = _load_pairs(args)
-        report = vc.calibrate_stereo(
-            pairs,
-            spec,
-            names=names,
-            min_views=args.min_views,
-            outlier_factor=args.outlier_factor,
-            joint_refine=not args.no_joint_refine,
-            fix_k3=not args.free_k3,
-        )
+        from paradapt.progress import bar
+
+        with bar(len(pairs), "detecting the board", unit="pair") as pb:
+            report = vc.calibrate_stereo(
+                pairs,
+                spec,
+                names=names,
+                min_views=args.min_views,
+                outlier_factor=args.outlier_factor,
+                joint_refine=not args.no_joint_refine,
+                fix_k3=not args.free_k3,
+                progress=lambda i: pb.update(1),
+            )
         calib = report.calibration
         if args.register_board:
             origin = _xy(args.register_origin, "--register-origin")

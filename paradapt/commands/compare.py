@@ -68,17 +68,26 @@ def main(args: argparse.Namespace) -> int:
     status = EXIT_OK
     last_summary = None
     sub = args
-    for name in [c.strip() for c in args.controllers.split(",") if c.strip()]:
+    names = [c.strip() for c in args.controllers.split(",") if c.strip()]
+    from paradapt.progress import RunBar, bar
+
+    duration = float(scenario_from_args(args).duration_s)
+    pb = bar(duration * len(names), "compare", unit="s", quiet=args.quiet)
+    for name in names:
         sub = copy.copy(args)
         sub.controller = name
         sub.out = str(base / name)
         sub.no_plots = True
-        st, summary = execute(sub, label=f"{name:9s} ")
+        done = pb.n
+        run_bar = RunBar(pb, f"compare {name}") if not pb.disable else None
+        st, summary = execute(sub, label=f"{name:9s} ", progress=run_bar)
+        pb.update(done + duration - pb.n)
         if st == EXIT_FAULT:
             status = EXIT_FAULT
         rows[name] = summary
         logs[name] = read_log(Path(summary["_out"]) / "log.csv")
         last_summary = summary
+    pb.close()
     md = table(rows, last_summary["robot"])  # type: ignore[index]
     print(md)
     (base / "table.md").write_text(md + "\n")

@@ -100,8 +100,10 @@ def backend_options(args: argparse.Namespace) -> dict[str, Any]:
     return opts
 
 
-def execute(args: argparse.Namespace, label: str = "", **extra: Any) -> tuple[int, dict]:
-    """Run the scenario of ``args``; returns (exit status, summary)."""
+def execute(args: argparse.Namespace, label: str = "", progress: Any = None,
+            **extra: Any) -> tuple[int, dict]:
+    """Run the scenario of ``args``; returns (exit status, summary). ``progress``: the
+    loop's progress callable (with ``done()``) instead of the status line."""
     from paradapt.experiment import build, run_built
     from paradapt.plots import plot_run
 
@@ -140,7 +142,7 @@ def execute(args: argparse.Namespace, label: str = "", **extra: Any) -> tuple[in
         clock = None
     from hal.loop import terminate_gracefully
 
-    prog = Progress(scn.duration_s, b.robot.task_unit, args.quiet, label)
+    prog = progress or Progress(scn.duration_s, b.robot.task_unit, args.quiet, label)
     with terminate_gracefully():  # SIGTERM/SIGHUP: the same safe stop as Ctrl-C
         try:
             summary = run_built(b, out, progress=prog, rig=rig, clock=clock, telemetry=tele)
