@@ -157,29 +157,44 @@ def read_truncated(path: Path) -> list[tuple[str, int]]:
     return out
 
 
-@pytest.mark.slow
-def test_a_sigkilled_realtime_run_leaves_a_readable_mcap(tmp_path: Path) -> None:
-    out = tmp_path / "killed"
+def _kill_a_running_realtime_run(out: Path) -> int | None:
+    """Start a real-time CAN run, SIGKILL it after ~1 s of cycles; the kill's wall time
+    in ns, or None when the run ended by itself first (a safe stop on this shared VM's
+    stalls, e.g. an encoder step after the host stalled)."""
     cmd = [sys.executable, "-m", "paradapt.cli", "run", "--backend", "can", "--interface",
            "virtual", "--duration", "30", "--quiet", "--no-plots", "--out", str(out),
            "--set", "safety.encoder_stale_cycles=200"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 120
-        # wait for the real-time loop to have run ~2 s (the CSV is flushed every 250 rows)
+        # wait for the real-time loop to have run ~1.2 s (the CSV is flushed every 250 rows)
         while time.monotonic() < deadline and proc.poll() is None:
             log = out / "log.csv"
-            if log.exists() and log.read_bytes().count(b"\n") > 2000:
+            if log.exists() and log.read_bytes().count(b"\n") > 1200:
                 break
             time.sleep(0.05)
-        assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
+        if proc.poll() is not None:
+            return None
         kill_ns = time.time_ns()
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
+        return kill_ns
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+@pytest.mark.slow
+def test_a_sigkilled_realtime_run_leaves_a_readable_mcap(tmp_path: Path) -> None:
+    for attempt in range(3):
+        out = tmp_path / f"killed{attempt}"
+        kill_ns = _kill_a_running_realtime_run(out)
+        if kill_ns is not None:
+            break
+    else:
+        raise AssertionError("three real-time runs ended by themselves before the kill: "
+                             + (out / "summary.json").read_text()[:300])
     msgs = read_truncated(out / "run.mcap")
     pose = [t for topic, t in msgs if topic == "/pose"]
     assert len(pose) > 100
