@@ -78,9 +78,13 @@ def _one(duration: float, telemetry: bool, tmp: Path) -> dict[str, Any]:
     rig, clock = open_hardware_rig(b, b.scenario, {"interface": "virtual"})
     client = None
     opts = None
+    import importlib.util
+
+    viewer = importlib.util.find_spec("websockets") is not None  # the test extra
     if telemetry:
         port = _free_port()
-        opts = {"mcap": True, "live": f"127.0.0.1:{port}", "live_wait_s": 60.0}
+        opts = {"mcap": True, "live": f"127.0.0.1:{port}", "live_wait_s": 60.0 if viewer else 0}
+    if telemetry and viewer:
         client = subprocess.Popen([sys.executable, "-c", _CLIENT, str(port)],
                                   stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
         cpu = rig.info.get("loop_cpu")
@@ -107,7 +111,9 @@ def _one(duration: float, telemetry: bool, tmp: Path) -> dict[str, Any]:
         import json
 
         tele = json.loads((tmp / "run.json").read_text())["telemetry"]
-        res["telemetry"] = {"dropped_rows": tele["dropped_rows"],
+        res["telemetry"] = {"viewer": "a subscriber process" if viewer else
+                            "none (websockets is not installed: pip install '.[test]')",
+                            "dropped_rows": tele["dropped_rows"],
                             "mcap_messages": sum(tele.get("mcap", {}).get("messages", {}).values()),
                             "live_messages_received_by_the_viewer": received}
     return res

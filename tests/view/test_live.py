@@ -153,3 +153,30 @@ def test_bad_live_addresses_are_refused(tmp_path: Path, capsys) -> None:  # noqa
         assert "cannot" in capsys.readouterr().err
     assert not (tmp_path / "o" / "log.csv").exists() or \
         (tmp_path / "o" / "log.csv").read_text().count("\n") <= 1
+
+
+@pytest.mark.slow
+def test_live_view_of_a_realtime_can_run(tmp_path: Path) -> None:
+    """The same stream from a real-time run over virtual CAN (the loop on its clock)."""
+    port = free_port()
+    out = tmp_path / "rt"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "paradapt.cli", "run", "--backend", "can", "--interface",
+         "virtual", "--duration", "2", "--quiet", "--no-plots", "--out", str(out), "--live",
+         f"127.0.0.1:{port}", "--live-wait", "60", "--set", "safety.encoder_stale_cycles=200"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        _, got = asyncio.run(subscribe_and_collect(port, ("/error", "/loop")))
+        proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    summary = json.loads((out / "summary.json").read_text())
+    # however the run ended (a safe stop on a stalled VM is possible), what it ran streamed
+    run_s = summary["loop"]["cycles"] / 1000.0
+    for topic in ("/error", "/loop"):
+        t = np.array([ts for ts, _ in got[topic]], dtype=np.int64)
+        assert len(t) >= 0.9 * run_s * 50 - 2, (topic, len(t), run_s)
+        assert np.all(np.diff(t) > 0)
+    assert all(m["late_us"] >= 0 for _, m in got["/loop"])
