@@ -41,6 +41,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--interface", help="python-can interface (virtual: simulated firmware)")
     p.add_argument("--channel", help="CAN channel")
     p.add_argument("--port", help="serial port or URL ('sim': simulated firmware process)")
+    p.add_argument("--can-log", metavar="FILE", help="--backend can: record every frame "
+                   "(.blf, .asc or .log; as paradapt run --can-log)")
     p.add_argument("--robot", choices=["kamal", "diamond"], default=None)
     p.add_argument("--scenario", metavar="FILE", help="scenario YAML (robot, safety limits)")
     p.add_argument("--settle", type=float, default=0.5, metavar="S",
@@ -53,10 +55,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _options(args: argparse.Namespace, backend: str) -> dict[str, Any]:
     opts: dict[str, Any] = {}
-    for key in ("interface", "channel", "port", "config"):
+    for key in ("interface", "channel", "port", "config", "can_log"):
         val = getattr(args, key, None)
         if val is not None:
             opts[key] = val
+    if opts.get("can_log") is not None and backend != "can":
+        raise ConfigError(f"--can-log records CAN frames: it needs --backend can (the backend "
+                          f"is {backend})")
     if backend == "can" and not opts.get("interface") and not opts.get("config"):
         opts["interface"] = "virtual"
     return opts

@@ -151,3 +151,13 @@ def test_a_python_can_configured_run_goes_through_the_cli(
     import json
 
     assert json.loads((out / "summary.json").read_text())["bus"]["frames_sent"] > 0
+
+
+def test_homing_records_its_frames_too(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    cap = tmp_path / "home.asc"
+    assert main(["home", "--can-log", str(cap)]) == 0
+    names = [name for _, name, _ in decode_capture(cap, DBC)]
+    assert names.count("COMMAND_1") > 100 and names.count("FEEDBACK_3") > 100
+    assert main(["home", "--backend", "serial", "--port", "sim", "--can-log",
+                 str(tmp_path / "x.asc")]) == EXIT_USAGE
+    assert "needs --backend can" in capsys.readouterr().err
