@@ -333,8 +333,9 @@ class McapSink(Sink):
 
 class LiveSink(Sink):
     """The Foxglove WebSocket server (foxglove-sdk) on ``host:port``, in a context of its
-    own (no global state); connects appear in ``clients``. ``first_subscribe`` is set
-    when a client first subscribes to a channel (``--live-wait``)."""
+    own (no global state), advertising no capability: clients can only subscribe (no
+    publishing, parameters or services). ``first_subscribe`` is set when a client first
+    subscribes to a channel (``--live-wait``)."""
 
     def __init__(self, host: str, port: int, name: str = "paradapt",
                  on_subscribe: Callable[[], None] | None = None) -> None:
