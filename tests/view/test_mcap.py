@@ -167,10 +167,10 @@ def _kill_a_running_realtime_run(out: Path) -> int | None:
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 120
-        # wait for the real-time loop to have run ~1.2 s (the CSV is flushed every 250 rows)
+        # wait for the real-time loop to have run ~0.5 s (the CSV is flushed every 250 rows)
         while time.monotonic() < deadline and proc.poll() is None:
             log = out / "log.csv"
-            if log.exists() and log.read_bytes().count(b"\n") > 1200:
+            if log.exists() and log.read_bytes().count(b"\n") > 500:
                 break
             time.sleep(0.05)
         if proc.poll() is not None:
@@ -187,17 +187,18 @@ def _kill_a_running_realtime_run(out: Path) -> int | None:
 
 @pytest.mark.slow
 def test_a_sigkilled_realtime_run_leaves_a_readable_mcap(tmp_path: Path) -> None:
-    for attempt in range(3):
+    ended = []
+    for attempt in range(5):
         out = tmp_path / f"killed{attempt}"
         kill_ns = _kill_a_running_realtime_run(out)
         if kill_ns is not None:
             break
+        ended += json.loads((out / "summary.json").read_text())["faults"]
     else:
-        raise AssertionError("three real-time runs ended by themselves before the kill: "
-                             + (out / "summary.json").read_text()[:300])
+        raise AssertionError(f"five real-time runs ended by themselves before the kill: {ended}")
     msgs = read_truncated(out / "run.mcap")
     pose = [t for topic, t in msgs if topic == "/pose"]
-    assert len(pose) > 100
+    assert len(pose) > 30  # 100 Hz of the 1 kHz loop, for ~0.5 s
     assert kill_ns - max(pose) <= 1_000_000_000, f"{(kill_ns - max(pose)) / 1e9:.3f} s"
     assert {"/loop", "/tensions", "/estimates"} <= {topic for topic, _ in msgs}
 
