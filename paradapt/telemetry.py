@@ -58,7 +58,9 @@ import numpy as np
 #: JSON schema of a timestamp as Foxglove reads it (``{sec, nsec}``)
 _TIME = {"type": "object", "properties": {"sec": {"type": "integer"},
                                           "nsec": {"type": "integer"}}}
-_NUM = {"type": "number"}
+#: a number; null where the value is not finite (JSON has no NaN: a lost measurement, a
+#: ratio to a zero truth)
+_NUM = {"type": ["number", "null"]}
 #: one encoder for every message (json.dumps with options builds one per call)
 _ENCODER = json.JSONEncoder(separators=(",", ":"))
 _NAN = re.compile(r"(?<=[:\[,\s])(NaN|-?Infinity)(?=[,\]\}\s])")

@@ -233,3 +233,20 @@ def test_vision_runs_record_decimated_camera_images_with_detections(tmp_path: Pa
         assert patch.mean() > pix.mean() + 50
     info = json.loads((out / "run.json").read_text())["telemetry"]
     assert info["images_sent"] == 10 and info["dropped_images"] == 0
+
+
+def test_diamond_messages_are_valid_too(tmp_path: Path) -> None:
+    """39 parameters, some with zero truth (their ratio is null), torques in N m."""
+    out = tmp_path / "diamond"
+    assert main(["run", "--robot", "diamond", "--duration", "0.2", "--quiet", "--no-plots",
+                 "--out", str(out)]) == 0
+    msgs, schemas = read_mcap(out / "run.mcap")
+    for topic, items in msgs.items():
+        v = jsonschema.Draft202012Validator(schemas[topic])
+        for _, m in items:
+            v.validate(m)
+    est = msgs["/estimates"][0][1]
+    assert len(est["estimate"]) == 39
+    assert any(r is None for r in est["ratio"].values())
+    log = read_log(out / "log.csv")
+    assert msgs["/pose"][-1][1]["measured"]["phi"] == pytest.approx(log["phi_rad"][-1], rel=1e-8)
