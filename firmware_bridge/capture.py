@@ -11,15 +11,18 @@ can-utils, ``candump -l``) — so the file opens in python-can's ``can.LogReader
 (``python -m cantools decode firmware_bridge/paradapt.dbc`` reads candump text;
 :func:`decode_capture` shows the same in Python).
 
-The writer runs in a thread of its own behind a bounded queue: the 1 kHz path only
-appends (never blocks, never writes a file); a frame that finds the queue full is
-counted in :attr:`CaptureBus.dropped` rather than waited for.
+The writer runs in a process of its own fed through a pipe (:class:`CaptureBus` says
+why): the 1 kHz path only writes 22 bytes per frame without blocking; a frame that
+finds the pipe full is counted in :attr:`CaptureBus.dropped` rather than waited for.
 """
 
 from __future__ import annotations
 
-import queue
-import threading
+import os
+import select
+import struct
+import subprocess
+import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -48,81 +51,122 @@ def check_capture_path(path: str | Path) -> Path:
     return p
 
 
+#: one frame on the pipe to the writer process: timestamp (s), id, flags, dlc, 8 data bytes
+_FRAME = struct.Struct("<dIBB8s")
+_RX, _EXT, _RTR, _ERR = 1, 2, 4, 8
+
+
 class CaptureBus:
     """A bus that records every frame sent and received (duck-types the part CanLink uses).
+
+    The file is written by a process of its own (``python -m firmware_bridge.capture``),
+    not a thread: a thread would share the GIL with the 1 kHz loop that calls ``send``
+    and ``recv`` (6 000 frames/s for three drives), and the loop would wait for it. Here
+    each frame costs the caller one ``struct.pack`` and one non-blocking ``os.write`` of
+    22 bytes (atomic); a full pipe (1 MiB, ~47 000 frames) drops the frame and counts
+    it, never blocks. When the run's process dies, even by SIGKILL, the writer reads the
+    end of its input and closes the file properly.
 
     Args:
         bus: the bus underneath (shut down with this one).
         path: the capture file; its extension picks the format (:data:`CAPTURE_FORMATS`).
         channel: the channel name written with each frame of a ``.log`` capture.
-        queue_frames: frames the writer may lag behind before frames are dropped.
+
+    Raises:
+        ValueError: a bad path (:func:`check_capture_path`), or a writer that did not start.
     """
 
     def __init__(self, bus: BusLike, path: str | Path, channel: str | int | None = None,
-                 queue_frames: int = 200_000) -> None:
+                 startup_timeout_s: float = 60.0) -> None:
         self.bus = bus
         self.path = check_capture_path(path)
         # BLF and ASC number their channels (python-can writes 1 when none is given); the
         # candump log keeps the interface's name
         self.channel = channel if self.path.suffix.lower() == ".log" else None
-        #: frames the writer failed to write (and the last error), kept for run.json
-        self.write_errors = 0
-        self.last_error = ""
-        #: frames recorded (sent + received) and frames lost to a full queue
+        #: frames handed to the writer (sent + received) and frames lost to a full pipe
         self.recorded = 0
         self.dropped = 0
-        self._q: queue.Queue[can.Message | None] = queue.Queue(maxsize=queue_frames)
-        self._writer: Any = can.Logger(str(self.path))
-        self._thread = threading.Thread(target=self._drain, name="can-capture", daemon=True)
-        self._thread.start()
+        #: frames the writer failed to write (and its last error), known after close
+        self.write_errors = 0
+        self.last_error = ""
+        env = dict(os.environ)
+        root = str(Path(__file__).resolve().parents[1])
+        env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH")
+                                    else "")
+        args = [sys.executable, "-m", "firmware_bridge.capture", str(self.path)]
+        if self.channel is not None:
+            args.append(str(self.channel))
+        self._proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                      stderr=subprocess.PIPE, env=env, close_fds=True)
+        assert self._proc.stdin is not None and self._proc.stdout is not None
+        _off_a_pinned_cpu(self._proc.pid)
+        ready, _, _ = select.select([self._proc.stdout], [], [], startup_timeout_s)
+        line = self._proc.stdout.readline().decode(errors="replace").strip() if ready else ""
+        if line != "ready":
+            self._proc.kill()
+            self._proc.wait()
+            err = self._proc.stderr.read().decode(errors="replace")[-400:] \
+                if self._proc.stderr else ""
+            raise ValueError(f"--can-log {self.path}: the capture writer did not start: "
+                             f"{line or err}")
+        self._fd = self._proc.stdin.fileno()
+        try:  # Linux: a 1 MiB pipe rides out a pause of the writer
+            import fcntl
+
+            fcntl.fcntl(self._fd, getattr(fcntl, "F_SETPIPE_SZ", 1031), 1 << 20)
+        except (ImportError, OSError):
+            pass
+        os.set_blocking(self._fd, False)
         self._closed = False
 
-    def _put(self, msg: can.Message) -> None:
+    def _put(self, t: float, msg: can.Message, rx: bool) -> None:
+        if self._closed:
+            return
+        flags = ((_RX if rx else 0) | (_EXT if msg.is_extended_id else 0)
+                 | (_RTR if msg.is_remote_frame else 0) | (_ERR if msg.is_error_frame else 0))
         try:
-            self._q.put_nowait(msg)
+            os.write(self._fd, _FRAME.pack(t, msg.arbitration_id, flags, msg.dlc,
+                                           bytes(msg.data)))
             self.recorded += 1
-        except queue.Full:
+        except BlockingIOError:
             self.dropped += 1
-
-    def _drain(self) -> None:
-        while True:
-            msg = self._q.get()
-            if msg is None:
-                return
-            try:
-                self._writer.on_message_received(msg)
-            except Exception as exc:  # noqa: BLE001 - a writer error never stops the run
-                self.write_errors += 1
-                self.last_error = repr(exc)
+        except OSError:  # the writer died: count what is lost
+            self.dropped += 1
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         self.bus.send(msg, timeout=timeout)
-        # recorded once it went out; a fresh copy, so a caller reusing msg changes nothing
-        self._put(can.Message(timestamp=time.time(), arbitration_id=msg.arbitration_id,
-                              is_extended_id=msg.is_extended_id,
-                              is_remote_frame=msg.is_remote_frame,
-                              is_error_frame=msg.is_error_frame, dlc=msg.dlc,
-                              data=bytes(msg.data), is_rx=False, channel=self.channel))
+        self._put(time.time(), msg, False)  # recorded once it went out
 
     def recv(self, timeout: float | None = None) -> can.Message | None:
         msg = self.bus.recv(timeout=timeout)
         if msg is not None:
-            self._put(can.Message(timestamp=msg.timestamp or time.time(),
-                                  arbitration_id=msg.arbitration_id,
-                                  is_extended_id=msg.is_extended_id,
-                                  is_remote_frame=msg.is_remote_frame,
-                                  is_error_frame=msg.is_error_frame, dlc=msg.dlc,
-                                  data=bytes(msg.data), is_rx=True, channel=self.channel))
+            self._put(msg.timestamp or time.time(), msg, True)
         return msg
 
-    def close_capture(self) -> None:
-        """Write what is queued and close the file (idempotent)."""
+    def close_capture(self, timeout_s: float = 60.0) -> None:
+        """Let the writer write what is queued and close the file (idempotent)."""
         if self._closed:
             return
         self._closed = True
-        self._q.put(None)
-        self._thread.join()
-        self._writer.stop()
+        try:
+            self._proc.stdin.close()  # type: ignore[union-attr]
+        except OSError:
+            pass
+        self._proc.stdin = None  # communicate() must not flush it
+        try:
+            out, err = self._proc.communicate(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            out, err = self._proc.communicate()
+            self.last_error = "the capture writer did not end: killed"
+        for line in out.decode(errors="replace").splitlines():
+            if line.startswith("done "):
+                _, written, errors = line.split()[:3]
+                self.write_errors = int(errors)
+                if int(written) + int(errors) != self.recorded:
+                    self.last_error = f"writer saw {written} + {errors} of {self.recorded}"
+        if self._proc.returncode:
+            self.last_error = err.decode(errors="replace")[-400:]
 
     def shutdown(self) -> None:
         """Close the capture, then the bus underneath."""
@@ -133,6 +177,52 @@ class CaptureBus:
 
     def __getattr__(self, name: str) -> Any:  # anything else of the bus (state, filters)
         return getattr(self.bus, name)
+
+
+def _off_a_pinned_cpu(pid: int) -> None:
+    """When the caller is pinned to one CPU (a real-time loop's, with its simulated
+    firmware thread), move the child ``pid`` to the other CPUs, so that the writer never
+    competes with them (Linux; elsewhere nothing changes)."""
+    try:
+        mine = os.sched_getaffinity(0)
+        if len(mine) != 1:
+            return
+        others = set(range(os.cpu_count() or 1)) - mine
+        if others:
+            os.sched_setaffinity(pid, others)
+    except (AttributeError, OSError):
+        pass
+
+
+def _writer_main(argv: list[str]) -> int:
+    """The writer process: frames on stdin into python-can's writer for the path."""
+    path = argv[0]
+    channel = argv[1] if len(argv) > 1 else None
+    writer: Any = can.Logger(path)
+    sys.stdout.write("ready\n")
+    sys.stdout.flush()
+    inp = sys.stdin.buffer
+    written = errors = 0
+    while True:
+        rec = inp.read(_FRAME.size)
+        if len(rec) < _FRAME.size:
+            break  # the end of the run, or of its process
+        t, arb, flags, dlc, data = _FRAME.unpack(rec)
+        try:
+            writer.on_message_received(can.Message(
+                timestamp=t, arbitration_id=arb, is_extended_id=bool(flags & _EXT),
+                is_remote_frame=bool(flags & _RTR), is_error_frame=bool(flags & _ERR),
+                dlc=dlc, data=data[:dlc], is_rx=bool(flags & _RX), channel=channel))
+            written += 1
+        except Exception:  # noqa: BLE001 - counted; the rest of the capture goes on
+            errors += 1
+    writer.stop()
+    try:
+        sys.stdout.write(f"done {written} {errors}\n")
+        sys.stdout.flush()
+    except (BrokenPipeError, OSError):
+        pass
+    return 0
 
 
 def python_can_config(context: str | None = None) -> dict[str, Any]:
@@ -181,3 +271,7 @@ def decode_capture(path: str | Path, dbc: str | Path | None = None
                 continue
             signals: Any = m.decode(bytes(msg.data), decode_choices=False)
             yield msg, m.name, dict(signals)
+
+
+if __name__ == "__main__":
+    sys.exit(_writer_main(sys.argv[1:]))

@@ -59,12 +59,3 @@ def capture_link(link: Any, holder: dict[str, Any], channel: str | None) -> Any:
     if holder.get("path"):
         link.bus = holder["bus"] = CaptureBus(link.bus, holder["path"], channel)
     return link
-
-
-def capture_stats(holder: Any) -> dict[str, Any]:
-    """For run.json: the capture file, frames recorded and dropped ({} without one)."""
-    if not isinstance(holder, dict) or "bus" not in holder:
-        return {}
-    bus = holder["bus"]
-    return {"path": holder["path"], "frames": bus.recorded, "dropped": bus.dropped,
-            "write_errors": bus.write_errors}
