@@ -127,15 +127,22 @@ def _common(b: Built, backend: str, opts: dict[str, Any],
 def compose_can_rig(built: Built, interface: str | None = None, channel: str | None = None,
                     config: str | None = None, lockstep: bool = False, inject: Any = (),
                     keep_history: bool = False, rt: bool = True,
-                    handshake_timeout_s: float = 2.0, **opts: Any) -> Rig:
+                    handshake_timeout_s: float = 2.0, can_log: str | None = None,
+                    **opts: Any) -> Rig:
     """The ``can`` rig: hardware on the configured interface, or with ``interface
     virtual`` the simulated drives attached to a private virtual channel.
+
+    ``can_log``: capture every frame there; python-can's own configuration applies
+    without ``interface`` and ``config`` (:mod:`hal.backends.can_capture`).
 
     Raises:
         HardwareConfigError: bad options or configuration (nothing opened).
     """
     from hal.backends.can import open_can_rig
+    from hal.backends.can_capture import capture_request, python_can_defaults
 
+    interface, channel, opts = python_can_defaults(interface, channel, config, opts)
+    capture = capture_request(can_log)
     cfg, home, hold, schedule = _common(
         built, "can", {"interface": interface, "channel": channel, "config": config, **opts},
         inject)
@@ -146,7 +153,8 @@ def compose_can_rig(built: Built, interface: str | None = None, channel: str | N
     if not sim:
         if schedule:
             raise HardwareConfigError("--inject needs the simulated firmware (--interface virtual)")
-        return open_can_rig(cfg, home, hold, schedule, handshake_timeout_s=handshake_timeout_s)
+        return open_can_rig(cfg, home, hold, schedule, handshake_timeout_s=handshake_timeout_s,
+                            capture=capture)
     from sim_backend.attach import can_peer, private_channel
 
     if not lockstep:
@@ -157,7 +165,7 @@ def compose_can_rig(built: Built, interface: str | None = None, channel: str | N
     loop_cpu = cfg.loop_cpu if lockstep else sim_firmware_cpu(cfg)
     peer = can_peer(built, cfg, lockstep=lockstep, keep_history=keep_history, loop_cpu=loop_cpu)
     return open_can_rig(cfg, home, hold, schedule, peer=peer,
-                        handshake_timeout_s=handshake_timeout_s)
+                        handshake_timeout_s=handshake_timeout_s, capture=capture)
 
 
 def compose_serial_rig(built: Built, port: str | None = None, config: str | None = None,

@@ -357,8 +357,14 @@ def interrupted_summary(b: Built, exc: BaseException, phase: str, wall: float) -
 
 
 def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
-              rig: Rig | None = None, clock: object | None = None) -> dict[str, Any]:
+              rig: Rig | None = None, clock: object | None = None,
+              telemetry: dict[str, Any] | None = None) -> dict[str, Any]:
     """Run a built scenario into ``out`` and return the summary (also written).
+
+    ``telemetry``: options of :func:`paradapt.telemetry.make_telemetry` (``mcap``: write
+    ``run.mcap``, as every ``paradapt run`` does; ``live``: ``[HOST:]PORT``;
+    ``live_wait_s``: wait that long for a viewer to subscribe before the run starts);
+    None (library callers, tests): no telemetry.
 
     A signal before the loop runs (real-time set-up, configure) closes what was opened
     and writes a summary with the reason; one while the outputs are written is held until
@@ -376,6 +382,7 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
     scn = b.scenario
     t0 = time.perf_counter()
     log: _GuardedLog | None = None
+    tele: Any = None
     phase = "start-up"
     try:
         rig = rig or open_backend(b)
@@ -398,6 +405,7 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
         if b.law.uses_velocity and velocity is None:
             raise ScenarioError(f"controller {scn.controller} needs a velocity sensor, which "
                                 f"backend {scn.backend} does not have; use theorem1, nominal or pd")
+        tele = _open_telemetry(b, out, log, rig, telemetry)
         start = getattr(clock, "start", None) if timing else None
         # The real-time set-up and configure (opening the bus or port, spawning a
         # simulated firmware, routing its kernel work queues, the configuration
@@ -426,11 +434,14 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
         link_stats = getattr(getattr(bus, "link", None), "stats", None)  # kept past shutdown
         loop = ControlLoop(rig, b.law, b.ref, b.period_s, b.supervisor,
                            TaskEstimator(b.robot, scn.estimator), b.x_home, log, clock,  # type: ignore[arg-type]
-                           velocity_fn=velocity, progress=progress)
+                           velocity_fn=velocity, progress=progress,
+                           observer=tele.observe if tele is not None else None)
     except BaseException as exc:  # a signal, a refusal or an error: close what opened
         with deferred():
             if log is not None:
                 log.close()
+            if tele is not None:
+                tele.finish()
             if rig is not None:
                 rig.shutdown()
             stop = getattr(clock, "stop", None)
@@ -453,6 +464,7 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
             return summary
     res = loop.run(b.n_cycles)
     wall = time.perf_counter() - t0
+    tele_info = tele.finish(res.faults) if tele is not None else None
     with deferred() as got:  # the outputs are written whole, whatever signal comes
         failed = []
         try:
@@ -491,6 +503,13 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
         if isinstance(tuning, dict) and "workqueue_note" in tuning:
             # hardware.loop.route_workqueues (opt-in): what was done to the kernel's mask
             info["kernel_workqueues"] = tuning["workqueue_note"]
+        if tele_info is not None:
+            info["telemetry"] = tele_info
+        cap = rig.info.get("capture")
+        if isinstance(cap, dict) and cap.get("bus") is not None:  # --can-log
+            info["can_log"] = {"path": cap["path"], "frames": cap["bus"].recorded,
+                               "dropped": cap["bus"].dropped,
+                               "write_errors": cap["bus"].write_errors}
         _write(out / "run.json", json.dumps(info, indent=2, default=str) + "\n", failed)
         if failed:
             raise OutputError(f"cannot write {failed[0]}", summary, rescue("summary.json", text))
@@ -514,6 +533,34 @@ def startup_report(b: Built) -> dict[str, Any]:
             "identified": (None if ident is None else
                            dict(zip(b.robot.kin_names, map(float, ident), strict=True))),
             "adaptation": dict(b.scenario.adaptation)}
+
+
+def _open_telemetry(b: Built, out: Path, log: Any, rig: Rig,
+                    opts: dict[str, Any] | None) -> Any:
+    """The run's :class:`paradapt.telemetry.Telemetry` (or None), opened before the rig is
+    configured; a bad ``--live`` raises ScenarioError (the caller closes the log and the rig)."""
+    if opts is None:
+        return None
+    o = dict(opts)
+    wait_s = float(o.pop("live_wait_s", 0.0) or 0.0)
+    if not o.get("mcap", True) and not o.get("live"):
+        return None
+    from paradapt.telemetry import attach_camera, has_camera, make_telemetry
+
+    image_dec = int(o.pop("image_decimation", 10))
+    o.setdefault("images", has_camera(rig.tracker))
+    cpu = rig.info.get("loop_cpu")
+    if isinstance(cpu, int) and getattr(rig, "lockstep", None) is None:
+        o.setdefault("avoid_cpu", cpu)  # the writer off the real-time loop's CPU
+    try:
+        tele = make_telemetry(b, log.columns, rig.truth is not None, out, **o)
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+    if tele is not None and o["images"]:
+        attach_camera(tele, rig.tracker, image_dec)
+    if tele is not None and wait_s > 0:
+        tele.wait_subscribed(wait_s)  # before anything is configured or enabled
+    return tele
 
 
 def _firmware_stats(holder: object) -> dict[str, Any]:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -268,8 +268,10 @@ def detect_views(
     pairs: Sequence[tuple[np.ndarray, np.ndarray]],
     spec: BoardSpec,
     names: Sequence[str] | None = None,
+    progress: Callable[[int], None] | None = None,
 ) -> tuple[list[_View], list[dict[str, str]], tuple[int, int]]:
     """Detect the board in every pair; returns (usable views, unusable views, image size).
+    ``progress(i)`` is called after pair i (for a progress bar).
 
     Raises:
         CalibrationError: no pairs, or the pairs' images differ in size.
@@ -282,7 +284,9 @@ def detect_views(
     detector = BoardDetector(spec)
     size = pairs[0][0].shape[1], pairs[0][0].shape[0]
     views, dropped = [], []
-    for name, (left, right) in zip(names, pairs, strict=True):
+    for i, (name, (left, right)) in enumerate(zip(names, pairs, strict=True)):
+        if progress is not None and i:
+            progress(i - 1)
         for side, img in (("left", left), ("right", right)):
             if (img.shape[1], img.shape[0]) != size:
                 raise CalibrationError(
@@ -302,6 +306,8 @@ def detect_views(
             )
             continue
         views.append(v)
+    if progress is not None:
+        progress(len(pairs) - 1)
     return views, dropped, size
 
 
@@ -316,6 +322,7 @@ def calibrate_stereo(
     fix_k3: bool = True,
     half_split: bool = True,
     min_outlier_px: float = 0.15,
+    progress: Callable[[int], None] | None = None,
 ) -> CalibrationReport:
     """Calibrate a stereo pair from views of ``spec``.
 
@@ -331,6 +338,7 @@ def calibrate_stereo(
             extrapolates better to the image corners).
         half_split: also calibrate the even and the odd views and report the difference.
         min_outlier_px: views at or below this RMS (px) are never dropped as outliers.
+        progress: called with each pair's index once its board detection is done.
     Raises:
         CalibrationError: fewer than ``min_views`` usable views (the message says how
             many were usable and why the others were not).
@@ -339,7 +347,7 @@ def calibrate_stereo(
         raise ValueError(f"min_views={min_views}: allowed ≥ 3")
     if not outlier_factor > 0:
         raise ValueError(f"outlier_factor={outlier_factor}: allowed > 0")
-    views, dropped, size = detect_views(pairs, spec, names)
+    views, dropped, size = detect_views(pairs, spec, names, progress)
 
     def need(kept: int) -> None:
         if kept < min_views:
@@ -594,14 +602,40 @@ def load(
     return calib
 
 
+#: ROS ``distortion_model`` for each OpenCV coefficient count it has a name for (4 is
+#: written as plumb_bob's 5 with k3 = 0, the same lens)
+ROS_MODEL_FOR_COUNT = {4: "plumb_bob", 5: "plumb_bob", 8: "rational_polynomial"}
+
+
+def ros_distortion_model(D: np.ndarray) -> str:
+    """The ROS ``distortion_model`` naming OpenCV coefficients ``D``.
+
+    Raises:
+        CalibrationFileError: a count ROS has no model for (12: thin prism, 14: tilted).
+    """
+    n = int(np.asarray(D).size)
+    if n not in ROS_MODEL_FOR_COUNT:
+        raise CalibrationFileError(
+            f"{n} distortion coefficients (OpenCV's thin-prism/tilted model) have no ROS "
+            f"distortion_model; ROS knows 5 (plumb_bob) or 8 (rational_polynomial)")
+    return ROS_MODEL_FOR_COUNT[n]
+
+
 def save_ros_camera_info(
     directory: str | os.PathLike[str],
     calib: StereoCalibration,
     names: tuple[str, str] = ("left", "right"),
 ) -> list[Path]:
-    """Write ROS ``camera_info`` YAML files (with stereo rectification) for both cameras."""
+    """Write ROS ``camera_info`` YAML files (with stereo rectification) for both cameras,
+    each with the ``distortion_model`` of the coefficients it stores
+    (:func:`ros_distortion_model`).
+
+    Raises:
+        CalibrationFileError: coefficients ROS has no model for (12 or 14).
+    """
     import yaml
 
+    models = (ros_distortion_model(calib.D1), ros_distortion_model(calib.D2))
     out_dir = Path(directory)
     out_dir.mkdir(parents=True, exist_ok=True)
     R1, R2, P1, P2, _, _, _ = cv2.stereoRectify(
@@ -615,16 +649,19 @@ def save_ros_camera_info(
         alpha=0,
     )
     paths = []
-    for name, K, D, Rr, P in (
-        (names[0], calib.K1, calib.D1, R1, P1),
-        (names[1], calib.K2, calib.D2, R2, P2),
+    for name, K, D, Rr, P, model in (
+        (names[0], calib.K1, calib.D1, R1, P1, models[0]),
+        (names[1], calib.K2, calib.D2, R2, P2, models[1]),
     ):
+        D = np.asarray(D, float).reshape(-1)
+        if D.size == 4:  # plumb_bob carries k3: the same lens with k3 = 0
+            D = np.append(D, 0.0)
         doc = {
             "image_width": int(calib.image_size[0]),
             "image_height": int(calib.image_size[1]),
             "camera_name": name,
             "camera_matrix": {"rows": 3, "cols": 3, "data": K.reshape(-1).tolist()},
-            "distortion_model": "plumb_bob",
+            "distortion_model": model,
             "distortion_coefficients": {
                 "rows": 1,
                 "cols": int(D.size),
@@ -640,13 +677,12 @@ def save_ros_camera_info(
 
 
 def plot_residuals(path: str | os.PathLike[str], report: CalibrationReport) -> None:
-    """Residual plot PNG: per-view RMS bars and the residual vectors of both cameras."""
-    import matplotlib
+    """Residual plot PNG: per-view RMS bars and the residual vectors of both cameras
+    (a :class:`matplotlib.figure.Figure` of its own: no pyplot state, no backend switched)."""
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    fig = Figure(figsize=(14, 4.2))
+    axes = fig.subplots(1, 3)
     pv = np.asarray(report.per_view_rms_px).reshape(-1, 2)
     idx = np.arange(len(pv))
     axes[0].bar(idx - 0.2, pv[:, 0], 0.4, label="left")
@@ -668,4 +704,3 @@ def plot_residuals(path: str | os.PathLike[str], report: CalibrationReport) -> N
         ax.set_title(f"{('left', 'right')[side]} residuals")
     fig.tight_layout()
     fig.savefig(str(path), dpi=80)
-    plt.close(fig)

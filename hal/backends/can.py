@@ -17,6 +17,7 @@ import numpy as np
 
 from firmware_bridge.links import CanLink, Link
 from hal.backends import hardware_tracker
+from hal.backends.can_capture import capture_link
 from hal.backends.common import (
     DriveBus,
     FaultableTracker,
@@ -31,7 +32,7 @@ from hal.config import HardwareConfig
 
 def open_can_rig(cfg: HardwareConfig, home_m: Sequence[float] | np.ndarray, hold_n: Sequence[float],
                  schedule: Sequence[tuple[str, float]] = (), *, peer: Peer | None = None,
-                 handshake_timeout_s: float = 2.0) -> Rig:
+                 handshake_timeout_s: float = 2.0, capture: dict | None = None) -> Rig:
     """The CAN rig (devices UNCONFIGURED; nothing is opened before ``configure``).
 
     Args:
@@ -41,13 +42,17 @@ def open_can_rig(cfg: HardwareConfig, home_m: Sequence[float] | np.ndarray, hold
         schedule: injected faults [(kind, t_s)] (:func:`common.parse_injections`).
         peer: simulated drives attached to the channel, or None for hardware.
         handshake_timeout_s: deadline of the configuration and enable handshakes, s.
+        capture: a frame capture (:func:`hal.backends.can_capture.capture_request`): every
+            frame sent and received is written there; None or empty: no capture.
     """
+    capture = capture if capture is not None else {}
     def open_link() -> Link:
         if peer is not None:
             peer.start()
         try:
-            return CanLink.open(cfg.can_interface, cfg.can_channel, cfg.can_bitrate,
-                                rate_hz=cfg.rate_hz, n_drives=cfg.n_drives)
+            return capture_link(CanLink.open(cfg.can_interface, cfg.can_channel, cfg.can_bitrate,
+                                             rate_hz=cfg.rate_hz, n_drives=cfg.n_drives),
+                                capture, cfg.can_channel)
         except Exception:
             if peer is not None:
                 peer.stop()
@@ -77,5 +82,5 @@ def open_can_rig(cfg: HardwareConfig, home_m: Sequence[float] | np.ndarray, hold
                truth=peer.truth if peer is not None else None,
                info={**(peer.info if peer is not None else {}), "bus": bus,
                      "loop_cpu": peer.loop_cpu if peer is not None else cfg.loop_cpu,
-                     "injector": injector, "config": cfg,
+                     "injector": injector, "config": cfg, "capture": capture,
                      "mode": "lockstep" if lockstep is not None else "realtime"})

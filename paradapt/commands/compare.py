@@ -104,15 +104,22 @@ def main(args: argparse.Namespace) -> int:
     logs = {}
     status = EXIT_OK
     last_summary = None
+    from paradapt.progress import RunBar, bar
+
+    duration = float(next(iter(prepared.values()))[1].scenario.duration_s)
+    pb = bar(duration * len(prepared), "compare", unit="s", quiet=args.quiet)
     try:
         for name, (sub, p) in prepared.items():
             sub.out = str(base / name)
             p.out = base / name
+            done = pb.n
+            run_bar = RunBar(pb, f"compare {name}") if not pb.disable else None
             try:
-                st, summary = execute(sub, label=f"{name:9s} ", prepared=p)
+                st, summary = execute(sub, label=f"{name:9s} ", prepared=p, progress=run_bar)
             except ConfigError:  # found only when opening (hardware absent): leave nothing
                 rd.discard()
                 raise
+            pb.update(done + duration - pb.n)
             if st == EXIT_FAULT:
                 status = EXIT_FAULT
             elif st >= 128:  # a signal: the runs so far are kept, the rest not started
@@ -146,6 +153,7 @@ def main(args: argparse.Namespace) -> int:
             lim = (float(b.law.effort.limit_lo[0]), float(b.law.effort.limit_hi[0]))
             plot_overlay(b.robot, logs, last_summary, base, lim)  # type: ignore[arg-type]
     finally:
+        pb.close()
         rd.release()
     print(f"\noutputs in {base}")
     return status

@@ -36,6 +36,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "starts the simulated firmware on a pseudo-terminal)")
     p.add_argument("--config", metavar="FILE", help="hardware configuration YAML (deploy/); "
                    "its hardware.backend is used when --backend is not given")
+    p.add_argument("--can-log", metavar="FILE", help="--backend can: record every frame sent "
+                   "and received to FILE with python-can's writers (.blf, .asc or .log by "
+                   "extension; see README 'Watching and opening runs')")
+    add_telemetry_options(p)
     p.add_argument("--inject", action="append", metavar="KIND@SECONDS",
                    help="inject a fault into the simulated firmware or its link (testing the "
                    "safe stop): drop-feedback, corrupt-frame, garbage-bytes, bus-off, "
@@ -49,9 +53,56 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=main)
 
 
+def add_telemetry_options(p: argparse.ArgumentParser) -> None:
+    """--live, --live-rate, --live-wait, --no-mcap, --mcap-decimation, --image-decimation."""
+    p.add_argument("--live", metavar="[HOST:]PORT", help="serve the run's channels over the "
+                   "Foxglove WebSocket protocol (host default 127.0.0.1: this machine only; "
+                   "see README before binding a lab network address)")
+    p.add_argument("--live-rate", type=float, default=50.0, metavar="HZ",
+                   help="live messages per channel per second of run time (default 50)")
+    p.add_argument("--live-wait", type=float, default=0.0, metavar="S",
+                   help="wait up to S seconds for a viewer to subscribe before starting")
+    p.add_argument("--no-mcap", action="store_true", help="do not write run.mcap")
+    p.add_argument("--mcap-decimation", type=int, default=10, metavar="N",
+                   help="write every N-th cycle to run.mcap (default 10: 100 Hz at 1 kHz; "
+                   "log.csv keeps every cycle)")
+    p.add_argument("--image-decimation", type=int, default=10, metavar="N",
+                   help="--tracker vision: record every N-th camera pair (default 10)")
+
+
+def telemetry_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``telemetry`` argument of :func:`paradapt.experiment.run_built` from ``args``
+    (checked: values out of range raise ConfigError)."""
+    dec = getattr(args, "mcap_decimation", 10)
+    if dec < 1:
+        raise ConfigError(f"--mcap-decimation {dec}: allowed >= 1")
+    img = getattr(args, "image_decimation", 10)
+    if img < 1:
+        raise ConfigError(f"--image-decimation {img}: allowed >= 1")
+    rate = getattr(args, "live_rate", 50.0)
+    if not 0.1 <= rate <= 1000.0:
+        raise ConfigError(f"--live-rate {rate:g}: allowed [0.1, 1000] Hz")
+    wait = getattr(args, "live_wait", 0.0)
+    if not 0.0 <= wait <= 3600.0:
+        raise ConfigError(f"--live-wait {wait:g}: allowed [0, 3600] s")
+    opts: dict[str, Any] = {"mcap": not getattr(args, "no_mcap", False),
+                            "mcap_decimation": dec, "live_rate_hz": rate,
+                            "image_decimation": img}
+    if getattr(args, "live", None):
+        from paradapt.telemetry import parse_live
+
+        try:
+            parse_live(args.live)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+        opts["live"] = args.live
+        opts["live_wait_s"] = wait
+    return opts
+
+
 def backend_options(args: argparse.Namespace) -> dict[str, Any]:
     opts = {}
-    for key in ("interface", "channel", "bitrate", "port", "config", "inject"):
+    for key in ("interface", "channel", "bitrate", "port", "config", "inject", "can_log"):
         val = getattr(args, key, None)
         if val is not None:
             opts[key] = val
@@ -107,6 +158,10 @@ def prepare(args: argparse.Namespace, **extra: Any) -> Prepared:
         if key in opts and scn.backend not in backends:
             raise ConfigError(f"--{key} is an option of --backend {' / '.join(backends)}; this "
                               f"run's backend is {scn.backend}")
+    if opts.get("can_log") is not None and scn.backend != "can":
+        raise ConfigError(f"--can-log records CAN frames: it needs --backend can (the backend is "
+                          f"{scn.backend})")
+    telemetry_options(args)  # checked now, before anything is created
     try:
         b = build(scn)
     except (ScenarioError, ValueError) as exc:
@@ -143,8 +198,9 @@ def open_rig(p: Prepared) -> tuple[Any, Any]:
 
 
 def execute(args: argparse.Namespace, label: str = "", prepared: Prepared | None = None,
-            **extra: Any) -> tuple[int, dict]:
-    """Run the scenario of ``args``; returns (exit status, summary).
+            progress: Any = None, **extra: Any) -> tuple[int, dict]:
+    """Run the scenario of ``args``; returns (exit status, summary). ``progress``: the
+    loop's progress callable (with ``done()``) instead of the status line.
 
     Everything is checked first (:func:`prepare`); then the run directory is claimed
     (:mod:`paradapt.rundir`), the devices opened and the loop run. A refusal at any step
@@ -162,7 +218,7 @@ def execute(args: argparse.Namespace, label: str = "", prepared: Prepared | None
     b, scn = p.built, p.scenario
     rig = clock = None
     rd = None
-    prog = Progress(scn.duration_s, b.robot.task_unit, args.quiet, label)
+    prog = progress or Progress(scn.duration_s, b.robot.task_unit, args.quiet, label)
     with terminate_gracefully():  # SIGTERM/SIGHUP: the same safe stop as Ctrl-C
         try:
             rig, clock = open_rig(p)
@@ -171,7 +227,8 @@ def execute(args: argparse.Namespace, label: str = "", prepared: Prepared | None
             raise_pending(got)
             for note in rd.notes:
                 print(f"paradapt run: {note}", file=sys.stderr)
-            summary = run_built(b, rd.path, progress=prog, rig=rig, clock=clock)
+            summary = run_built(b, rd.path, progress=prog, rig=rig, clock=clock,
+                                telemetry=telemetry_options(args))
         except KeyboardInterrupt as exc:
             with deferred():
                 if rig is not None:

@@ -130,7 +130,8 @@ def test_a_rate_the_pdo_set_cannot_carry_is_refused_before_anything_opens() -> N
 
 def test_unknown_cia402_key_is_named(tmp_path: Path) -> None:
     p = tmp_path / "lab.yaml"
-    p.write_text(yaml.safe_dump({**ROBOT, "hardware": {"cia402": {"drives": [{"node_id": 1, "gear": 3}] * 3}}}))
+    p.write_text(yaml.safe_dump({**ROBOT, "hardware": {
+        "cia402": {"drives": [{"node_id": 1, "gear": 3}] * 3}}}))
     with pytest.raises(ValueError, match=r"hardware.cia402.drives\[0\].gear"):
         open402({**LOCK, "config": str(p)})
 
@@ -246,7 +247,8 @@ def test_a_read_only_object_already_holding_the_value_is_accepted(tmp_path: Path
     rig.configure()
     rig.shutdown()
     p = tmp_path / "lab.yaml"
-    p.write_text(yaml.safe_dump({**ROBOT, "hardware": {"backend": "cia402", "cia402": {"sync_cob_id": 0x090}}}))
+    p.write_text(yaml.safe_dump({**ROBOT, "hardware": {
+        "backend": "cia402", "cia402": {"sync_cob_id": 0x090}}}))
     _configure_refused({"config": str(p), "watchdog_s": 0.02, "sim_drives": {2: {"read_only": (0x1005,)}}},
                        r"cia402 node 2: writing COB-ID SYNC 0x1005 = 0x90: SDO abort 0x06010002 "
                        r"\(Attempt to write a read only object\)")
