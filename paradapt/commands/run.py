@@ -272,6 +272,8 @@ def execute(args: argparse.Namespace, label: str = "", prepared: Prepared | None
                     rd.discard()
                 else:
                     rd.release()
+            if isinstance(exc, ScenarioError):  # found on opening (e.g. a --live port taken)
+                raise ConfigError(str(exc)) from None
             raise
     out = rd.path
     prog.done()

@@ -81,8 +81,8 @@ def test_out_that_is_not_empty_is_refused_unless_overwrite(tmp_path: Path, capsy
     assert main(["run", "--duration", "0.02", "--out", str(out), "--overwrite", *FAST]) == 0
     err = capsys.readouterr().err
     assert "--overwrite: emptied" in err
-    assert sorted(p.name for p in out.iterdir()) == ["log.csv", "run.json", "scenario.yaml",
-                                                     "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["log.csv", "run.json", "run.mcap",
+                                                     "scenario.yaml", "summary.json"]
 
 
 def test_out_that_is_a_file_or_under_one_is_refused(tmp_path: Path, capsys) -> None:  # noqa: ANN001

@@ -60,7 +60,9 @@ def test_capture_decodes_to_the_logged_tensions_and_counts(tmp_path: Path, ext: 
         # the length of cycle k comes from the feedback of the tick before it
         q = log[f"q{i}_m"]
         np.testing.assert_allclose(q[0] + (counts - counts[0]) * mpc, q, rtol=0, atol=2e-8)
-        assert np.ptp(counts) > 1000  # the cables moved: the comparison has content
+        # the cables moved (hundreds of counts while the start-up holds the home pose):
+        # the comparison has content
+        assert np.ptp(counts) > 100
 
 
 def test_capture_replays_with_python_cans_player(tmp_path: Path) -> None:
@@ -111,7 +113,7 @@ def test_bad_capture_paths_and_backends_are_refused(tmp_path: Path, capsys) -> N
 
 def test_python_can_configuration_is_honoured_without_interface(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    from hal.backends.can import open_can_rig
+    from paradapt.backends import compose_can_rig as open_can_rig
 
     home = tmp_path / "home"
     home.mkdir()

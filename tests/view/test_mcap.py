@@ -127,9 +127,9 @@ def _flat(v: object) -> list:
 
 def test_a_fault_is_recorded_with_its_reason(tmp_path: Path) -> None:
     out = tmp_path / "fault"
-    # a tracking-error limit the start-up transient exceeds: a supervised safe stop
+    # a tracking-error limit the paper's start-up transient exceeds: a supervised safe stop
     assert main(["run", "--duration", "1", "--quiet", "--no-plots", "--out", str(out),
-                 "--set", "safety.max_error=0.01"]) == 3
+                 "--set", "startup.mode=paper", "--set", "safety.max_error=0.01"]) == 3
     msgs, _ = read_mcap(out / "run.mcap")
     (t_f, fault), = msgs["/faults"]
     summary = json.loads((out / "summary.json").read_text())
