@@ -1,0 +1,341 @@
+"""Cable-robot description files (YAML): loading, validation, default scenario.
+
+A description (every unit SI; examples in ``paradapt/robots/``)::
+
+    name: planar4                 # text
+    kind: xyth                    # xy (planar point mass) | xyth (planar, rotation) | xyz (spatial)
+    gravity_m_s2: [0.0, -9.81]    # world frame: 2 entries planar, 3 spatial
+    platform:
+      mass_kg: 2.0                # (0, 1e4]
+      com_m: [0.0, 0.0]           # centre of mass in the platform frame, relative to p
+      inertia_kgm2: [0.02]        # about the com: [Izz] planar (xyth), [Ixx, Iyy, Izz, Ixy,
+                                  # Ixz, Iyz] spatial; omitted for xy
+    cables:                       # m >= n + 1 actuators
+      - name: c1
+        anchor: [ax1, 0.0]        # base anchor, world frame, m: a number, or the name of an
+                                  # uncertain parameter (declared under parameters)
+        attachment: [-0.1, -0.05] # platform frame, m (xy: usually zeros)
+        tension_min_n: 5.0        # [0, tension_max_n)
+        tension_max_n: 200.0      # (0, 1e5]
+        drum_radius_m: 0.03       # (0, 1]
+        actuator: m1              # optional: cables naming the same actuator are wound by
+                                  # it in series and carry its tension (same limits required)
+    parameters:                   # uncertain geometry, adapted: name -> nominal (and true)
+      ax1: {nominal: 0.0, true: 0.0}
+    uncertain_anchors: none       # optional: all | none — "all" turns every numeric anchor
+                                  # coordinate into a parameter a<k><axis> (k = cable number)
+    home: [0.0, 0.0, 0.0]         # task coordinates at home (xyz: the position only)
+    home_orientation_rad: [0, 0, 0]  # xyz only: R0 as a rotation vector
+    workspace:                    # task-space box (orientation axes in rad, |.| <= pi/2)
+      lo: [-0.5, -0.5, -0.3]
+      hi: [0.5, 0.5, 0.3]
+
+Errors (:class:`RobotFileError`) name the file, the key, its line and the allowed range.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from control.robots.described import (
+    KINDS,
+    ActuatorDesc,
+    CableDesc,
+    DescribedCableRobot,
+    KinParam,
+    RobotDescription,
+)
+
+
+class RobotFileError(ValueError):
+    """A description is unreadable or out of range; the message names key and line."""
+
+
+def is_robot_file(name: str | None) -> bool:
+    """True when ``name`` looks like a description file (``*.yaml`` / ``*.yml``)."""
+    return bool(name) and str(name).lower().endswith((".yaml", ".yml"))
+
+
+def _to_py(node: yaml.Node, path: str, lines: dict[str, int]) -> Any:
+    lines[path] = node.start_mark.line + 1
+    if isinstance(node, yaml.MappingNode):
+        out: dict[str, Any] = {}
+        for k, v in node.value:
+            key = str(yaml.safe_load(yaml.serialize(k)))  # scalar keys only
+            out[key] = _to_py(v, f"{path}.{key}" if path else key, lines)
+        return out
+    if isinstance(node, yaml.SequenceNode):
+        return [_to_py(v, f"{path}[{i}]", lines) for i, v in enumerate(node.value)]
+    return yaml.safe_load(yaml.serialize(node))
+
+
+class _Ctx:
+    def __init__(self, src: str, lines: dict[str, int]) -> None:
+        self.src = src
+        self.lines = lines
+
+    def err(self, key: str, msg: str) -> RobotFileError:
+        line = self.lines.get(key)
+        while line is None and ("." in key or "[" in key):
+            key = key.rsplit(".", 1)[0] if key.rfind(".") > key.rfind("[") else key.rsplit("[", 1)[0]
+            line = self.lines.get(key)
+        where = f"{self.src}, line {line}" if line else self.src
+        return RobotFileError(f"{where}: {msg}")
+
+    def num(self, data: dict, key: str, path: str, lo: float, hi: float, unit: str,
+            default: float | None = None, lo_open: bool = False) -> float:
+        if key not in data:
+            if default is not None:
+                return default
+            raise self.err(path, f"missing key {path!r} ({unit}, allowed "
+                           f"{'(' if lo_open else '['}{lo:g}, {hi:g}])")
+        v = data[key]
+        ok = isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+        if not ok or not (lo < v <= hi if lo_open else lo <= v <= hi):
+            raise self.err(f"{path}", f"{path}={v!r} out of range: allowed "
+                           f"{'(' if lo_open else '['}{lo:g}, {hi:g}] {unit}")
+        return float(v)
+
+    def vec(self, data: dict, key: str, path: str, size: int, unit: str,
+            lim: float = 1e4, allow_names: bool = False) -> tuple:
+        if key not in data:
+            raise self.err(path, f"missing key {path!r}: a list of {size} numbers ({unit})")
+        v = data[key]
+        if not isinstance(v, list) or len(v) != size:
+            raise self.err(path, f"{path}={v!r} must be a list of {size} entries ({unit})")
+        out: list[Any] = []
+        for i, e in enumerate(v):
+            if allow_names and isinstance(e, str):
+                out.append(e)
+                continue
+            if isinstance(e, bool) or not isinstance(e, int | float) or not math.isfinite(e) \
+                    or abs(e) > lim:
+                what = "a number or a parameter name" if allow_names else "a finite number"
+                raise self.err(f"{path}[{i}]", f"{path}[{i}]={e!r} must be {what} in "
+                               f"[-{lim:g}, {lim:g}] {unit}")
+            out.append(float(e))
+        return tuple(out)
+
+
+TOP_KEYS = ("name", "kind", "gravity_m_s2", "platform", "cables", "parameters",
+            "uncertain_anchors", "home", "home_orientation_rad", "workspace", "true_mass_kg",
+            "notes")
+
+
+def parse_description(text: str, source: str = "<description>") -> RobotDescription:
+    """Validate a description's YAML text into a :class:`RobotDescription`."""
+    try:
+        root = yaml.compose(text)
+    except yaml.YAMLError as exc:
+        raise RobotFileError(f"{source}: not valid YAML: {exc}") from None
+    lines: dict[str, int] = {}
+    data = _to_py(root, "", lines) if root is not None else None
+    cx = _Ctx(source, lines)
+    if not isinstance(data, dict):
+        raise RobotFileError(f"{source}: a description must be a mapping at top level")
+    unknown = sorted(set(data) - set(TOP_KEYS))
+    if unknown:
+        raise cx.err(unknown[0], f"unknown key(s) {unknown}; allowed: {list(TOP_KEYS)}")
+    name = str(data.get("name", Path(source).stem))
+    kind = data.get("kind")
+    if kind not in KINDS:
+        raise cx.err("kind", f"kind={kind!r} not allowed; allowed: {', '.join(KINDS)}")
+    d = 3 if kind == "xyz" else 2
+    n = {"xy": 2, "xyth": 3, "xyz": 6}[kind]
+    grav = cx.vec(data, "gravity_m_s2", "gravity_m_s2", d, "m/s²", lim=100.0)
+    plat = data.get("platform")
+    if not isinstance(plat, dict):
+        raise cx.err("platform", "missing section 'platform' (mass_kg, com_m, inertia_kgm2)")
+    bad = sorted(set(plat) - {"mass_kg", "com_m", "inertia_kgm2"})
+    if bad:
+        raise cx.err(f"platform.{bad[0]}", f"unknown key(s) platform.{bad}; allowed: mass_kg, "
+                     "com_m, inertia_kgm2")
+    mass = cx.num(plat, "mass_kg", "platform.mass_kg", 0.0, 1e4, "kg", lo_open=True)
+    com = cx.vec(plat, "com_m", "platform.com_m", d, "m", lim=10.0) if "com_m" in plat else (
+        (0.0,) * d)
+    if kind == "xy":
+        inertia: tuple = ()
+    else:
+        size = 1 if kind == "xyth" else 6
+        inertia = cx.vec(plat, "inertia_kgm2", "platform.inertia_kgm2", size, "kg·m²", lim=1e4)
+        if kind == "xyth" and not inertia[0] > 0:
+            raise cx.err("platform.inertia_kgm2", f"platform.inertia_kgm2[0]={inertia[0]} must "
+                         "be > 0 kg·m² (Izz about the centre of mass)")
+        if kind == "xyz":
+            ixx, iyy, izz, ixy, ixz, iyz = inertia
+            mat = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+            if np.min(np.linalg.eigvalsh(mat)) <= 0:
+                raise cx.err("platform.inertia_kgm2", "platform.inertia_kgm2 must be positive "
+                             "definite (Ixx, Iyy, Izz, Ixy, Ixz, Iyz about the centre of mass)")
+    true_mass = cx.num(data, "true_mass_kg", "true_mass_kg", 0.0, 1e4, "kg", default=mass,
+                       lo_open=True)
+    # parameters
+    params_raw = data.get("parameters") or {}
+    if not isinstance(params_raw, dict):
+        raise cx.err("parameters", "parameters must map names to {nominal: m, true: m}")
+    params: list[KinParam] = []
+    for pname, spec in params_raw.items():
+        path = f"parameters.{pname}"
+        if isinstance(spec, int | float) and not isinstance(spec, bool):
+            spec = {"nominal": spec}
+        if not isinstance(spec, dict) or set(spec) - {"nominal", "true"}:
+            raise cx.err(path, f"{path} must be a number or {{nominal: m, true: m}}")
+        nom = cx.num(spec, "nominal", f"{path}.nominal", -1e4, 1e4, "m")
+        tru = cx.num(spec, "true", f"{path}.true", -1e4, 1e4, "m", default=nom)
+        params.append(KinParam(str(pname), nom, tru))
+    pnames = {p.name for p in params}
+    # cables
+    cab_raw = data.get("cables")
+    if not isinstance(cab_raw, list) or not cab_raw:
+        raise cx.err("cables", "missing or empty 'cables' list")
+    ua = data.get("uncertain_anchors", "none")
+    if ua not in ("all", "none"):
+        raise cx.err("uncertain_anchors", f"uncertain_anchors={ua!r} not allowed; allowed: all, none")
+    cables: list[CableDesc] = []
+    acts: dict[str, ActuatorDesc] = {}
+    act_order: list[str] = []
+    used: set[str] = set()
+    ckeys = {"name", "anchor", "attachment", "tension_min_n", "tension_max_n", "drum_radius_m",
+             "actuator"}
+    for i, c in enumerate(cab_raw):
+        path = f"cables[{i}]"
+        if not isinstance(c, dict):
+            raise cx.err(path, f"{path} must be a mapping with keys {sorted(ckeys)}")
+        bad = sorted(set(c) - ckeys)
+        if bad:
+            raise cx.err(f"{path}.{bad[0]}", f"unknown key(s) {bad} in {path}; allowed: "
+                         f"{sorted(ckeys)}")
+        cname = str(c.get("name", f"c{i + 1}"))
+        anchor = list(cx.vec(c, "anchor", f"{path}.anchor", d, "m", allow_names=True))
+        seen: set[str] = set()
+        for j, v in enumerate(anchor):
+            if isinstance(v, str):
+                if v not in pnames:
+                    raise cx.err(f"{path}.anchor[{j}]", f"{path}.anchor[{j}] names {v!r}, which "
+                                 f"is not under 'parameters' (declared: {sorted(pnames)})")
+                if v in seen:
+                    raise cx.err(f"{path}.anchor[{j}]", f"{path}.anchor uses parameter {v!r} "
+                                 "twice; one parameter per coordinate of an anchor")
+                seen.add(v)
+                used.add(v)
+            elif ua == "all":
+                pn = f"a{i + 1}{'xyz'[j]}"
+                if pn in pnames:
+                    raise cx.err(f"{path}.anchor", f"parameter name {pn!r} (made by "
+                                 "uncertain_anchors: all) is already declared")
+                params.append(KinParam(pn, float(v), float(v)))
+                pnames.add(pn)
+                used.add(pn)
+                anchor[j] = pn
+        att = cx.vec(c, "attachment", f"{path}.attachment", d, "m", lim=100.0) if (
+            "attachment" in c) else (0.0,) * d
+        tmax = cx.num(c, "tension_max_n", f"{path}.tension_max_n", 0.0, 1e5, "N", lo_open=True)
+        tmin = cx.num(c, "tension_min_n", f"{path}.tension_min_n", 0.0, tmax, "N", default=0.0)
+        if tmin >= tmax:
+            raise cx.err(f"{path}.tension_min_n", f"{path}.tension_min_n={tmin} must be below "
+                         f"tension_max_n={tmax} N")
+        drum = cx.num(c, "drum_radius_m", f"{path}.drum_radius_m", 0.0, 1.0, "m", lo_open=True,
+                      default=0.03)
+        aname = str(c.get("actuator", f"act{i + 1}:{cname}"))
+        spec = ActuatorDesc(str(c.get("actuator", cname)), tmin, tmax, drum)
+        if aname in acts:
+            prev = acts[aname]
+            if (prev.tension_min_n, prev.tension_max_n, prev.drum_radius_m) != (tmin, tmax, drum):
+                raise cx.err(path, f"{path} shares actuator {aname!r} with an earlier cable but "
+                             "its tension limits or drum radius differ; a group has one of each")
+        else:
+            acts[aname] = spec
+            act_order.append(aname)
+        cables.append(CableDesc(cname, tuple(anchor), att, act_order.index(aname)))
+    unused = sorted(pnames - used)
+    if unused:
+        raise cx.err(f"parameters.{unused[0]}", f"parameter(s) {unused} appear in no anchor")
+    m = len(act_order)
+    if m < n + 1:
+        raise cx.err("cables", f"{m} actuators for a {kind} platform (n = {n}); a cable robot "
+                     f"needs m >= n + 1 = {n + 1}")
+    home = cx.vec(data, "home", "home", d if kind == "xyz" else n, "m (rad for th)", lim=1e4)
+    rot0 = (0.0, 0.0, 0.0)
+    if kind == "xyz":
+        rot0 = cx.vec(data, "home_orientation_rad", "home_orientation_rad", 3, "rad",
+                      lim=math.pi) if "home_orientation_rad" in data else rot0
+        home = (*home, 0.0, 0.0, 0.0)
+    elif "home_orientation_rad" in data:
+        raise cx.err("home_orientation_rad", "home_orientation_rad is for kind xyz only")
+    ws = data.get("workspace")
+    if not isinstance(ws, dict) or set(ws) != {"lo", "hi"}:
+        raise cx.err("workspace", "missing or malformed 'workspace': {lo: [...], hi: [...]} with "
+                     f"{n} entries each (task coordinates)")
+    lo = cx.vec(ws, "lo", "workspace.lo", n, "m / rad", lim=1e4)
+    hi = cx.vec(ws, "hi", "workspace.hi", n, "m / rad", lim=1e4)
+    for i in range(n):
+        if not lo[i] < hi[i]:
+            raise cx.err("workspace.lo", f"workspace.lo[{i}]={lo[i]} must be below "
+                         f"workspace.hi[{i}]={hi[i]}")
+        if i >= d and (abs(lo[i]) > math.pi / 2 or abs(hi[i]) > math.pi / 2):
+            raise cx.err("workspace.lo", f"workspace orientation axis {i}: [{lo[i]}, {hi[i]}] rad "
+                         "outside the allowed [-pi/2, pi/2] (the rotation vector about home is "
+                         "singularity-free well inside |phi| < pi)")
+        if not lo[i] <= home[i] <= hi[i]:
+            raise cx.err("home", f"home[{i}]={home[i]} is outside workspace [{lo[i]}, {hi[i]}]")
+    desc = RobotDescription(name=name, kind=kind, mass_kg=mass, com_m=com, inertia_kgm2=inertia,
+                            gravity_m_s2=grav, cables=tuple(cables),
+                            actuators=tuple(acts[a] for a in act_order), params=tuple(params),
+                            home=tuple(home), workspace_lo=lo, workspace_hi=hi,
+                            home_rotation=rot0, source=source,
+                            extra={"true_mass_kg": true_mass})
+    try:
+        robot = DescribedCableRobot(desc)
+        x0 = np.asarray(desc.home)
+        lengths = robot.cable_lengths(x0, robot.true_parameters())
+        if np.min(lengths) <= 1e-6:
+            raise ValueError(f"a cable has zero length at home ({lengths.round(6).tolist()} m)")
+        rank = np.linalg.matrix_rank(robot.wrench_matrix(x0, robot.true_parameters()))
+        if rank < n:
+            raise ValueError(f"Jᵀ at home has rank {rank} < n = {n}: the cables cannot hold "
+                             "every direction (check the anchors and attachments)")
+    except ValueError as exc:
+        raise RobotFileError(f"{source}: {exc}") from None
+    return desc
+
+
+def load_description(path: str | Path) -> RobotDescription:
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise RobotFileError(f"cannot read robot description {p}: {exc.strerror}") from None
+    return parse_description(text, str(p))
+
+
+def load_robot(path: str | Path) -> DescribedCableRobot:
+    """The :class:`DescribedCableRobot` of a description file."""
+    return DescribedCableRobot(load_description(path))
+
+
+def dump_description(desc: RobotDescription) -> str:
+    """A description as YAML text in the format above (used by ``import-caspr``)."""
+    d = 3 if desc.kind == "xyz" else 2
+    out: dict[str, Any] = {"name": desc.name, "kind": desc.kind,
+                           "gravity_m_s2": list(desc.gravity_m_s2),
+                           "platform": {"mass_kg": desc.mass_kg, "com_m": list(desc.com_m)}}
+    if desc.inertia_kgm2:
+        out["platform"]["inertia_kgm2"] = list(desc.inertia_kgm2)
+    cables = []
+    for c in desc.cables:
+        a = desc.actuators[c.actuator]
+        cables.append({"name": c.name, "anchor": list(c.anchor), "attachment": list(c.attachment),
+                       "tension_min_n": a.tension_min_n, "tension_max_n": a.tension_max_n,
+                       "drum_radius_m": a.drum_radius_m})
+    out["cables"] = cables
+    out["parameters"] = {p.name: {"nominal": p.nominal, "true": p.true} for p in desc.params}
+    out["home"] = list(desc.home[:d]) if desc.kind == "xyz" else list(desc.home)
+    if desc.kind == "xyz":
+        out["home_orientation_rad"] = list(desc.home_rotation)
+    out["workspace"] = {"lo": list(desc.workspace_lo), "hi": list(desc.workspace_hi)}
+    return yaml.safe_dump(out, sort_keys=False, default_flow_style=None)
