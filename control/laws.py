@@ -138,7 +138,7 @@ class Law:
         self.box_k = (tuple(map(float, self.box_k[0])), tuple(map(float, self.box_k[1])))
         self.box_m = (tuple(map(float, self.box_m[0])), tuple(map(float, self.box_m[1])))
         r = self.robot
-        if r.m - r.n not in (0, 1):
+        if r.m - r.n not in (0, 1) and not hasattr(r, "distribute_effort"):
             raise ValueError(f"{r.name}: m - n = {r.m - r.n}; Remark 4 handles m - n in (0, 1)")
 
     def init_state(self, t: float, dt: float, meas: Measurement, ref: Reference) -> LawState:
@@ -153,7 +153,10 @@ class Law:
         """u = 𝒥̂ w + J̄̂ ℵ (Remark 4), then the final saturation."""
         r = self.robot
         cfg = self.effort
-        if r.m == r.n:
+        dist = getattr(r, "distribute_effort", None)  # a robot's own distribution (m − n ≥ 1)
+        if dist is not None:
+            u, feasible = dist(jt_hat, w, cfg.u_min, cfg.u_max, cfg.mu1, cfg.mu2)
+        elif r.m == r.n:
             u0 = np.linalg.solve(jt_hat, w)
             u, feasible = list(u0), True
         else:

@@ -274,6 +274,7 @@ class ControlLoop:
                     fault = f"controller: {exc}"
                     break
                 u, reason = sup.limit(cmd.u)
+                reason = reason or sup.check_feasible(bool(cmd.feasible))
                 if reason:
                     fault = reason
                     break

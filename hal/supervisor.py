@@ -49,6 +49,9 @@ class SafetyConfig:
     workspace_lo: tuple[float, ...] = (-math.inf,)
     workspace_hi: tuple[float, ...] = (math.inf,)
     max_error: float = math.inf
+    #: more consecutive cycles than this with the tension distribution infeasible is a
+    #: fault (0: off, the default of the hand-written robots)
+    infeasible_cycles: int = 0
 
     def __post_init__(self) -> None:
         for i, (lo, hi, rat) in enumerate(zip(self.limit_lo, self.limit_hi, self.rating,
@@ -75,6 +78,7 @@ class Supervisor:
         self._hi = cfg.limit_hi
         self._enc_stale = 0
         self.clipped = 0
+        self._infeasible = 0
 
     def limit(self, u: Vector) -> tuple[list[float], str]:
         """Clip a command into the limits; a non-finite entry is a fault (reason returned)."""
@@ -136,6 +140,16 @@ class Supervisor:
         for i, e in enumerate(err):
             if not -lim <= e <= lim:
                 return f"tracking error {e:.4g} on axis {i + 1} above the limit {lim:.4g}"
+        return ""
+
+    def check_feasible(self, feasible: bool) -> str:
+        """'' or the fault when the distribution has been infeasible for more than
+        ``infeasible_cycles`` consecutive cycles."""
+        self._infeasible = 0 if feasible else self._infeasible + 1
+        lim = self.cfg.infeasible_cycles
+        if lim and self._infeasible > lim:
+            return (f"sustained infeasibility: no tensions in limits realise the commanded "
+                    f"wrench for {self._infeasible} cycles (limit {lim})")
         return ""
 
     @staticmethod

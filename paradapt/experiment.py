@@ -83,6 +83,12 @@ def initial_estimates(robot: RobotModel, true: ParameterSet,
                             f"{robot.name} has {list(names)} (or default_kin, default_dyn)")
     dk = errors.get("default_kin", 0.0)
     dd = errors.get("default_dyn", 0.0)
+    scale = getattr(robot, "error_scale", None)
+    if scale is not None:  # described robots: errors are fractions of each parameter's scale
+        err = np.array([errors.get(k, dk) for k in robot.kin_names]
+                       + [errors.get(k, dd) for k in robot.dyn_names])
+        return (true.kin + err[:len(true.kin)] * scale[:len(true.kin)],
+                true.dyn + err[len(true.kin):] * scale[len(true.kin):])
     kin = np.array([v * (1 + errors.get(k, dk)) for k, v in zip(robot.kin_names, true.kin,
                                                                   strict=True)])
     dyn = np.array([v * (1 + errors.get(k, dd)) for k, v in zip(robot.dyn_names, true.dyn,
@@ -92,7 +98,7 @@ def initial_estimates(robot: RobotModel, true: ParameterSet,
 
 def build(scn: Scenario) -> Built:
     """Everything but the rig, validated (raises ScenarioError / ValueError)."""
-    robot = get_robot(scn.robot)
+    robot = _robot_of(scn)
     true = robot.true_parameters()
     k0, m0 = initial_estimates(robot, true, scn.initial_error)
     g = scn.law_gains()
@@ -118,8 +124,8 @@ def build(scn: Scenario) -> Built:
         hi = tuple(min(float(e["limit_hi"]), float(v)) for v in robot.effort_max)
         effort = EffortConfig(float(e["u_min"]), float(e["u_max"]), float(e["mu1"]),
                               float(e["mu2"]), lo, hi)
-        law = make_law(scn.controller, robot, gains, effort, k0, m0,
-                       box_about(k0, scn.projection), box_about(m0, scn.projection))
+        box_k, box_m = _boxes(robot, k0, m0, scn.projection)
+        law = make_law(scn.controller, robot, gains, effort, k0, m0, box_k, box_m)
         period = 1.0 / scn.rate_hz
         n = int(round(scn.duration_s * scn.rate_hz))
         traj = make_trajectory(**scn.trajectory)
@@ -133,6 +139,8 @@ def build(scn: Scenario) -> Built:
             i = outside[0]
             raise ValueError(f"the trajectory leaves the {robot.name} workspace at t={ts[i]:.3f} s "
                              f"(X_d={x[i].round(4).tolist()})")
+        if hasattr(robot, "distribute_effort"):
+            _check_feasible_trajectory(robot, scn, law, ts, x, xd, xdd)
         sf = scn.safety
         rating = tuple(float(v) for v in robot.effort_max)
         margin = float(sf["workspace_margin"])
@@ -142,11 +150,59 @@ def build(scn: Scenario) -> Built:
             hold=tuple(min(max(float(sf["hold"]), a), b) for a, b in zip(lo, hi, strict=True)),
             encoder_stale_cycles=int(sf["encoder_stale_cycles"]),
             camera_stale_s=float(sf["camera_stale_s"]), workspace_lo=ws_lo, workspace_hi=ws_hi,
-            max_error=float(sf["max_error"])))
+            max_error=float(sf["max_error"]),
+            infeasible_cycles=int(sf.get("infeasible_cycles", 0))))
     except (KeyError, TypeError, ValueError) as exc:
         raise ScenarioError(str(exc)) from exc
     return Built(scn, robot, true, law, (x.tolist(), xd.tolist(), xdd.tolist()), n, period,
                  sup, x_home)
+
+
+def _robot_of(scn: Scenario) -> RobotModel:
+    """The scenario's robot: a registered name, or a description file (described robot)."""
+    from paradapt.robotfile import is_robot_file, load_robot
+
+    if is_robot_file(scn.robot):
+        return load_robot(scn.robot)
+    return get_robot(scn.robot)
+
+
+def _boxes(robot: RobotModel, k0: np.ndarray, m0: np.ndarray,
+           fraction: float) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """Projection boxes: initial·(1 ± fraction), or for described robots (whose anchor
+    coordinates may be 0) initial ± fraction·scale of each parameter."""
+    scale = getattr(robot, "error_scale", None)
+    if scale is None:
+        return box_about(k0, fraction), box_about(m0, fraction)
+    nk = len(k0)
+    return ((k0 - fraction * scale[:nk], k0 + fraction * scale[:nk]),
+            (m0 - fraction * scale[nk:], m0 + fraction * scale[nk:]))
+
+
+def _check_feasible_trajectory(robot: RobotModel, scn: Scenario, law: Law, ts: np.ndarray,
+                               x: np.ndarray, xd: np.ndarray, xdd: np.ndarray) -> None:
+    """Refuse a trajectory whose desired motion leaves the wrench-feasible set (tensions in
+    [u_min, u_max]) under the nominal model or at a corner of the uncertainty box (the
+    projection boxes; all corners up to 32, else both extreme corners and 30 seeded
+    random ones), naming the first time and pose (every 10th sample and the last)."""
+    from control.workspace import box_corners, first_infeasible
+
+    nom = robot.nominal_parameters()
+    sets = {"nominal model": nom}
+    lo = np.concatenate([law.box_k[0], law.box_m[0]])
+    hi = np.concatenate([law.box_k[1], law.box_m[1]])
+    nk = len(law.box_k[0])
+    for i, c in enumerate(box_corners(lo, hi, 32, seed=scn.seed)):
+        sets[f"uncertainty-box corner {i + 1}"] = ParameterSet(c[:nk], c[nk:])
+    e = scn.effort
+    bad = first_infeasible(robot, ts, x, xd, xdd, sets, np.full(robot.m, float(e["u_min"])),
+                           np.full(robot.m, float(e["u_max"])), stride=10)
+    if bad is not None:
+        raise ScenarioError(
+            f"the trajectory leaves the wrench-feasible set at t={bad.t_s:.3f} s "
+            f"(X_d={[round(v, 4) for v in bad.x]}) under the {bad.which}: no tensions in "
+            f"[{e['u_min']}, {e['u_max']}] N realise its motion; shrink the trajectory or "
+            "see `paradapt workspace`")
 
 
 def _expand(value: object, size: int, key: str) -> tuple[float, ...]:
@@ -178,7 +234,15 @@ def open_backend(b: Built, backend_options: dict[str, Any] | None = None) -> Rig
             velocity_noise=float(s["velocity_noise"]), substep_s=scn.plant_substep_s,
             seed=scn.seed)
         opts.setdefault("tracker", scn.tracker if scn.tracker == "ideal" else "ideal")
-        return open_rig("sim", spec=spec, **opts)
+        rig = open_rig("sim", spec=spec, **opts)
+        dist = scn.disturbance
+        if dist:
+            wrench = [float(v) for v in dist["wrench"]]
+            if len(wrench) != b.robot.n:
+                raise ScenarioError(f"disturbance.wrench has {len(wrench)} entries; "
+                                    f"{b.robot.name} has {b.robot.n} task coordinates")
+            rig.info["world"].plant.schedule_wrench(float(dist["t_s"]), wrench)
+        return rig
     return open_rig(scn.backend, built=b, **opts)
 
 

@@ -339,3 +339,124 @@ def dump_description(desc: RobotDescription) -> str:
         out["home_orientation_rad"] = list(desc.home_rotation)
     out["workspace"] = {"lo": list(desc.workspace_lo), "hi": list(desc.workspace_hi)}
     return yaml.safe_dump(out, sort_keys=False, default_flow_style=None)
+
+
+# --- the default scenario of a described robot ------------------------------------------
+#: closed-loop bandwidth of the default gains, as Kamal-ol-molk's (K2/m = 200 s⁻², K1/m = 40 s⁻¹)
+K2_PER_INERTIA = 200.0
+K1_PER_INERTIA = 40.0
+#: adaptation gains scaled as the Kamal-ol-molk's defaults (Γ = 1 at m = 0.25 kg,
+#: γ_k = 0.2 at ~1 m cables and ~10 N tensions): see :func:`default_scenario`
+GAMMA_M_COEF = 4.0
+GAMMA_K_COEF = 80.0
+#: trajectory: period of the figure-eight, s, and its first amplitude as a fraction of
+#: the workspace half-range (shrunk by 0.7 until the check passes with margin)
+PERIOD_S = 5.0
+AMPLITUDE_FRACTION = 0.25
+
+
+def _trajectory(robot: DescribedCableRobot, scale: float) -> dict[str, Any]:
+    """A figure-eight about home (spatial: its analogue on every axis), starting at home."""
+    lo = np.asarray(robot.desc.workspace_lo)
+    hi = np.asarray(robot.desc.workspace_hi)
+    home = robot.home
+    half = np.minimum(hi - home, home - lo)
+    w = 2 * math.pi / PERIOD_S
+    if robot.kind == "xy":
+        mult = [1.0, 2.0]
+        frac = [1.0, 0.5]
+    elif robot.kind == "xyth":
+        mult = [1.0, 2.0, 1.0]
+        frac = [1.0, 0.5, 0.5]
+    else:
+        mult = [1.0, 2.0, 1.0, 1.0, 2.0, 1.0]
+        frac = [1.0, 0.5, 0.3, 0.3, 0.3, 0.3]
+    amp = [float(AMPLITUDE_FRACTION * scale * f * h) for f, h in zip(frac, half, strict=True)]
+    return {"kind": "sinusoids", "offset": [float(v) for v in home], "amplitude": amp,
+            "omega": [w * k for k in mult], "phase": [0.0] * robot.n}
+
+
+def default_scenario(path: str | Path) -> dict[str, Any]:
+    """The scenario ``paradapt run --robot FILE`` uses when no scenario file is given.
+
+    * trajectory: :func:`_trajectory`, its amplitude shrunk by 0.7 (up to 6 times) until
+      the desired motion is wrench-feasible with tensions in [u_min, 0.8 u_max] under the
+      nominal model (margin for the uncertainty and the feedback);
+    * gains scaled to the platform: K2 = 200 M_ii, K1 = 40 M_ii (M at home), δ = 100,
+      ρ = 1; Γ_j = 4 s_j²/m and γ_k = 80 m l²/u² with s_j the parameter's scale (its
+      value, m·r or m·r²), l the mean cable length and u the mean tension at home —
+      the Kamal-ol-molk defaults' values carried over by dimensional scaling;
+    * initial estimates: every anchor parameter ±5 % of the frame size off, every dynamic
+      parameter ±10 % of its scale off (signs from a fixed seed), projection ±8 % of the scale
+      about the initial estimate (it holds the true values; a wider box lets the adaptation
+      wander where the box corners are no longer wrench-feasible);
+    * sustained infeasibility (50 cycles) is a safe stop.
+    """
+    from control.distribution import distribute_wrench
+    from control.robots.base import ParameterSet
+    from control.trajectories import make_trajectory
+    from control.workspace import first_infeasible
+
+    p = Path(path).resolve()
+    robot = load_robot(p)
+    nom = robot.nominal_parameters()
+    u_min = float(np.max(robot.effort_min))
+    u_max = float(np.min(robot.effort_max))
+    level = 0.1
+    home = robot.home
+    mm = robot.mass_matrix(home, nom.dyn)
+    diag = np.diag(mm)
+    zero = np.zeros(robot.n)
+    w_home = robot.dyn_regressor(home, zero, zero, zero) @ nom.dyn
+    lo = np.full(robot.m, u_min)
+    hi = np.full(robot.m, u_max)
+    u_home, _ = distribute_wrench(robot.wrench_matrix(home, nom), w_home, lo, hi, level)
+    l_mean = float(np.mean(robot.cable_lengths(home, nom)))
+    u_mean = float(np.mean(u_home))
+    mass = float(nom.dyn[0])
+    scales = robot.error_scale
+    nk = len(robot.kin_names)
+    gamma_m = [GAMMA_M_COEF * float(s) ** 2 / mass for s in scales[nk:]]
+    gamma_k = GAMMA_K_COEF * mass * l_mean ** 2 / u_mean ** 2
+    traj = _trajectory(robot, 1.0)
+    scale = 1.0
+    for _ in range(6):
+        tr = make_trajectory(**traj)
+        ts = np.arange(0.0, PERIOD_S + 1e-9, 0.02)
+        x, xd, xdd = tr.sample_many(ts)
+        inside = all(robot.workspace_ok(v) for v in x)
+        bad = first_infeasible(robot, ts, x, xd, xdd, {"nominal": nom}, lo,
+                               np.full(robot.m, 0.8 * u_max), stride=1)
+        if inside and bad is None:
+            break
+        scale *= 0.7
+        traj = _trajectory(robot, scale)
+    rng = np.random.default_rng(0)
+    signs = rng.choice([-1.0, 1.0], size=len(scales))
+    init = {name: float(0.05 * s) for name, s in zip(robot.kin_names, signs[:nk], strict=True)}
+    for j, name in enumerate(robot.dyn_names):
+        init[name] = 0.10 if name == "m" else float(0.10 * signs[nk + j])
+    k1 = [float(K1_PER_INERTIA * v) for v in diag]
+    k2 = [float(K2_PER_INERTIA * v) for v in diag]
+    adaptive = {"K1": k1, "K2": k2, "delta": 100.0, "rho": 1.0, "Gamma": gamma_m,
+                "gamma_k": [gamma_k] * nk}
+    fixed = dict(adaptive, Gamma=[0.0] * len(gamma_m), gamma_k=[0.0] * nk)
+    frame = robot.frame_size_m
+    _ = ParameterSet  # (imported for type readers of this function's helpers)
+    return {
+        "robot": str(p), "controller": "theorem1", "gains": "default", "duration_s": 20.0,
+        "rate_hz": 1000.0, "seed": 0, "backend": "sim", "tracker": "ideal",
+        "estimator": "encoders", "trajectory": traj, "initial_error": init,
+        "projection": 0.08,
+        "effort": {"u_min": u_min, "u_max": u_max, "mu1": 1.0 - level, "mu2": level,
+                   "limit_lo": u_min, "limit_hi": u_max},
+        "sensors": {"camera_rate_hz": 100.0, "camera_noise_m": 1.0e-4, "camera_latency_s": 0.0,
+                    "camera_dropout": 0.0, "encoder_ppr": 30000,
+                    "drum_radius_m": float(robot.drum_radius_m[0]), "velocity_noise": 0.0},
+        "safety": {"max_error": float(max(0.05, 0.05 * frame)), "camera_stale_s": 0.05,
+                   "encoder_stale_cycles": 3, "hold": u_min, "workspace_margin": 0.05,
+                   "infeasible_cycles": 50},
+        "plant_substep_s": 5.0e-4,
+        "gain_presets": {"default": {"theorem1": adaptive, "nominal": fixed, "pd": fixed,
+                                     "remark1": adaptive}},
+    }

@@ -87,6 +87,9 @@ class Scenario:
     plant_substep_s: float
     gain_presets: dict[str, dict[str, dict[str, Any]]]
     hardware: dict[str, Any] | None = None
+    #: described robots: an external wrench applied to the simulated plant from t_s on
+    #: ({t_s: s, wrench: [n values, N / N·m]}), to test the sustained-infeasibility stop
+    disturbance: dict[str, Any] | None = None
 
     def law_gains(self) -> dict[str, Any]:
         """The gains of the selected controller from the selected preset."""
@@ -129,7 +132,8 @@ def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
     if not isinstance(node, dict):
         raise ScenarioError(f"scenario key {key!r} is not inside a section")
     last = parts[-1]
-    in_free_section = parts[0] in ("trajectory", "gain_presets", "hardware", "initial_error")
+    in_free_section = parts[0] in ("trajectory", "gain_presets", "hardware", "initial_error",
+                                   "disturbance") or key == "safety.infeasible_cycles"
     if last not in node and not in_free_section:
         raise ScenarioError(f"unknown scenario key {key!r}; known keys here: {sorted(node)}")
     node[last] = value
@@ -148,6 +152,20 @@ def load_scenario(robot: str | None = None, path: str | Path | None = None,
     Raises:
         ScenarioError: unreadable file, unknown key, or a value out of range.
     """
+    from paradapt.robotfile import RobotFileError, default_scenario, is_robot_file
+
+    if path is None and is_robot_file(robot):
+        # a described robot without a scenario file: the scenario derived from it
+        try:
+            base = default_scenario(str(robot))
+        except RobotFileError as exc:
+            raise ScenarioError(str(exc)) from None
+        for key, value in direct.items():
+            if value is not None:
+                _set_dotted(base, key, value)
+        for item in overrides or []:
+            _set_dotted(base, *_parse_override(item))
+        return validate(base, source=f"default scenario of {robot}")
     if path is not None:
         src = Path(path)
     else:
@@ -177,12 +195,14 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     unknown = sorted(set(data) - names)
     if unknown:
         raise ScenarioError(f"{source}: unknown scenario key(s) {unknown}; known: {sorted(names)}")
-    required = {f.name for f in fields(Scenario) if f.name != "hardware"}
+    required = {f.name for f in fields(Scenario) if f.name not in ("hardware", "disturbance")}
     missing = sorted(required - set(data))
     if missing:
         raise ScenarioError(f"{source}: missing scenario key(s) {missing}")
     for key, choices in CHOICES.items():
         val = _get(data, key)
+        if key == "robot" and isinstance(val, str) and val.lower().endswith((".yaml", ".yml")):
+            continue  # a robot description file (checked when the robot is loaded)
         if val not in choices:
             raise ScenarioError(f"{key}={val!r} not allowed; allowed: {', '.join(choices)}")
     for key, (lo, hi, unit) in RANGES.items():
@@ -217,6 +237,10 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
             data["rate_hz"] / data["sensors"]["camera_rate_hz"])) > 1e-9:
         raise ScenarioError(f"rate_hz={data['rate_hz']} must be a multiple of "
                             f"sensors.camera_rate_hz={data['sensors']['camera_rate_hz']}")
+    ic = data["safety"].get("infeasible_cycles", 0)
+    if isinstance(ic, bool) or not isinstance(ic, int) or not 0 <= ic <= 1_000_000:
+        raise ScenarioError(f"safety.infeasible_cycles={ic!r} out of range: allowed integer "
+                            "[0, 1000000] cycles (0: off)")
     data = dict(data)
     data["seed"] = int(data["seed"])
     return Scenario(**data)

@@ -50,19 +50,26 @@ class Plant:
         ik = getattr(robot, "actuator_function", None)
         self._ik = ik(params) if ik is not None else None
 
-    def _make_accel(self) -> Callable[..., tuple[float, ...]]:
+    def _make_accel(self, w_ext: np.ndarray | None = None) -> Callable[..., tuple[float, ...]]:
         fn = getattr(self.robot, "accel_function", None)
-        if fn is not None:
+        if fn is not None and w_ext is None:
             return fn(self.params)
         robot, params, n = self.robot, self.params, self.n
+        kw = {} if w_ext is None else {"w_ext": w_ext}
 
         def accel(*args: float) -> tuple[float, ...]:
             x = np.array(args[:n])
             v = np.array(args[n:2 * n])
             u = np.array(args[2 * n:])
-            return tuple(float(a) for a in robot.forward_dynamics(x, v, u, params))
+            return tuple(float(a) for a in robot.forward_dynamics(x, v, u, params, **kw))
 
         return accel
+
+    def schedule_wrench(self, t_s: float, wrench: Vector) -> None:
+        """Apply the external generalised force ``wrench`` (N, N·m on the task
+        coordinates) from plant time t_s on: a disturbance for tests of the supervisor.
+        Needs a robot whose ``forward_dynamics`` takes ``w_ext`` (described robots)."""
+        self._wext_at = (float(t_s), np.asarray(wrench, dtype=float))
 
     # PlantPort ---------------------------------------------------------------------
     def set_efforts(self, efforts: Vector) -> None:
@@ -76,6 +83,10 @@ class Plant:
 
     def advance(self, dt_s: float) -> None:
         """Integrate over dt_s with the held efforts."""
+        pending = getattr(self, "_wext_at", None)
+        if pending is not None and self.t >= pending[0] - 1e-12:
+            self._accel = self._make_accel(pending[1])
+            self._wext_at = None
         steps = max(1, int(np.ceil(dt_s / self.substep_s - 1e-9)))
         h = dt_s / steps
         f = self._accel

@@ -13,8 +13,10 @@ from paradapt.scenario import Scenario, ScenarioError, load_scenario
 
 
 def add_scenario_options(p: argparse.ArgumentParser, controller: bool = True) -> None:
-    p.add_argument("--robot", choices=["kamal", "diamond"], default=None,
-                   help="robot model (default: kamal, or the scenario file's)")
+    p.add_argument("--robot", type=robot_arg, default=None, metavar="ROBOT",
+                   help="kamal | diamond | a robot description file (*.yaml, see "
+                   "paradapt/robots/; runs its derived default scenario) (default: kamal, or "
+                   "the scenario file's)")
     p.add_argument("--scenario", metavar="FILE", help="scenario YAML (default: the robot's shipped one)")
     if controller:
         p.add_argument("--controller", choices=["theorem1", "remark1", "nominal", "pd"],
@@ -30,6 +32,18 @@ def add_scenario_options(p: argparse.ArgumentParser, controller: bool = True) ->
                    help="override any scenario field (dotted keys, YAML values); repeatable")
     p.add_argument("--out", metavar="DIR", help="output directory (default ./runs/<timestamp>)")
     p.add_argument("--quiet", action="store_true", help="no progress line")
+
+
+def robot_arg(value: str) -> str:
+    """``--robot``: a registered robot name or a description file that exists."""
+    if value in ("kamal", "diamond"):
+        return value
+    if value.lower().endswith((".yaml", ".yml")):
+        if not Path(value).is_file():
+            raise argparse.ArgumentTypeError(f"robot description {value!r} not found")
+        return value
+    raise argparse.ArgumentTypeError(f"{value!r}: allowed kamal, diamond or a description "
+                                     "file *.yaml")
 
 
 def scenario_from_args(args: argparse.Namespace, **extra: Any) -> Scenario:

@@ -112,6 +112,10 @@ def main(args: argparse.Namespace) -> int:
     out = summary.pop("_out")
     k, u = (1e3, "mm") if summary["robot"] == "kamal" else (57.29577951308232, "deg")
     fmt = lambda v: "[" + ", ".join(f"{k * x:.3f}" for x in v) + f"] {u}"  # noqa: E731
+    if len(summary["steady_rms_error"]) in (3, 6):  # a described robot: mm, then deg
+        npos = 2 if len(summary["steady_rms_error"]) == 3 else 3
+        fmt = lambda v: ("[" + ", ".join(f"{1e3 * x:.3f}" for x in v[:npos]) + "] mm, ["  # noqa: E731
+                         + ", ".join(f"{57.29577951308232 * x:.3f}" for x in v[npos:]) + "] deg")
     print(f"run: {summary['robot']} / {summary['controller']} / {summary['backend']}, "
           f"{summary['duration_s']:g} s at {summary['rate_hz']:g} Hz, seed {summary['seed']}")
     window = min(5.0, float(summary["duration_s"]))

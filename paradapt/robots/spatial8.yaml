@@ -12,14 +12,14 @@ platform:
   inertia_kgm2: [0.03, 0.03, 0.03, 0.0, 0.0, 0.0]  # solid 0.3 m cube of 2 kg
 uncertain_anchors: all
 cables:
-  - {name: c1, anchor: [-1.0, -1.0, 0.0], attachment: [0.15, -0.15, -0.15], tension_min_n: 5.0, tension_max_n: 300.0, drum_radius_m: 0.03}
-  - {name: c2, anchor: [-1.0, -1.0, 2.0], attachment: [0.15, -0.15, 0.15], tension_min_n: 5.0, tension_max_n: 300.0, drum_radius_m: 0.03}
-  - {name: c3, anchor: [-1.0, 1.0, 0.0], attachment: [0.15, 0.15, 0.15], tension_min_n: 5.0, tension_max_n: 300.0, drum_radius_m: 0.03}
-  - {name: c4, anchor: [-1.0, 1.0, 2.0], attachment: [0.15, 0.15, -0.15], tension_min_n: 5.0, tension_max_n: 300.0, drum_radius_m: 0.03}
-  - {name: c5, anchor: [1.0, -1.0, 0.0], attachment: [-0.15, -0.15, 0.15], tension_min_n: 5.0, tension_max_n: 300.0, drum_radius_m: 0.03}
-  - {name: c6, anchor: [1.0, -1.0, 2.0], attachment: [-0.15, -0.15, -0.15], tension_min_n: 5.0, tension_max_n: 300.0, drum_radius_m: 0.03}
-  - {name: c7, anchor: [1.0, 1.0, 0.0], attachment: [-0.15, 0.15, -0.15], tension_min_n: 5.0, tension_max_n: 300.0, drum_radius_m: 0.03}
-  - {name: c8, anchor: [1.0, 1.0, 2.0], attachment: [-0.15, 0.15, 0.15], tension_min_n: 5.0, tension_max_n: 300.0, drum_radius_m: 0.03}
+  - {name: c1, anchor: [-1.0, -1.0, 0.0], attachment: [0.15, -0.15, -0.15], tension_min_n: 5.0, tension_max_n: 100.0, drum_radius_m: 0.03}
+  - {name: c2, anchor: [-1.0, -1.0, 2.0], attachment: [0.15, -0.15, 0.15], tension_min_n: 5.0, tension_max_n: 100.0, drum_radius_m: 0.03}
+  - {name: c3, anchor: [-1.0, 1.0, 0.0], attachment: [0.15, 0.15, 0.15], tension_min_n: 5.0, tension_max_n: 100.0, drum_radius_m: 0.03}
+  - {name: c4, anchor: [-1.0, 1.0, 2.0], attachment: [0.15, 0.15, -0.15], tension_min_n: 5.0, tension_max_n: 100.0, drum_radius_m: 0.03}
+  - {name: c5, anchor: [1.0, -1.0, 0.0], attachment: [-0.15, -0.15, 0.15], tension_min_n: 5.0, tension_max_n: 100.0, drum_radius_m: 0.03}
+  - {name: c6, anchor: [1.0, -1.0, 2.0], attachment: [-0.15, -0.15, -0.15], tension_min_n: 5.0, tension_max_n: 100.0, drum_radius_m: 0.03}
+  - {name: c7, anchor: [1.0, 1.0, 0.0], attachment: [-0.15, 0.15, -0.15], tension_min_n: 5.0, tension_max_n: 100.0, drum_radius_m: 0.03}
+  - {name: c8, anchor: [1.0, 1.0, 2.0], attachment: [-0.15, 0.15, 0.15], tension_min_n: 5.0, tension_max_n: 100.0, drum_radius_m: 0.03}
 home: [0.0, 0.0, 1.0]
 home_orientation_rad: [0.0, 0.0, 0.0]
 workspace:
