@@ -327,18 +327,33 @@ def dump_description(desc: RobotDescription) -> str:
     if desc.inertia_kgm2:
         out["platform"]["inertia_kgm2"] = list(desc.inertia_kgm2)
     cables = []
+    grouped = len(desc.actuators) != len(desc.cables)
     for c in desc.cables:
         a = desc.actuators[c.actuator]
-        cables.append({"name": c.name, "anchor": list(c.anchor), "attachment": list(c.attachment),
-                       "tension_min_n": a.tension_min_n, "tension_max_n": a.tension_max_n,
-                       "drum_radius_m": a.drum_radius_m})
+        entry = {"name": c.name, "anchor": list(c.anchor), "attachment": list(c.attachment),
+                 "tension_min_n": a.tension_min_n, "tension_max_n": a.tension_max_n,
+                 "drum_radius_m": a.drum_radius_m}
+        if grouped:
+            entry["actuator"] = a.name
+        cables.append(entry)
     out["cables"] = cables
     out["parameters"] = {p.name: {"nominal": p.nominal, "true": p.true} for p in desc.params}
     out["home"] = list(desc.home[:d]) if desc.kind == "xyz" else list(desc.home)
     if desc.kind == "xyz":
         out["home_orientation_rad"] = list(desc.home_rotation)
     out["workspace"] = {"lo": list(desc.workspace_lo), "hi": list(desc.workspace_hi)}
-    return yaml.safe_dump(out, sort_keys=False, default_flow_style=None)
+    return yaml.safe_dump(_plain(out), sort_keys=False, default_flow_style=None)
+
+
+def _plain(v: Any) -> Any:
+    """numpy scalars to Python floats, recursively (for safe_dump)."""
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_plain(x) for x in v]
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
 
 
 # --- the default scenario of a described robot ------------------------------------------

@@ -175,6 +175,13 @@ def _lmat(v: np.ndarray) -> np.ndarray:
                      [0.0, 0.0, v[2], 0.0, v[0], v[1]]])
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b row-wise for arrays (..., 3) (np.cross is ~10× slower on small arrays)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def _rot2(th: float) -> np.ndarray:
     c, s = math.cos(th), math.sin(th)
     return np.array([[c, -s], [s, c]])
@@ -226,6 +233,7 @@ class DescribedCableRobot(RobotModel):
                 else:
                     self._a_const[i, c] = float(v)
         self._occ = np.array(occ, dtype=int).reshape(-1, 3)
+        self._anchor_cache: dict[bytes, np.ndarray] = {}
         self._b = np.array([c.attachment for c in desc.cables], dtype=float).reshape(self.mc, self.d)
         self._act = np.array([c.actuator for c in desc.cables], dtype=int)
         self._group = np.zeros((self.mc, self.m))
@@ -288,6 +296,17 @@ class DescribedCableRobot(RobotModel):
 
     def anchors(self, kin: np.ndarray) -> np.ndarray:
         """Base anchors (mc, d) in m for kinematic parameters ``kin``."""
+        key = np.asarray(kin, dtype=float).tobytes()
+        hit = self._anchor_cache.get(key)
+        if hit is not None:
+            return hit
+        a = self._anchors(kin)
+        if len(self._anchor_cache) > 64:
+            self._anchor_cache.clear()
+        self._anchor_cache[key] = a
+        return a
+
+    def _anchors(self, kin: np.ndarray) -> np.ndarray:
         a = self._a_const.copy()
         if len(self._occ):
             a[self._occ[:, 1], self._occ[:, 2]] = np.asarray(kin, dtype=float)[self._occ[:, 0]]
@@ -349,10 +368,10 @@ class DescribedCableRobot(RobotModel):
             # r × e_x = −r_y, r × e_y = r_x
             yk[ko, 2, io] = np.where(co == 0, -r[io, 1], r[io, 0]) * inv[io]
         elif self.kind == "xyz":
-            mom = np.cross(r, self._a_const - p) * inv[:, None]  # (mc, 3)
+            mom = _cross(r, self._a_const - p) * inv[:, None]  # (mc, 3)
             y0[3:] = t.T @ mom.T
             e = np.eye(3)[co]
-            momk = np.cross(r[io], e) * inv[io][:, None]  # (occ, 3)
+            momk = _cross(r[io], e) * inv[io][:, None]  # (occ, 3)
             yk[ko, 3:, io] = momk @ t
         return y0, yk
 
@@ -398,8 +417,12 @@ class DescribedCableRobot(RobotModel):
             y[2, 3] = al
             return y
         phi = x[3:6]
-        rot = expm_so3(phi) @ self._r0
-        t = left_jacobian(phi)
+        return self._regressor_xyz(x, xdot, xi1, xi2, expm_so3(phi) @ self._r0, left_jacobian(phi))
+
+    def _regressor_xyz(self, x: np.ndarray, xdot: np.ndarray, xi1: np.ndarray, xi2: np.ndarray,
+                       rot: np.ndarray, t: np.ndarray) -> np.ndarray:
+        g = np.asarray(self.desc.gravity_m_s2, dtype=float)
+        phi = x[3:6]
         w1 = t @ xdot[3:6]
         w2 = t @ xi2[3:6]
         alpha = t @ xi1[3:6] + left_jacobian_dot(phi, xdot[3:6]) @ xi2[3:6]
@@ -424,8 +447,10 @@ class DescribedCableRobot(RobotModel):
             hw = _rot2(float(x[2])) @ np.asarray(dyn[1:3])
             return np.array([[mass, 0.0, -hw[1]], [0.0, mass, hw[0]], [-hw[1], hw[0], dyn[3]]])
         phi = x[3:6]
-        rot = expm_so3(phi) @ self._r0
-        t = left_jacobian(phi)
+        return self._mass_xyz(dyn, expm_so3(phi) @ self._r0, left_jacobian(phi))
+
+    def _mass_xyz(self, dyn: np.ndarray, rot: np.ndarray, t: np.ndarray) -> np.ndarray:
+        mass = float(dyn[0])
         hw = rot @ np.asarray(dyn[1:4])
         ixx, iyy, izz, ixy, ixz, iyz = dyn[4:10]
         ib = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
@@ -440,14 +465,30 @@ class DescribedCableRobot(RobotModel):
     def forward_dynamics(self, x: np.ndarray, xdot: np.ndarray, u: np.ndarray,
                          params: ParameterSet, w_ext: np.ndarray | None = None) -> np.ndarray:
         """Ẍ for tensions u with the given (true) parameters; ``w_ext`` an external
-        generalised force on X (N, N·m), e.g. a disturbance in a test."""
+        generalised force on X (N, N·m), e.g. a disturbance in a test. (The plant's path:
+        the pose's R and T are computed once; equal to M⁻¹(wrench_matrix·u − Y_m(0, Ẋ, Ẋ)θ_m).)"""
         x = np.asarray(x, dtype=float)
         xdot = np.asarray(xdot, dtype=float)
-        q_force = self.wrench_matrix(x, params) @ np.asarray(u, dtype=float)
+        uc = np.asarray(u, dtype=float)[self._act]
+        p, rot, t = self._pose(x)
+        r = self._b if rot is None else self._b @ rot.T
+        v = self.anchors(params.kin) - p - r
+        s = v / np.sqrt(np.einsum("ij,ij->i", v, v))[:, None]
+        q_force = np.empty(self.n)
+        q_force[:self.d] = uc @ s
+        if self.kind == "xyth":
+            q_force[2] = float(_cross2(r, s) @ uc)
+        elif self.kind == "xyz":
+            q_force[3:] = t.T @ (uc @ _cross(r, s))
         if w_ext is not None:
             q_force = q_force + w_ext
-        bias = self.dyn_regressor(x, xdot, np.zeros(self.n), xdot) @ params.dyn
-        return np.linalg.solve(self.mass_matrix(x, params.dyn), q_force - bias)
+        if self.kind == "xyz":
+            bias = self._regressor_xyz(x, xdot, np.zeros(6), xdot, rot, t) @ params.dyn
+            mm = self._mass_xyz(params.dyn, rot, t)
+        else:
+            bias = self.dyn_regressor(x, xdot, np.zeros(self.n), xdot) @ params.dyn
+            mm = self.mass_matrix(x, params.dyn)
+        return np.linalg.solve(mm, q_force - bias)
 
     def energy(self, x: np.ndarray, xdot: np.ndarray, params: ParameterSet) -> float:
         """Kinetic + gravitational potential energy, J (for the free-motion test)."""

@@ -1,0 +1,303 @@
+"""Import of CASPR model files (github darwinlau/CASPR, ``data/model_config/models/SCDM``).
+
+What is understood (and only that; anything else is refused naming the element and
+its line):
+
+* ``bodies.xml``: ``bodies_system/links`` with exactly one ``link_rigid`` whose ``joint``
+  type is ``PLANAR_XY`` (q = x, y, θ: the project's ``xyth``; gravity along the base's −z
+  is normal to the plane) or ``SPATIAL_EULER_XYZ`` (q = x, y, z, α, β, γ: ``xyz``; the
+  home orientation R₀ = Rx(α) Ry(β) Rz(γ) becomes the rotation vector of R₀, and the
+  task orientation is the rotation vector about it); ``physical`` mass, ``com_location``,
+  ``inertia`` (``ref="com"``); ``q_initial`` is the home pose; ``q_min``/``q_max`` give
+  the workspace box (default: the anchors' bounding box, ±0.35 rad).
+* ``cables.xml``: the cable set named by ``--cable-set`` or ``default_cable_set``; each
+  ``cable_ideal`` with ``force_min``/``force_max`` and two ``attachment`` elements (link 0:
+  the base anchor; link 1: the platform point, relative to the joint or, with
+  ``attachment_reference="com"``, to the centre of mass).
+* CASPR's gravity is g = 9.81 m/s² along −z of the base frame.
+
+Every base anchor coordinate becomes an uncertain parameter ``a<k><axis>`` (the
+default the project's format needs a choice for); the drum radius is 0.03 m (CASPR has
+none).
+"""
+
+from __future__ import annotations
+
+import math
+import xml.sax
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from control.robots.described import (
+    ActuatorDesc,
+    CableDesc,
+    KinParam,
+    RobotDescription,
+)
+
+G_CASPR = 9.81
+DRUM_RADIUS_M = 0.03
+
+
+class CasprError(ValueError):
+    """A CASPR file this importer cannot represent; names the element and line."""
+
+
+@dataclass
+class Node:
+    tag: str
+    attrib: dict[str, str]
+    line: int
+    children: list[Node] = field(default_factory=list)
+    text: str = ""
+
+    def find(self, tag: str) -> Node | None:
+        return next((c for c in self.children if c.tag == tag), None)
+
+    def all(self, tag: str) -> list[Node]:
+        return [c for c in self.children if c.tag == tag]
+
+
+class _Builder(xml.sax.ContentHandler):
+    def __init__(self) -> None:
+        super().__init__()
+        self.stack: list[Node] = []
+        self.root: Node | None = None
+        self.loc: xml.sax.xmlreader.Locator | None = None
+
+    def setDocumentLocator(self, locator: xml.sax.xmlreader.Locator) -> None:  # noqa: N802
+        self.loc = locator
+
+    def startElement(self, name: str, attrs: xml.sax.xmlreader.AttributesImpl) -> None:  # noqa: N802
+        node = Node(name, dict(attrs), self.loc.getLineNumber() if self.loc else 0)
+        if self.stack:
+            self.stack[-1].children.append(node)
+        else:
+            self.root = node
+        self.stack.append(node)
+
+    def endElement(self, name: str) -> None:  # noqa: N802
+        self.stack.pop()
+
+    def characters(self, content: str) -> None:
+        if self.stack:
+            self.stack[-1].text += content
+
+
+def parse_xml(path: str | Path) -> Node:
+    """The element tree of an XML file with each element's line (external DTDs unread)."""
+    b = _Builder()
+    parser = xml.sax.make_parser()
+    parser.setFeature(xml.sax.handler.feature_external_ges, False)
+    parser.setFeature(xml.sax.handler.feature_external_pes, False)
+    parser.setContentHandler(b)
+    try:
+        parser.parse(str(path))
+    except (OSError, xml.sax.SAXException) as exc:
+        raise CasprError(f"{path}: cannot read as XML: {exc}") from None
+    assert b.root is not None
+    return b.root
+
+
+def _err(src: str | Path, node: Node, msg: str) -> CasprError:
+    return CasprError(f"{src}, line {node.line}: <{node.tag}>: {msg}")
+
+
+def _nums(src: str | Path, node: Node | None, parent: Node, tag: str, size: int) -> list[float]:
+    if node is None:
+        raise _err(src, parent, f"missing <{tag}> ({size} numbers)")
+    try:
+        vals = [float(v) for v in node.text.split()]
+    except ValueError:
+        raise _err(src, node, f"expected {size} numbers, got {node.text.strip()!r}") from None
+    if len(vals) != size or not all(math.isfinite(v) for v in vals):
+        raise _err(src, node, f"expected {size} finite numbers, got {node.text.strip()!r}")
+    return vals
+
+
+def _attr_nums(src: str | Path, node: Node, key: str, size: int) -> list[float] | None:
+    if key not in node.attrib:
+        return None
+    try:
+        vals = [float(v) for v in node.attrib[key].split()]
+    except ValueError:
+        raise _err(src, node, f"attribute {key}={node.attrib[key]!r}: expected {size} "
+                   "numbers") from None
+    if len(vals) != size:
+        raise _err(src, node, f"attribute {key} has {len(vals)} numbers; expected {size}")
+    return vals
+
+
+def _rot_xyz(a: float, b: float, c: float) -> np.ndarray:
+    ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), \
+        math.sin(c)
+    rx = np.array([[1, 0, 0], [0, ca, -sa], [0, sa, ca]])
+    ry = np.array([[cb, 0, sb], [0, 1, 0], [-sb, 0, cb]])
+    rz = np.array([[cc, -sc, 0], [sc, cc, 0], [0, 0, 1]])
+    return rx @ ry @ rz
+
+
+def _rotvec(r: np.ndarray) -> np.ndarray:
+    """The rotation vector of a rotation matrix (angle < π)."""
+    c = max(-1.0, min(1.0, 0.5 * (float(np.trace(r)) - 1.0)))
+    th = math.acos(c)
+    v = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    if th < 1e-9:
+        return 0.5 * v
+    if math.pi - th < 1e-6:
+        raise ValueError("home orientation at 180°: no unique rotation vector")
+    return th / (2.0 * math.sin(th)) * v
+
+
+def import_caspr(bodies: str | Path, cables: str | Path, cable_set: str | None = None,
+                 name: str | None = None) -> RobotDescription:
+    """A :class:`RobotDescription` from CASPR ``bodies`` and ``cables`` files."""
+    broot = parse_xml(bodies)
+    if broot.tag != "bodies_system":
+        raise _err(bodies, broot, "expected <bodies_system> at top level")
+    links = broot.find("links")
+    if links is None:
+        raise _err(bodies, broot, "missing <links>")
+    for c in links.children:
+        if c.tag != "link_rigid":
+            raise _err(bodies, c, "only <link_rigid> links are supported")
+    rigid = links.all("link_rigid")
+    if len(rigid) != 1:
+        where = rigid[1] if len(rigid) > 1 else links
+        raise _err(bodies, where, f"{len(rigid)} links: only single-link robots (SCDM with one "
+                   "link_rigid) can be imported; multi-link robots are not representable")
+    link = rigid[0]
+    joint = link.find("joint")
+    if joint is None:
+        raise _err(bodies, link, "missing <joint>")
+    jtype = joint.attrib.get("type", "")
+    if jtype == "PLANAR_XY":
+        kind, nq = "xyth", 3
+    elif jtype == "SPATIAL_EULER_XYZ":
+        kind, nq = "xyz", 6
+    else:
+        raise _err(bodies, joint, f"joint type {jtype!r} not supported; allowed: PLANAR_XY, "
+                   "SPATIAL_EULER_XYZ")
+    q0 = _attr_nums(bodies, joint, "q_initial", nq) or [0.0] * nq
+    qmin = _attr_nums(bodies, joint, "q_min", nq)
+    qmax = _attr_nums(bodies, joint, "q_max", nq)
+    phys = link.find("physical")
+    if phys is None:
+        raise _err(bodies, link, "missing <physical>")
+    mass_node = phys.find("mass")
+    if mass_node is None:
+        raise _err(bodies, phys, "missing <mass>")
+    try:
+        mass = float(mass_node.text)
+    except ValueError:
+        raise _err(bodies, mass_node, f"mass {mass_node.text.strip()!r} is not a number") from None
+    com = _nums(bodies, phys.find("com_location"), phys, "com_location", 3)
+    inert = phys.find("inertia")
+    if inert is None:
+        raise _err(bodies, phys, "missing <inertia>")
+    if inert.attrib.get("ref", "com") != "com":
+        raise _err(bodies, inert, f"inertia ref={inert.attrib['ref']!r} not supported; allowed: com")
+    ivals = {}
+    for key in ("Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz"):
+        nd = inert.find(key)
+        if nd is None:
+            raise _err(bodies, inert, f"missing <{key}>")
+        ivals[key] = _nums(bodies, nd, inert, key, 1)[0]
+    parent = link.find("parent")
+    if parent is not None:
+        loc = parent.find("location")
+        if loc is not None and any(abs(v) > 0 for v in _nums(bodies, loc, parent, "location", 3)):
+            raise _err(bodies, loc, "a parent location off the base origin is not supported")
+    # cables
+    croot = parse_xml(cables)
+    if croot.tag != "cables":
+        raise _err(cables, croot, "expected <cables> at top level")
+    want = cable_set or croot.attrib.get("default_cable_set")
+    sets = croot.all("cable_set")
+    chosen = next((s for s in sets if s.attrib.get("id") == want), None)
+    if chosen is None:
+        raise _err(cables, croot, f"cable set {want!r} not found; sets: "
+                   f"{[s.attrib.get('id') for s in sets]}")
+    d = 3 if kind == "xyz" else 2
+    cab: list[CableDesc] = []
+    acts: list[ActuatorDesc] = []
+    params: list[KinParam] = []
+    com_v = np.asarray(com)
+    for c in chosen.children:
+        if c.tag != "cable_ideal":
+            raise _err(cables, c, f"cable model <{c.tag}> not supported; allowed: cable_ideal")
+        k = len(cab) + 1
+        props = c.find("properties")
+        if props is None:
+            raise _err(cables, c, "missing <properties>")
+        fmin = _nums(cables, props.find("force_min"), props, "force_min", 1)[0]
+        fmax = _nums(cables, props.find("force_max"), props, "force_max", 1)[0]
+        att = c.find("attachments")
+        if att is None:
+            raise _err(cables, c, "missing <attachments>")
+        for a in att.children:
+            if a.tag != "attachment":
+                raise _err(cables, a, f"<{a.tag}> not supported (pulleys and other routing "
+                           "elements cannot be represented); allowed: two <attachment>")
+        pts = att.all("attachment")
+        if len(pts) != 2:
+            raise _err(cables, att, f"{len(pts)} attachments: exactly two (base, platform) "
+                       "are supported")
+        ref = c.attrib.get("attachment_reference", "joint")
+        if ref not in ("joint", "com"):
+            raise _err(cables, c, f"attachment_reference={ref!r} not supported; allowed: "
+                       "joint, com")
+        base = plat = None
+        for a in pts:
+            ln = a.find("link")
+            link_no = _nums(cables, ln, a, "link", 1)[0]
+            loc = np.asarray(_nums(cables, a.find("location"), a, "location", 3))
+            if link_no == 0:
+                base = loc
+            elif link_no == 1:
+                plat = loc + (com_v if ref == "com" else 0.0)
+            else:
+                raise _err(cables, ln, f"link {link_no:g}: single-link robots only (0 or 1)")
+        if base is None or plat is None:
+            raise _err(cables, att, "needs one attachment on link 0 and one on link 1")
+        if kind == "xyth" and (abs(base[2]) > 1e-12 or abs(plat[2]) > 1e-12):
+            raise _err(cables, att, "a PLANAR_XY robot needs z = 0 attachments")
+        names = tuple(f"a{k}{ax}" for ax in "xyz"[:d])
+        params += [KinParam(nm, float(v), float(v)) for nm, v in zip(names, base[:d], strict=True)]
+        cname = c.attrib.get("name", f"cable {k}")
+        cab.append(CableDesc(cname, names, tuple(float(v) for v in plat[:d]), k - 1))
+        acts.append(ActuatorDesc(cname, fmin, fmax, DRUM_RADIUS_M))
+    if not cab:
+        raise _err(cables, chosen, "no cables in the set")
+    anchors = np.array([[p.nominal for p in params[i * d:(i + 1) * d]] for i in range(len(cab))])
+    if kind == "xyth":
+        home = (q0[0], q0[1], q0[2])
+        inertia: tuple[float, ...] = (ivals["Izz"],)
+        grav: tuple[float, ...] = (0.0, 0.0)
+        com_t: tuple[float, ...] = (com[0], com[1])
+        rot0 = (0.0, 0.0, 0.0)
+        rot_lim = [(-0.35, 0.35)]
+        if qmin and qmax:
+            rot_lim = [(max(qmin[2], -math.pi / 2), min(qmax[2], math.pi / 2))]
+    else:
+        home = (q0[0], q0[1], q0[2], 0.0, 0.0, 0.0)
+        inertia = tuple(ivals[k] for k in ("Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz"))
+        grav = (0.0, 0.0, -G_CASPR)
+        com_t = tuple(com)
+        rot0 = tuple(float(v) for v in _rotvec(_rot_xyz(*q0[3:6])))
+        rot_lim = [(-0.35, 0.35)] * 3  # the Euler limits do not map to the rotation vector
+    if qmin and qmax:
+        pos_lo = [max(qmin[i], anchors[:, i].min()) for i in range(d)]
+        pos_hi = [min(qmax[i], anchors[:, i].max()) for i in range(d)]
+    else:
+        pos_lo = list(anchors.min(axis=0))
+        pos_hi = list(anchors.max(axis=0))
+    lo = tuple(pos_lo + [a for a, _ in rot_lim])
+    hi = tuple(pos_hi + [b for _, b in rot_lim])
+    return RobotDescription(
+        name=name or Path(bodies).stem.replace("_bodies", ""), kind=kind, mass_kg=mass,
+        com_m=com_t, inertia_kgm2=inertia, gravity_m_s2=grav, cables=tuple(cab),
+        actuators=tuple(acts), params=tuple(params), home=home, workspace_lo=lo,
+        workspace_hi=hi, home_rotation=rot0, source=f"{bodies} + {cables}")
