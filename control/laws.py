@@ -376,6 +376,9 @@ def make_law(name: str, robot: RobotModel, gains: Gains, effort: EffortConfig,
     args = (robot, gains, effort, tuple(map(float, theta_k0)), tuple(map(float, theta_m0)),
             bk, bm)
     if name == "theorem1":
+        own = getattr(robot, "fast_theorem1", None) if fast else None
+        if own is not None:  # a robot's own arrangement of the same law (described robots)
+            return own(*args)
         if fast and (robot.n, robot.m) == (2, 3) and hasattr(robot, "fast_kernels"):
             return Theorem1Fast(*args)
         return Theorem1(*args)

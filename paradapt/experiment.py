@@ -184,7 +184,8 @@ def _check_feasible_trajectory(robot: RobotModel, scn: Scenario, law: Law, ts: n
     """Refuse a trajectory whose desired motion leaves the wrench-feasible set (tensions in
     [u_min, u_max]) under the nominal model or at a corner of the uncertainty box (the
     projection boxes; all corners up to 32, else both extreme corners and 30 seeded
-    random ones), naming the first time and pose (every 10th sample and the last)."""
+    random ones), naming the first time and pose (every 10th sample — at most 500 of
+    them — and the last)."""
     from control.workspace import box_corners, first_infeasible
 
     nom = robot.nominal_parameters()
@@ -196,7 +197,7 @@ def _check_feasible_trajectory(robot: RobotModel, scn: Scenario, law: Law, ts: n
         sets[f"uncertainty-box corner {i + 1}"] = ParameterSet(c[:nk], c[nk:])
     e = scn.effort
     bad = first_infeasible(robot, ts, x, xd, xdd, sets, np.full(robot.m, float(e["u_min"])),
-                           np.full(robot.m, float(e["u_max"])), stride=10)
+                           np.full(robot.m, float(e["u_max"])), stride=max(10, len(ts) // 500))
     if bad is not None:
         raise ScenarioError(
             f"the trajectory leaves the wrench-feasible set at t={bad.t_s:.3f} s "

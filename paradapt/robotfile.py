@@ -357,9 +357,12 @@ def _plain(v: Any) -> Any:
 
 
 # --- the default scenario of a described robot ------------------------------------------
-#: closed-loop bandwidth of the default gains, as Kamal-ol-molk's (K2/m = 200 s⁻², K1/m = 40 s⁻¹)
-K2_PER_INERTIA = 200.0
-K1_PER_INERTIA = 40.0
+#: default feedback gains per unit of the axis's inertia M_ii at home: K2/M_ii = 800 s⁻²,
+#: K1/M_ii = 80 s⁻¹ — four (two) times the Kamal-ol-molk's 200 and 40: with many anchor
+#: parameters the estimates settle more slowly and the stiffer loop keeps the error
+#: below 1 mm meanwhile (the 200/40 pair gave 1–3 mm steady RMS on the spatial example)
+K2_PER_INERTIA = 800.0
+K1_PER_INERTIA = 80.0
 #: adaptation gains scaled as the Kamal-ol-molk's defaults (Γ = 1 at m = 0.25 kg,
 #: γ_k = 0.2 at ~1 m cables and ~10 N tensions): see :func:`default_scenario`
 GAMMA_M_COEF = 4.0
@@ -397,7 +400,7 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
     * trajectory: :func:`_trajectory`, its amplitude shrunk by 0.7 (up to 6 times) until
       the desired motion is wrench-feasible with tensions in [u_min, 0.8 u_max] under the
       nominal model (margin for the uncertainty and the feedback);
-    * gains scaled to the platform: K2 = 200 M_ii, K1 = 40 M_ii (M at home), δ = 100,
+    * gains scaled to the platform: K2 = 800 M_ii, K1 = 80 M_ii (M at home), δ = 100,
       ρ = 1; Γ_j = 4 s_j²/m and γ_k = 80 m l²/u² with s_j the parameter's scale (its
       value, m·r or m·r²), l the mean cable length and u the mean tension at home —
       the Kamal-ol-molk defaults' values carried over by dimensional scaling;

@@ -513,6 +513,12 @@ class DescribedCableRobot(RobotModel):
         u, feasible = distribute_wrench(jt_hat, w, lo, hi, level=mu2 / (mu1 + mu2))
         return u.tolist(), feasible
 
+    def fast_theorem1(self, *args: object):  # noqa: ANN201 - a Law
+        """Theorem 1 arranged for this robot (:mod:`control.described_step`)."""
+        from control.described_step import DescribedTheorem1
+
+        return DescribedTheorem1(*args)  # type: ignore[arg-type]
+
     # --- workspace -----------------------------------------------------------------
     def workspace_box(self, margin: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """The description's workspace box, widened by ``margin`` on the position axes

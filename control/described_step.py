@@ -1,0 +1,117 @@
+"""Theorem 1 for described cable robots, arranged for the 1 kHz path.
+
+Same law as :class:`control.laws.Theorem1` (held equal to it to 1e-9 in tests), with
+the regressor never built: Ĵᵀ is formed directly from the *estimated* anchors and the
+measured lengths (Ĵᵀ = Y0 + Σ θ̂_k Y_k, columns [(â_i − p − R b_i)/l_i ;
+Hᵀ(R b_i × (â_i − p))/l_i]), and the kinematic adaptation's sᵀ Y_k u, for the parameter
+k at coordinate c of cable i's anchor, is (u_i/l_i)·(s_p + (H s_r) × R b_i)[c] — one
+cross product per cable instead of ℓ (n × m) matrices. ``paradapt bench``
+(``benchmarks/described_step.py``) times it against the generic numpy step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from control.laws import LawState, Theorem1
+from control.robots.described import _cross, _cross2, _rot2, expm_so3, left_jacobian
+from control.tension import saturate
+from control.types import Command, Measurement, Reference
+
+
+class DescribedTheorem1(Theorem1):
+    """Theorem 1 on a :class:`control.robots.described.DescribedCableRobot`."""
+
+    name = "theorem1"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        r = self.robot
+        if not hasattr(r, "_occ"):
+            raise ValueError(f"DescribedTheorem1 needs a described robot; {r.name} is not one")
+        g = self.gains
+        self._k1 = np.asarray(g.K1, dtype=float)
+        self._k2 = np.asarray(g.K2, dtype=float)
+        self._gm = np.asarray(g.Gamma, dtype=float)
+        self._gk = np.asarray(g.gamma_k, dtype=float)
+        self._bk = (np.asarray(self.box_k[0]), np.asarray(self.box_k[1]))
+        self._bm = (np.asarray(self.box_m[0]), np.asarray(self.box_m[1]))
+        occ = r._occ  # noqa: SLF001 - the same package's data
+        self._ko, self._io, self._co = occ[:, 0], occ[:, 1], occ[:, 2]
+        self._ell = len(r.kin_names)
+        cfg = self.effort
+        self._lo = np.maximum(r.effort_min, cfg.u_min)
+        self._hi = np.minimum(r.effort_max, cfg.u_max)
+        self._level = cfg.mu2 / (cfg.mu1 + cfg.mu2)
+
+    def update(self, t: float, dt: float, meas: Measurement, ref: Reference,
+               state: LawState) -> tuple[Command, LawState]:
+        from control.distribution import distribute_wrench
+
+        r = self.robot
+        g = self.gains
+        x = np.asarray(meas.x, dtype=float)
+        e = x - ref.x
+        qc = np.asarray(state.qc)
+        nu = qc + g.delta * e
+        lengths = r.measured_lengths(x, meas.q)  # type: ignore[attr-defined]
+        if not np.all(lengths > 0.0):
+            raise ValueError(f"non-positive cable length {lengths.tolist()} m")
+        inv = 1.0 / lengths
+        th_k = np.asarray(state.theta_k)
+        ahat = r._anchors(th_k)  # type: ignore[attr-defined]  # noqa: SLF001
+        kind = r.kind  # type: ignore[attr-defined]
+        d = r.d  # type: ignore[attr-defined]
+        b = r._b  # type: ignore[attr-defined]  # noqa: SLF001
+        n = r.n
+        jt = np.empty((n, r.mc))  # type: ignore[attr-defined]
+        t_mat = None
+        if kind == "xy":
+            p = x[:2]
+            rb = b
+        elif kind == "xyth":
+            p = x[:2]
+            rb = b @ _rot2(float(x[2])).T
+        else:
+            p = x[:3]
+            phi = x[3:6]
+            rot = expm_so3(phi) @ r._r0  # type: ignore[attr-defined]  # noqa: SLF001
+            t_mat = left_jacobian(phi)
+            rb = b @ rot.T
+        ap = ahat - p
+        jt[:d] = ((ap - rb) * inv[:, None]).T
+        if kind == "xyth":
+            jt[2] = _cross2(rb, ap) * inv
+        elif kind == "xyz":
+            jt[3:] = t_mat.T @ (_cross(rb, ap) * inv[:, None]).T  # type: ignore[union-attr]
+        if r.grouped:  # type: ignore[attr-defined]
+            jt = jt @ r._group  # type: ignore[attr-defined]  # noqa: SLF001
+        xd = np.asarray(ref.xd, dtype=float)
+        ym = r.dyn_regressor(x, xd, np.asarray(ref.xdd, dtype=float), xd)
+        th_m = np.asarray(state.theta_m)
+        w = ym @ th_m - self._k1 * nu - self._k2 * e
+        u_arr, feasible = distribute_wrench(jt, w, self._lo, self._hi, self._level)
+        u, nsat = saturate(u_arr.tolist(), self.effort.limit_lo, self.effort.limit_hi)
+        if self.adaptive:
+            s = nu + g.rho * np.tanh(e)
+            new_m = np.clip(th_m - dt * self._gm * (ym.T @ s), self._bm[0], self._bm[1])
+            uc = np.asarray(u)[r._act] * inv  # type: ignore[attr-defined]  # noqa: SLF001
+            if kind == "xy":
+                gvec = s[None, :2] * uc[:, None]
+            elif kind == "xyth":
+                sr = float(s[2])
+                gvec = (s[None, :2] + sr * np.column_stack([-rb[:, 1], rb[:, 0]])) * uc[:, None]
+            else:
+                hs = t_mat @ s[3:]  # type: ignore[union-attr]
+                gvec = (s[None, :3] + _cross(np.broadcast_to(hs, rb.shape), rb)) * uc[:, None]
+            grad = np.bincount(self._ko, weights=gvec[self._io, self._co], minlength=self._ell)
+            new_k = np.clip(th_k + dt * self._gk * grad, self._bk[0], self._bk[1])
+            th_k_t = tuple(new_k.tolist())
+            th_m_t = tuple(new_m.tolist())
+        else:
+            th_k_t, th_m_t = state.theta_k, state.theta_m
+        a, bb = self._coef
+        new = LawState(tuple((a * qc + bb * e).tolist()), th_k_t, th_m_t,
+                       state.saturations + (nsat > 0), state.infeasible + (not feasible))
+        return Command(np.asarray(u), nu, nsat, feasible), new
+
