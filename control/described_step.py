@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from control.laws import LawState, Theorem1
-from control.robots.described import _cross, _cross2, _rot2, expm_so3, left_jacobian
+from control.robots.described import _cross, _cross2, _rot2, expm_so3, hat, left_jacobian
 from control.tension import saturate
 from control.types import Command, Measurement, Reference
 
@@ -87,7 +87,12 @@ class DescribedTheorem1(Theorem1):
         if r.grouped:  # type: ignore[attr-defined]
             jt = jt @ r._group  # type: ignore[attr-defined]  # noqa: SLF001
         xd = np.asarray(ref.xd, dtype=float)
-        ym = r.dyn_regressor(x, xd, np.asarray(ref.xdd, dtype=float), xd)
+        xdd = np.asarray(ref.xdd, dtype=float)
+        if kind == "xyz":  # R and T already computed
+            assert t_mat is not None
+            ym = r._regressor_xyz(x, xd, xdd, xd, rot, t_mat)  # type: ignore[attr-defined]  # noqa: SLF001
+        else:
+            ym = r.dyn_regressor(x, xd, xdd, xd)
         th_m = np.asarray(state.theta_m)
         w = ym @ th_m - self._k1 * nu - self._k2 * e
         u_arr, feasible = distribute_wrench(jt, w, self._lo, self._hi, self._level)
@@ -102,8 +107,10 @@ class DescribedTheorem1(Theorem1):
                 sr = float(s[2])
                 gvec = (s[None, :2] + sr * np.column_stack([-rb[:, 1], rb[:, 0]])) * uc[:, None]
             else:
-                hs = t_mat @ s[3:]  # type: ignore[union-attr]
-                gvec = (s[None, :3] + _cross(np.broadcast_to(hs, rb.shape), rb)) * uc[:, None]
+                assert t_mat is not None
+                hs = t_mat @ s[3:]
+                # (H s_r) × r_i for every cable: r_i @ [H s_r]×ᵀ
+                gvec = (s[None, :3] + rb @ hat(hs).T) * uc[:, None]
             grad = np.bincount(self._ko, weights=gvec[self._io, self._co], minlength=self._ell)
             new_k = np.clip(th_k + dt * self._gk * grad, self._bk[0], self._bk[1])
             th_k_t = tuple(new_k.tolist())

@@ -90,8 +90,8 @@ def distribute_wrench(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarr
     lo = np.asarray(lo, dtype=float)
     hi = np.asarray(hi, dtype=float)
     u_p = lo + level * (hi - lo)
-    u0 = closed_form(a, w, u_p)
-    if np.all(u0 >= lo - TOL) and np.all(u0 <= hi + TOL):
+    u0 = u_p + a.T @ np.linalg.solve(a @ a.T, w - a @ u_p)  # closed_form, inlined
+    if (u0 - lo).min() >= -TOL and (hi - u0).min() >= -TOL:
         return u0, True
     n, m = a.shape
     r = m - n

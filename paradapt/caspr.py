@@ -71,7 +71,7 @@ class _Builder(xml.sax.ContentHandler):
         self.loc = locator
 
     def startElement(self, name: str, attrs: xml.sax.xmlreader.AttributesImpl) -> None:  # noqa: N802
-        node = Node(name, dict(attrs), self.loc.getLineNumber() if self.loc else 0)
+        node = Node(name, dict(attrs), int(self.loc.getLineNumber() or 0) if self.loc else 0)
         if self.stack:
             self.stack[-1].children.append(node)
         else:
@@ -249,15 +249,17 @@ def import_caspr(bodies: str | Path, cables: str | Path, cable_set: str | None =
         if ref not in ("joint", "com"):
             raise _err(cables, c, f"attachment_reference={ref!r} not supported; allowed: "
                        "joint, com")
-        base = plat = None
+        base: np.ndarray | None = None
+        plat: np.ndarray | None = None
         for a in pts:
             ln = a.find("link")
             link_no = _nums(cables, ln, a, "link", 1)[0]
-            loc = np.asarray(_nums(cables, a.find("location"), a, "location", 3))
+            assert ln is not None  # _nums raised otherwise
+            at_m = np.asarray(_nums(cables, a.find("location"), a, "location", 3))
             if link_no == 0:
-                base = loc
+                base = at_m
             elif link_no == 1:
-                plat = loc + (com_v if ref == "com" else 0.0)
+                plat = at_m + (com_v if ref == "com" else 0.0)
             else:
                 raise _err(cables, ln, f"link {link_no:g}: single-link robots only (0 or 1)")
         if base is None or plat is None:
@@ -273,11 +275,11 @@ def import_caspr(bodies: str | Path, cables: str | Path, cable_set: str | None =
         raise _err(cables, chosen, "no cables in the set")
     anchors = np.array([[p.nominal for p in params[i * d:(i + 1) * d]] for i in range(len(cab))])
     if kind == "xyth":
-        home = (q0[0], q0[1], q0[2])
+        home: tuple[float, ...] = (q0[0], q0[1], q0[2])
         inertia: tuple[float, ...] = (ivals["Izz"],)
         grav: tuple[float, ...] = (0.0, 0.0)
         com_t: tuple[float, ...] = (com[0], com[1])
-        rot0 = (0.0, 0.0, 0.0)
+        rot0: tuple[float, ...] = (0.0, 0.0, 0.0)
         rot_lim = [(-0.35, 0.35)]
         if qmin and qmax:
             rot_lim = [(max(qmin[2], -math.pi / 2), min(qmax[2], math.pi / 2))]

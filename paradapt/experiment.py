@@ -242,7 +242,8 @@ def open_backend(b: Built, backend_options: dict[str, Any] | None = None) -> Rig
             if len(wrench) != b.robot.n:
                 raise ScenarioError(f"disturbance.wrench has {len(wrench)} entries; "
                                     f"{b.robot.name} has {b.robot.n} task coordinates")
-            rig.info["world"].plant.schedule_wrench(float(dist["t_s"]), wrench)
+            world: Any = rig.info["world"]
+            world.plant.schedule_wrench(float(dist["t_s"]), wrench)
         return rig
     return open_rig(scn.backend, built=b, **opts)
 

@@ -175,11 +175,13 @@ def _lmat(v: np.ndarray) -> np.ndarray:
                      [0.0, 0.0, v[2], 0.0, v[0], v[1]]])
 
 
+_I1 = np.array([1, 2, 0])
+_I2 = np.array([2, 0, 1])
+
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a × b row-wise for arrays (..., 3) (np.cross is ~10× slower on small arrays)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+    """a × b row-wise for arrays (k, 3) (np.cross is several times slower on small arrays)."""
+    return a[:, _I1] * b[:, _I2] - a[:, _I2] * b[:, _I1]
 
 
 def _rot2(th: float) -> np.ndarray:
@@ -234,6 +236,7 @@ class DescribedCableRobot(RobotModel):
                     self._a_const[i, c] = float(v)
         self._occ = np.array(occ, dtype=int).reshape(-1, 3)
         self._anchor_cache: dict[bytes, np.ndarray] = {}
+        self._g = np.asarray(desc.gravity_m_s2, dtype=float)
         self._b = np.array([c.attachment for c in desc.cables], dtype=float).reshape(self.mc, self.d)
         self._act = np.array([c.actuator for c in desc.cables], dtype=int)
         self._group = np.zeros((self.mc, self.m))
@@ -421,20 +424,21 @@ class DescribedCableRobot(RobotModel):
 
     def _regressor_xyz(self, x: np.ndarray, xdot: np.ndarray, xi1: np.ndarray, xi2: np.ndarray,
                        rot: np.ndarray, t: np.ndarray) -> np.ndarray:
-        g = np.asarray(self.desc.gravity_m_s2, dtype=float)
         phi = x[3:6]
         w1 = t @ xdot[3:6]
         w2 = t @ xi2[3:6]
         alpha = t @ xi1[3:6] + left_jacobian_dot(phi, xdot[3:6]) @ xi2[3:6]
-        a = xi1[:3] - g
+        a = xi1[:3] - self._g
+        # R [v]× Rᵀ = [R v]×: the world-frame cross matrices need no body-frame vectors
         rt = rot.T
-        ab, alb, w1b, w2b = rt @ a, rt @ alpha, rt @ w1, rt @ w2
+        alb, w1b, w2b = rt @ alpha, rt @ w1, rt @ w2
         y = np.zeros((6, 10))
         y[:3, 0] = a
-        y[:3, 1:4] = rot @ (hat(alb) + hat(w1b) @ hat(w2b))
-        tr = t.T @ rot
-        y[3:, 1:4] = tr @ (-hat(ab))
-        y[3:, 4:] = tr @ (_lmat(alb) + hat(w1b) @ _lmat(w2b))
+        hw1 = hat(w1)
+        y[:3, 1:4] = (hat(alpha) + hw1 @ hat(w2)) @ rot
+        tt = t.T
+        y[3:, 1:4] = -(tt @ hat(a)) @ rot
+        y[3:, 4:] = (tt @ rot) @ (_lmat(alb) + hat(w1b) @ _lmat(w2b))
         return y
 
     def mass_matrix(self, x: np.ndarray, dyn: np.ndarray) -> np.ndarray:
@@ -479,10 +483,12 @@ class DescribedCableRobot(RobotModel):
         if self.kind == "xyth":
             q_force[2] = float(_cross2(r, s) @ uc)
         elif self.kind == "xyz":
+            assert t is not None
             q_force[3:] = t.T @ (uc @ _cross(r, s))
         if w_ext is not None:
             q_force = q_force + w_ext
         if self.kind == "xyz":
+            assert rot is not None and t is not None
             bias = self._regressor_xyz(x, xdot, np.zeros(6), xdot, rot, t) @ params.dyn
             mm = self._mass_xyz(params.dyn, rot, t)
         else:

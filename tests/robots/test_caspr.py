@@ -46,7 +46,8 @@ def test_planar_import_with_com_reference() -> None:
      r"twolink_bodies.xml, line 25: <link_rigid>: 2 links: only single-link"),
     ("box8_bodies.xml", "box8_cables.xml", "with_pulley",
      r"box8_cables.xml, line \d+: <base_rotating_pulley>: .* not supported"),
-    ("box8_bodies.xml", "box8_cables.xml", "nope", r"cable set 'nope' not found; sets: \['crossed', 'with_pulley'\]"),
+    ("box8_bodies.xml", "box8_cables.xml", "nope",
+     r"cable set 'nope' not found; sets: \['crossed', 'with_pulley'\]"),
 ])
 def test_refusals_name_element_and_line(bodies: str, cables: str, cset: str | None,
                                         match: str) -> None:

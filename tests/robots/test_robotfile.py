@@ -35,9 +35,11 @@ def _bad(replace: tuple[str, str], match: str, src=PLANAR4) -> None:  # noqa: AN
 
 def test_refusals_name_key_line_and_range() -> None:
     _bad(("kind: xyth", "kind: xyzw"), r"bad.yaml, line 6: kind='xyzw' not allowed; allowed: xy, xyth, xyz")
-    _bad(("mass_kg: 1.0", "mass_kg: -1.0"), r"line 9: platform.mass_kg=-1.0 out of range: allowed \(0, 10000\] kg")
+    _bad(("mass_kg: 1.0", "mass_kg: -1.0"),
+         r"line 9: platform.mass_kg=-1.0 out of range: allowed \(0, 10000\] kg")
     _bad(("tension_max_n: 100.0", "tension_max_n: 0"), r"line 14: cables\[0\].tension_max_n=0 out of range")
-    _bad(("attachment: [-0.1, 0.05]", "attachment: [-0.1]"), r"line 14: cables\[0\].attachment=\[-0.1\] must be a list of 2 entries")
+    _bad(("attachment: [-0.1, 0.05]", "attachment: [-0.1]"),
+         r"line 14: cables\[0\].attachment=\[-0.1\] must be a list of 2 entries")
     _bad(("uncertain_anchors: all", "uncertain_anchors: some"), r"uncertain_anchors='some' not allowed")
     _bad(("home: [0.0, 0.0, 0.0]", "home: [0.0, 0.9, 0.0]"), r"home\[1\]=0.9 is outside workspace")
     _bad(("lo: [-0.6, -0.6, -0.3]", "lo: [-0.6, -0.6, -2.0]"), r"outside the allowed \[-pi/2, pi/2\]")
@@ -49,7 +51,8 @@ def test_refuses_too_few_cables_and_unknown_parameters() -> None:
     lines = [ln for ln in text.splitlines() if "name: c4" not in ln and "name: c3" not in ln]
     with pytest.raises(RobotFileError, match=r"2 actuators for a xyth platform \(n = 3\)"):
         parse_description("\n".join(lines), "bad.yaml")
-    _bad(("anchor: [-1.0, 1.0]", "anchor: [cx, 1.0]"), r"cables\[0\].anchor\[0\] names 'cx', which is not under 'parameters'")
+    _bad(("anchor: [-1.0, 1.0]", "anchor: [cx, 1.0]"),
+         r"cables\[0\].anchor\[0\] names 'cx', which is not under 'parameters'")
 
 
 def test_refuses_a_layout_that_cannot_hold_every_direction() -> None:

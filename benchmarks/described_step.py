@@ -1,0 +1,81 @@
+"""One Theorem-1 step on the 8-cable spatial example (n = 6, m = 8, 24 anchor and 10
+dynamic parameters adapted): the arranged step ``paradapt run`` uses
+(:class:`control.described_step.DescribedTheorem1`) against the plain-numpy baseline of
+the same step (:class:`control.laws.Theorem1`: regressor tensors Y0, Y_k built, tensordot
+and einsum), on the same inputs in the same run, plus a pure-Python reference time (a
+fixed loop of 1 M float additions) so that figures from different machines compare.
+Target: median ≤ 100 µs (≥ 90 % of a 1 kHz period left).
+"""
+
+from __future__ import annotations
+
+import gc
+import time
+from importlib import resources
+
+import numpy as np
+
+from control.types import Measurement, Reference
+
+TOP_LEVEL = False
+
+
+def _time(law, meas, ref, state, dt, reps: int) -> np.ndarray:  # noqa: ANN001
+    out = np.empty(reps)
+    upd = law.update
+    clock = time.perf_counter_ns
+    gc.disable()
+    try:
+        for i in range(reps):
+            t0 = clock()
+            upd(0.0, dt, meas, ref, state)
+            out[i] = clock() - t0
+    finally:
+        gc.enable()
+    return out / 1e3
+
+
+def pure_python_reference_s() -> float:
+    """Seconds for a fixed pure-Python loop of 1 M float additions (median of 3)."""
+    times = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        acc = 0.0
+        for _ in range(1_000_000):
+            acc += 1.0
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def run(quick: bool = False) -> dict[str, object]:
+    from control.laws import Theorem1
+    from paradapt.experiment import build
+    from paradapt.scenario import load_scenario
+
+    path = str(resources.files("paradapt") / "robots" / "spatial8.yaml")
+    b = build(load_scenario(robot=path, overrides=["duration_s=1.0"]))
+    fast = b.law
+    base = Theorem1(fast.robot, fast.gains, fast.effort, fast.theta_k0, fast.theta_m0,
+                    fast.box_k, fast.box_m)
+    x = np.asarray(b.x_home) + np.array([0.004, -0.003, 0.002, 0.01, -0.01, 0.005])
+    q = b.robot.actuator_positions(x, b.true)
+    meas = Measurement(0.0, tuple(x), tuple(q))
+    ref = Reference(*(np.asarray(v[5]) for v in b.ref))
+    st = fast.init_state(0.0, b.period_s, meas, ref)
+    base.init_state(0.0, b.period_s, meas, ref)
+    reps = 1000 if quick else 10000
+    _time(fast, meas, ref, st, b.period_s, 100)
+    _time(base, meas, ref, st, b.period_s, 100)
+    tf = _time(fast, meas, ref, st, b.period_s, reps)
+    tb = _time(base, meas, ref, st, b.period_s, max(reps // 4, 250))
+    return {
+        "robot": "spatial8 (n=6, m=8, 34 parameters)",
+        "median_us": float(np.median(tf)),
+        "p99_us": float(np.percentile(tf, 99)),
+        "baseline_numpy_median_us": float(np.median(tb)),
+        "baseline_numpy_p99_us": float(np.percentile(tb, 99)),
+        "speedup": float(np.median(tb) / np.median(tf)),
+        "period_free_fraction": float(1.0 - np.median(tf) * 1e-6 / b.period_s),
+        "pure_python_1M_additions_s": pure_python_reference_s(),
+        "samples": int(reps),
+    }

@@ -1,0 +1,109 @@
+"""Closed loop on the described robots (lockstep simulation, shortened to 8 s; the full
+20 s figures are in README "Other cable robots"): with the anchors 5 % of the frame size
+off and the dynamic parameters 10 % off, Theorem 1 tracks with steady RMS ≤ 1 mm and
+≤ 0.2° per axis at 0.1 mm camera noise, every tension in its limits, no fault, while the
+non-adaptive law from the same start is ≥ 10× worse on some axis. Also: the
+refusal of a trajectory that leaves the wrench-feasible set, and the safe stop when an
+external wrench makes the pose infeasible mid-run."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from paradapt.cli import main
+from paradapt.experiment import build, run_built
+from paradapt.scenario import ScenarioError, load_scenario
+from tests.robots.conftest import PLANAR4, SPATIAL8
+
+DATA = Path(__file__).parent / "data"
+SHORT = 8.0
+
+
+def _run(robot: str, tmp: Path, controller: str = "theorem1", *sets: str) -> dict:
+    scn = load_scenario(robot=robot, overrides=[f"duration_s={SHORT}", *sets],
+                        controller=controller)
+    return run_built(build(scn), tmp / controller)
+
+
+def _limits(robot: str) -> np.ndarray:
+    """Per task axis: 1 mm on positions, 0.2° on orientations (SI)."""
+    from paradapt.robotfile import load_robot
+
+    r = load_robot(robot)
+    return np.array([1e-3] * r.d + [math.radians(0.2)] * (r.n - r.d))
+
+
+def _check_pair(robot: str, tmp: Path) -> None:
+    ada = _run(robot, tmp, "theorem1")
+    assert ada["faults"] == []
+    steady = np.asarray(ada["steady_rms_error"])
+    assert np.all(steady <= _limits(robot)), steady
+    scn = load_scenario(robot=robot)
+    lo, hi = scn.effort["limit_lo"], scn.effort["limit_hi"]
+    assert min(ada["tension_min_n"]) >= lo - 1e-9 and max(ada["tension_max_n"]) <= hi + 1e-9
+    assert ada["saturations"] == 0
+    # the kinematic estimates moved from their (wrong) start
+    init, est = ada["initial_estimates"], ada["estimates"]
+    assert any(abs(est[k] - init[k]) > 1e-3 for k in init)
+    nom = _run(robot, tmp, "nominal")
+    # the nominal law may end in a safe stop (it cannot hold the orientation): compare
+    # its RMS over what it ran with the adaptive law's steady RMS
+    ratio = np.asarray(nom["rms_error"]) / steady
+    assert np.max(ratio) >= 10.0, ratio
+
+
+@pytest.mark.slow
+def test_planar4_adaptive_tracks_and_nominal_is_ten_times_worse(tmp_path: Path) -> None:
+    _check_pair(str(PLANAR4), tmp_path)
+
+
+@pytest.mark.slow
+def test_spatial8_adaptive_tracks_and_nominal_is_ten_times_worse(tmp_path: Path) -> None:
+    _check_pair(str(SPATIAL8), tmp_path)
+
+
+@pytest.mark.slow
+def test_imported_caspr_model_runs_the_same_way(tmp_path: Path) -> None:
+    out = tmp_path / "box8.yaml"
+    assert main(["import-caspr", str(DATA / "box8_bodies.xml"), str(DATA / "box8_cables.xml"),
+                 "--out", str(out)]) == 0
+    _check_pair(str(out), tmp_path)
+
+
+def test_trajectory_leaving_the_feasible_set_is_refused_naming_time_and_pose() -> None:
+    with pytest.raises(ScenarioError, match=r"leaves the wrench-feasible set at t=\d+\.\d{3} s "
+                       r"\(X_d=\[.*\]\) under the (nominal model|uncertainty-box corner \d+)"):
+        build(load_scenario(robot=str(PLANAR4), overrides=[
+            "duration_s=5", "trajectory.amplitude=[0.0, 0.55, 0.0]",
+            "trajectory.omega=[1.0, 1.0, 1.0]"]))
+
+
+def test_cli_refuses_before_running(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    status = main(["run", "--robot", str(PLANAR4), "--duration", "5", "--quiet", "--no-plots",
+                   "--out", str(tmp_path / "r"), "--set", "trajectory.amplitude=[0.0, 0.55, 0.0]",
+                   "--set", "trajectory.omega=[1.0, 1.0, 1.0]"])
+    assert status == 2
+    assert "leaves the wrench-feasible set at t=" in capsys.readouterr().err
+    assert not (tmp_path / "r" / "log.csv").exists()
+
+
+def test_external_wrench_beyond_the_cables_ends_in_a_safe_stop(tmp_path: Path) -> None:
+    """150 N down on a 1 kg platform whose cables can pull ~140 N up: the commanded
+    wrench becomes infeasible and stays so; the supervisor stops the run, saying why,
+    with the drives ramped to the holding tension and disabled."""
+    s = _run(str(PLANAR4), tmp_path, "theorem1", "duration_s=2",
+             "disturbance={t_s: 1.0, wrench: [0.0, -150.0, 0.0]}", "safety.max_error=0.5")
+    assert len(s["faults"]) == 1
+    assert "sustained infeasibility" in s["faults"][0] and "(limit 50)" in s["faults"][0]
+    t_fault = float(s["faults"][0].split("t=")[1].split(" s")[0])
+    assert 1.05 <= t_fault < 1.5
+    from hal.runlog import read_log
+
+    log = read_log(tmp_path / "theorem1" / "log.csv")
+    assert np.all(log["feasible"][log["t_s"] < 1.0] == 1)
+    # the 50 logged infeasible cycles before the 51st (the fault) and the 2 stop-ramp rows
+    assert np.all(log["feasible"][-52:-2] == 0)
