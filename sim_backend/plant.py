@@ -69,7 +69,8 @@ class Plant:
         """Apply the external generalised force ``wrench`` (N, N·m on the task
         coordinates) from plant time t_s on: a disturbance for tests of the supervisor.
         Needs a robot whose ``forward_dynamics`` takes ``w_ext`` (described robots)."""
-        self._wext_at = (float(t_s), np.asarray(wrench, dtype=float))
+        self._wext_at: tuple[float, np.ndarray] | None = (float(t_s),
+                                                          np.asarray(wrench, dtype=float))
 
     # PlantPort ---------------------------------------------------------------------
     def set_efforts(self, efforts: Vector) -> None:

@@ -371,6 +371,7 @@ class DescribedCableRobot(RobotModel):
             # r × e_x = −r_y, r × e_y = r_x
             yk[ko, 2, io] = np.where(co == 0, -r[io, 1], r[io, 0]) * inv[io]
         elif self.kind == "xyz":
+            assert t is not None
             mom = _cross(r, self._a_const - p) * inv[:, None]  # (mc, 3)
             y0[3:] = t.T @ mom.T
             e = np.eye(3)[co]

@@ -104,18 +104,23 @@ def execute(args: argparse.Namespace, label: str = "", **extra: Any) -> tuple[in
                 status = EXIT_TERMINATED
             elif "terminated (SIGHUP)" in f:
                 status = EXIT_HANGUP
+    # described robots: how many leading task axes are positions (printed in mm)
+    args.position_axes = getattr(b.robot, "d", None)
     return status, summary | {"_out": str(out)}
 
 
 def main(args: argparse.Namespace) -> int:
     status, summary = execute(args)
     out = summary.pop("_out")
+    npos = getattr(args, "position_axes", None)  # described robots: mm, then deg
     k, u = (1e3, "mm") if summary["robot"] == "kamal" else (57.29577951308232, "deg")
     fmt = lambda v: "[" + ", ".join(f"{k * x:.3f}" for x in v) + f"] {u}"  # noqa: E731
-    if len(summary["steady_rms_error"]) in (3, 6):  # a described robot: mm, then deg
-        npos = 2 if len(summary["steady_rms_error"]) == 3 else 3
-        fmt = lambda v: ("[" + ", ".join(f"{1e3 * x:.3f}" for x in v[:npos]) + "] mm, ["  # noqa: E731
-                         + ", ".join(f"{57.29577951308232 * x:.3f}" for x in v[npos:]) + "] deg")
+    if npos is not None:
+        def fmt(v: list[float]) -> str:
+            text = "[" + ", ".join(f"{1e3 * x:.3f}" for x in v[:npos]) + "] mm"
+            if len(v) > npos:
+                text += ", [" + ", ".join(f"{57.29577951308232 * x:.3f}" for x in v[npos:]) + "] deg"
+            return text
     print(f"run: {summary['robot']} / {summary['controller']} / {summary['backend']}, "
           f"{summary['duration_s']:g} s at {summary['rate_hz']:g} Hz, seed {summary['seed']}")
     window = min(5.0, float(summary["duration_s"]))
