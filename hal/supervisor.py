@@ -6,7 +6,9 @@ the drive rating) before it reaches a backend, which checks the limit again at
 encode time. The supervisor faults on: non-finite values anywhere, stale encoder
 feedback (more than ``encoder_stale_cycles`` cycles without a fresh sample), a
 stale camera (last capture older than ``camera_stale_s``), leaving the workspace box,
-a tracking error above ``max_error``, drive fault bits, and any backend error.
+a tracking error above ``max_error``, drive fault bits, any backend error, and (when
+``infeasible_cycles`` > 0) the tension distribution reporting infeasible for more than
+that many consecutive cycles.
 
 On a fault the loop runs :meth:`Supervisor.safe_stop_profile`: efforts ramp from the
 last command to the holding pretension over ``ramp_cycles`` (≤ 2) periods, then the

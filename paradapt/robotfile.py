@@ -474,7 +474,7 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
         "safety": {"max_error": float(max(0.05, 0.05 * frame)), "camera_stale_s": 0.05,
                    "encoder_stale_cycles": 3, "hold": u_min, "workspace_margin": 0.05,
                    "infeasible_cycles": 50},
-        "plant_substep_s": 5.0e-4,
+        "plant_substep_s": 1.0e-3,  # RK4 at 1 kHz: the platform modes are ~30 rad/s
         "gain_presets": {"default": {"theorem1": adaptive, "nominal": fixed, "pd": fixed,
                                      "remark1": adaptive}},
     }

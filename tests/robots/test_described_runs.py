@@ -1,4 +1,4 @@
-"""Closed loop on the described robots (lockstep simulation, shortened to 8 s; the full
+"""Closed loop on the described robots (lockstep simulation, shortened to 12 s; the full
 20 s figures are in README "Other cable robots"): with the anchors 5 % of the frame size
 off and the dynamic parameters 10 % off, Theorem 1 tracks with steady RMS ≤ 1 mm and
 ≤ 0.2° per axis at 0.1 mm camera noise, every tension in its limits, no fault, while the
@@ -20,7 +20,7 @@ from paradapt.scenario import ScenarioError, load_scenario
 from tests.robots.conftest import PLANAR4, SPATIAL8
 
 DATA = Path(__file__).parent / "data"
-SHORT = 8.0
+SHORT = 12.0
 
 
 def _run(robot: str, tmp: Path, controller: str = "theorem1", *sets: str) -> dict:
