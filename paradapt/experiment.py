@@ -141,6 +141,7 @@ def build(scn: Scenario) -> Built:
                              f"(X_d={x[i].round(4).tolist()})")
         if hasattr(robot, "distribute_effort"):
             _check_feasible_trajectory(robot, scn, law, ts, x, xd, xdd)
+        _check_disturbance(robot, scn)
         sf = scn.safety
         rating = tuple(float(v) for v in robot.effort_max)
         margin = float(sf["workspace_margin"])
@@ -206,6 +207,27 @@ def _check_feasible_trajectory(robot: RobotModel, scn: Scenario, law: Law, ts: n
             "see `paradapt workspace`")
 
 
+def _check_disturbance(robot: RobotModel, scn: Scenario) -> None:
+    """``disturbance`` (optional): {t_s: s >= 0, wrench: n numbers}, sim backend and
+    described robots only (their plant takes an external generalised force)."""
+    dist = scn.disturbance
+    if not dist:
+        return
+    if not isinstance(dist, dict) or set(dist) != {"t_s", "wrench"}:
+        raise ScenarioError(f"disturbance={dist!r} must be {{t_s: s, wrench: [{robot.n} values]}}")
+    if scn.backend != "sim" or not hasattr(robot, "distribute_effort"):
+        raise ScenarioError("disturbance is for the sim backend with a described robot "
+                            f"(robot={scn.robot!r}, backend={scn.backend!r})")
+    t_s, wrench = dist["t_s"], dist["wrench"]
+    if not isinstance(t_s, int | float) or not 0 <= t_s <= scn.duration_s:
+        raise ScenarioError(f"disturbance.t_s={t_s!r} out of range: allowed [0, "
+                            f"{scn.duration_s:g}] s")
+    if (not isinstance(wrench, list) or len(wrench) != robot.n
+            or not all(isinstance(v, int | float) and math.isfinite(v) for v in wrench)):
+        raise ScenarioError(f"disturbance.wrench={wrench!r} must be {robot.n} finite numbers "
+                            f"(N, N·m on {', '.join(robot.task_axes)})")
+
+
 def _expand(value: object, size: int, key: str) -> tuple[float, ...]:
     """A gain given as a number or a one-entry list applies to every axis / parameter."""
     vals = [value] if isinstance(value, int | float) else list(value)  # type: ignore[call-overload]
@@ -238,10 +260,7 @@ def open_backend(b: Built, backend_options: dict[str, Any] | None = None) -> Rig
         rig = open_rig("sim", spec=spec, **opts)
         dist = scn.disturbance
         if dist:
-            wrench = [float(v) for v in dist["wrench"]]
-            if len(wrench) != b.robot.n:
-                raise ScenarioError(f"disturbance.wrench has {len(wrench)} entries; "
-                                    f"{b.robot.name} has {b.robot.n} task coordinates")
+            wrench = [float(v) for v in dist["wrench"]]  # checked by build()
             world: Any = rig.info["world"]
             world.plant.schedule_wrench(float(dist["t_s"]), wrench)
         return rig

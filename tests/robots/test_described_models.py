@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from control.robots.described import expm_so3, hat, left_jacobian, left_jacobian_dot
+from control.robots.described import expm_so3, left_jacobian, left_jacobian_dot
 from paradapt.robotfile import load_robot
 from tests.robots.conftest import EXAMPLES, asymmetric
 
@@ -126,7 +126,6 @@ def test_left_jacobian_maps_rates_to_angular_velocity() -> None:
         rp = expm_so3(phi + h * v) @ r0
         rm = expm_so3(phi - h * v) @ r0
         rdot = (rp - rm) / (2 * h)
-        w = hat(np.ones(3))  # placeholder shape
         w = rdot @ (expm_so3(phi) @ r0).T
         omega = np.array([w[2, 1], w[0, 2], w[1, 0]])
         np.testing.assert_allclose(left_jacobian(phi) @ v, omega, atol=1e-8)

@@ -107,3 +107,14 @@ def test_external_wrench_beyond_the_cables_ends_in_a_safe_stop(tmp_path: Path) -
     assert np.all(log["feasible"][log["t_s"] < 1.0] == 1)
     # the 50 logged infeasible cycles before the 51st (the fault) and the 2 stop-ramp rows
     assert np.all(log["feasible"][-52:-2] == 0)
+
+
+@pytest.mark.parametrize("value,match", [
+    ("{t_s: 1.0}", r"disturbance=.* must be \{t_s: s, wrench: \[3 values\]\}"),
+    ("{t_s: 99.0, wrench: [0, 0, 0]}", r"disturbance.t_s=99.0 out of range: allowed \[0, 2\] s"),
+    ("{t_s: 1.0, wrench: [0, 0]}", r"disturbance.wrench=\[0, 0\] must be 3 finite numbers"),
+])
+def test_bad_disturbance_refused(value: str, match: str) -> None:
+    with pytest.raises(ScenarioError, match=match):
+        build(load_scenario(robot=str(PLANAR4), overrides=["duration_s=2",
+                                                           f"disturbance={value}"]))
