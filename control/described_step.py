@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from control.laws import LawState, Theorem1
-from control.robots.described import _cross, _cross2, _rot2, expm_so3, hat, left_jacobian
+from control.robots.described import _cross, _cross2, _rot2, expm_so3, hat, left_jacobian_and_dot
 from control.tension import saturate
 from control.types import Command, Measurement, Reference
 
@@ -76,7 +76,7 @@ class DescribedTheorem1(Theorem1):
             p = x[:3]
             phi = x[3:6]
             rot = expm_so3(phi) @ r._r0  # type: ignore[attr-defined]  # noqa: SLF001
-            t_mat = left_jacobian(phi)
+            t_mat, t_dot = left_jacobian_and_dot(phi, np.asarray(ref.xd, dtype=float)[3:6])
             rb = b @ rot.T
         ap = ahat - p
         jt[:d] = ((ap - rb) * inv[:, None]).T
@@ -90,7 +90,8 @@ class DescribedTheorem1(Theorem1):
         xdd = np.asarray(ref.xdd, dtype=float)
         if kind == "xyz":  # R and T already computed
             assert t_mat is not None
-            ym = r._regressor_xyz(x, xd, xdd, xd, rot, t_mat)  # type: ignore[attr-defined]  # noqa: SLF001
+            ym = r._regressor_xyz(x, xd, xdd, xd, rot, t_mat,  # type: ignore[attr-defined]  # noqa: SLF001
+                                  t_dot)
         else:
             ym = r.dyn_regressor(x, xd, xdd, xd)
         th_m = np.asarray(state.theta_m)
@@ -99,7 +100,8 @@ class DescribedTheorem1(Theorem1):
         u, nsat = saturate(u_arr.tolist(), self.effort.limit_lo, self.effort.limit_hi)
         if self.adaptive:
             s = nu + g.rho * np.tanh(e)
-            new_m = np.clip(th_m - dt * self._gm * (ym.T @ s), self._bm[0], self._bm[1])
+            new_m = np.minimum(np.maximum(th_m - dt * self._gm * (ym.T @ s), self._bm[0]),
+                               self._bm[1])
             uc = np.asarray(u)[r._act] * inv  # type: ignore[attr-defined]  # noqa: SLF001
             if kind == "xy":
                 gvec = s[None, :2] * uc[:, None]
@@ -112,7 +114,7 @@ class DescribedTheorem1(Theorem1):
                 # (H s_r) × r_i for every cable: r_i @ [H s_r]×ᵀ
                 gvec = (s[None, :3] + rb @ hat(hs).T) * uc[:, None]
             grad = np.bincount(self._ko, weights=gvec[self._io, self._co], minlength=self._ell)
-            new_k = np.clip(th_k + dt * self._gk * grad, self._bk[0], self._bk[1])
+            new_k = np.minimum(np.maximum(th_k + dt * self._gk * grad, self._bk[0]), self._bk[1])
             th_k_t = tuple(new_k.tolist())
             th_m_t = tuple(new_m.tolist())
         else:

@@ -159,6 +159,18 @@ def left_jacobian(phi: np.ndarray) -> np.ndarray:
     return np.eye(3) + a * k + b * k @ k
 
 
+def left_jacobian_and_dot(phi: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(T(φ), dT/dt along φ̇ = v), sharing the work of :func:`left_jacobian` and
+    :func:`left_jacobian_dot`."""
+    a, b, da, db = _jl_coeffs(float(phi @ phi))
+    k = hat(phi)
+    kk = k @ k
+    kv = hat(v)
+    pv = float(phi @ v)
+    return (np.eye(3) + a * k + b * kk,
+            da * pv * k + a * kv + db * pv * kk + b * (k @ kv + kv @ k))
+
+
 def left_jacobian_dot(phi: np.ndarray, v: np.ndarray) -> np.ndarray:
     """dT/dt = Σ_j ∂T/∂φ_j v_j, the derivative of T(φ) along φ̇ = v."""
     a, b, da, db = _jl_coeffs(float(phi @ phi))
@@ -424,11 +436,14 @@ class DescribedCableRobot(RobotModel):
         return self._regressor_xyz(x, xdot, xi1, xi2, expm_so3(phi) @ self._r0, left_jacobian(phi))
 
     def _regressor_xyz(self, x: np.ndarray, xdot: np.ndarray, xi1: np.ndarray, xi2: np.ndarray,
-                       rot: np.ndarray, t: np.ndarray) -> np.ndarray:
+                       rot: np.ndarray, t: np.ndarray,
+                       tdot: np.ndarray | None = None) -> np.ndarray:
         phi = x[3:6]
         w1 = t @ xdot[3:6]
         w2 = t @ xi2[3:6]
-        alpha = t @ xi1[3:6] + left_jacobian_dot(phi, xdot[3:6]) @ xi2[3:6]
+        if tdot is None:
+            tdot = left_jacobian_dot(phi, xdot[3:6])
+        alpha = t @ xi1[3:6] + tdot @ xi2[3:6]
         a = xi1[:3] - self._g
         # R [v]× Rᵀ = [R v]×: the world-frame cross matrices need no body-frame vectors
         rt = rot.T
