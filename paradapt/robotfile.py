@@ -29,6 +29,14 @@ A description (every unit SI; examples in ``paradapt/robots/``)::
     workspace:                    # task-space box (orientation axes in rad, |.| <= pi/2)
       lo: [-0.5, -0.5, -0.3]
       hi: [0.5, 0.5, 0.3]
+    true_mass_kg: 1.1             # optional: the simulated plant's mass (default mass_kg)
+    notes: free text              # optional, ignored
+
+The platform frame's origin is the reference point p whose coordinates are the task
+position; attachments, centre of mass and inertia are given in that frame. The parameter
+``true`` values (default: nominal) are the simulated plant's. The workspace box is what
+the trajectory must stay inside (checked before a run) and, widened by the scenario's
+``safety.workspace_margin``, the supervisor's box.
 
 Errors (:class:`RobotFileError`) name the file, the key, its line and the allowed range.
 """

@@ -444,18 +444,50 @@ class DescribedCableRobot(RobotModel):
         if tdot is None:
             tdot = left_jacobian_dot(phi, xdot[3:6])
         alpha = t @ xi1[3:6] + tdot @ xi2[3:6]
-        a = xi1[:3] - self._g
-        # R [v]× Rᵀ = [R v]×: the world-frame cross matrices need no body-frame vectors
-        rt = rot.T
-        alb, w1b, w2b = rt @ alpha, rt @ w1, rt @ w2
-        y = np.zeros((6, 10))
-        y[:3, 0] = a
-        hw1 = hat(w1)
-        y[:3, 1:4] = (hat(alpha) + hw1 @ hat(w2)) @ rot
-        tt = t.T
-        y[3:, 1:4] = -(tt @ hat(a)) @ rot
-        y[3:, 4:] = (tt @ rot) @ (_lmat(alb) + hat(w1b) @ _lmat(w2b))
-        return y
+        a = (xi1[:3] - self._g).tolist()
+        # scalar Python on 3-vectors: ~3× faster than the same algebra in small numpy calls
+        rr = rot.tolist()
+        tt = t.tolist()
+        al, v1, v2 = alpha.tolist(), w1.tolist(), w2.tolist()
+        r3 = range(3)
+        # body-frame α, ω(Ẋ), ω(ξ2): Rᵀ v
+        alb = [rr[0][k] * al[0] + rr[1][k] * al[1] + rr[2][k] * al[2] for k in r3]
+        w1b = [rr[0][k] * v1[0] + rr[1][k] * v1[1] + rr[2][k] * v1[2] for k in r3]
+        w2b = [rr[0][k] * v2[0] + rr[1][k] * v2[1] + rr[2][k] * v2[2] for k in r3]
+        # force rows, first-moment columns: ([α]× + [ω1]×[ω2]×) R  (R[v]×Rᵀ = [Rv]×)
+        d12 = v1[0] * v2[0] + v1[1] * v2[1] + v1[2] * v2[2]
+        m1 = [[0.0, -al[2], al[1]], [al[2], 0.0, -al[0]], [-al[1], al[0], 0.0]]
+        for i in r3:
+            for k in r3:
+                m1[i][k] += v2[i] * v1[k]
+            m1[i][i] -= d12
+        # Tᵀ R and −Tᵀ [a]× R
+        tr = [[tt[0][i] * rr[0][k] + tt[1][i] * rr[1][k] + tt[2][i] * rr[2][k] for k in r3]
+              for i in r3]
+        ha = [[a[1] * rr[2][k] - a[2] * rr[1][k] for k in r3],
+              [a[2] * rr[0][k] - a[0] * rr[2][k] for k in r3],
+              [a[0] * rr[1][k] - a[1] * rr[0][k] for k in r3]]
+        # L(α_b) + [ω1_b]× L(ω2_b), 3 × 6, with L(v) = [[v0,0,0,v1,v2,0],[0,v1,0,v0,0,v2],[0,0,v2,0,v0,v1]]
+        u0, u1, u2 = w2b
+        lw = ((u0, 0.0, 0.0, u1, u2, 0.0), (0.0, u1, 0.0, u0, 0.0, u2), (0.0, 0.0, u2, 0.0, u0, u1))
+        h0, h1, h2 = w1b
+        hw = ((0.0, -h2, h1), (h2, 0.0, -h0), (-h1, h0, 0.0))
+        b0, b1, b2 = alb
+        q = [[b0, 0.0, 0.0, b1, b2, 0.0], [0.0, b1, 0.0, b0, 0.0, b2], [0.0, 0.0, b2, 0.0, b0, b1]]
+        for i in r3:
+            hi0, hi1, hi2 = hw[i]
+            qi = q[i]
+            for c in range(6):
+                qi[c] += hi0 * lw[0][c] + hi1 * lw[1][c] + hi2 * lw[2][c]
+        rows = []
+        for i in r3:
+            rows.append([a[i]] + [m1[i][0] * rr[0][k] + m1[i][1] * rr[1][k] + m1[i][2] * rr[2][k]
+                                  for k in r3] + [0.0] * 6)
+        for i in r3:
+            mom = [-(tt[0][i] * ha[0][k] + tt[1][i] * ha[1][k] + tt[2][i] * ha[2][k]) for k in r3]
+            ine = [tr[i][0] * q[0][c] + tr[i][1] * q[1][c] + tr[i][2] * q[2][c] for c in range(6)]
+            rows.append([0.0] + mom + ine)
+        return np.array(rows)
 
     def mass_matrix(self, x: np.ndarray, dyn: np.ndarray) -> np.ndarray:
         """M(X; θ_m), (n, n)."""
