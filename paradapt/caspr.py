@@ -9,7 +9,8 @@ its line):
   home orientation R₀ = Rx(α) Ry(β) Rz(γ) becomes the rotation vector of R₀, and the
   task orientation is the rotation vector about it); ``physical`` mass, ``com_location``,
   ``inertia`` (``ref="com"``); ``q_initial`` is the home pose; ``q_min``/``q_max`` give
-  the workspace box (default: the anchors' bounding box, ±0.35 rad).
+  the workspace box (default: home ± a quarter of the frame size, inside the anchors'
+  extent or on home's side of an anchor plane; orientation ±0.35 rad).
 * ``cables.xml``: the cable set named by ``--cable-set`` or ``default_cable_set``; each
   ``cable_ideal`` with ``force_min``/``force_max`` and two ``attachment`` elements (link 0:
   the base anchor; link 1: the platform point, relative to the joint or, with
@@ -290,12 +291,23 @@ def import_caspr(bodies: str | Path, cables: str | Path, cable_set: str | None =
         com_t = tuple(com)
         rot0 = tuple(float(v) for v in _rotvec(_rot_xyz(*q0[3:6])))
         rot_lim = [(-0.35, 0.35)] * 3  # the Euler limits do not map to the rotation vector
-    if qmin and qmax:
-        pos_lo = [max(qmin[i], anchors[:, i].min()) for i in range(d)]
-        pos_hi = [min(qmax[i], anchors[:, i].max()) for i in range(d)]
-    else:
-        pos_lo = list(anchors.min(axis=0))
-        pos_hi = list(anchors.max(axis=0))
+    # workspace box per position axis: q_min/q_max when given, else home ± a quarter of the
+    # frame size; kept inside the anchors' extent, or on home's side of an anchor plane
+    # (all anchors at one height, as in suspended robots)
+    frame = float(np.max(np.ptp(anchors, axis=0)))
+    pos_lo, pos_hi = [], []
+    for i in range(d):
+        lo_i = qmin[i] if qmin else home[i] - 0.25 * frame
+        hi_i = qmax[i] if qmax else home[i] + 0.25 * frame
+        amin, amax = float(anchors[:, i].min()), float(anchors[:, i].max())
+        if amax - amin > 0.05 * frame:
+            lo_i, hi_i = max(lo_i, amin), min(hi_i, amax)
+        elif home[i] < amin:
+            hi_i = min(hi_i, amin - 0.05 * frame)
+        else:
+            lo_i = max(lo_i, amax + 0.05 * frame)
+        pos_lo.append(float(lo_i))
+        pos_hi.append(float(hi_i))
     lo = tuple(pos_lo + [a for a, _ in rot_lim])
     hi = tuple(pos_hi + [b for _, b in rot_lim])
     return RobotDescription(

@@ -419,7 +419,6 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
     * sustained infeasibility (50 cycles) is a safe stop.
     """
     from control.distribution import distribute_wrench
-    from control.robots.base import ParameterSet
     from control.trajectories import make_trajectory
     from control.workspace import first_infeasible
 
@@ -468,7 +467,6 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
                 "gamma_k": [gamma_k] * nk}
     fixed = dict(adaptive, Gamma=[0.0] * len(gamma_m), gamma_k=[0.0] * nk)
     frame = robot.frame_size_m
-    _ = ParameterSet  # (imported for type readers of this function's helpers)
     return {
         "robot": str(p), "controller": "theorem1", "gains": "default", "duration_s": 20.0,
         "rate_hz": 1000.0, "seed": 0, "backend": "sim", "tracker": "ideal",
