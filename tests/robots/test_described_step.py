@@ -16,7 +16,7 @@ from tests.robots.conftest import EXAMPLES
 
 @pytest.mark.parametrize("name", ["planar4", "spatial8", "kamal_ol_molk"])
 def test_arranged_step_equals_generic_step(name: str) -> None:
-    b = build(load_scenario(robot=str(EXAMPLES / f"{name}.yaml")))
+    b = build(load_scenario(robot=str(EXAMPLES / f"{name}.yaml"), overrides=["duration_s=1"]))
     fast = b.law
     assert isinstance(fast, DescribedTheorem1)
     base = Theorem1(fast.robot, fast.gains, fast.effort, fast.theta_k0, fast.theta_m0,

@@ -96,7 +96,7 @@ def test_law_distributes_for_two_redundant_cables() -> None:
     from paradapt.scenario import load_scenario
     from tests.robots.conftest import SPATIAL8
 
-    b = build(load_scenario(robot=str(SPATIAL8)))
+    b = build(load_scenario(robot=str(SPATIAL8), overrides=["duration_s=1"]))
     law = b.law
     x = b.x_home + 0.002
     q = b.robot.actuator_positions(x, b.true)
