@@ -86,19 +86,33 @@ class Infeasible:
 
 def first_infeasible(robot, ts: np.ndarray, xs: np.ndarray, xds: np.ndarray,  # noqa: ANN001
                      xdds: np.ndarray, param_sets: dict[str, ParameterSet], lo: np.ndarray,
-                     hi: np.ndarray, w_ext: np.ndarray | None = None,
-                     stride: int = 10) -> Infeasible | None:
+                     hi: np.ndarray, w_ext: np.ndarray | None = None, stride: int = 10,
+                     measured: ParameterSet | None = None) -> Infeasible | None:
     """The first sample (every ``stride``-th, and the last) whose desired motion needs
-    tensions outside [lo, hi] under one of ``param_sets`` (name -> parameters), or None."""
+    tensions outside [lo, hi] under one of ``param_sets`` (name -> parameters), or None.
+
+    With ``measured`` (the plant's geometry) Ĵᵀ is formed as the law forms it: the
+    regressor at the cable lengths the encoders would read, times each set's θ_k (so a
+    wrong anchor estimate is judged with the true lengths, not a consistent geometry).
+    """
     wext = np.zeros(robot.n) if w_ext is None else np.asarray(w_ext, dtype=float)
     idx = list(range(0, len(ts), max(1, stride)))
     if idx[-1] != len(ts) - 1:
         idx.append(len(ts) - 1)
     for i in idx:
         x = np.asarray(xs[i], dtype=float)
+        terms = None
+        if measured is not None:
+            try:
+                terms = robot.jt_terms_from_lengths(x, robot.cable_lengths(x, measured))
+            except ValueError:
+                return Infeasible(i, float(ts[i]), tuple(float(v) for v in x), "measured model")
         for name, ps in param_sets.items():
             try:
-                a = robot.wrench_matrix(x, ps)
+                if terms is None:
+                    a = robot.wrench_matrix(x, ps)
+                else:
+                    a = terms[0] + np.tensordot(np.asarray(ps.kin, dtype=float), terms[1], axes=1)
                 w = robot.dyn_regressor(x, xds[i], xdds[i], xds[i]) @ ps.dyn - wext
                 ok = distribute_wrench(a, w, lo, hi)[1]
             except (ValueError, np.linalg.LinAlgError):

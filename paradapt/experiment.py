@@ -186,11 +186,13 @@ def _check_feasible_trajectory(robot: RobotModel, scn: Scenario, law: Law, ts: n
     [u_min, u_max]) under the nominal model or at a corner of the uncertainty box (the
     projection boxes; all corners up to 32, else both extreme corners and 30 seeded
     random ones), naming the first time and pose (every 10th sample — at most 500 of
-    them — and the last)."""
+    them — and the last). Ĵᵀ is formed as the law forms it, from the cable lengths the
+    encoders will read (the simulated plant's geometry) and each set's anchors."""
     from control.workspace import box_corners, first_infeasible
 
     nom = robot.nominal_parameters()
-    sets = {"nominal model": nom}
+    sets = {"nominal model": nom,
+            "initial estimates": ParameterSet(np.asarray(law.theta_k0), np.asarray(law.theta_m0))}
     lo = np.concatenate([law.box_k[0], law.box_m[0]])
     hi = np.concatenate([law.box_k[1], law.box_m[1]])
     nk = len(law.box_k[0])
@@ -198,7 +200,8 @@ def _check_feasible_trajectory(robot: RobotModel, scn: Scenario, law: Law, ts: n
         sets[f"uncertainty-box corner {i + 1}"] = ParameterSet(c[:nk], c[nk:])
     e = scn.effort
     bad = first_infeasible(robot, ts, x, xd, xdd, sets, np.full(robot.m, float(e["u_min"])),
-                           np.full(robot.m, float(e["u_max"])), stride=max(10, len(ts) // 500))
+                           np.full(robot.m, float(e["u_max"])), stride=max(10, len(ts) // 500),
+                           measured=robot.true_parameters())
     if bad is not None:
         raise ScenarioError(
             f"the trajectory leaves the wrench-feasible set at t={bad.t_s:.3f} s "
