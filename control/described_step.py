@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from control.laws import LawState, Theorem1
-from control.robots.described import _cross, _cross2, _rot2, expm_so3, hat, left_jacobian_and_dot
+from control.robots.described import _cross, _cross2, _rot2, hat, rotation_and_jacobians
 from control.tension import saturate
 from control.types import Command, Measurement, Reference
 
@@ -75,8 +75,8 @@ class DescribedTheorem1(Theorem1):
         else:
             p = x[:3]
             phi = x[3:6]
-            rot = expm_so3(phi) @ r._r0  # type: ignore[attr-defined]  # noqa: SLF001
-            t_mat, t_dot = left_jacobian_and_dot(phi, np.asarray(ref.xd, dtype=float)[3:6])
+            rot, t_mat, t_dot = rotation_and_jacobians(
+                phi, np.asarray(ref.xd, dtype=float)[3:6], r._r0)  # type: ignore[attr-defined]  # noqa: SLF001
             rb = b @ rot.T
         ap = ahat - p
         jt[:d] = ((ap - rb) * inv[:, None]).T

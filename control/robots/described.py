@@ -595,3 +595,36 @@ class DescribedCableRobot(RobotModel):
             return super().model_bounds(dyn_lo, dyn_hi)
         return {"lambda_min_M": float(dyn_lo[0]), "lambda_max_M": float(dyn_hi[0]),
                 "kappa_c": 0.0, "fv_min": 0.0, "fv_max": 0.0}
+
+
+def rotation_and_jacobians(phi: np.ndarray, v: np.ndarray,
+                           r0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(exp([φ]×) R₀, T(φ), Ṫ along v) in scalar arithmetic for the 1 kHz step (the same
+    formulas as :func:`expm_so3` and :func:`left_jacobian_and_dot`, several small numpy
+    calls fewer)."""
+    p0, p1, p2 = phi.tolist()
+    v0, v1, v2 = v.tolist()
+    th2 = p0 * p0 + p1 * p1 + p2 * p2
+    a, b, da, db = _jl_coeffs(th2)
+    if th2 < 1e-12:
+        s_, c_ = 1.0, 0.5
+    else:
+        th = math.sqrt(th2)
+        s_, c_ = math.sin(th) / th, (1.0 - math.cos(th)) / th2
+    k = ((0.0, -p2, p1), (p2, 0.0, -p0), (-p1, p0, 0.0))
+    kk = ((-(p1 * p1 + p2 * p2), p0 * p1, p0 * p2), (p0 * p1, -(p0 * p0 + p2 * p2), p1 * p2),
+          (p0 * p2, p1 * p2, -(p0 * p0 + p1 * p1)))
+    kv = ((0.0, -v2, v1), (v2, 0.0, -v0), (-v1, v0, 0.0))
+    pv = p0 * v0 + p1 * v1 + p2 * v2
+    r3 = range(3)
+    # K V + V K for skew K, V: φ vᵀ + v φᵀ − 2 (φ·v) I
+    kvvk = [[p * q + p_ * q_ for q, q_ in zip((v0, v1, v2), (p0, p1, p2), strict=True)]
+            for p, p_ in zip((p0, p1, p2), (v0, v1, v2), strict=True)]
+    for i in r3:
+        kvvk[i][i] -= 2.0 * pv
+    eye = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    ex = [[eye[i][j] + s_ * k[i][j] + c_ * kk[i][j] for j in r3] for i in r3]
+    t = [[eye[i][j] + a * k[i][j] + b * kk[i][j] for j in r3] for i in r3]
+    td = [[da * pv * k[i][j] + a * kv[i][j] + db * pv * kk[i][j] + b * kvvk[i][j] for j in r3]
+          for i in r3]
+    return np.array(ex) @ r0, np.array(t), np.array(td)

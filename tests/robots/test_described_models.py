@@ -7,7 +7,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from control.robots.described import expm_so3, left_jacobian, left_jacobian_dot
+from control.robots.described import (
+    expm_so3,
+    left_jacobian,
+    left_jacobian_and_dot,
+    left_jacobian_dot,
+    rotation_and_jacobians,
+)
 from paradapt.robotfile import load_robot
 from tests.robots.conftest import EXAMPLES, asymmetric
 
@@ -140,3 +146,16 @@ def test_rotation_stays_orthonormal() -> None:
         r = expm_so3(rng.normal(size=3))
         np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-14)
         assert abs(np.linalg.det(r) - 1) < 1e-14
+
+
+def test_scalar_rotation_kernel_equals_the_numpy_helpers() -> None:
+    rng = np.random.default_rng(9)
+    r0 = expm_so3(np.array([0.2, -0.1, 0.3]))
+    for phi in [np.zeros(3), np.array([1e-7, 0.0, 2e-7]), *(rng.normal(size=(20, 3)) * 0.8)]:
+        v = rng.normal(size=3)
+        rot, t, td = rotation_and_jacobians(phi, v, r0)
+        t2, td2 = left_jacobian_and_dot(phi, v)
+        np.testing.assert_allclose(rot, expm_so3(phi) @ r0, atol=1e-15)
+        np.testing.assert_allclose(t, t2, atol=1e-15)
+        np.testing.assert_allclose(td, td2, atol=1e-14)
+        np.testing.assert_allclose(td, left_jacobian_dot(phi, v), atol=1e-14)

@@ -76,7 +76,8 @@ def test_imported_caspr_model_runs_the_same_way(tmp_path: Path) -> None:
 
 def test_trajectory_leaving_the_feasible_set_is_refused_naming_time_and_pose() -> None:
     with pytest.raises(ScenarioError, match=r"leaves the wrench-feasible set at t=\d+\.\d{3} s "
-                       r"\(X_d=\[.*\]\) under the (nominal model|initial estimates|uncertainty-box corner \d+)"):
+                       r"\(X_d=\[.*\]\) under the "
+                       r"(nominal model|initial estimates|uncertainty-box corner \d+)"):
         build(load_scenario(robot=str(PLANAR4), overrides=[
             "duration_s=5", "trajectory.amplitude=[0.0, 0.55, 0.0]",
             "trajectory.omega=[1.0, 1.0, 1.0]"]))
