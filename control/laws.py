@@ -221,7 +221,7 @@ class Law:
         self.box_k = (tuple(map(float, self.box_k[0])), tuple(map(float, self.box_k[1])))
         self.box_m = (tuple(map(float, self.box_m[0])), tuple(map(float, self.box_m[1])))
         r = self.robot
-        if r.m - r.n not in (0, 1):
+        if r.m - r.n not in (0, 1) and not hasattr(r, "distribute_effort"):
             raise ValueError(f"{r.name}: m - n = {r.m - r.n}; Remark 4 handles m - n in (0, 1)")
         if self.theta_k_nom is None:
             self.theta_k_nom = tuple(0.5 * (a + b) for a, b in zip(*self.box_k, strict=True))
@@ -279,7 +279,10 @@ class Law:
             cond = math.inf
         if not cond <= self.adapt.max_condition:
             return list(self._safe_u), 0, False, cond
-        if r.m == r.n:
+        dist = getattr(r, "distribute_effort", None)  # a robot's own distribution (m − n ≥ 1)
+        if dist is not None:
+            u, feasible = dist(jt_hat, w, cfg.u_min, cfg.u_max, cfg.mu1, cfg.mu2)
+        elif r.m == r.n:
             u0 = np.linalg.solve(jt_hat, w)
             u, feasible = list(u0), True
         else:
@@ -538,6 +541,9 @@ def make_law(name: str, robot: RobotModel, gains: Gains, effort: EffortConfig,
           "theta_k_nom": None if theta_k_nom is None else tuple(map(float, theta_k_nom)),
           "theta_m_nom": None if theta_m_nom is None else tuple(map(float, theta_m_nom))}
     if name == "theorem1":
+        own = getattr(robot, "fast_theorem1", None) if fast else None
+        if own is not None:  # a robot's own arrangement of the same law (described robots)
+            return own(*args)
         if fast and (robot.n, robot.m) == (2, 3) and hasattr(robot, "fast_kernels"):
             return Theorem1Fast(*args, **kw)  # type: ignore[arg-type]
         return Theorem1(*args, **kw)  # type: ignore[arg-type]

@@ -282,6 +282,7 @@ class ControlLoop:
                 if fault:
                     break
                 u, reason = sup.limit(cmd.u)
+                reason = reason or sup.check_feasible(bool(cmd.feasible))
                 if reason:
                     fault = reason
                     break

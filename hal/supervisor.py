@@ -7,8 +7,10 @@ encode time. The supervisor faults on: non-finite values anywhere, stale encoder
 feedback (more than ``encoder_stale_cycles`` cycles without a fresh sample), a
 stale camera (last capture older than ``camera_stale_s``), leaving the workspace box,
 a tracking error above ``max_error``, an estimated Jᵀ whose condition number (reported
-by the law in ``Command.condition``) exceeds ``max_condition``, drive fault bits, and any
-backend error. Each check returns a reason string ('' = fine): faults are values.
+by the law in ``Command.condition``) exceeds ``max_condition``, drive fault bits, any
+backend error, and (when ``infeasible_cycles`` > 0) the tension distribution reporting
+infeasible for more than that many consecutive cycles. Each check returns a reason
+string ('' = fine): faults are values.
 
 On a fault the loop runs :meth:`Supervisor.safe_stop_profile`: efforts ramp from the
 last command to the holding pretension over ``ramp_cycles`` (≤ 2) periods, then the
@@ -54,6 +56,9 @@ class SafetyConfig:
     workspace_hi: tuple[float, ...] = (math.inf,)
     max_error: float = math.inf
     max_condition: float = math.inf
+    #: more consecutive cycles than this with the tension distribution infeasible is a
+    #: fault (0: off, the default of the hand-written robots)
+    infeasible_cycles: int = 0
 
     def __post_init__(self) -> None:
         for i, (lo, hi, rat) in enumerate(zip(self.limit_lo, self.limit_hi, self.rating,
@@ -83,6 +88,7 @@ class Supervisor:
         self._hi = cfg.limit_hi
         self._enc_stale = 0
         self.clipped = 0
+        self._infeasible = 0
 
     def limit(self, u: Vector) -> tuple[list[float], str]:
         """Clip a command into the limits; a non-finite entry is a fault (reason returned)."""
@@ -156,6 +162,16 @@ class Supervisor:
         return (f"ill-conditioned estimated Jacobian: cond(J^T) = {value} above the limit "
                 f"{self.cfg.max_condition:.4g} (check the kinematic estimates and their "
                 "projection box)")
+
+    def check_feasible(self, feasible: bool) -> str:
+        """'' or the fault when the distribution has been infeasible for more than
+        ``infeasible_cycles`` consecutive cycles."""
+        self._infeasible = 0 if feasible else self._infeasible + 1
+        lim = self.cfg.infeasible_cycles
+        if lim and self._infeasible > lim:
+            return (f"sustained infeasibility: no tensions in limits realise the commanded "
+                    f"wrench for {self._infeasible} cycles (limit {lim})")
+        return ""
 
     @staticmethod
     def check_drives(fault_bits: Sequence[int]) -> str:

@@ -91,6 +91,12 @@ def initial_estimates(robot: RobotModel, true: ParameterSet,
                             f"{robot.name} has {list(names)} (or default_kin, default_dyn)")
     dk = errors.get("default_kin", 0.0)
     dd = errors.get("default_dyn", 0.0)
+    scale = getattr(robot, "error_scale", None)
+    if scale is not None:  # described robots: errors are fractions of each parameter's scale
+        err = np.array([errors.get(k, dk) for k in robot.kin_names]
+                       + [errors.get(k, dd) for k in robot.dyn_names])
+        return (true.kin + err[:len(true.kin)] * scale[:len(true.kin)],
+                true.dyn + err[len(true.kin):] * scale[len(true.kin):])
     kin = np.array([v * (1 + errors.get(k, dk)) for k, v in zip(robot.kin_names, true.kin,
                                                                   strict=True)])
     dyn = np.array([v * (1 + errors.get(k, dd)) for k, v in zip(robot.dyn_names, true.dyn,
@@ -105,8 +111,17 @@ def projection_boxes(robot: RobotModel, nominal: ParameterSet, proj: dict[str, f
     entry of nominal 0 ± ``projection.zero_halfwidth``. An initial estimate outside its box
     is refused (the projection would move it before the first cycle)."""
     zero = float(proj.get("zero_halfwidth", 0.0))
-    box_k = box_about_nominal(nominal.kin, float(proj["kinematic"]), zero)
-    box_m = box_about_nominal(nominal.dyn, float(proj["dynamic"]), zero)
+    scale = getattr(robot, "error_scale", None)
+    if scale is not None:
+        # described robots (anchor coordinates may be 0): nominal ± fraction·scale of each
+        # parameter (the frame size for anchors; mass, m·r, m·r² for the dynamics)
+        nk = len(nominal.kin)
+        fk, fm = float(proj["kinematic"]), float(proj["dynamic"])
+        box_k = (nominal.kin - fk * scale[:nk], nominal.kin + fk * scale[:nk])
+        box_m = (nominal.dyn - fm * scale[nk:], nominal.dyn + fm * scale[nk:])
+    else:
+        box_k = box_about_nominal(nominal.kin, float(proj["kinematic"]), zero)
+        box_m = box_about_nominal(nominal.dyn, float(proj["dynamic"]), zero)
     for names, init, (lo, hi), key in ((robot.kin_names, k0, box_k, "kinematic"),
                                        (robot.dyn_names, m0, box_m, "dynamic")):
         for name, v, a, b in zip(names, init, lo, hi, strict=True):
@@ -121,7 +136,7 @@ def projection_boxes(robot: RobotModel, nominal: ParameterSet, proj: dict[str, f
 
 def build(scn: Scenario) -> Built:
     """Everything but the rig, validated (raises ScenarioError / ValueError)."""
-    robot = get_robot(scn.robot)
+    robot = _robot_of(scn)
     true = robot.true_parameters()
     k0, m0 = initial_estimates(robot, true, scn.initial_error)
     g = scn.law_gains()
@@ -176,6 +191,9 @@ def build(scn: Scenario) -> Built:
             i = outside[0]
             raise ValueError(f"the trajectory leaves the {robot.name} workspace at t={ts[i]:.3f} s "
                              f"(X_d={x[i].round(4).tolist()})")
+        if hasattr(robot, "distribute_effort"):
+            _check_feasible_trajectory(robot, scn, law, ts, x, xd, xdd)
+        _check_disturbance(robot, scn)
         sf = scn.safety
         rating = tuple(float(v) for v in robot.effort_max)
         margin = float(sf["workspace_margin"])
@@ -185,11 +203,72 @@ def build(scn: Scenario) -> Built:
             hold=tuple(min(max(float(sf["hold"]), a), b) for a, b in zip(lo, hi, strict=True)),
             encoder_stale_cycles=int(sf["encoder_stale_cycles"]),
             camera_stale_s=float(sf["camera_stale_s"]), workspace_lo=ws_lo, workspace_hi=ws_hi,
-            max_error=float(sf["max_error"]), max_condition=float(sf["max_condition"])))
+            max_error=float(sf["max_error"]), max_condition=float(sf["max_condition"]),
+            infeasible_cycles=int(sf.get("infeasible_cycles", 0))))
     except (KeyError, TypeError, ValueError) as exc:
         raise ScenarioError(str(exc)) from exc
     return Built(scn, robot, true, law, (x.tolist(), xd.tolist(), xdd.tolist()), n, period,
                  sup, x_home)
+
+
+def _robot_of(scn: Scenario) -> RobotModel:
+    """The scenario's robot: a registered name, or a description file (described robot)."""
+    from paradapt.robotfile import is_robot_file, load_robot
+
+    if is_robot_file(scn.robot):
+        return load_robot(scn.robot)
+    return get_robot(scn.robot)
+
+
+def _check_feasible_trajectory(robot: RobotModel, scn: Scenario, law: Law, ts: np.ndarray,
+                               x: np.ndarray, xd: np.ndarray, xdd: np.ndarray) -> None:
+    """Refuse a trajectory whose desired motion leaves the wrench-feasible set (tensions in
+    [u_min, u_max]) under the nominal model or at a corner of the uncertainty box (the
+    projection boxes; all corners up to 32, else both extreme corners and 30 seeded
+    random ones), naming the first time and pose (every 10th sample — at most 500 of
+    them — and the last). Ĵᵀ is formed as the law forms it, from the cable lengths the
+    encoders will read (the simulated plant's geometry) and each set's anchors."""
+    from control.workspace import box_corners, first_infeasible
+
+    nom = robot.nominal_parameters()
+    sets = {"nominal model": nom,
+            "initial estimates": ParameterSet(np.asarray(law.theta_k0), np.asarray(law.theta_m0))}
+    lo = np.concatenate([law.box_k[0], law.box_m[0]])
+    hi = np.concatenate([law.box_k[1], law.box_m[1]])
+    nk = len(law.box_k[0])
+    for i, c in enumerate(box_corners(lo, hi, 32, seed=scn.seed)):
+        sets[f"uncertainty-box corner {i + 1}"] = ParameterSet(c[:nk], c[nk:])
+    e = scn.effort
+    bad = first_infeasible(robot, ts, x, xd, xdd, sets, np.full(robot.m, float(e["u_min"])),
+                           np.full(robot.m, float(e["u_max"])), stride=max(10, len(ts) // 500),
+                           measured=robot.true_parameters())
+    if bad is not None:
+        raise ScenarioError(
+            f"the trajectory leaves the wrench-feasible set at t={bad.t_s:.3f} s "
+            f"(X_d={[round(v, 4) for v in bad.x]}) under the {bad.which}: no tensions in "
+            f"[{e['u_min']}, {e['u_max']}] N realise its motion; shrink the trajectory or "
+            "see `paradapt workspace`")
+
+
+def _check_disturbance(robot: RobotModel, scn: Scenario) -> None:
+    """``disturbance`` (optional): {t_s: s >= 0, wrench: n numbers}, sim backend and
+    described robots only (their plant takes an external generalised force)."""
+    dist = scn.disturbance
+    if not dist:
+        return
+    if not isinstance(dist, dict) or set(dist) != {"t_s", "wrench"}:
+        raise ScenarioError(f"disturbance={dist!r} must be {{t_s: s, wrench: [{robot.n} values]}}")
+    if scn.backend != "sim" or not hasattr(robot, "distribute_effort"):
+        raise ScenarioError("disturbance is for the sim backend with a described robot "
+                            f"(robot={scn.robot!r}, backend={scn.backend!r})")
+    t_s, wrench = dist["t_s"], dist["wrench"]
+    if not isinstance(t_s, int | float) or not 0 <= t_s <= scn.duration_s:
+        raise ScenarioError(f"disturbance.t_s={t_s!r} out of range: allowed [0, "
+                            f"{scn.duration_s:g}] s")
+    if (not isinstance(wrench, list) or len(wrench) != robot.n
+            or not all(isinstance(v, int | float) and math.isfinite(v) for v in wrench)):
+        raise ScenarioError(f"disturbance.wrench={wrench!r} must be {robot.n} finite numbers "
+                            f"(N, N·m on {', '.join(robot.task_axes)})")
 
 
 def _expand(value: object, size: int, key: str) -> tuple[float, ...]:
@@ -221,7 +300,13 @@ def open_backend(b: Built, backend_options: dict[str, Any] | None = None) -> Rig
             velocity_noise=float(s["velocity_noise"]), substep_s=scn.plant_substep_s,
             seed=scn.seed)
         opts.setdefault("tracker", scn.tracker if scn.tracker == "ideal" else "ideal")
-        return open_rig("sim", spec=spec, **opts)
+        rig = open_rig("sim", spec=spec, **opts)
+        dist = scn.disturbance
+        if dist:
+            wrench = [float(v) for v in dist["wrench"]]  # checked by build()
+            world: Any = rig.info["world"]
+            world.plant.schedule_wrench(float(dist["t_s"]), wrench)
+        return rig
     return open_rig(scn.backend, built=b, **opts)
 
 

@@ -13,8 +13,10 @@ from paradapt.scenario import Scenario, ScenarioError, load_scenario
 
 
 def add_scenario_options(p: argparse.ArgumentParser, controller: bool = True) -> None:
-    p.add_argument("--robot", choices=["kamal", "diamond"], default=None,
-                   help="robot model (default: kamal, or the scenario file's)")
+    p.add_argument("--robot", type=robot_arg, default=None, metavar="ROBOT",
+                   help="kamal | diamond | a robot description file (*.yaml, see "
+                   "paradapt/robots/; runs its derived default scenario) (default: kamal, or "
+                   "the scenario file's)")
     p.add_argument("--scenario", metavar="FILE", help="scenario YAML (default: the robot's shipped one)")
     if controller:
         p.add_argument("--controller", choices=["theorem1", "remark1", "nominal", "pd"],
@@ -33,6 +35,18 @@ def add_scenario_options(p: argparse.ArgumentParser, controller: bool = True) ->
     p.add_argument("--overwrite", action="store_true",
                    help="let --out name a non-empty directory: it is emptied first")
     p.add_argument("--quiet", action="store_true", help="no progress line")
+
+
+def robot_arg(value: str) -> str:
+    """``--robot``: a registered robot name or a description file that exists."""
+    if value in ("kamal", "diamond"):
+        return value
+    if value.lower().endswith((".yaml", ".yml")):
+        if not Path(value).is_file():
+            raise argparse.ArgumentTypeError(f"robot description {value!r} not found")
+        return value
+    raise argparse.ArgumentTypeError(f"{value!r}: allowed kamal, diamond or a description "
+                                     "file *.yaml")
 
 
 def scenario_from_args(args: argparse.Namespace, **extra: Any) -> Scenario:
