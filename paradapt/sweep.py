@@ -546,19 +546,28 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def local_pool(jobs: int) -> Any:
+    """A pool of ``jobs`` spawned worker processes (a clean interpreter each, reused
+    across points; Ctrl-C is left to the driver). A context manager."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
+                               initializer=_ignore_sigint)
+
+
 def run_points_local(tasks: Sequence[dict[str, Any]], jobs: int,
-                     on_result: Callable[[dict[str, Any]], None]) -> None:
-    """Run the tasks in ``jobs`` local worker processes (spawned: a clean interpreter per
-    worker, reused across its points), calling ``on_result`` as each finishes."""
-    if jobs <= 1:
+                     on_result: Callable[[dict[str, Any]], None], pool: Any = None) -> None:
+    """Run the tasks in ``jobs`` local worker processes (or in ``pool``, a
+    :func:`local_pool` kept across calls), calling ``on_result`` as each finishes."""
+    if jobs <= 1 and pool is None:
         for t in tasks:
             on_result(run_point(t))
         return
-    import multiprocessing as mp
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    import contextlib
+    from concurrent.futures import FIRST_COMPLETED, wait
 
-    ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_ignore_sigint) as ex:
+    with contextlib.nullcontext(pool) if pool is not None else local_pool(jobs) as ex:
         pending = {ex.submit(run_point, t) for t in tasks}
         try:
             while pending:
@@ -686,10 +695,24 @@ def run_sweep(spec: SweepSpec, out: Path, engine: str = "local", jobs: int | Non
             import pyarrow  # noqa: F401
         except ImportError:
             raise SweepSpecError(f"--format {fmt} needs pyarrow: pip install 'paradapt[parquet]'") from None
-    jobs = jobs or os.cpu_count() or 1
     points = design_points(spec)
     out.mkdir(parents=True, exist_ok=True)
     (out / "spec.yaml").write_text(yaml.safe_dump(_spec_dict(spec), sort_keys=False))
+    ordered, ran, skipped = execute_points(spec, points, out, engine, jobs, address,
+                                           retry_failed, progress)
+    table = write_table(spec, ordered, out, fmt)
+    if plots:
+        plot_sweep(spec, ordered, out / "plots")
+    return SweepResult(ordered, ran, skipped, table)
+
+
+def execute_points(spec: SweepSpec, points: Sequence[Point], out: Path, engine: str = "local",
+                   jobs: int | None = None, address: str | None = None,
+                   retry_failed: bool = False, progress: bool | None = None,
+                   pool: Any = None) -> tuple[list[dict[str, Any]], int, int]:
+    """Run the points not yet finished in ``out/points``; return (records in the order of
+    ``points``, how many ran, how many were already done)."""
+    jobs = jobs or os.cpu_count() or 1
     pdir = out / "points"
     have = read_records(pdir)
     todo = [p for p in points if p.hash not in have
@@ -707,16 +730,13 @@ def run_sweep(spec: SweepSpec, out: Path, engine: str = "local", jobs: int | Non
     tasks = make_tasks(spec, todo, out, worker_writes=engine == "local")
     try:
         if engine == "local":
-            run_points_local(tasks, jobs, on_result)
+            run_points_local(tasks, jobs, on_result, pool)
         else:
             run_points_ray(tasks, address, jobs, on_result)
     finally:
         bar.close()
     ordered = [_with_index(records[p.hash], p) for p in points if p.hash in records]
-    table = write_table(spec, ordered, out, fmt)
-    if plots:
-        plot_sweep(spec, ordered, out / "plots")
-    return SweepResult(ordered, len(todo), len(points) - len(todo), table)
+    return ordered, len(todo), len(points) - len(todo)
 
 
 def _with_index(rec: dict[str, Any], p: Point) -> dict[str, Any]:

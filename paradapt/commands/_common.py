@@ -21,7 +21,8 @@ def add_scenario_options(p: argparse.ArgumentParser, controller: bool = True) ->
                        help="theorem1 (the paper's law, position feedback only), remark1 "
                        "(Slotine-Li, needs velocity: sim only), nominal (law 7, no "
                        "adaptation), pd (gravity compensation)")
-    p.add_argument("--gains", metavar="PRESET", help="gain preset: default | paper")
+    p.add_argument("--gains", metavar="PRESET|FILE", help="gain preset (default | paper) or a "
+                   "gains YAML file such as paradapt tune's best_gains.yaml")
     p.add_argument("--duration", type=float, metavar="S", help="experiment length, s")
     p.add_argument("--seed", type=int, help="seed of every random stream")
     p.add_argument("--backend", help="sim | can | serial (or an entry-point backend)")
@@ -36,10 +37,23 @@ def scenario_from_args(args: argparse.Namespace, **extra: Any) -> Scenario:
     direct = {"controller": getattr(args, "controller", None), "gains": args.gains,
               "duration_s": args.duration, "seed": args.seed, "backend": args.backend,
               "tracker": args.tracker, **extra}
+    file_robot = None
     try:
-        return load_scenario(robot=args.robot, path=args.scenario, overrides=args.set, **direct)
+        from paradapt.tune import gains_file_overrides, looks_like_gains_file
+
+        if looks_like_gains_file(args.gains):  # --gains FILE: the file's gains as a preset
+            file_direct, file_robot = gains_file_overrides(args.gains)
+            if direct.get("controller") not in (None, file_direct["controller"]):
+                raise ScenarioError(f"--gains {args.gains} holds {file_direct['controller']} gains; "
+                                    f"--controller {direct['controller']} needs its own")
+            direct = {**direct, **file_direct}
+        scn = load_scenario(robot=args.robot, path=args.scenario, overrides=args.set, **direct)
     except ScenarioError as exc:
         raise ConfigError(str(exc)) from None
+    if file_robot is not None and file_robot != scn.robot:
+        raise ConfigError(f"--gains {args.gains} holds gains for robot {file_robot}; this run's "
+                          f"robot is {scn.robot}")
+    return scn
 
 
 def out_dir(args: argparse.Namespace, suffix: str = "") -> Path:
