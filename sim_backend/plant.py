@@ -10,6 +10,7 @@ pull: they are clipped to [0, rating] at the drum before they act.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -47,6 +48,11 @@ class Plant:
         self._accel = self._make_accel()
         self.method = "rk4" if getattr(robot, "accel_uses_velocity", True) else "verlet"
         self._a_last: tuple[float, ...] | None = None
+        # a compiled multi-step integrator when the robot offers one (ARAS-Diamond with
+        # numba): the same RK4 arithmetic, one call a period instead of 4 per substep
+        adv = getattr(robot, "advance_function", None)
+        self._adv = adv(params) if (adv is not None and self.method == "rk4" and self.n == 2
+                                    and robot.m == 2) else None
         ik = getattr(robot, "actuator_function", None)
         self._ik = ik(params) if ik is not None else None
 
@@ -85,6 +91,13 @@ class Plant:
             self._verlet2(steps, h)
             self.t += dt_s
             return
+        if self._adv is not None:
+            res = self._adv(steps, h, *self.x, *self.xdot, *u)
+            if all(math.isfinite(r) for r in res):
+                self.x, self.xdot = (res[0], res[1]), (res[2], res[3])
+                self.t += dt_s
+                return
+            # left the workspace within the period: the scalar path raises naming the pose
         if n == 2:
             self._advance2(steps, h)
             self.t += dt_s

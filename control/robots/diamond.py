@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -769,6 +770,12 @@ class ArasDiamond(RobotModel):
         v = _vec2(xdot, "xdot")
         s1, s2 = _vec2(xi1, "xi1"), _vec2(xi2, "xi2")
         g = (float(self.gravity[0]), float(self.gravity[1]), float(self.gravity[2]))
+        ks = compiled_kernels()
+        if ks is not None:
+            out = np.empty((2, 38))
+            if ks["regressor"](ALPHA_RAD, g[0], g[1], g[2], phi, gamma, float(v[0]), float(v[1]),
+                               float(s1[0]), float(s1[1]), float(s2[0]), float(s2[1]), out):
+                return out
         return np.array(
             _scalar_regressor(
                 ALPHA_RAD,
@@ -850,6 +857,30 @@ class ArasDiamond(RobotModel):
         alpha, theta = self._resolve(params)
         fv_phi, fv_gam = (float(v) for v in np.asarray(params.dyn, dtype=float)[36:])
         return _scalar_accel(alpha, theta, fv_phi, fv_gam, self.gravity)
+
+    def advance_function(self, params: ParameterSet) -> Callable[..., tuple[float, ...]] | None:
+        """Compiled RK4 integration over several steps, or None without numba.
+
+        ``(steps, h, φ, γ, φ̇, γ̇, τ1, τ2) -> (φ, γ, φ̇, γ̇)``: the arithmetic of
+        :meth:`sim_backend.plant.Plant._advance2` with :meth:`accel_function` (equal to
+        rounding); NaN when a pose leaves the workspace (the plant then reruns the scalar
+        path, which raises the error naming the pose).
+        """
+        ks = compiled_kernels()
+        if ks is None:
+            return None
+        alpha, theta = self._resolve(params)
+        fv_phi, fv_gam = (float(v) for v in np.asarray(params.dyn, dtype=float)[36:])
+        prm = np.ascontiguousarray(np.asarray(theta, dtype=float).reshape(4, 9))
+        gx, gy, gz = (float(v) for v in self.gravity)
+        rk4 = ks["rk4"]
+
+        def advance(steps: int, h: float, x0: float, x1: float, v0: float, v1: float,
+                    u1: float, u2: float) -> tuple[float, ...]:
+            return rk4(steps, h, x0, x1, v0, v1, u1, u2, alpha, prm, gx, gy, gz, fv_phi,  # type: ignore[return-value]
+                       fv_gam)
+
+        return advance
 
     def actuator_function(self, params: ParameterSet) -> Callable[[float, float], tuple]:
         """Scalar closure ``(φ, γ) -> (θ1, θ2)`` of :meth:`actuator_positions`."""
@@ -1114,3 +1145,263 @@ def inverse_dynamics(
         params=params,
         gravity=gravity,
     )
+
+
+# --- compiled kernels (numba, optional) -------------------------------------------------
+# The same equations as _scalar_links / _scalar_accel / _scalar_regressor, written over
+# flat float arrays so that numba can compile them; the operations are in the same order,
+# so the compiled results equal the scalar ones to rounding (tests: 1e-12). Without numba
+# (or with PARADAPT_NO_NUMBA=1) the scalar functions above are used. A pose outside the
+# workspace makes a kernel return NaN; the caller then reruns the scalar path, which
+# raises the ValueError naming the pose.
+
+
+def _k_links(alpha: float, phi: float, gamma: float, v_phi: float, v_g: float,
+             bb: np.ndarray, pp: np.ndarray, rt: np.ndarray) -> float:
+    """Fill B (4, 6), P (4, 6), Rᵀ (4, 9) of :func:`_scalar_links`; return ξ (NaN outside)."""
+    s_g = math.sin(gamma)
+    if abs(s_g) < SINGULAR_TOL or not 0.0 < gamma < math.pi:
+        return math.nan
+    cos_a = (math.cos(BETA_RAD) - math.cos(gamma) * math.cos(alpha)) / (s_g * math.sin(alpha))
+    if not -1.0 - 1e-12 <= cos_a <= 1.0 + 1e-12:
+        return math.nan
+    cos_a = min(1.0, max(-1.0, cos_a))
+    sin_a = math.sqrt(1.0 - cos_a * cos_a)
+    if sin_a < SINGULAR_TOL:
+        return math.nan
+    s_al, c_al = math.sin(alpha), math.cos(alpha)
+    c_be, s_be = math.cos(BETA_RAD), math.sin(BETA_RAD)
+    inv = 1.0 / (s_be * s_be)
+    s_g, c_g, s_p, c_p = math.sin(gamma), math.cos(gamma), math.sin(phi), math.cos(phi)
+    cot_g = c_g / s_g
+    xi = (c_al / s_al - cos_a * cot_g) / sin_a
+    a_dot = -xi * v_g
+    xi_dot = (sin_a * a_dot * cot_g + cos_a * v_g / (s_g * s_g) - xi * cos_a * a_dot) / sin_a
+    big_a = math.atan2(sin_a, cos_a)
+    th1, th2 = phi + big_a, phi - big_a
+    s1, c1, s2, c2 = math.sin(th1), math.cos(th1), math.sin(th2), math.cos(th2)
+    th2_dot, th1_dot = v_phi - a_dot, v_phi + a_dot
+    d0, d1, d2 = s_g * c_p, s_g * s_p, c_g
+    dp0, dp1, dp2 = -s_g * s_p, s_g * c_p, 0.0
+    dg0, dg1, dg2 = c_g * c_p, c_g * s_p, -s_g
+    dd0 = dp0 * v_phi + dg0 * v_g
+    dd1 = dp1 * v_phi + dg1 * v_g
+    dd2 = dp2 * v_phi + dg2 * v_g
+    dpd0 = -s_g * c_p * v_phi - c_g * s_p * v_g
+    dpd1 = -s_g * s_p * v_phi + c_g * c_p * v_g
+    dpd2 = 0.0
+    dgd0 = -c_g * s_p * v_phi - s_g * c_p * v_g
+    dgd1 = c_g * c_p * v_phi - s_g * s_p * v_g
+    dgd2 = -c_g * v_g
+    s_ad = c_al - c_g * c_be
+    s_ad_dot = c_be * s_g * v_g
+    for k in range(2):
+        sgn, cth, sth = (1.0, c2, s2) if k == 0 else (-1.0, c1, s1)
+        for j in range(4):
+            bb[k, j] = 0.0
+            pp[k, j] = 0.0
+        bb[k, 4] = 1.0
+        bb[k, 5] = sgn * xi
+        pp[k, 4] = 0.0
+        pp[k, 5] = sgn * xi_dot
+        rt[k, 0], rt[k, 1], rt[k, 2] = cth, sth, 0.0
+        rt[k, 3], rt[k, 4], rt[k, 5] = -sth, cth, 0.0
+        rt[k, 6], rt[k, 7], rt[k, 8] = 0.0, 0.0, 1.0
+    for k in range(2):
+        sgn, cth, sth, th_dot = (1.0, c2, s2, th2_dot) if k == 0 else (-1.0, c1, s1, th1_dot)
+        p0, p1, p2 = s_al * cth, s_al * sth, c_al
+        pd0, pd1, pd2 = -s_al * sth * th_dot, s_al * cth * th_dot, 0.0
+        r1, rd1 = sgn * xi, sgn * xi_dot
+        n0, n1, n2 = p1 * d2 - p2 * d1, p2 * d0 - p0 * d2, p0 * d1 - p1 * d0
+        lam0 = (n0 * dp0 + n1 * dp1 + n2 * dp2 - s_ad) * inv
+        lam1 = (n0 * dg0 + n1 * dg1 + n2 * dg2 - s_ad * r1) * inv
+        a0, a1, a2 = pd1 * d2 - pd2 * d1, pd2 * d0 - pd0 * d2, pd0 * d1 - pd1 * d0
+        b0, b1, b2 = p1 * dd2 - p2 * dd1, p2 * dd0 - p0 * dd2, p0 * dd1 - p1 * dd0
+        nd0, nd1, nd2 = a0 + b0, a1 + b1, a2 + b2
+        ld0 = (nd0 * dp0 + nd1 * dp1 + nd2 * dp2 + (n0 * dpd0 + n1 * dpd1 + n2 * dpd2)
+               - s_ad_dot) * inv
+        ld1 = (nd0 * dg0 + nd1 * dg1 + nd2 * dg2 + (n0 * dgd0 + n1 * dgd1 + n2 * dgd2)
+               - s_ad_dot * r1 - s_ad * rd1) * inv
+        nn = 1.0 / math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        e20, e21, e22 = n0 * nn, n1 * nn, n2 * nn
+        e10, e11, e12 = e21 * p2 - e22 * p1, e22 * p0 - e20 * p2, e20 * p1 - e21 * p0
+        e1pd = e10 * pd0 + e11 * pd1 + e12 * pd2
+        e2pd = e20 * pd0 + e21 * pd1 + e22 * pd2
+        i = k + 2
+        bb[i, 0], bb[i, 1], bb[i, 2] = e12, e12 * r1, e22
+        bb[i, 3], bb[i, 4], bb[i, 5] = e22 * r1, p2 + lam0, p2 * r1 + lam1
+        pp[i, 0], pp[i, 1] = e1pd * lam0, e12 * rd1 + e1pd * lam1
+        pp[i, 2], pp[i, 3] = e2pd * lam0, e22 * rd1 + e2pd * lam1
+        pp[i, 4], pp[i, 5] = ld0, p2 * rd1 + ld1
+        rt[i, 0], rt[i, 1], rt[i, 2] = e10, e11, e12
+        rt[i, 3], rt[i, 4], rt[i, 5] = e20, e21, e22
+        rt[i, 6], rt[i, 7], rt[i, 8] = p0, p1, p2
+    return xi
+
+
+def _k_accel(alpha: float, prm: np.ndarray, gx: float, gy: float, gz: float, fv_phi: float,
+             fv_gam: float, phi: float, gamma: float, v_phi: float, v_g: float, tau1: float,
+             tau2: float, bb: np.ndarray, pp: np.ndarray, rt: np.ndarray) -> tuple[float, float]:
+    """(φ̈, γ̈) of :func:`_scalar_accel` (NaN outside the workspace)."""
+    xi = _k_links(alpha, phi, gamma, v_phi, v_g, bb, pp, rt)
+    if xi != xi:
+        return math.nan, math.nan
+    m00 = m01 = m11 = f0 = f1 = 0.0
+    for k in range(4):
+        b00, b01, b10, b11, b20, b21 = bb[k, 0], bb[k, 1], bb[k, 2], bb[k, 3], bb[k, 4], bb[k, 5]
+        hx, hy, hz = prm[k, 0], prm[k, 1], prm[k, 2]
+        ixx, ixy, ixz, iyy, iyz, izz = prm[k, 3], prm[k, 4], prm[k, 5], prm[k, 6], prm[k, 7], prm[k, 8]
+        pv0 = pp[k, 0] * v_phi + pp[k, 1] * v_g
+        pv1 = pp[k, 2] * v_phi + pp[k, 3] * v_g
+        pv2 = pp[k, 4] * v_phi + pp[k, 5] * v_g
+        w0 = b00 * v_phi + b01 * v_g
+        w1 = b10 * v_phi + b11 * v_g
+        w2 = b20 * v_phi + b21 * v_g
+        ib00 = ixx * b00 + ixy * b10 + ixz * b20
+        ib10 = ixy * b00 + iyy * b10 + iyz * b20
+        ib20 = ixz * b00 + iyz * b10 + izz * b20
+        ib01 = ixx * b01 + ixy * b11 + ixz * b21
+        ib11 = ixy * b01 + iyy * b11 + iyz * b21
+        ib21 = ixz * b01 + iyz * b11 + izz * b21
+        m00 += b00 * ib00 + b10 * ib10 + b20 * ib20
+        m01 += b00 * ib01 + b10 * ib11 + b20 * ib21
+        m11 += b01 * ib01 + b11 * ib11 + b21 * ib21
+        iw0 = ixx * w0 + ixy * w1 + ixz * w2
+        iw1 = ixy * w0 + iyy * w1 + iyz * w2
+        iw2 = ixz * w0 + iyz * w1 + izz * w2
+        gl0 = rt[k, 0] * gx + rt[k, 1] * gy + rt[k, 2] * gz
+        gl1 = rt[k, 3] * gx + rt[k, 4] * gy + rt[k, 5] * gz
+        gl2 = rt[k, 6] * gx + rt[k, 7] * gy + rt[k, 8] * gz
+        in0 = ixx * pv0 + ixy * pv1 + ixz * pv2 + w1 * iw2 - w2 * iw1 + gl1 * hz - gl2 * hy
+        in1 = ixy * pv0 + iyy * pv1 + iyz * pv2 + w2 * iw0 - w0 * iw2 + gl2 * hx - gl0 * hz
+        in2 = ixz * pv0 + iyz * pv1 + izz * pv2 + w0 * iw1 - w1 * iw0 + gl0 * hy - gl1 * hx
+        f0 += b00 * in0 + b10 * in1 + b20 * in2
+        f1 += b01 * in0 + b11 * in1 + b21 * in2
+    rhs0 = tau1 + tau2 - f0 - fv_phi * v_phi
+    rhs1 = xi * (tau2 - tau1) - f1 - fv_gam * v_g
+    det = m00 * m11 - m01 * m01
+    return (m11 * rhs0 - m01 * rhs1) / det, (m00 * rhs1 - m01 * rhs0) / det
+
+
+def _k_rk4(steps: int, h: float, x0: float, x1: float, v0: float, v1: float, u1: float,
+           u2: float, alpha: float, prm: np.ndarray, gx: float, gy: float, gz: float,
+           fv_phi: float, fv_gam: float) -> tuple[float, float, float, float]:
+    """``steps`` RK4 steps of :meth:`sim_backend.plant.Plant._advance2` in one call."""
+    bb = np.empty((4, 6))
+    pp = np.empty((4, 6))
+    rt = np.empty((4, 9))
+    hh = 0.5 * h
+    h6 = h / 6.0
+    for _ in range(steps):
+        a0, a1 = _k_accel(alpha, prm, gx, gy, gz, fv_phi, fv_gam, x0, x1, v0, v1, u1, u2, bb, pp, rt)
+        b0, b1 = _k_accel(alpha, prm, gx, gy, gz, fv_phi, fv_gam, x0 + hh * v0, x1 + hh * v1,
+                          v0 + hh * a0, v1 + hh * a1, u1, u2, bb, pp, rt)
+        w0, w1 = v0 + hh * a0, v1 + hh * a1
+        c0, c1 = _k_accel(alpha, prm, gx, gy, gz, fv_phi, fv_gam, x0 + hh * w0, x1 + hh * w1,
+                          v0 + hh * b0, v1 + hh * b1, u1, u2, bb, pp, rt)
+        y0, y1 = v0 + hh * b0, v1 + hh * b1
+        z0, z1 = v0 + h * c0, v1 + h * c1
+        d0, d1 = _k_accel(alpha, prm, gx, gy, gz, fv_phi, fv_gam, x0 + h * y0, x1 + h * y1,
+                          z0, z1, u1, u2, bb, pp, rt)
+        x0 += h6 * (v0 + 2.0 * w0 + 2.0 * y0 + z0)
+        x1 += h6 * (v1 + 2.0 * w1 + 2.0 * y1 + z1)
+        v0 += h6 * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
+        v1 += h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+    return x0, x1, v0, v1
+
+
+def _k_regressor(alpha: float, gx: float, gy: float, gz: float, phi: float, gamma: float,
+                 v0: float, v1: float, s10: float, s11: float, s20: float, s21: float,
+                 out: np.ndarray) -> bool:
+    """Fill ``out`` (2, 38) with Y_m of :func:`_scalar_regressor`; False outside."""
+    bb = np.empty((4, 6))
+    pm = np.empty((4, 6))
+    rt = np.empty((4, 9))
+    xi = _k_links(alpha, phi, gamma, v0, v1, bb, pm, rt)
+    if xi != xi:
+        return False
+    cols = np.empty((9, 3))
+    for k in range(4):
+        b00, b01, b10, b11, b20, b21 = bb[k, 0], bb[k, 1], bb[k, 2], bb[k, 3], bb[k, 4], bb[k, 5]
+        a0 = b00 * s10 + b01 * s11 + pm[k, 0] * s20 + pm[k, 1] * s21
+        a1 = b10 * s10 + b11 * s11 + pm[k, 2] * s20 + pm[k, 3] * s21
+        a2 = b20 * s10 + b21 * s11 + pm[k, 4] * s20 + pm[k, 5] * s21
+        u0 = b00 * s20 + b01 * s21
+        u1 = b10 * s20 + b11 * s21
+        u2 = b20 * s20 + b21 * s21
+        w0 = b00 * v0 + b01 * v1
+        w1 = b10 * v0 + b11 * v1
+        w2 = b20 * v0 + b21 * v1
+        gl0 = rt[k, 0] * gx + rt[k, 1] * gy + rt[k, 2] * gz
+        gl1 = rt[k, 3] * gx + rt[k, 4] * gy + rt[k, 5] * gz
+        gl2 = rt[k, 6] * gx + rt[k, 7] * gy + rt[k, 8] * gz
+        cols[0, 0], cols[0, 1], cols[0, 2] = 0.0, gl2, -gl1
+        cols[1, 0], cols[1, 1], cols[1, 2] = -gl2, 0.0, gl0
+        cols[2, 0], cols[2, 1], cols[2, 2] = gl1, -gl0, 0.0
+        cols[3, 0], cols[3, 1], cols[3, 2] = a0, w2 * u0, -w1 * u0
+        cols[4, 0], cols[4, 1], cols[4, 2] = a1 - w2 * u0, a0 + w2 * u1, w0 * u0 - w1 * u1
+        cols[5, 0], cols[5, 1], cols[5, 2] = a2 + w1 * u0, -w0 * u0 + w2 * u2, a0 - w1 * u2
+        cols[6, 0], cols[6, 1], cols[6, 2] = -w2 * u1, a1, w0 * u1
+        cols[7, 0], cols[7, 1], cols[7, 2] = w1 * u1 - w2 * u2, a2 - w0 * u1, a1 + w0 * u2
+        cols[8, 0], cols[8, 1], cols[8, 2] = w1 * u2, -w0 * u2, a2
+        for j in range(9):
+            c0, c1, c2 = cols[j, 0], cols[j, 1], cols[j, 2]
+            out[0, 9 * k + j] = b00 * c0 + b10 * c1 + b20 * c2
+            out[1, 9 * k + j] = b01 * c0 + b11 * c1 + b21 * c2
+    out[0, 36], out[0, 37] = v0, 0.0
+    out[1, 36], out[1, 37] = 0.0, v1
+    return True
+
+
+_COMPILED: dict[str, Callable[..., object]] | None = None
+_COMPILE_TRIED = False
+_ENABLED = True
+
+
+def use_compiled(enabled: bool) -> bool:
+    """Switch the compiled kernels on or off for what is built from now on (benchmarks
+    compare both in one process); returns the previous setting."""
+    global _ENABLED
+    old, _ENABLED = _ENABLED, bool(enabled)
+    return old
+
+
+def compiled_kernels() -> dict[str, Callable[..., object]] | None:
+    """The numba-compiled kernels (``rk4``, ``regressor``), or None without numba or with
+    the environment variable PARADAPT_NO_NUMBA=1. Compiled on first use and cached on disk
+    by numba (``cache=True``: later processes load them in milliseconds)."""
+    global _COMPILED, _COMPILE_TRIED
+    if not _ENABLED:
+        return None
+    if _COMPILE_TRIED:
+        return _COMPILED
+    _COMPILE_TRIED = True
+    import os
+
+    if os.environ.get("PARADAPT_NO_NUMBA", "") not in ("", "0"):
+        return None
+    try:
+        import numba
+    except ImportError:
+        return None
+    jit: Any = numba.njit(cache=True, nogil=True)
+    links = jit(_k_links)
+    g: dict[str, Any] = {"_k_links": links}
+    accel = jit(_rebind(_k_accel, g))
+    g["_k_accel"] = accel
+    _COMPILED = {"links": links, "accel": accel, "rk4": jit(_rebind(_k_rk4, g)),
+                 "regressor": jit(_rebind(_k_regressor, g))}
+    return _COMPILED
+
+
+def _rebind(fn: Callable[..., object], names: dict[str, Any]) -> Callable[..., object]:
+    """``fn`` with the kernels it calls resolved to their compiled versions (numba
+    compiles a call to a global Python function only when that global is a jitted one)."""
+    import types
+
+    glb = dict(fn.__globals__)
+    glb.update(names)
+    new = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__, fn.__closure__)
+    new.__qualname__ = fn.__qualname__
+    new.__module__ = fn.__module__
+    return new

@@ -17,7 +17,6 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import cv2
 import numpy as np
 
 from paradapt.cli import EXIT_OK, ConfigError
@@ -135,6 +134,8 @@ def _load_pairs(args: argparse.Namespace) -> tuple[list[tuple[np.ndarray, np.nda
 def _capture_live(
     args: argparse.Namespace,
 ) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[str]]:
+    import cv2  # OpenCV only when this command runs (not when the CLI loads)
+
     from vision.sources import CameraPairSource
 
     try:

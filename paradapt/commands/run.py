@@ -52,7 +52,6 @@ def backend_options(args: argparse.Namespace) -> dict[str, Any]:
 def execute(args: argparse.Namespace, label: str = "", **extra: Any) -> tuple[int, dict]:
     """Run the scenario of ``args``; returns (exit status, summary)."""
     from paradapt.experiment import build, run_built
-    from paradapt.plots import plot_run
 
     if getattr(args, "config", None) and args.backend is None:
         from hal.config import HardwareConfigError, load_config
@@ -91,6 +90,7 @@ def execute(args: argparse.Namespace, label: str = "", **extra: Any) -> tuple[in
     prog.done()
     if not getattr(args, "no_plots", False):
         from hal.runlog import read_log
+        from paradapt.plots import plot_run  # matplotlib only when plots are drawn
 
         lim = (float(b.law.effort.limit_lo[0]), float(b.law.effort.limit_hi[0]))
         plot_run(b.robot, read_log(out / "log.csv"), summary, out, lim)

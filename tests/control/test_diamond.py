@@ -531,3 +531,96 @@ def test_kinematic_parameter_sets_the_plant_geometry(robot: ArasDiamond) -> None
                       math.cos(alpha)])  # fmt: skip
         assert u @ d == pytest.approx(math.cos(math.pi / 4), abs=1e-13)
     assert np.abs(q - robot.actuator_positions(x, robot.true_parameters())).max() > 0.01
+
+
+# --- compiled kernels (numba) against the scalar fallback --------------------------------
+
+
+@pytest.fixture()
+def kernels():  # noqa: ANN201
+    from control.robots import diamond as dia
+
+    ks = dia.compiled_kernels()
+    if ks is None:
+        pytest.skip("numba is not installed (or PARADAPT_NO_NUMBA is set): the scalar path runs")
+    return ks
+
+
+def test_compiled_accel_and_regressor_equal_the_scalar_path(
+        robot: ArasDiamond, true_p: ParameterSet, kernels: dict) -> None:
+    from control.robots import diamond as dia
+
+    alpha, theta = robot._resolve(true_p)
+    prm = np.ascontiguousarray(theta.reshape(4, 9))
+    g = [float(v) for v in robot.gravity]
+    fv = [float(v) for v in true_p.dyn[36:]]
+    scalar = robot.accel_function(true_p)
+    bb, pp, rt = np.empty((4, 6)), np.empty((4, 6)), np.empty((4, 9))
+    out = np.empty((2, 38))
+    rng = np.random.default_rng(5)
+    for x in workspace_samples(200, seed=21):
+        v, u, s1, s2 = (rng.normal(size=2) for _ in range(4))
+        a = kernels["accel"](alpha, prm, *g, *fv, *x, *v, *u, bb, pp, rt)
+        np.testing.assert_allclose(a, scalar(*x, *v, *u), rtol=1e-12, atol=1e-12)
+        assert kernels["regressor"](dia.ALPHA_RAD, *g, *x, *v, *s1, *s2, out)
+        ref = np.array(dia._scalar_regressor(dia.ALPHA_RAD, tuple(g), tuple(x), tuple(v),
+                                             tuple(s1), tuple(s2)))
+        np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
+    # outside the workspace: NaN from the kernel, and the public call still names the pose
+    assert math.isnan(kernels["accel"](alpha, prm, *g, *fv, 0.0, 2.0, 0.0, 0.0, 0.0, 0.0,
+                                       bb, pp, rt)[0])
+    assert not kernels["regressor"](dia.ALPHA_RAD, *g, 0.0, 2.0, 0, 0, 0, 0, 0, 0, out)
+    with pytest.raises(ValueError, match="no real A"):
+        robot.dyn_regressor(np.array([0.0, 2.0]), np.zeros(2), np.zeros(2), np.zeros(2))
+
+
+def test_compiled_plant_integration_equals_the_scalar_rk4(
+        robot: ArasDiamond, true_p: ParameterSet, kernels: dict) -> None:
+    from control.robots import diamond as dia
+    from sim_backend.plant import Plant
+
+    fast = Plant(robot, true_p, [0.3, 0.7], [0.2, -0.1], substep_s=2.5e-4)
+    prev = dia.use_compiled(False)
+    try:
+        slow = Plant(robot, true_p, [0.3, 0.7], [0.2, -0.1], substep_s=2.5e-4)
+    finally:
+        dia.use_compiled(prev)
+    assert fast._adv is not None and slow._adv is None
+    rng = np.random.default_rng(2)
+    for _ in range(300):
+        u = rng.uniform(-0.3, 0.3, size=2)
+        fast.set_efforts(u)
+        slow.set_efforts(u)
+        fast.advance(1e-3)
+        slow.advance(1e-3)
+        np.testing.assert_allclose(fast.x + fast.xdot, slow.x + slow.xdot, rtol=1e-12, atol=1e-12)
+    # driven out of the workspace, the compiled plant raises the scalar path's error
+    far = Plant(robot, true_p, [0.0, 1.5], [0.0, 30.0], substep_s=2.5e-4)
+    with pytest.raises(ValueError, match="ARAS-Diamond pose"):
+        for _ in range(200):
+            far.advance(1e-3)
+
+
+def test_default_diamond_run_is_the_same_with_and_without_the_kernels(
+        tmp_path: object, kernels: dict) -> None:
+    from pathlib import Path
+
+    from control.robots import diamond as dia
+    from paradapt.experiment import build, run_built
+    from paradapt.scenario import load_scenario
+
+    scn = load_scenario("diamond", duration_s=3.0)
+    fast = run_built(build(scn), Path(str(tmp_path)) / "fast")
+    prev = dia.use_compiled(False)
+    try:
+        slow = run_built(build(scn), Path(str(tmp_path)) / "slow")
+    finally:
+        dia.use_compiled(prev)
+    for s in (fast, slow):
+        s.pop("wall_time_s")
+    for k in ("rms_error", "steady_rms_error", "max_error", "steady_max_error", "itae",
+              "tension_min_n", "tension_max_n"):
+        np.testing.assert_allclose(fast[k], slow[k], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(list(fast["estimates"].values()), list(slow["estimates"].values()),
+                               rtol=1e-12, atol=1e-14)
+    assert fast["faults"] == slow["faults"] == [] and fast["saturations"] == slow["saturations"]

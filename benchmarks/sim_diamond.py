@@ -1,0 +1,62 @@
+"""Real-time factor of the default ARAS-Diamond lockstep run (simulated time / wall time).
+
+The same run twice in this process: with the compiled kernels (numba: the plant's RK4
+over a period in one call, the Y_m regressor) and without them (the scalar-Python
+fallback, the path before the kernels), so ``speedup`` is a same-run ratio. Both
+summaries are compared: ``max_summary_difference`` is the largest difference of any
+error metric between them (0 when the kernels reproduce the fallback to the bit).
+``pure_python_reference_s`` is a fixed pure-Python workload timed in this run.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+TOP_LEVEL = True
+
+
+def _run(duration: float, out: Path) -> tuple[float, dict]:
+    from paradapt.experiment import build, run_built
+    from paradapt.scenario import load_scenario
+
+    scn = load_scenario("diamond", duration_s=duration)
+    run_built(build(load_scenario("diamond", duration_s=0.05)), out / "warm")  # caches warm
+    t0 = time.perf_counter()
+    summary = run_built(build(scn), out / "run")
+    return time.perf_counter() - t0, summary
+
+
+def run(quick: bool = False) -> dict[str, float | bool]:
+    from benchmarks._reference import pure_python_reference_s
+    from control.robots import diamond as dia
+
+    duration = 2.0 if quick else 20.0
+    keys = ("rms_error", "steady_rms_error", "max_error", "steady_max_error", "itae")
+    with tempfile.TemporaryDirectory() as tmp:
+        prev = dia.use_compiled(True)
+        try:
+            compiled = dia.compiled_kernels() is not None
+            wall, s_fast = _run(duration, Path(tmp) / "fast")
+            dia.use_compiled(False)
+            base_duration = min(duration, 5.0)  # the slow path: 5 s are enough for its rate
+            wall_b, s_base = _run(base_duration, Path(tmp) / "base")
+            if base_duration != duration:
+                _, s_fast_short = _run(base_duration, Path(tmp) / "fast_short")
+            else:
+                s_fast_short = s_fast
+        finally:
+            dia.use_compiled(prev)
+    diff = max(abs(a - b) for k in keys for a, b in zip(s_fast_short[k], s_base[k], strict=True))
+    return {
+        "sim_realtime_factor_diamond": duration / wall,
+        "sim_diamond_wall_s": wall,
+        "sim_diamond_duration_s": duration,
+        "sim_diamond_compiled": compiled,
+        "sim_realtime_factor_diamond_baseline": base_duration / wall_b,
+        "sim_diamond_speedup": (duration / wall) / (base_duration / wall_b),
+        "sim_diamond_max_summary_difference": diff,
+        "sim_diamond_steady_rms_error_rad": s_fast["steady_rms_error"],
+        "pure_python_reference_s": pure_python_reference_s(),
+    }

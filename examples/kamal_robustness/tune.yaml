@@ -1,0 +1,29 @@
+# Tune Theorem 1's rho, gamma_k and Gamma on the Kamal-ol-molk for the 90th percentile of
+# steady-state RMS error over perturbed scenarios (geometric error 0-20 %, camera noise up
+# to 0.5 mm, latency up to 20 ms), a faulted run counting 1 m.
+#   paradapt tune examples/kamal_robustness/tune.yaml --out tune/kamal
+base:
+  robot: kamal
+  set:
+    duration_s: 12.0               # steady state = the last 5 s
+    initial_error: {m: 0.1}
+controller: theorem1
+start: default
+search:
+  rho: {range: [0.3, 5.0], log: true}
+  gamma_k: {range: [0.03, 1.5], log: true}
+  Gamma: {range: [0.1, 10.0], log: true}
+scenarios:
+  axes:
+    initial_error.default_kin: [0.0, 0.1, 0.2]
+    sensors.camera_noise_m: [1.0e-4, 5.0e-4]
+    sensors.camera_latency_s: [0.0, 0.02]
+  design: cartesian
+objective:
+  metric: steady_rms_error
+  quantile: 0.9
+  fault_value: 1.0
+  saturation_penalty: 0.001
+trials: 30
+seed: 0
+compare: [default, paper]
