@@ -120,6 +120,8 @@ def build(scn: Scenario) -> Built:
                               float(e["mu2"]), lo, hi)
         law = make_law(scn.controller, robot, gains, effort, k0, m0,
                        box_about(k0, scn.projection), box_about(m0, scn.projection))
+        # a robot may offer a compiled equivalent of the generic step (ARAS-Diamond + numba)
+        law = getattr(robot, "fast_law", lambda lw: lw)(law)
         period = 1.0 / scn.rate_hz
         n = int(round(scn.duration_s * scn.rate_hz))
         traj = make_trajectory(**scn.trajectory)

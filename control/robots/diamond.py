@@ -882,6 +882,11 @@ class ArasDiamond(RobotModel):
 
         return advance
 
+    def fast_law(self, law: Any) -> Any:
+        """The compiled Theorem-1 / non-adaptive step for ``law`` when numba is there
+        (:func:`fast_theorem1`), else ``law``."""
+        return fast_theorem1(law)
+
     def actuator_function(self, params: ParameterSet) -> Callable[[float, float], tuple]:
         """Scalar closure ``(φ, γ) -> (θ1, θ2)`` of :meth:`actuator_positions`."""
         alpha = _alpha_of(params)
@@ -1389,8 +1394,10 @@ def compiled_kernels() -> dict[str, Callable[..., object]] | None:
     g: dict[str, Any] = {"_k_links": links}
     accel = jit(_rebind(_k_accel, g))
     g["_k_accel"] = accel
+    regressor = jit(_rebind(_k_regressor, g))
+    g["_k_regressor"] = regressor
     _COMPILED = {"links": links, "accel": accel, "rk4": jit(_rebind(_k_rk4, g)),
-                 "regressor": jit(_rebind(_k_regressor, g))}
+                 "regressor": regressor, "theorem1": jit(_rebind(_k_theorem1, g))}
     return _COMPILED
 
 
@@ -1405,3 +1412,144 @@ def _rebind(fn: Callable[..., object], names: dict[str, Any]) -> Callable[..., o
     new.__qualname__ = fn.__qualname__
     new.__module__ = fn.__module__
     return new
+
+
+def _k_theorem1(x0: float, x1: float, q0: float, q1: float, r0: float, r1: float, rd0: float,
+                rd1: float, rdd0: float, rdd1: float, qc0: float, qc1: float, thk: np.ndarray,
+                thm: np.ndarray, k1: np.ndarray, k2: np.ndarray, delta: float, rho: float,
+                coef_a: float, coef_b: float, gam_m: np.ndarray, gam_k: np.ndarray,
+                box: np.ndarray, lim: np.ndarray, dt: float, adaptive: bool, gx: float, gy: float,
+                gz: float, ym: np.ndarray, out: np.ndarray) -> bool:
+    """One step of :class:`control.laws.Theorem1` for this robot (m = n = 2), fused.
+
+    Same operations as the generic step (jt_terms, dyn_regressor(x, Ẋ_d, Ẍ_d, Ẋ_d),
+    w = Y_m θ̂_m − K1 ν − K2 X̃, u = Ĵᵀ⁻¹ w, saturation, the adaptation with projection);
+    the 2×2 solve by Cramer's rule. ``thk``/``thm`` are updated in place;
+    ``out`` = [u0, u1, ν0, ν1, nsat, qc0⁺, qc1⁺]. False (nothing changed) at a singular
+    pose: the caller then runs the generic step, which raises naming the pose.
+    """
+    s_g = math.sin(x1)
+    if abs(s_g) < SINGULAR_TOL:
+        return False
+    a_hat = 0.5 * (q0 - q1)
+    s_a = math.sin(a_hat)
+    if abs(s_a) < SINGULAR_TOL:
+        return False
+    if not _k_regressor(ALPHA_RAD, gx, gy, gz, x0, x1, rd0, rd1, rdd0, rdd1, rd0, rd1, ym):
+        return False
+    e0, e1 = x0 - r0, x1 - r1
+    nu0, nu1 = qc0 + delta * e0, qc1 + delta * e1
+    kk = math.cos(a_hat) * math.cos(x1) / (s_g * s_a)
+    yk10, yk11 = -1.0 / s_a, 1.0 / s_a
+    th = thk[0]
+    j00, j01 = 1.0, 1.0
+    j10, j11 = kk + th * yk10, -kk + th * yk11
+    w0 = 0.0
+    w1 = 0.0
+    for i in range(ym.shape[1]):
+        w0 += ym[0, i] * thm[i]
+        w1 += ym[1, i] * thm[i]
+    w0 = w0 - k1[0] * nu0 - k2[0] * e0
+    w1 = w1 - k1[1] * nu1 - k2[1] * e1
+    det = j00 * j11 - j01 * j10
+    u0 = (j11 * w0 - j01 * w1) / det
+    u1 = (j00 * w1 - j10 * w0) / det
+    nsat = 0
+    if not u0 >= lim[0]:
+        u0 = lim[0]
+        nsat += 1
+    elif u0 > lim[2]:
+        u0 = lim[2]
+        nsat += 1
+    if not u1 >= lim[1]:
+        u1 = lim[1]
+        nsat += 1
+    elif u1 > lim[3]:
+        u1 = lim[3]
+        nsat += 1
+    if adaptive:
+        s0 = nu0 + rho * math.tanh(e0)
+        s1 = nu1 + rho * math.tanh(e1)
+        c = -1.0 * dt
+        for i in range(thm.shape[0]):
+            v = thm[i] + c * gam_m[i] * (ym[0, i] * s0 + ym[1, i] * s1)
+            thm[i] = min(max(v, box[2, i]), box[3, i])
+        v = th + dt * gam_k[0] * (s1 * (yk10 * u0 + yk11 * u1))
+        thk[0] = min(max(v, box[0, 0]), box[1, 0])
+    out[0], out[1], out[2], out[3] = u0, u1, nu0, nu1
+    out[4] = nsat
+    out[5], out[6] = coef_a * qc0 + coef_b * e0, coef_a * qc1 + coef_b * e1
+    return True
+
+
+def fast_theorem1(law: Any) -> Any:
+    """A compiled equivalent of ``law`` when it is the generic Theorem-1 (or non-adaptive)
+    step for this robot and numba is available; else ``law`` itself. The result equals
+    the generic step's to rounding (tests hold the closed loop equal to 1e-9)."""
+    from control.laws import Nominal, Theorem1
+
+    ks = compiled_kernels()
+    if ks is None or type(law) not in (Theorem1, Nominal) or law.robot.name != "diamond":
+        return law
+    cls = _theorem1_class()
+    fast = cls.__new__(cls)
+    fast.__dict__.update(law.__dict__)
+    fast._setup(ks)
+    return fast
+
+
+_T1_CLASS: Any = None
+
+
+def _theorem1_class() -> Any:
+    global _T1_CLASS
+    if _T1_CLASS is not None:
+        return _T1_CLASS
+    from control.laws import LawState, Theorem1
+    from control.types import Command
+
+    class DiamondTheorem1(Theorem1):
+        """:class:`control.laws.Theorem1` (or the non-adaptive law) with the step fused in
+        one compiled call (:func:`_k_theorem1`)."""
+
+        def _setup(self, ks: dict[str, Any]) -> None:
+            self._kernel = ks["theorem1"]
+            g = self.gains
+            self._k1 = np.asarray(g.K1, dtype=float)
+            self._k2 = np.asarray(g.K2, dtype=float)
+            self._gm = np.asarray(g.Gamma, dtype=float)
+            self._gk = np.asarray(g.gamma_k, dtype=float)
+            nm = len(self._gm)
+            box = np.zeros((4, nm))
+            box[0, :1], box[1, :1] = self.box_k[0], self.box_k[1]
+            box[2], box[3] = self.box_m[0], self.box_m[1]
+            self._box = box
+            c = self.effort
+            self._lim = np.array([*c.limit_lo, *c.limit_hi], dtype=float)
+            self._grav = tuple(float(v) for v in self.robot.gravity)  # type: ignore[attr-defined]
+            self._ym = np.empty((2, nm))
+            self._out = np.empty(7)
+
+        def update(self, t: float, dt: float, meas: Any, ref: Any, state: Any) -> tuple[Any, Any]:
+            thk = np.array(state.theta_k, dtype=float)
+            thm = np.array(state.theta_m, dtype=float)
+            x, q, rx, rxd, rxdd = meas.x, meas.q, ref.x, ref.xd, ref.xdd
+            a, b = self._coef
+            g = self.gains
+            out = self._out
+            ok = self._kernel(float(x[0]), float(x[1]), float(q[0]), float(q[1]), float(rx[0]),
+                              float(rx[1]), float(rxd[0]), float(rxd[1]), float(rxdd[0]),
+                              float(rxdd[1]), float(state.qc[0]), float(state.qc[1]), thk, thm,
+                              self._k1, self._k2, g.delta, g.rho, a, b, self._gm, self._gk,
+                              self._box, self._lim, dt, self.adaptive, *self._grav, self._ym, out)
+            if not ok:  # a singular pose: the generic step raises the error naming it
+                return super().update(t, dt, meas, ref, state)
+            nsat = int(out[4])
+            th_k = tuple(thk.tolist()) if self.adaptive else state.theta_k
+            th_m = tuple(thm.tolist()) if self.adaptive else state.theta_m
+            new = LawState((float(out[5]), float(out[6])), th_k, th_m,
+                           state.saturations + (nsat > 0), state.infeasible)
+            return Command(out[0:2].copy(), out[2:4].copy(), nsat, True), new
+
+    _T1_CLASS = DiamondTheorem1
+    return _T1_CLASS

@@ -624,3 +624,52 @@ def test_default_diamond_run_is_the_same_with_and_without_the_kernels(
     np.testing.assert_allclose(list(fast["estimates"].values()), list(slow["estimates"].values()),
                                rtol=1e-12, atol=1e-14)
     assert fast["faults"] == slow["faults"] == [] and fast["saturations"] == slow["saturations"]
+
+
+@pytest.mark.parametrize("controller", ["theorem1", "nominal"])
+def test_fused_theorem1_step_equals_the_generic_step(controller: str, kernels: dict) -> None:
+    from control.laws import make_law
+    from control.robots import diamond as dia
+    from control.types import Measurement, Reference
+    from paradapt.experiment import build
+    from paradapt.scenario import load_scenario
+
+    b = build(load_scenario("diamond", controller=controller, duration_s=1.0))
+    fast = b.law
+    assert type(fast).__name__ == "DiamondTheorem1"
+    generic = make_law(controller, b.robot, fast.gains, fast.effort, fast.theta_k0,
+                       fast.theta_m0, fast.box_k, fast.box_m)
+    assert type(generic) is not type(fast)
+    rng = np.random.default_rng(9)
+    for i in range(0, 1000, 20):
+        x = np.array(b.ref[0][i]) + rng.normal(scale=0.02, size=2)
+        q = b.robot.actuator_positions(x + rng.normal(scale=1e-3, size=2), b.true)
+        meas = Measurement(0.0, tuple(x), tuple(q))
+        ref = Reference(*(tuple(v[i]) for v in b.ref))
+        st = generic.init_state(0.0, b.period_s, meas, ref)
+        fast.init_state(0.0, b.period_s, meas, ref)
+        st = st._replace(qc=tuple(rng.normal(scale=5.0, size=2)),
+                         theta_m=tuple(np.asarray(st.theta_m) * rng.uniform(0.9, 1.1, 38)))
+        cg, sg = generic.update(0.0, 1e-3, meas, ref, st)
+        cf, sf = fast.update(0.0, 1e-3, meas, ref, st)
+        np.testing.assert_allclose(cf.u, cg.u, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(cf.nu, cg.nu, rtol=1e-12, atol=1e-12)
+        assert cf.saturated == cg.saturated and sf.saturations == sg.saturations
+        np.testing.assert_allclose(sf.qc, sg.qc, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(sf.theta_m, sg.theta_m, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(sf.theta_k, sg.theta_k, rtol=1e-12, atol=1e-15)
+    # saturation: a large error drives both to the same limits
+    meas = Measurement(0.0, (b.ref[0][0][0] + 0.3, b.ref[0][0][1]), tuple(
+        b.robot.actuator_positions(np.array(b.ref[0][0]) + [0.3, 0.0], b.true)))
+    ref = Reference(*(tuple(v[0]) for v in b.ref))
+    st = generic.init_state(0.0, b.period_s, meas, ref)
+    cg, _ = generic.update(0.0, 1e-3, meas, ref, st)
+    cf, _ = fast.update(0.0, 1e-3, meas, ref, st)
+    assert cg.saturated == cf.saturated == 2
+    np.testing.assert_array_equal(cf.u, cg.u)
+    # without the kernels the build keeps the generic law
+    prev = dia.use_compiled(False)
+    try:
+        assert type(build(load_scenario("diamond", duration_s=0.1)).law).__name__ == "Theorem1"
+    finally:
+        dia.use_compiled(prev)
