@@ -985,6 +985,7 @@ class ArasDiamond(RobotModel):
         eye = np.eye(2)
         lam_min, lam_max, kappa = math.inf, -math.inf, 0.0
         phis, gams = _bounds_grid(BOUNDS_MARGIN_RAD, 11)
+        ks = compiled_kernels()
         for phi in phis:
             for gam in gams:
                 x = np.array([phi, gam])
@@ -1004,6 +1005,10 @@ class ArasDiamond(RobotModel):
                         for m in range(2)
                     ]
                 )  # (2 m, 2 rows, 2 k, 24)
+                if ks is not None:  # the same extremes by compiled loops (equal to ~1e-15)
+                    k_p = ks["kappa"](np.ascontiguousarray(cj), lo_i, hi_i, units_c)
+                    kappa = max(kappa, float(k_p))
+                    continue
                 # zᵀ C_j(v) y over every (v, z, y) triple of sampled unit vectors
                 cv = np.tensordot(units_c, cj, axes=(1, 0))  # (v, rows a, k, j)
                 cvz = np.einsum("za,vakj->vzkj", units_c, cv)
@@ -1358,6 +1363,32 @@ def _k_regressor(alpha: float, gx: float, gy: float, gz: float, phi: float, gamm
     return True
 
 
+def _k_kappa(cj: np.ndarray, lo_i: np.ndarray, hi_i: np.ndarray, units: np.ndarray) -> float:
+    """max over (v, z, y) of |Σ_j max(lo_j t, hi_j t)|, t = zᵀ C_j(v) y, as in
+    :meth:`ArasDiamond.model_bounds` (its einsum path, without the 4-D temporaries)."""
+    nu_, nj = units.shape[0], cj.shape[3]
+    cvz = np.empty((2, nj))
+    best = 0.0
+    for v in range(nu_):
+        for z in range(nu_):
+            for k in range(2):
+                for j in range(nj):
+                    acc = 0.0
+                    for a in range(2):
+                        cv = units[v, 0] * cj[0, a, k, j] + units[v, 1] * cj[1, a, k, j]
+                        acc += units[z, a] * cv
+                    cvz[k, j] = acc
+            for y in range(nu_):
+                tot = 0.0
+                for j in range(nj):
+                    t = units[y, 0] * cvz[0, j] + units[y, 1] * cvz[1, j]
+                    p1, p2 = lo_i[j] * t, hi_i[j] * t
+                    tot += p1 if p1 > p2 else p2
+                if abs(tot) > best:
+                    best = abs(tot)
+    return best
+
+
 _COMPILED: dict[str, Callable[..., object]] | None = None
 _COMPILE_TRIED = False
 _ENABLED = True
@@ -1397,7 +1428,8 @@ def compiled_kernels() -> dict[str, Callable[..., object]] | None:
     regressor = jit(_rebind(_k_regressor, g))
     g["_k_regressor"] = regressor
     _COMPILED = {"links": links, "accel": accel, "rk4": jit(_rebind(_k_rk4, g)),
-                 "regressor": regressor, "theorem1": jit(_rebind(_k_theorem1, g))}
+                 "regressor": regressor, "theorem1": jit(_rebind(_k_theorem1, g)),
+                 "kappa": jit(_k_kappa)}
     return _COMPILED
 
 

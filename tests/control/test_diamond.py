@@ -673,3 +673,20 @@ def test_fused_theorem1_step_equals_the_generic_step(controller: str, kernels: d
         assert type(build(load_scenario("diamond", duration_s=0.1)).law).__name__ == "Theorem1"
     finally:
         dia.use_compiled(prev)
+
+
+def test_compiled_model_bounds_equal_the_numpy_path(robot: ArasDiamond, kernels: dict) -> None:
+    from control.robots import diamond as dia
+
+    dyn = robot.nominal_parameters().dyn
+    lo, hi = dyn * 0.8, dyn * 1.2
+    lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
+    fast = robot.model_bounds(lo, hi)
+    prev = dia.use_compiled(False)
+    try:
+        slow = robot.model_bounds(lo, hi)
+    finally:
+        dia.use_compiled(prev)
+    assert fast.keys() == slow.keys()
+    for k in fast:
+        assert fast[k] == pytest.approx(slow[k], rel=1e-12, abs=1e-15), k
