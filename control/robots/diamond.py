@@ -1007,7 +1007,7 @@ class ArasDiamond(RobotModel):
                 )  # (2 m, 2 rows, 2 k, 24)
                 if ks is not None:  # the same extremes by compiled loops (equal to ~1e-15)
                     k_p = ks["kappa"](np.ascontiguousarray(cj), lo_i, hi_i, units_c)
-                    kappa = max(kappa, float(k_p))
+                    kappa = max(kappa, float(k_p))  # type: ignore[arg-type]
                     continue
                 # zᵀ C_j(v) y over every (v, z, y) triple of sampled unit vectors
                 cv = np.tensordot(units_c, cj, axes=(1, 0))  # (v, rows a, k, j)
