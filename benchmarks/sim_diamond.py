@@ -5,7 +5,8 @@ over a period in one call, the Y_m regressor) and without them (the scalar-Pytho
 fallback, the path before the kernels), so ``speedup`` is a same-run ratio. Both
 summaries are compared: ``max_summary_difference`` is the largest difference of any
 error metric between them (0 when the kernels reproduce the fallback to the bit).
-``pure_python_reference_s`` is a fixed pure-Python workload timed in this run.
+The ``_cpu`` figures divide by this process's CPU time instead of the wall time (on a
+shared machine the wall time includes waiting for a CPU). ``pure_python_reference_s`` is a fixed pure-Python workload timed in this run.
 """
 
 from __future__ import annotations
@@ -17,15 +18,15 @@ from pathlib import Path
 TOP_LEVEL = True
 
 
-def _run(duration: float, out: Path) -> tuple[float, dict]:
+def _run(duration: float, out: Path) -> tuple[float, float, dict]:
     from paradapt.experiment import build, run_built
     from paradapt.scenario import load_scenario
 
     scn = load_scenario("diamond", duration_s=duration)
     run_built(build(load_scenario("diamond", duration_s=0.05)), out / "warm")  # caches warm
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     summary = run_built(build(scn), out / "run")
-    return time.perf_counter() - t0, summary
+    return time.perf_counter() - t0, time.process_time() - c0, summary
 
 
 def run(quick: bool = False) -> dict[str, float | bool]:
@@ -38,12 +39,12 @@ def run(quick: bool = False) -> dict[str, float | bool]:
         prev = dia.use_compiled(True)
         try:
             compiled = dia.compiled_kernels() is not None
-            wall, s_fast = _run(duration, Path(tmp) / "fast")
+            wall, cpu, s_fast = _run(duration, Path(tmp) / "fast")
             dia.use_compiled(False)
             base_duration = min(duration, 5.0)  # the slow path: 5 s are enough for its rate
-            wall_b, s_base = _run(base_duration, Path(tmp) / "base")
+            wall_b, cpu_b, s_base = _run(base_duration, Path(tmp) / "base")
             if base_duration != duration:
-                _, s_fast_short = _run(base_duration, Path(tmp) / "fast_short")
+                _, _, s_fast_short = _run(base_duration, Path(tmp) / "fast_short")
             else:
                 s_fast_short = s_fast
         finally:
@@ -52,6 +53,9 @@ def run(quick: bool = False) -> dict[str, float | bool]:
     return {
         "sim_realtime_factor_diamond": duration / wall,
         "sim_diamond_wall_s": wall,
+        # CPU seconds of this process: what the run costs when it does not wait for a CPU
+        "sim_realtime_factor_diamond_cpu": duration / cpu,
+        "sim_realtime_factor_diamond_baseline_cpu": base_duration / cpu_b,
         "sim_diamond_duration_s": duration,
         "sim_diamond_compiled": compiled,
         "sim_realtime_factor_diamond_baseline": base_duration / wall_b,

@@ -92,9 +92,9 @@ class Plant:
             self.t += dt_s
             return
         if self._adv is not None:
-            res = self._adv(steps, h, *self.x, *self.xdot, *u)
-            if all(math.isfinite(r) for r in res):
-                self.x, self.xdot = (res[0], res[1]), (res[2], res[3])
+            r0, r1, r2, r3 = self._adv(steps, h, *self.x, *self.xdot, *u)
+            if math.isfinite(r0 + r1 + r2 + r3):  # NaN anywhere propagates into the sum
+                self.x, self.xdot = (r0, r1), (r2, r3)
                 self.t += dt_s
                 return
             # left the workspace within the period: the scalar path raises naming the pose

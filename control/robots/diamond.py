@@ -1561,10 +1561,15 @@ def _theorem1_class() -> Any:
             self._grav = tuple(float(v) for v in self.robot.gravity)  # type: ignore[attr-defined]
             self._ym = np.empty((2, nm))
             self._out = np.empty(7)
+            self._last: Any = None
+            self._arrays: Any = None
 
         def update(self, t: float, dt: float, meas: Any, ref: Any, state: Any) -> tuple[Any, Any]:
-            thk = np.array(state.theta_k, dtype=float)
-            thm = np.array(state.theta_m, dtype=float)
+            # the estimates live in arrays between steps; a state built elsewhere (the
+            # first step, a test) is converted once
+            thk, thm = self._arrays if self._last is state else (
+                np.array(state.theta_k, dtype=float), np.array(state.theta_m, dtype=float))
+            self._last = None  # the arrays are about to change: valid for the new state only
             x, q, rx, rxd, rxdd = meas.x, meas.q, ref.x, ref.xd, ref.xdd
             a, b = self._coef
             g = self.gains
@@ -1576,12 +1581,14 @@ def _theorem1_class() -> Any:
                               self._box, self._lim, dt, self.adaptive, *self._grav, self._ym, out)
             if not ok:  # a singular pose: the generic step raises the error naming it
                 return super().update(t, dt, meas, ref, state)
-            nsat = int(out[4])
+            o = out.tolist()
+            nsat = int(o[4])
             th_k = tuple(thk.tolist()) if self.adaptive else state.theta_k
             th_m = tuple(thm.tolist()) if self.adaptive else state.theta_m
-            new = LawState((float(out[5]), float(out[6])), th_k, th_m,
-                           state.saturations + (nsat > 0), state.infeasible)
-            return Command(out[0:2].copy(), out[2:4].copy(), nsat, True), new
+            new = LawState((o[5], o[6]), th_k, th_m, state.saturations + (nsat > 0),
+                           state.infeasible)
+            self._last, self._arrays = new, (thk, thm)
+            return Command(np.array(o[0:2]), np.array(o[2:4]), nsat, True), new
 
     _T1_CLASS = DiamondTheorem1
     return _T1_CLASS

@@ -690,3 +690,21 @@ def test_compiled_model_bounds_equal_the_numpy_path(robot: ArasDiamond, kernels:
     assert fast.keys() == slow.keys()
     for k in fast:
         assert fast[k] == pytest.approx(slow[k], rel=1e-12, abs=1e-15), k
+
+
+def test_fused_step_called_twice_with_one_state_gives_the_same_result(kernels: dict) -> None:
+    from control.types import Measurement, Reference
+    from paradapt.experiment import build
+    from paradapt.scenario import load_scenario
+
+    b = build(load_scenario("diamond", duration_s=0.5))
+    law = b.law
+    x = np.array(b.ref[0][100]) + 0.01
+    meas = Measurement(0.0, tuple(x), tuple(b.robot.actuator_positions(x, b.true)))
+    ref = Reference(*(tuple(v[100]) for v in b.ref))
+    st0 = law.init_state(0.0, 1e-3, meas, ref)
+    c1, st1 = law.update(0.0, 1e-3, meas, ref, st0)
+    c2a, st2a = law.update(0.0, 1e-3, meas, ref, st1)  # the arrays carried over
+    c2b, st2b = law.update(0.0, 1e-3, meas, ref, st1)  # the same state again
+    assert st2a == st2b and np.array_equal(c2a.u, c2b.u)
+    assert st2a.theta_m != st1.theta_m
