@@ -6,7 +6,8 @@ fallback, the path before the kernels), so ``speedup`` is a same-run ratio. Both
 summaries are compared: ``max_summary_difference`` is the largest difference of any
 error metric between them (0 when the kernels reproduce the fallback to the bit).
 The ``_cpu`` figures divide by this process's CPU time instead of the wall time (on a
-shared machine the wall time includes waiting for a CPU). ``pure_python_reference_s`` is a fixed pure-Python workload timed in this run.
+shared machine the wall time includes waiting for a CPU). ``pure_python_reference_s`` is
+a fixed pure-Python workload timed in this run.
 """
 
 from __future__ import annotations
