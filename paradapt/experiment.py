@@ -120,8 +120,7 @@ def build(scn: Scenario) -> Built:
                               float(e["mu2"]), lo, hi)
         law = make_law(scn.controller, robot, gains, effort, k0, m0,
                        box_about(k0, scn.projection), box_about(m0, scn.projection))
-        # a robot may offer a compiled equivalent of the generic step (ARAS-Diamond + numba)
-        law = getattr(robot, "fast_law", lambda lw: lw)(law)
+        law = _fast_equivalent(law, robot, gains, effort, k0, m0, scn.projection)
         period = 1.0 / scn.rate_hz
         n = int(round(scn.duration_s * scn.rate_hz))
         traj = make_trajectory(**scn.trajectory)
@@ -149,6 +148,22 @@ def build(scn: Scenario) -> Built:
         raise ScenarioError(str(exc)) from exc
     return Built(scn, robot, true, law, (x.tolist(), xd.tolist(), xdd.tolist()), n, period,
                  sup, x_home)
+
+
+def _fast_equivalent(law: Law, robot: RobotModel, gains: Gains, effort: EffortConfig,
+                     k0: np.ndarray, m0: np.ndarray, projection: float) -> Law:
+    """The same law by a faster step where one exists: the non-adaptive law (7) is
+    Theorem 1's step with the adaptation off, so it takes Theorem 1's scalar step
+    (``Theorem1Fast`` for the Kamal-ol-molk, 5x faster than the generic numpy one; equal to
+    1e-9); a robot may offer a compiled step (``robot.fast_law``: ARAS-Diamond + numba)."""
+    if law.name == "nominal":
+        fast = make_law("theorem1", robot, gains, effort, k0, m0, box_about(k0, projection),
+                        box_about(m0, projection))
+        if type(fast).__name__ == "Theorem1Fast":
+            fast.adaptive = False
+            fast.name = "nominal"
+            law = fast
+    return getattr(robot, "fast_law", lambda lw: lw)(law)
 
 
 def _expand(value: object, size: int, key: str) -> tuple[float, ...]:

@@ -1,12 +1,14 @@
 # Tune Theorem 1's rho, gamma_k and Gamma on the Kamal-ol-molk for the 90th percentile of
-# steady-state RMS error over perturbed scenarios (geometric error 0-20 %, camera noise up
-# to 0.5 mm, latency up to 20 ms), a faulted run counting 1 m.
+# steady-state RMS error over perturbed scenarios: geometric error 0-20 % (c and d), camera
+# latency 0 or 20 ms, camera noise 0.3 mm (3x the default); a faulted run counts 1 m,
+# each run that saturated adds 1 mm.
 #   paradapt tune examples/kamal_robustness/tune.yaml --out tune/kamal
 base:
   robot: kamal
   set:
     duration_s: 12.0               # steady state = the last 5 s
-    initial_error: {m: 0.1}
+    initial_error: {m: 0.1}        # c and d take default_kin from the axis below
+    sensors.camera_noise_m: 3.0e-4
 controller: theorem1
 start: default
 search:
@@ -16,7 +18,6 @@ search:
 scenarios:
   axes:
     initial_error.default_kin: [0.0, 0.1, 0.2]
-    sensors.camera_noise_m: [1.0e-4, 5.0e-4]
     sensors.camera_latency_s: [0.0, 0.02]
   design: cartesian
 objective:
@@ -24,6 +25,6 @@ objective:
   quantile: 0.9
   fault_value: 1.0
   saturation_penalty: 0.001
-trials: 30
+trials: 16
 seed: 0
 compare: [default, paper]

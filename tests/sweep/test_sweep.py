@@ -257,3 +257,37 @@ def test_cli_refuses_a_bad_spec_with_exit_2(tmp_path: Path, capsys: pytest.Captu
     err = capsys.readouterr().err
     assert "axis 'sensors.camera_noise_m': value 7.0 refused" in err and "allowed [0, 0.1]" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_parquet_table_needs_pyarrow_or_matches_the_csv(tmp_path: Path) -> None:
+    spec = parse_spec(_spec(axes={"seed": [0]}))
+    try:
+        import pyarrow.parquet as pq
+    except ImportError:
+        with pytest.raises(SweepSpecError, match=r"--format parquet needs pyarrow: pip install"):
+            run_sweep(spec, tmp_path, jobs=1, progress=False, plots=False, fmt="parquet")
+        assert not (tmp_path / "points").exists()
+        return
+    res = run_sweep(spec, tmp_path, jobs=1, progress=False, plots=False, fmt="both")
+    table = pq.read_table(tmp_path / "results.parquet").to_pylist()
+    rows = read_table(res.table)
+    assert [r["hash"] for r in table] == [r["hash"] for r in rows]
+    assert table[0]["steady_rms_error.x"] == float(rows[0]["steady_rms_error.x"])
+
+
+def test_the_non_adaptive_law_takes_theorem1s_scalar_step_with_equal_results(tmp_path: Path) -> None:
+    import paradapt.experiment as ex
+    from paradapt.scenario import load_scenario
+
+    scn = load_scenario(controller="nominal", duration_s=1.0)
+    b = ex.build(scn)
+    assert type(b.law).__name__ == "Theorem1Fast" and not b.law.adaptive
+    fast = ex.run_built(b, tmp_path / "fast")
+    generic_law = ex.make_law("nominal", b.robot, b.law.gains, b.law.effort, b.law.theta_k0,
+                              b.law.theta_m0, b.law.box_k, b.law.box_m)
+    assert type(generic_law).__name__ == "Nominal"
+    b.law = generic_law
+    slow = ex.run_built(b, tmp_path / "slow")
+    for k in ("rms_error", "steady_rms_error", "max_error", "itae", "tension_min_n", "tension_max_n"):
+        assert fast[k] == pytest.approx(slow[k], rel=1e-9, abs=1e-12), k
+    assert fast["estimates"] == fast["initial_estimates"] == slow["estimates"]
