@@ -909,7 +909,13 @@ def plot_sweep(spec: SweepSpec, records: Sequence[dict[str, Any]], out: Path) ->
                 color = f"C{gi}"
                 for patch in bp["boxes"]:
                     patch.set_facecolor(color)
+                    patch.set_edgecolor(color)
                     patch.set_alpha(0.5)
+                for part in ("whiskers", "caps", "medians"):
+                    for line in bp[part]:
+                        line.set_color(color)
+                for line in bp["fliers"]:
+                    line.set_markeredgecolor(color)
                 axs[row].set_ylabel(f"{title} [{unit}] (max over axes)")
                 axs[row].set_yscale("log")
             fail, sat = [], []

@@ -1,7 +1,8 @@
 # Tune Theorem 1's rho, gamma_k and Gamma on the Kamal-ol-molk for the 90th percentile of
-# steady-state RMS error over perturbed scenarios: geometric error 0-20 % (c and d), camera
+# steady-state RMS error over perturbed scenarios: geometric error 5-15 % (c and d), camera
 # latency 0 or 20 ms, camera noise 0.3 mm (3x the default); a faulted run counts 1 m,
-# each run that saturated adds 1 mm.
+# each run that saturated adds 1 mm. (At 20 % the true c and d lie outside the +-15 %
+# projection box around the initial estimates, which no gain can fix: see the sweep.)
 #   paradapt tune examples/kamal_robustness/tune.yaml --out tune/kamal
 base:
   robot: kamal
@@ -17,7 +18,7 @@ search:
   Gamma: {range: [0.1, 10.0], log: true}
 scenarios:
   axes:
-    initial_error.default_kin: [0.0, 0.1, 0.2]
+    initial_error.default_kin: [0.05, 0.1, 0.15]
     sensors.camera_latency_s: [0.0, 0.02]
   design: cartesian
 objective:
