@@ -68,3 +68,21 @@ def test_ray_engine_completes_only_the_missing_points(tmp_path: Path, local_ray:
         assert (out / "points" / name).read_bytes() == data
     ref = run_sweep(full, tmp_path / "ref", jobs=2, progress=False, plots=False)
     assert _without_wall(read_table(rest.table)) == _without_wall(read_table(ref.table))
+
+
+def test_tune_under_ray_finds_the_same_trials_as_locally(tmp_path: Path, local_ray: None) -> None:
+    pytest.importorskip("optuna")
+    from paradapt.tune import parse_tune_spec, run_tune
+
+    spec = {
+        "base": {"robot": "kamal", "set": {"duration_s": 0.3}},
+        "search": {"rho": {"range": [0.3, 3.0]}},
+        "scenarios": {"axes": {"initial_error.default_kin": [0.0, 0.1]}},
+        "trials": 2,
+    }
+    loc = run_tune(parse_tune_spec(json.loads(json.dumps(spec))), tmp_path / "local", jobs=1)
+    rem = run_tune(parse_tune_spec(json.loads(json.dumps(spec))), tmp_path / "ray", engine="ray",
+                   jobs=2)
+    key = ("trial", "rho", "objective", "fault_fraction")
+    assert [[t[k] for k in key] for t in loc.trials] == [[t[k] for k in key] for t in rem.trials]
+    assert loc.best_gains == rem.best_gains
