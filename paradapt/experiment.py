@@ -174,6 +174,7 @@ def build(scn: Scenario) -> Built:
                       if smooth and scn.startup["identify_kinematics"] else None))
         law = make_law(scn.controller, robot, gains, effort, k0, m0, box_k, box_m,
                        adapt=adapt, theta_k_nom=nom.kin, theta_m_nom=nom.dyn)
+        law = _fast_equivalent(law, robot, gains, effort, k0, m0, box_k, box_m, adapt, nom)
         period = 1.0 / scn.rate_hz
         n = int(round(scn.duration_s * scn.rate_hz))
         traj = make_trajectory(**scn.trajectory)
@@ -269,6 +270,21 @@ def _check_disturbance(robot: RobotModel, scn: Scenario) -> None:
             or not all(isinstance(v, int | float) and math.isfinite(v) for v in wrench)):
         raise ScenarioError(f"disturbance.wrench={wrench!r} must be {robot.n} finite numbers "
                             f"(N, N·m on {', '.join(robot.task_axes)})")
+def _fast_equivalent(law: Law, robot: RobotModel, gains: Gains, effort: EffortConfig,
+                     k0: np.ndarray, m0: np.ndarray, box_k: Any, box_m: Any,
+                     adapt: AdaptConfig, nom: ParameterSet) -> Law:
+    """The same law by a faster step where one exists: the non-adaptive law (7) is
+    Theorem 1's step with the adaptation off, so it takes Theorem 1's scalar step
+    (``Theorem1Fast`` for the Kamal-ol-molk, 5x faster than the generic numpy one; equal to
+    1e-9); a robot may offer a compiled step (``robot.fast_law``: ARAS-Diamond + numba)."""
+    if law.name == "nominal":
+        fast = make_law("theorem1", robot, gains, effort, k0, m0, box_k, box_m, adapt=adapt,
+                        theta_k_nom=nom.kin, theta_m_nom=nom.dyn)
+        if type(fast).__name__ == "Theorem1Fast":
+            fast.adaptive = False
+            fast.name = "nominal"
+            law = fast
+    return getattr(robot, "fast_law", lambda lw: lw)(law)
 
 
 def _expand(value: object, size: int, key: str) -> tuple[float, ...]:

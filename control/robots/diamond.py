@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -769,6 +770,12 @@ class ArasDiamond(RobotModel):
         v = _vec2(xdot, "xdot")
         s1, s2 = _vec2(xi1, "xi1"), _vec2(xi2, "xi2")
         g = (float(self.gravity[0]), float(self.gravity[1]), float(self.gravity[2]))
+        ks = compiled_kernels()
+        if ks is not None:
+            out = np.empty((2, 38))
+            if ks["regressor"](ALPHA_RAD, g[0], g[1], g[2], phi, gamma, float(v[0]), float(v[1]),
+                               float(s1[0]), float(s1[1]), float(s2[0]), float(s2[1]), out):
+                return out
         return np.array(
             _scalar_regressor(
                 ALPHA_RAD,
@@ -850,6 +857,35 @@ class ArasDiamond(RobotModel):
         alpha, theta = self._resolve(params)
         fv_phi, fv_gam = (float(v) for v in np.asarray(params.dyn, dtype=float)[36:])
         return _scalar_accel(alpha, theta, fv_phi, fv_gam, self.gravity)
+
+    def advance_function(self, params: ParameterSet) -> Callable[..., tuple[float, ...]] | None:
+        """Compiled RK4 integration over several steps, or None without numba.
+
+        ``(steps, h, φ, γ, φ̇, γ̇, τ1, τ2) -> (φ, γ, φ̇, γ̇)``: the arithmetic of
+        :meth:`sim_backend.plant.Plant._advance2` with :meth:`accel_function` (equal to
+        rounding); NaN when a pose leaves the workspace (the plant then reruns the scalar
+        path, which raises the error naming the pose).
+        """
+        ks = compiled_kernels()
+        if ks is None:
+            return None
+        alpha, theta = self._resolve(params)
+        fv_phi, fv_gam = (float(v) for v in np.asarray(params.dyn, dtype=float)[36:])
+        prm = np.ascontiguousarray(np.asarray(theta, dtype=float).reshape(4, 9))
+        gx, gy, gz = (float(v) for v in self.gravity)
+        rk4 = ks["rk4"]
+
+        def advance(steps: int, h: float, x0: float, x1: float, v0: float, v1: float,
+                    u1: float, u2: float) -> tuple[float, ...]:
+            return rk4(steps, h, x0, x1, v0, v1, u1, u2, alpha, prm, gx, gy, gz, fv_phi,  # type: ignore[return-value]
+                       fv_gam)
+
+        return advance
+
+    def fast_law(self, law: Any) -> Any:
+        """The compiled Theorem-1 / non-adaptive step for ``law`` when numba is there
+        (:func:`fast_theorem1`), else ``law``."""
+        return fast_theorem1(law)
 
     def actuator_function(self, params: ParameterSet) -> Callable[[float, float], tuple]:
         """Scalar closure ``(φ, γ) -> (θ1, θ2)`` of :meth:`actuator_positions`."""
@@ -949,6 +985,7 @@ class ArasDiamond(RobotModel):
         eye = np.eye(2)
         lam_min, lam_max, kappa = math.inf, -math.inf, 0.0
         phis, gams = _bounds_grid(BOUNDS_MARGIN_RAD, 11)
+        ks = compiled_kernels()
         for phi in phis:
             for gam in gams:
                 x = np.array([phi, gam])
@@ -968,6 +1005,10 @@ class ArasDiamond(RobotModel):
                         for m in range(2)
                     ]
                 )  # (2 m, 2 rows, 2 k, 24)
+                if ks is not None:  # the same extremes by compiled loops (equal to ~1e-15)
+                    k_p = ks["kappa"](np.ascontiguousarray(cj), lo_i, hi_i, units_c)
+                    kappa = max(kappa, float(k_p))  # type: ignore[arg-type]
+                    continue
                 # zᵀ C_j(v) y over every (v, z, y) triple of sampled unit vectors
                 cv = np.tensordot(units_c, cj, axes=(1, 0))  # (v, rows a, k, j)
                 cvz = np.einsum("za,vakj->vzkj", units_c, cv)
@@ -1114,3 +1155,467 @@ def inverse_dynamics(
         params=params,
         gravity=gravity,
     )
+
+
+# --- compiled kernels (numba, optional) -------------------------------------------------
+# The same equations as _scalar_links / _scalar_accel / _scalar_regressor, written over
+# flat float arrays so that numba can compile them; the operations are in the same order,
+# so the compiled results equal the scalar ones to rounding (tests: 1e-12). Without numba
+# (or with PARADAPT_NO_NUMBA=1) the scalar functions above are used. A pose outside the
+# workspace makes a kernel return NaN; the caller then reruns the scalar path, which
+# raises the ValueError naming the pose.
+
+
+def _k_links(alpha: float, phi: float, gamma: float, v_phi: float, v_g: float,
+             bb: np.ndarray, pp: np.ndarray, rt: np.ndarray) -> float:
+    """Fill B (4, 6), P (4, 6), Rᵀ (4, 9) of :func:`_scalar_links`; return ξ (NaN outside)."""
+    s_g = math.sin(gamma)
+    if abs(s_g) < SINGULAR_TOL or not 0.0 < gamma < math.pi:
+        return math.nan
+    cos_a = (math.cos(BETA_RAD) - math.cos(gamma) * math.cos(alpha)) / (s_g * math.sin(alpha))
+    if not -1.0 - 1e-12 <= cos_a <= 1.0 + 1e-12:
+        return math.nan
+    cos_a = min(1.0, max(-1.0, cos_a))
+    sin_a = math.sqrt(1.0 - cos_a * cos_a)
+    if sin_a < SINGULAR_TOL:
+        return math.nan
+    s_al, c_al = math.sin(alpha), math.cos(alpha)
+    c_be, s_be = math.cos(BETA_RAD), math.sin(BETA_RAD)
+    inv = 1.0 / (s_be * s_be)
+    s_g, c_g, s_p, c_p = math.sin(gamma), math.cos(gamma), math.sin(phi), math.cos(phi)
+    cot_g = c_g / s_g
+    xi = (c_al / s_al - cos_a * cot_g) / sin_a
+    a_dot = -xi * v_g
+    xi_dot = (sin_a * a_dot * cot_g + cos_a * v_g / (s_g * s_g) - xi * cos_a * a_dot) / sin_a
+    big_a = math.atan2(sin_a, cos_a)
+    th1, th2 = phi + big_a, phi - big_a
+    s1, c1, s2, c2 = math.sin(th1), math.cos(th1), math.sin(th2), math.cos(th2)
+    th2_dot, th1_dot = v_phi - a_dot, v_phi + a_dot
+    d0, d1, d2 = s_g * c_p, s_g * s_p, c_g
+    dp0, dp1, dp2 = -s_g * s_p, s_g * c_p, 0.0
+    dg0, dg1, dg2 = c_g * c_p, c_g * s_p, -s_g
+    dd0 = dp0 * v_phi + dg0 * v_g
+    dd1 = dp1 * v_phi + dg1 * v_g
+    dd2 = dp2 * v_phi + dg2 * v_g
+    dpd0 = -s_g * c_p * v_phi - c_g * s_p * v_g
+    dpd1 = -s_g * s_p * v_phi + c_g * c_p * v_g
+    dpd2 = 0.0
+    dgd0 = -c_g * s_p * v_phi - s_g * c_p * v_g
+    dgd1 = c_g * c_p * v_phi - s_g * s_p * v_g
+    dgd2 = -c_g * v_g
+    s_ad = c_al - c_g * c_be
+    s_ad_dot = c_be * s_g * v_g
+    for k in range(2):
+        sgn, cth, sth = (1.0, c2, s2) if k == 0 else (-1.0, c1, s1)
+        for j in range(4):
+            bb[k, j] = 0.0
+            pp[k, j] = 0.0
+        bb[k, 4] = 1.0
+        bb[k, 5] = sgn * xi
+        pp[k, 4] = 0.0
+        pp[k, 5] = sgn * xi_dot
+        rt[k, 0], rt[k, 1], rt[k, 2] = cth, sth, 0.0
+        rt[k, 3], rt[k, 4], rt[k, 5] = -sth, cth, 0.0
+        rt[k, 6], rt[k, 7], rt[k, 8] = 0.0, 0.0, 1.0
+    for k in range(2):
+        sgn, cth, sth, th_dot = (1.0, c2, s2, th2_dot) if k == 0 else (-1.0, c1, s1, th1_dot)
+        p0, p1, p2 = s_al * cth, s_al * sth, c_al
+        pd0, pd1, pd2 = -s_al * sth * th_dot, s_al * cth * th_dot, 0.0
+        r1, rd1 = sgn * xi, sgn * xi_dot
+        n0, n1, n2 = p1 * d2 - p2 * d1, p2 * d0 - p0 * d2, p0 * d1 - p1 * d0
+        lam0 = (n0 * dp0 + n1 * dp1 + n2 * dp2 - s_ad) * inv
+        lam1 = (n0 * dg0 + n1 * dg1 + n2 * dg2 - s_ad * r1) * inv
+        a0, a1, a2 = pd1 * d2 - pd2 * d1, pd2 * d0 - pd0 * d2, pd0 * d1 - pd1 * d0
+        b0, b1, b2 = p1 * dd2 - p2 * dd1, p2 * dd0 - p0 * dd2, p0 * dd1 - p1 * dd0
+        nd0, nd1, nd2 = a0 + b0, a1 + b1, a2 + b2
+        ld0 = (nd0 * dp0 + nd1 * dp1 + nd2 * dp2 + (n0 * dpd0 + n1 * dpd1 + n2 * dpd2)
+               - s_ad_dot) * inv
+        ld1 = (nd0 * dg0 + nd1 * dg1 + nd2 * dg2 + (n0 * dgd0 + n1 * dgd1 + n2 * dgd2)
+               - s_ad_dot * r1 - s_ad * rd1) * inv
+        nn = 1.0 / math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        e20, e21, e22 = n0 * nn, n1 * nn, n2 * nn
+        e10, e11, e12 = e21 * p2 - e22 * p1, e22 * p0 - e20 * p2, e20 * p1 - e21 * p0
+        e1pd = e10 * pd0 + e11 * pd1 + e12 * pd2
+        e2pd = e20 * pd0 + e21 * pd1 + e22 * pd2
+        i = k + 2
+        bb[i, 0], bb[i, 1], bb[i, 2] = e12, e12 * r1, e22
+        bb[i, 3], bb[i, 4], bb[i, 5] = e22 * r1, p2 + lam0, p2 * r1 + lam1
+        pp[i, 0], pp[i, 1] = e1pd * lam0, e12 * rd1 + e1pd * lam1
+        pp[i, 2], pp[i, 3] = e2pd * lam0, e22 * rd1 + e2pd * lam1
+        pp[i, 4], pp[i, 5] = ld0, p2 * rd1 + ld1
+        rt[i, 0], rt[i, 1], rt[i, 2] = e10, e11, e12
+        rt[i, 3], rt[i, 4], rt[i, 5] = e20, e21, e22
+        rt[i, 6], rt[i, 7], rt[i, 8] = p0, p1, p2
+    return xi
+
+
+def _k_accel(alpha: float, prm: np.ndarray, gx: float, gy: float, gz: float, fv_phi: float,
+             fv_gam: float, phi: float, gamma: float, v_phi: float, v_g: float, tau1: float,
+             tau2: float, bb: np.ndarray, pp: np.ndarray, rt: np.ndarray) -> tuple[float, float]:
+    """(φ̈, γ̈) of :func:`_scalar_accel` (NaN outside the workspace)."""
+    xi = _k_links(alpha, phi, gamma, v_phi, v_g, bb, pp, rt)
+    if xi != xi:
+        return math.nan, math.nan
+    m00 = m01 = m11 = f0 = f1 = 0.0
+    for k in range(4):
+        b00, b01, b10, b11, b20, b21 = bb[k, 0], bb[k, 1], bb[k, 2], bb[k, 3], bb[k, 4], bb[k, 5]
+        hx, hy, hz = prm[k, 0], prm[k, 1], prm[k, 2]
+        ixx, ixy, ixz, iyy, iyz, izz = prm[k, 3], prm[k, 4], prm[k, 5], prm[k, 6], prm[k, 7], prm[k, 8]
+        pv0 = pp[k, 0] * v_phi + pp[k, 1] * v_g
+        pv1 = pp[k, 2] * v_phi + pp[k, 3] * v_g
+        pv2 = pp[k, 4] * v_phi + pp[k, 5] * v_g
+        w0 = b00 * v_phi + b01 * v_g
+        w1 = b10 * v_phi + b11 * v_g
+        w2 = b20 * v_phi + b21 * v_g
+        ib00 = ixx * b00 + ixy * b10 + ixz * b20
+        ib10 = ixy * b00 + iyy * b10 + iyz * b20
+        ib20 = ixz * b00 + iyz * b10 + izz * b20
+        ib01 = ixx * b01 + ixy * b11 + ixz * b21
+        ib11 = ixy * b01 + iyy * b11 + iyz * b21
+        ib21 = ixz * b01 + iyz * b11 + izz * b21
+        m00 += b00 * ib00 + b10 * ib10 + b20 * ib20
+        m01 += b00 * ib01 + b10 * ib11 + b20 * ib21
+        m11 += b01 * ib01 + b11 * ib11 + b21 * ib21
+        iw0 = ixx * w0 + ixy * w1 + ixz * w2
+        iw1 = ixy * w0 + iyy * w1 + iyz * w2
+        iw2 = ixz * w0 + iyz * w1 + izz * w2
+        gl0 = rt[k, 0] * gx + rt[k, 1] * gy + rt[k, 2] * gz
+        gl1 = rt[k, 3] * gx + rt[k, 4] * gy + rt[k, 5] * gz
+        gl2 = rt[k, 6] * gx + rt[k, 7] * gy + rt[k, 8] * gz
+        in0 = ixx * pv0 + ixy * pv1 + ixz * pv2 + w1 * iw2 - w2 * iw1 + gl1 * hz - gl2 * hy
+        in1 = ixy * pv0 + iyy * pv1 + iyz * pv2 + w2 * iw0 - w0 * iw2 + gl2 * hx - gl0 * hz
+        in2 = ixz * pv0 + iyz * pv1 + izz * pv2 + w0 * iw1 - w1 * iw0 + gl0 * hy - gl1 * hx
+        f0 += b00 * in0 + b10 * in1 + b20 * in2
+        f1 += b01 * in0 + b11 * in1 + b21 * in2
+    rhs0 = tau1 + tau2 - f0 - fv_phi * v_phi
+    rhs1 = xi * (tau2 - tau1) - f1 - fv_gam * v_g
+    det = m00 * m11 - m01 * m01
+    return (m11 * rhs0 - m01 * rhs1) / det, (m00 * rhs1 - m01 * rhs0) / det
+
+
+def _k_rk4(steps: int, h: float, x0: float, x1: float, v0: float, v1: float, u1: float,
+           u2: float, alpha: float, prm: np.ndarray, gx: float, gy: float, gz: float,
+           fv_phi: float, fv_gam: float) -> tuple[float, float, float, float]:
+    """``steps`` RK4 steps of :meth:`sim_backend.plant.Plant._advance2` in one call."""
+    bb = np.empty((4, 6))
+    pp = np.empty((4, 6))
+    rt = np.empty((4, 9))
+    hh = 0.5 * h
+    h6 = h / 6.0
+    for _ in range(steps):
+        a0, a1 = _k_accel(alpha, prm, gx, gy, gz, fv_phi, fv_gam, x0, x1, v0, v1, u1, u2, bb, pp, rt)
+        b0, b1 = _k_accel(alpha, prm, gx, gy, gz, fv_phi, fv_gam, x0 + hh * v0, x1 + hh * v1,
+                          v0 + hh * a0, v1 + hh * a1, u1, u2, bb, pp, rt)
+        w0, w1 = v0 + hh * a0, v1 + hh * a1
+        c0, c1 = _k_accel(alpha, prm, gx, gy, gz, fv_phi, fv_gam, x0 + hh * w0, x1 + hh * w1,
+                          v0 + hh * b0, v1 + hh * b1, u1, u2, bb, pp, rt)
+        y0, y1 = v0 + hh * b0, v1 + hh * b1
+        z0, z1 = v0 + h * c0, v1 + h * c1
+        d0, d1 = _k_accel(alpha, prm, gx, gy, gz, fv_phi, fv_gam, x0 + h * y0, x1 + h * y1,
+                          z0, z1, u1, u2, bb, pp, rt)
+        x0 += h6 * (v0 + 2.0 * w0 + 2.0 * y0 + z0)
+        x1 += h6 * (v1 + 2.0 * w1 + 2.0 * y1 + z1)
+        v0 += h6 * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
+        v1 += h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+    return x0, x1, v0, v1
+
+
+def _k_regressor(alpha: float, gx: float, gy: float, gz: float, phi: float, gamma: float,
+                 v0: float, v1: float, s10: float, s11: float, s20: float, s21: float,
+                 out: np.ndarray) -> bool:
+    """Fill ``out`` (2, 38) with Y_m of :func:`_scalar_regressor`; False outside."""
+    bb = np.empty((4, 6))
+    pm = np.empty((4, 6))
+    rt = np.empty((4, 9))
+    xi = _k_links(alpha, phi, gamma, v0, v1, bb, pm, rt)
+    if xi != xi:
+        return False
+    cols = np.empty((9, 3))
+    for k in range(4):
+        b00, b01, b10, b11, b20, b21 = bb[k, 0], bb[k, 1], bb[k, 2], bb[k, 3], bb[k, 4], bb[k, 5]
+        a0 = b00 * s10 + b01 * s11 + pm[k, 0] * s20 + pm[k, 1] * s21
+        a1 = b10 * s10 + b11 * s11 + pm[k, 2] * s20 + pm[k, 3] * s21
+        a2 = b20 * s10 + b21 * s11 + pm[k, 4] * s20 + pm[k, 5] * s21
+        u0 = b00 * s20 + b01 * s21
+        u1 = b10 * s20 + b11 * s21
+        u2 = b20 * s20 + b21 * s21
+        w0 = b00 * v0 + b01 * v1
+        w1 = b10 * v0 + b11 * v1
+        w2 = b20 * v0 + b21 * v1
+        gl0 = rt[k, 0] * gx + rt[k, 1] * gy + rt[k, 2] * gz
+        gl1 = rt[k, 3] * gx + rt[k, 4] * gy + rt[k, 5] * gz
+        gl2 = rt[k, 6] * gx + rt[k, 7] * gy + rt[k, 8] * gz
+        cols[0, 0], cols[0, 1], cols[0, 2] = 0.0, gl2, -gl1
+        cols[1, 0], cols[1, 1], cols[1, 2] = -gl2, 0.0, gl0
+        cols[2, 0], cols[2, 1], cols[2, 2] = gl1, -gl0, 0.0
+        cols[3, 0], cols[3, 1], cols[3, 2] = a0, w2 * u0, -w1 * u0
+        cols[4, 0], cols[4, 1], cols[4, 2] = a1 - w2 * u0, a0 + w2 * u1, w0 * u0 - w1 * u1
+        cols[5, 0], cols[5, 1], cols[5, 2] = a2 + w1 * u0, -w0 * u0 + w2 * u2, a0 - w1 * u2
+        cols[6, 0], cols[6, 1], cols[6, 2] = -w2 * u1, a1, w0 * u1
+        cols[7, 0], cols[7, 1], cols[7, 2] = w1 * u1 - w2 * u2, a2 - w0 * u1, a1 + w0 * u2
+        cols[8, 0], cols[8, 1], cols[8, 2] = w1 * u2, -w0 * u2, a2
+        for j in range(9):
+            c0, c1, c2 = cols[j, 0], cols[j, 1], cols[j, 2]
+            out[0, 9 * k + j] = b00 * c0 + b10 * c1 + b20 * c2
+            out[1, 9 * k + j] = b01 * c0 + b11 * c1 + b21 * c2
+    out[0, 36], out[0, 37] = v0, 0.0
+    out[1, 36], out[1, 37] = 0.0, v1
+    return True
+
+
+def _k_kappa(cj: np.ndarray, lo_i: np.ndarray, hi_i: np.ndarray, units: np.ndarray) -> float:
+    """max over (v, z, y) of |Σ_j max(lo_j t, hi_j t)|, t = zᵀ C_j(v) y, as in
+    :meth:`ArasDiamond.model_bounds` (its einsum path, without the 4-D temporaries)."""
+    nu_, nj = units.shape[0], cj.shape[3]
+    cvz = np.empty((2, nj))
+    best = 0.0
+    for v in range(nu_):
+        for z in range(nu_):
+            for k in range(2):
+                for j in range(nj):
+                    acc = 0.0
+                    for a in range(2):
+                        cv = units[v, 0] * cj[0, a, k, j] + units[v, 1] * cj[1, a, k, j]
+                        acc += units[z, a] * cv
+                    cvz[k, j] = acc
+            for y in range(nu_):
+                tot = 0.0
+                for j in range(nj):
+                    t = units[y, 0] * cvz[0, j] + units[y, 1] * cvz[1, j]
+                    p1, p2 = lo_i[j] * t, hi_i[j] * t
+                    tot += p1 if p1 > p2 else p2
+                if abs(tot) > best:
+                    best = abs(tot)
+    return best
+
+
+_COMPILED: dict[str, Callable[..., object]] | None = None
+_COMPILE_TRIED = False
+_ENABLED = True
+
+
+def use_compiled(enabled: bool) -> bool:
+    """Switch the compiled kernels on or off for what is built from now on (benchmarks
+    compare both in one process); returns the previous setting."""
+    global _ENABLED
+    old, _ENABLED = _ENABLED, bool(enabled)
+    return old
+
+
+def compiled_kernels() -> dict[str, Callable[..., object]] | None:
+    """The numba-compiled kernels (``rk4``, ``regressor``), or None without numba or with
+    the environment variable PARADAPT_NO_NUMBA=1. Compiled on first use and cached on disk
+    by numba (``cache=True``: later processes load them in milliseconds)."""
+    global _COMPILED, _COMPILE_TRIED
+    if not _ENABLED:
+        return None
+    if _COMPILE_TRIED:
+        return _COMPILED
+    _COMPILE_TRIED = True
+    import os
+
+    if os.environ.get("PARADAPT_NO_NUMBA", "") not in ("", "0"):
+        return None
+    try:
+        import numba
+    except ImportError:
+        return None
+    jit: Any = numba.njit(cache=True, nogil=True)
+    links = jit(_k_links)
+    g: dict[str, Any] = {"_k_links": links}
+    accel = jit(_rebind(_k_accel, g))
+    g["_k_accel"] = accel
+    regressor = jit(_rebind(_k_regressor, g))
+    g["_k_regressor"] = regressor
+    _COMPILED = {"links": links, "accel": accel, "rk4": jit(_rebind(_k_rk4, g)),
+                 "regressor": regressor, "theorem1": jit(_rebind(_k_theorem1, g)),
+                 "kappa": jit(_k_kappa)}
+    return _COMPILED
+
+
+def _rebind(fn: Callable[..., object], names: dict[str, Any]) -> Callable[..., object]:
+    """``fn`` with the kernels it calls resolved to their compiled versions (numba
+    compiles a call to a global Python function only when that global is a jitted one)."""
+    import types
+
+    glb = dict(fn.__globals__)
+    glb.update(names)
+    new = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__, fn.__closure__)
+    new.__qualname__ = fn.__qualname__
+    new.__module__ = fn.__module__
+    return new
+
+
+def _k_theorem1(x0: float, x1: float, q0: float, q1: float, r0: float, r1: float, rd0: float,
+                rd1: float, rdd0: float, rdd1: float, qc0: float, qc1: float, thk: np.ndarray,
+                thm: np.ndarray, k1: np.ndarray, k2: np.ndarray, delta: float, rho: float,
+                coef_a: float, coef_b: float, gam_m: np.ndarray, gam_k: np.ndarray,
+                box: np.ndarray, lim: np.ndarray, dt: float, adaptive: bool, gx: float, gy: float,
+                gz: float, ym: np.ndarray, out: np.ndarray, max_cond: float,
+                freeze: bool) -> bool:
+    """One step of :class:`control.laws.Theorem1` for this robot (m = n = 2), fused.
+
+    Same operations as the generic step (jt_terms, dyn_regressor(x, Ẋ_d, Ẍ_d, Ẋ_d),
+    w = Y_m θ̂_m − K1 ν − K2 X̃, u = Ĵᵀ⁻¹ w, saturation, the adaptation with projection);
+    the 2×2 solve by Cramer's rule. ``thk``/``thm`` are updated in place, except when
+    cond(Ĵᵀ) > ``max_cond`` or (``freeze``) a command was clipped, as
+    :meth:`control.laws.Law._hold` and the conditioning guard of ``Law._effort`` do;
+    ``out`` = [u0, u1, ν0, ν1, nsat, qc0⁺, qc1⁺, cond(Ĵᵀ)]. False (nothing changed) at a
+    singular pose: the caller then runs the generic step, which raises naming the pose.
+    """
+    s_g = math.sin(x1)
+    if abs(s_g) < SINGULAR_TOL:
+        return False
+    a_hat = 0.5 * (q0 - q1)
+    s_a = math.sin(a_hat)
+    if abs(s_a) < SINGULAR_TOL:
+        return False
+    if not _k_regressor(ALPHA_RAD, gx, gy, gz, x0, x1, rd0, rd1, rdd0, rdd1, rd0, rd1, ym):
+        return False
+    e0, e1 = x0 - r0, x1 - r1
+    nu0, nu1 = qc0 + delta * e0, qc1 + delta * e1
+    kk = math.cos(a_hat) * math.cos(x1) / (s_g * s_a)
+    yk10, yk11 = -1.0 / s_a, 1.0 / s_a
+    th = thk[0]
+    j00, j01 = 1.0, 1.0
+    j10, j11 = kk + th * yk10, -kk + th * yk11
+    w0 = 0.0
+    w1 = 0.0
+    for i in range(ym.shape[1]):
+        w0 += ym[0, i] * thm[i]
+        w1 += ym[1, i] * thm[i]
+    w0 = w0 - k1[0] * nu0 - k2[0] * e0
+    w1 = w1 - k1[1] * nu1 - k2[1] * e1
+    det = j00 * j11 - j01 * j10
+    # cond of the 2×2 Ĵᵀ in closed form: σ_max² / |det| (σ_max σ_min = |det|)
+    tr = j00 * j00 + j01 * j01 + j10 * j10 + j11 * j11
+    disc = tr * tr - 4.0 * det * det
+    cond = math.inf if det == 0.0 else 0.5 * (tr + math.sqrt(max(disc, 0.0))) / abs(det)
+    if not cond <= max_cond:  # the law forms no inverse (the caller commands the safe effort)
+        out[0], out[1], out[2], out[3] = 0.0, 0.0, nu0, nu1
+        out[4] = 0
+        out[5], out[6] = coef_a * qc0 + coef_b * e0, coef_a * qc1 + coef_b * e1
+        out[7] = cond
+        return True
+    u0 = (j11 * w0 - j01 * w1) / det
+    u1 = (j00 * w1 - j10 * w0) / det
+    nsat = 0
+    if not u0 >= lim[0]:
+        u0 = lim[0]
+        nsat += 1
+    elif u0 > lim[2]:
+        u0 = lim[2]
+        nsat += 1
+    if not u1 >= lim[1]:
+        u1 = lim[1]
+        nsat += 1
+    elif u1 > lim[3]:
+        u1 = lim[3]
+        nsat += 1
+    if adaptive and not (freeze and nsat > 0):
+        s0 = nu0 + rho * math.tanh(e0)
+        s1 = nu1 + rho * math.tanh(e1)
+        c = -1.0 * dt
+        for i in range(thm.shape[0]):
+            v = thm[i] + c * gam_m[i] * (ym[0, i] * s0 + ym[1, i] * s1)
+            thm[i] = min(max(v, box[2, i]), box[3, i])
+        v = th + dt * gam_k[0] * (s1 * (yk10 * u0 + yk11 * u1))
+        thk[0] = min(max(v, box[0, 0]), box[1, 0])
+    out[0], out[1], out[2], out[3] = u0, u1, nu0, nu1
+    out[4] = nsat
+    out[5], out[6] = coef_a * qc0 + coef_b * e0, coef_a * qc1 + coef_b * e1
+    out[7] = cond
+    return True
+
+
+def fast_theorem1(law: Any) -> Any:
+    """A compiled equivalent of ``law`` when it is the generic Theorem-1 (or non-adaptive)
+    step for this robot and numba is available; else ``law`` itself. The result equals
+    the generic step's to rounding (tests hold the closed loop equal to 1e-9)."""
+    from control.laws import Nominal, Theorem1
+
+    ks = compiled_kernels()
+    if ks is None or type(law) not in (Theorem1, Nominal) or law.robot.name != "diamond":
+        return law
+    if law.adapt.leakage_per_s > 0.0 or law.adapt.identify is not None:
+        return law  # the σ-modification and the start-up identification: the generic step
+    cls = _theorem1_class()
+    fast = cls.__new__(cls)
+    fast.__dict__.update(law.__dict__)
+    fast._setup(ks)
+    return fast
+
+
+_T1_CLASS: Any = None
+
+
+def _theorem1_class() -> Any:
+    global _T1_CLASS
+    if _T1_CLASS is not None:
+        return _T1_CLASS
+    from control.laws import SINGULAR_CONDITION, LawState, Theorem1
+    from control.types import Command
+
+    class DiamondTheorem1(Theorem1):
+        """:class:`control.laws.Theorem1` (or the non-adaptive law) with the step fused in
+        one compiled call (:func:`_k_theorem1`)."""
+
+        def _setup(self, ks: dict[str, Any]) -> None:
+            self._kernel = ks["theorem1"]
+            g = self.gains
+            self._k1 = np.asarray(g.K1, dtype=float)
+            self._k2 = np.asarray(g.K2, dtype=float)
+            self._gm = np.asarray(g.Gamma, dtype=float)
+            self._gk = np.asarray(g.gamma_k, dtype=float)
+            nm = len(self._gm)
+            box = np.zeros((4, nm))
+            box[0, :1], box[1, :1] = self.box_k[0], self.box_k[1]
+            box[2], box[3] = self.box_m[0], self.box_m[1]
+            self._box = box
+            c = self.effort
+            self._lim = np.array([*c.limit_lo, *c.limit_hi], dtype=float)
+            self._grav = tuple(float(v) for v in self.robot.gravity)  # type: ignore[attr-defined]
+            self._ym = np.empty((2, nm))
+            self._out = np.empty(8)
+            self._freeze = self.adapt.on_saturation == "freeze"
+            self._last: Any = None
+            self._arrays: Any = None
+
+        def update(self, t: float, dt: float, meas: Any, ref: Any, state: Any) -> tuple[Any, Any]:
+            # the estimates live in arrays between steps; a state built elsewhere (the
+            # first step, a test) is converted once
+            thk, thm = self._arrays if self._last is state else (
+                np.array(state.theta_k, dtype=float), np.array(state.theta_m, dtype=float))
+            self._last = None  # the arrays are about to change: valid for the new state only
+            x, q, rx, rxd, rxdd = meas.x, meas.q, ref.x, ref.xd, ref.xdd
+            a, b = self._coef
+            g = self.gains
+            out = self._out
+            held = self._freeze and t < state.hold_until_s  # Law._hold's time part
+            adapt = self.adaptive and not held
+            ok = self._kernel(float(x[0]), float(x[1]), float(q[0]), float(q[1]), float(rx[0]),
+                              float(rx[1]), float(rxd[0]), float(rxd[1]), float(rxdd[0]),
+                              float(rxdd[1]), float(state.qc[0]), float(state.qc[1]), thk, thm,
+                              self._k1, self._k2, g.delta, g.rho, a, b, self._gm, self._gk,
+                              self._box, self._lim, dt, adapt, *self._grav, self._ym, out,
+                              float(self.adapt.max_condition), self._freeze)
+            if not ok:  # a singular pose: the generic step raises the error naming it
+                return super().update(t, dt, meas, ref, state)
+            o = out.tolist()
+            cond = o[7] if o[7] <= SINGULAR_CONDITION else math.inf
+            until = state.hold_until_s
+            if not cond <= self.adapt.max_condition:  # as Law._effort: the safe effort
+                u, nsat, feasible = np.array(self._safe_u), 0, False
+            else:
+                u, nsat, feasible = np.array(o[0:2]), int(o[4]), True
+            if self._freeze and (nsat > 0 or not feasible):
+                until = t + self.adapt.hold_after_clip_s
+            th_k = tuple(thk.tolist()) if self.adaptive else state.theta_k
+            th_m = tuple(thm.tolist()) if self.adaptive else state.theta_m
+            new = LawState((o[5], o[6]), th_k, th_m, state.saturations + (nsat > 0),
+                           state.infeasible + (not feasible), until)
+            self._last, self._arrays = new, (thk, thm)
+            return Command(u, np.array(o[2:4]), nsat, feasible, cond), new
+
+    _T1_CLASS = DiamondTheorem1
+    return _T1_CLASS

@@ -212,7 +212,6 @@ def execute(args: argparse.Namespace, label: str = "", prepared: Prepared | None
     with held():  # the imports whole (see paradapt.signals.held)
         from hal.loop import terminate_gracefully
         from paradapt.experiment import CannotOpen, OutputError, interrupted_summary, run_built
-        from paradapt.plots import plot_run
         from paradapt.rundir import claim
     p = prepared or prepare(args, **extra)
     b, scn = p.built, p.scenario
@@ -280,6 +279,7 @@ def execute(args: argparse.Namespace, label: str = "", prepared: Prepared | None
     try:
         if not getattr(args, "no_plots", False):
             from hal.runlog import read_log
+            from paradapt.plots import plot_run  # matplotlib only when plots are drawn
 
             lim = (float(b.law.effort.limit_lo[0]), float(b.law.effort.limit_hi[0]))
             with warnings.catch_warnings():  # numpy warns on a log with no rows

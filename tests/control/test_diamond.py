@@ -531,3 +531,180 @@ def test_kinematic_parameter_sets_the_plant_geometry(robot: ArasDiamond) -> None
                       math.cos(alpha)])  # fmt: skip
         assert u @ d == pytest.approx(math.cos(math.pi / 4), abs=1e-13)
     assert np.abs(q - robot.actuator_positions(x, robot.true_parameters())).max() > 0.01
+
+
+# --- compiled kernels (numba) against the scalar fallback --------------------------------
+
+
+@pytest.fixture()
+def kernels():  # noqa: ANN201
+    from control.robots import diamond as dia
+
+    ks = dia.compiled_kernels()
+    if ks is None:
+        pytest.skip("numba is not installed (or PARADAPT_NO_NUMBA is set): the scalar path runs")
+    return ks
+
+
+def test_compiled_accel_and_regressor_equal_the_scalar_path(
+        robot: ArasDiamond, true_p: ParameterSet, kernels: dict) -> None:
+    from control.robots import diamond as dia
+
+    alpha, theta = robot._resolve(true_p)
+    prm = np.ascontiguousarray(theta.reshape(4, 9))
+    g = [float(v) for v in robot.gravity]
+    fv = [float(v) for v in true_p.dyn[36:]]
+    scalar = robot.accel_function(true_p)
+    bb, pp, rt = np.empty((4, 6)), np.empty((4, 6)), np.empty((4, 9))
+    out = np.empty((2, 38))
+    rng = np.random.default_rng(5)
+    for x in workspace_samples(200, seed=21):
+        v, u, s1, s2 = (rng.normal(size=2) for _ in range(4))
+        a = kernels["accel"](alpha, prm, *g, *fv, *x, *v, *u, bb, pp, rt)
+        np.testing.assert_allclose(a, scalar(*x, *v, *u), rtol=1e-12, atol=1e-12)
+        assert kernels["regressor"](dia.ALPHA_RAD, *g, *x, *v, *s1, *s2, out)
+        ref = np.array(dia._scalar_regressor(dia.ALPHA_RAD, tuple(g), tuple(x), tuple(v),
+                                             tuple(s1), tuple(s2)))
+        np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
+    # outside the workspace: NaN from the kernel, and the public call still names the pose
+    assert math.isnan(kernels["accel"](alpha, prm, *g, *fv, 0.0, 2.0, 0.0, 0.0, 0.0, 0.0,
+                                       bb, pp, rt)[0])
+    assert not kernels["regressor"](dia.ALPHA_RAD, *g, 0.0, 2.0, 0, 0, 0, 0, 0, 0, out)
+    with pytest.raises(ValueError, match="no real A"):
+        robot.dyn_regressor(np.array([0.0, 2.0]), np.zeros(2), np.zeros(2), np.zeros(2))
+
+
+def test_compiled_plant_integration_equals_the_scalar_rk4(
+        robot: ArasDiamond, true_p: ParameterSet, kernels: dict) -> None:
+    from control.robots import diamond as dia
+    from sim_backend.plant import Plant
+
+    fast = Plant(robot, true_p, [0.3, 0.7], [0.2, -0.1], substep_s=2.5e-4)
+    prev = dia.use_compiled(False)
+    try:
+        slow = Plant(robot, true_p, [0.3, 0.7], [0.2, -0.1], substep_s=2.5e-4)
+    finally:
+        dia.use_compiled(prev)
+    assert fast._adv is not None and slow._adv is None
+    rng = np.random.default_rng(2)
+    for _ in range(300):
+        u = rng.uniform(-0.3, 0.3, size=2)
+        fast.set_efforts(u)
+        slow.set_efforts(u)
+        fast.advance(1e-3)
+        slow.advance(1e-3)
+        np.testing.assert_allclose(fast.x + fast.xdot, slow.x + slow.xdot, rtol=1e-12, atol=1e-12)
+    # driven out of the workspace, the compiled plant raises the scalar path's error
+    far = Plant(robot, true_p, [0.0, 1.5], [0.0, 30.0], substep_s=2.5e-4)
+    with pytest.raises(ValueError, match="ARAS-Diamond pose"):
+        for _ in range(200):
+            far.advance(1e-3)
+
+
+def test_default_diamond_run_is_the_same_with_and_without_the_kernels(
+        tmp_path: object, kernels: dict) -> None:
+    from pathlib import Path
+
+    from control.robots import diamond as dia
+    from paradapt.experiment import build, run_built
+    from paradapt.scenario import load_scenario
+
+    scn = load_scenario("diamond", duration_s=3.0)
+    fast = run_built(build(scn), Path(str(tmp_path)) / "fast")
+    prev = dia.use_compiled(False)
+    try:
+        slow = run_built(build(scn), Path(str(tmp_path)) / "slow")
+    finally:
+        dia.use_compiled(prev)
+    for s in (fast, slow):
+        s.pop("wall_time_s")
+    for k in ("rms_error", "steady_rms_error", "max_error", "steady_max_error", "itae",
+              "tension_min_n", "tension_max_n"):
+        np.testing.assert_allclose(fast[k], slow[k], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(list(fast["estimates"].values()), list(slow["estimates"].values()),
+                               rtol=1e-12, atol=1e-14)
+    assert fast["faults"] == slow["faults"] == [] and fast["saturations"] == slow["saturations"]
+
+
+@pytest.mark.parametrize("controller", ["theorem1", "nominal"])
+def test_fused_theorem1_step_equals_the_generic_step(controller: str, kernels: dict) -> None:
+    from control.laws import make_law
+    from control.robots import diamond as dia
+    from control.types import Measurement, Reference
+    from paradapt.experiment import build
+    from paradapt.scenario import load_scenario
+
+    b = build(load_scenario("diamond", controller=controller, duration_s=1.0))
+    fast = b.law
+    assert type(fast).__name__ == "DiamondTheorem1"
+    generic = make_law(controller, b.robot, fast.gains, fast.effort, fast.theta_k0,
+                       fast.theta_m0, fast.box_k, fast.box_m)
+    assert type(generic) is not type(fast)
+    rng = np.random.default_rng(9)
+    for i in range(0, 1000, 20):
+        x = np.array(b.ref[0][i]) + rng.normal(scale=0.02, size=2)
+        q = b.robot.actuator_positions(x + rng.normal(scale=1e-3, size=2), b.true)
+        meas = Measurement(0.0, tuple(x), tuple(q))
+        ref = Reference(*(tuple(v[i]) for v in b.ref))
+        st = generic.init_state(0.0, b.period_s, meas, ref)
+        fast.init_state(0.0, b.period_s, meas, ref)
+        st = st._replace(qc=tuple(rng.normal(scale=5.0, size=2)),
+                         theta_m=tuple(np.asarray(st.theta_m) * rng.uniform(0.9, 1.1, 38)))
+        cg, sg = generic.update(0.0, 1e-3, meas, ref, st)
+        cf, sf = fast.update(0.0, 1e-3, meas, ref, st)
+        np.testing.assert_allclose(cf.u, cg.u, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(cf.nu, cg.nu, rtol=1e-12, atol=1e-12)
+        assert cf.saturated == cg.saturated and sf.saturations == sg.saturations
+        np.testing.assert_allclose(sf.qc, sg.qc, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(sf.theta_m, sg.theta_m, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(sf.theta_k, sg.theta_k, rtol=1e-12, atol=1e-15)
+    # saturation: a large error drives both to the same limits
+    meas = Measurement(0.0, (b.ref[0][0][0] + 0.3, b.ref[0][0][1]), tuple(
+        b.robot.actuator_positions(np.array(b.ref[0][0]) + [0.3, 0.0], b.true)))
+    ref = Reference(*(tuple(v[0]) for v in b.ref))
+    st = generic.init_state(0.0, b.period_s, meas, ref)
+    cg, _ = generic.update(0.0, 1e-3, meas, ref, st)
+    cf, _ = fast.update(0.0, 1e-3, meas, ref, st)
+    assert cg.saturated == cf.saturated == 2
+    np.testing.assert_array_equal(cf.u, cg.u)
+    # without the kernels the build keeps the generic law
+    prev = dia.use_compiled(False)
+    try:
+        assert type(build(load_scenario("diamond", duration_s=0.1)).law).__name__ == "Theorem1"
+    finally:
+        dia.use_compiled(prev)
+
+
+def test_compiled_model_bounds_equal_the_numpy_path(robot: ArasDiamond, kernels: dict) -> None:
+    from control.robots import diamond as dia
+
+    dyn = robot.nominal_parameters().dyn
+    lo, hi = dyn * 0.8, dyn * 1.2
+    lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
+    fast = robot.model_bounds(lo, hi)
+    prev = dia.use_compiled(False)
+    try:
+        slow = robot.model_bounds(lo, hi)
+    finally:
+        dia.use_compiled(prev)
+    assert fast.keys() == slow.keys()
+    for k in fast:
+        assert fast[k] == pytest.approx(slow[k], rel=1e-12, abs=1e-15), k
+
+
+def test_fused_step_called_twice_with_one_state_gives_the_same_result(kernels: dict) -> None:
+    from control.types import Measurement, Reference
+    from paradapt.experiment import build
+    from paradapt.scenario import load_scenario
+
+    b = build(load_scenario("diamond", duration_s=0.5))
+    law = b.law
+    x = np.array(b.ref[0][100]) + 0.01
+    meas = Measurement(0.0, tuple(x), tuple(b.robot.actuator_positions(x, b.true)))
+    ref = Reference(*(tuple(v[100]) for v in b.ref))
+    st0 = law.init_state(0.0, 1e-3, meas, ref)
+    c1, st1 = law.update(0.0, 1e-3, meas, ref, st0)
+    c2a, st2a = law.update(0.0, 1e-3, meas, ref, st1)  # the arrays carried over
+    c2b, st2b = law.update(0.0, 1e-3, meas, ref, st1)  # the same state again
+    assert st2a == st2b and np.array_equal(c2a.u, c2b.u)
+    assert st2a.theta_m != st1.theta_m
