@@ -506,7 +506,9 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
         if b.law.uses_velocity and velocity is None:
             raise ScenarioError(f"controller {scn.controller} needs a velocity sensor, which "
                                 f"backend {scn.backend} does not have; use theorem1, nominal or pd")
-        tele = _open_telemetry(b, out, log, rig, telemetry)
+        with deferred() as got:  # the writer process is started whole, then owned here
+            tele = _open_telemetry(b, out, log, rig, telemetry)
+        raise_pending(got)
         start = getattr(clock, "start", None) if timing else None
         # The real-time set-up and configure (opening the bus or port, spawning a
         # simulated firmware, routing its kernel work queues, the configuration
@@ -565,8 +567,8 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
             return summary
     res = loop.run(b.n_cycles)
     wall = time.perf_counter() - t0
-    tele_info = tele.finish(res.faults) if tele is not None else None
     with deferred() as got:  # the outputs are written whole, whatever signal comes
+        tele_info = tele.finish(res.faults) if tele is not None else None
         failed = []
         try:
             rows = read_log(out / "log.csv")

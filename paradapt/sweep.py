@@ -472,7 +472,9 @@ def run_point(task: dict[str, Any]) -> dict[str, Any]:
     from paradapt.cli import ConfigError, build_parser
     from paradapt.commands.run import execute
 
-    argv = ["run", "--quiet", "--out", str(task["out"])]
+    # --overwrite: a point runs again only when it has no record (interrupted, or its
+    # record removed), so what its directory holds is stale and is emptied first
+    argv = ["run", "--quiet", "--out", str(task["out"]), "--overwrite"]
     if task.get("robot"):
         argv += ["--robot", str(task["robot"])]
     if task.get("scenario"):

@@ -187,15 +187,16 @@ def test_failed_points_are_recorded_with_their_reason_and_the_sweep_goes_on(
         return real(b, out, **kw)
 
     monkeypatch.setattr(experiment, "run_built", flaky)
-    spec = parse_spec(_spec(axes={"safety.max_error": [0.002, 0.25], "seed": [0, 1]}))
+    # 0.2 mm: below the start-up's sub-millimetre peak, a supervised safe stop
+    spec = parse_spec(_spec(axes={"safety.max_error": [0.0002, 0.25], "seed": [0, 1]}))
     res = run_sweep(spec, tmp_path, jobs=1, progress=False, plots=True)
     rows = read_table(res.table)
     by = {(r["safety.max_error"], r["seed"]): r for r in rows}
-    assert by[("0.002", "0")]["status"] == "fault"
-    assert by[("0.002", "0")]["exit_status"] == "3"
-    assert "error" in by[("0.002", "0")]["reason"]
+    assert by[("0.0002", "0")]["status"] == "fault"
+    assert by[("0.0002", "0")]["exit_status"] == "3"
+    assert "error" in by[("0.0002", "0")]["reason"]
     assert by[("0.25", "0")]["status"] == "ok" and by[("0.25", "0")]["reason"] == ""
-    for k in (("0.002", "1"), ("0.25", "1")):
+    for k in (("0.0002", "1"), ("0.25", "1")):
         assert by[k]["status"] == "error"
         assert by[k]["reason"] == "RuntimeError: simulated crash of the plant"
     assert (tmp_path / "plots" / "sweep_safety_max_error.png").stat().st_size > 10_000
@@ -205,7 +206,7 @@ def test_failed_points_are_recorded_with_their_reason_and_the_sweep_goes_on(
     retry = run_sweep(spec, tmp_path, jobs=1, progress=False, plots=False, retry_failed=True)
     assert retry.ran == 3
     st = {(r["safety.max_error"], r["seed"]): r["status"] for r in read_table(retry.table)}
-    assert st == {("0.002", "0"): "fault", ("0.002", "1"): "fault", ("0.25", "0"): "ok",
+    assert st == {("0.0002", "0"): "fault", ("0.0002", "1"): "fault", ("0.25", "0"): "ok",
                   ("0.25", "1"): "ok"}
 
 

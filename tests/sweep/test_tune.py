@@ -49,6 +49,7 @@ def test_run_with_a_gains_file_equals_the_run_with_the_same_preset(tmp_path: Pat
 def test_a_gains_file_changes_the_run(tmp_path: Path) -> None:
     p = _gains_file(tmp_path, gamma_k=[0.0, 0.0], Gamma=[0.0])
     assert cli_main(["run", "--gains", str(p), "--duration", "0.5", "--quiet", "--no-plots",
+                     "--set", "startup.identify_kinematics=false",  # estimates as given
                      "--out", str(tmp_path / "a")]) == 0
     s = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert s["estimates"] == s["initial_estimates"]  # no adaptation with zero rates
