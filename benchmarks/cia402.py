@@ -15,8 +15,9 @@ Reported (``paradapt bench --only cia402``):
   both measured by the loop's own real-time clock (:meth:`hal.rt.RealTimeClock.stats`:
   late p99, overruns / cycles), with each one's steady-state RMS over its lockstep run
   (``rms_over_lockstep``; the real-time tests assert no such ratio);
-* ``reference_python_s``: a fixed pure-Python loop (10⁶ additions) timed in the same
-  run, so figures from different machines can be compared.
+* ``pure_python_reference_s``: the project's fixed pure-Python workload
+  (:mod:`benchmarks._reference`) timed in the same run, so figures from different
+  machines can be compared.
 """
 
 from __future__ import annotations
@@ -29,15 +30,6 @@ from pathlib import Path
 from typing import Any
 
 N = 3
-
-
-def reference_python_s() -> float:
-    """A fixed pure-Python workload (10⁶ additions), s: the machine's speed this run."""
-    t0 = time.perf_counter()
-    acc = 0
-    for i in range(1_000_000):
-        acc += i
-    return time.perf_counter() - t0
 
 
 def _median_us(fn: Callable[[], None], calls: int, rounds: int) -> float:
@@ -143,10 +135,11 @@ def _loop_run(backend: str, duration_s: float, tmp: Path, lockstep_rms: list[flo
 
 
 def run(quick: bool = False) -> dict[str, Any]:
+    from benchmarks._reference import pure_python_reference_s
     from paradapt.experiment import build, run_built
     from paradapt.scenario import load_scenario
 
-    ref = reference_python_s()
+    ref = pure_python_reference_s()
     calls, rounds = (200, 5) if quick else (2000, 9)
     struct_us = _median_us(_struct_tick(), calls, rounds)
     canopen_us = _median_us(_canopen_tick(), calls, rounds)
@@ -165,6 +158,6 @@ def run(quick: bool = False) -> dict[str, Any]:
                  "late_p99_cia402_over_can": (round(c["late_p99_s"] / k["late_p99_s"], 2)
                                               if c.get("late_p99_s") and k.get("late_p99_s") else None),
                  "lockstep_steady_rms_error_m": rms},
-        "reference_python_s": round(ref, 4),
+        "pure_python_reference_s": round(ref, 4),
         "ratios_to_reference": {"struct_tick_over_reference": round(struct_us * 1e-6 / ref, 8)},
     }

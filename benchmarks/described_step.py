@@ -15,6 +15,7 @@ from importlib import resources
 
 import numpy as np
 
+from benchmarks._reference import pure_python_reference_s
 from control.types import Measurement, Reference
 
 TOP_LEVEL = False
@@ -33,18 +34,6 @@ def _time(law, meas, ref, state, dt, reps: int) -> np.ndarray:  # noqa: ANN001
     finally:
         gc.enable()
     return out / 1e3
-
-
-def pure_python_reference_s() -> float:
-    """Seconds for a fixed pure-Python loop of 1 M float additions (median of 3)."""
-    times = []
-    for _ in range(3):
-        t0 = time.perf_counter()
-        acc = 0.0
-        for _ in range(1_000_000):
-            acc += 1.0
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
 
 
 def run(quick: bool = False) -> dict[str, object]:
@@ -76,6 +65,6 @@ def run(quick: bool = False) -> dict[str, object]:
         "baseline_numpy_p99_us": float(np.percentile(tb, 99)),
         "speedup": float(np.median(tb) / np.median(tf)),
         "period_free_fraction": float(1.0 - np.median(tf) * 1e-6 / b.period_s),
-        "pure_python_1M_additions_s": pure_python_reference_s(),
+        "pure_python_reference_s": pure_python_reference_s(),
         "samples": int(reps),
     }

@@ -16,7 +16,6 @@ import socket
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 from typing import Any
 
@@ -58,15 +57,6 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
-
-
-def reference_s() -> float:
-    """A fixed pure-Python loop (1 M additions), s: how fast this machine is right now."""
-    t = time.perf_counter()
-    acc = 0
-    for i in range(1_000_000):
-        acc += i
-    return time.perf_counter() - t
 
 
 def _one(duration: float, telemetry: bool, tmp: Path) -> dict[str, Any]:
@@ -122,7 +112,9 @@ def _one(duration: float, telemetry: bool, tmp: Path) -> dict[str, Any]:
 def run(quick: bool = False) -> dict[str, Any]:
     duration = 3.0 if quick else 10.0
     order = [False, True] if quick else [False, True, True, False]
-    ref = reference_s()
+    from benchmarks._reference import pure_python_reference_s
+
+    ref = pure_python_reference_s()
     runs: dict[str, list[dict[str, Any]]] = {"baseline": [], "telemetry": []}
     with tempfile.TemporaryDirectory() as d:
         for i, tele in enumerate(order):
@@ -135,7 +127,7 @@ def run(quick: bool = False) -> dict[str, Any]:
 
     out: dict[str, Any] = {
         "duration_s": duration, "order": ["telemetry" if t else "baseline" for t in order],
-        "reference_pure_python_1M_additions_s": ref, "load_average_1min": os.getloadavg()[0],
+        "pure_python_reference_s": ref, "load_average_1min": os.getloadavg()[0],
         "baseline": runs["baseline"], "telemetry": runs["telemetry"],
     }
     for key in ("late_p99_s", "overrun_fraction"):
