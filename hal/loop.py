@@ -336,6 +336,12 @@ class ControlLoop:
                 result.interrupted = True
                 if result.signum is None:
                     result.signum = interrupted[0]
+                if not fault:  # every cycle had run: the signal came during the shutdown
+                    sig = interrupted[0]
+                    what = ("interrupted (Ctrl-C)" if sig == signal.SIGINT
+                            else f"terminated ({signal.Signals(sig).name})")
+                    result.faults.append(f"t={k * dt:.3f} s: {what} during the shutdown "
+                                         "(every cycle had run)")
         result.saturations = state.saturations if state is not None else 0
         return result
 
