@@ -55,6 +55,11 @@ def _mask() -> str | None:
 
 
 def _block() -> None:  # runs in the child between fork and exec
+    # the dispositions a terminal gives a command: a test runner started in the background
+    # of a non-interactive shell has SIGINT ignored, which its children would inherit (and
+    # CPython then installs no KeyboardInterrupt handler)
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL)
     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM, signal.SIGHUP})
 
 
