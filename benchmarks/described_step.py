@@ -9,31 +9,15 @@ Target: median ≤ 100 µs (≥ 90 % of a 1 kHz period left).
 
 from __future__ import annotations
 
-import gc
-import time
 from importlib import resources
 
 import numpy as np
 
 from benchmarks._reference import pure_python_reference_s
+from benchmarks.control_step import _time
 from control.types import Measurement, Reference
 
 TOP_LEVEL = False
-
-
-def _time(law, meas, ref, state, dt, reps: int) -> np.ndarray:  # noqa: ANN001
-    out = np.empty(reps)
-    upd = law.update
-    clock = time.perf_counter_ns
-    gc.disable()
-    try:
-        for i in range(reps):
-            t0 = clock()
-            upd(0.0, dt, meas, ref, state)
-            out[i] = clock() - t0
-    finally:
-        gc.enable()
-    return out / 1e3
 
 
 def run(quick: bool = False) -> dict[str, object]:
