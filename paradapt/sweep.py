@@ -78,6 +78,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from hal.yamlfile import YamlFileError, load_file
 from paradapt.scenario import ScenarioError, load_scenario
 
 DESIGNS = ("cartesian", "lhs", "random")
@@ -186,13 +187,19 @@ class Point:
 def load_spec(path: str | Path) -> SweepSpec:
     """Read and validate a sweep spec file (see :func:`parse_spec`)."""
     src = Path(path)
+    return parse_spec(read_spec_file(src, "sweep spec"), source=str(src), base_dir=src.parent)
+
+
+def read_spec_file(path: Path, what: str) -> Any:
+    """A sweep or tune spec's YAML, read as strictly as scenario files are.
+
+    The project's reader (:mod:`hal.yamlfile`): UTF-8 text only, a key given twice is
+    refused with both lines, ``1e3`` is a number. Raises :class:`SweepSpecError`.
+    """
     try:
-        data = yaml.safe_load(src.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise SweepSpecError(f"cannot read sweep spec {src}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise SweepSpecError(f"sweep spec {src} is not valid YAML: {exc}") from None
-    return parse_spec(data, source=str(src), base_dir=src.parent)
+        return load_file(path, what)
+    except YamlFileError as exc:
+        raise SweepSpecError(str(exc)) from None
 
 
 def parse_base(data: Any, source: str, base_dir: Path | None = None) -> Base:

@@ -62,6 +62,7 @@ from paradapt.sweep import (
     local_pool,
     parse_base,
     parse_spec,
+    read_spec_file,
     run_sweep,
     yaml_value,
 )
@@ -133,11 +134,9 @@ def load_gains_file(path: str | Path) -> dict[str, Any]:
 
     src = Path(path)
     try:
-        data = yaml.safe_load(src.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise GainsFileError(f"--gains {src}: cannot read the gains file ({exc.strerror})") from None
-    except yaml.YAMLError as exc:
-        raise GainsFileError(f"--gains {src}: not valid YAML: {exc}") from None
+        data = read_spec_file(src, "--gains file")
+    except SweepSpecError as exc:
+        raise GainsFileError(str(exc)) from None
     if not isinstance(data, dict):
         raise GainsFileError(f"--gains {src}: a gains file is a mapping with keys robot, "
                              "controller, gains")
@@ -245,13 +244,7 @@ class TuneSpec:
 
 def load_tune_spec(path: str | Path) -> TuneSpec:
     src = Path(path)
-    try:
-        data = yaml.safe_load(src.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise SweepSpecError(f"cannot read tune spec {src}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise SweepSpecError(f"tune spec {src} is not valid YAML: {exc}") from None
-    return parse_tune_spec(data, str(src), src.parent)
+    return parse_tune_spec(read_spec_file(src, "tune spec"), str(src), src.parent)
 
 
 def parse_tune_spec(data: Any, source: str = "<tune spec>", base_dir: Path | None = None) -> TuneSpec:

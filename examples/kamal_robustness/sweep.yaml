@@ -6,6 +6,7 @@ base:
   robot: kamal
   set:
     initial_error: {m: 0.1}        # c and d take default_kin from the axis below
+    projection.kinematic: 0.25     # c, d boxes nominal +-25 %, so that every start (up to 20 %) lies inside
 axes:
   controller: [theorem1, nominal]
   initial_error.default_kin: {range: [0.0, 0.2], num: 5}

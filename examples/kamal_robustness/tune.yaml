@@ -1,8 +1,8 @@
 # Tune Theorem 1's rho, gamma_k and Gamma on the Kamal-ol-molk for the 90th percentile of
 # steady-state RMS error over perturbed scenarios: geometric error 5-15 % (c and d), camera
 # latency 0 or 20 ms, camera noise 0.3 mm (3x the default); a faulted run counts 1 m,
-# each run that saturated adds 1 mm. (At 20 % the true c and d lie outside the +-15 %
-# projection box around the initial estimates, which no gain can fix: see the sweep.)
+# each run that saturated adds 1 mm. (The projection boxes are the default nominal +-15 %,
+# so the scenario set's starts stay inside them.)
 #   paradapt tune examples/kamal_robustness/tune.yaml --out tune/kamal
 base:
   robot: kamal

@@ -251,6 +251,37 @@ def test_a_killed_sweep_rerun_completes_only_the_missing_points(tmp_path: Path) 
     assert all(r["status"] == "ok" for r in rows)
 
 
+def test_spec_files_are_read_as_strictly_as_scenario_files(tmp_path: Path) -> None:
+    """A key given twice is refused with both lines (PyYAML would keep the last one and
+    sweep an axis the user did not mean); ``5e-4`` is a number, as in a scenario file."""
+    from paradapt.sweep import load_spec
+
+    spec = tmp_path / "twice.yaml"
+    spec.write_text("base: {robot: kamal}\naxes:\n  seed: [0, 1]\n  seed: [2, 3]\n")
+    with pytest.raises(SweepSpecError, match=r"duplicate key 'seed' \(first given on line 3, "
+                       r"again on line 4\)"):
+        load_spec(spec)
+    spec.write_text("base: {robot: kamal}\naxes: {sensors.camera_noise_m: [0.0, 5e-4]}\n")
+    assert load_spec(spec).axes[0].values == [0.0, 5e-4]
+    spec.write_bytes(b"base: {robot: kamal}\n\x00")
+    with pytest.raises(SweepSpecError, match="is a binary file"):
+        load_spec(spec)
+
+
+def test_the_shipped_example_specs_are_accepted_point_by_point() -> None:
+    """examples/: every point of the sweep, and the tune's scenario set, passes the
+    scenario validator (the projection boxes are centred on the nominal values, so a 20 %
+    start needs the wider box the sweep spec sets)."""
+    from paradapt.sweep import load_spec
+    from paradapt.tune import load_tune_spec
+
+    root = Path(__file__).resolve().parents[2] / "examples" / "kamal_robustness"
+    spec = load_spec(root / "sweep.yaml")
+    points = design_points(spec)
+    assert len(points) == 600 and len({p.hash for p in points}) == 600
+    assert load_tune_spec(root / "tune.yaml").trials == 16
+
+
 def test_cli_refuses_a_bad_spec_with_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     spec = tmp_path / "bad.yaml"
     spec.write_text("base: {robot: kamal}\naxes: {sensors.camera_noise_m: [0.0, 7.0]}\n")

@@ -86,7 +86,8 @@ def test_gains_file_robot_controller_and_keys_are_checked(tmp_path: Path,
                      "--no-plots"]) == 2
     assert "holds theorem1 gains; --controller nominal" in capsys.readouterr().err
     assert cli_main(["run", "--gains", str(tmp_path / "missing.yaml"), "--quiet"]) == 2
-    assert "cannot read the gains file" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--gains file" in err and "missing.yaml" in err and "cannot read it" in err
 
 
 @pytest.mark.parametrize("over, match", [
