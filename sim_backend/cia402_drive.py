@@ -63,6 +63,7 @@ from hal.cia402_codec import (
     next_state,
 )
 from hal.cia402_config import generic_eds_path
+from sim_backend.bus_thread import BusThreadDevice
 from sim_backend.firmware import PlantPort, wrap_int32
 from sim_backend.firmware_rig import IDLE_WAKE_S, raise_priority
 
@@ -413,7 +414,7 @@ class SimCia402Drive:
         return self.applied / 1000.0 * s.rated_torque_mnm / 1000.0 * gear / s.drum_radius_m
 
 
-class SimCia402Drives:
+class SimCia402Drives(BusThreadDevice):
     """N simulated CiA 402 drives on one python-can virtual channel, driving one plant.
 
     Args:
@@ -426,6 +427,7 @@ class SimCia402Drives:
 
     def __init__(self, plant: PlantPort, channel: str, specs: Sequence[DriveSpec],
                  eds_path: str | None = None, *, bus: can.BusABC | None = None) -> None:
+        super().__init__()
         self.plant = plant
         self.bus = bus or can.Bus(interface="virtual", channel=channel)
         self.network = canopen.Network(self.bus)
@@ -434,8 +436,6 @@ class SimCia402Drives:
         self.drives = [SimCia402Drive(s, self.network, eds, self.stats) for s in specs]
         self._by_rpdo: dict[int, SimCia402Drive] = {}
         self._lock = threading.RLock()
-        self._thread: threading.Thread | None = None
-        self._stop = threading.Event()
         self.hung = False
         self.time_s = 0.0
         self._drop = 0
@@ -447,7 +447,6 @@ class SimCia402Drives:
                      / (s.increments_per_rev * s.gear_motor_revs) for s in specs]
         self._last_s: float | None = None
         self.cyclic = False
-        self.closed = False
         self._latch_positions()
         self._apply()
         for d in self.drives:
@@ -569,31 +568,13 @@ class SimCia402Drives:
         """Run in real time: a thread answers SDO/NMT within ~1 ms until the cyclic phase,
         then only keeps simulated time (heartbeats, timeouts) every few ms; the host's
         :meth:`catch_up` after each batch answers the SYNC in the loop's thread."""
-        if self._thread is not None:
-            return
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name="sim-cia402", daemon=True)
-        self._thread.start()
+        self._start_thread("sim-cia402")
 
     def _run(self) -> None:
         raise_priority()
         self.catch_up()
         while not self._stop.wait(IDLE_WAKE_S if self.cyclic else 0.0005):
             self.catch_up()
-
-    def stop(self) -> None:
-        if self._thread is not None:
-            self._stop.set()
-            self._thread.join(timeout=5.0)
-            self._thread = None
-
-    def close(self) -> None:
-        """Stop and shut the bus down (idempotent)."""
-        if self.closed:
-            return
-        self.stop()
-        self.closed = True
-        self.bus.shutdown()
 
     # ------------------------------------------------------------------ injection
     def drop_feedback(self, n: int) -> None:
@@ -629,9 +610,6 @@ class SimCia402Drives:
 
     def __enter__(self) -> SimCia402Drives:
         return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 def drive_specs(n: int, *, node_ids: Iterable[int] | None = None, drum_radius_m: float = 0.03,

@@ -53,6 +53,7 @@ from firmware_bridge.codec import (
 )
 from firmware_bridge.errors import DecodeError
 from firmware_bridge.links import bus_off_error_frame, can_message, protocol_error_frame
+from sim_backend.bus_thread import BusThreadDevice
 
 
 class PlantPort(Protocol):
@@ -350,7 +351,7 @@ class FirmwareCore:
 
 
 # ------------------------------------------------------------------ virtual CAN
-class VirtualCanFirmware:
+class VirtualCanFirmware(BusThreadDevice):
     """The simulated firmware on a python-can ``virtual`` bus, in-process.
 
     Lockstep: call :meth:`step` once per control tick after the host sent its batch;
@@ -371,16 +372,14 @@ class VirtualCanFirmware:
         *,
         bus: can.BusABC | None = None,
     ) -> None:
+        super().__init__()
         self.core = FirmwareCore(plant, config)
         self.bus = bus or can.Bus(interface="virtual", channel=channel)
         self._lock = threading.RLock()
-        self._thread: threading.Thread | None = None
-        self._stop = threading.Event()
         self._drop_feedback = 0
         self._corrupt_feedback = 0
         self._rng = random.Random(0)
         self.frames_sent = 0
-        self.closed = False
 
     # injection (thread-safe) --------------------------------------------------
     def drop_feedback(self, n: int = 1) -> None:
@@ -455,13 +454,7 @@ class VirtualCanFirmware:
 
     def start(self, period_s: float = 0.001) -> None:
         """Run in real time in a background thread (advance by measured elapsed time)."""
-        if self._thread is not None:
-            return
-        self._stop.clear()
-        self._thread = threading.Thread(
-            target=self._run, args=(period_s,), name="sim-firmware", daemon=True
-        )
-        self._thread.start()
+        self._start_thread("sim-firmware", period_s)
 
     def _run(self, period_s: float) -> None:
         last = time.monotonic()
@@ -477,23 +470,5 @@ class VirtualCanFirmware:
                     last = now
                     next_tick = max(next_tick + period_s, now)
 
-    def stop(self) -> None:
-        """Stop the background thread (no-op when not running)."""
-        if self._thread is not None:
-            self._stop.set()
-            self._thread.join(timeout=5.0)
-            self._thread = None
-
-    def close(self) -> None:
-        """Stop and shut the bus down (idempotent)."""
-        if self.closed:
-            return
-        self.stop()
-        self.closed = True
-        self.bus.shutdown()
-
     def __enter__(self) -> VirtualCanFirmware:
         return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
