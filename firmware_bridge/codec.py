@@ -129,6 +129,10 @@ ESTOP_DLC = _ESTOP.size
 SYNC_DLC = _SYNC.size
 CONFIG_DLC = _CONFIG.size
 CONFIG_ACK_DLC = _CONFIG_ACK.size
+#: byte of the feedback payload that echoes the command's sequence counter
+FEEDBACK_SEQ_BYTE = 7
+#: identifiers of the feedback frames of nodes 1..MAX_NODES
+FEEDBACK_IDS = range(ID_FEEDBACK_BASE + 1, ID_FEEDBACK_BASE + MAX_NODES + 1)
 
 
 @dataclass(frozen=True, slots=True)
@@ -364,12 +368,30 @@ def decode_command(data: bytes, node: int) -> Command:
     )
 
 
+def unpack_feedback(data: bytes | bytearray) -> tuple[int, int, int, int]:
+    """``(count, current_ma, status, seq)`` of an 8-byte feedback payload, the status
+    byte raw (state in bits 0–1, LIMITED bit 2, faults in bits 4–7).
+
+    The 1 kHz path's decoder: one struct unpack, no message object; the same checks
+    as :func:`decode_feedback`, which builds the :class:`Feedback` from it.
+
+    Raises:
+        DecodeError: wrong length or the reserved status bit set.
+    """
+    if len(data) != FEEDBACK_DLC:
+        raise DecodeError(f"feedback: {len(data)} bytes, expected {FEEDBACK_DLC}")
+    fields = _FEEDBACK_UNPACK(data)
+    if fields[2] & STATUS_RESERVED_MASK:
+        raise DecodeError(f"feedback: reserved status bit set (0x{fields[2]:02x})")
+    return fields  # type: ignore[return-value]
+
+
+_FEEDBACK_UNPACK = _FEEDBACK.unpack
+
+
 def decode_feedback(data: bytes, node: int) -> Feedback:
     """Feedback from its 8-byte payload (the reserved status bit must be zero)."""
-    _check_dlc("feedback", data, FEEDBACK_DLC)
-    count, current, status, seq = _FEEDBACK.unpack(data)
-    if status & STATUS_RESERVED_MASK:
-        raise DecodeError(f"feedback: reserved status bit set (0x{status:02x})")
+    count, current, status, seq = unpack_feedback(data)
     return Feedback(
         node=node,
         count=count,

@@ -8,6 +8,11 @@ Both share one small surface, built for the 1 kHz loop:
 * ``poll() -> list[Message]``: non-blocking; returns every decoded message waiting.
   Undecodable frames, error frames and CRC errors are counted in :attr:`Link.stats`;
   nothing on this path raises for bad input or a failing transport.
+* ``poll_feedback(until) -> (feedback, messages)``: the same, for the 1 kHz cycle:
+  feedback frames as plain tuples (one struct unpack each, no message object), the
+  rest decoded; ``until=(node, seq)`` stops after that node's feedback of that tick,
+  leaving later frames queued, so a cycle whose feedback is in needs no read that
+  finds the queue empty.
 * ``health()`` / ``check()``: the link's condition as a value, or as an exception
   (:class:`~firmware_bridge.errors.BusOffError`, :class:`~firmware_bridge.errors.LinkError`).
 * ``wait_for(predicate, timeout_s)``: blocking helper with a deadline for
@@ -114,6 +119,10 @@ class Link:
         self.lost_reason = ""
         self.bus_state = BusState.ACTIVE
         self.closed = False
+        #: seconds spent blocked in the transport's waiting reads (``recv`` with a
+        #: timeout): time in which the peer, not this host, works. Monotonic; the HAL
+        #: takes differences to keep waits out of the host's work per cycle.
+        self.blocked_s = 0.0
 
     # -- interface ------------------------------------------------------------
     def send_batch(self, frames: Iterable[Frame]) -> int:
@@ -123,6 +132,11 @@ class Link:
     def _read_frames(self, timeout_s: float) -> list[Frame]:
         """Frames available now (timeout 0) or within ``timeout_s``."""
         raise NotImplementedError
+
+    def _read_raw(self, until: tuple[int, int] | None) -> list[tuple[int, Any]]:
+        """``(identifier, payload)`` of the frames waiting now (non-blocking); a link
+        may stop after the feedback frame ``until`` names (see :meth:`poll_feedback`)."""
+        return [(f.arbitration_id, f.data) for f in self._read_frames(0.0)]
 
     def close(self) -> None:
         """Release the transport (idempotent)."""
@@ -149,6 +163,44 @@ class Link:
         if self.closed or self.lost:
             return []
         return self._decode(self._read_frames(0.0))
+
+    def poll_feedback(
+        self, until: tuple[int, int] | None = None
+    ) -> tuple[list[tuple[int, int, int, int, int]], list[Message]]:
+        """What :meth:`poll` returns, split for the 1 kHz cycle (never raises).
+
+        Args:
+            until: ``(node, seq)``: stop reading after the feedback of ``node`` that
+                echoes ``seq`` (the last drive's answer to the tick just sent); later
+                frames stay queued for the next poll. CAN only (a serial read takes
+                every byte waiting); None reads everything waiting.
+
+        Returns:
+            (feedback, messages): feedback as ``(node, count, current_ma, status,
+            seq)`` tuples (:func:`firmware_bridge.codec.unpack_feedback`, the status
+            byte raw), in arrival order; every other frame decoded as by :meth:`poll`.
+            Invalid frames are counted in ``stats.decode_errors`` as by :meth:`poll`.
+        """
+        if self.closed or self.lost:
+            return [], []
+        fb: list[tuple[int, int, int, int, int]] = []
+        other: list[Message] = []
+        unpack = codec.unpack_feedback
+        decode = codec.decode
+        lo, hi = _FEEDBACK_LO, _FEEDBACK_HI
+        bad = 0
+        for ident, data in self._read_raw(until):
+            try:
+                if lo <= ident <= hi:
+                    fb.append((ident - codec.ID_FEEDBACK_BASE, *unpack(data)))
+                else:
+                    other.append(decode(ident, data))
+            except DecodeError:
+                bad += 1
+        stats = self.stats
+        stats.decode_errors += bad
+        stats.frames_received += len(fb) + len(other)
+        return fb, other
 
     def recv(self, timeout_s: float) -> list[Message]:
         """Block up to ``timeout_s`` for at least one frame; returns decoded messages."""
@@ -180,6 +232,12 @@ class Link:
                     return msg, seen
             if self.lost:
                 raise LinkError(f"link lost while waiting: {self.lost_reason}")
+
+    @property
+    def ok(self) -> bool:
+        """The link can carry commands: :meth:`health` ``.ok`` without building it."""
+        return not (self.closed or self.lost) and self.bus_state is not BusState.BUS_OFF \
+            and self.bus_state is not BusState.PASSIVE
 
     def health(self) -> LinkHealth:
         """The link's condition as a value (for the supervisor)."""
@@ -247,13 +305,25 @@ class _Message(can.Message):
     __slots__ = ()
 
     def __deepcopy__(self, memo: dict[int, object] | None) -> _Message:
-        return _Message(
-            timestamp=self.timestamp, arbitration_id=self.arbitration_id,
-            is_extended_id=self.is_extended_id, is_remote_frame=self.is_remote_frame,
-            is_error_frame=self.is_error_frame, channel=self.channel, dlc=self.dlc,
-            data=bytearray(self.data), is_fd=self.is_fd, is_rx=self.is_rx,
-            bitrate_switch=self.bitrate_switch,
-            error_state_indicator=self.error_state_indicator, check=False)
+        # slot by slot, without Message.__init__'s argument handling (half the cost)
+        new = _new_message(_Message)
+        new.timestamp = self.timestamp
+        new.arbitration_id = self.arbitration_id
+        new.is_extended_id = self.is_extended_id
+        new.is_remote_frame = self.is_remote_frame
+        new.is_error_frame = self.is_error_frame
+        new.channel = self.channel
+        new.dlc = self.dlc
+        new.data = bytearray(self.data)
+        new.is_fd = self.is_fd
+        new.is_rx = self.is_rx
+        new.bitrate_switch = self.bitrate_switch
+        new.error_state_indicator = self.error_state_indicator
+        return new
+
+
+_new_message = can.Message.__new__
+_FEEDBACK_LO, _FEEDBACK_HI = codec.FEEDBACK_IDS[0], codec.FEEDBACK_IDS[-1]
 
 
 def can_message(frame: Frame) -> can.Message:
@@ -283,6 +353,10 @@ class CanLink(Link):
         self.bus = bus
         self._owns_bus = owns_bus
         self.load: busload.BusLoad | None = None
+        #: one message per identifier sent, refilled for each frame: python-can's
+        #: ``send`` copies (virtual bus) or packs (socketcan) it before returning, so
+        #: the 1 kHz path builds no message object
+        self._tx: dict[int, can.Message] = {}
 
     @classmethod
     def open(
@@ -323,9 +397,18 @@ class CanLink(Link):
             self.stats.dropped_tx += len(batch)
             return 0
         sent = 0
+        send = self.bus.send
+        tx = self._tx
         for frame in batch:
+            msg = tx.get(frame.arbitration_id)
+            if msg is None:
+                msg = tx[frame.arbitration_id] = can_message(frame)
+            else:
+                data = frame.data
+                msg.data = bytearray(data)
+                msg.dlc = len(data)
             try:
-                self.bus.send(can_message(frame), timeout=0.0)
+                send(msg, timeout=0.0)
             except (can.CanError, OSError) as exc:
                 self.stats.send_errors += 1
                 code = getattr(exc, "error_code", None) or getattr(exc, "errno", None)
@@ -342,7 +425,14 @@ class CanLink(Link):
         timeout = timeout_s
         while len(out) < 4096:
             try:
-                msg = self.bus.recv(timeout=timeout)
+                if timeout > 0:
+                    t0 = time.perf_counter()
+                    try:
+                        msg = self.bus.recv(timeout=timeout)
+                    finally:
+                        self.blocked_s += time.perf_counter() - t0
+                else:
+                    msg = self.bus.recv(timeout=timeout)
             except (can.CanError, OSError) as exc:
                 self._mark_lost(f"CAN receive failed: {exc}")
                 break
@@ -356,6 +446,34 @@ class CanLink(Link):
                 self.stats.decode_errors += 1
                 continue
             out.append(Frame(msg.arbitration_id, bytes(msg.data)))
+        return out
+
+    def _read_raw(self, until: tuple[int, int] | None) -> list[tuple[int, Any]]:
+        """The frames waiting now as ``(identifier, payload)``; with ``until`` stops
+        after the feedback frame it names (:meth:`Link.poll_feedback`)."""
+        out: list[tuple[int, Any]] = []
+        recv = self.bus.recv
+        stop_id, stop_seq = (-1, -1) if until is None else (
+            codec.ID_FEEDBACK_BASE + until[0], until[1])
+        seq_byte = codec.FEEDBACK_SEQ_BYTE
+        while len(out) < 4096:
+            try:
+                msg = recv(timeout=0.0)
+            except (can.CanError, OSError) as exc:
+                self._mark_lost(f"CAN receive failed: {exc}")
+                break
+            if msg is None:
+                break
+            if msg.is_error_frame:
+                self._on_error_frame(msg)
+                continue
+            if msg.is_extended_id or msg.is_remote_frame:
+                self.stats.decode_errors += 1
+                continue
+            ident, data = msg.arbitration_id, msg.data
+            out.append((ident, data))
+            if ident == stop_id and len(data) > seq_byte and data[seq_byte] == stop_seq:
+                break
         return out
 
     def _on_error_frame(self, msg: can.Message) -> None:
@@ -510,9 +628,11 @@ class SerialLink(Link):
         try:
             if timeout_s > 0:
                 port.timeout = timeout_s
+                t0 = time.perf_counter()
                 try:
                     first = port.read(1)
                 finally:
+                    self.blocked_s += time.perf_counter() - t0
                     port.timeout = 0
                 if not first:
                     return b""

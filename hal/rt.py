@@ -70,9 +70,18 @@ class RealTimeClock:
         self.cpu = cpu
         self.spin_s = spin_s
         self.priority = priority
-        self._late = np.zeros(min(max_cycles, 10_000_000))
-        #: per cycle, the host's own work: from the wake-up to the next wait, s
-        self._work = np.zeros(len(self._late))
+        n_rec = min(max_cycles, 10_000_000)
+        # per-cycle records, float32 (four of them in the memory two float64 took: the
+        # arrays are locked in RAM by mlockall)
+        #: per cycle, how late the wake-up was, s
+        self._late = np.zeros(n_rec, dtype=np.float32)
+        #: per cycle, the host's own work, s: wake-up to the next wait less the waits
+        #: for a device reported with :meth:`add_wait`
+        self._work = np.zeros(n_rec, dtype=np.float32)
+        #: per cycle, those waits, s (the simulated firmware runs in them)
+        self._wait = np.zeros(n_rec, dtype=np.float32)
+        #: per cycle, the loop thread's CPU time from the wake-up to the next wait, s
+        self._cpu = np.zeros(n_rec, dtype=np.float32)
         #: the interpreter's switch interval during the run, s (see start)
         self.switch_interval_s = 1e-4
         self._switch_before: float | None = None
@@ -138,6 +147,7 @@ class RealTimeClock:
         self._t0 = time.monotonic()
         self._stopped = False
         self._woke = self._t0
+        self._cpu_woke = time.thread_time()
 
     def rebase(self) -> None:
         """Make now the time of cycle 0 and clear the counters, keeping the RT settings.
@@ -148,6 +158,7 @@ class RealTimeClock:
         self._t0 = time.monotonic()
         self._reset_counters()
         self._woke = self._t0
+        self._cpu_woke = time.thread_time()
 
     def _reset_counters(self) -> None:
         #: overruns (cycles that ended after the next deadline) and the periods they
@@ -159,6 +170,10 @@ class RealTimeClock:
         self.last_late_s = 0.0
         self._n = 0
         self._woke = 0.0
+        #: thread CPU time at the wake-up, s (time.thread_time)
+        self._cpu_woke = 0.0
+        #: waits for a device reported in the current cycle, s (see add_wait)
+        self._waited = 0.0
         #: until when (monotonic) the loop sleeps in the current wait; 0 while it runs
         self._idle_until = 0.0
 
@@ -211,8 +226,13 @@ class RealTimeClock:
         period = self.period_s
         deadline = self._t0 + k * period
         now = time.monotonic()
-        if self._n < len(self._work):
-            self._work[self._n] = now - self._woke
+        n = self._n
+        if n < len(self._work):
+            waited = self._waited
+            self._work[n] = now - self._woke - waited
+            self._wait[n] = waited
+            self._cpu[n] = time.thread_time() - self._cpu_woke
+        self._waited = 0.0
         if now > deadline + period:
             missed = int((now - deadline) / period) + 1  # run at the next future deadline
             self.missed_periods += missed
@@ -230,6 +250,7 @@ class RealTimeClock:
             if now >= deadline:
                 break
         self._woke = now
+        self._cpu_woke = time.thread_time()
         self.last_late_s = now - deadline
         if self._n < len(self._late):
             self._late[self._n] = self.last_late_s
@@ -237,21 +258,49 @@ class RealTimeClock:
         self.cycles += 1
         return k
 
+    def add_wait(self, seconds: float) -> None:
+        """Count ``seconds`` of the current cycle as a wait for a device, not host work.
+
+        The link's blocking reads report here (:class:`hal.backends.common.DriveBus`
+        ``wait_sink``): a read that waits for the drives' feedback, during which the
+        simulated firmware (or the real drives) work, not the host. The cycle's
+        ``host_work`` is its wall time from the wake-up to the next wait less these
+        waits; ``host_wait`` records them."""
+        self._waited += seconds
+
+    def cycle_work_s(self) -> float:
+        """The current cycle's host work so far, s (wall time since the wake-up less the
+        waits reported by :meth:`add_wait`)."""
+        return time.monotonic() - self._woke - self._waited
+
     def idle_left_s(self) -> float:
         """How much longer the loop sleeps in its current wait, s (≤ 0 while it runs):
         the time a helper thread on its CPU may use without delaying it."""
         return self._idle_until - time.monotonic()
 
     def stats(self) -> dict[str, object]:
-        """Lateness percentiles (µs), the host's own work per cycle (µs: from each
-        wake-up to the next wait — read, estimate, law, supervisor, write, log), overruns
-        (per cycle run) and missed periods (per period of the run), and which RT
-        settings took effect."""
-        late = self._late[: self._n] * 1e6
+        """Lateness percentiles (µs), the host's time per cycle, overruns (per cycle run)
+        and missed periods (per period of the run), and which RT settings took effect.
+
+        Per cycle, p50 / p99 / max in µs:
+
+        * ``host_work``: the host's own work — wall time from the wake-up to the next
+          wait (read, estimate, law, supervisor, write, log) less the waits for a
+          device reported with :meth:`add_wait`;
+        * ``host_wait``: those waits (blocked in a read for the drives' feedback, while
+          the simulated firmware or the drives work); ``host_wait_cycles`` counts the
+          cycles that had one;
+        * ``host_busy``: work + wait, the wall time from the wake-up to the next wait;
+        * ``host_cpu``: the loop thread's CPU time over the same span
+          (``time.thread_time``): its own computation, without the time it was blocked
+          or preempted.
+        """
+        n = self._n
+        late = self._late[:n].astype(np.float64) * 1e6
         pct = (lambda q: float(np.percentile(late, q))) if len(late) else (lambda q: float("nan"))
-        work = self._work[: self._n] * 1e6
-        wpct = (lambda q: float(np.percentile(work, q))) if len(work) else (
-            lambda q: float("nan"))
+        work = self._work[:n].astype(np.float64) * 1e6
+        wait = self._wait[:n].astype(np.float64) * 1e6
+        cpu = self._cpu[:n].astype(np.float64) * 1e6
         return {
             "cycles": self.cycles,
             "overruns": self.overruns,
@@ -262,14 +311,26 @@ class RealTimeClock:
             "late_p99_us": pct(99),
             "late_p999_us": pct(99.9),
             "late_max_us": float(late.max()) if len(late) else float("nan"),
-            "host_work_p50_us": wpct(50),
-            "host_work_p99_us": wpct(99),
-            "host_work_max_us": float(work.max()) if len(work) else float("nan"),
+            **_pcts("host_work", work),
+            **_pcts("host_wait", wait),
+            "host_wait_cycles": int(np.count_nonzero(wait)),
+            **_pcts("host_busy", work + wait),
+            **_pcts("host_cpu", cpu),
             **{f"rt_{k}": v for k, v in self.applied.items()},
             "rt_priority": self.priority if self.applied["sched_fifo"] else None,
             "cpus": list(self.cpus),
             "rt_warnings": list(self.warnings),
         }
+
+
+def _pcts(name: str, us: np.ndarray) -> dict[str, float]:
+    """``{name}_p50_us``, ``_p99_us``, ``_max_us`` of per-cycle figures in µs (NaN if none)."""
+    if not len(us):
+        nan = float("nan")
+        return {f"{name}_p50_us": nan, f"{name}_p99_us": nan, f"{name}_max_us": nan}
+    p50, p99 = np.percentile(us, (50, 99))
+    return {f"{name}_p50_us": float(p50), f"{name}_p99_us": float(p99),
+            f"{name}_max_us": float(us.max())}
 
 
 def stat_s(stats: Mapping[str, Any], key_us: str) -> float | None:

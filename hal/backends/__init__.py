@@ -190,6 +190,9 @@ def clock_for(rig: Rig, period_s: float, rt: bool = True) -> Any:
     if bus is not None and hasattr(bus, "time_source"):
         # ticks stamped when actually sent (DriveBus), once the clock runs
         bus.time_source = lambda: clock.now() if clock.running else None
+    if bus is not None and hasattr(bus, "wait_sink"):
+        # reads blocked on the drives' feedback are waits, not the host's work
+        bus.wait_sink = clock.add_wait
     return clock
 
 

@@ -126,6 +126,10 @@ class Injector:
         return start is not None and t + 1e-9 >= start
 
 
+#: drive states by their 2-bit wire value
+_STATES = tuple(DriveState(i) for i in range(4))
+
+
 @dataclass
 class NodeState:
     """What the host knows of one drive from its feedback and heartbeats."""
@@ -198,6 +202,9 @@ class DriveBus:
         self._pumped_t: float | None = None
         self.estop_requested = ""
         self.config_acks: list[ConfigAck] = []
+        #: told how long each read of the cycle was blocked waiting for the drives, s
+        #: (the real-time clock's ``add_wait``: kept out of the host's work per cycle)
+        self.wait_sink: Callable[[float], None] | None = None
 
     # ------------------------------------------------------------- lifecycle
     def acquire(self) -> None:
@@ -247,12 +254,40 @@ class DriveBus:
         remembered; with ``again=False`` a call at the same ``t`` as the last one is
         skipped — the drives' write right after the encoders' read in one cycle: nothing
         the cycle needs arrives in between, and each empty poll of a python-can bus costs
-        several µs of the 1 kHz budget."""
-        if self.link is not None:
+        several µs of the 1 kHz budget.
+
+        The read stops after the last drive's feedback to the tick last sent
+        (:meth:`firmware_bridge.links.Link.poll_feedback`): frames behind it (a
+        heartbeat) wait for the next cycle, and a cycle whose feedback is in makes no
+        read that finds the bus empty. Feedback is applied from its raw fields, without
+        a message object."""
+        link = self.link
+        if link is not None:
             if not again and t is not None and t == self._pumped_t:
                 return
             self._pumped_t = t
-            self._handle(self.link.poll())
+            fbs, msgs = link.poll_feedback((self.n, self._seq))
+            if fbs:
+                self._apply_feedback(fbs)
+            if msgs:
+                self._handle(msgs)
+
+    def _apply_feedback(self, fbs: Sequence[tuple[int, int, int, int, int]]) -> None:
+        """Feedback tuples ``(node, count, current_ma, status, seq)`` into the nodes
+        (what :meth:`_handle` does with :class:`Feedback` messages)."""
+        nodes = self.nodes
+        n = self.n
+        for node, count, current_ma, status, seq in fbs:
+            if node > n:
+                continue
+            s = nodes[node - 1]
+            s.count = s.unwrap.update(count)
+            s.state = _STATES[status & 0x03]
+            s.faults = status >> 4
+            s.current_ma = current_ma
+            s.seq = seq
+            s.fresh = True
+            s.seen = True
 
     def tick_outstanding(self) -> bool:
         """A tick was sent whose feedback has not arrived yet (last drive's echo)."""
@@ -263,9 +298,8 @@ class DriveBus:
         link = self.link
         if link is None:
             return "link closed"
-        h = link.health()
-        if not h.ok:
-            return f"{self.transport} link: {h.reason}"
+        if not link.ok:
+            return f"{self.transport} link: {link.health().reason}"
         if self.transport == "serial":
             errs = link.stats.crc_errors + link.stats.framing_errors
             hist = self._crc_hist
@@ -282,11 +316,10 @@ class DriveBus:
         """Encode one tick (limits checked again per drive) and send it as one batch."""
         seq = self._seq = (self._seq + 1) & 0xFF
         now = self.time_source() if self.time_source is not None else None
-        self._t_of_seq[seq] = t if now is None else max(t, now)
-        n = self.n
-        encs = self.encoders
-        frames = [encs[i].encode(i, setpoints_n[i], seq, enable=enable, sync=i == n - 1)
-                  for i in range(n)]
+        self._t_of_seq[seq] = t if now is None or now < t else now
+        last = self.n - 1
+        frames = [enc.encode(i, setpoints_n[i], seq, enable=enable, sync=i == last)
+                  for i, enc in enumerate(self.encoders)]
         assert self.link is not None
         return self.link.send_batch(frames)
 
@@ -423,11 +456,10 @@ class LinkDrives(Drives):
         if reason:
             self.fault = reason
             return Status.ERROR
-        for i, s in enumerate(bus.nodes):
-            if s.state is not DriveState.ENABLED:
-                self.fault = (f"drive {i + 1} is no longer ENABLED: state {s.state.name}, faults "
-                              f"{Fault(s.faults & 0xF)!r}")
-                return Status.FAULT
+        enabled = DriveState.ENABLED
+        for s in bus.nodes:
+            if s.state is not enabled:
+                return self._not_enabled()
         sent = bus.send_tick(t, effort, True)  # type: ignore[arg-type]
         if bus.after_tick is not None:
             bus.after_tick(t)
@@ -436,6 +468,18 @@ class LinkDrives(Drives):
             self.fault = bus.health_reason() or f"sent {sent} of {bus.n} command frames"
             return Status.ERROR
         return Status.OK
+
+    def _not_enabled(self) -> Status:
+        for i, s in enumerate(self.bus.nodes):
+            if s.state is not DriveState.ENABLED:
+                self.fault = (f"drive {i + 1} is no longer ENABLED: state {s.state.name}, faults "
+                              f"{Fault(s.faults & 0xF)!r}")
+                break
+        return Status.FAULT
+
+    def fault_bits(self) -> list[int]:
+        """Per drive fault bits from the latest feedback (no status object built)."""
+        return [s.faults for s in self.bus.nodes]
 
     def status(self) -> DriveStatus:
         nodes = self.bus.nodes
@@ -464,21 +508,34 @@ class LinkEncoders(Encoders):
         self._last: EncoderSample | None = None
         #: real time: how long a read may wait for a tick's late feedback, s
         self.feedback_wait_s = 0.0
+        #: reads that had to wait for a tick's feedback (real time)
+        self.waits = 0
 
     def _wait_feedback(self) -> bool:
-        """Wait (bounded by ``feedback_wait_s``) for the rest of the tick's feedback."""
+        """Wait (bounded by ``feedback_wait_s``) for the rest of the tick's feedback.
+
+        The time blocked in the link's reads (``Link.blocked_s``: the drives, or the
+        simulated firmware, work meanwhile) goes to ``bus.wait_sink``; decoding what
+        arrived stays the host's work."""
         bus = self.bus
         link = bus.link
         assert link is not None
+        blocked0 = link.blocked_s
         deadline = time.monotonic() + self.feedback_wait_s
         nodes = bus.nodes
-        while True:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                return False
-            bus._handle(link.recv(remaining))  # noqa: SLF001 - same module
-            if all(s.fresh for s in nodes):
-                return True
+        try:
+            while True:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    return False
+                bus._handle(link.recv(remaining))  # noqa: SLF001 - same module
+                if all(s.fresh for s in nodes):
+                    return True
+        finally:
+            self.waits += 1
+            sink = bus.wait_sink
+            if sink is not None:
+                sink(link.blocked_s - blocked0)
 
     def _on_configure(self) -> None:
         self.bus.acquire()
@@ -494,22 +551,29 @@ class LinkEncoders(Encoders):
         bus = self.bus
         bus.pump(t)
         nodes = bus.nodes
-        if bus.link is None or not bus.link.health().ok:
+        link = bus.link
+        if link is None or not link.ok:
             self.fault = bus.health_reason()
             return Status.ERROR, self._last
-        if not all(s.fresh for s in nodes):
+        fresh = True
+        for s in nodes:
+            if not s.fresh:
+                fresh = False
+                break
+        if not fresh:
             # wait only for the feedback of a tick actually sent (not before the first)
             if self.feedback_wait_s <= 0 or not bus.tick_outstanding():
                 return Status.STALE, self._last
             if not self._wait_feedback():
                 return Status.STALE, self._last
-        counts = [s.count for s in nodes]
+        counts = []
         for s in nodes:
+            counts.append(s.count)
             s.fresh = False
         if self._count_home is None:
             self._count_home = counts
-        ch, home, mpc = self._count_home, self.home, bus.mpc
-        q = tuple(home[i] + (counts[i] - ch[i]) * mpc[i] for i in range(bus.n))
+        q = tuple([h + (c - c0) * k for h, c, c0, k in zip(self.home, counts, self._count_home,
+                                                            bus.mpc, strict=True)])
         last = self._last
         t_sample = bus.t_of(nodes[-1].seq)
         if last is not None:
@@ -520,10 +584,12 @@ class LinkEncoders(Encoders):
             # the motion took at most now − that sending; the margin covers rounding.
             # The drives check the step against their own clock too.
             now = bus.time_source() if bus.time_source is not None else None
-            span = max((t if now is None else max(t, now)) - last.t_sample, 1e-3)
+            span = (t if now is None or now < t else now) - last.t_sample
+            if span < 1e-3:
+                span = 1e-3
             lim = bus.max_speed_m_per_s * span + 0.02
-            for i in range(bus.n):
-                step = q[i] - last.q[i]
+            for i, (qi, qi_last) in enumerate(zip(q, last.q, strict=True)):
+                step = qi - qi_last
                 if not -lim <= step <= lim:
                     self.fault = (f"encoder {i + 1} jumped {step * 1e3:.1f} mm in at most "
                                   f"{span * 1e3:.0f} ms (limit {bus.max_speed_m_per_s:g} m/s)")
