@@ -4,8 +4,10 @@ The default scenario for 5 s with ``--backend can --interface virtual`` on the r
 clock (as ``benchmarks/loop.py``), each step of the cycle timed with ``perf_counter``:
 encoder read (drain the bus, decode, home), tracker read (the simulated camera),
 estimator, law, supervisor's limit, drives' write (encode, send) and the log row, p50 /
-p99 in µs, beside the whole cycle's ``host_work`` of the clock and a pure-Python
-reference time of the same run. The timers themselves add ~1 µs a step.
+p99 in µs, beside the whole cycle's ``host_work`` / ``host_wait`` / ``host_busy`` /
+``host_cpu`` of the clock (:meth:`hal.rt.RealTimeClock.stats`) and a pure-Python
+reference time of the same run. The timers themselves add ~1 µs a step; the encoder
+read's figure includes its waits for late feedback (``host_wait``).
 """
 
 from __future__ import annotations
@@ -83,5 +85,4 @@ def run(quick: bool = False) -> dict[str, Any]:
     return {"duration_s": duration, "pure_python_reference_s": ref,
             "load_average": [round(v, 2) for v in os.getloadavg()],
             "faults": s["faults"], "steps": steps,
-            "host_work_p50_us": st.get("host_work_p50_us"),
-            "host_work_p99_us": st.get("host_work_p99_us")}
+            **{k: v for k, v in st.items() if k.startswith("host_")}}

@@ -7,8 +7,13 @@ fed by the bus, on the loop's CPU just below the loop's priority:
 SCHED_FIFO and mlockall where permitted. Reported:
 
 * ``host_work_p50_us`` / ``host_work_p99_us`` / ``host_work_max_us``: per cycle, the
-  host's own work from the wake-up to the next wait (read, estimate, law, supervisor,
-  write, log; the simulated firmware runs while the loop sleeps and is not in it);
+  host's own work: wall time from the wake-up to the next wait (read, estimate, law,
+  supervisor, write, log) less the time a read was blocked waiting for the drives'
+  feedback (the simulated firmware runs while the loop sleeps, and in those waits);
+* ``host_wait_*``: those waits (``host_wait_cycles``: how many cycles had one),
+  ``host_busy_*``: work + wait (the wall time from the wake-up to the next wait),
+  ``host_cpu_*``: the loop thread's CPU time over the same span
+  (:meth:`hal.rt.RealTimeClock.stats`);
 * ``overruns``: cycles whose work ended after the next deadline, one per occurrence
   as ros2_control's controller manager reports them ("Overrun detected! ... missed
   cycles: N"); ``overrun_fraction`` = overruns / cycles run;
@@ -18,7 +23,9 @@ SCHED_FIFO and mlockall where permitted. Reported:
 
 Baselines from the same run: ``floor_bare_loop``, the same clock with the same
 settings doing no work at all for as long (what the machine itself costs: on a VM,
-stalls of the virtual CPU; other real-time work on the same CPU), with
+stalls of the virtual CPU; other real-time work on the same CPU; half of it just
+before the loop's run and half just after, pooled, each half under ``before`` /
+``after``, percentiles the worse half's), with
 ``overrun_ratio_to_bare_clock`` = the loop's overrun fraction / the bare clock's (an
 overrun-free bare clock counts as one overrun, so the ratio stays finite);
 ``baseline_sched_other``, the CAN run without SCHED_FIFO/mlockall; and
@@ -48,9 +55,10 @@ def _figures(st: dict[str, Any]) -> dict[str, Any]:
         "late_p99_s": stat_s(st, "late_p99_us"),
         "late_p999_s": stat_s(st, "late_p999_us"),
         "late_max_s": stat_s(st, "late_max_us"),
-        "host_work_p50_us": st.get("host_work_p50_us"),
-        "host_work_p99_us": st.get("host_work_p99_us"),
-        "host_work_max_us": st.get("host_work_max_us"),
+        **{f"{name}_{q}_us": st.get(f"{name}_{q}_us")
+           for name in ("host_work", "host_wait", "host_busy", "host_cpu")
+           for q in ("p50", "p99", "max")},
+        "host_wait_cycles": st.get("host_wait_cycles"),
     }
 
 
@@ -85,6 +93,20 @@ def bare_loop(duration_s: float, rate_hz: float = 1000.0, rt: bool = True,
     return clock.stats()
 
 
+def pooled(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
+    """Two bare-clock runs as one: cycles, overruns and missed periods summed, their
+    fractions recomputed; each percentile the worse of the two (max: the worse run)."""
+    out: dict[str, Any] = {}
+    for k in ("cycles", "overruns", "missed_periods"):
+        out[k] = int(a.get(k) or 0) + int(b.get(k) or 0)
+    out["overrun_fraction"] = out["overruns"] / max(1, out["cycles"])
+    out["missed_fraction"] = out["missed_periods"] / max(1, out["cycles"] + out["missed_periods"])
+    for k, v in a.items():
+        if k.endswith("_us") and isinstance(v, float):
+            out[k] = max(v, float(b.get(k, v)))
+    return out
+
+
 def overrun_ratio(loop: dict[str, Any], floor: dict[str, Any]) -> float:
     """The loop's overrun fraction over the bare clock's (at least one overrun counted for
     the bare clock, so an overrun-free floor gives a finite ratio)."""
@@ -103,12 +125,17 @@ def run(quick: bool = False) -> dict[str, Any]:
     duration = 2.0 if quick else 10.0
     ref = pure_python_reference_s()
     load = os.getloadavg() if hasattr(os, "getloadavg") else None
+    cpu = sim_firmware_cpu(parse_config({}))
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
+        # the bare clock for half the time just before the loop and half just after, so
+        # a machine whose stalls come and go (other sessions' work) loads both alike
+        before = bare_loop(duration / 2, cpu=cpu)
         rt = _can_run(duration, True, tmp)
-        floor = bare_loop(duration, cpu=sim_firmware_cpu(parse_config({})))
+        after = bare_loop(duration / 2, cpu=cpu)
         other = _can_run(duration, False, tmp)
     c = rt["clock"]
+    floor = pooled(before, after)
     return {
         "rate_hz": 1000.0,
         "duration_s": duration,
@@ -120,6 +147,7 @@ def run(quick: bool = False) -> dict[str, Any]:
         "cpus": c.get("cpus"),
         "faults": rt["faults"],
         "steady_rms_error_m": rt["steady_rms_error_m"],
-        "floor_bare_loop": _figures(floor),
+        "floor_bare_loop": {**_figures(floor),
+                            "before": _figures(before), "after": _figures(after)},
         "baseline_sched_other": {**_figures(other["clock"]), "faults": other["faults"]},
     }

@@ -45,7 +45,7 @@ def run(quick: bool = False) -> dict[str, Any]:
                 "ratio_to_lockstep": [a / r for a, r in zip(s["steady_rms_error"],
                                                             ref["steady_rms_error"], strict=True)],
                 "loop": {k: v for k, v in clock.stats().items()
-                         if k.startswith(("cycles", "late", "over", "missed", "host_work"))}
+                         if k.startswith(("cycles", "late", "over", "missed", "host_"))}
                 if hasattr(clock, "stats") else {},
             }
             fw = rig.info.get("firmware")

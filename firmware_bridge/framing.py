@@ -52,6 +52,34 @@ def encode_frames(frames: list[Frame]) -> bytes:
     return b"".join([encode_frame(f) for f in frames])
 
 
+def _decode_raw(encoded: bytes) -> tuple[int, bytes]:
+    """``(identifier, payload)`` of one frame's COBS bytes; see :func:`decode_packet`.
+
+    The CRC is checked as the residue of the whole packet: CRC-16/CCITT-FALSE over the
+    body followed by its CRC (big-endian) is 0 exactly when the CRC matches (no
+    reflection, no final xor), so no slice of the packet is built for the check.
+    """
+    if len(encoded) > MAX_ENCODED:
+        raise DecodeError(f"serial frame of {len(encoded)} bytes, at most {MAX_ENCODED}")
+    try:
+        packet = _cobs_decode(encoded)
+    except cobs.DecodeError as exc:
+        raise DecodeError(f"invalid COBS: {exc}") from None
+    if len(packet) < 4:
+        raise DecodeError(f"serial packet of {len(packet)} bytes, at least 4")
+    if _crc_hqx(packet, 0xFFFF):
+        body, (crc,) = packet[:-2], _CRC.unpack(packet[-2:])
+        raise CrcError(f"CRC 0x{crc:04x} != computed 0x{crc16(body):04x}")
+    ident = packet[0] | packet[1] << 8
+    if ident > MAX_STANDARD_ID:
+        raise DecodeError(f"identifier 0x{ident:x} beyond 11 bits")
+    return ident, packet[2:-2]
+
+
+_cobs_decode = cobs.decode
+_crc_hqx = binascii.crc_hqx
+
+
 def decode_packet(encoded: bytes) -> Frame:
     """One frame from its COBS bytes (without the 0x00 delimiter).
 
@@ -59,21 +87,8 @@ def decode_packet(encoded: bytes) -> Frame:
         CrcError: the CRC does not match.
         DecodeError: invalid COBS, too short or too long, identifier beyond 11 bits.
     """
-    if len(encoded) > MAX_ENCODED:
-        raise DecodeError(f"serial frame of {len(encoded)} bytes, at most {MAX_ENCODED}")
-    try:
-        packet = cobs.decode(encoded)
-    except cobs.DecodeError as exc:
-        raise DecodeError(f"invalid COBS: {exc}") from None
-    if len(packet) < 4:
-        raise DecodeError(f"serial packet of {len(packet)} bytes, at least 4")
-    body, (crc,) = packet[:-2], _CRC.unpack(packet[-2:])
-    if crc16(body) != crc:
-        raise CrcError(f"CRC 0x{crc:04x} != computed 0x{crc16(body):04x}")
-    (ident,) = _ID.unpack(body[:2])
-    if ident > MAX_STANDARD_ID:
-        raise DecodeError(f"identifier 0x{ident:x} beyond 11 bits")
-    return Frame(ident, bytes(body[2:]))
+    ident, payload = _decode_raw(encoded)
+    return Frame(ident, bytes(payload))
 
 
 @dataclass
@@ -106,35 +121,43 @@ class StreamDecoder:
 
     def feed(self, data: bytes) -> list[Frame]:
         """Consume ``data``; returns the valid frames it completed, in order."""
-        out: list[Frame] = []
-        self.stats.bytes_in += len(data)
+        return [Frame(ident, bytes(payload)) for ident, payload in self.feed_raw(data)]
+
+    def feed_raw(self, data: bytes) -> list[tuple[int, bytes]]:
+        """:meth:`feed` as ``(identifier, payload)`` pairs (the 1 kHz path: no Frame)."""
+        out: list[tuple[int, bytes]] = []
+        stats = self.stats
+        stats.bytes_in += len(data)
         parts = bytes(data).split(DELIMITER)
+        last_i = len(parts) - 1
+        buf = self._buf
         for i, part in enumerate(parts):
-            last = i == len(parts) - 1
             if self._discarding:
-                if last:
-                    self.stats.overruns += len(part)
-                    continue
-                self.stats.overruns += len(part)
-                self._discarding = False
+                stats.overruns += len(part)
+                if i != last_i:
+                    self._discarding = False
                 continue
-            self._buf += part
-            if last:
-                if len(self._buf) > MAX_ENCODED:  # garbage without delimiter: skip to next 0x00
-                    self.stats.overruns += len(self._buf)
-                    self._buf.clear()
+            if i == last_i:
+                buf += part
+                if len(buf) > MAX_ENCODED:  # garbage without delimiter: skip to next 0x00
+                    stats.overruns += len(buf)
+                    buf.clear()
                     self._discarding = True
                 continue
-            chunk = bytes(self._buf)
-            self._buf.clear()
+            if buf:
+                buf += part
+                chunk = bytes(buf)
+                buf.clear()
+            else:
+                chunk = part  # the whole frame came in this read: no copy
             if not chunk:
                 continue  # back-to-back delimiters (idle fill, or a resync marker)
             try:
-                out.append(decode_packet(chunk))
+                out.append(_decode_raw(chunk))
             except CrcError:
-                self.stats.crc_errors += 1
+                stats.crc_errors += 1
             except DecodeError:
-                self.stats.framing_errors += 1
+                stats.framing_errors += 1
             else:
-                self.stats.frames += 1
+                stats.frames += 1
         return out

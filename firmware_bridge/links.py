@@ -550,6 +550,10 @@ class PortLike(Protocol):
     def close(self) -> None: ...
 
 
+#: bytes asked for by a non-blocking serial read (a tick's feedback is 3 × 13 bytes)
+_READ_SIZE = 4096
+
+
 class SerialLink(Link):
     """The protocol over a byte stream: COBS frames with CRC-16 (see framing.py).
 
@@ -637,22 +641,31 @@ class SerialLink(Link):
                 if not first:
                     return b""
                 return first + port.read(max(port.in_waiting, 0))
-            # size >= 1 so pyserial's select sees a hung-up pty (it then raises)
-            return port.read(max(port.in_waiting, 1))
+            # one read of whatever is waiting (timeout 0: pyserial returns what it has,
+            # up to the size; a socket or pty read the same) — not in_waiting first,
+            # a second system call; size >= 1 so pyserial's select sees a hung-up pty
+            # (it then raises)
+            return port.read(_READ_SIZE)
         except (serial.SerialException, OSError, TypeError) as exc:
             self._mark_lost(f"serial device gone: {exc}")
             return b""
 
     def _read_frames(self, timeout_s: float) -> list[Frame]:
+        return [Frame(ident, bytes(data)) for ident, data in self._read_pairs(timeout_s)]
+
+    def _read_raw(self, until: tuple[int, int] | None) -> list[tuple[int, Any]]:
+        return self._read_pairs(0.0)  # a byte stream: every byte waiting is taken
+
+    def _read_pairs(self, timeout_s: float) -> list[tuple[int, Any]]:
         data = self._read_bytes(timeout_s)
         if not data:
             return []
-        frames = self.decoder.feed(data)
+        pairs = self.decoder.feed_raw(data)
         s = self.decoder.stats
         self.stats.crc_errors = s.crc_errors
         self.stats.framing_errors = s.framing_errors
         self.stats.overruns = s.overruns
-        return frames
+        return pairs
 
     def close(self) -> None:
         """Close the port if this link owns it (idempotent)."""

@@ -396,3 +396,93 @@ def test_messages_copy_cheaply_and_independently() -> None:
     assert dup.equals(msg, timestamp_delta=None) and not dup.is_extended_id
     dup.data[0] = 0xFF
     assert msg.data[0] == 0x01
+
+
+def _feedback(node: int, seq: int, count: int = 0) -> codec.Frame:
+    return codec.encode(Feedback(node, count, 10 * node, DriveState.ENABLED, False, Fault(0), seq))
+
+
+def test_poll_feedback_stops_after_the_awaited_feedback_and_keeps_the_rest() -> None:
+    """The cycle's read: feedback as raw fields, the same as poll()'s messages; it stops
+    after the last drive's answer to the tick, and what came behind it (a heartbeat, the
+    next tick) waits for the next poll."""
+    channel = f"test-{uuid.uuid4().hex}"
+    peer = can.Bus(interface="virtual", channel=channel)
+    link = CanLink(can.Bus(interface="virtual", channel=channel))
+    try:
+        frames = [_feedback(1, 7, -5), _feedback(2, 7, 2**31 - 1), _feedback(3, 7, 42),
+                  codec.encode(Heartbeat(2, DriveState.ENABLED, 3)), _feedback(1, 8)]
+        for f in frames:
+            peer.send(can_message(f))
+        fb, other = link.poll_feedback((3, 7))
+        assert fb == [(1, -5, 10, 0x01, 7), (2, 2**31 - 1, 20, 0x01, 7), (3, 42, 30, 0x01, 7)]
+        assert other == []
+        assert link.stats.frames_received == 3
+        fb, other = link.poll_feedback((3, 8))  # node 3's answer to tick 8 is not in
+        assert fb == [(1, 0, 10, 0x01, 8)] and other == [Heartbeat(2, DriveState.ENABLED, 3)]
+        assert link.poll_feedback((3, 8)) == ([], [])
+        # the raw fields are exactly what decode() gives
+        for f in frames[:3]:
+            m = codec.decode(f.arbitration_id, f.data)
+            assert isinstance(m, Feedback)
+            count, current, status, seq = codec.unpack_feedback(f.data)
+            assert (count, current, seq) == (m.count, m.current_ma, m.seq)
+            assert DriveState(status & 3) is m.state and status >> 4 == int(m.faults)
+    finally:
+        link.close()
+        peer.shutdown()
+
+
+def test_poll_feedback_counts_bad_feedback_and_never_raises() -> None:
+    channel = f"test-{uuid.uuid4().hex}"
+    peer = can.Bus(interface="virtual", channel=channel)
+    link = CanLink(can.Bus(interface="virtual", channel=channel))
+    try:
+        good = _feedback(1, 3)
+        reserved = bytearray(good.data)
+        reserved[6] |= codec.STATUS_RESERVED_MASK
+        for data in (good.data[:7], bytes(reserved), good.data):
+            peer.send(can.Message(arbitration_id=good.arbitration_id, data=data,
+                                  is_extended_id=False))
+        peer.send(can.Message(arbitration_id=0x181, data=good.data, is_extended_id=True))
+        fb, other = link.poll_feedback()
+        assert fb == [(1, 0, 10, 0x01, 3)] and other == []
+        assert link.stats.decode_errors == 3  # short, reserved bit, extended id
+        with pytest.raises(codec.DecodeError, match="7 bytes"):
+            codec.unpack_feedback(good.data[:7])
+    finally:
+        link.close()
+        peer.shutdown()
+
+
+def test_reused_messages_reach_the_receiver_independent() -> None:
+    """The link refills one message per identifier; each frame received keeps its own
+    payload (python-can's send copies or packs it before returning)."""
+    channel = f"test-{uuid.uuid4().hex}"
+    peer = can.Bus(interface="virtual", channel=channel)
+    link = CanLink(can.Bus(interface="virtual", channel=channel))
+    try:
+        enc = CommandEncoder(3)
+        first, second = enc.build_tick([1.0] * 3, 1), enc.build_tick([2.0] * 3, 2)
+        assert link.send_batch(first) == 3 and link.send_batch(second) == 3
+        got = [peer.recv(0.0) for _ in range(6)]
+        assert [(m.arbitration_id, bytes(m.data)) for m in got if m is not None] == [
+            (f.arbitration_id, f.data) for f in first + second]
+        assert all(not m.is_extended_id and m.dlc == 4 for m in got if m is not None)
+    finally:
+        link.close()
+        peer.shutdown()
+
+
+def test_only_blocking_reads_count_as_blocked() -> None:
+    """Link.blocked_s grows in a read that waits (the peer's time), not in a poll."""
+    channel = f"test-{uuid.uuid4().hex}"
+    link = CanLink(can.Bus(interface="virtual", channel=channel))
+    try:
+        link.poll()
+        link.poll_feedback((3, 1))
+        assert link.blocked_s == 0.0
+        assert link.recv(0.002) == []  # nothing comes: the whole wait is blocked
+        assert link.blocked_s > 0.0
+    finally:
+        link.close()

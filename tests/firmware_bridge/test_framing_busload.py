@@ -151,3 +151,31 @@ def test_main_exit_codes(capsys: pytest.CaptureFixture[str]) -> None:
     assert busload.main(["--drives", "9"]) == 2
     assert busload.main(["--max-load", "1.5"]) == 2
     assert busload.main(["--bitrate", "fast"]) == 2
+
+
+def test_every_single_bit_flip_of_a_frame_is_refused() -> None:
+    """The CRC is checked as the residue of the whole packet: no flipped bit of the id,
+    payload or CRC passes (COBS-invalid flips are framing errors)."""
+    from cobs import cobs
+
+    frame = Frame(0x183, bytes.fromhex("e8 03 00 00 64 00 01 09"))
+    packet = cobs.decode(framing.encode_frame(frame)[:-1])
+    assert framing.decode_packet(cobs.encode(packet)) == frame
+    for i in range(len(packet) * 8):
+        bad = bytearray(packet)
+        bad[i // 8] ^= 1 << (i % 8)
+        with pytest.raises(DecodeError):  # CrcError is a DecodeError
+            framing.decode_packet(cobs.encode(bytes(bad)))
+
+
+def test_feed_raw_gives_the_frames_feed_gives() -> None:
+    frames = [Frame(0x181 + i, bytes(range(i, i + 8))) for i in range(3)] + [Frame(0x080, b"\x05")]
+    stream = b"".join(framing.encode_frame(f) for f in frames)
+    stream = b"\x07\x07" + stream  # garbage first: resynchronised at the first 0x00
+    for cut in range(len(stream) + 1):  # every split of the stream into two reads
+        a, b = framing.StreamDecoder(), framing.StreamDecoder()
+        raw = a.feed_raw(stream[:cut]) + a.feed_raw(stream[cut:])
+        full = b.feed(stream[:cut]) + b.feed(stream[cut:])
+        assert [Frame(i, bytes(d)) for i, d in raw] == full
+        assert a.stats == b.stats
+        assert full[-3:] == frames[-3:]

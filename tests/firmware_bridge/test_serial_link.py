@@ -259,3 +259,17 @@ def test_truth_block_round_trip_in_process() -> None:
             reader.read()
     finally:
         writer.close()
+
+
+def test_loop_poll_feedback_splits_feedback_from_messages(
+        loop: tuple[SerialLink, FaultySerial]) -> None:
+    link, port = loop
+    hb = codec.encode(Heartbeat(1, DriveState.ENABLED, 4))
+    assert link.send_batch([*FEEDBACKS, hb]) == 4
+    port.corrupt_rx(1)  # the first frame's CRC broken: counted, not returned
+    fb, other = link.poll_feedback((3, 9))
+    assert fb == [(2, 2000, 200, 0x01, 9), (3, 3000, 300, 0x01, 9)]
+    assert other == [Heartbeat(1, DriveState.ENABLED, 4)]
+    assert link.stats.crc_errors == 1 and link.stats.frames_received == 3
+    assert link.blocked_s == 0.0  # polls never block
+    assert link.recv(0.002) == [] and link.blocked_s > 0.0

@@ -152,3 +152,36 @@ def test_the_switch_interval_is_short_during_the_run_and_restored() -> None:
     assert sys.getswitchinterval() <= 1e-4
     clk.stop()
     assert sys.getswitchinterval() == before
+
+
+def test_waits_for_a_device_are_kept_out_of_the_host_work(fake_time: FakeTime) -> None:
+    """A read blocked on the drives' feedback (reported with add_wait) is host_wait, not
+    host_work; host_busy is both; the log's cycle_work_s is the work so far."""
+    clk = RealTimeClock(1e-3, rt=False)
+    clk.start()
+    clk.rebase()
+    seen: list[float] = []
+    for k, (work, wait) in enumerate(((1e-4, 0.0), (1e-4, 3e-4), (1e-4, 0.0)), start=1):
+        fake_time.t += wait  # blocked in a read: the simulated firmware runs meanwhile
+        clk.add_wait(wait)
+        fake_time.t += work  # the host's own work
+        seen.append(clk.cycle_work_s())
+        clk.wait_next(k)
+    st = clk.stats()
+    clk.stop()
+    assert st["host_work_max_us"] == pytest.approx(100.0, abs=1.0)  # the wait excluded
+    assert st["host_wait_max_us"] == pytest.approx(300.0, abs=1.0)
+    assert st["host_wait_p50_us"] == pytest.approx(0.0, abs=1e-6)
+    assert st["host_wait_cycles"] == 1
+    assert st["host_busy_max_us"] == pytest.approx(400.0, abs=1.0)  # wall: work + wait
+    assert seen == pytest.approx([1e-4] * 3, abs=1e-6)
+    # CPU time of the loop thread over the same spans (fake time does not move it)
+    assert 0.0 <= st["host_cpu_p50_us"] <= st["host_cpu_max_us"]
+
+
+def test_host_figures_are_nan_before_any_cycle() -> None:
+    clk = RealTimeClock(1e-3, rt=False)
+    st = clk.stats()
+    for name in ("host_work", "host_wait", "host_busy", "host_cpu"):
+        assert all(st[f"{name}_{q}_us"] != st[f"{name}_{q}_us"] for q in ("p50", "p99", "max"))
+    assert st["host_wait_cycles"] == 0

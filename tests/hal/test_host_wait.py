@@ -1,0 +1,148 @@
+"""The host's work per cycle leaves out the time a read waits for the drives' feedback.
+
+A fake link whose feedback arrives only in a blocking read, after a delay of fake time
+(the simulated firmware answering late): the real-time clock's ``host_work`` excludes
+that wait, ``host_wait`` holds it, ``host_busy`` is both (no timing measured: the time
+is the test's own).
+"""
+
+from __future__ import annotations
+
+import pytest
+
+import hal.rt as rt
+from firmware_bridge import codec
+from firmware_bridge.codec import DriveState, Fault, Feedback, Frame
+from firmware_bridge.links import Link
+from hal.backends.common import DriveBus, LinkEncoders
+from hal.config import parse_config
+from hal.rt import RealTimeClock
+
+
+class FakeTime:
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def monotonic(self) -> float:
+        self.t += 1e-7
+        return self.t
+
+    def sleep(self, s: float) -> None:
+        self.t += s
+
+
+@pytest.fixture
+def fake_time(monkeypatch) -> FakeTime:  # noqa: ANN001
+    ft = FakeTime()
+    monkeypatch.setattr(rt.time, "monotonic", ft.monotonic)
+    monkeypatch.setattr(rt.time, "sleep", ft.sleep)
+    return ft
+
+
+class LateLink(Link):
+    """Answers each tick with feedback that a non-blocking poll does not see when
+    ``late`` is set: it comes in the first blocking read, ``delay_s`` later."""
+
+    def __init__(self, fake_time: FakeTime, delay_s: float) -> None:
+        super().__init__()
+        self.ft = fake_time
+        self.delay_s = delay_s
+        self.late = True
+        self.pending: list[Frame] = []
+
+    def send_batch(self, frames) -> int:  # noqa: ANN001
+        frames = list(frames)
+        seq = frames[-1].data[1]  # command payload: flags, seq, current
+        self.pending = [codec.encode(Feedback(i + 1, 1000 + i, 0, DriveState.ENABLED, False,
+                                              Fault(0), seq)) for i in range(len(frames))]
+        return len(frames)
+
+    def _read_frames(self, timeout_s: float) -> list[Frame]:
+        if timeout_s <= 0 and self.late:
+            return []
+        if timeout_s > 0:
+            self.ft.t += self.delay_s  # blocked while the drives answer
+            self.blocked_s += self.delay_s
+        out, self.pending = self.pending, []
+        return out
+
+
+def _rig(fake_time: FakeTime, delay_s: float) -> tuple[DriveBus, LinkEncoders, LateLink]:
+    link = LateLink(fake_time, delay_s)
+    bus = DriveBus(lambda: link, parse_config({}), "can")
+    enc = LinkEncoders(bus, [1.0, 1.0, 1.0])
+    enc.feedback_wait_s = 3e-4
+    enc.configure()
+    return bus, enc, link
+
+
+def test_a_read_waiting_for_late_feedback_is_host_wait_not_host_work(fake_time: FakeTime) -> None:
+    bus, enc, link = _rig(fake_time, delay_s=2e-4)
+    clk = RealTimeClock(1e-3, rt=False)
+    bus.wait_sink = clk.add_wait
+    clk.start()
+    clk.rebase()
+    statuses = []
+    for k in range(1, 5):
+        link.late = k % 2 == 1  # cycles 1 and 3 wait, 2 and 4 find their feedback in
+        bus.send_tick((k - 1) * 1e-3, [10.0] * 3, True)
+        fake_time.t += 5e-5  # the host's work before the read
+        statuses.append(enc.read(k * 1e-3)[0].value)
+        fake_time.t += 5e-5  # and after it
+        clk.wait_next(k)
+    st = clk.stats()
+    clk.stop()
+    assert statuses == ["ok"] * 4  # every read got the tick's feedback
+    assert enc.waits == 2
+    assert st["host_wait_cycles"] == 2
+    assert st["host_wait_max_us"] == pytest.approx(200.0, abs=1.0)
+    assert st["host_work_max_us"] == pytest.approx(100.0, abs=1.0)  # the wait left out
+    assert st["host_busy_max_us"] == pytest.approx(300.0, abs=1.0)
+    enc.shutdown()
+
+
+def test_feedback_that_never_comes_is_waited_for_once_and_reported(fake_time: FakeTime) -> None:
+    """A drive that does not answer: the read waits out feedback_wait_s, says STALE,
+    and the whole bounded wait is host_wait."""
+    bus, enc, link = _rig(fake_time, delay_s=0.0)
+    waits: list[float] = []
+    bus.wait_sink = waits.append
+    bus.send_tick(0.0, [10.0] * 3, True)
+    link.pending = []  # the answer is lost
+
+    def blocked_read(timeout_s: float) -> list[Frame]:
+        if timeout_s > 0:
+            fake_time.t += timeout_s
+            link.blocked_s += timeout_s
+        return []
+
+    link._read_frames = blocked_read  # type: ignore[method-assign]
+    status, _ = enc.read(1e-3)
+    assert status.value == "stale"
+    assert len(waits) == 1 and waits[0] == pytest.approx(3e-4, abs=1e-6)
+    enc.shutdown()
+
+
+def test_the_loop_benchmark_reports_work_wait_busy_cpu_and_pools_its_floor(
+        fake_time: FakeTime) -> None:
+    from benchmarks.loop import _figures, overrun_ratio, pooled
+
+    clk = RealTimeClock(1e-3, rt=False)
+    clk.start()
+    clk.rebase()
+    for k in range(1, 4):
+        clk.add_wait(1e-4)
+        fake_time.t += 2e-4
+        clk.wait_next(k)
+    st = clk.stats()
+    clk.stop()
+    figs = _figures(st)
+    for name in ("host_work", "host_wait", "host_busy", "host_cpu"):
+        for q in ("p50", "p99", "max"):
+            assert figs[f"{name}_{q}_us"] == st[f"{name}_{q}_us"]
+    assert figs["host_wait_cycles"] == 3
+    a = {"cycles": 1000, "overruns": 1, "missed_periods": 2, "late_max_us": 10.0}
+    b = {"cycles": 3000, "overruns": 0, "missed_periods": 0, "late_max_us": 30.0}
+    floor = pooled(a, b)
+    assert (floor["cycles"], floor["overruns"], floor["late_max_us"]) == (4000, 1, 30.0)
+    assert overrun_ratio({"overrun_fraction": 2 / 4000}, floor) == pytest.approx(2.0)
