@@ -684,12 +684,21 @@ class CommandEncoder:
             raise EncodeError(f"drive {drive!r} outside [0, {self.n_drives - 1}]")
         if not 0 <= seq <= 255:
             raise EncodeError(f"seq {seq!r} outside [0, 255]")
-        ma, flags = self.current_ma(drive, tension_n)
-        if enable:
-            flags |= _F_ENABLE
-        if sync:
-            flags |= _F_SYNC
-        return Frame(ID_COMMAND_BASE + 1 + drive, self._pack(flags, seq, ma))
+        flags = (_F_ENABLE if enable else 0) | (_F_SYNC if sync else 0)
+        # the 1 kHz path: a finite tension inside the limits is converted here at once;
+        # anything else (NaN, inf, out of range, not a number) takes current_ma's way
+        t = tension_n
+        if type(t) is not float:
+            try:
+                t = float(t)
+            except (TypeError, ValueError):
+                t = math.nan
+        if self.tension_min_n <= t <= self.tension_max_n:  # False for NaN
+            ma = round(t * self._k)
+            if self.min_ma <= ma <= self.max_ma:
+                return Frame(ID_COMMAND_BASE + 1 + drive, self._pack(flags, seq, ma))
+        ma, lim = self.current_ma(drive, t)
+        return Frame(ID_COMMAND_BASE + 1 + drive, self._pack(flags | lim, seq, ma))
 
     def build_tick(
         self,
