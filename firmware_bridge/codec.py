@@ -129,6 +129,10 @@ ESTOP_DLC = _ESTOP.size
 SYNC_DLC = _SYNC.size
 CONFIG_DLC = _CONFIG.size
 CONFIG_ACK_DLC = _CONFIG_ACK.size
+#: byte of the feedback payload that echoes the command's sequence counter
+FEEDBACK_SEQ_BYTE = 7
+#: identifiers of the feedback frames of nodes 1..MAX_NODES
+FEEDBACK_IDS = range(ID_FEEDBACK_BASE + 1, ID_FEEDBACK_BASE + MAX_NODES + 1)
 
 
 @dataclass(frozen=True, slots=True)
@@ -364,12 +368,30 @@ def decode_command(data: bytes, node: int) -> Command:
     )
 
 
+def unpack_feedback(data: bytes | bytearray) -> tuple[int, int, int, int]:
+    """``(count, current_ma, status, seq)`` of an 8-byte feedback payload, the status
+    byte raw (state in bits 0–1, LIMITED bit 2, faults in bits 4–7).
+
+    The 1 kHz path's decoder: one struct unpack, no message object; the same checks
+    as :func:`decode_feedback`, which builds the :class:`Feedback` from it.
+
+    Raises:
+        DecodeError: wrong length or the reserved status bit set.
+    """
+    if len(data) != FEEDBACK_DLC:
+        raise DecodeError(f"feedback: {len(data)} bytes, expected {FEEDBACK_DLC}")
+    fields = _FEEDBACK_UNPACK(data)
+    if fields[2] & STATUS_RESERVED_MASK:
+        raise DecodeError(f"feedback: reserved status bit set (0x{fields[2]:02x})")
+    return fields  # type: ignore[return-value]
+
+
+_FEEDBACK_UNPACK = _FEEDBACK.unpack
+
+
 def decode_feedback(data: bytes, node: int) -> Feedback:
     """Feedback from its 8-byte payload (the reserved status bit must be zero)."""
-    _check_dlc("feedback", data, FEEDBACK_DLC)
-    count, current, status, seq = _FEEDBACK.unpack(data)
-    if status & STATUS_RESERVED_MASK:
-        raise DecodeError(f"feedback: reserved status bit set (0x{status:02x})")
+    count, current, status, seq = unpack_feedback(data)
     return Feedback(
         node=node,
         count=count,
@@ -662,12 +684,21 @@ class CommandEncoder:
             raise EncodeError(f"drive {drive!r} outside [0, {self.n_drives - 1}]")
         if not 0 <= seq <= 255:
             raise EncodeError(f"seq {seq!r} outside [0, 255]")
-        ma, flags = self.current_ma(drive, tension_n)
-        if enable:
-            flags |= _F_ENABLE
-        if sync:
-            flags |= _F_SYNC
-        return Frame(ID_COMMAND_BASE + 1 + drive, self._pack(flags, seq, ma))
+        flags = (_F_ENABLE if enable else 0) | (_F_SYNC if sync else 0)
+        # the 1 kHz path: a finite tension inside the limits is converted here at once;
+        # anything else (NaN, inf, out of range, not a number) takes current_ma's way
+        t = tension_n
+        if type(t) is not float:
+            try:
+                t = float(t)
+            except (TypeError, ValueError):
+                t = math.nan
+        if self.tension_min_n <= t <= self.tension_max_n:  # False for NaN
+            ma = round(t * self._k)
+            if self.min_ma <= ma <= self.max_ma:
+                return Frame(ID_COMMAND_BASE + 1 + drive, self._pack(flags, seq, ma))
+        ma, lim = self.current_ma(drive, t)
+        return Frame(ID_COMMAND_BASE + 1 + drive, self._pack(flags | lim, seq, ma))
 
     def build_tick(
         self,
