@@ -7,11 +7,18 @@ Hᵀ(R b_i × (â_i − p))/l_i]), and the kinematic adaptation's sᵀ Y_k u, fo
 k at coordinate c of cable i's anchor, is (u_i/l_i)·(s_p + (H s_r) × R b_i)[c] — one
 cross product per cable instead of ℓ (n × m) matrices. ``paradapt bench``
 (``benchmarks/described_step.py``) times it against the generic numpy step.
+
+For spatial robots with one cable per actuator, the whole usual cycle runs as one
+compiled call when numba is installed (:mod:`control.described_kernels`; equal to this
+numpy step to rounding, tested); cycles the kernel does not cover (the distribution's
+exact enumeration, the conditioning guard) and every robot without numba run the numpy
+step below.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -45,8 +52,75 @@ class DescribedTheorem1(Theorem1):
         self._lo = np.maximum(r.effort_min, cfg.u_min)
         self._hi = np.minimum(r.effort_max, cfg.u_max)
         self._level = cfg.mu2 / (cfg.mu1 + cfg.mu2)
+        self._kernel = self._compiled_setup()
+
+    def _compiled_setup(self) -> object | None:
+        """Buffers and constants of the compiled step, or None where it does not apply."""
+        from control import described_kernels as dk
+
+        r: Any = self.robot  # a DescribedCableRobot (checked in __post_init__)
+        if (r.kind != "xyz" or r.grouped
+                or not np.array_equal(r._act, np.arange(r.m))):  # noqa: SLF001
+            return None
+        ks = dk.compiled_kernels()
+        if ks is None:
+            return None
+        cfg = self.effort
+        mc = r.m
+        self._c_const = (
+            np.ascontiguousarray(r._a_const, dtype=float),  # noqa: SLF001
+            np.ascontiguousarray(r._occ, dtype=np.int64),  # noqa: SLF001
+            np.ascontiguousarray(r._b, dtype=float),  # noqa: SLF001
+            np.ascontiguousarray(r._r0, dtype=float),  # noqa: SLF001
+            np.asarray(r._g, dtype=float),  # noqa: SLF001
+            self._k1 * np.ones(r.n), self._k2 * np.ones(r.n),
+            self._gm * np.ones(len(self.theta_m0)), self._gk * np.ones(self._ell),
+            np.array(self.box_m, dtype=float), np.array(self.box_k, dtype=float),
+            np.asarray(self.theta_m_nom, dtype=float),
+            np.asarray(self.theta_k_nom, dtype=float),
+            np.array([self._lo, self._hi, np.asarray(cfg.limit_lo, dtype=float),
+                      np.asarray(cfg.limit_hi, dtype=float)]).reshape(4, mc))
+        self._c_out = (np.empty((r.n, mc)), np.empty((r.n, len(self.theta_m0))), np.empty(r.n),
+                       np.empty(mc), np.empty(r.n), np.empty(r.n), np.empty(self._ell),
+                       np.empty(len(self.theta_m0)), np.empty(4))
+        self._c_flg = np.zeros(2, dtype=np.int64)
+        self._c_prm = np.zeros(11)
+        return ks["step"]
 
     def update(self, t: float, dt: float, meas: Measurement, ref: Reference,
+               state: LawState) -> tuple[Command, LawState]:
+        if self._kernel is None:
+            return self._update_numpy(t, dt, meas, ref, state)
+        from control import described_kernels as dk
+
+        g = self.gains
+        a, bb = self._coef
+        prm = self._c_prm
+        prm[:] = (g.delta, g.rho, a, bb, dt, self._level, self.adapt.max_condition,
+                  self.adapt.leakage_per_s, t, state.hold_until_s, self.adapt.hold_after_clip_s)
+        flg = self._c_flg
+        flg[0] = self.adaptive
+        flg[1] = self.adapt.on_saturation == "freeze"
+        out = self._c_out
+        self._kernel(np.asarray(meas.x, dtype=float), np.asarray(meas.q, dtype=float),  # type: ignore[operator]
+                     np.asarray(ref.x, dtype=float), np.asarray(ref.xd, dtype=float),
+                     np.asarray(ref.xdd, dtype=float), np.asarray(state.qc, dtype=float),
+                     np.asarray(state.theta_k, dtype=float),
+                     np.asarray(state.theta_m, dtype=float), *self._c_const, prm, flg, *out)
+        u, nu, qc_new, thk, thm, res = out[3:]
+        st, cond, nsat_f, until = res.tolist()
+        if st != dk.DONE:
+            return self._update_numpy(t, dt, meas, ref, state)
+        nsat = int(nsat_f)
+        if self.adaptive:  # the kernel copied the estimates where the adaptation was held
+            th_k, th_m = tuple(thk.tolist()), tuple(thm.tolist())
+        else:
+            th_k, th_m = state.theta_k, state.theta_m
+        new = LawState(tuple(qc_new.tolist()), th_k, th_m, state.saturations + (nsat > 0),
+                       state.infeasible, until)
+        return Command(u.copy(), nu.copy(), nsat, True, cond), new
+
+    def _update_numpy(self, t: float, dt: float, meas: Measurement, ref: Reference,
                state: LawState) -> tuple[Command, LawState]:
         from control.distribution import distribute_wrench
 

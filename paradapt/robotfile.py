@@ -473,6 +473,12 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
         "rate_hz": 1000.0, "seed": 0, "backend": "sim", "tracker": "ideal",
         "estimator": "encoders", "trajectory": traj, "initial_error": init,
         "projection": {"kinematic": 0.08, "dynamic": 0.12},
+        # written out so that --set reaches them: the estimates are frozen in a clipped or
+        # infeasible cycle only (no hold after it), no leakage; the smooth start-up
+        "adaptation": {"on_saturation": "freeze", "hold_after_clip_s": 0.0,
+                       "leakage_per_s": 0.0},
+        "startup": {"mode": "smooth", "identify_kinematics": True, "hold_s": 0.5,
+                    "ramp_s": 1.0},
         "effort": {"u_min": u_min, "u_max": u_max, "mu1": 1.0 - level, "mu2": level,
                    "limit_lo": u_min, "limit_hi": u_max},
         "sensors": {"camera_rate_hz": 100.0, "camera_noise_m": 1.0e-4, "camera_latency_s": 0.0,
@@ -480,7 +486,7 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
                     "drum_radius_m": float(robot.drum_radius_m[0]), "velocity_noise": 0.0},
         "safety": {"max_error": float(max(0.05, 0.05 * frame)), "camera_stale_s": 0.05,
                    "encoder_stale_cycles": 3, "hold": u_min, "workspace_margin": 0.05,
-                   "infeasible_cycles": 50},
+                   "infeasible_cycles": 50, "max_condition": 50.0},
         "plant_substep_s": 1.0e-3,  # RK4 at 1 kHz: the platform modes are ~30 rad/s
         "gain_presets": {"default": {"theorem1": adaptive, "nominal": fixed, "pd": fixed,
                                      "remark1": adaptive}},

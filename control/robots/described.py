@@ -567,11 +567,21 @@ class DescribedCableRobot(RobotModel):
         u, feasible = distribute_wrench(jt_hat, w, lo, hi, level=mu2 / (mu1 + mu2))
         return u.tolist(), feasible
 
-    def fast_theorem1(self, *args: object):  # noqa: ANN201 - a Law
-        """Theorem 1 arranged for this robot (:mod:`control.described_step`)."""
+    def fast_law(self, law):  # noqa: ANN001, ANN201 - a Law
+        """The same law by the step arranged for this robot
+        (:class:`control.described_step.DescribedTheorem1`, equal to rounding) when ``law``
+        is the generic Theorem-1 or non-adaptive step; else ``law`` itself. Every setting
+        of ``law`` (adaptation config, nominal values) is carried over."""
         from control.described_step import DescribedTheorem1
+        from control.laws import Nominal, Theorem1
 
-        return DescribedTheorem1(*args)  # type: ignore[arg-type]
+        if type(law) not in (Theorem1, Nominal) or law.robot is not self:
+            return law
+        fast = DescribedTheorem1(law.robot, law.gains, law.effort, law.theta_k0, law.theta_m0,
+                                 law.box_k, law.box_m, adaptive=law.adaptive, adapt=law.adapt,
+                                 theta_k_nom=law.theta_k_nom, theta_m_nom=law.theta_m_nom)
+        fast.name = law.name
+        return fast
 
     # --- workspace -----------------------------------------------------------------
     def workspace_box(self, margin: float) -> tuple[tuple[float, ...], tuple[float, ...]]:

@@ -41,3 +41,78 @@ def test_arranged_step_equals_generic_step(name: str) -> None:
         np.testing.assert_allclose(sf.theta_m, sb.theta_m, rtol=0, atol=1e-12)
         np.testing.assert_allclose(sf.qc, sb.qc, rtol=0, atol=1e-12)
     assert not np.allclose(sf.theta_k, fast.theta_k0)  # the kinematic estimates moved
+
+
+def _numpy_twin(law: DescribedTheorem1) -> DescribedTheorem1:
+    """The same law with the compiled kernel switched off (the path without numba)."""
+    from control import described_kernels as dk
+
+    old = dk.use_compiled(False)
+    try:
+        twin = DescribedTheorem1(law.robot, law.gains, law.effort, law.theta_k0, law.theta_m0,
+                                 law.box_k, law.box_m, adaptive=law.adaptive, adapt=law.adapt,
+                                 theta_k_nom=law.theta_k_nom, theta_m_nom=law.theta_m_nom)
+    finally:
+        dk.use_compiled(old)
+    assert twin._kernel is None  # noqa: SLF001
+    return twin
+
+
+@pytest.mark.parametrize("overrides", [
+    [],  # the derived default: freeze with a 1 s hold, no leakage
+    ["adaptation.leakage_per_s=0.5", "adaptation.on_saturation=integrate"],
+    ["controller=nominal"],
+])
+def test_compiled_step_equals_numpy_step(overrides: list[str]) -> None:
+    """Spatial example, numba kernel against the numpy arrangement: tensions to 1e-9 and
+    estimates to 1e-12 over poses near home (the kernel's cycles) and far off (a large
+    K2 X̃ pushes the closed form out of the limits, so the exact enumeration runs and some
+    cycles are infeasible or clipped: the numpy fallback inside the compiled law)."""
+    pytest.importorskip("numba")
+    from control import described_kernels as dk
+
+    b = build(load_scenario(robot=str(EXAMPLES / "spatial8.yaml"),
+                            overrides=["duration_s=1", *overrides]))
+    fast = b.law
+    assert isinstance(fast, DescribedTheorem1) and fast._kernel is not None  # noqa: SLF001
+    assert fast.adapt == b.law.adapt and fast.name == b.scenario.controller
+    slow = _numpy_twin(fast)
+    rng = np.random.default_rng(1)
+    x0 = np.asarray(b.x_home)
+    meas = Measurement(0.0, tuple(x0), tuple(b.robot.actuator_positions(x0, b.true)))
+    ref = Reference(*(np.asarray(v[0]) for v in b.ref))
+    sf = fast.init_state(0.0, b.period_s, meas, ref)
+    ss = slow.init_state(0.0, b.period_s, meas, ref)
+    kinds = set()
+    for k in range(120):
+        scale = 2e-3 if k % 3 else 0.08  # every third pose far off
+        x = x0 + rng.normal(scale=scale, size=6)
+        q = b.robot.actuator_positions(x, b.true)
+        meas = Measurement(k * b.period_s, tuple(x), tuple(q))
+        ref = Reference(*(np.asarray(v[k]) for v in b.ref))
+        cf, sf = fast.update(meas.t, b.period_s, meas, ref, sf)
+        cs, ss = slow.update(meas.t, b.period_s, meas, ref, ss)
+        np.testing.assert_allclose(cf.u, cs.u, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(cf.nu, cs.nu, rtol=0, atol=1e-12)
+        assert (cf.feasible, cf.saturated) == (cs.feasible, cs.saturated)
+        assert cf.condition == pytest.approx(cs.condition, rel=1e-9)
+        np.testing.assert_allclose(sf.theta_k, ss.theta_k, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(sf.theta_m, ss.theta_m, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(sf.qc, ss.qc, rtol=0, atol=1e-12)
+        assert (sf.saturations, sf.infeasible, sf.hold_until_s) == (
+            ss.saturations, ss.infeasible, ss.hold_until_s)
+        kinds.add((cf.feasible, cf.saturated > 0))
+    assert (True, False) in kinds and len(kinds) > 1  # both kinds of cycle were met
+    assert dk.DONE == 0
+
+
+def test_described_law_keeps_the_scenario_adaptation_settings() -> None:
+    """The arranged step is built with the scenario's adaptation settings (a hold after a
+    clip, leakage, the conditioning limit), not the defaults of AdaptConfig."""
+    b = build(load_scenario(robot=str(EXAMPLES / "planar4.yaml"),
+                            overrides=["duration_s=1", "adaptation.leakage_per_s=0.25",
+                                       "adaptation.hold_after_clip_s=0.5",
+                                       "safety.max_condition=40"]))
+    assert isinstance(b.law, DescribedTheorem1)
+    assert (b.law.adapt.leakage_per_s, b.law.adapt.hold_after_clip_s,
+            b.law.adapt.max_condition) == (0.25, 0.5, 40.0)
