@@ -378,6 +378,8 @@ GAMMA_K_COEF = 80.0
 #: trajectory: period of the figure-eight, s, and its first amplitude as a fraction of
 #: the workspace half-range (shrunk by 0.7 until the check passes with margin)
 PERIOD_S = 5.0
+#: amplitude reductions (×0.7 each) tried before the default trajectory is given up on
+TRAJECTORY_TRIES = 8
 AMPLITUDE_FRACTION = 0.25
 
 
@@ -402,12 +404,33 @@ def _trajectory(robot: DescribedCableRobot, scale: float) -> dict[str, Any]:
             "omega": [w * k for k in mult], "phase": [0.0] * robot.n}
 
 
+def _uncertain_sets(robot: DescribedCableRobot, init: dict[str, float],
+                    projection: dict[str, float]) -> dict[str, Any]:
+    """The parameter sets the run's pre-start check uses besides the nominal model: the
+    initial estimates and the corners of the projection boxes (as
+    :func:`paradapt.experiment.build` forms them, seed 0)."""
+    from control.robots.base import ParameterSet
+    from control.workspace import box_corners
+    from paradapt.experiment import initial_estimates, projection_boxes
+
+    k0, m0 = initial_estimates(robot, robot.true_parameters(), init)
+    box_k, box_m = projection_boxes(robot, robot.nominal_parameters(), projection, k0, m0)
+    sets: dict[str, Any] = {"initial estimates": ParameterSet(k0, m0)}
+    nk = len(k0)
+    for i, c in enumerate(box_corners(np.concatenate([box_k[0], box_m[0]]),
+                                      np.concatenate([box_k[1], box_m[1]]), 32, seed=0)):
+        sets[f"corner {i + 1}"] = ParameterSet(c[:nk], c[nk:])
+    return sets
+
+
 def default_scenario(path: str | Path) -> dict[str, Any]:
     """The scenario ``paradapt run --robot FILE`` uses when no scenario file is given.
 
-    * trajectory: :func:`_trajectory`, its amplitude shrunk by 0.7 (up to 6 times) until
+    * trajectory: :func:`_trajectory`, its amplitude shrunk by 0.7 (up to 8 times) until
       the desired motion is wrench-feasible with tensions in [u_min, 0.8 u_max] under the
-      nominal model (margin for the uncertainty and the feedback);
+      nominal model (margin for the uncertainty and the feedback) and in [u_min, u_max]
+      under the initial estimates and the uncertainty box's corners (what ``paradapt run``
+      checks before it starts: so the derived scenario is not refused by its own run);
     * gains scaled to the platform: K2 = 800 M_ii, K1 = 80 M_ii (M at home), δ = 100,
       ρ = 1; Γ_j = 4 s_j²/m and γ_k = 80 m l²/u² with s_j the parameter's scale (its
       value, m·r or m·r²), l the mean cable length and u the mean tension at home —
@@ -444,9 +467,16 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
     nk = len(robot.kin_names)
     gamma_m = [GAMMA_M_COEF * float(s) ** 2 / mass for s in scales[nk:]]
     gamma_k = GAMMA_K_COEF * mass * l_mean ** 2 / u_mean ** 2
+    rng = np.random.default_rng(0)
+    signs = rng.choice([-1.0, 1.0], size=len(scales))
+    init = {name: float(0.05 * s) for name, s in zip(robot.kin_names, signs[:nk], strict=True)}
+    for j, name in enumerate(robot.dyn_names):
+        init[name] = 0.10 if name == "m" else float(0.10 * signs[nk + j])
+    projection = {"kinematic": 0.08, "dynamic": 0.12}
+    others = _uncertain_sets(robot, init, projection)
     traj = _trajectory(robot, 1.0)
     scale = 1.0
-    for _ in range(6):
+    for _ in range(TRAJECTORY_TRIES):
         tr = make_trajectory(**traj)
         ts = np.arange(0.0, PERIOD_S + 1e-9, 0.02)
         x, xd, xdd = tr.sample_many(ts)
@@ -454,14 +484,15 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
         bad = first_infeasible(robot, ts, x, xd, xdd, {"nominal": nom}, lo,
                                np.full(robot.m, 0.8 * u_max), stride=1)
         if inside and bad is None:
-            break
+            # and what `paradapt run` checks before it starts (the initial estimates and
+            # the uncertainty box's corners, tensions in [u_min, u_max], Ĵᵀ from the
+            # lengths the encoders read), so the derived scenario is never refused
+            bad = first_infeasible(robot, ts, x, xd, xdd, others, lo, hi, stride=2,
+                                   measured=robot.true_parameters())
+            if bad is None:
+                break
         scale *= 0.7
         traj = _trajectory(robot, scale)
-    rng = np.random.default_rng(0)
-    signs = rng.choice([-1.0, 1.0], size=len(scales))
-    init = {name: float(0.05 * s) for name, s in zip(robot.kin_names, signs[:nk], strict=True)}
-    for j, name in enumerate(robot.dyn_names):
-        init[name] = 0.10 if name == "m" else float(0.10 * signs[nk + j])
     k1 = [float(K1_PER_INERTIA * v) for v in diag]
     k2 = [float(K2_PER_INERTIA * v) for v in diag]
     adaptive = {"K1": k1, "K2": k2, "delta": 100.0, "rho": 1.0, "Gamma": gamma_m,
@@ -472,7 +503,7 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
         "robot": str(p), "controller": "theorem1", "gains": "default", "duration_s": 20.0,
         "rate_hz": 1000.0, "seed": 0, "backend": "sim", "tracker": "ideal",
         "estimator": "encoders", "trajectory": traj, "initial_error": init,
-        "projection": {"kinematic": 0.08, "dynamic": 0.12},
+        "projection": projection,
         # written out so that --set reaches them: the estimates are frozen in a clipped or
         # infeasible cycle only (no hold after it), no leakage; the smooth start-up
         "adaptation": {"on_saturation": "freeze", "hold_after_clip_s": 0.0,

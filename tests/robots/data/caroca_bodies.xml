@@ -1,0 +1,26 @@
+<?xml version="1.0" encoding="utf-8"?>
+<!-- CAROCA (LIRMM/Tecnalia) as modelled in CASPR (SCDM/spatial_manipulators/CAROCA), large platform; values transcribed for paradapt tests -->
+<bodies_system>
+  <links>
+    <link_rigid num="1" name="platform">
+      <joint type="SPATIAL_EULER_XYZ" q_initial="0 0 1 0 0 0"/>
+      <physical>
+        <mass>150</mass>
+        <com_location>0 0 0</com_location>
+        <end_location>0 0 0</end_location>
+        <inertia ref="com">
+          <Ixx>6.5</Ixx>
+          <Iyy>20</Iyy>
+          <Izz>22.5</Izz>
+          <Ixy>0</Ixy>
+          <Ixz>0</Ixz>
+          <Iyz>0</Iyz>
+        </inertia>
+      </physical>
+      <parent>
+        <num>0</num>
+        <location>0 0 0</location>
+      </parent>
+    </link_rigid>
+  </links>
+</bodies_system>

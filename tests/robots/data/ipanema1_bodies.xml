@@ -1,0 +1,26 @@
+<?xml version="1.0" encoding="utf-8"?>
+<!-- IPAnema 1 (Fraunhofer IPA) as modelled in CASPR (SCDM/spatial_manipulators/IPAnema_1); values transcribed for paradapt tests -->
+<bodies_system>
+  <links>
+    <link_rigid num="1" name="platform">
+      <joint type="SPATIAL_EULER_XYZ" q_initial="0 0 1 0 0 0" q_min="-4.5 -3.5 0 -3.1416 -3.1416 -3.1416" q_max="4.5 3.5 3.5 3.1416 3.1416 3.1416"/>
+      <physical>
+        <mass>25</mass>
+        <com_location>0 0 0</com_location>
+        <end_location>0 0 0</end_location>
+        <inertia ref="com">
+          <Ixx>14</Ixx>
+          <Iyy>14</Iyy>
+          <Izz>14</Izz>
+          <Ixy>0</Ixy>
+          <Ixz>0</Ixz>
+          <Iyz>0</Iyz>
+        </inertia>
+      </physical>
+      <parent>
+        <num>0</num>
+        <location>0 0 0</location>
+      </parent>
+    </link_rigid>
+  </links>
+</bodies_system>
