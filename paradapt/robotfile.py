@@ -427,7 +427,7 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
     """The scenario ``paradapt run --robot FILE`` uses when no scenario file is given.
 
     * trajectory: :func:`_trajectory`, its amplitude shrunk by 0.7 (up to 8 times) until
-      the desired motion is wrench-feasible with tensions in [u_min, 0.8 u_max] under the
+      the desired motion is wrench-feasible with tensions in [u_min, 0.8 × each cable's u_max] under the
       nominal model (margin for the uncertainty and the feedback) and in [u_min, u_max]
       under the initial estimates and the uncertainty box's corners (what ``paradapt run``
       checks before it starts: so the derived scenario is not refused by its own run);
@@ -450,7 +450,9 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
     robot = load_robot(p)
     nom = robot.nominal_parameters()
     u_min = float(np.max(robot.effort_min))
-    u_max = float(np.min(robot.effort_max))
+    # the scenario's u_max is the largest rating; each cable keeps its own (the law and the
+    # distribution take min(rating_i, u_max)), so one weaker cable limits only itself
+    u_max = float(np.max(robot.effort_max))
     level = 0.1
     home = robot.home
     mm = robot.mass_matrix(home, nom.dyn)
@@ -458,7 +460,7 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
     zero = np.zeros(robot.n)
     w_home = robot.dyn_regressor(home, zero, zero, zero) @ nom.dyn
     lo = np.full(robot.m, u_min)
-    hi = np.full(robot.m, u_max)
+    hi = np.minimum(robot.effort_max, u_max)
     u_home, _ = distribute_wrench(robot.wrench_matrix(home, nom), w_home, lo, hi, level)
     l_mean = float(np.mean(robot.cable_lengths(home, nom)))
     u_mean = float(np.mean(u_home))
@@ -482,7 +484,7 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
         x, xd, xdd = tr.sample_many(ts)
         inside = all(robot.workspace_ok(v) for v in x)
         bad = first_infeasible(robot, ts, x, xd, xdd, {"nominal": nom}, lo,
-                               np.full(robot.m, 0.8 * u_max), stride=1)
+                               0.8 * hi, stride=1)
         if inside and bad is None:
             # and what `paradapt run` checks before it starts (the initial estimates and
             # the uncertainty box's corners, tensions in [u_min, u_max], Ĵᵀ from the

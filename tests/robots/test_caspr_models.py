@@ -88,3 +88,14 @@ def test_kntu_planar_tracks_within_the_limits(tmp_path: Path) -> None:
     steady = np.asarray(res["steady_rms_error"])
     assert np.all(steady <= [1e-3, 1e-3, math.radians(0.2)]), steady
     assert min(res["tension_min_n"]) >= 0.001 - 1e-9 and max(res["tension_max_n"]) <= 60 + 1e-9
+
+
+def test_derived_scenario_keeps_each_cables_rating(tmp_path: Path) -> None:
+    """IPAnema 1's IROS set limits cable 6 to 200 N and the others to 720 N: the law's
+    distribution and saturation keep each cable's own limit (one weak cable does not cap
+    the seven others at 200 N)."""
+    b = build(load_scenario(robot=str(_imported(tmp_path, "ipanema1", "IROS_CASPR_2016")),
+                            overrides=["duration_s=2"]))
+    hi = np.asarray(b.law.effort.limit_hi)
+    assert hi[5] == 200.0 and np.all(np.delete(hi, 5) == 720.0)
+    np.testing.assert_array_equal(b.law._hi, hi)  # noqa: SLF001 - the distribution's bounds

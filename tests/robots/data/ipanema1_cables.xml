@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="utf-8"?>
-<!-- IPAnema 1 cables (CASPR sets 'original' and 'IROS_CASPR_2016'; in the latter cable 6 is limited to 200 N in CASPR, here all 720 N: one limit per set) -->
+<!-- IPAnema 1 cables (CASPR sets 'original' and 'IROS_CASPR_2016', where cable 6 is limited to 200 N) -->
 <cables default_cable_set="original">
   <cable_set id="original">
     <cable_ideal name="cable 1" attachment_reference="joint">
@@ -96,7 +96,7 @@
       </attachments>
     </cable_ideal>
     <cable_ideal name="cable 6" attachment_reference="joint">
-      <properties><force_min>0.0</force_min><force_max>720</force_max></properties>
+      <properties><force_min>0.0</force_min><force_max>200</force_max></properties>
       <attachments>
         <attachment><link>0</link><location>4 3 1</location></attachment>
         <attachment><link>1</link><location>0.75 0.1 0.75</location></attachment>
