@@ -15,6 +15,7 @@ import pytest
 from firmware_bridge.capture import decode_capture, python_can_config
 from paradapt.cli import EXIT_USAGE, main
 from tests.hal._hw import built, run_hw
+from tests.hal._rt import check_realtime_run
 
 DBC = Path(__file__).resolve().parents[2] / "firmware_bridge" / "paradapt.dbc"
 N = 3
@@ -148,11 +149,14 @@ def test_a_python_can_configured_run_goes_through_the_cli(
     monkeypatch.setenv("CAN_INTERFACE", "virtual")
     monkeypatch.delenv("CAN_CHANNEL", raising=False)
     out = tmp_path / "run"
-    assert main(["run", "--backend", "can", "--duration", "0.2", "--quiet", "--no-plots",
-                 "--out", str(out)]) == 0
-    import json
-
-    assert json.loads((out / "summary.json").read_text())["bus"]["frames_sent"] > 0
+    code = main(["run", "--backend", "can", "--duration", "0.2", "--quiet", "--no-plots",
+                 "--out", str(out)])
+    # a real-time run: a stall of this shared machine may end it in a correct safe stop
+    # (exit 3); what must hold at any speed is that python-can's configuration chose the
+    # virtual bus and the run talked over it
+    s, stalls = check_realtime_run(out)
+    assert code == (3 if stalls else 0)
+    assert s["bus"]["frames_sent"] > 0 and s["bus"]["frames_received"] > 0
 
 
 def test_homing_records_its_frames_too(tmp_path: Path, capsys) -> None:  # noqa: ANN001
