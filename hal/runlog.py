@@ -21,8 +21,10 @@ as many rows as fit in half of that, so it never holds the interpreter lock when
 loop wakes. Should it fall two blocks behind, the loop writes them itself (counted
 in ``sync_flushes``), so a killed run keeps all but the last two blocks at worst.
 Each formatted block is also handed, as a (rows, columns) float array, to
-``on_block`` when given (columnar consumers: statistics or a faster lockstep path
-need not re-read the CSV). The bytes are the same either way.
+``on_block`` when given — every row exactly once, at full precision (the CSV has 9
+significant digits) — so columnar consumers (the run's summary statistics,
+:class:`control.metrics.StreamingMetrics`) need not re-read the CSV. The bytes are the
+same either way.
 """
 
 from __future__ import annotations
@@ -80,6 +82,7 @@ class RunLog:
         self._threaded = threaded
         self._window = window
         self._on_block = on_block
+        self._handed = 0  # rows handed to on_block
         self._wake = threading.Event()
         self._stop = False
         self._thread: threading.Thread | None = None
@@ -123,8 +126,10 @@ class RunLog:
     def _format(self, start: int, stop: int) -> str:
         ring, cap, fmt = self._ring, self._cap, self._fmt
         rows = [ring[i % cap] for i in range(start, stop)]
-        if self._on_block is not None and rows:
-            self._on_block(np.array(rows, dtype=float))
+        if self._on_block is not None and stop > self._handed:
+            # each row once, even when a failed write makes the block be formatted again
+            self._on_block(np.array(rows[max(0, self._handed - start):], dtype=float))
+            self._handed = stop
         return "".join([fmt % r for r in rows])  # type: ignore[operator]
 
     def _emit(self, text: str, upto: int) -> None:

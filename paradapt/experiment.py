@@ -27,7 +27,7 @@ import yaml
 
 from control.estimation import TaskEstimator
 from control.laws import AdaptConfig, EffortConfig, Gains, Law, make_law
-from control.metrics import tracking_metrics
+from control.metrics import StreamingMetrics, tracking_metrics
 from control.projection import box_about_nominal
 from control.robots import get_robot
 from control.robots.base import ParameterSet, RobotModel
@@ -37,7 +37,7 @@ from control.trajectories import make_trajectory
 from hal.base import Rig
 from hal.loop import ControlLoop, LockstepClock, LoopResult, log_columns
 from hal.registry import open_rig, register_backend
-from hal.runlog import RunLog, read_log
+from hal.runlog import RunLog
 from hal.supervisor import SafetyConfig, Supervisor
 from paradapt.scenario import Scenario, ScenarioError
 
@@ -492,10 +492,12 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
         try:
             (out / "scenario.yaml").write_text(yaml.safe_dump(scn.to_dict(), sort_keys=False))
             # real time: rows formatted and written by a writer thread while the loop sleeps
-            log = _GuardedLog(RunLog(out / "log.csv", log_columns(b.robot, b.law, timing=timing),
+            columns = log_columns(b.robot, b.law, timing=timing)
+            stats = RunColumns(b.robot, columns)  # the summary's statistics, block by block
+            log = _GuardedLog(RunLog(out / "log.csv", columns,
                                      int_columns=("saturated", "feasible"), threaded=timing,
                                      window=getattr(clock, "idle_left_s", None) if timing
-                                     else None))
+                                     else None, on_block=stats))
         except OSError as exc:  # nothing ran: a refusal (exit 2), the directory removed
             from paradapt.cli import ConfigError
 
@@ -569,15 +571,10 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
     wall = time.perf_counter() - t0
     with deferred() as got:  # the outputs are written whole, whatever signal comes
         tele_info = tele.finish(res.faults) if tele is not None else None
-        failed = []
-        try:
-            rows = read_log(out / "log.csv")
-        except (OSError, ValueError) as exc:
-            failed.append(f"{out / 'log.csv'}: unreadable after the run ({exc})")
-            rows = empty_log(b, timing)
-        summary = summarize(b, res, rows, wall, clock)
-        if failed:
-            summary["faults"].append(f"output: {failed[0]}")
+        failed: list[str] = []
+        # from the rows the loop logged, as the log handed them over (not re-read from
+        # log.csv: its 9 digits, and its time, ~0.1-0.3 s for a 20 s run)
+        summary = summarize(b, res, stats, wall, clock)
         if isinstance(log, _GuardedLog) and log.error and not any(
                 log.error in f for f in summary["faults"]):
             summary["faults"].append(f"output: {log.error}")
@@ -707,23 +704,60 @@ def link_summary(b: Built, res: LoopResult, loop_stats: dict[str, Any],
     return {"loop": {k: loop[k] for k in LOOP_KEYS}, "bus": {k: bus[k] for k in BUS_KEYS}}
 
 
-def summarize(b: Built, res: LoopResult, log: dict[str, np.ndarray], wall: float,
+class RunColumns:
+    """The summary's statistics of a run, from the log's blocks as they are written (the
+    ``on_block`` hook of :class:`hal.runlog.RunLog`), in bounded memory: the tracking
+    metrics of the true error X − X_d and of the estimated one (the summary takes the
+    true one when every logged true pose is finite, as :func:`summarize` does with a
+    read log), and each effort's min and max."""
+
+    def __init__(self, robot: RobotModel, columns: list[str]) -> None:
+        ix = {c: i for i, c in enumerate(columns)}
+        unit, ax = robot.task_unit, robot.task_axes
+        eff = "n" if robot.actuator_kind == "cable" else "nm"
+        self.n, self.m = robot.n, robot.m
+        self._t = ix["t_s"]
+        self._xd = [ix[f"{a}_d_{unit}"] for a in ax]
+        self._xt = [ix[f"{a}_true_{unit}"] for a in ax]
+        self._e = [ix[f"e_{a}_{unit}"] for a in ax]
+        self._u = [ix[f"u{i + 1}_{eff}"] for i in range(robot.m)]
+        self.true = StreamingMetrics(robot.n)
+        self.est = StreamingMetrics(robot.n)
+        self.true_finite = True
+        self.u_min: np.ndarray | None = None
+        self.u_max: np.ndarray | None = None
+        self.rows = 0
+
+    def __call__(self, block: np.ndarray) -> None:
+        if not len(block):
+            return
+        t = block[:, self._t]
+        xt = block[:, self._xt]
+        self.true_finite = self.true_finite and bool(np.all(np.isfinite(xt)))
+        if self.true_finite:
+            self.true.add(t, xt - block[:, self._xd])
+        self.est.add(t, block[:, self._e])
+        u = block[:, self._u]
+        lo, hi = u.min(axis=0), u.max(axis=0)
+        self.u_min = lo if self.u_min is None else np.minimum(self.u_min, lo)
+        self.u_max = hi if self.u_max is None else np.maximum(self.u_max, hi)
+        self.rows += len(block)
+
+    def metrics(self) -> dict[str, list[float]]:
+        return (self.true if self.true_finite else self.est).metrics()
+
+
+def summarize(b: Built, res: LoopResult, log: dict[str, np.ndarray] | RunColumns, wall: float,
               clock: object) -> dict[str, Any]:
-    """The summary dict of :data:`SUMMARY_KEYS` from the loop result and the log."""
+    """The summary dict of :data:`SUMMARY_KEYS` from the loop result and the log (the
+    run's :class:`RunColumns`, or a log read back as columns)."""
     robot, scn = b.robot, b.scenario
-    unit = robot.task_unit
-    t = log["t_s"]
-    xd = np.column_stack([log[f"{a}_d_{unit}"] for a in robot.task_axes]) if len(t) else (
-        np.zeros((0, robot.n)))
-    xt = np.column_stack([log[f"{a}_true_{unit}"] for a in robot.task_axes]) if len(t) else xd
-    err = xt - xd if len(t) and np.all(np.isfinite(xt)) else (
-        np.column_stack([log[f"e_{a}_{unit}"] for a in robot.task_axes]) if len(t) else xd)
-    met = tracking_metrics(t, err) if len(t) else {  # a run stopped before its first cycle
-        k: [math.nan] * robot.n for k in ("rms_error", "itae", "max_error", "steady_rms_error",
-                                          "steady_max_error")}
-    eff = "n" if robot.actuator_kind == "cable" else "nm"
-    u = np.column_stack([log[f"u{i + 1}_{eff}"] for i in range(robot.m)]) if len(t) else (
-        np.zeros((0, robot.m)))
+    if isinstance(log, RunColumns):
+        met = log.metrics()
+        u_lo = log.u_min.tolist() if log.u_min is not None else []
+        u_hi = log.u_max.tolist() if log.u_max is not None else []
+    else:
+        met, u_lo, u_hi = _log_metrics(robot, log)
     st = res.state
     est = {}
     if st is not None:
@@ -736,8 +770,8 @@ def summarize(b: Built, res: LoopResult, log: dict[str, np.ndarray], wall: float
         "robot": robot.name, "controller": scn.controller, "backend": scn.backend,
         "duration_s": scn.duration_s, "rate_hz": scn.rate_hz, "seed": scn.seed,
         **met,
-        "tension_min_n": u.min(axis=0).tolist() if len(u) else [],
-        "tension_max_n": u.max(axis=0).tolist() if len(u) else [],
+        "tension_min_n": u_lo,
+        "tension_max_n": u_hi,
         "saturations": int(res.saturations),
         "estimates": {k: float(v) for k, v in est.items()},
         "initial_estimates": {k: float(v) for k, v in init.items()},
@@ -750,3 +784,21 @@ def summarize(b: Built, res: LoopResult, log: dict[str, np.ndarray], wall: float
         "wall_time_s": wall,
     }
     return {k: summary[k] for k in SUMMARY_KEYS}
+
+
+def _log_metrics(robot: RobotModel, log: dict[str, np.ndarray]
+                 ) -> tuple[dict[str, list[float]], list[float], list[float]]:
+    """The tracking metrics and effort ranges of a log read as columns."""
+    unit = robot.task_unit
+    t = log["t_s"]
+    if not len(t):  # a run stopped before its first cycle
+        return ({k: [math.nan] * robot.n for k in ("rms_error", "itae", "max_error",
+                                                   "steady_rms_error", "steady_max_error")},
+                [], [])
+    xd = np.column_stack([log[f"{a}_d_{unit}"] for a in robot.task_axes])
+    xt = np.column_stack([log[f"{a}_true_{unit}"] for a in robot.task_axes])
+    err = xt - xd if np.all(np.isfinite(xt)) else (
+        np.column_stack([log[f"e_{a}_{unit}"] for a in robot.task_axes]))
+    eff = "n" if robot.actuator_kind == "cable" else "nm"
+    u = np.column_stack([log[f"u{i + 1}_{eff}"] for i in range(robot.m)])
+    return tracking_metrics(t, err), u.min(axis=0).tolist(), u.max(axis=0).tolist()

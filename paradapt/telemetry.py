@@ -5,10 +5,11 @@ The loop hands each logged row to :meth:`Telemetry.observe` (the observer hook o
 default, and the last) or to show live (``live_rate_hz`` of run time, 50 by default)
 are written, packed, to a pipe into a writer *process* (``python -m
 paradapt.telemetry``), which encodes the messages, writes ``run.mcap`` and serves the
-live view. One non-blocking ``os.write`` per sent row is all the loop's thread does: a
-full pipe drops the row and counts it (``run.json`` → ``telemetry.dropped_rows``), the
-loop never waits, and no thread of ours competes with it for the GIL (why a process:
-:class:`Telemetry`). Telemetry cannot change control.
+live view. One non-blocking ``os.write`` per batch of sent rows (up to ``PIPE_BUF``
+bytes, ~16 Kamal-ol-molk rows; a live row goes at once) is all the loop's thread does: a
+full pipe drops the batch and counts its rows (``run.json`` →
+``telemetry.dropped_rows``), the loop never waits, and no thread of ours competes with it
+for the GIL (why a process: :class:`Telemetry`). Telemetry cannot change control.
 
 Channels (JSON messages with a JSON schema each, which Foxglove's Plot, State
 Transitions, Raw Messages and Image panels read without setup; times are the run's
@@ -52,8 +53,6 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 #: JSON schema of a timestamp as Foxglove reads it (``{sec, nsec}``)
 _TIME = {"type": "object", "properties": {"sec": {"type": "integer"},
@@ -420,8 +419,12 @@ class Telemetry:
     wait hands the GIL to any runnable thread for at least ``sys.getswitchinterval()``
     (0.1 ms in simulation, 5 ms by default) — measured here, a writer thread raised the
     real-time loop's late p99 from ~10 µs to 0.3–0.6 ms. The loop's side is one
-    ``struct.pack`` and one non-blocking ``os.write`` of ~250 bytes per recorded row
-    (below ``PIPE_BUF``, so atomic); a full pipe drops the row (counted), never blocks.
+    ``struct.pack`` per recorded row and one non-blocking ``os.write`` per batch of them
+    (at most ``PIPE_BUF`` bytes, so atomic: ~16 rows of 250 bytes, 160 ms of a 1 kHz run
+    at decimation 10; a live row is sent at once with the batch before it). Batching
+    because each write wakes the writer process: on a loaded 2-core machine a write per
+    recorded row cost the loop ~14 µs a cycle, one per batch ~1 µs. A full pipe drops the
+    batch (its rows counted), never blocks; a SIGKILL loses the batch not yet sent.
     The writer process reads the rows, encodes the messages, writes ``run.mcap`` and
     serves the live view; when the run's process dies (even by SIGKILL) it reads the end
     of its input, finishes the MCAP file and exits.
@@ -500,14 +503,21 @@ class Telemetry:
         self.live_port = int(ready.split()[1]) if self.has_live else None
         self.live_host = host_port[0] if host_port else None
         os.set_blocking(self._fd, False)
-        self.rows_seen = 0
         self.rows_sent = 0
         self.dropped_rows = 0
         self._k = 0
+        #: the next row index recorded to the MCAP file (-1: none, no file)
+        self._next_mcap_k = 0 if mcap_path is not None else -1
         self._next_live = 0.0
         self._t0_ns: int | None = None
-        self._last: tuple[tuple, bool] | None = None
+        self._last: tuple | None = None
+        self._last_stopping = False
         self._last_to_mcap = False
+        # records waiting for one write: up to PIPE_BUF bytes (atomic on a pipe), so one
+        # write (and one wake-up of the writer) per batch_rows recorded rows, not per row
+        self._pending: list[bytes] = []
+        self._pending_rows = 0
+        self.batch_rows = max(1, (select.PIPE_BUF - 9) // self._row.size)
         self._dead = False
         self._subscribed = False
         self.images_sent = 0
@@ -523,15 +533,21 @@ class Telemetry:
 
     # the loop's side -------------------------------------------------------------
     def observe(self, row: tuple, stopping: bool = False) -> None:
-        """The loop's observer hook: send ``row`` if it is recorded or due live (one
-        non-blocking write; a full pipe drops it and counts)."""
-        self.rows_seen += 1
+        """The loop's observer hook: queue ``row`` if it is recorded or due live. Queued
+        rows go out in one non-blocking write once ``batch_rows`` of them are waiting
+        (or at once with a live row); a full pipe drops the batch and counts its rows."""
         k = self._k
         self._k = k + 1
+        self._last = row
+        self._last_stopping = stopping
+        if k != self._next_mcap_k and not self.has_live:  # the common case: nothing to do
+            self._last_to_mcap = False
+            return
         t = row[0]
-        to_mcap = self.mcap_path is not None and k % self.mcap_decimation == 0
+        to_mcap = k == self._next_mcap_k
+        if to_mcap:
+            self._next_mcap_k = k + self.mcap_decimation
         to_live = self.has_live and t + 1e-9 >= self._next_live
-        self._last = (row, stopping)
         self._last_to_mcap = to_mcap
         if not (to_mcap or to_live) or self._dead:
             return
@@ -540,9 +556,30 @@ class Telemetry:
                 self._next_live + self.live_period_s, t)
         if self._t0_ns is None:
             self._t0_ns = time.time_ns() - int(round(t * 1e9))
-            self._send(b"T" + struct.pack("<q", self._t0_ns))
-        self._send(self._row.pack(b"R", (1 if stopping else 0) | (2 if to_mcap else 0)
-                                  | (4 if to_live else 0), *row))
+            self._queue(b"T" + struct.pack("<q", self._t0_ns), 0)
+        self._queue(self._row.pack(b"R", (1 if stopping else 0) | (2 if to_mcap else 0)
+                                   | (4 if to_live else 0), *row), 1)
+        if to_live or self._pending_rows >= self.batch_rows:
+            self._flush()
+
+    @property
+    def rows_seen(self) -> int:
+        """Rows the loop handed over."""
+        return self._k
+
+    def _queue(self, record: bytes, rows: int) -> None:
+        self._pending.append(record)
+        self._pending_rows += rows
+
+    def _flush(self) -> None:
+        """Send the queued records in one write (≤ PIPE_BUF bytes: atomic, all or none)."""
+        if not self._pending:
+            return
+        data = b"".join(self._pending)
+        rows = self._pending_rows
+        self._pending.clear()
+        self._pending_rows = 0
+        self._send(data, rows)
 
     def image(self, t_s: float, left: Any, right: Any,
               points: Sequence[tuple[str, float, float]] = ()) -> None:
@@ -559,7 +596,7 @@ class Telemetry:
 
         if self._t0_ns is None:  # the first frame may come before the first row
             self._t0_ns = time.time_ns() - int(round(t_s * 1e9))
-            self._send(b"T" + struct.pack("<q", self._t0_ns))
+            self._send(b"T" + struct.pack("<q", self._t0_ns), 0)  # nothing is queued yet
         jpgs = []
         for img in (left, right):
             ok, jpg = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 80])
@@ -587,14 +624,17 @@ class Telemetry:
             if self._img_stop:
                 return
 
-    def _send(self, data: bytes) -> None:
+    def _send(self, data: bytes, rows: int) -> None:
+        if self._dead:
+            self.dropped_rows += rows
+            return
         try:
             os.write(self._fd, data)
-            self.rows_sent += data[:1] == b"R"
+            self.rows_sent += rows
         except BlockingIOError:
-            self.dropped_rows += 1
+            self.dropped_rows += rows
         except OSError:  # the writer died: stop sending, keep counting
-            self.dropped_rows += 1
+            self.dropped_rows += rows
             self._dead = True
 
     # set-up and end --------------------------------------------------------------
@@ -634,14 +674,16 @@ class Telemetry:
                                "mcap_decimation": self.mcap_decimation}
         try:
             os.set_blocking(self._fd, True)
+            self._flush()
+            out["rows_sent"], out["dropped_rows"] = self.rows_sent, self.dropped_rows
             if self._last is not None and self.mcap_path is not None and not self._last_to_mcap:
-                row, stopping = self._last
+                row, stopping = self._last, self._last_stopping
                 if self._t0_ns is None:
                     self._t0_ns = time.time_ns() - int(round(row[0] * 1e9))
                     os.write(self._fd, b"T" + struct.pack("<q", self._t0_ns))
                 os.write(self._fd, self._row.pack(b"R", (1 if stopping else 0) | 2, *row))
             end = {"faults": list(faults),
-                   "end_t": float(self._last[0][0]) if self._last is not None else 0.0}
+                   "end_t": float(self._last[0]) if self._last is not None else 0.0}
             blob = json.dumps(end).encode()
             os.write(self._fd, b"F" + struct.pack("<I", len(blob)) + blob)
         except OSError as exc:
@@ -871,7 +913,7 @@ class CameraTap:
             pts = []
             for side, uv in (("left", getattr(res, "uv_left", None)),
                              ("right", getattr(res, "uv_right", None))):
-                if uv is not None and np.all(np.isfinite(uv)):
+                if uv is not None and all(math.isfinite(float(v)) for v in uv):
                     pts.append((side, float(uv[0]), float(uv[1])))
             self.telemetry.image(float(t_capture), left, right, pts)
         return res

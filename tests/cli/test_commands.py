@@ -83,3 +83,26 @@ def test_unwritable_output_directory_is_refused(tmp_path: Path, capsys) -> None:
     blocker.write_text("")
     assert main(["run", "--duration", "0.1", "--out", str(blocker / "sub")]) == 2
     assert "is a file, so the directory cannot be created under it" in capsys.readouterr().err
+
+
+def test_summary_from_the_run_equals_the_summary_of_its_log(tmp_path: Path) -> None:
+    """The summary is computed from the rows as the loop logged them (no re-reading of
+    log.csv); the same metrics computed from log.csv agree to the CSV's 9 digits."""
+    import numpy as np
+
+    from hal.runlog import read_log
+    from paradapt.experiment import LoopResult, build, summarize
+    from paradapt.scenario import load_scenario
+
+    out = tmp_path / "r"
+    assert main(["run", "--duration", "6", "--quiet", "--no-plots", "--no-mcap", "--out",
+                 str(out)]) == 0
+    got = json.loads((out / "summary.json").read_text())
+    b = build(load_scenario(duration_s=6.0))
+    ref = summarize(b, LoopResult(0, None), read_log(out / "log.csv"), 0.0, None)
+    for key in ("rms_error", "steady_rms_error", "max_error", "steady_max_error", "itae"):
+        # the log's positions have 9 significant digits: 1e-8 m above 1 m
+        np.testing.assert_allclose(got[key], ref[key], rtol=0, atol=2e-8, err_msg=key)
+        assert np.all(np.array(got[key]) > 1e-6)  # the errors are not zero: a real check
+    for key in ("tension_min_n", "tension_max_n"):
+        np.testing.assert_allclose(got[key], ref[key], rtol=1e-8, atol=0, err_msg=key)
