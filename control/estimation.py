@@ -75,7 +75,7 @@ class TaskEstimator:
         if hist[0][0] < t - self.history_s:
             hist.popleft()
         if cam_x is not None:
-            self._anchor_x = tuple(float(v) for v in cam_x)
+            self._anchor_x = tuple(map(float, cam_x))
             self._anchor_q = self._q_at(cam_t if cam_t is not None else t)
             self._gain = None
         if self._anchor_x is None:

@@ -44,10 +44,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from control.flat23 import gram, jt_hat
+from control.flat23 import jt_hat
 from control.observer import observer_coefficients, observer_initial_state
 from control.robots.base import RobotModel
-from control.tension import distribute, saturate
+from control.tension import distribute, distribute3, saturate
 from control.types import Command, Measurement, Reference, Vector
 
 LAWS = ("theorem1", "remark1", "nominal", "pd")
@@ -440,10 +440,13 @@ class Theorem1Fast(Law):
 
     def update(self, t: float, dt: float, meas: Measurement, ref: Reference,
                state: LawState) -> tuple[Command, LawState]:
+        # scalar arithmetic in the order of the numpy law (equal to ~1e-15); the helpers
+        # of control.flat23 and control.tension are inlined or unrolled (1 kHz path)
         k10, k11, k20, k21, delta, rho = self._k
-        x0 = float(meas.x[0])
-        x1 = float(meas.x[1])
-        rx, rxd, rxdd = ref.x, ref.xd, ref.xdd
+        x = meas.x
+        x0 = float(x[0])
+        x1 = float(x[1])
+        rx = ref.x
         e0 = x0 - rx[0]
         e1 = x1 - rx[1]
         qc0, qc1 = state.qc
@@ -452,7 +455,18 @@ class Theorem1Fast(Law):
         q = meas.q
         y0, yks = self._jt(x0, x1, float(q[0]), float(q[1]), float(q[2]))
         th_k = state.theta_k
-        a = jt_hat(y0, yks, th_k)
+        if len(th_k) == 2:  # jt_hat, unrolled
+            t1, t2 = th_k
+            k1, k2 = yks
+            a0 = y0[0] + t1 * k1[0] + t2 * k2[0]
+            a1 = y0[1] + t1 * k1[1] + t2 * k2[1]
+            a2 = y0[2] + t1 * k1[2] + t2 * k2[2]
+            a3 = y0[3] + t1 * k1[3] + t2 * k2[3]
+            a4 = y0[4] + t1 * k1[4] + t2 * k2[4]
+            a5 = y0[5] + t1 * k1[5] + t2 * k2[5]
+        else:
+            a0, a1, a2, a3, a4, a5 = jt_hat(y0, yks, th_k)
+        rxd, rxdd = ref.xd, ref.xdd
         ym0, ym1 = self._ym(x0, x1, rxd[0], rxd[1], rxdd[0], rxdd[1])
         th_m = state.theta_m
         w0 = -k10 * nu0 - k20 * e0
@@ -460,8 +474,10 @@ class Theorem1Fast(Law):
         for yv0, yv1, th in zip(ym0, ym1, th_m, strict=True):
             w0 += yv0 * th
             w1 += yv1 * th
-        a0, a1, a2, a3, a4, a5 = a
-        p00, p01, p11 = gram(a)
+        # gram(a), inlined
+        p00 = a0 * a0 + a1 * a1 + a2 * a2
+        p01 = a0 * a3 + a1 * a4 + a2 * a5
+        p11 = a3 * a3 + a4 * a4 + a5 * a5
         max_cond, freeze, hold_s, sigma, nom_k, nom_m = self._guard
         det = p00 * p11 - p01 * p01
         # cond = σ_max/σ_min = λ_max/√det of A Aᵀ (condition_from_gram, inlined: 1 kHz)
@@ -477,11 +493,32 @@ class Theorem1Fast(Law):
             return Command(list(self._safe_u), (nu0, nu1), 0, False, cond), new  # type: ignore[arg-type]
         z0 = (p11 * w0 - p01 * w1) / det
         z1 = (p00 * w1 - p01 * w0) / det
-        u0 = (a0 * z0 + a3 * z1, a1 * z0 + a4 * z1, a2 * z0 + a5 * z1)
-        null = (a1 * a5 - a2 * a4, a2 * a3 - a0 * a5, a0 * a4 - a1 * a3)
         u_min, u_max, mu1, mu2, lim_lo, lim_hi = self._eff
-        u, _, feasible = distribute(u0, null, u_min, u_max, mu1, mu2)
-        u, nsat = saturate(u, lim_lo, lim_hi)
+        r0, r1, r2, feasible = distribute3(
+            a0 * z0 + a3 * z1, a1 * z0 + a4 * z1, a2 * z0 + a5 * z1,
+            a1 * a5 - a2 * a4, a2 * a3 - a0 * a5, a0 * a4 - a1 * a3, u_min, u_max, mu1, mu2)
+        # saturate(), unrolled: NaN becomes the lower limit
+        lo0, lo1, lo2 = lim_lo
+        hi0, hi1, hi2 = lim_hi
+        nsat = 0
+        if not r0 >= lo0:
+            r0 = lo0
+            nsat += 1
+        elif r0 > hi0:
+            r0 = hi0
+            nsat += 1
+        if not r1 >= lo1:
+            r1 = lo1
+            nsat += 1
+        elif r1 > hi1:
+            r1 = hi1
+            nsat += 1
+        if not r2 >= lo2:
+            r2 = lo2
+            nsat += 1
+        elif r2 > hi2:
+            r2 = hi2
+            nsat += 1
         until = state.hold_until_s
         if freeze and (nsat or not feasible):
             until = t + hold_s
@@ -491,25 +528,19 @@ class Theorem1Fast(Law):
         if self.adaptive and not hold:
             s0 = nu0 + rho * math.tanh(e0)
             s1 = nu1 + rho * math.tanh(e1)
-            u_0, u_1, u_2 = u
             gk, gm, kl, kh, ml, mh = self._adapt_consts
             new_k = []
-            for i, th in enumerate(th_k):
-                yk = yks[i]
-                v = th + dt * gk[i] * (s0 * (yk[0] * u_0 + yk[1] * u_1 + yk[2] * u_2)
-                                       + s1 * (yk[3] * u_0 + yk[4] * u_1 + yk[5] * u_2))
+            for th, yk, gi, lo, hi, nom in zip(th_k, yks, gk, kl, kh, nom_k, strict=True):  # type: ignore[arg-type]
+                v = th + dt * gi * (s0 * (yk[0] * r0 + yk[1] * r1 + yk[2] * r2)
+                                    + s1 * (yk[3] * r0 + yk[4] * r1 + yk[5] * r2))
                 if sigma:
-                    v -= dt * sigma * (th - nom_k[i])  # type: ignore[index]
-                lo = kl[i]
-                hi = kh[i]
+                    v -= dt * sigma * (th - nom)
                 new_k.append(lo if v < lo else hi if v > hi else v)
             new_m = []
-            for j, th in enumerate(th_m):
-                v = th - dt * gm[j] * (ym0[j] * s0 + ym1[j] * s1)
+            for th, yv0, yv1, gj, lo, hi, nom in zip(th_m, ym0, ym1, gm, ml, mh, nom_m, strict=True):  # type: ignore[arg-type]
+                v = th - dt * gj * (yv0 * s0 + yv1 * s1)
                 if sigma:
-                    v -= dt * sigma * (th - nom_m[j])  # type: ignore[index]
-                lo = ml[j]
-                hi = mh[j]
+                    v -= dt * sigma * (th - nom)
                 new_m.append(lo if v < lo else hi if v > hi else v)
             th_k_new: tuple[float, ...] = tuple(new_k)
             th_m_new: tuple[float, ...] = tuple(new_m)
@@ -517,7 +548,7 @@ class Theorem1Fast(Law):
             th_k_new, th_m_new = th_k, th_m
         new = LawState((ca * qc0 + cb * e0, ca * qc1 + cb * e1), th_k_new, th_m_new,
                        state.saturations + (nsat > 0), state.infeasible + (not feasible), until)
-        return Command(u, (nu0, nu1), nsat, feasible, cond), new  # type: ignore[arg-type]
+        return Command([r0, r1, r2], (nu0, nu1), nsat, feasible, cond), new  # type: ignore[arg-type]
 
 
 def make_law(name: str, robot: RobotModel, gains: Gains, effort: EffortConfig,

@@ -83,3 +83,37 @@ def saturate(u: Sequence[float], lo: Sequence[float], hi: Sequence[float]) -> tu
         else:
             out.append(ui)
     return out, count
+
+
+def distribute3(u00: float, u01: float, u02: float, n0: float, n1: float, n2: float,
+                u_min: float, u_max: float, mu1: float,
+                mu2: float) -> tuple[float, float, float, bool]:
+    """:func:`distribute` for three actuators on scalars, unrolled (the 1 kHz path of
+    :class:`control.laws.Theorem1Fast`): the same operations in the same order, so the
+    same bits. Returns (u1, u2, u3, feasible)."""
+    sign = 1.0 if n0 + n1 + n2 >= 0.0 else -1.0
+    lo = -math.inf
+    hi = math.inf
+    feasible = True
+    for u0i, ni in ((u00, n0 * sign), (u01, n1 * sign), (u02, n2 * sign)):
+        if ni > 1e-12:
+            a = (u_min - u0i) / ni
+            b = (u_max - u0i) / ni
+        elif ni < -1e-12:
+            a = (u_max - u0i) / ni
+            b = (u_min - u0i) / ni
+        else:
+            if not (u_min <= u0i <= u_max):
+                feasible = False
+            continue
+        if a > lo:
+            lo = a
+        if b < hi:
+            hi = b
+    if lo > hi or not (-math.inf < lo < math.inf and -math.inf < hi < math.inf):
+        feasible = False
+        aleph = lo if -math.inf < lo < math.inf else 0.0
+    else:
+        aleph = (mu1 * lo + mu2 * hi) / (mu1 + mu2)
+    return (u00 + sign * n0 * aleph, u01 + sign * n1 * aleph, u02 + sign * n2 * aleph,
+            feasible)

@@ -239,67 +239,81 @@ class ControlLoop:
                 if rebase is not None:
                     rebase()  # cycle 0 is now; the activation was not an overrun
             last_cap: float | None = 0.0
+            # the cycle's calls, bound once (attribute look-ups are a fair part of a
+            # lockstep cycle; the objects do not change during a run)
+            ok, bad = Status.OK, (Status.ERROR, Status.FAULT)
+            read_enc, read_trk = rig.encoders.read, rig.tracker.read
+            write_drives, fault_bits = rig.drives.write, rig.drives.fault_bits
+            check_encoders, check_camera = sup.check_encoders, sup.check_camera
+            check_state, check_command = sup.check_state, sup.check_command
+            limit, check_feasible, check_drives = sup.limit, sup.check_feasible, sup.check_drives
+            est_update, law_update = est.update, law.update
+            velocity_fn, progress, every = self.velocity_fn, self.progress, self.progress_every
+            log_row = self._log_row if self.log is not None else None
+            wait_next = self.clock.wait_next  # type: ignore[attr-defined]
+            sub = operator.sub
             self._t_wake = time.perf_counter()
             while not fault and k < n_cycles:
                 t = k * dt
-                es, enc = rig.encoders.read(t)
-                ts_, trk = rig.tracker.read(t)
+                es, enc = read_enc(t)
+                ts_, trk = read_trk(t)
                 q = enc.q if enc is not None else None
-                fault = sup.check_encoders(es is Status.OK, q)
-                if not fault and es in (Status.ERROR, Status.FAULT):
+                fault = check_encoders(es is ok, q)
+                if not fault and es in bad:
                     fault = f"encoders: {rig.encoders.fault or es.value}"
-                sample = trk if ts_ is Status.OK else None
-                if sample is not None:
-                    last_cap = sample.t_capture
-                if not fault and ts_ in (Status.ERROR, Status.FAULT):
+                if ts_ is ok:
+                    cam_x = trk.x  # type: ignore[union-attr]
+                    last_cap = cam_t = trk.t_capture  # type: ignore[union-attr]
+                else:
+                    cam_x = cam_t = None
+                if not fault and ts_ in bad:
                     fault = f"tracker: {rig.tracker.fault or ts_.value}"
-                fault = fault or sup.check_camera(t, last_cap,
-                                                  sample.x if sample is not None else None)
+                fault = fault or check_camera(t, last_cap, cam_x)
                 if fault or q is None:
                     break
                 theta_k = state.theta_k if state is not None else law.theta_k0
                 try:
-                    x_est = est.update(t, q, sample.x if sample is not None else None,
-                                       sample.t_capture if sample is not None else None, theta_k)
+                    x_est = est_update(t, q, cam_x, cam_t, theta_k)
                 except (ValueError, ArithmeticError) as exc:
                     fault = f"estimator: {exc}"
                     break
-                r = Reference(xs[k], xds[k], xdds[k])
-                err = tuple(map(operator.sub, x_est, xs[k]))
-                fault = sup.check_state(x_est, err)
+                xk = xs[k]
+                r = Reference(xk, xds[k], xdds[k])
+                err = tuple(map(sub, x_est, xk))
+                fault = check_state(x_est, err)
                 if fault:
                     break
                 meas = Measurement(t, x_est, q,  # type: ignore[arg-type]
-                                   self.velocity_fn() if self.velocity_fn else None)
+                                   velocity_fn() if velocity_fn else None)
                 try:
                     if state is None:
                         state = law.init_state(t, dt, meas, r)
-                    cmd, state = law.update(t, dt, meas, r, state)
+                    cmd, state = law_update(t, dt, meas, r, state)
                 except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
                     fault = f"controller: {exc}"
                     break
-                fault = sup.check_command(cmd)  # cond(Ĵᵀ), reported by the law
+                fault = check_command(cmd)  # cond(Ĵᵀ), reported by the law
                 if fault:
                     break
-                u, reason = sup.limit(cmd.u)
-                reason = reason or sup.check_feasible(bool(cmd.feasible))
+                u, reason = limit(cmd.u)
+                reason = reason or check_feasible(bool(cmd.feasible))
                 if reason:
                     fault = reason
                     break
-                if rig.drives.write(t, u) is not Status.OK:  # type: ignore[arg-type]
+                if write_drives(t, u) is not ok:  # type: ignore[arg-type]
                     fault = f"drives: {rig.drives.fault or 'write failed'}"
                     break
-                fault = sup.check_drives(rig.drives.fault_bits())
+                fault = check_drives(fault_bits())
                 last_u = u
-                if self.log is not None:
-                    self._log_row(t, x_est, k, err, cmd, u, state, q, truth)
+                if log_row is not None:
+                    log_row(t, x_est, k, err, cmd, u, state, q, truth)
                     self._held = (x_est, err, cmd, state, q)
-                if self.progress and k % self.progress_every == 0:
-                    self.progress(k, t, err, u)
+                if progress and k % every == 0:
+                    progress(k, t, err, u)
                 k += 1
                 if fault:
                     break
-                nk = self.clock.wait_next(k)  # type: ignore[attr-defined]
+                nk = wait_next(k)
                 self._t_wake = time.perf_counter()
                 if nk is not None and nk > k:  # a real-time clock skipped missed periods
                     k = nk

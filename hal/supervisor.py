@@ -96,7 +96,7 @@ class Supervisor:
         if len(u) != len(lo_):
             raise ValueError(f"command has {len(u)} entries; {len(lo_)} actuators")
         out = [lo if v < lo else hi if v > hi else v for v, lo, hi in zip(u, lo_, hi_, strict=True)]
-        if out != list(u):  # a clip or a NaN (NaN never compares equal): the slow path
+        if out != (u if type(u) is list else list(u)):  # a clip or a NaN: the slow path
             out = []
             reason = ""
             for i, (v, lo, hi) in enumerate(zip(u, lo_, hi_, strict=True)):
@@ -119,9 +119,10 @@ class Supervisor:
         """'' or the fault reason for this cycle's encoder sample."""
         if q is None:
             return "no encoder sample"
-        for v in q:
-            if not math.isfinite(v):
-                return f"non-finite encoder value {_fmt(q)}"
+        if not math.isfinite(sum(q)):  # one test for all (a finite sum: every value is)
+            for v in q:
+                if not math.isfinite(v):
+                    return f"non-finite encoder value {_fmt(q)}"
         self._enc_stale = 0 if fresh else self._enc_stale + 1
         if self._enc_stale > self.cfg.encoder_stale_cycles:
             return (f"stale encoder feedback: {self._enc_stale} cycles without a sample "
@@ -139,6 +140,17 @@ class Supervisor:
 
     def check_state(self, x: Vector, err: Vector) -> str:
         lo, hi = self.cfg.workspace_lo, self.cfg.workspace_hi
+        lim = self.cfg.max_error
+        if len(lo) == len(x):  # the common case, one pass: every comparison fails on NaN
+            for v, a, b in zip(x, lo, hi, strict=True):
+                if not a <= v <= b:
+                    break
+            else:
+                for e in err:
+                    if not -lim <= e <= lim:
+                        break
+                else:
+                    return ""
         check_box = len(lo) == len(x)
         for i, v in enumerate(x):
             if not math.isfinite(v):
@@ -146,7 +158,6 @@ class Supervisor:
             if check_box and not lo[i] <= v <= hi[i]:
                 return (f"workspace exit: axis {i + 1} at {v:.4g} outside "
                         f"[{lo[i]:.4g}, {hi[i]:.4g}]")
-        lim = self.cfg.max_error
         for i, e in enumerate(err):
             if not -lim <= e <= lim:
                 return f"tracking error {e:.4g} on axis {i + 1} above the limit {lim:.4g}"

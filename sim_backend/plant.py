@@ -55,6 +55,12 @@ class Plant:
                                     and robot.m == 2) else None
         ik = getattr(robot, "actuator_function", None)
         self._ik = ik(params) if ik is not None else None
+        # a robot's whole-period velocity Verlet (Kamal-ol-molk: one call a period, the
+        # arithmetic of _verlet2 with its accel_function inlined)
+        vf = getattr(robot, "verlet_function", None)
+        self._verlet = (vf(params) if vf is not None and self.method == "verlet"
+                        and self.n == 2 and robot.m == 3 else None)
+        self._steps_for: tuple[float, int, float] = (math.nan, 1, 0.0)  # (dt, steps, h)
 
     def _make_accel(self, w_ext: np.ndarray | None = None) -> Callable[..., tuple[float, ...]]:
         fn = getattr(self.robot, "accel_function", None)
@@ -93,12 +99,25 @@ class Plant:
         pending = getattr(self, "_wext_at", None)
         if pending is not None and self.t >= pending[0] - 1e-12:
             self._accel = self._make_accel(pending[1])
+            self._verlet = None  # the external wrench is in the generic accel only
             self._wext_at = None
-        steps = max(1, int(np.ceil(dt_s / self.substep_s - 1e-9)))
-        h = dt_s / steps
+        if dt_s == self._steps_for[0]:
+            _, steps, h = self._steps_for
+        else:
+            steps = max(1, math.ceil(dt_s / self.substep_s - 1e-9))
+            h = dt_s / steps
+            self._steps_for = (dt_s, steps, h)
         f = self._accel
         u = self._u
         n = self.n
+        vf = self._verlet
+        if vf is not None and self._a_last is None:
+            # the efforts changed (every control period): the acceleration at the start
+            # is evaluated anew anyway, so the whole period goes in one call
+            x0, x1, v0, v1 = vf(steps, h, *self.x, *self.xdot, *u)
+            self.x, self.xdot = (x0, x1), (v0, v1)
+            self.t += dt_s
+            return
         if self.method == "verlet" and n == 2 and len(u) == 3:
             self._verlet2(steps, h)
             self.t += dt_s

@@ -146,7 +146,7 @@ class SimTracker(Tracker):
     def _read(self, t: float) -> tuple[Status, TrackerSample | None]:
         cam = self.camera
         while cam.due(t):
-            cam.capture(t, np.asarray(self.world.plant.x))
+            cam.capture(t, self.world.plant.x)
         got = cam.deliver(t)
         if got is None:
             return Status.STALE, self._last

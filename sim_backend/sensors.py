@@ -60,23 +60,38 @@ class CameraModel:
         self.dropout = dropout
         self.rng = rng or np.random.default_rng(0)
         self._next_frame = 0
-        self._pending: deque[tuple[float, int, np.ndarray]] = deque()
+        self._pending: deque[tuple[float, int, tuple[float, ...]]] = deque()
+        #: noise drawn ahead in blocks (no dropout: the camera's generator draws nothing
+        #: else, and a block of standard normals is the same stream as draws of n)
+        self._noise: list[float] = []
+        self._noise_at = 0
 
     def due(self, t: float) -> bool:
         """True when a frame is captured at or before t and not yet taken."""
         return self._next_frame / self.rate_hz <= t + 1e-9
 
-    def capture(self, t: float, x_true: np.ndarray) -> None:
+    def capture(self, t: float, x_true: np.ndarray | tuple[float, ...]) -> None:
         """Take the frame that is due at ``t`` from the true position."""
         seq = self._next_frame
         t_cap = seq / self.rate_hz
         self._next_frame += 1
-        noise = self.rng.standard_normal(len(x_true)) * self.noise_m
-        if self.dropout and self.rng.random() < self.dropout:
-            return
-        self._pending.append((t_cap, seq, np.asarray(x_true, dtype=float) + noise))
+        n = len(x_true)
+        if self.dropout:
+            noise = self.rng.standard_normal(n) * self.noise_m
+            if self.rng.random() < self.dropout:
+                return
+            x = tuple((np.asarray(x_true, dtype=float) + noise).tolist())
+        else:
+            i = self._noise_at
+            if i + n > len(self._noise):
+                self._noise = (self.rng.standard_normal(1024 * n) * self.noise_m).tolist()
+                i = 0
+            self._noise_at = i + n
+            nz = self._noise
+            x = tuple([float(v) + nz[i + j] for j, v in enumerate(x_true)])
+        self._pending.append((t_cap, seq, x))
 
-    def deliver(self, t: float) -> tuple[float, int, np.ndarray] | None:
+    def deliver(self, t: float) -> tuple[float, int, tuple[float, ...]] | None:
         """The newest captured sample whose delivery time (capture + latency) ≤ t."""
         out = None
         while self._pending and self._pending[0][0] + self.latency_s <= t + 1e-9:

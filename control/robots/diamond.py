@@ -1604,10 +1604,12 @@ def _theorem1_class() -> Any:
             o = out.tolist()
             cond = o[7] if o[7] <= SINGULAR_CONDITION else math.inf
             until = state.hold_until_s
+            # floats, not numpy scalars, from here on: the supervisor, the drives and the
+            # log take them several times faster
             if not cond <= self.adapt.max_condition:  # as Law._effort: the safe effort
-                u, nsat, feasible = np.array(self._safe_u), 0, False
+                u, nsat, feasible = list(self._safe_u), 0, False
             else:
-                u, nsat, feasible = np.array(o[0:2]), int(o[4]), True
+                u, nsat, feasible = o[0:2], int(o[4]), True
             if self._freeze and (nsat > 0 or not feasible):
                 until = t + self.adapt.hold_after_clip_s
             th_k = tuple(thk.tolist()) if self.adaptive else state.theta_k
@@ -1615,7 +1617,7 @@ def _theorem1_class() -> Any:
             new = LawState((o[5], o[6]), th_k, th_m, state.saturations + (nsat > 0),
                            state.infeasible + (not feasible), until)
             self._last, self._arrays = new, (thk, thm)
-            return Command(u, np.array(o[2:4]), nsat, feasible, cond), new
+            return Command(u, (o[2], o[3]), nsat, feasible, cond), new  # type: ignore[arg-type]
 
     _T1_CLASS = DiamondTheorem1
     return _T1_CLASS

@@ -192,6 +192,46 @@ class KamalOlMolk(RobotModel):
 
         return accel
 
+    def verlet_function(self, params: ParameterSet):  # noqa: ANN201 - returns a closure
+        """A scalar closure ``(steps, h, x, y, vx, vy, u1, u2, u3) -> (x, y, vx, vy)``: the
+        velocity Verlet of :meth:`sim_backend.plant.Plant._verlet2` over one control period
+        with :meth:`accel_function`'s arithmetic inlined (the same operations in the same
+        order, so the same bits; one call a period instead of one per substep)."""
+        c = float(params.kin[0])
+        d = float(params.kin[1])
+        inv_m = 1.0 / float(params.dyn[0])
+        hypot = math.hypot
+
+        def verlet(steps: int, h: float, x: float, y: float, vx: float, vy: float,
+                   u1: float, u2: float, u3: float) -> tuple[float, float, float, float]:
+            hh = 0.5 * h
+            for i in range(steps + 1):
+                l1 = hypot(x, y - d)
+                l3 = hypot(x - c, y - d)
+                l5 = hypot(x - c, y)
+                l7 = hypot(x, y)
+                a1 = u1 / l1
+                w3 = 2.0 * u1 / l3
+                a2 = u2 / l1
+                w7 = 2.0 * u2 / l7
+                w5 = 2.0 * u3 / l5
+                fx = -(a1 + a2) * x - w3 * (x - c) - w7 * x - w5 * (x - c)
+                fy = -(a1 + a2) * (y - d) - w3 * (y - d) - w7 * y - w5 * y
+                ax = fx * inv_m
+                ay = fy * inv_m - G0
+                if i:  # the second half kick of substep i
+                    vx += hh * ax
+                    vy += hh * ay
+                if i == steps:
+                    return x, y, vx, vy
+                vx += hh * ax  # the first half kick and the drift of substep i + 1
+                vy += hh * ay
+                x += h * vx
+                y += h * vy
+            return x, y, vx, vy  # not reached (steps >= 1)
+
+        return verlet
+
     def forward_dynamics(self, x: np.ndarray, xdot: np.ndarray, u: np.ndarray,
                          params: ParameterSet) -> np.ndarray:
         ax, ay = self.accel_function(params)(float(x[0]), float(x[1]), float(xdot[0]),
