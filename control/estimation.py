@@ -88,12 +88,13 @@ class TaskEstimator:
             self._gain = self._propagation_gain(theta_k)
         g = self._gain
         aq = self._anchor_q
-        dq = [a - b for a, b in zip(qt, aq, strict=True)]  # type: ignore[arg-type]
-        if len(dq) == 3 and len(g) == 2:
+        if len(qt) == 3 and len(g) == 2:  # n = 2, m = 3 unrolled (the same arithmetic)
             (g0, g1, g2), (h0, h1, h2) = g
-            d0, d1, d2 = dq
+            b0, b1, b2 = aq  # type: ignore[misc]
+            d0, d1, d2 = qt[0] - b0, qt[1] - b1, qt[2] - b2
             ax, ay = self._anchor_x
             return (ax + g0 * d0 + g1 * d1 + g2 * d2, ay + h0 * d0 + h1 * d1 + h2 * d2)
+        dq = [a - b for a, b in zip(qt, aq, strict=True)]  # type: ignore[arg-type]
         return tuple(x0 + sum(gi * d for gi, d in zip(row, dq, strict=True))
                      for x0, row in zip(self._anchor_x, g, strict=True))
 

@@ -111,7 +111,7 @@ class Plant:
         u = self._u
         n = self.n
         vf = self._verlet
-        if vf is not None and self._a_last is None:
+        if vf is not None and self._a_last is None and self.method == "verlet":
             # the efforts changed (every control period): the acceleration at the start
             # is evaluated anew anyway, so the whole period goes in one call
             x0, x1, v0, v1 = vf(steps, h, *self.x, *self.xdot, *u)

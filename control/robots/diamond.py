@@ -873,12 +873,16 @@ class ArasDiamond(RobotModel):
         fv_phi, fv_gam = (float(v) for v in np.asarray(params.dyn, dtype=float)[36:])
         prm = np.ascontiguousarray(np.asarray(theta, dtype=float).reshape(4, 9))
         gx, gy, gz = (float(v) for v in self.gravity)
-        rk4 = ks["rk4"]
+        rk4 = ks["rk4_packed"]
+        cst = np.array([alpha, gx, gy, gz, fv_phi, fv_gam])
+        io = np.empty(8)
+        out = np.empty(4)
 
         def advance(steps: int, h: float, x0: float, x1: float, v0: float, v1: float,
                     u1: float, u2: float) -> tuple[float, ...]:
-            return rk4(steps, h, x0, x1, v0, v1, u1, u2, alpha, prm, gx, gy, gz, fv_phi,  # type: ignore[return-value]
-                       fv_gam)
+            io[:] = (steps, h, x0, x1, v0, v1, u1, u2)
+            rk4(io, cst, prm, out)
+            return tuple(out.tolist())
 
         return advance
 
@@ -1320,6 +1324,15 @@ def _k_rk4(steps: int, h: float, x0: float, x1: float, v0: float, v1: float, u1:
     return x0, x1, v0, v1
 
 
+def _k_rk4_packed(io: np.ndarray, cst: np.ndarray, prm: np.ndarray, out: np.ndarray) -> None:
+    """:func:`_k_rk4` with io = [steps, h, φ, γ, φ̇, γ̇, τ1, τ2] and cst = [α, gx, gy, gz,
+    fv_φ, fv_γ] (few arguments: each costs a compiled call ~0.1–0.3 µs to convert);
+    the result (φ, γ, φ̇, γ̇) in ``out``."""
+    r = _k_rk4(int(io[0]), io[1], io[2], io[3], io[4], io[5], io[6], io[7], cst[0], prm,
+               cst[1], cst[2], cst[3], cst[4], cst[5])
+    out[0], out[1], out[2], out[3] = r[0], r[1], r[2], r[3]
+
+
 def _k_regressor(alpha: float, gx: float, gy: float, gz: float, phi: float, gamma: float,
                  v0: float, v1: float, s10: float, s11: float, s20: float, s21: float,
                  out: np.ndarray) -> bool:
@@ -1427,8 +1440,14 @@ def compiled_kernels() -> dict[str, Callable[..., object]] | None:
     g["_k_accel"] = accel
     regressor = jit(_rebind(_k_regressor, g))
     g["_k_regressor"] = regressor
-    _COMPILED = {"links": links, "accel": accel, "rk4": jit(_rebind(_k_rk4, g)),
-                 "regressor": regressor, "theorem1": jit(_rebind(_k_theorem1, g)),
+    theorem1 = jit(_rebind(_k_theorem1, g))
+    g["_k_theorem1"] = theorem1
+    rk4 = jit(_rebind(_k_rk4, g))
+    g["_k_rk4"] = rk4
+    _COMPILED = {"links": links, "accel": accel, "rk4": rk4,
+                 "rk4_packed": jit(_rebind(_k_rk4_packed, g)),
+                 "regressor": regressor, "theorem1": theorem1,
+                 "theorem1_packed": jit(_rebind(_k_theorem1_packed, g)),
                  "kappa": jit(_k_kappa)}
     return _COMPILED
 
@@ -1528,6 +1547,21 @@ def _k_theorem1(x0: float, x1: float, q0: float, q1: float, r0: float, r1: float
     return True
 
 
+def _k_theorem1_packed(io: np.ndarray, par: np.ndarray, thk: np.ndarray, thm: np.ndarray,
+                       ym: np.ndarray, out: np.ndarray) -> bool:
+    """:func:`_k_theorem1` with its scalars in ``io`` and its constant arrays in ``par``:
+    a compiled call costs ~0.1–0.3 µs per argument to convert, and the 33 arguments were
+    most of the step's time. ``io`` = [x0, x1, q0, q1, r0, r1, rd0, rd1, rdd0, rdd1, qc0,
+    qc1, δ, ρ, coef_a, coef_b, dt, adaptive, gx, gy, gz, max_cond, freeze];
+    ``par`` = [K1 (2), K2 (2), γ_k (1), limits lo/hi (4), Γ (nm), box (4 × nm)]."""
+    nm = thm.shape[0]
+    box = par[9 + nm:9 + 5 * nm].reshape((4, nm))
+    return _k_theorem1(io[0], io[1], io[2], io[3], io[4], io[5], io[6], io[7], io[8], io[9],
+                       io[10], io[11], thk, thm, par[0:2], par[2:4], io[12], io[13], io[14],
+                       io[15], par[9:9 + nm], par[4:5], box, par[5:9], io[16], io[17] != 0.0,
+                       io[18], io[19], io[20], ym, out, io[21], io[22] != 0.0)
+
+
 def fast_theorem1(law: Any) -> Any:
     """A compiled equivalent of ``law`` when it is the generic Theorem-1 (or non-adaptive)
     step for this robot and numba is available; else ``law`` itself. The result equals
@@ -1561,7 +1595,7 @@ def _theorem1_class() -> Any:
         one compiled call (:func:`_k_theorem1`)."""
 
         def _setup(self, ks: dict[str, Any]) -> None:
-            self._kernel = ks["theorem1"]
+            self._kernel = ks["theorem1_packed"]
             g = self.gains
             self._k1 = np.asarray(g.K1, dtype=float)
             self._k2 = np.asarray(g.K2, dtype=float)
@@ -1577,6 +1611,10 @@ def _theorem1_class() -> Any:
             self._grav = tuple(float(v) for v in self.robot.gravity)  # type: ignore[attr-defined]
             self._ym = np.empty((2, nm))
             self._out = np.empty(8)
+            # the constant arrays in one (see _k_theorem1_packed), the scalars in another
+            self._par = np.concatenate([self._k1, self._k2, self._gk, self._lim, self._gm,
+                                        box.ravel()])
+            self._io = np.empty(23)
             self._freeze = self.adapt.on_saturation == "freeze"
             self._last: Any = None
             self._arrays: Any = None
@@ -1593,12 +1631,12 @@ def _theorem1_class() -> Any:
             out = self._out
             held = self._freeze and t < state.hold_until_s  # Law._hold's time part
             adapt = self.adaptive and not held
-            ok = self._kernel(float(x[0]), float(x[1]), float(q[0]), float(q[1]), float(rx[0]),
-                              float(rx[1]), float(rxd[0]), float(rxd[1]), float(rxdd[0]),
-                              float(rxdd[1]), float(state.qc[0]), float(state.qc[1]), thk, thm,
-                              self._k1, self._k2, g.delta, g.rho, a, b, self._gm, self._gk,
-                              self._box, self._lim, dt, adapt, *self._grav, self._ym, out,
-                              float(self.adapt.max_condition), self._freeze)
+            io = self._io
+            qc = state.qc
+            io[:] = (x[0], x[1], q[0], q[1], rx[0], rx[1], rxd[0], rxd[1], rxdd[0], rxdd[1],
+                     qc[0], qc[1], g.delta, g.rho, a, b, dt, adapt, *self._grav,
+                     self.adapt.max_condition, self._freeze)
+            ok = self._kernel(io, self._par, thk, thm, self._ym, out)
             if not ok:  # a singular pose: the generic step raises the error naming it
                 return super().update(t, dt, meas, ref, state)
             o = out.tolist()

@@ -618,9 +618,12 @@ def test_default_diamond_run_is_the_same_with_and_without_the_kernels(
         dia.use_compiled(prev)
     for s in (fast, slow):
         s.pop("wall_time_s")
-    for k in ("rms_error", "steady_rms_error", "max_error", "steady_max_error", "itae",
-              "tension_min_n", "tension_max_n"):
+    for k in ("rms_error", "steady_rms_error", "max_error", "steady_max_error", "itae"):
         np.testing.assert_allclose(fast[k], slow[k], rtol=0, atol=1e-12)
+    # the summary's efforts are the logged ones at full precision (they were the CSV's 9
+    # digits, which hid the compiled step's other summation order: ~1e-11 relative)
+    for k in ("tension_min_n", "tension_max_n"):
+        np.testing.assert_allclose(fast[k], slow[k], rtol=1e-9, atol=1e-12)
     # the compiled step sums in another order: its rounding, integrated over 3 s by the
     # adaptation, leaves estimates equal to ~1e-11 relative (1e-13 absolute)
     np.testing.assert_allclose(list(fast["estimates"].values()), list(slow["estimates"].values()),

@@ -65,3 +65,21 @@ def test_infeasible_wrench_is_reported_and_keeps_cables_taut() -> None:
 def test_saturation_counts_and_catches_nan() -> None:
     u, n = saturate([-1.0, 50.0, 90.0, float("nan")], [0.0] * 4, [80.0] * 4)
     assert u == [0.0, 50.0, 80.0, 0.0] and n == 3
+
+
+def test_distribute3_is_distribute_bit_for_bit() -> None:
+    """The unrolled three-actuator distribution of the 1 kHz step gives the same bits,
+    feasible or not, for either orientation of the null vector and a near-zero entry."""
+    from control.tension import distribute, distribute3
+
+    rng = np.random.default_rng(11)
+    cases = [([5.0, -3.0, 8.0], [1.0, 2.0, 0.5]), ([5.0, 9.0, 8.0], [-1.0, -2.0, -0.5]),
+             ([5.0, 90.0, 8.0], [1.0, 1e-13, 0.5]), ([200.0, -300.0, 8.0], [1.0, -2.0, 0.5])]
+    cases += [(list(rng.normal(10, 20, 3)), list(rng.normal(0, 1, 3))) for _ in range(2000)]
+    seen = set()
+    for u0, null in cases:
+        u, _, feas = distribute(u0, null, 2.0, 80.0, 10.0, 1.0)
+        got = distribute3(*u0, *null, 2.0, 80.0, 10.0, 1.0)
+        assert list(got[:3]) == u and got[3] == feas
+        seen.add(feas)
+    assert seen == {True, False}

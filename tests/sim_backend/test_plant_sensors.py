@@ -99,3 +99,32 @@ def test_camera_samples_at_its_rate_with_latency_and_noise() -> None:
 def test_camera_refuses_bad_settings() -> None:
     with pytest.raises(ValueError, match="rate_hz"):
         CameraModel(rate_hz=0.0)
+
+
+def test_the_whole_period_verlet_is_the_substep_verlet_bit_for_bit() -> None:
+    """Kamal.verlet_function (one call a period) against Plant._verlet2 (one accel call a
+    substep), over 300 periods of changing tensions and 1–3 substeps."""
+    rng = np.random.default_rng(5)
+    for substep in (1e-3, 5e-4, 3.4e-4):
+        one = Plant(ROBOT, TRUE, [1.0, 0.8], substep_s=substep)
+        ref = Plant(ROBOT, TRUE, [1.0, 0.8], substep_s=substep)
+        ref._verlet = None  # the per-substep path
+        assert one._verlet is not None
+        for _ in range(300):
+            u = static_tensions(np.asarray(ref.x)) + rng.normal(0.0, 0.5, 3)
+            one.set_efforts(u)
+            ref.set_efforts(u)
+            one.advance(1e-3)
+            ref.advance(1e-3)
+            assert one.x == ref.x and one.xdot == ref.xdot
+        assert one.x != (1.0, 0.8)  # it moved
+
+
+def test_camera_noise_drawn_in_blocks_is_the_per_frame_stream() -> None:
+    a = CameraModel(rate_hz=1000.0, noise_m=1e-4, rng=np.random.default_rng(9))
+    rng = np.random.default_rng(9)
+    for k in range(3000):  # crosses the 1024-frame blocks
+        a.capture(k * 1e-3, (1.0, 0.8))
+        _, _, x = a.deliver(k * 1e-3)
+        want = np.array([1.0, 0.8]) + rng.standard_normal(2) * 1e-4
+        assert x == tuple(want.tolist())
