@@ -652,6 +652,8 @@ def _open_telemetry(b: Built, out: Path, log: Any, rig: Rig,
     cpu = rig.info.get("loop_cpu")
     if isinstance(cpu, int) and getattr(rig, "lockstep", None) is None:
         o.setdefault("avoid_cpu", cpu)  # the writer off the real-time loop's CPU
+    if getattr(rig, "lockstep", None) is not None:
+        o.setdefault("wait_ready", False)  # the writer starts while a lockstep run does
     try:
         tele = make_telemetry(b, log.columns, rig.truth is not None, out, **o)
     except ValueError as exc:

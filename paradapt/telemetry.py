@@ -437,6 +437,9 @@ class Telemetry:
             per second of run time (the first row at or after each 1/rate step).
         images: register the camera channels.
         startup_timeout_s: how long the writer may take to start (imports, binding).
+        wait_ready: wait for the writer to have opened its file before returning (always
+            with ``live``); False (lockstep runs): it starts while the run does, and a
+            file it could not open is an error in :meth:`finish`'s figures.
         avoid_cpu: keep the writer process off this CPU (the real-time loop's, which it
             shares with the simulated firmware thread), when another one is allowed.
 
@@ -447,7 +450,8 @@ class Telemetry:
     def __init__(self, layout: Layout, mcap_path: Path | None = None,
                  mcap_decimation: int = 10, live: str | None = None,
                  live_rate_hz: float = 50.0, images: bool = False,
-                 startup_timeout_s: float = 60.0, avoid_cpu: int | None = None) -> None:
+                 startup_timeout_s: float = 60.0, avoid_cpu: int | None = None,
+                 wait_ready: bool = True) -> None:
         if mcap_decimation < 1:
             raise ValueError(f"mcap decimation {mcap_decimation} must be >= 1")
         if not 0.1 <= live_rate_hz <= 1000.0:
@@ -493,7 +497,14 @@ class Telemetry:
         except (ImportError, OSError):
             pass
         os.write(self._fd, json.dumps(header).encode() + b"\n")
-        ready = self._line(startup_timeout_s)
+        self._ready_seen = False
+        if not wait_ready and host_port is None:
+            # the writer starts (~0.1 s) while the run does: rows wait in the pipe; a
+            # writer that could not open the file says so at finish()
+            ready = "ready 0"
+        else:
+            ready = self._line(startup_timeout_s)
+            self._ready_seen = True
         if not ready.startswith("ready"):
             err = self._stderr_tail()
             self._proc.kill()
@@ -707,6 +718,8 @@ class Telemetry:
             if line.startswith("stats "):
                 out.update(json.loads(line[6:]))
                 break
+            if line.startswith("error ") and not self._ready_seen:  # (not waited for)
+                out.setdefault("errors", []).append(f"the telemetry writer: {line[6:]}")
             if not line and self._proc.poll() is not None:
                 out.setdefault("errors", []).append(
                     f"the telemetry writer exited {self._proc.returncode}: {self._stderr_tail()}")
@@ -974,7 +987,8 @@ MCAP_DECIMATION = 10
 def make_telemetry(built: Any, columns: Sequence[str], has_truth: bool, out_dir: Path,
                    mcap: bool = True, mcap_decimation: int = MCAP_DECIMATION,
                    live: str | None = None, live_rate_hz: float = 50.0,
-                   images: bool = False, avoid_cpu: int | None = None) -> Telemetry | None:
+                   images: bool = False, avoid_cpu: int | None = None,
+                   wait_ready: bool = True) -> Telemetry | None:
     """The run's telemetry (None when neither MCAP nor live view is asked for).
 
     Raises:
@@ -983,7 +997,8 @@ def make_telemetry(built: Any, columns: Sequence[str], has_truth: bool, out_dir:
     if not mcap and live is None:
         return None
     return Telemetry(layout_for(built, columns, has_truth), out_dir / "run.mcap" if mcap else None,
-                     mcap_decimation, live, live_rate_hz, images=images, avoid_cpu=avoid_cpu)
+                     mcap_decimation, live, live_rate_hz, images=images, avoid_cpu=avoid_cpu,
+                     wait_ready=wait_ready)
 
 
 if __name__ == "__main__":

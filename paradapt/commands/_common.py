@@ -56,9 +56,9 @@ def scenario_from_args(args: argparse.Namespace, **extra: Any) -> Scenario:
               "tracker": args.tracker, **extra}
     file_robot = None
     try:
-        from paradapt.tune import gains_file_overrides, looks_like_gains_file
-
-        if looks_like_gains_file(args.gains):  # --gains FILE: the file's gains as a preset
+        if args.gains:  # (paradapt.tune, and the sweep module it needs, only for --gains)
+            from paradapt.tune import gains_file_overrides, looks_like_gains_file
+        if args.gains and looks_like_gains_file(args.gains):  # --gains FILE: a preset
             file_direct, file_robot = gains_file_overrides(args.gains)
             if direct.get("controller") not in (None, file_direct["controller"]):
                 raise ScenarioError(f"--gains {args.gains} holds {file_direct['controller']} gains; "

@@ -8,9 +8,12 @@ configuration file exits 2 before any check runs.
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
-from paradapt import doctor
 from paradapt.cli import EXIT_FAILED, EXIT_OK
+
+if TYPE_CHECKING:  # imported when the command runs: every other command skips its ~20 ms
+    from paradapt import doctor
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -32,6 +35,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def handle(args: argparse.Namespace, facts: doctor.SystemFacts | None = None) -> int:
     """Run the checks and print the report; 1 when any check failed."""
+    from paradapt import doctor
+
     cfg = doctor.load_config(args.config)
     findings = doctor.run_checks(cfg, facts)
     print(f"paradapt doctor: {cfg.source} (backend {cfg.backend})")
