@@ -482,6 +482,13 @@ class Telemetry:
         if images:
             os.close(img_r)
         assert self._proc.stdin is not None and self._proc.stdout is not None
+        try:
+            # SCHED_BATCH: woken by a write, the writer does not preempt the run's process
+            # (on a busy machine each write otherwise handed it the CPU for the ~1-2 ms
+            # the writer took to encode the batch); it runs when a CPU is free
+            os.sched_setscheduler(self._proc.pid, os.SCHED_BATCH, os.sched_param(0))
+        except (AttributeError, OSError):
+            pass
         if avoid_cpu is not None:
             try:
                 allowed = os.sched_getaffinity(self._proc.pid) - {avoid_cpu}

@@ -90,8 +90,8 @@ class Plant:
         if len(efforts) != len(self._lo):
             raise ValueError(f"{len(efforts)} efforts for {len(self._lo)} actuators")
         # `not v >= lo` also maps NaN to lo (no tension): a cable cannot push
-        self._u = tuple(lo if not v >= lo else hi if v > hi else float(v)
-                        for v, lo, hi in zip(efforts, self._lo, self._hi, strict=True))
+        self._u = tuple([lo if not v >= lo else hi if v > hi else float(v)
+                         for v, lo, hi in zip(efforts, self._lo, self._hi, strict=True)])
         self._a_last = None
 
     def advance(self, dt_s: float) -> None:
