@@ -497,7 +497,9 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
             log = _GuardedLog(RunLog(out / "log.csv", columns,
                                      int_columns=("saturated", "feasible"), threaded=timing,
                                      window=getattr(clock, "idle_left_s", None) if timing
-                                     else None, on_block=stats))
+                                     else None, on_block=stats,
+                                     # lockstep: rows formatted by a process beside the run
+                                     process=not timing))
         except OSError as exc:  # nothing ran: a refusal (exit 2), the directory removed
             from paradapt.cli import ConfigError
 
@@ -571,7 +573,7 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
     wall = time.perf_counter() - t0
     with deferred() as got:  # the outputs are written whole, whatever signal comes
         tele_info = tele.finish(res.faults) if tele is not None else None
-        failed: list[str] = []
+        failed = []
         # from the rows the loop logged, as the log handed them over (not re-read from
         # log.csv: its 9 digits, and its time, ~0.1-0.3 s for a 20 s run)
         summary = summarize(b, res, stats, wall, clock)
