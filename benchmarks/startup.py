@@ -52,5 +52,8 @@ def run(quick: bool = False) -> dict[str, object]:
         "version_wall_s": min(b[0] for b in bare),
         "version_cpu_s": min(b[1] for b in bare),
         "heavy_modules_imported": best[2],
+        # with it set (as in some sandboxes) every process compiles paradapt's modules
+        # anew (~0.1-0.2 s here); a normal install has them compiled
+        "python_dont_write_bytecode": bool(os.environ.get("PYTHONDONTWRITEBYTECODE")),
         "pure_python_reference_s": pure_python_reference_s(),
     }
