@@ -529,21 +529,31 @@ class Theorem1Fast(Law):
             s0 = nu0 + rho * math.tanh(e0)
             s1 = nu1 + rho * math.tanh(e1)
             gk, gm, kl, kh, ml, mh = self._adapt_consts
-            new_k = []
-            for th, yk, gi, lo, hi, nom in zip(th_k, yks, gk, kl, kh, nom_k, strict=True):  # type: ignore[arg-type]
-                v = th + dt * gi * (s0 * (yk[0] * r0 + yk[1] * r1 + yk[2] * r2)
-                                    + s1 * (yk[3] * r0 + yk[4] * r1 + yk[5] * r2))
-                if sigma:
+            th_k_new: tuple[float, ...]
+            th_m_new: tuple[float, ...]
+            if sigma:
+                new_k = []
+                for th, yk, gi, lo, hi, nom in zip(th_k, yks, gk, kl, kh, nom_k, strict=True):  # type: ignore[arg-type]
+                    v = th + dt * gi * (s0 * (yk[0] * r0 + yk[1] * r1 + yk[2] * r2)
+                                        + s1 * (yk[3] * r0 + yk[4] * r1 + yk[5] * r2))
                     v -= dt * sigma * (th - nom)
-                new_k.append(lo if v < lo else hi if v > hi else v)
-            new_m = []
-            for th, yv0, yv1, gj, lo, hi, nom in zip(th_m, ym0, ym1, gm, ml, mh, nom_m, strict=True):  # type: ignore[arg-type]
-                v = th - dt * gj * (yv0 * s0 + yv1 * s1)
-                if sigma:
+                    new_k.append(lo if v < lo else hi if v > hi else v)
+                new_m = []
+                for th, yv0, yv1, gj, lo, hi, nom in zip(th_m, ym0, ym1, gm, ml, mh, nom_m,  # type: ignore[arg-type]
+                                                         strict=True):
+                    v = th - dt * gj * (yv0 * s0 + yv1 * s1)
                     v -= dt * sigma * (th - nom)
-                new_m.append(lo if v < lo else hi if v > hi else v)
-            th_k_new: tuple[float, ...] = tuple(new_k)
-            th_m_new: tuple[float, ...] = tuple(new_m)
+                    new_m.append(lo if v < lo else hi if v > hi else v)
+                th_k_new, th_m_new = tuple(new_k), tuple(new_m)
+            else:  # the same updates as comprehensions (no σ-modification)
+                th_k_new = tuple([
+                    lo if (v := th + dt * gi * (s0 * (yk[0] * r0 + yk[1] * r1 + yk[2] * r2)
+                                                + s1 * (yk[3] * r0 + yk[4] * r1 + yk[5] * r2))
+                           ) < lo else hi if v > hi else v
+                    for th, yk, gi, lo, hi in zip(th_k, yks, gk, kl, kh, strict=True)])
+                th_m_new = tuple([
+                    lo if (v := th - dt * gj * (yv0 * s0 + yv1 * s1)) < lo else hi if v > hi else v
+                    for th, yv0, yv1, gj, lo, hi in zip(th_m, ym0, ym1, gm, ml, mh, strict=True)])
         else:
             th_k_new, th_m_new = th_k, th_m
         new = LawState((ca * qc0 + cb * e0, ca * qc1 + cb * e1), th_k_new, th_m_new,
