@@ -3,19 +3,19 @@ time).
 
 Wall time covers the whole run as ``run_built`` does it (plant, sensors, estimator, law,
 supervisor, the per-cycle CSV log and the summary; no plots, no ``run.mcap``). In the
-same run, as a baseline, the same scenario with log.csv formatted in the run's own thread
-(``log_process=False``: the log as it was before the formatter process), so
-``sim_log_process_speedup`` is a same-run ratio. The ``_cpu`` figures divide by CPU time
-instead — of this process and of its log formatter (on a shared machine the wall time
-includes waiting for a CPU). ``sim_summary_vs_log_max_difference_m``: the largest
-difference between the summary's error metrics (from the logged rows at full precision)
-and the same metrics recomputed from log.csv (9 digits): the CSV's resolution, ~1e-8 m.
-``pure_python_reference_s``: a fixed pure-Python workload timed in this run.
+same run, as a baseline, the same scenario with the generic numpy Theorem-1 step
+(``make_law(..., fast=False)``: ``np.linalg.pinv`` and an SVD null space each cycle)
+instead of the scalar one, so ``sim_law_speedup`` is a same-run ratio of the whole loop.
+The ``_cpu`` figures divide by this process's CPU time instead (on a shared machine the
+wall time includes waiting for a CPU). ``sim_summary_vs_log_max_difference_m``: the
+largest difference between the summary's error metrics (from the logged rows at full
+precision) and the same metrics recomputed from log.csv (9 significant digits): the CSV's
+resolution, ~1e-8 m. ``pure_python_reference_s``: a fixed pure-Python workload timed in
+this run.
 """
 
 from __future__ import annotations
 
-import resource
 import tempfile
 import time
 from pathlib import Path
@@ -26,18 +26,19 @@ TOP_LEVEL = True
 _KEYS = ("rms_error", "steady_rms_error", "max_error", "steady_max_error", "itae")
 
 
-def _cpu() -> float:
-    me = resource.getrusage(resource.RUSAGE_SELF)
-    kids = resource.getrusage(resource.RUSAGE_CHILDREN)  # the log formatter, once reaped
-    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
-
-
-def _run(scn: Any, out: Path, **kw: Any) -> tuple[float, float, dict]:
+def _run(scn: Any, out: Path, numpy_law: bool = False) -> tuple[float, float, dict]:
+    from control.laws import make_law
     from paradapt.experiment import build, run_built
 
-    t0, c0 = time.perf_counter(), _cpu()
-    summary = run_built(build(scn), out, **kw)
-    return time.perf_counter() - t0, _cpu() - c0, summary
+    b = build(scn)
+    if numpy_law:
+        law = b.law
+        b.law = make_law("theorem1", b.robot, law.gains, law.effort, law.theta_k0,
+                         law.theta_m0, law.box_k, law.box_m, fast=False, adapt=law.adapt,
+                         theta_k_nom=law.theta_k_nom, theta_m_nom=law.theta_m_nom)
+    t0, c0 = time.perf_counter(), time.process_time()
+    summary = run_built(b, out)
+    return time.perf_counter() - t0, time.process_time() - c0, summary
 
 
 def run(quick: bool = False) -> dict[str, Any]:
@@ -51,7 +52,9 @@ def run(quick: bool = False) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         run_built(build(load_scenario(duration_s=0.5)), Path(tmp) / "warm")  # imports, caches
         wall, cpu, summary = _run(scn, Path(tmp) / "run")
-        wall_b, cpu_b, _ = _run(scn, Path(tmp) / "inline", log_process=False)
+        base_duration = min(duration, 5.0)  # the numpy step: 5 s are enough for its rate
+        wall_b, cpu_b, _ = _run(load_scenario(duration_s=base_duration), Path(tmp) / "numpy",
+                                numpy_law=True)
         from_csv = summarize(build(scn), LoopResult(0, None), read_log(Path(tmp) / "run" / "log.csv"),
                              0.0, None)
     diff = max(abs(a - b) for k in _KEYS for a, b in zip(summary[k], from_csv[k], strict=True))
@@ -60,9 +63,9 @@ def run(quick: bool = False) -> dict[str, Any]:
         "sim_wall_s": wall,
         "sim_realtime_factor_cpu": duration / cpu,
         "sim_us_per_cycle": 1e6 * wall / (duration * 1000.0),
-        "sim_realtime_factor_inline_log": duration / wall_b,
-        "sim_realtime_factor_inline_log_cpu": duration / cpu_b,
-        "sim_log_process_speedup": wall_b / wall,
+        "sim_realtime_factor_numpy_law": base_duration / wall_b,
+        "sim_realtime_factor_numpy_law_cpu": base_duration / cpu_b,
+        "sim_law_speedup": (duration / wall) / (base_duration / wall_b),
         "sim_duration_s": duration,
         "sim_steady_rms_error_m": summary["steady_rms_error"],
         "sim_summary_vs_log_max_difference_m": diff,

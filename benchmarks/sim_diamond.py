@@ -5,27 +5,18 @@ over a period in one call, the Y_m regressor) and without them (the scalar-Pytho
 fallback, the path before the kernels), so ``speedup`` is a same-run ratio. Both
 summaries are compared: ``max_summary_difference`` is the largest difference of any
 error metric between them (0 when the kernels reproduce the fallback to the bit).
-The ``_cpu`` figures divide by the CPU time of this process and of its log formatter
-process instead of the wall time (on a shared machine the wall time includes waiting
-for a CPU). ``pure_python_reference_s`` is
+The ``_cpu`` figures divide by this process's CPU time instead of the wall time (on a
+shared machine the wall time includes waiting for a CPU). ``pure_python_reference_s`` is
 a fixed pure-Python workload timed in this run.
 """
 
 from __future__ import annotations
 
-import resource
 import tempfile
 import time
 from pathlib import Path
 
 TOP_LEVEL = True
-
-
-def _cpu() -> float:
-    """CPU seconds of this process and of its reaped children (the log formatter)."""
-    me = resource.getrusage(resource.RUSAGE_SELF)
-    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def _run(duration: float, out: Path) -> tuple[float, float, dict]:
@@ -34,9 +25,9 @@ def _run(duration: float, out: Path) -> tuple[float, float, dict]:
 
     scn = load_scenario("diamond", duration_s=duration)
     run_built(build(load_scenario("diamond", duration_s=0.05)), out / "warm")  # caches warm
-    t0, c0 = time.perf_counter(), _cpu()
+    t0, c0 = time.perf_counter(), time.process_time()
     summary = run_built(build(scn), out / "run")
-    return time.perf_counter() - t0, _cpu() - c0, summary
+    return time.perf_counter() - t0, time.process_time() - c0, summary
 
 
 def run(quick: bool = False) -> dict[str, float | bool]:

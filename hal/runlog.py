@@ -30,12 +30,7 @@ same either way.
 from __future__ import annotations
 
 import io
-import json
 import os
-import select
-import struct
-import subprocess
-import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -57,19 +52,13 @@ class RunLog:
         window: seconds the writer may use now (None: no limit); threaded only.
         ring_blocks: ring capacity in blocks (≥ 2).
         on_block: called with each written block as a (rows, columns) float array.
-        process: (lockstep logs) format and write in a formatter process
-            (:mod:`hal._csv_writer`) fed each full block as float64 bytes: the same
-            bytes, formatted beside the run instead of in its thread; a row is on disk
-            a moment after its block is handed over rather than at once, and a killed
-            run's formatter still writes every block it was given.
     """
 
     def __init__(self, path: str | Path, columns: Sequence[str], flush_rows: int = 250,
                  fsync: bool = False, int_columns: Sequence[str] = (), *,
                  threaded: bool = False, window: Callable[[], float] | None = None,
                  ring_blocks: int = 8,
-                 on_block: Callable[[np.ndarray], None] | None = None,
-                 process: bool = False) -> None:
+                 on_block: Callable[[np.ndarray], None] | None = None) -> None:
         if flush_rows < 1:
             raise ValueError(f"flush_rows={flush_rows} must be >= 1")
         if ring_blocks < 2:
@@ -107,9 +96,6 @@ class RunLog:
         self._fh.write(",".join(self.columns) + "\n")
         self._fh.flush()
         self.rows = 0
-        self._proc: subprocess.Popen[bytes] | None = None
-        if process and not threaded:
-            self._proc = _start_formatter(self.path, self._fmt, len(self.columns), fsync)
 
     # ------------------------------------------------------------- the cycle's side
     def write(self, row: Sequence[float]) -> None:
@@ -137,57 +123,24 @@ class RunLog:
             self._drain(self.rows)
 
     # ---------------------------------------------------------------- formatting
-    def _format(self, start: int, stop: int) -> str | bytes:
+    def _format(self, start: int, stop: int) -> str:
         ring, cap, fmt = self._ring, self._cap, self._fmt
         rows = [ring[i % cap] for i in range(start, stop)]
-        block = None
         if self._on_block is not None and stop > self._handed:
             # each row once, even when a failed write makes the block be formatted again
-            block = np.array(rows, dtype=float)
-            self._on_block(block[max(0, self._handed - start):])
+            self._on_block(np.array(rows[max(0, self._handed - start):], dtype=float))
             self._handed = stop
-        if self._proc is not None:  # the formatter process formats: float64 bytes to it
-            if block is None:
-                block = np.array(rows, dtype=float)
-            return struct.pack("<I", len(rows)) + block.astype("<f8", copy=False).tobytes()
         return "".join([fmt % r for r in rows])  # type: ignore[operator]
 
-    def _emit(self, text: str | bytes, upto: int) -> None:
+    def _emit(self, text: str, upto: int) -> None:
         fh = self._fh
         if fh.closed:
             return
-        if self._proc is not None:
-            self._to_formatter(text)  # type: ignore[arg-type]
-        else:
-            fh.write(text)  # type: ignore[arg-type]
-            fh.flush()
-            if self._fsync:
-                os.fsync(fh.fileno())
+        fh.write(text)
+        fh.flush()
+        if self._fsync:
+            os.fsync(fh.fileno())
         self._written = upto
-
-    def _to_formatter(self, data: bytes) -> None:
-        """Hand a block to the formatter process; its error (a full disk) is raised here."""
-        proc = self._proc
-        assert proc is not None and proc.stdin is not None
-        self._raise_formatter_error(wait_s=0.0)
-        try:
-            proc.stdin.write(data)
-            proc.stdin.flush()
-        except (BrokenPipeError, ValueError):
-            self._raise_formatter_error(wait_s=5.0)
-            raise OSError("the run log's formatter process ended") from None
-
-    def _raise_formatter_error(self, wait_s: float) -> None:
-        proc = self._proc
-        if proc is None or proc.stdout is None:
-            return
-        ready, _, _ = select.select([proc.stdout], [], [], wait_s)
-        if not ready:
-            return
-        line = proc.stdout.readline().decode(errors="replace").strip()
-        if line.startswith("error "):
-            _, code, msg = (line.split(" ", 2) + ["", ""])[:3]
-            raise OSError(int(code) if code.isdigit() else 0, msg)
 
     def _drain(self, upto: int) -> None:
         """Format and write rows [written, upto) in the calling thread."""
@@ -256,63 +209,14 @@ class RunLog:
         if self._thread is not None:
             self._thread.join(timeout=10.0)
             self._thread = None
-        try:
-            self._drain(self.rows)
-        finally:
-            if self._proc is not None:
-                self._finish_formatter()
-            self._fh.close()
-
-    def _finish_formatter(self) -> None:
-        """End the formatter's input, wait for it to write everything; its error raised."""
-        proc, self._proc = self._proc, None
-        assert proc is not None
-        try:
-            out = proc.communicate(timeout=60.0)[0]  # closes its input: it writes the rest
-        except (BrokenPipeError, ValueError):  # its input was already gone
-            out = proc.stdout.read() if proc.stdout is not None else b""
-            proc.wait(timeout=60.0)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.communicate()
-            raise OSError("the run log's formatter process did not finish: killed") from None
-        for line in out.decode(errors="replace").splitlines():
-            if line.startswith("error "):
-                _, code, msg = (line.split(" ", 2) + ["", ""])[:3]
-                raise OSError(int(code) if code.isdigit() else 0, msg)
-        if proc.returncode not in (0, None):
-            raise OSError(f"the run log's formatter process exited {proc.returncode}")
+        self._drain(self.rows)
+        self._fh.close()
 
     def __enter__(self) -> RunLog:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def _start_formatter(path: Path, fmt: str, columns: int,
-                     fsync: bool) -> subprocess.Popen[bytes]:
-    """Start :mod:`hal._csv_writer` appending to ``path`` (its header already written)."""
-    env = dict(os.environ)
-    root = str(Path(__file__).resolve().parents[1])
-    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    proc = subprocess.Popen([sys.executable, "-m", "hal._csv_writer"], stdin=subprocess.PIPE,
-                            stdout=subprocess.PIPE, env=env, close_fds=True)
-    try:  # below the run's process: woken by a block, it does not take the CPU from it
-        os.sched_setscheduler(proc.pid, os.SCHED_BATCH, os.sched_param(0))
-    except (AttributeError, OSError):
-        pass
-    assert proc.stdin is not None
-    try:  # Linux: a 1 MiB pipe holds ~4 000 Kamal-ol-molk rows while the formatter starts
-        import fcntl
-
-        fcntl.fcntl(proc.stdin.fileno(), getattr(fcntl, "F_SETPIPE_SZ", 1031), 1 << 20)
-    except (ImportError, OSError):
-        pass
-    proc.stdin.write(json.dumps({"path": str(path), "fmt": fmt, "columns": columns,
-                                 "fsync": fsync}).encode() + b"\n")
-    proc.stdin.flush()
-    return proc
 
 
 def read_log(path: str | Path) -> dict[str, np.ndarray]:

@@ -459,13 +459,8 @@ def interrupted_summary(b: Built, exc: BaseException, phase: str, wall: float) -
 
 def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
               rig: Rig | None = None, clock: object | None = None,
-              telemetry: dict[str, Any] | None = None,
-              log_process: bool | None = None) -> dict[str, Any]:
+              telemetry: dict[str, Any] | None = None) -> dict[str, Any]:
     """Run a built scenario into ``out`` and return the summary (also written).
-
-    ``log_process``: format log.csv in a process beside the run (default: lockstep runs
-    do, real-time runs use the log's writer thread); False formats it in the run's
-    thread (the benchmark's baseline).
 
     ``telemetry``: options of :func:`paradapt.telemetry.make_telemetry` (``mcap``: write
     ``run.mcap``, as every ``paradapt run`` does; ``live``: ``[HOST:]PORT``;
@@ -502,10 +497,7 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
             log = _GuardedLog(RunLog(out / "log.csv", columns,
                                      int_columns=("saturated", "feasible"), threaded=timing,
                                      window=getattr(clock, "idle_left_s", None) if timing
-                                     else None, on_block=stats,
-                                     # lockstep: rows formatted by a process beside the run
-                                     process=(not timing) if log_process is None
-                                     else log_process and not timing))
+                                     else None, on_block=stats))
         except OSError as exc:  # nothing ran: a refusal (exit 2), the directory removed
             from paradapt.cli import ConfigError
 
