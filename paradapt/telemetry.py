@@ -120,6 +120,7 @@ class Layout:
     box: tuple[Sequence[float], Sequence[float]]
     has_truth: bool
     _ix: dict[str, int] = field(default_factory=dict, init=False, repr=False)
+    _templates: dict[str, Any] | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self._ix = {c: i for i, c in enumerate(self.columns)}
@@ -253,6 +254,100 @@ class Layout:
             out.append(("/loop", {"timestamp": ts, "late_us": row[self._late],
                                   "cycle_us": row[self._cycle]}))
         return out
+
+
+    def encode_messages(self, row: Sequence[float], stopping: bool,
+                        ns: int) -> list[tuple[str, bytes]]:
+        """``[(topic, encode_json(message)) for topic, message in messages(...)]``, the
+        same bytes, built as text: every value of the row converted to JSON at once
+        (one C-encoder call) and set into per-channel templates made once (the writer
+        process spent ~0.2 ms a row building and encoding the seven dictionaries)."""
+        tpl = self._templates or self._make_templates()
+        text = _ENCODER.encode([float(v) for v in row])
+        vals = text[1:-1].split(",")
+        if "N" in text or "I" in text:  # NaN / ±Infinity: JSON null, as encode_json
+            vals = [v if v[-1].isdigit() else "null" for v in vals]
+        ts = f'{{"sec":{ns // 1_000_000_000},"nsec":{ns % 1_000_000_000}}}'
+        err = [row[i] for _, i in self._err]
+        sat = "true" if row[self._sat] else "false"
+        feas = "true" if row[self._feas] else "false"
+        out = [
+            ("/pose", tpl["/pose"] % (ts, *[vals[i] for i in tpl["pose_ix"]])),
+            ("/error", tpl["/error"] % (ts, *[vals[i] for _, i in self._err],
+                                        _num(math.sqrt(sum(v * v for v in err))),
+                                        *self._true_error(row))),
+            ("/nu", tpl["/nu"] % (ts, *[vals[i] for _, i in self._nu])),
+            ("/tensions", tpl["/tensions"] % (ts, *[vals[i] for _, i in self._u],
+                                              ",".join([vals[i] for _, i in self._u]),
+                                              sat, feas)),
+            ("/estimates", tpl["/estimates"] % (ts, *[vals[i] for _, i in self._est],
+                                                *self._ratios(row))),
+            ("/encoders", tpl["/encoders"] % (ts, *[vals[i] for i in tpl["enc_ix"]])),
+            ("/supervisor", tpl["/supervisor"] % (
+                ts, '"safe_stop"' if stopping else '"active"', 1 if stopping else 0, sat,
+                feas)),
+        ]
+        if self._late is not None and self._cycle is not None:
+            out.append(("/loop", tpl["/loop"] % (ts, vals[self._late], vals[self._cycle])))
+        return [(topic, msg.encode()) for topic, msg in out]
+
+    def _true_error(self, row: Sequence[float]) -> list[str]:
+        if not self.has_truth:
+            return []
+        te = [row[i] - row[j] for (_, i), (_, j) in zip(self._true, self._des, strict=True)]
+        return [*map(_num, te), _num(math.sqrt(sum(v * v for v in te)))]
+
+    def _ratios(self, row: Sequence[float]) -> list[str]:
+        if self.truth is None:
+            return []
+        truth = self.truth
+        return [_num(row[i] / truth[p]) if truth[p] else "null" for p, i in self._est]
+
+    def _make_templates(self) -> dict[str, Any]:
+        """The channels' JSON text with ``%s`` where each message's values go."""
+        key = _ENCODER.encode
+
+        def obj(names: Sequence[str]) -> str:
+            return "{" + ",".join(f"{key(n)}:%s" for n in names) + "}"
+
+        def const(v: Any) -> str:
+            return encode_json(v).decode().replace("%", "%%")
+
+        ax = list(self.axes)
+        pose = '{"timestamp":%s,"measured":' + obj(ax) + ',"desired":' + obj(ax)
+        pose_ix = [i for _, i in self._meas] + [i for _, i in self._des]
+        err = '{"timestamp":%s,' + obj([*ax, "norm"])[1:-1]
+        if self.has_truth:
+            pose += ',"true":' + obj(ax)
+            pose_ix += [i for _, i in self._true]
+            err += ',"true":' + obj([*ax, "norm"])
+        params = [p for p, _ in self._est]
+        est = ('{"timestamp":%s,"estimate":' + obj(params) + ',"lower":' + const(self._lo)
+               + ',"upper":' + const(self._hi))
+        if self.truth is not None:
+            est += ',"truth":' + const(self.truth) + ',"ratio":' + obj(params)
+        enc = '{"timestamp":%s,"q":' + obj([n for n, _ in self._q])
+        enc_ix = [i for _, i in self._q]
+        if self._l:
+            enc += ',"cables":' + obj([n for n, _ in self._l])
+            enc_ix += [i for _, i in self._l]
+        self._templates = {
+            "/pose": pose + "}", "pose_ix": pose_ix, "/error": err + "}",
+            "/nu": '{"timestamp":%s,' + obj(ax)[1:-1] + "}",
+            "/tensions": ('{"timestamp":%s,' + obj([n for n, _ in self._u])[1:-1] + ',"u":[%s]'
+                          + ',"limit_lo":' + const(self._limits["lo"]) + ',"limit_hi":'
+                          + const(self._limits["hi"]) + ',"saturated":%s,"feasible":%s}'),
+            "/estimates": est + "}", "/encoders": enc + "}", "enc_ix": enc_ix,
+            "/supervisor": ('{"timestamp":%s,"state":%s,"state_code":%d,"saturated":%s,'
+                            '"feasible":%s,"fault":""}'),
+            "/loop": '{"timestamp":%s,"late_us":%s,"cycle_us":%s}',
+        }
+        return self._templates
+
+
+def _num(v: float) -> str:
+    """A number as JSON text (null when not finite, as :func:`encode_json` writes it)."""
+    return repr(float(v)) if math.isfinite(v) else "null"
 
 
 #: image channels (registered when the run has a camera)
@@ -847,8 +942,7 @@ def _child_main() -> int:
                 _, flags, *row = value
                 last = tuple(row)
                 ns = ns_of(row[0])
-                for topic, msg in layout.messages(row, bool(flags & 1), ns):
-                    data = encode_json(msg)
+                for topic, data in layout.encode_messages(row, bool(flags & 1), ns):
                     if flags & 2 and mcap is not None:
                         mcap.write(topic, ns, data)
                     if flags & 4 and live is not None:
