@@ -534,7 +534,8 @@ class Telemetry:
         startup_timeout_s: how long the writer may take to start (imports, binding).
         wait_ready: wait for the writer to have opened its file before returning (always
             with ``live``); False (lockstep runs): it starts while the run does, and a
-            file it could not open is an error in :meth:`finish`'s figures.
+            file it could not open is an error in :meth:`finish`'s figures; the writer
+            then also runs under SCHED_BATCH (below the run's process).
         avoid_cpu: keep the writer process off this CPU (the real-time loop's, which it
             shares with the simulated firmware thread), when another one is allowed.
 
@@ -577,13 +578,16 @@ class Telemetry:
         if images:
             os.close(img_r)
         assert self._proc.stdin is not None and self._proc.stdout is not None
-        try:
-            # SCHED_BATCH: woken by a write, the writer does not preempt the run's process
-            # (on a busy machine each write otherwise handed it the CPU for the ~1-2 ms
-            # the writer took to encode the batch); it runs when a CPU is free
-            os.sched_setscheduler(self._proc.pid, os.SCHED_BATCH, os.sched_param(0))
-        except (AttributeError, OSError):
-            pass
+        if not wait_ready:
+            try:
+                # lockstep runs: SCHED_BATCH, so that woken by a write the writer does not
+                # preempt the run's process (on a busy machine each write otherwise handed
+                # it the CPU for the ~1-2 ms the writer took to encode the batch). Not in
+                # real time: the loop (SCHED_FIFO) is never preempted by it, and there the
+                # writer must keep flushing the file every 0.25 s for a killed run.
+                os.sched_setscheduler(self._proc.pid, os.SCHED_BATCH, os.sched_param(0))
+            except (AttributeError, OSError):
+                pass
         if avoid_cpu is not None:
             try:
                 allowed = os.sched_getaffinity(self._proc.pid) - {avoid_cpu}
