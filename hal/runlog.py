@@ -82,7 +82,8 @@ class RunLog:
         self._threaded = threaded
         self._window = window
         self._on_block = on_block
-        self._handed = 0  # rows handed to on_block
+        self._handed = 0  # rows handed to on_block, or waiting in _unhanded
+        self._unhanded: list[tuple[float, ...]] = []
         self._wake = threading.Event()
         self._stop = False
         self._thread: threading.Thread | None = None
@@ -127,10 +128,19 @@ class RunLog:
         ring, cap, fmt = self._ring, self._cap, self._fmt
         rows = [ring[i % cap] for i in range(start, stop)]
         if self._on_block is not None and stop > self._handed:
-            # each row once, even when a failed write makes the block be formatted again
-            self._on_block(np.array(rows[max(0, self._handed - start):], dtype=float))
+            # each row once, even when a failed write makes the block be formatted again;
+            # handed over by whole blocks (the writer thread formats smaller pieces, and
+            # the consumer's numpy work has a fixed cost a call)
+            self._unhanded.extend(rows[max(0, self._handed - start):])
             self._handed = stop
+            if len(self._unhanded) >= self._flush_rows:
+                self._hand_over()
         return "".join([fmt % r for r in rows])  # type: ignore[operator]
+
+    def _hand_over(self) -> None:
+        if self._unhanded and self._on_block is not None:
+            block, self._unhanded = self._unhanded, []
+            self._on_block(np.array(block, dtype=float))
 
     def _emit(self, text: str, upto: int) -> None:
         fh = self._fh
@@ -209,8 +219,11 @@ class RunLog:
         if self._thread is not None:
             self._thread.join(timeout=10.0)
             self._thread = None
-        self._drain(self.rows)
-        self._fh.close()
+        try:
+            self._drain(self.rows)
+        finally:
+            self._hand_over()
+            self._fh.close()
 
     def __enter__(self) -> RunLog:
         return self
