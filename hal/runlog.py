@@ -83,7 +83,7 @@ class RunLog:
         self._window = window
         self._on_block = on_block
         self._handed = 0  # rows handed to on_block, or waiting in _unhanded
-        self._unhanded: list[tuple[float, ...]] = []
+        self._unhanded: list[tuple[float, ...] | None] = []
         self._wake = threading.Event()
         self._stop = False
         self._thread: threading.Thread | None = None
