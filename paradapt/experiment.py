@@ -652,8 +652,10 @@ def _open_telemetry(b: Built, out: Path, log: Any, rig: Rig,
     cpu = rig.info.get("loop_cpu")
     if isinstance(cpu, int) and getattr(rig, "lockstep", None) is None:
         o.setdefault("avoid_cpu", cpu)  # the writer off the real-time loop's CPU
-    if getattr(rig, "lockstep", None) is not None:
-        o.setdefault("wait_ready", False)  # the writer starts while a lockstep run does
+    if getattr(rig, "lockstep", None) is not None and not o["images"]:
+        # the writer starts while a lockstep run does (with camera images it must be
+        # reading from the start: more than 4 pairs waiting are dropped)
+        o.setdefault("wait_ready", False)
     try:
         tele = make_telemetry(b, log.columns, rig.truth is not None, out, **o)
     except ValueError as exc:
