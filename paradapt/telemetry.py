@@ -5,10 +5,11 @@ The loop hands each logged row to :meth:`Telemetry.observe` (the observer hook o
 default, and the last) or to show live (``live_rate_hz`` of run time, 50 by default)
 are written, packed, to a pipe into a writer *process* (``python -m
 paradapt.telemetry``), which encodes the messages, writes ``run.mcap`` and serves the
-live view. One non-blocking ``os.write`` per sent row is all the loop's thread does: a
-full pipe drops the row and counts it (``run.json`` → ``telemetry.dropped_rows``), the
-loop never waits, and no thread of ours competes with it for the GIL (why a process:
-:class:`Telemetry`). Telemetry cannot change control.
+live view. One non-blocking ``os.write`` per batch of sent rows (up to ``PIPE_BUF``
+bytes, ~16 Kamal-ol-molk rows; a live row goes at once) is all the loop's thread does: a
+full pipe drops the batch and counts its rows (``run.json`` →
+``telemetry.dropped_rows``), the loop never waits, and no thread of ours competes with it
+for the GIL (why a process: :class:`Telemetry`). Telemetry cannot change control.
 
 Channels (JSON messages with a JSON schema each, which Foxglove's Plot, State
 Transitions, Raw Messages and Image panels read without setup; times are the run's
@@ -52,8 +53,6 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 #: JSON schema of a timestamp as Foxglove reads it (``{sec, nsec}``)
 _TIME = {"type": "object", "properties": {"sec": {"type": "integer"},
@@ -121,6 +120,7 @@ class Layout:
     box: tuple[Sequence[float], Sequence[float]]
     has_truth: bool
     _ix: dict[str, int] = field(default_factory=dict, init=False, repr=False)
+    _templates: dict[str, Any] | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self._ix = {c: i for i, c in enumerate(self.columns)}
@@ -254,6 +254,100 @@ class Layout:
             out.append(("/loop", {"timestamp": ts, "late_us": row[self._late],
                                   "cycle_us": row[self._cycle]}))
         return out
+
+
+    def encode_messages(self, row: Sequence[float], stopping: bool,
+                        ns: int) -> list[tuple[str, bytes]]:
+        """``[(topic, encode_json(message)) for topic, message in messages(...)]``, the
+        same bytes, built as text: every value of the row converted to JSON at once
+        (one C-encoder call) and set into per-channel templates made once (the writer
+        process spent ~0.2 ms a row building and encoding the seven dictionaries)."""
+        tpl = self._templates or self._make_templates()
+        text = _ENCODER.encode([float(v) for v in row])
+        vals = text[1:-1].split(",")
+        if "N" in text or "I" in text:  # NaN / ±Infinity: JSON null, as encode_json
+            vals = [v if v[-1].isdigit() else "null" for v in vals]
+        ts = f'{{"sec":{ns // 1_000_000_000},"nsec":{ns % 1_000_000_000}}}'
+        err = [row[i] for _, i in self._err]
+        sat = "true" if row[self._sat] else "false"
+        feas = "true" if row[self._feas] else "false"
+        out = [
+            ("/pose", tpl["/pose"] % (ts, *[vals[i] for i in tpl["pose_ix"]])),
+            ("/error", tpl["/error"] % (ts, *[vals[i] for _, i in self._err],
+                                        _num(math.sqrt(sum(v * v for v in err))),
+                                        *self._true_error(row))),
+            ("/nu", tpl["/nu"] % (ts, *[vals[i] for _, i in self._nu])),
+            ("/tensions", tpl["/tensions"] % (ts, *[vals[i] for _, i in self._u],
+                                              ",".join([vals[i] for _, i in self._u]),
+                                              sat, feas)),
+            ("/estimates", tpl["/estimates"] % (ts, *[vals[i] for _, i in self._est],
+                                                *self._ratios(row))),
+            ("/encoders", tpl["/encoders"] % (ts, *[vals[i] for i in tpl["enc_ix"]])),
+            ("/supervisor", tpl["/supervisor"] % (
+                ts, '"safe_stop"' if stopping else '"active"', 1 if stopping else 0, sat,
+                feas)),
+        ]
+        if self._late is not None and self._cycle is not None:
+            out.append(("/loop", tpl["/loop"] % (ts, vals[self._late], vals[self._cycle])))
+        return [(topic, msg.encode()) for topic, msg in out]
+
+    def _true_error(self, row: Sequence[float]) -> list[str]:
+        if not self.has_truth:
+            return []
+        te = [row[i] - row[j] for (_, i), (_, j) in zip(self._true, self._des, strict=True)]
+        return [*map(_num, te), _num(math.sqrt(sum(v * v for v in te)))]
+
+    def _ratios(self, row: Sequence[float]) -> list[str]:
+        if self.truth is None:
+            return []
+        truth = self.truth
+        return [_num(row[i] / truth[p]) if truth[p] else "null" for p, i in self._est]
+
+    def _make_templates(self) -> dict[str, Any]:
+        """The channels' JSON text with ``%s`` where each message's values go."""
+        key = _ENCODER.encode
+
+        def obj(names: Sequence[str]) -> str:
+            return "{" + ",".join(f"{key(n)}:%s" for n in names) + "}"
+
+        def const(v: Any) -> str:
+            return encode_json(v).decode().replace("%", "%%")
+
+        ax = list(self.axes)
+        pose = '{"timestamp":%s,"measured":' + obj(ax) + ',"desired":' + obj(ax)
+        pose_ix = [i for _, i in self._meas] + [i for _, i in self._des]
+        err = '{"timestamp":%s,' + obj([*ax, "norm"])[1:-1]
+        if self.has_truth:
+            pose += ',"true":' + obj(ax)
+            pose_ix += [i for _, i in self._true]
+            err += ',"true":' + obj([*ax, "norm"])
+        params = [p for p, _ in self._est]
+        est = ('{"timestamp":%s,"estimate":' + obj(params) + ',"lower":' + const(self._lo)
+               + ',"upper":' + const(self._hi))
+        if self.truth is not None:
+            est += ',"truth":' + const(self.truth) + ',"ratio":' + obj(params)
+        enc = '{"timestamp":%s,"q":' + obj([n for n, _ in self._q])
+        enc_ix = [i for _, i in self._q]
+        if self._l:
+            enc += ',"cables":' + obj([n for n, _ in self._l])
+            enc_ix += [i for _, i in self._l]
+        self._templates = {
+            "/pose": pose + "}", "pose_ix": pose_ix, "/error": err + "}",
+            "/nu": '{"timestamp":%s,' + obj(ax)[1:-1] + "}",
+            "/tensions": ('{"timestamp":%s,' + obj([n for n, _ in self._u])[1:-1] + ',"u":[%s]'
+                          + ',"limit_lo":' + const(self._limits["lo"]) + ',"limit_hi":'
+                          + const(self._limits["hi"]) + ',"saturated":%s,"feasible":%s}'),
+            "/estimates": est + "}", "/encoders": enc + "}", "enc_ix": enc_ix,
+            "/supervisor": ('{"timestamp":%s,"state":%s,"state_code":%d,"saturated":%s,'
+                            '"feasible":%s,"fault":""}'),
+            "/loop": '{"timestamp":%s,"late_us":%s,"cycle_us":%s}',
+        }
+        return self._templates
+
+
+def _num(v: float) -> str:
+    """A number as JSON text (null when not finite, as :func:`encode_json` writes it)."""
+    return repr(float(v)) if math.isfinite(v) else "null"
 
 
 #: image channels (registered when the run has a camera)
@@ -420,8 +514,12 @@ class Telemetry:
     wait hands the GIL to any runnable thread for at least ``sys.getswitchinterval()``
     (0.1 ms in simulation, 5 ms by default) — measured here, a writer thread raised the
     real-time loop's late p99 from ~10 µs to 0.3–0.6 ms. The loop's side is one
-    ``struct.pack`` and one non-blocking ``os.write`` of ~250 bytes per recorded row
-    (below ``PIPE_BUF``, so atomic); a full pipe drops the row (counted), never blocks.
+    ``struct.pack`` per recorded row and one non-blocking ``os.write`` per batch of them
+    (at most ``PIPE_BUF`` bytes, so atomic: ~16 rows of 250 bytes, 160 ms of a 1 kHz run
+    at decimation 10; a live row is sent at once with the batch before it). Batching
+    because each write wakes the writer process: on a loaded 2-core machine a write per
+    recorded row cost the loop ~14 µs a cycle, one per batch ~1 µs. A full pipe drops the
+    batch (its rows counted), never blocks; a SIGKILL loses the batch not yet sent.
     The writer process reads the rows, encodes the messages, writes ``run.mcap`` and
     serves the live view; when the run's process dies (even by SIGKILL) it reads the end
     of its input, finishes the MCAP file and exits.
@@ -434,6 +532,10 @@ class Telemetry:
             per second of run time (the first row at or after each 1/rate step).
         images: register the camera channels.
         startup_timeout_s: how long the writer may take to start (imports, binding).
+        wait_ready: wait for the writer to have opened its file before returning (always
+            with ``live``); False (lockstep runs): it starts while the run does, and a
+            file it could not open is an error in :meth:`finish`'s figures; the writer
+            then also runs under SCHED_BATCH (below the run's process).
         avoid_cpu: keep the writer process off this CPU (the real-time loop's, which it
             shares with the simulated firmware thread), when another one is allowed.
 
@@ -444,7 +546,8 @@ class Telemetry:
     def __init__(self, layout: Layout, mcap_path: Path | None = None,
                  mcap_decimation: int = 10, live: str | None = None,
                  live_rate_hz: float = 50.0, images: bool = False,
-                 startup_timeout_s: float = 60.0, avoid_cpu: int | None = None) -> None:
+                 startup_timeout_s: float = 60.0, avoid_cpu: int | None = None,
+                 wait_ready: bool = True) -> None:
         if mcap_decimation < 1:
             raise ValueError(f"mcap decimation {mcap_decimation} must be >= 1")
         if not 0.1 <= live_rate_hz <= 1000.0:
@@ -475,6 +578,16 @@ class Telemetry:
         if images:
             os.close(img_r)
         assert self._proc.stdin is not None and self._proc.stdout is not None
+        if not wait_ready:
+            try:
+                # lockstep runs: SCHED_BATCH, so that woken by a write the writer does not
+                # preempt the run's process (on a busy machine each write otherwise handed
+                # it the CPU for the ~1-2 ms the writer took to encode the batch). Not in
+                # real time: the loop (SCHED_FIFO) is never preempted by it, and there the
+                # writer must keep flushing the file every 0.25 s for a killed run.
+                os.sched_setscheduler(self._proc.pid, os.SCHED_BATCH, os.sched_param(0))
+            except (AttributeError, OSError):
+                pass
         if avoid_cpu is not None:
             try:
                 allowed = os.sched_getaffinity(self._proc.pid) - {avoid_cpu}
@@ -490,7 +603,14 @@ class Telemetry:
         except (ImportError, OSError):
             pass
         os.write(self._fd, json.dumps(header).encode() + b"\n")
-        ready = self._line(startup_timeout_s)
+        self._ready_seen = False
+        if not wait_ready and host_port is None:
+            # the writer starts (~0.1 s) while the run does: rows wait in the pipe; a
+            # writer that could not open the file says so at finish()
+            ready = "ready 0"
+        else:
+            ready = self._line(startup_timeout_s)
+            self._ready_seen = True
         if not ready.startswith("ready"):
             err = self._stderr_tail()
             self._proc.kill()
@@ -500,14 +620,21 @@ class Telemetry:
         self.live_port = int(ready.split()[1]) if self.has_live else None
         self.live_host = host_port[0] if host_port else None
         os.set_blocking(self._fd, False)
-        self.rows_seen = 0
         self.rows_sent = 0
         self.dropped_rows = 0
         self._k = 0
+        #: the next row index recorded to the MCAP file (-1: none, no file)
+        self._next_mcap_k = 0 if mcap_path is not None else -1
         self._next_live = 0.0
         self._t0_ns: int | None = None
-        self._last: tuple[tuple, bool] | None = None
+        self._last: tuple | None = None
+        self._last_stopping = False
         self._last_to_mcap = False
+        # records waiting for one write: up to PIPE_BUF bytes (atomic on a pipe), so one
+        # write (and one wake-up of the writer) per batch_rows recorded rows, not per row
+        self._pending: list[bytes] = []
+        self._pending_rows = 0
+        self.batch_rows = max(1, (select.PIPE_BUF - 9) // self._row.size)
         self._dead = False
         self._subscribed = False
         self.images_sent = 0
@@ -523,15 +650,21 @@ class Telemetry:
 
     # the loop's side -------------------------------------------------------------
     def observe(self, row: tuple, stopping: bool = False) -> None:
-        """The loop's observer hook: send ``row`` if it is recorded or due live (one
-        non-blocking write; a full pipe drops it and counts)."""
-        self.rows_seen += 1
+        """The loop's observer hook: queue ``row`` if it is recorded or due live. Queued
+        rows go out in one non-blocking write once ``batch_rows`` of them are waiting
+        (or at once with a live row); a full pipe drops the batch and counts its rows."""
         k = self._k
         self._k = k + 1
+        self._last = row
+        self._last_stopping = stopping
+        if k != self._next_mcap_k and not self.has_live:  # the common case: nothing to do
+            self._last_to_mcap = False
+            return
         t = row[0]
-        to_mcap = self.mcap_path is not None and k % self.mcap_decimation == 0
+        to_mcap = k == self._next_mcap_k
+        if to_mcap:
+            self._next_mcap_k = k + self.mcap_decimation
         to_live = self.has_live and t + 1e-9 >= self._next_live
-        self._last = (row, stopping)
         self._last_to_mcap = to_mcap
         if not (to_mcap or to_live) or self._dead:
             return
@@ -540,9 +673,30 @@ class Telemetry:
                 self._next_live + self.live_period_s, t)
         if self._t0_ns is None:
             self._t0_ns = time.time_ns() - int(round(t * 1e9))
-            self._send(b"T" + struct.pack("<q", self._t0_ns))
-        self._send(self._row.pack(b"R", (1 if stopping else 0) | (2 if to_mcap else 0)
-                                  | (4 if to_live else 0), *row))
+            self._queue(b"T" + struct.pack("<q", self._t0_ns), 0)
+        self._queue(self._row.pack(b"R", (1 if stopping else 0) | (2 if to_mcap else 0)
+                                   | (4 if to_live else 0), *row), 1)
+        if to_live or self._pending_rows >= self.batch_rows:
+            self._flush()
+
+    @property
+    def rows_seen(self) -> int:
+        """Rows the loop handed over."""
+        return self._k
+
+    def _queue(self, record: bytes, rows: int) -> None:
+        self._pending.append(record)
+        self._pending_rows += rows
+
+    def _flush(self) -> None:
+        """Send the queued records in one write (≤ PIPE_BUF bytes: atomic, all or none)."""
+        if not self._pending:
+            return
+        data = b"".join(self._pending)
+        rows = self._pending_rows
+        self._pending.clear()
+        self._pending_rows = 0
+        self._send(data, rows)
 
     def image(self, t_s: float, left: Any, right: Any,
               points: Sequence[tuple[str, float, float]] = ()) -> None:
@@ -559,7 +713,7 @@ class Telemetry:
 
         if self._t0_ns is None:  # the first frame may come before the first row
             self._t0_ns = time.time_ns() - int(round(t_s * 1e9))
-            self._send(b"T" + struct.pack("<q", self._t0_ns))
+            self._send(b"T" + struct.pack("<q", self._t0_ns), 0)  # nothing is queued yet
         jpgs = []
         for img in (left, right):
             ok, jpg = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 80])
@@ -587,14 +741,17 @@ class Telemetry:
             if self._img_stop:
                 return
 
-    def _send(self, data: bytes) -> None:
+    def _send(self, data: bytes, rows: int) -> None:
+        if self._dead:
+            self.dropped_rows += rows
+            return
         try:
             os.write(self._fd, data)
-            self.rows_sent += data[:1] == b"R"
+            self.rows_sent += rows
         except BlockingIOError:
-            self.dropped_rows += 1
+            self.dropped_rows += rows
         except OSError:  # the writer died: stop sending, keep counting
-            self.dropped_rows += 1
+            self.dropped_rows += rows
             self._dead = True
 
     # set-up and end --------------------------------------------------------------
@@ -634,14 +791,16 @@ class Telemetry:
                                "mcap_decimation": self.mcap_decimation}
         try:
             os.set_blocking(self._fd, True)
+            self._flush()
+            out["rows_sent"], out["dropped_rows"] = self.rows_sent, self.dropped_rows
             if self._last is not None and self.mcap_path is not None and not self._last_to_mcap:
-                row, stopping = self._last
+                row, stopping = self._last, self._last_stopping
                 if self._t0_ns is None:
                     self._t0_ns = time.time_ns() - int(round(row[0] * 1e9))
                     os.write(self._fd, b"T" + struct.pack("<q", self._t0_ns))
                 os.write(self._fd, self._row.pack(b"R", (1 if stopping else 0) | 2, *row))
             end = {"faults": list(faults),
-                   "end_t": float(self._last[0][0]) if self._last is not None else 0.0}
+                   "end_t": float(self._last[0]) if self._last is not None else 0.0}
             blob = json.dumps(end).encode()
             os.write(self._fd, b"F" + struct.pack("<I", len(blob)) + blob)
         except OSError as exc:
@@ -665,6 +824,8 @@ class Telemetry:
             if line.startswith("stats "):
                 out.update(json.loads(line[6:]))
                 break
+            if line.startswith("error ") and not self._ready_seen:  # (not waited for)
+                out.setdefault("errors", []).append(f"the telemetry writer: {line[6:]}")
             if not line and self._proc.poll() is not None:
                 out.setdefault("errors", []).append(
                     f"the telemetry writer exited {self._proc.returncode}: {self._stderr_tail()}")
@@ -785,8 +946,7 @@ def _child_main() -> int:
                 _, flags, *row = value
                 last = tuple(row)
                 ns = ns_of(row[0])
-                for topic, msg in layout.messages(row, bool(flags & 1), ns):
-                    data = encode_json(msg)
+                for topic, data in layout.encode_messages(row, bool(flags & 1), ns):
                     if flags & 2 and mcap is not None:
                         mcap.write(topic, ns, data)
                     if flags & 4 and live is not None:
@@ -871,7 +1031,7 @@ class CameraTap:
             pts = []
             for side, uv in (("left", getattr(res, "uv_left", None)),
                              ("right", getattr(res, "uv_right", None))):
-                if uv is not None and np.all(np.isfinite(uv)):
+                if uv is not None and all(math.isfinite(float(v)) for v in uv):
                     pts.append((side, float(uv[0]), float(uv[1])))
             self.telemetry.image(float(t_capture), left, right, pts)
         return res
@@ -932,7 +1092,8 @@ MCAP_DECIMATION = 10
 def make_telemetry(built: Any, columns: Sequence[str], has_truth: bool, out_dir: Path,
                    mcap: bool = True, mcap_decimation: int = MCAP_DECIMATION,
                    live: str | None = None, live_rate_hz: float = 50.0,
-                   images: bool = False, avoid_cpu: int | None = None) -> Telemetry | None:
+                   images: bool = False, avoid_cpu: int | None = None,
+                   wait_ready: bool = True) -> Telemetry | None:
     """The run's telemetry (None when neither MCAP nor live view is asked for).
 
     Raises:
@@ -941,7 +1102,8 @@ def make_telemetry(built: Any, columns: Sequence[str], has_truth: bool, out_dir:
     if not mcap and live is None:
         return None
     return Telemetry(layout_for(built, columns, has_truth), out_dir / "run.mcap" if mcap else None,
-                     mcap_decimation, live, live_rate_hz, images=images, avoid_cpu=avoid_cpu)
+                     mcap_decimation, live, live_rate_hz, images=images, avoid_cpu=avoid_cpu,
+                     wait_ready=wait_ready)
 
 
 if __name__ == "__main__":
