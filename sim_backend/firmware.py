@@ -148,6 +148,10 @@ class FirmwareStats:
     watchdog_trips: int = 0
     estops: int = 0
     configs: int = 0
+    #: real time: the longest silence between two frames from the host while a drive was
+    #: enabled (the host streams a batch every period then), ms — a stall of the host or of
+    #: this firmware's thread, which a stale-feedback stop must be backed by
+    rx_gap_max_ms: float = 0.0
 
 
 class FirmwareCore:

@@ -5,8 +5,8 @@ the VM (40–150 ms seen on CI) can end it early in a correct safe stop (stale e
 feedback, a stale camera, a drive watchdog). So a real-time test asserts that the run
 completed, left a valid summary, run.json and log, and that every fault it reports is
 either the one the test expects or such a stall stop *backed by a stall measured in the
-same run* (a gap between logged cycles, a late wake-up, an overrun, or the serial
-firmware process's longest silence from the host). A stall reason without a measured
+same run* (a gap between logged cycles, a late wake-up, an overrun, or the simulated
+firmware's longest silence from the host, serial process or CAN thread). A stall reason without a measured
 stall, or any other reason, fails. Timing figures are measured in ``benchmarks/``
 (``paradapt bench``), never asserted.
 """

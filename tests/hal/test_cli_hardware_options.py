@@ -52,6 +52,10 @@ def test_config_file_chooses_the_backend(tmp_path: Path) -> None:
     assert code in (0, 3)
     s, stalls = check_realtime_run(out)
     assert s["backend"] == "can" and (code == 0) == (not stalls)
+    # the simulated firmware measures its longest silence from the host (what backs a
+    # stale-feedback stop): the host sends every period, so it is at least ~ a period
+    fw = json.loads((out / "run.json").read_text())["firmware"]
+    assert fw["rx_gap_max_ms"] > 0.0
 
 
 def test_unknown_injection_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
