@@ -163,8 +163,9 @@ class RunLog:
     def start_writer(self) -> None:
         """Start the writer thread (threaded logs; idempotent). Call it from the loop's
         thread once that is pinned to its CPU (the real-time clock's ``start``): the
-        writer inherits the CPU and leaves the loop's SCHED_FIFO for SCHED_OTHER, so it
-        only runs while the loop sleeps. Without the call the first full block starts it."""
+        writer inherits the CPU and the loop's SCHED_FIFO priority, and drops to two below
+        it (:func:`_below_the_loop`), so it only runs while the loop and the simulated
+        firmware (one below) sleep. Without the call the first full block starts it."""
         if self._threaded and self._thread is None and not self._fh.closed:
             self._start_writer()
 
@@ -173,10 +174,7 @@ class RunLog:
         self._thread.start()
 
     def _run(self) -> None:
-        try:
-            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-        except (OSError, AttributeError):
-            pass
+        _below_the_loop()
         try:
             while not self._stop:
                 self._wake.wait()
@@ -265,3 +263,31 @@ def read_log(path: str | Path) -> dict[str, np.ndarray]:
                 continue
     data = np.array(rows, dtype=float).reshape(-1, len(names))
     return {name: data[:, i] for i, name in enumerate(names)}
+
+
+#: how far below the loop's SCHED_FIFO priority the writer thread runs: the simulated
+#: firmware's thread sits one below the loop, the writer under both
+WRITER_PRIORITY_BELOW_LOOP = 2
+
+
+def _below_the_loop() -> None:
+    """Give the calling (writer) thread a real-time priority just under the loop's.
+
+    Started by a loop thread under SCHED_FIFO priority p, the writer takes SCHED_FIFO
+    p − 2: it still runs only while the loop (p) and the simulated firmware (p − 1) sleep,
+    and an ordinary process of the machine can no longer preempt it while it holds the
+    interpreter lock — the loop, waking, then waited for that process's time slice to end
+    (late wake-ups of 1–6 ms, measured as the loop's overruns under load; with the writer
+    at SCHED_OTHER the CAN loop's overruns were 6–186 per 10 s beside other sessions,
+    2–3 with it here). Started by anything else (a lockstep run, a non-real-time thread),
+    or where p − 2 < 1, the writer takes SCHED_OTHER. Not permitted: left as it is.
+    """
+    try:
+        prio = os.sched_getparam(0).sched_priority
+        if os.sched_getscheduler(0) == os.SCHED_FIFO and prio - WRITER_PRIORITY_BELOW_LOOP >= 1:
+            os.sched_setscheduler(0, os.SCHED_FIFO,
+                                  os.sched_param(prio - WRITER_PRIORITY_BELOW_LOOP))
+        else:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except (OSError, AttributeError):
+        pass
