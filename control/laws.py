@@ -582,9 +582,6 @@ def make_law(name: str, robot: RobotModel, gains: Gains, effort: EffortConfig,
           "theta_k_nom": None if theta_k_nom is None else tuple(map(float, theta_k_nom)),
           "theta_m_nom": None if theta_m_nom is None else tuple(map(float, theta_m_nom))}
     if name == "theorem1":
-        own = getattr(robot, "fast_theorem1", None) if fast else None
-        if own is not None:  # a robot's own arrangement of the same law (described robots)
-            return own(*args)
         if fast and (robot.n, robot.m) == (2, 3) and hasattr(robot, "fast_kernels"):
             return Theorem1Fast(*args, **kw)  # type: ignore[arg-type]
         return Theorem1(*args, **kw)  # type: ignore[arg-type]

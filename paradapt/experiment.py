@@ -240,15 +240,22 @@ def _check_feasible_trajectory(robot: RobotModel, scn: Scenario, law: Law, ts: n
     for i, c in enumerate(box_corners(lo, hi, 32, seed=scn.seed)):
         sets[f"uncertainty-box corner {i + 1}"] = ParameterSet(c[:nk], c[nk:])
     e = scn.effort
+    # each cable's own rating where the robot has one (described robots), as the law
+    # takes min(rating_i, u_max)
+    u_hi = np.full(robot.m, float(e["u_max"]))
+    rated = getattr(robot, "effort_max", None)
+    if rated is not None and len(rated) == robot.m:
+        u_hi = np.minimum(np.asarray(rated, dtype=float), u_hi)
     bad = first_infeasible(robot, ts, x, xd, xdd, sets, np.full(robot.m, float(e["u_min"])),
-                           np.full(robot.m, float(e["u_max"])), stride=max(10, len(ts) // 500),
+                           u_hi, stride=max(10, len(ts) // 500),
                            measured=robot.true_parameters())
     if bad is not None:
+        limits = (f"[{e['u_min']}, {e['u_max']}] N" if np.all(u_hi == float(e["u_max"])) else
+                  f"[{e['u_min']} N, each cable's rating up to {e['u_max']} N]")
         raise ScenarioError(
             f"the trajectory leaves the wrench-feasible set at t={bad.t_s:.3f} s "
             f"(X_d={[round(v, 4) for v in bad.x]}) under the {bad.which}: no tensions in "
-            f"[{e['u_min']}, {e['u_max']}] N realise its motion; shrink the trajectory or "
-            "see `paradapt workspace`")
+            f"{limits} realise its motion; shrink the trajectory or see `paradapt workspace`")
 
 
 def _check_disturbance(robot: RobotModel, scn: Scenario) -> None:

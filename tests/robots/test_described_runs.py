@@ -83,6 +83,22 @@ def test_trajectory_leaving_the_feasible_set_is_refused_naming_time_and_pose() -
             "trajectory.omega=[1.0, 1.0, 1.0]"]))
 
 
+def test_the_pre_run_check_uses_each_cables_own_rating(tmp_path: Path) -> None:
+    """planar4 with cable c1 rated 10 N (the others 100 N): holding the platform needs
+    c1 above 10 N, so the run is refused before it starts. Checked against the largest
+    rating for every cable (as before), the trajectory passed and the law clipped c1."""
+    text = PLANAR4.read_text(encoding="utf-8")
+    old = "name: c1, anchor: [-1.0, 1.0], attachment: [-0.1, 0.05], tension_min_n: 2.0, " \
+          "tension_max_n: 100.0"
+    assert old in text
+    weak = tmp_path / "planar4_weak_c1.yaml"
+    weak.write_text(text.replace(old, old.replace("100.0", "10.0")), encoding="utf-8")
+    with pytest.raises(ScenarioError, match=r"leaves the wrench-feasible set at t=0\.000 s .*"
+                       r"each cable's rating up to 100\.0 N"):
+        build(load_scenario(robot=str(weak), overrides=["duration_s=5"]))
+    build(load_scenario(robot=str(PLANAR4), overrides=["duration_s=5"]))  # rated 100 N: runs
+
+
 def test_cli_refuses_before_running(tmp_path: Path, capsys) -> None:  # noqa: ANN001
     status = main(["run", "--robot", str(PLANAR4), "--duration", "5", "--quiet", "--no-plots",
                    "--out", str(tmp_path / "r"), "--set", "trajectory.amplitude=[0.0, 0.55, 0.0]",
