@@ -190,12 +190,15 @@ def test_second_ctrl_c_during_the_safe_stop_is_held_off(tmp_path: Path) -> None:
 
     rig.tracker = Interrupting()  # type: ignore[assignment]
     rig.lockstep.advance = advance  # type: ignore[union-attr]
+    # the handler the run must give back: Python's default from a terminal, SIG_IGN when
+    # the suite was started in the background of a non-interactive shell
+    before = signal.getsignal(signal.SIGINT)
     s = run_built(b, tmp_path, rig=rig)
     assert any("Ctrl-C" in f for f in s["faults"])
     assert (tmp_path / "summary.json").exists() and (tmp_path / "run.json").exists()
     assert len(read_log(tmp_path / "log.csv")["t_s"]) == 300 + 2  # + the ramp's 2 rows
     assert not rig.info["world"].enabled  # drives disabled
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before
 
 
 def test_sigterm_takes_the_same_safe_stop_as_ctrl_c(tmp_path: Path) -> None:
