@@ -170,6 +170,7 @@ class FirmwareCore:
         self.time_s = 0.0
         self._since_heartbeat_s = 0.0
         self._since_latch_s = 0.0
+        self._prev_rx_s: float | None = None
         q0 = np.asarray(plant.actuator_positions(), dtype=float)
         if q0.shape != (c.n_drives,):
             raise ValueError(f"plant has {q0.shape} actuator positions, expected ({c.n_drives},)")
@@ -193,6 +194,22 @@ class FirmwareCore:
         self.hung = hung
 
     # ------------------------------------------------------------ processing
+    def host_bytes_at(self, now_s: float) -> float:
+        """Real time: the transport read host bytes at ``now_s`` (monotonic, s).
+
+        Returns the silence since the previous read, s, and keeps the longest in
+        ``stats.rx_gap_max_ms`` — measured only while a drive is enabled (the host streams
+        a batch every period then; during the handshakes and after disable it need not),
+        else 0.0. A stall of the host or of the firmware's own thread shows here, which a
+        stale-feedback stop must be backed by."""
+        prev, self._prev_rx_s = self._prev_rx_s, now_s
+        if prev is None or not any(d.state is DriveState.ENABLED for d in self.drives):
+            return 0.0
+        gap = now_s - prev
+        if 1e3 * gap > self.stats.rx_gap_max_ms:
+            self.stats.rx_gap_max_ms = round(1e3 * gap, 3)
+        return gap
+
     def handle(self, frame: Frame) -> list[Frame]:
         """Process one received frame; returns the frames the drives send in response."""
         if self.hung:

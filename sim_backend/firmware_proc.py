@@ -45,7 +45,7 @@ from types import FrameType
 import numpy as np
 
 from firmware_bridge import framing
-from firmware_bridge.codec import ID_FEEDBACK_BASE, MAX_NODES, DriveState, Frame
+from firmware_bridge.codec import ID_FEEDBACK_BASE, MAX_NODES, Frame
 from firmware_bridge.faults import corrupt_crc
 from sim_backend.firmware import FirmwareConfig, FirmwareCore, PlantPort
 from sim_backend.firmware_plant import SpringCablePlant
@@ -112,10 +112,9 @@ class PtyFirmware:
     ) -> None:
         self.core = core
         self.idle_periods = idle_periods
-        #: longest silence between two reads of host bytes while a drive is enabled, s,
-        #: and how many silences exceeded 3 periods (what the host's 3-cycle encoder
-        #: staleness limit can see): the transport's own stalls, for diagnosis
-        self.rx_gap_max_s = 0.0
+        #: how many silences between two reads of host bytes while a drive is enabled
+        #: exceeded 3 periods (what the host's 3-cycle encoder staleness limit can see;
+        #: the longest is the core's ``rx_gap_max_ms``): the transport's own stalls
         self.rx_gaps_over_3_periods = 0
         self.fd = master_fd
         self.period_s = period_s
@@ -184,7 +183,6 @@ class PtyFirmware:
         last = time.monotonic()
         idle_s = self.idle_periods * self.period_s
         link_up_s: float | None = None  # injection times count from the host's first frame
-        prev_rx: float | None = None
         while self.running:
             timeout = max(0.0, last + idle_s - time.monotonic())
             try:
@@ -202,17 +200,8 @@ class PtyFirmware:
                 except OSError:  # no slave open (EIO): nothing to read
                     data = b""
             now = time.monotonic()
-            if data:
-                # only while a drive is enabled: the host streams a batch every period
-                # then (during the handshakes and after disable it need not)
-                if prev_rx is not None and any(d.state is DriveState.ENABLED
-                                               for d in self.core.drives):
-                    gap = now - prev_rx
-                    if gap > self.rx_gap_max_s:
-                        self.rx_gap_max_s = gap
-                    if gap > 3.0 * self.period_s:
-                        self.rx_gaps_over_3_periods += 1
-                prev_rx = now
+            if data and self.core.host_bytes_at(now) > 3.0 * self.period_s:
+                self.rx_gaps_over_3_periods += 1
             frames = self.decoder.feed(data) if data else []
             out: list[Frame] = []
             extra = b""
@@ -236,7 +225,6 @@ class PtyFirmware:
             crc_errors=self.decoder.stats.crc_errors,
             framing_errors=self.decoder.stats.framing_errors,
             tx_overflow=self.tx_overflow,
-            rx_gap_max_ms=round(self.rx_gap_max_s * 1e3, 3),
             rx_gaps_over_3_periods=self.rx_gaps_over_3_periods,
             states=[s.state.name for s in self.core.drives],
         )

@@ -147,7 +147,6 @@ def realtime_can_firmware(*args: object, priority: int = 70, **kwargs: object) -
     """
     import time
 
-    from firmware_bridge.codec import DriveState
     from sim_backend.firmware import VirtualCanFirmware
 
     class _RtFirmware(VirtualCanFirmware):
@@ -156,21 +155,12 @@ def realtime_can_firmware(*args: object, priority: int = 70, **kwargs: object) -
             bus, stop, core = self.bus, self._stop, self.core
             mono = time.monotonic
             last = mono()
-            prev_rx: float | None = None
-            stats = core.stats
             while not stop.is_set():
                 msg = bus.recv(timeout=IDLE_WAKE_S)
                 with self._lock:
                     now = mono()
                     if msg is not None:
-                        # the longest silence from the host while a drive is enabled (it
-                        # sends a batch every period then): what backs a stale-feedback stop
-                        if prev_rx is not None and any(d.state is DriveState.ENABLED
-                                                       for d in core.drives):
-                            gap_ms = 1e3 * (now - prev_rx)
-                            if gap_ms > stats.rx_gap_max_ms:
-                                stats.rx_gap_max_ms = round(gap_ms, 3)
-                        prev_rx = now
+                        core.host_bytes_at(now)
                     if now > last:
                         self._emit(core.advance(now - last))
                         last = now
