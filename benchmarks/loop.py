@@ -28,7 +28,12 @@ before the loop's run and half just after, pooled, each half under ``before`` /
 ``after``, percentiles the worse half's), with
 ``overrun_ratio_to_bare_clock`` = the loop's overrun fraction / the bare clock's (an
 overrun-free bare clock counts as one overrun, so the ratio stays finite);
-``baseline_sched_other``, the CAN run without SCHED_FIFO/mlockall; and
+``baseline_sched_other``, the CAN run without SCHED_FIFO/mlockall;
+``floor_can_io``, the same clock whose cycle does only a cycle's CAN traffic through the
+project's :class:`firmware_bridge.links.CanLink` on python-can's virtual bus — read the
+three feedback frames, send the three commands — answered by an echo thread placed as
+the simulated firmware is (the loop's CPU, one priority below): what python-can and the
+machine cost before any estimation, law or log, with ``host_work_p99_over_io_floor``; and
 ``pure_python_reference_s`` (:mod:`benchmarks._reference`) with the load average, to
 compare machines.
 """
@@ -93,6 +98,75 @@ def bare_loop(duration_s: float, rate_hz: float = 1000.0, rt: bool = True,
     return clock.stats()
 
 
+def can_io_floor(duration_s: float, rate_hz: float = 1000.0, cpu: int | None = None,
+                 priority: int = 80) -> dict[str, Any]:
+    """The real-time clock whose cycle is only the CAN I/O of one control cycle.
+
+    Per cycle: :meth:`CanLink.poll_feedback` (the three drives' answers to the last
+    commands) and :meth:`CanLink.send_batch` of three command frames, the last with the
+    SYNC flag, as the host's drive bus sends them. An echo thread on the loop's CPU, one
+    SCHED_FIFO priority below it (as :func:`hal.backends.sim_firmware_cpu` places the
+    simulated firmware), answers each tick's third command with three feedback frames.
+    """
+    import os
+    import threading
+
+    import can
+
+    from firmware_bridge import codec
+    from firmware_bridge.links import CanLink, can_message
+    from hal.backends import pin_calling_thread, restore_affinity
+    from hal.rt import RealTimeClock
+
+    channel = f"paradapt-io-floor-{os.getpid()}"
+    link = CanLink.open(interface="virtual", channel=channel)
+    echo_bus = can.Bus(interface="virtual", channel=channel)
+    stop = threading.Event()
+    replies = [can_message(codec.Frame(codec.ID_FEEDBACK_BASE + node, codec.encode_feedback(
+        codec.Feedback(node, 1000 * node, 0, codec.DriveState.ENABLED, False,
+                       codec.Fault(0), 0)))) for node in (1, 2, 3)]
+
+    def echo() -> None:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(max(1, priority - 1)))
+        except (OSError, AttributeError):
+            pass  # without RT rights it runs as SCHED_OTHER on the same CPU
+        n = 0
+        while not stop.is_set():
+            msg = echo_bus.recv(timeout=0.05)
+            if msg is None:
+                continue
+            n += 1
+            if n % 3 == 0:
+                for r in replies:
+                    echo_bus.send(r)
+
+    commands = [codec.Frame(codec.ID_COMMAND_BASE + node, codec.encode_command(
+        codec.Command(node, 100, 0, True, node == 3, False, False))) for node in (1, 2, 3)]
+    before = pin_calling_thread(cpu)
+    thread = threading.Thread(target=echo, name="io-floor-echo", daemon=True)
+    thread.start()
+    clock = RealTimeClock(1.0 / rate_hz, rt=True, cpu=cpu, priority=priority)
+    n = int(round(duration_s * rate_hz))
+    received = 0
+    clock.start()
+    try:
+        k = 0
+        while k < n:
+            k = clock.wait_next(k) + 1
+            fb, _ = link.poll_feedback()
+            received += len(fb)
+            link.send_batch(commands)
+    finally:
+        clock.stop()
+        stop.set()
+        thread.join(1.0)
+        link.close()
+        echo_bus.shutdown()
+        restore_affinity(before)
+    return {**clock.stats(), "feedback_frames": received}
+
+
 def pooled(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
     """Two bare-clock runs as one: cycles, overruns and missed periods summed, their
     fractions recomputed; each percentile the worse of the two (max: the worse run)."""
@@ -134,6 +208,7 @@ def run(quick: bool = False) -> dict[str, Any]:
         rt = _can_run(duration, True, tmp)
         after = bare_loop(duration / 2, cpu=cpu)
         other = _can_run(duration, False, tmp)
+        io_floor = can_io_floor(duration / 2, cpu=cpu)
     c = rt["clock"]
     floor = pooled(before, after)
     return {
@@ -150,4 +225,14 @@ def run(quick: bool = False) -> dict[str, Any]:
         "floor_bare_loop": {**_figures(floor),
                             "before": _figures(before), "after": _figures(after)},
         "baseline_sched_other": {**_figures(other["clock"]), "faults": other["faults"]},
+        "floor_can_io": {**_figures(io_floor), "feedback_frames": io_floor["feedback_frames"]},
+        "host_work_p99_over_io_floor": _ratio(c.get("host_work_p99_us"),
+                                              io_floor.get("host_work_p99_us")),
     }
+
+
+def _ratio(a: object, b: object) -> float | None:
+    try:
+        return float(a) / float(b)  # type: ignore[arg-type]
+    except (TypeError, ValueError, ZeroDivisionError):
+        return None

@@ -146,3 +146,19 @@ def test_the_loop_benchmark_reports_work_wait_busy_cpu_and_pools_its_floor(
     floor = pooled(a, b)
     assert (floor["cycles"], floor["overruns"], floor["late_max_us"]) == (4000, 1, 30.0)
     assert overrun_ratio({"overrun_fraction": 2 / 4000}, floor) == pytest.approx(2.0)
+
+
+def test_the_can_io_floor_runs_a_cycle_of_bus_traffic_and_hands_back_the_cpu() -> None:
+    """``loop.floor_can_io``: every cycle runs (the clock skips none it counts), the echo
+    thread's feedback reaches the link (at most three frames per cycle sent), and the
+    process's CPU affinity is what it was."""
+    import os
+
+    from benchmarks.loop import _ratio, can_io_floor
+
+    before = os.sched_getaffinity(0)
+    st = can_io_floor(0.05, cpu=max(before))
+    assert st["cycles"] + st["missed_periods"] == 50
+    assert 0 < st["feedback_frames"] <= 3 * 50
+    assert os.sched_getaffinity(0) == before
+    assert _ratio(2.0, 4.0) == 0.5 and _ratio(1.0, 0.0) is None and _ratio(None, 1.0) is None
