@@ -51,7 +51,6 @@ import can
 import canopen
 from canopen.sdo import SdoAbortedError, SdoCommunicationError
 
-from control.types import Vector
 from firmware_bridge.codec import RATED_TENSION_N, Unwrapper
 from firmware_bridge.links import (
     CAN_ERR_BUSOFF,
@@ -62,8 +61,8 @@ from firmware_bridge.links import (
     CAN_ERR_RESTARTED,
     LinkStats,
 )
-from hal.backends.common import Injector
-from hal.base import Drives, DriveStatus, Encoders, EncoderSample, Status
+from hal.backends.common import BusDrives, BusEncoders, Injector
+from hal.base import DriveStatus, EncoderSample, Status
 from hal.cia402_codec import (
     ENABLE_WALK,
     MODE_CST,
@@ -843,40 +842,23 @@ class Cia402Bus:
         return ""
 
 
-class Cia402Drives(Drives):
+class Cia402Drives(BusDrives):
     """Tension setpoints (N) → RPDOs + SYNC each period; faults as values (module doc)."""
 
-    def __init__(self, bus: Cia402Bus, hold_n: Sequence[float]) -> None:
-        super().__init__(bus.n)
-        self.bus = bus
-        self.hold_n = [float(v) for v in hold_n]
-
-    def _on_configure(self) -> None:
-        self.bus.acquire()
-
-    def _on_activate(self) -> None:
-        self.bus.estop_requested = ""
-        self.bus.enable(self.hold_n)
+    bus: Cia402Bus
 
     def _on_deactivate(self) -> None:
         self.bus.stop_drives()
 
-    def _on_shutdown(self) -> None:
-        self.bus.release()
+    def _pump(self, t: float) -> None:
+        self.bus.pump()
 
     def _write(self, t: float, effort: Any) -> Status:
         bus = self.bus
         bus.t_now = t
-        if bus.injector is not None:
-            bus.injector.tick(t)
-        if bus.estop_requested:
-            self.fault = bus.estop_requested
-            return Status.FAULT
-        bus.pump()
-        reason = bus.health_reason()
-        if reason:
-            self.fault = reason
-            return Status.ERROR
+        gate = self._gate(t)
+        if gate is not None:
+            return gate
         reason = bus.fault_reason(t)
         if reason and not bus.faulted:
             # first fault: nothing is sent this tick; the loop's safe stop follows
@@ -921,34 +903,15 @@ class Cia402Drives(Drives):
         """Quick stop through the controlword at once (no ramp)."""
         self.bus.stop_drives(emergency=True)
 
-    def request_estop(self, reason: str = "emergency stop") -> None:
-        self.bus.estop_requested = reason
 
 
-class Cia402Encoders(Encoders):
+class Cia402Encoders(BusEncoders):
     """TPDO positions → actuator lengths (m), homed at activation, int32 unwrapped.
 
     ``q = home_length + (count − count_home) · 2πr / (increments per motor turn · gear)``.
     """
 
-    def __init__(self, bus: Cia402Bus, home_lengths_m: Vector) -> None:
-        super().__init__()
-        self.bus = bus
-        self.home = tuple(float(v) for v in home_lengths_m)
-        if len(self.home) != bus.n:
-            raise ValueError(f"{len(self.home)} home lengths for {bus.n} drives")
-        self._count_home: list[int] | None = None
-        self._last: EncoderSample | None = None
-
-    def _on_configure(self) -> None:
-        self.bus.acquire()
-
-    def _on_activate(self) -> None:
-        self._count_home = None
-        self._last = None
-
-    def _on_shutdown(self) -> None:
-        self.bus.release()
+    bus: Cia402Bus
 
     def _read(self, t: float) -> tuple[Status, EncoderSample | None]:
         bus = self.bus

@@ -20,6 +20,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -418,13 +419,87 @@ class DriveBus:
                 self.kick()
 
 
-class LinkDrives(Drives):
-    """Tension setpoints (N) → current setpoints over the link (one batch a tick)."""
+class BusDrives(Drives):
+    """What the drives of a shared bus have in common, whatever the bus speaks (this
+    project's protocol: :class:`LinkDrives`; CiA 402: ``hal.backends.cia402``).
 
-    def __init__(self, bus: DriveBus, hold_n: Sequence[float]) -> None:
+    The bus (``bus``) is shared with the encoders of the same drives: configure takes a
+    reference on it and shutdown gives it back (the last one closes the link); activate
+    clears a pending emergency-stop request and enables the drives holding ``hold_n``;
+    :meth:`request_estop` makes the next write report it. A subclass sets ``_pump`` (what
+    reading the bus before a write is) and writes the tick in ``_write`` after
+    :meth:`_gate`.
+    """
+
+    def __init__(self, bus: Any, hold_n: Sequence[float]) -> None:
         super().__init__(bus.n)
         self.bus = bus
         self.hold_n = [float(v) for v in hold_n]
+
+    def _on_configure(self) -> None:
+        self.bus.acquire()
+
+    def _on_activate(self) -> None:
+        self.bus.estop_requested = ""
+        self.bus.enable(self.hold_n)
+
+    def _on_shutdown(self) -> None:
+        self.bus.release()
+
+    def _pump(self, t: float) -> None:
+        raise NotImplementedError
+
+    def _gate(self, t: float) -> Status | None:
+        """Before a tick is written: the fault injector's clock, a requested emergency
+        stop (FAULT), the bus read, the link's health (ERROR); None when the tick may go."""
+        bus = self.bus
+        if bus.injector is not None:
+            bus.injector.tick(t)
+        if bus.estop_requested:
+            self.fault = bus.estop_requested
+            return Status.FAULT
+        self._pump(t)
+        reason = bus.health_reason()
+        if reason:
+            self.fault = reason
+            return Status.ERROR
+        return None
+
+    def request_estop(self, reason: str = "emergency stop") -> None:
+        """Make the next write report the e-stop (the loop then disables without a ramp)."""
+        self.bus.estop_requested = reason
+
+
+class BusEncoders(Encoders):
+    """What the encoders of a shared bus have in common: the home lengths (one per
+    drive, m), homed at the first sample after activation (``_count_home``), the last
+    sample kept (``_last``, returned with a non-OK status), and the bus reference taken
+    at configure and given back at shutdown (see :class:`BusDrives`)."""
+
+    def __init__(self, bus: Any, home_lengths_m: Vector) -> None:
+        super().__init__()
+        self.bus = bus
+        self.home = tuple(float(v) for v in home_lengths_m)
+        if len(self.home) != bus.n:
+            raise ValueError(f"{len(self.home)} home lengths for {bus.n} drives")
+        self._count_home: list[int] | None = None
+        self._last: EncoderSample | None = None
+
+    def _on_configure(self) -> None:
+        self.bus.acquire()
+
+    def _on_activate(self) -> None:
+        self._count_home = None  # latch at the first sample after the enable handshake
+        self._last = None
+
+    def _on_shutdown(self) -> None:
+        self.bus.release()
+
+
+class LinkDrives(BusDrives):
+    """Tension setpoints (N) → current setpoints over the link (one batch a tick)."""
+
+    bus: DriveBus
 
     def _on_configure(self) -> None:
         self.bus.acquire()
@@ -434,28 +509,17 @@ class LinkDrives(Drives):
             self.bus.release()
             raise
 
-    def _on_activate(self) -> None:
-        self.bus.estop_requested = ""
-        self.bus.enable(self.hold_n)
-
     def _on_deactivate(self) -> None:
         self.bus.disable()
 
-    def _on_shutdown(self) -> None:
-        self.bus.release()
+    def _pump(self, t: float) -> None:
+        self.bus.pump(t, again=False)
 
     def _write(self, t: float, effort: np.ndarray) -> Status:
+        gate = self._gate(t)
+        if gate is not None:
+            return gate
         bus = self.bus
-        if bus.injector is not None:
-            bus.injector.tick(t)
-        if bus.estop_requested:
-            self.fault = bus.estop_requested
-            return Status.FAULT
-        bus.pump(t, again=False)
-        reason = bus.health_reason()
-        if reason:
-            self.fault = reason
-            return Status.ERROR
         enabled = DriveState.ENABLED
         for s in bus.nodes:
             if s.state is not enabled:
@@ -490,22 +554,15 @@ class LinkDrives(Drives):
         """ESTOP frame: every drive off at once, no ramp."""
         self.bus.estop()
 
-    def request_estop(self, reason: str = "emergency stop") -> None:
-        """Make the next write report the e-stop (the loop then disables without a ramp)."""
-        self.bus.estop_requested = reason
 
 
-class LinkEncoders(Encoders):
+class LinkEncoders(BusEncoders):
     """Feedback counts → actuator lengths (m), homed at activation; see module docstring."""
 
+    bus: DriveBus
+
     def __init__(self, bus: DriveBus, home_lengths_m: Vector) -> None:
-        super().__init__()
-        self.bus = bus
-        self.home = tuple(float(v) for v in home_lengths_m)
-        if len(self.home) != bus.n:
-            raise ValueError(f"{len(self.home)} home lengths for {bus.n} drives")
-        self._count_home: list[int] | None = None
-        self._last: EncoderSample | None = None
+        super().__init__(bus, home_lengths_m)
         #: real time: how long a read may wait for a tick's late feedback, s
         self.feedback_wait_s = 0.0
         #: reads that had to wait for a tick's feedback (real time)
@@ -536,16 +593,6 @@ class LinkEncoders(Encoders):
             sink = bus.wait_sink
             if sink is not None:
                 sink(link.blocked_s - blocked0)
-
-    def _on_configure(self) -> None:
-        self.bus.acquire()
-
-    def _on_activate(self) -> None:
-        self._count_home = None  # latch at the first sample after the enable handshake
-        self._last = None
-
-    def _on_shutdown(self) -> None:
-        self.bus.release()
 
     def _read(self, t: float) -> tuple[Status, EncoderSample | None]:
         bus = self.bus
