@@ -87,7 +87,7 @@ class RunLog:
         self._wake = threading.Event()
         self._stop = False
         self._thread: threading.Thread | None = None
-        #: seconds one row takes to format (estimated by the writer)
+        #: CPU seconds one row takes to format (estimated by the writer; see _drain_some)
         self._row_s = 20e-6
         #: times the loop had to write itself because the writer was two blocks behind
         self.sync_flushes = 0
@@ -186,10 +186,18 @@ class RunLog:
 
     def _drain_some(self) -> None:
         """Format the rows that fit in the loop's current sleep (at least one when there
-        is no window function), then write them."""
+        is no window function), then write them.
+
+        The cost of a row is the writer thread's own CPU time (``time.thread_time``)
+        over the rows it formatted, averaged, and taken as at most ``ROW_S_MAX`` when
+        sizing a piece: wall time would count the loop's cycles and the machine's stalls
+        that preempt the writer mid-piece, and one such piece once made the estimate
+        0.4 ms a row — more than any sleep of the loop offers — after which the writer
+        never formatted again and the loop wrote 500 rows itself every 0.5 s (a 4–7 ms
+        overrun each time, 16 of a 10 s run's 18 overruns)."""
         window = self._window
         budget = window() * 0.5 if window is not None else 1.0
-        n_fit = int(budget / self._row_s)
+        n_fit = int(budget / min(self._row_s, ROW_S_MAX))
         if n_fit < 1:
             time.sleep(2e-4)  # the loop is running: its CPU is not ours before it sleeps
             return
@@ -198,9 +206,9 @@ class RunLog:
             upto = min(self.rows - self.rows % self._flush_rows, start + n_fit)
             if upto <= start:
                 return
-            t0 = time.perf_counter()
+            c0 = time.thread_time()
             text = self._format(start, upto)
-            self._row_s = 0.5 * self._row_s + 0.5 * (time.perf_counter() - t0) / (upto - start)
+            self._row_s = 0.5 * self._row_s + 0.5 * (time.thread_time() - c0) / (upto - start)
             self._emit(text, upto)
 
     # ------------------------------------------------------------------ lifecycle
@@ -268,6 +276,11 @@ def read_log(path: str | Path) -> dict[str, np.ndarray]:
 #: how far below the loop's SCHED_FIFO priority the writer thread runs: the simulated
 #: firmware's thread sits one below the loop, the writer under both
 WRITER_PRIORITY_BELOW_LOOP = 2
+
+#: the most a row is taken to cost when the writer sizes a piece, s: formatting one row of
+#: 31–56 numbers takes 5–20 µs here; an estimate above this is the writer having been
+#: preempted, and must not stop it from writing (:meth:`RunLog._drain_some`)
+ROW_S_MAX = 50e-6
 
 
 def _below_the_loop() -> None:

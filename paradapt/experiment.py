@@ -606,6 +606,10 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
             # longest silence from the host), when there is one
             "firmware": _firmware_stats(fw),
         }
+        if timing and log is not None:
+            # the run log's writer thread: blocks the loop had to write itself because
+            # the writer was two blocks behind (each one a long cycle; 0 when it keeps up)
+            info["log_sync_flushes"] = int(getattr(log, "sync_flushes", 0))
         tuning = rig.info.get("link_tuning")
         if isinstance(tuning, dict) and "workqueue_note" in tuning:
             # hardware.loop.route_workqueues (opt-in): what was done to the kernel's mask

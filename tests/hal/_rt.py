@@ -84,7 +84,10 @@ def check_realtime_run(out: Path, expected: str | None = None) -> tuple[dict[str
         (empty when the run was not disturbed).
     """
     s = json.loads((out / "summary.json").read_text())
-    json.loads((out / "run.json").read_text())
+    info = json.loads((out / "run.json").read_text())
+    flushes = info.get("log_sync_flushes")
+    assert isinstance(flushes, int) and flushes >= 0, (
+        f"run.json must count the log blocks the loop wrote itself: {flushes!r}")
     log = read_log(out / "log.csv")
     assert len(log["t_s"]) >= 1, "the log has no rows"
     assert np.all(np.diff(log["t_s"]) > 0), "log times must increase"

@@ -13,7 +13,8 @@ from tests.hal._rt import check_realtime_run
 
 def _run_dir(tmp_path: Path, faults: list[str], t: list[float], late_us: float = 5.0) -> Path:
     (tmp_path / "summary.json").write_text(json.dumps({"faults": faults}))
-    (tmp_path / "run.json").write_text(json.dumps({"loop": {"overruns": 0}, "firmware": {}}))
+    (tmp_path / "run.json").write_text(json.dumps({"loop": {"overruns": 0}, "firmware": {},
+                                                        "log_sync_flushes": 0}))
     rows = "".join(f"{v},10.0,{late_us},100.0\n" for v in t)
     (tmp_path / "log.csv").write_text("t_s,u1_n,late_us,cycle_us\n" + rows)
     return tmp_path

@@ -59,3 +59,24 @@ def test_a_writer_two_blocks_behind_makes_the_loop_write_them(tmp_path: Path) ->
     assert len(read_log(path)["t_s"]) == 10  # on disk before close, as after a kill
     log.close()
     np.testing.assert_allclose(read_log(path)["x_m"], np.array(_rows(11))[:, 1], rtol=1e-8)
+
+
+def test_one_preempted_piece_does_not_stop_the_writer(tmp_path: Path) -> None:
+    """The writer's estimate of a row's cost once reached 0.4 ms (a piece it formatted was
+    preempted by the loop and a VM stall, and the estimate was wall time): no window was
+    ever wide enough again, the writer stopped, and the loop wrote 500 rows itself every
+    0.5 s. With that estimate, a window of 1 ms (the loop asleep, 0.5 ms for the writer)
+    still gets its rows formatted, and the estimate taken from the writer's CPU time
+    comes back to a row's real cost."""
+    path = tmp_path / "log.csv"
+    log = RunLog(path, COLS, flush_rows=4, threaded=True, window=lambda: 1e-3)
+    log._start_writer = lambda: None  # type: ignore[method-assign]  # drive it by hand
+    for row in _rows(8):
+        log.write(row)
+    log._row_s = 4e-4  # the stuck estimate
+    log._drain_some()
+    assert log._written == 8  # both blocks formatted and written in one piece
+    assert len(read_log(path)["t_s"]) == 8
+    assert log._row_s < 2.5e-4  # halfway back to a row's CPU cost after one piece
+    log.close()
+    assert log.sync_flushes == 0
