@@ -162,3 +162,32 @@ def test_the_can_io_floor_runs_a_cycle_of_bus_traffic_and_hands_back_the_cpu() -
     assert 0 < st["feedback_frames"] <= 3 * 50
     assert os.sched_getaffinity(0) == before
     assert _ratio(2.0, 4.0) == 0.5 and _ratio(1.0, 0.0) is None and _ratio(None, 1.0) is None
+
+
+def test_the_loop_floor_stand_ins_replay_the_first_real_result() -> None:
+    """``benchmarks/loop_floor``: a stage's stand-in calls the real stage once and then
+    hands back that result without calling it again."""
+    from benchmarks.loop_floor import _replay
+
+    class Stage:
+        calls = 0
+
+        def read(self, t: float) -> tuple[str, float]:
+            self.calls += 1
+            return ("ok", t)
+
+    s = Stage()
+    _replay(s, "read")
+    assert s.read(1.0) == ("ok", 1.0)
+    assert s.read(2.0) == ("ok", 1.0) and s.read(3.0) == ("ok", 1.0)
+    assert s.calls == 1
+
+
+def test_the_loop_floor_runs_the_default_loop_with_every_stage_stood_in() -> None:
+    """The stubbed default run goes through the loop (no stage raises on a replayed value)
+    and reports a per-cycle time for both robots' loops."""
+    from benchmarks.loop_floor import _per_cycle_s
+
+    for robot in ("kamal", "diamond"):
+        per_cycle_s, cycles = _per_cycle_s(robot, 0.05, True)
+        assert cycles == 50 and per_cycle_s > 0.0
