@@ -8,6 +8,8 @@ is the test's own).
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 import hal.rt as rt
@@ -191,3 +193,16 @@ def test_the_loop_floor_runs_the_default_loop_with_every_stage_stood_in() -> Non
     for robot in ("kamal", "diamond"):
         per_cycle_s, cycles = _per_cycle_s(robot, 0.05, True)
         assert cycles == 50 and per_cycle_s > 0.0
+
+
+def test_the_loop_floor_formats_the_logs_own_bytes(tmp_path: Path) -> None:
+    """``csv_row_us`` times the formatting of the run's own log.csv: the format and rows it
+    uses give back that file's bytes exactly."""
+    from benchmarks.loop_floor import _per_cycle_s, log_rows
+
+    log = tmp_path / "log.csv"
+    _, cycles = _per_cycle_s("kamal", 0.05, False, keep_log=log)
+    assert cycles == 50
+    fmt, rows = log_rows(log)
+    header, body = log.read_text().split("\n", 1)
+    assert len(rows) == 50 and "".join(fmt % r for r in rows) == body
