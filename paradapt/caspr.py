@@ -3,12 +3,14 @@
 What is understood (and only that; anything else is refused naming the element and
 its line):
 
-* ``bodies.xml``: ``bodies_system/links`` with exactly one ``link_rigid`` whose ``joint``
+* ``bodies.xml``: ``bodies_system/links`` (or a top-level ``links``, CASPR's older
+  layout) with exactly one ``link_rigid`` whose ``joint``
   type is ``PLANAR_XY`` (q = x, y, θ: the project's ``xyth``; gravity along the base's −z
   is normal to the plane) or ``SPATIAL_EULER_XYZ`` (q = x, y, z, α, β, γ: ``xyz``; the
   home orientation R₀ = Rx(α) Ry(β) Rz(γ) becomes the rotation vector of R₀, and the
   task orientation is the rotation vector about it); ``physical`` mass, ``com_location``,
-  ``inertia`` (``ref="com"``); ``q_initial`` is the home pose; ``q_min``/``q_max`` give
+  ``inertia`` (``ref="com"``); ``q_initial`` is the home pose, translated by the
+  ``parent`` ``location`` (where the joint sits in the base frame); ``q_min``/``q_max`` give
   the workspace box (default: home ± a quarter of the frame size, inside the anchors'
   extent or on home's side of an anchor plane; orientation ±0.35 rad).
 * ``cables.xml``: the cable set named by ``--cable-set`` or ``default_cable_set``; each
@@ -156,9 +158,12 @@ def import_caspr(bodies: str | Path, cables: str | Path, cable_set: str | None =
                  name: str | None = None) -> RobotDescription:
     """A :class:`RobotDescription` from CASPR ``bodies`` and ``cables`` files."""
     broot = parse_xml(bodies)
-    if broot.tag != "bodies_system":
-        raise _err(bodies, broot, "expected <bodies_system> at top level")
-    links = broot.find("links")
+    if broot.tag == "links":  # the older CASPR layout (NIST_RoboCrane, simple_spatial)
+        links: Node | None = broot
+    elif broot.tag == "bodies_system":
+        links = broot.find("links")
+    else:
+        raise _err(bodies, broot, "expected <bodies_system> (or the older <links>) at top level")
     if links is None:
         raise _err(bodies, broot, "missing <links>")
     for c in links.children:
@@ -206,11 +211,23 @@ def import_caspr(bodies: str | Path, cables: str | Path, cable_set: str | None =
         if nd is None:
             raise _err(bodies, inert, f"missing <{key}>")
         ivals[key] = _nums(bodies, nd, inert, key, 1)[0]
+    # the joint's location in the base frame (CASPR's r_PJ): the platform's position is
+    # that offset plus the joint's translation q (Cubic_Spatial puts its joint at the
+    # platform's corner clearance, so q = 0 is not the base origin)
+    offset = [0.0, 0.0, 0.0]
     parent = link.find("parent")
     if parent is not None:
         loc = parent.find("location")
-        if loc is not None and any(abs(v) > 0 for v in _nums(bodies, loc, parent, "location", 3)):
-            raise _err(bodies, loc, "a parent location off the base origin is not supported")
+        if loc is not None:
+            offset = _nums(bodies, loc, parent, "location", 3)
+            if kind == "xyth" and abs(offset[2]) > 1e-12:
+                raise _err(bodies, loc, f"parent location z = {offset[2]:g} m: a PLANAR_XY "
+                           "robot's joint must lie in the plane z = 0")
+    n_pos = 2 if kind == "xyth" else 3
+    q0 = [v + (offset[i] if i < n_pos else 0.0) for i, v in enumerate(q0)]
+    if qmin and qmax:
+        qmin = [v + (offset[i] if i < n_pos else 0.0) for i, v in enumerate(qmin)]
+        qmax = [v + (offset[i] if i < n_pos else 0.0) for i, v in enumerate(qmax)]
     # cables
     croot = parse_xml(cables)
     if croot.tag != "cables":
