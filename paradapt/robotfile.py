@@ -380,6 +380,15 @@ GAMMA_K_COEF = 80.0
 PERIOD_S = 5.0
 #: amplitude reductions (×0.7 each) tried before the default trajectory is given up on
 TRAJECTORY_TRIES = 8
+#: the conditioning guard (``safety.max_condition``): at least 50 (the hand-written robots'
+#: value), and above what the robot's own geometry needs along its default motion — this
+#: factor times the largest cond(Ĵᵀ) there under the nominal model, the initial estimates
+#: and the uncertainty box's corners. cond(Ĵᵀ) mixes metres and radians, so a small
+#: platform in a large frame (CASPR's Cubic_Spatial: 12 × 6 × 3 cm in a 1 m cube, 65 at
+#: home) is well-posed above 50; the guard is for estimates that drift towards a
+#: singularity, not for the robot's design.
+CONDITION_MARGIN = 1.5
+MIN_CONDITION_LIMIT = 50.0
 AMPLITUDE_FRACTION = 0.25
 
 
@@ -423,6 +432,19 @@ def _uncertain_sets(robot: DescribedCableRobot, init: dict[str, float],
     return sets
 
 
+def _condition_limit(robot: DescribedCableRobot, traj: dict[str, Any],
+                     sets: dict[str, Any]) -> float:
+    """``safety.max_condition`` for the derived scenario: ``CONDITION_MARGIN`` × the largest
+    cond(Ĵᵀ) along one period of ``traj`` (every 0.1 s) under each parameter set, at least
+    ``MIN_CONDITION_LIMIT``."""
+    from control.trajectories import make_trajectory
+
+    x, _, _ = make_trajectory(**traj).sample_many(np.arange(0.0, PERIOD_S, 0.1))
+    worst = max(float(np.linalg.cond(robot.wrench_matrix(v, ps)))
+                for ps in sets.values() for v in x)
+    return float(max(MIN_CONDITION_LIMIT, round(CONDITION_MARGIN * worst, 1)))
+
+
 def default_scenario(path: str | Path) -> dict[str, Any]:
     """The scenario ``paradapt run --robot FILE`` uses when no scenario file is given.
 
@@ -440,7 +462,9 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
       on the nominal values, ±8 % of the scale for the anchors and ±12 % for the dynamic
       parameters (they hold the initial estimates; a wider box lets the adaptation wander
       where the box corners are no longer wrench-feasible);
-    * sustained infeasibility (50 cycles) is a safe stop.
+    * sustained infeasibility (50 cycles) is a safe stop; the conditioning guard
+      ``safety.max_condition`` is :func:`_condition_limit` (50 unless the robot's own
+      geometry needs more).
     """
     from control.distribution import distribute_wrench
     from control.trajectories import make_trajectory
@@ -495,6 +519,7 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
                 break
         scale *= 0.7
         traj = _trajectory(robot, scale)
+    max_cond = _condition_limit(robot, traj, {"nominal": nom, **others})
     k1 = [float(K1_PER_INERTIA * v) for v in diag]
     k2 = [float(K2_PER_INERTIA * v) for v in diag]
     adaptive = {"K1": k1, "K2": k2, "delta": 100.0, "rho": 1.0, "Gamma": gamma_m,
@@ -504,7 +529,7 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
     return {
         "robot": str(p), "controller": "theorem1", "gains": "default", "duration_s": 20.0,
         "rate_hz": 1000.0, "seed": 0, "backend": "sim", "tracker": "ideal",
-        "estimator": "encoders", "trajectory": traj, "initial_error": init,
+        "estimator": "encoders_fit", "trajectory": traj, "initial_error": init,
         "projection": projection,
         # written out so that --set reaches them: the estimates are frozen in a clipped or
         # infeasible cycle only (no hold after it), no leakage; the smooth start-up
@@ -519,7 +544,7 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
                     "drum_radius_m": float(robot.drum_radius_m[0]), "velocity_noise": 0.0},
         "safety": {"max_error": float(max(0.05, 0.05 * frame)), "camera_stale_s": 0.05,
                    "encoder_stale_cycles": 3, "hold": u_min, "workspace_margin": 0.05,
-                   "infeasible_cycles": 50, "max_condition": 50.0},
+                   "infeasible_cycles": 50, "max_condition": max_cond},
         "plant_substep_s": 1.0e-3,  # RK4 at 1 kHz: the platform modes are ~30 rad/s
         "gain_presets": {"default": {"theorem1": adaptive, "nominal": fixed, "pd": fixed,
                                      "remark1": adaptive}},

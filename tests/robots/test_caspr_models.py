@@ -1,9 +1,11 @@
-"""CASPR's own models (KNTU_planar, CAROCA, IPAnema 1 from github darwinlau/CASPR, their
-numbers transcribed into tests/robots/data/ in this project's file layout): they import,
-their derived default scenario passes the run's own pre-start check (or, where the
-robot cannot hold home under the uncertainty, the run refuses naming time and pose), and
-the planar one tracks within the accuracy limits. README "Other cable robots" gives the
-full-length figures of each, including what they do not meet."""
+"""CASPR's own models (github darwinlau/CASPR, data/model_config/models/SCDM/; their
+numbers transcribed into tests/robots/data/ in CASPR's file layout): they import (or are
+refused, naming what cannot be represented), their derived default scenario passes the
+run's own pre-start check (or, where the robot cannot hold home under the uncertainty,
+the run refuses naming time and pose), the planar one tracks within the accuracy limits,
+and CAROCA, IPAnema 2 and CoGiRo are run and compared as the shipped examples are
+(item 1 of issue 11). README "Other cable robots" gives the full-length figures of each,
+including what they do not meet."""
 
 from __future__ import annotations
 
@@ -99,3 +101,68 @@ def test_derived_scenario_keeps_each_cables_rating(tmp_path: Path) -> None:
     hi = np.asarray(b.law.effort.limit_hi)
     assert hi[5] == 200.0 and np.all(np.delete(hi, 5) == 720.0)
     np.testing.assert_array_equal(b.law._hi, hi)  # noqa: SLF001 - the distribution's bounds
+
+
+def test_parent_location_offsets_the_home_pose_and_the_workspace() -> None:
+    """Cubic_Spatial puts its joint at (0.12, 0.06, 0.03) in the base frame: q_initial
+    (0.38, 0.44, 0.47) is the centre of the unit cube, and q_min/q_max (0 … 0.76, 0.88,
+    0.94) keep the platform 0.12, 0.06, 0.03 m from the faces."""
+    d = import_caspr(DATA / "cubic_spatial_bodies.xml", DATA / "cubic_spatial_cables.xml")
+    np.testing.assert_allclose(d.home[:3], [0.5, 0.5, 0.5])
+    np.testing.assert_allclose(d.workspace_lo[:3], [0.12, 0.06, 0.03])
+    np.testing.assert_allclose(d.workspace_hi[:3], [0.88, 0.94, 0.97])
+
+
+def test_conditioning_guard_follows_the_robots_own_geometry(tmp_path: Path) -> None:
+    """cond(Ĵᵀ) mixes metres and radians: Cubic_Spatial's 12 × 6 × 3 cm platform in a 1 m
+    cube has 65 at home under its true geometry, so the derived guard is above the
+    hand-written robots' 50 (which stopped its run at t = 0); the shipped examples keep 50."""
+    from paradapt.robotfile import default_scenario
+    from tests.robots.conftest import PLANAR4, SPATIAL8
+
+    cubic = default_scenario(_imported(tmp_path, "cubic_spatial"))["safety"]["max_condition"]
+    assert cubic > 1.5 * 65.0
+    for shipped in (PLANAR4, SPATIAL8):
+        assert default_scenario(shipped)["safety"]["max_condition"] == 50.0
+
+
+def test_older_layout_read_and_six_cables_refused() -> None:
+    """NIST RoboCrane is in CASPR's older layout (<links> at the top) and has 6 cables for
+    6 DOF: read, then refused by the description's check (a cable robot needs m ≥ n + 1;
+    Theorem 1's tension distribution needs the redundancy)."""
+    from paradapt.robotfile import RobotFileError, parse_description
+
+    desc = import_caspr(DATA / "nist_robocrane_bodies.xml", DATA / "nist_robocrane_cables.xml")
+    assert desc.home[:3] == (0.0, 0.0, 1.5) and len(desc.cables) == 6
+    with pytest.raises(RobotFileError, match=r"6 actuators for a xyz platform \(n = 6\); a cable "
+                       r"robot needs m >= n \+ 1 = 7"):
+        parse_description(dump_description(desc), "nist.yaml")
+
+
+@pytest.mark.parametrize("model,cable_set", [("swinburne", None),
+                                             ("ipanema2", "IROS_CASPR_2016")])
+def test_home_not_holdable_under_the_uncertainty_box_is_refused(tmp_path: Path, model: str,
+                                                               cable_set: str | None) -> None:
+    """Swinburne's suspended set and IPAnema 2's IROS set cannot hold home at some corner
+    of the ±8 %-of-frame anchor box (0.4–0.5 m here): refused before the run, at t = 0."""
+    path = _imported(tmp_path, model, cable_set)
+    with pytest.raises(ScenarioError, match=r"at t=0\.000 s .* under the uncertainty-box corner"):
+        build(load_scenario(robot=str(path), overrides=["duration_s=2"]))
+
+
+def _check_pair_caspr(path: Path, tmp: Path) -> None:
+    from tests.robots.test_described_runs import _check_pair
+
+    _check_pair(str(path), tmp)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model,cable_set", [("caroca", None), ("ipanema2", None),
+                                             ("cogiro", None)])
+def test_caspr_model_runs_and_compares_like_the_examples(tmp_path: Path, model: str,
+                                                         cable_set: str | None) -> None:
+    """Issue 11 item 2: the default scenario (anchors 5 % of the frame off, dynamics 10 %
+    off, 0.1 mm camera noise), 12 s: steady RMS ≤ 1 mm and ≤ 0.2° per axis, tensions in
+    limits, no fault, no saturation, and the non-adaptive law from the same start ≥ 10×
+    worse on some axis (CAROCA 150 kg, IPAnema 2 10 kg, CoGiRo 91 kg)."""
+    _check_pair_caspr(_imported(tmp_path, model, cable_set), tmp_path)
