@@ -58,12 +58,17 @@ def test_caroca_rotating_pulleys_refused_with_element_and_line() -> None:
 
 @pytest.mark.parametrize("model,cable_set", [("kntu_planar", None), ("caroca", None),
                                              ("caroca", "gazebo_sim"),
-                                             ("ipanema1", "IROS_CASPR_2016")])
+                                             ("ipanema1", "IROS_CASPR_2016"),
+                                             ("cubic_spatial", None),
+                                             ("swinburne", "full_constrainted"),
+                                             ("crs", None)])
 def test_derived_scenario_passes_the_runs_own_check(tmp_path: Path, model: str,
                                                    cable_set: str | None) -> None:
     """The default trajectory is sized so that the pre-start check (initial estimates and
     the uncertainty box's corners) accepts it: build() would raise otherwise. IPAnema's
-    IROS set needed a smaller figure-eight than the nominal model alone allows."""
+    IROS set needed a smaller figure-eight than the nominal model alone allows; the Cable
+    Robot Simulator's 14 kN cables are inside the scenario's effort range (1e5 N, the
+    description's own limit; it was 1e4)."""
     path = _imported(tmp_path, model, cable_set)
     b = build(load_scenario(robot=str(path), overrides=["duration_s=6"]))
     assert b.law.name == "theorem1"
