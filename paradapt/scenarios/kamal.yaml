@@ -9,7 +9,7 @@ rate_hz: 1000.0
 seed: 0
 backend: sim
 tracker: ideal                # ideal (noisy point camera model) | vision (rendered pixels)
-estimator: encoders           # X between camera frames: zoh (hold) | encoders (propagate)
+estimator: encoders           # X between camera frames: zoh (hold) | encoders (propagate) | encoders_fit (corrected, blended)
 trajectory:
   kind: figure_eight          # figure_eight (40) | circle | min_jerk | sinusoids
 initial_error:                # initial estimate = true value * (1 + error)
