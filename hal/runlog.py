@@ -31,12 +31,15 @@ from __future__ import annotations
 
 import io
 import os
+import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
+
+from hal.csvformat import compiled_formatter, format_block
 
 
 class RunLog:
@@ -52,13 +55,18 @@ class RunLog:
         window: seconds the writer may use now (None: no limit); threaded only.
         ring_blocks: ring capacity in blocks (≥ 2).
         on_block: called with each written block as a (rows, columns) float array.
+        compiled: format with the compiled kernel of :mod:`hal.csvformat` (the same
+            bytes): True (when numba is installed), False (Python's ``%``), None (the
+            default: when numba is already imported in this process — the ARAS-Diamond's
+            kernels — so that a run never pays numba's import, ~0.3–0.5 s, for its log).
     """
 
     def __init__(self, path: str | Path, columns: Sequence[str], flush_rows: int = 250,
                  fsync: bool = False, int_columns: Sequence[str] = (), *,
                  threaded: bool = False, window: Callable[[], float] | None = None,
                  ring_blocks: int = 8,
-                 on_block: Callable[[np.ndarray], None] | None = None) -> None:
+                 on_block: Callable[[np.ndarray], None] | None = None,
+                 compiled: bool | None = None) -> None:
         if flush_rows < 1:
             raise ValueError(f"flush_rows={flush_rows} must be >= 1")
         if ring_blocks < 2:
@@ -70,6 +78,9 @@ class RunLog:
         if unknown:
             raise ValueError(f"int_columns {unknown} are not columns of the log")
         self._fmt = ",".join("%d" if c in ints else "%.9g" for c in self.columns) + "\n"
+        #: the compiled block formatter (same bytes as ``%``), when numba is loaded already
+        self._kernel = _formatter(compiled)
+        self._kinds = np.array([1 if c in ints else 0 for c in self.columns], dtype=np.uint8)
         self._flush_rows = flush_rows
         self._fsync = fsync
         self._cap = flush_rows * ring_blocks
@@ -127,15 +138,32 @@ class RunLog:
     def _format(self, start: int, stop: int) -> str:
         ring, cap, fmt = self._ring, self._cap, self._fmt
         rows = [ring[i % cap] for i in range(start, stop)]
+        arr = None
+        if self._kernel is not None:
+            try:
+                arr = np.array(rows, dtype=float)
+            except (ValueError, TypeError):  # not a block of numbers: Python's % says why
+                arr = None
+            if arr is not None and (arr.ndim != 2 or arr.shape[1] != len(self._kinds)):
+                arr = None
+        if arr is not None:
+            text = format_block(self._kernel, arr, self._kinds, rows, fmt)  # type: ignore[arg-type]
+        else:
+            text = "".join([fmt % r for r in rows])  # type: ignore[operator]
         if self._on_block is not None and stop > self._handed:
             # each row once, even when a failed write makes the block be formatted again;
             # handed over by whole blocks (the writer thread formats smaller pieces, and
             # the consumer's numpy work has a fixed cost a call)
-            self._unhanded.extend(rows[max(0, self._handed - start):])
-            self._handed = stop
-            if len(self._unhanded) >= self._flush_rows:
-                self._hand_over()
-        return "".join([fmt % r for r in rows])  # type: ignore[operator]
+            if (arr is not None and not self._unhanded and self._handed <= start
+                    and stop - start >= self._flush_rows):
+                self._handed = stop
+                self._on_block(arr)  # the array the kernel formatted: built once for both
+            else:
+                self._unhanded.extend(rows[max(0, self._handed - start):])
+                self._handed = stop
+                if len(self._unhanded) >= self._flush_rows:
+                    self._hand_over()
+        return text
 
     def _hand_over(self) -> None:
         if self._unhanded and self._on_block is not None:
@@ -291,3 +319,10 @@ def _below_the_loop() -> None:
             os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     except (OSError, AttributeError):
         pass
+
+
+def _formatter(compiled: bool | None) -> Callable[..., int] | None:
+    """The compiled CSV formatter for a log (see ``RunLog``'s ``compiled``), or None."""
+    if compiled is False or (compiled is None and "numba" not in sys.modules):
+        return None
+    return compiled_formatter()

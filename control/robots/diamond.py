@@ -1378,9 +1378,17 @@ def _k_regressor(alpha: float, gx: float, gy: float, gz: float, phi: float, gamm
 
 def _k_kappa(cj: np.ndarray, lo_i: np.ndarray, hi_i: np.ndarray, units: np.ndarray) -> float:
     """max over (v, z, y) of |Σ_j max(lo_j t, hi_j t)|, t = zᵀ C_j(v) y, as in
-    :meth:`ArasDiamond.model_bounds` (its einsum path, without the 4-D temporaries)."""
+    :meth:`ArasDiamond.model_bounds` (its einsum path, without the 4-D temporaries).
+
+    The sums for every y of one (v, z) are accumulated side by side, j outermost: each
+    sum still adds its terms in j order (the same bits as a sum per y), and the y loop
+    has no dependence between iterations, so the compiler runs it in SIMD lanes (the
+    stability report of a Diamond run: 37 → ~10 ms)."""
     nu_, nj = units.shape[0], cj.shape[3]
     cvz = np.empty((2, nj))
+    uy0 = np.ascontiguousarray(units[:, 0])
+    uy1 = np.ascontiguousarray(units[:, 1])
+    tot = np.empty(nu_)
     best = 0.0
     for v in range(nu_):
         for z in range(nu_):
@@ -1391,14 +1399,16 @@ def _k_kappa(cj: np.ndarray, lo_i: np.ndarray, hi_i: np.ndarray, units: np.ndarr
                         cv = units[v, 0] * cj[0, a, k, j] + units[v, 1] * cj[1, a, k, j]
                         acc += units[z, a] * cv
                     cvz[k, j] = acc
+            tot[:] = 0.0
+            for j in range(nj):
+                c0, c1, lo, hi = cvz[0, j], cvz[1, j], lo_i[j], hi_i[j]
+                for y in range(nu_):
+                    t = uy0[y] * c0 + uy1[y] * c1
+                    p1, p2 = lo * t, hi * t
+                    tot[y] += p1 if p1 > p2 else p2
             for y in range(nu_):
-                tot = 0.0
-                for j in range(nj):
-                    t = units[y, 0] * cvz[0, j] + units[y, 1] * cvz[1, j]
-                    p1, p2 = lo_i[j] * t, hi_i[j] * t
-                    tot += p1 if p1 > p2 else p2
-                if abs(tot) > best:
-                    best = abs(tot)
+                if abs(tot[y]) > best:
+                    best = abs(tot[y])
     return best
 
 
