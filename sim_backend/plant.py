@@ -61,6 +61,8 @@ class Plant:
         self._verlet = (vf(params) if vf is not None and self.method == "verlet"
                         and self.n == 2 and robot.m == 3 else None)
         self._steps_for: tuple[float, int, float] = (math.nan, 1, 0.0)  # (dt, steps, h)
+        #: an external wrench to apply from a time on (schedule_wrench), or None
+        self._wext_at: tuple[float, np.ndarray] | None = None
 
     def _make_accel(self, w_ext: np.ndarray | None = None) -> Callable[..., tuple[float, ...]]:
         fn = getattr(self.robot, "accel_function", None)
@@ -81,8 +83,7 @@ class Plant:
         """Apply the external generalised force ``wrench`` (N, N·m on the task
         coordinates) from plant time t_s on: a disturbance for tests of the supervisor.
         Needs a robot whose ``forward_dynamics`` takes ``w_ext`` (described robots)."""
-        self._wext_at: tuple[float, np.ndarray] | None = (float(t_s),
-                                                          np.asarray(wrench, dtype=float))
+        self._wext_at = (float(t_s), np.asarray(wrench, dtype=float))
 
     # PlantPort ---------------------------------------------------------------------
     def set_efforts(self, efforts: Vector) -> None:
@@ -96,7 +97,7 @@ class Plant:
 
     def advance(self, dt_s: float) -> None:
         """Integrate over dt_s with the held efforts."""
-        pending = getattr(self, "_wext_at", None)
+        pending = self._wext_at
         if pending is not None and self.t >= pending[0] - 1e-12:
             self._accel = self._make_accel(pending[1])
             self._verlet = None  # the external wrench is in the generic accel only
@@ -107,8 +108,16 @@ class Plant:
             steps = max(1, math.ceil(dt_s / self.substep_s - 1e-9))
             h = dt_s / steps
             self._steps_for = (dt_s, steps, h)
-        f = self._accel
         u = self._u
+        adv = self._adv  # (method rk4) first: the ARAS-Diamond's compiled period
+        if adv is not None:
+            r0, r1, r2, r3 = adv(steps, h, *self.x, *self.xdot, *u)
+            if math.isfinite(r0 + r1 + r2 + r3):  # NaN anywhere propagates into the sum
+                self.x, self.xdot = (r0, r1), (r2, r3)
+                self.t += dt_s
+                return
+            # left the workspace within the period: the scalar path raises naming the pose
+        f = self._accel
         n = self.n
         vf = self._verlet
         if vf is not None and self._a_last is None and self.method == "verlet":
@@ -122,13 +131,6 @@ class Plant:
             self._verlet2(steps, h)
             self.t += dt_s
             return
-        if self._adv is not None:
-            r0, r1, r2, r3 = self._adv(steps, h, *self.x, *self.xdot, *u)
-            if math.isfinite(r0 + r1 + r2 + r3):  # NaN anywhere propagates into the sum
-                self.x, self.xdot = (r0, r1), (r2, r3)
-                self.t += dt_s
-                return
-            # left the workspace within the period: the scalar path raises naming the pose
         if n == 2:
             self._advance2(steps, h)
             self.t += dt_s

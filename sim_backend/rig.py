@@ -128,7 +128,19 @@ class SimEncoders(Encoders):
         res = self._res
         inv = self._inv_res
         home = self._home
-        counts = [round((q - h) * inv) for q, h in zip(self.world.plant.actuator_tuple(), home, strict=True)]
+        qs = self.world.plant.actuator_tuple()
+        m = len(home)
+        if m == len(qs) == 2:  # two or three actuators: the same arithmetic, unrolled
+            h0, h1 = home
+            c0, c1 = round((qs[0] - h0) * inv), round((qs[1] - h1) * inv)
+            return Status.OK, EncoderSample([h0 + c0 * res, h1 + c1 * res], t, [c0, c1])  # type: ignore[arg-type]
+        if m == len(qs) == 3:
+            h0, h1, h2 = home
+            c0, c1 = round((qs[0] - h0) * inv), round((qs[1] - h1) * inv)
+            c2 = round((qs[2] - h2) * inv)
+            return Status.OK, EncoderSample([h0 + c0 * res, h1 + c1 * res, h2 + c2 * res], t,  # type: ignore[arg-type]
+                                            [c0, c1, c2])
+        counts = [round((q - h) * inv) for q, h in zip(qs, home, strict=True)]
         q_meas = [h + c * res for h, c in zip(home, counts, strict=True)]
         return Status.OK, EncoderSample(q_meas, t, counts)  # type: ignore[arg-type]
 
@@ -145,8 +157,12 @@ class SimTracker(Tracker):
 
     def _read(self, t: float) -> tuple[Status, TrackerSample | None]:
         cam = self.camera
-        while cam.due(t):
+        due = t + 1e-9  # CameraModel.due and .deliver's test, inlined (every cycle)
+        while cam._next_frame / cam.rate_hz <= due:
             cam.capture(t, self.world.plant.x)
+        pending = cam._pending
+        if not pending or pending[0][0] + cam.latency_s > due:
+            return Status.STALE, self._last
         got = cam.deliver(t)
         if got is None:
             return Status.STALE, self._last

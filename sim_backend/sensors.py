@@ -88,7 +88,10 @@ class CameraModel:
                 i = 0
             self._noise_at = i + n
             nz = self._noise
-            x = tuple([float(v) + nz[i + j] for j, v in enumerate(x_true)])
+            if n == 2:  # the same sums, unrolled (the ARAS-Diamond samples every cycle)
+                x = (float(x_true[0]) + nz[i], float(x_true[1]) + nz[i + 1])
+            else:
+                x = tuple([float(v) + nz[i + j] for j, v in enumerate(x_true)])
         self._pending.append((t_cap, seq, x))
 
     def deliver(self, t: float) -> tuple[float, int, tuple[float, ...]] | None:

@@ -871,18 +871,14 @@ class ArasDiamond(RobotModel):
             return None
         alpha, theta = self._resolve(params)
         fv_phi, fv_gam = (float(v) for v in np.asarray(params.dyn, dtype=float)[36:])
-        prm = np.ascontiguousarray(np.asarray(theta, dtype=float).reshape(4, 9))
         gx, gy, gz = (float(v) for v in self.gravity)
-        rk4 = ks["rk4_packed"]
-        cst = np.array([alpha, gx, gy, gz, fv_phi, fv_gam])
-        io = np.empty(8)
-        out = np.empty(4)
+        cst = np.concatenate([[alpha, gx, gy, gz, fv_phi, fv_gam],
+                              np.asarray(theta, dtype=float).reshape(36)])
+        rk4 = ks["rk4_flat"]
 
         def advance(steps: int, h: float, x0: float, x1: float, v0: float, v1: float,
                     u1: float, u2: float) -> tuple[float, ...]:
-            io[:] = (steps, h, x0, x1, v0, v1, u1, u2)
-            rk4(io, cst, prm, out)
-            return tuple(out.tolist())
+            return rk4(steps, h, x0, x1, v0, v1, u1, u2, cst)  # type: ignore[return-value]
 
         return advance
 
@@ -894,9 +890,23 @@ class ArasDiamond(RobotModel):
     def actuator_function(self, params: ParameterSet) -> Callable[[float, float], tuple]:
         """Scalar closure ``(φ, γ) -> (θ1, θ2)`` of :meth:`actuator_positions`."""
         alpha = _alpha_of(params)
+        # _half_angle's arithmetic with its constant factors evaluated once (the same
+        # values: the encoders read this every cycle); any pose it would refuse goes to
+        # _half_angle, which raises the error naming it
+        c_be, c_al, s_al = math.cos(BETA_RAD), math.cos(alpha), math.sin(alpha)
+        lo, hi = -1.0 - 1e-12, 1.0 + 1e-12
 
         def ik(phi: float, gamma: float) -> tuple[float, float]:
-            sin_a, cos_a = _half_angle(phi, gamma, alpha)
+            s_g = math.sin(gamma)
+            if abs(s_g) >= SINGULAR_TOL and 0.0 < gamma < math.pi:
+                cos_a = (c_be - math.cos(gamma) * c_al) / (s_g * s_al)
+                if lo <= cos_a <= hi:
+                    cos_a = min(1.0, max(-1.0, cos_a))
+                    sin_a = math.sqrt(1.0 - cos_a * cos_a)
+                    if sin_a >= SINGULAR_TOL:
+                        big_a = math.atan2(sin_a, cos_a)
+                        return phi + big_a, phi - big_a
+            sin_a, cos_a = _half_angle(phi, gamma, alpha)  # raises
             big_a = math.atan2(sin_a, cos_a)
             return phi + big_a, phi - big_a
 
@@ -1324,13 +1334,14 @@ def _k_rk4(steps: int, h: float, x0: float, x1: float, v0: float, v1: float, u1:
     return x0, x1, v0, v1
 
 
-def _k_rk4_packed(io: np.ndarray, cst: np.ndarray, prm: np.ndarray, out: np.ndarray) -> None:
-    """:func:`_k_rk4` with io = [steps, h, φ, γ, φ̇, γ̇, τ1, τ2] and cst = [α, gx, gy, gz,
-    fv_φ, fv_γ] (few arguments: each costs a compiled call ~0.1–0.3 µs to convert);
-    the result (φ, γ, φ̇, γ̇) in ``out``."""
-    r = _k_rk4(int(io[0]), io[1], io[2], io[3], io[4], io[5], io[6], io[7], cst[0], prm,
-               cst[1], cst[2], cst[3], cst[4], cst[5])
-    out[0], out[1], out[2], out[3] = r[0], r[1], r[2], r[3]
+def _k_rk4_flat(steps: int, h: float, x0: float, x1: float, v0: float, v1: float, u1: float,
+                u2: float, cst: np.ndarray) -> tuple[float, float, float, float]:
+    """:func:`_k_rk4` with the state and efforts as scalars and the constants in one array
+    ``cst`` = [α, gx, gy, gz, fv_φ, fv_γ, θ (36: 4 links × 9)]: the fewest conversions a
+    compiled call can make here (scalars cost less to pass than an array written first)."""
+    prm = cst[6:42].reshape((4, 9))
+    return _k_rk4(steps, h, x0, x1, v0, v1, u1, u2, cst[0], prm, cst[1], cst[2], cst[3],
+                  cst[4], cst[5])
 
 
 def _k_regressor(alpha: float, gx: float, gy: float, gz: float, phi: float, gamma: float,
@@ -1455,7 +1466,7 @@ def compiled_kernels() -> dict[str, Callable[..., object]] | None:
     rk4 = jit(_rebind(_k_rk4, g))
     g["_k_rk4"] = rk4
     _COMPILED = {"links": links, "accel": accel, "rk4": rk4,
-                 "rk4_packed": jit(_rebind(_k_rk4_packed, g)),
+                 "rk4_flat": jit(_rebind(_k_rk4_flat, g)),
                  "regressor": regressor, "theorem1": theorem1,
                  "theorem1_packed": jit(_rebind(_k_theorem1_packed, g)),
                  "kappa": jit(_k_kappa)}
@@ -1669,3 +1680,4 @@ def _theorem1_class() -> Any:
 
     _T1_CLASS = DiamondTheorem1
     return _T1_CLASS
+
