@@ -252,6 +252,7 @@ class ControlLoop:
             log_row = self._log_row if self.log is not None else None
             wait_next = self.clock.wait_next  # type: ignore[attr-defined]
             sub = operator.sub
+            timing = self.timing
             self._t_wake = time.perf_counter()
             while not fault and k < n_cycles:
                 t = k * dt
@@ -314,7 +315,8 @@ class ControlLoop:
                 if fault:
                     break
                 nk = wait_next(k)
-                self._t_wake = time.perf_counter()
+                if timing:  # the wake-up time is only logged by real-time runs
+                    self._t_wake = time.perf_counter()
                 if nk is not None and nk > k:  # a real-time clock skipped missed periods
                     k = nk
         except _Abort:

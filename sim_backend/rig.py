@@ -174,9 +174,8 @@ class SimTracker(Tracker):
 class _Lockstep:
     def __init__(self, world: SimWorld) -> None:
         self.world = world
-
-    def advance(self, dt: float) -> None:
-        self.world.advance(dt)
+        #: the world's own method: one call less a cycle than a method calling it
+        self.advance: Callable[[float], None] = world.advance
 
 
 def open_sim_rig(spec: SimSpec, tracker: str = "ideal",
