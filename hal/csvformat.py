@@ -35,11 +35,13 @@ KIND_G9, KIND_INT = 0, 1
 MAX_VALUE_BYTES = 18
 
 _POW10 = np.array([float(10 ** i) for i in range(23)])  # exact doubles
+_EST10 = np.array([10.0 ** (k - 15) for k in range(38)])  # 1e-15 … 1e22, for estimates
 
 
-def _k_format(arr: np.ndarray, kinds: np.ndarray, pow10: np.ndarray, out: np.ndarray,
-              row_end: np.ndarray, bad: np.ndarray) -> int:
-    """Format ``arr`` (rows, cols) as CSV lines into ``out`` (uint8); ``row_end[i]`` the
+def _k_format(arr: np.ndarray, kinds: np.ndarray, pow10: np.ndarray, est10: np.ndarray,
+              out: np.ndarray, row_end: np.ndarray, bad: np.ndarray) -> int:
+    """Format ``arr`` (rows, cols) as CSV lines into ``out`` (uint8), ``pow10`` the exact
+    10^0 … 10^22, ``est10[k]`` ≈ 10^(k − 15) (for the exponent's estimate); ``row_end[i]`` the
     end offset of row i, ``bad[i]`` = 1 when row i is left to Python (then it takes no
     bytes). Returns the bytes written."""
     nrows, ncols = arr.shape
@@ -90,7 +92,12 @@ def _k_format(arr: np.ndarray, kinds: np.ndarray, pow10: np.ndarray, out: np.nda
                 out[pos], out[pos + 1], out[pos + 2] = 105, 110, 102
                 pos += 3
                 continue
-            e = int(math.floor(math.log10(ax)))
+            # the decimal exponent from the binary one (log10 costs more than the rest);
+            # one below at worst, then one compare with a power of ten (an estimate: the
+            # digit loop below checks and corrects it)
+            e = int(math.floor((math.frexp(ax)[1] - 1) * 0.3010299956639812))
+            if -15 <= e <= 21 and ax >= est10[e + 16]:
+                e += 1
             n = 0
             found = False
             for _ in range(3):  # log10 may be one off near a power of ten; carries
@@ -214,7 +221,7 @@ def format_block(kernel: Callable[..., int], arr: np.ndarray, kinds: np.ndarray,
     out = np.empty(nrows * (ncols * (MAX_VALUE_BYTES + 1) + 1), dtype=np.uint8)
     row_end = np.empty(nrows, dtype=np.int64)
     bad = np.empty(nrows, dtype=np.uint8)
-    n = kernel(arr, kinds, _POW10, out, row_end, bad)
+    n = kernel(arr, kinds, _POW10, _EST10, out, row_end, bad)
     text = out[:n].tobytes().decode("ascii")
     if not bad.any():
         return text
