@@ -12,6 +12,10 @@ largest difference between the summary's error metrics (from the logged rows at 
 precision) and the same metrics recomputed from log.csv (9 significant digits): the CSV's
 resolution, ~1e-8 m. ``pure_python_reference_s``: a fixed pure-Python workload timed in
 this run.
+
+The CSV is formatted by Python's ``%`` here, as in ``paradapt run``: a Kamal-ol-molk run
+does not import numba, so :mod:`hal.csvformat`'s compiled formatter is off even when an
+earlier benchmark of this process (the ARAS-Diamond's) has loaded numba.
 """
 
 from __future__ import annotations
@@ -43,20 +47,25 @@ def _run(scn: Any, out: Path, numpy_law: bool = False) -> tuple[float, float, di
 
 def run(quick: bool = False) -> dict[str, Any]:
     from benchmarks._reference import pure_python_reference_s
+    from hal import csvformat
     from hal.runlog import read_log
     from paradapt.experiment import LoopResult, build, run_built, summarize
     from paradapt.scenario import load_scenario
 
     duration = 5.0 if quick else 20.0
     scn = load_scenario(duration_s=duration)
-    with tempfile.TemporaryDirectory() as tmp:
-        run_built(build(load_scenario(duration_s=0.5)), Path(tmp) / "warm")  # imports, caches
-        wall, cpu, summary = _run(scn, Path(tmp) / "run")
-        base_duration = min(duration, 5.0)  # the numpy step: 5 s are enough for its rate
-        wall_b, cpu_b, _ = _run(load_scenario(duration_s=base_duration), Path(tmp) / "numpy",
-                                numpy_law=True)
-        from_csv = summarize(build(scn), LoopResult(0, None), read_log(Path(tmp) / "run" / "log.csv"),
-                             0.0, None)
+    prev_csv = csvformat.use_compiled(False)  # as paradapt run (see the module docstring)
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            run_built(build(load_scenario(duration_s=0.5)), Path(tmp) / "warm")  # imports, caches
+            wall, cpu, summary = _run(scn, Path(tmp) / "run")
+            base_duration = min(duration, 5.0)  # the numpy step: 5 s are enough for its rate
+            wall_b, cpu_b, _ = _run(load_scenario(duration_s=base_duration),
+                                    Path(tmp) / "numpy", numpy_law=True)
+            from_csv = summarize(build(scn), LoopResult(0, None),
+                                 read_log(Path(tmp) / "run" / "log.csv"), 0.0, None)
+    finally:
+        csvformat.use_compiled(prev_csv)
     diff = max(abs(a - b) for k in _KEYS for a, b in zip(summary[k], from_csv[k], strict=True))
     return {
         "sim_realtime_factor": duration / wall,

@@ -1,10 +1,14 @@
 """Real-time factor of the default ARAS-Diamond lockstep run (simulated time / wall time).
 
 The same run twice in this process: with the compiled kernels (numba: the plant's RK4
-over a period in one call, the Y_m regressor) and without them (the scalar-Python
-fallback, the path before the kernels), so ``speedup`` is a same-run ratio. Both
-summaries are compared: ``max_summary_difference`` is the largest difference of any
-error metric between them (0 when the kernels reproduce the fallback to the bit).
+over a period in one call, the fused Theorem-1 step, the log's CSV formatter) and
+without them (the scalar-Python fallback and Python's ``%`` for the CSV, the path before
+the kernels), so ``speedup`` is a same-run ratio. Both summaries are compared:
+``max_summary_difference`` is the largest difference of any error metric between them
+(0 when the kernels reproduce the fallback to the bit). A third run, 5 s, has the
+compiled model and law but the CSV formatted by Python's ``%``
+(``sim_realtime_factor_diamond_python_csv``): the compiled formatter's share, same run;
+its log.csv is compared with the compiled run's byte for byte (``sim_diamond_csv_identical``).
 The ``_cpu`` figures divide by this process's CPU time instead of the wall time (on a
 shared machine the wall time includes waiting for a CPU). ``pure_python_reference_s`` is
 a fixed pure-Python workload timed in this run.
@@ -15,11 +19,12 @@ from __future__ import annotations
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 TOP_LEVEL = True
 
 
-def _run(duration: float, out: Path) -> tuple[float, float, dict]:
+def _run(duration: float, out: Path) -> tuple[float, float, dict[str, Any]]:
     from paradapt.experiment import build, run_built
     from paradapt.scenario import load_scenario
 
@@ -33,25 +38,36 @@ def _run(duration: float, out: Path) -> tuple[float, float, dict]:
 def run(quick: bool = False) -> dict[str, float | bool]:
     from benchmarks._reference import pure_python_reference_s
     from control.robots import diamond as dia
+    from hal import csvformat
 
     duration = 2.0 if quick else 20.0
     keys = ("rms_error", "steady_rms_error", "max_error", "steady_max_error", "itae")
     with tempfile.TemporaryDirectory() as tmp:
-        prev = dia.use_compiled(True)
+        prev, prev_csv = dia.use_compiled(True), csvformat.use_compiled(True)
         try:
             compiled = dia.compiled_kernels() is not None
             wall, cpu, s_fast = _run(duration, Path(tmp) / "fast")
-            dia.use_compiled(False)
-            base_duration = min(duration, 5.0)  # the slow path: 5 s are enough for its rate
-            wall_b, cpu_b, s_base = _run(base_duration, Path(tmp) / "base")
+            base_duration = min(duration, 5.0)  # the slow paths: 5 s are enough for a rate
             if base_duration != duration:
                 _, _, s_fast_short = _run(base_duration, Path(tmp) / "fast_short")
             else:
                 s_fast_short = s_fast
+            csvformat.use_compiled(False)
+            wall_p, cpu_p, _ = _run(base_duration, Path(tmp) / "python_csv")
+            dia.use_compiled(False)
+            wall_b, cpu_b, s_base = _run(base_duration, Path(tmp) / "base")
+            short = "fast_short" if base_duration != duration else "fast"
+            same_csv = ((Path(tmp) / short / "run" / "log.csv").read_bytes()
+                        == (Path(tmp) / "python_csv" / "run" / "log.csv").read_bytes())
         finally:
             dia.use_compiled(prev)
+            csvformat.use_compiled(prev_csv)
     diff = max(abs(a - b) for k in keys for a, b in zip(s_fast_short[k], s_base[k], strict=True))
     return {
+        # the compiled model and law, the CSV formatted by Python's % (the same bytes)
+        "sim_realtime_factor_diamond_python_csv": base_duration / wall_p,
+        "sim_realtime_factor_diamond_python_csv_cpu": base_duration / cpu_p,
+        "sim_diamond_csv_identical": same_csv,
         "sim_realtime_factor_diamond": duration / wall,
         "sim_diamond_wall_s": wall,
         # CPU seconds of this process: what the run costs when it does not wait for a CPU

@@ -28,6 +28,7 @@ _SUPERVISOR = ("check_encoders", "check_camera", "check_state", "check_command",
 def _stages(robot: str, duration: float) -> dict[str, float]:
     import hal.loop as hl
     import paradapt.experiment as ex
+    from hal import csvformat
     from paradapt.scenario import load_scenario
 
     clock = time.thread_time_ns
@@ -76,18 +77,22 @@ def _stages(robot: str, duration: float) -> dict[str, float]:
         wrap(self, "run", "_loop")
 
     scn = load_scenario(robot, duration_s=duration)
+    # the log's compiled CSV formatter as paradapt run has it: on when the robot's own
+    # kernels load numba (ARAS-Diamond), off for the Kamal-ol-molk (see benchmarks/sim.py)
+    prev_csv = csvformat.use_compiled(robot == "diamond")
     with tempfile.TemporaryDirectory() as tmp:
-        ex.run_built(ex.build(load_scenario(robot, duration_s=0.2)), Path(tmp) / "warm")
-        b = ex.build(scn)
-        t0 = clock()
-        ex.run_built(b, Path(tmp) / "plain")
-        plain = clock() - t0
-        ex.open_backend, hl.ControlLoop.__init__ = open_wrapped, init_wrapped  # type: ignore[method-assign]
         try:
+            ex.run_built(ex.build(load_scenario(robot, duration_s=0.2)), Path(tmp) / "warm")
+            b = ex.build(scn)
+            t0 = clock()
+            ex.run_built(b, Path(tmp) / "plain")
+            plain = clock() - t0
+            ex.open_backend, hl.ControlLoop.__init__ = open_wrapped, init_wrapped  # type: ignore[method-assign]
             acc.clear()
             ex.run_built(ex.build(scn), Path(tmp) / "wrapped")
         finally:
             ex.open_backend, hl.ControlLoop.__init__ = open_backend, init  # type: ignore[method-assign]
+            csvformat.use_compiled(prev_csv)
     cycles = round(duration * scn.rate_hz)
     out: dict[str, float] = {}
     inner = 0

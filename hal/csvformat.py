@@ -193,12 +193,23 @@ def _k_format(arr: np.ndarray, kinds: np.ndarray, pow10: np.ndarray, est10: np.n
 
 _KERNEL: Callable[..., int] | None = None
 _TRIED = False
+_ENABLED = True
+
+
+def use_compiled(enabled: bool) -> bool:
+    """Switch the compiled formatter on or off for the logs opened from now on (benchmarks
+    compare both in one process); returns the previous setting."""
+    global _ENABLED
+    old, _ENABLED = _ENABLED, bool(enabled)
+    return old
 
 
 def compiled_formatter() -> Callable[..., int] | None:
-    """The compiled :func:`_k_format` (numba, cached on disk), or None without numba or
-    with ``PARADAPT_NO_NUMBA=1``."""
+    """The compiled :func:`_k_format` (numba, cached on disk), or None without numba, with
+    ``PARADAPT_NO_NUMBA=1`` or after ``use_compiled(False)``."""
     global _KERNEL, _TRIED
+    if not _ENABLED:
+        return None
     if _TRIED:
         return _KERNEL
     _TRIED = True
