@@ -1000,12 +1000,30 @@ class ArasDiamond(RobotModel):
         lam_min, lam_max, kappa = math.inf, -math.inf, 0.0
         phis, gams = _bounds_grid(BOUNDS_MARGIN_RAD, 11)
         ks = compiled_kernels()
+        dyn_regressor: Callable[..., np.ndarray] = self.dyn_regressor
+        if ks is not None:
+            # the compiled regressor that dyn_regressor calls, with the same floats, minus
+            # its argument checks (726 calls: ~6 ms of a run's stability report)
+            kern = ks["regressor"]
+            g0, g1, g2 = (float(v) for v in self.gravity)
+
+            def _direct(x: np.ndarray, v: np.ndarray, s1: np.ndarray,
+                        s2: np.ndarray) -> np.ndarray:
+                out = np.empty((2, 38))
+                if kern(ALPHA_RAD, g0, g1, g2, float(x[0]), float(x[1]), float(v[0]),
+                        float(v[1]), float(s1[0]), float(s1[1]), float(s2[0]), float(s2[1]),
+                        out):
+                    return out
+                return self.dyn_regressor(x, v, s1, s2)  # outside: raises naming the pose
+
+            dyn_regressor = _direct
+
         for phi in phis:
             for gam in gams:
                 x = np.array([phi, gam])
                 # M_j[:, k] = column j of Y_m(x, 0, e_k, 0); C_j(e_m)[:, k] from ξ2 = e_k
                 mj = np.stack(
-                    [self.dyn_regressor(x, z2, eye[k], z2)[:, cols] for k in range(2)], axis=1
+                    [dyn_regressor(x, z2, eye[k], z2)[:, cols] for k in range(2)], axis=1
                 )  # (2 rows, 2 k, 24)
                 quad = np.einsum("ya,akj,yk->yj", units, mj, units)  # yᵀ M_j y, (36, 24)
                 lam_min = min(lam_min, float(np.min(np.minimum(lo_i * quad, hi_i * quad).sum(1))))
@@ -1013,7 +1031,7 @@ class ArasDiamond(RobotModel):
                 cj = np.stack(
                     [
                         np.stack(
-                            [self.dyn_regressor(x, eye[m], z2, eye[k])[:, cols] for k in range(2)],
+                            [dyn_regressor(x, eye[m], z2, eye[k])[:, cols] for k in range(2)],
                             axis=1,
                         )
                         for m in range(2)
