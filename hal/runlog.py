@@ -39,8 +39,6 @@ from pathlib import Path
 
 import numpy as np
 
-from hal.csvformat import compiled_formatter, format_block
-
 
 class RunLog:
     """Append-only CSV log.
@@ -147,6 +145,8 @@ class RunLog:
             if arr is not None and (arr.ndim != 2 or arr.shape[1] != len(self._kinds)):
                 arr = None
         if arr is not None:
+            from hal.csvformat import format_block
+
             text = format_block(self._kernel, arr, self._kinds, rows, fmt)  # type: ignore[arg-type]
         else:
             text = "".join([fmt % r for r in rows])  # type: ignore[operator]
@@ -322,7 +322,10 @@ def _below_the_loop() -> None:
 
 
 def _formatter(compiled: bool | None) -> Callable[..., int] | None:
-    """The compiled CSV formatter for a log (see ``RunLog``'s ``compiled``), or None."""
+    """The compiled CSV formatter for a log (see ``RunLog``'s ``compiled``), or None.
+    (:mod:`hal.csvformat` is imported only then: a run without numba does not compile it.)"""
     if compiled is False or (compiled is None and "numba" not in sys.modules):
         return None
+    from hal.csvformat import compiled_formatter
+
     return compiled_formatter()
