@@ -63,6 +63,9 @@ class Plant:
         self._steps_for: tuple[float, int, float] = (math.nan, 1, 0.0)  # (dt, steps, h)
         #: an external wrench to apply from a time on (schedule_wrench), or None
         self._wext_at: tuple[float, np.ndarray] | None = None
+        #: (x, actuator positions at x) when the compiled period gave them with x (the
+        #: ARAS-Diamond's): valid while self.x is that very tuple
+        self._q_at: tuple[tuple[float, ...], tuple[float, ...]] | None = None
 
     def _make_accel(self, w_ext: np.ndarray | None = None) -> Callable[..., tuple[float, ...]]:
         fn = getattr(self.robot, "accel_function", None)
@@ -111,9 +114,13 @@ class Plant:
         u = self._u
         adv = self._adv  # (method rk4) first: the ARAS-Diamond's compiled period
         if adv is not None:
-            r0, r1, r2, r3 = adv(steps, h, *self.x, *self.xdot, *u)
+            r = adv(steps, h, *self.x, *self.xdot, *u)
+            r0, r1, r2, r3 = r[0], r[1], r[2], r[3]
             if math.isfinite(r0 + r1 + r2 + r3):  # NaN anywhere propagates into the sum
-                self.x, self.xdot = (r0, r1), (r2, r3)
+                x_new = (r0, r1)
+                self.x, self.xdot = x_new, (r2, r3)
+                if len(r) == 6 and math.isfinite(r[4] + r[5]):
+                    self._q_at = (x_new, (r[4], r[5]))  # the actuator positions at x_new
                 self.t += dt_s
                 return
             # left the workspace within the period: the scalar path raises naming the pose
@@ -215,6 +222,9 @@ class Plant:
 
     def actuator_tuple(self) -> tuple[float, ...]:
         """:meth:`actuator_positions` as a tuple of floats (scalar fast path when offered)."""
+        at = self._q_at
+        if at is not None and at[0] is self.x:  # computed with the period (the same values)
+            return at[1]
         if self._ik is not None:
             return self._ik(*self.x)
         return tuple(float(v) for v in self.robot.actuator_positions(np.asarray(self.x),

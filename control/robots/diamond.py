@@ -861,10 +861,11 @@ class ArasDiamond(RobotModel):
     def advance_function(self, params: ParameterSet) -> Callable[..., tuple[float, ...]] | None:
         """Compiled RK4 integration over several steps, or None without numba.
 
-        ``(steps, h, φ, γ, φ̇, γ̇, τ1, τ2) -> (φ, γ, φ̇, γ̇)``: the arithmetic of
+        ``(steps, h, φ, γ, φ̇, γ̇, τ1, τ2) -> (φ, γ, φ̇, γ̇, θ1, θ2)``: the arithmetic of
         :meth:`sim_backend.plant.Plant._advance2` with :meth:`accel_function` (equal to
         rounding); NaN when a pose leaves the workspace (the plant then reruns the scalar
-        path, which raises the error naming the pose).
+        path, which raises the error naming the pose). θ1, θ2: the joint angles at the new
+        pose as :meth:`actuator_function` gives them, bit for bit (NaN where it raises).
         """
         ks = compiled_kernels()
         if ks is None:
@@ -873,7 +874,8 @@ class ArasDiamond(RobotModel):
         fv_phi, fv_gam = (float(v) for v in np.asarray(params.dyn, dtype=float)[36:])
         gx, gy, gz = (float(v) for v in self.gravity)
         cst = np.concatenate([[alpha, gx, gy, gz, fv_phi, fv_gam],
-                              np.asarray(theta, dtype=float).reshape(36)])
+                              np.asarray(theta, dtype=float).reshape(36),
+                              [math.cos(BETA_RAD), math.cos(alpha), math.sin(alpha)]])
         rk4 = ks["rk4_flat"]
 
         def advance(steps: int, h: float, x0: float, x1: float, v0: float, v1: float,
@@ -1352,14 +1354,34 @@ def _k_rk4(steps: int, h: float, x0: float, x1: float, v0: float, v1: float, u1:
     return x0, x1, v0, v1
 
 
+def _k_ik(phi: float, gamma: float, c_be: float, c_al: float,
+          s_al: float) -> tuple[float, float]:
+    """(θ1, θ2) of :meth:`ArasDiamond.actuator_function`'s closure, the same operations
+    (NaN, NaN where that closure raises)."""
+    s_g = math.sin(gamma)
+    if abs(s_g) >= SINGULAR_TOL and 0.0 < gamma < math.pi:
+        cos_a = (c_be - math.cos(gamma) * c_al) / (s_g * s_al)
+        if -1.0 - 1e-12 <= cos_a <= 1.0 + 1e-12:
+            cos_a = min(1.0, max(-1.0, cos_a))
+            sin_a = math.sqrt(1.0 - cos_a * cos_a)
+            if sin_a >= SINGULAR_TOL:
+                big_a = math.atan2(sin_a, cos_a)
+                return phi + big_a, phi - big_a
+    return math.nan, math.nan
+
+
 def _k_rk4_flat(steps: int, h: float, x0: float, x1: float, v0: float, v1: float, u1: float,
-                u2: float, cst: np.ndarray) -> tuple[float, float, float, float]:
+                u2: float, cst: np.ndarray) -> tuple[float, float, float, float, float, float]:
     """:func:`_k_rk4` with the state and efforts as scalars and the constants in one array
-    ``cst`` = [α, gx, gy, gz, fv_φ, fv_γ, θ (36: 4 links × 9)]: the fewest conversions a
-    compiled call can make here (scalars cost less to pass than an array written first)."""
+    ``cst`` = [α, gx, gy, gz, fv_φ, fv_γ, θ (36: 4 links × 9), cos β, cos α, sin α]: the
+    fewest conversions a compiled call can make here (scalars cost less to pass than an
+    array written first). Returns (φ, γ, φ̇, γ̇) and the joint angles (θ1, θ2) at the new
+    pose (:func:`_k_ik`), which the encoders read next."""
     prm = cst[6:42].reshape((4, 9))
-    return _k_rk4(steps, h, x0, x1, v0, v1, u1, u2, cst[0], prm, cst[1], cst[2], cst[3],
-                  cst[4], cst[5])
+    p0, p1, w0, w1 = _k_rk4(steps, h, x0, x1, v0, v1, u1, u2, cst[0], prm, cst[1], cst[2],
+                            cst[3], cst[4], cst[5])
+    q0, q1 = _k_ik(p0, p1, cst[42], cst[43], cst[44])
+    return p0, p1, w0, w1, q0, q1
 
 
 def _k_regressor(alpha: float, gx: float, gy: float, gz: float, phi: float, gamma: float,
@@ -1483,7 +1505,10 @@ def compiled_kernels() -> dict[str, Callable[..., object]] | None:
     g["_k_theorem1"] = theorem1
     rk4 = jit(_rebind(_k_rk4, g))
     g["_k_rk4"] = rk4
+    ik = jit(_k_ik)
+    g["_k_ik"] = ik
     _COMPILED = {"links": links, "accel": accel, "rk4": rk4,
+                 "ik": ik,
                  "rk4_flat": jit(_rebind(_k_rk4_flat, g)),
                  "regressor": regressor, "theorem1": theorem1,
                  "theorem1_packed": jit(_rebind(_k_theorem1_packed, g)),
