@@ -24,7 +24,9 @@ Each formatted block is also handed, as a (rows, columns) float array, to
 ``on_block`` when given — every row exactly once, at full precision (the CSV has 9
 significant digits) — so columnar consumers (the run's summary statistics,
 :class:`control.metrics.StreamingMetrics`) need not re-read the CSV. The bytes are the
-same either way.
+same either way. When numba is loaded already (the ARAS-Diamond's kernels), a block is
+formatted by the compiled kernel of :mod:`hal.csvformat` from that same array: the same
+bytes as ``%``, ~4× faster (see ``RunLog``'s ``compiled``).
 """
 
 from __future__ import annotations
@@ -78,7 +80,8 @@ class RunLog:
         self._fmt = ",".join("%d" if c in ints else "%.9g" for c in self.columns) + "\n"
         #: the compiled block formatter (same bytes as ``%``), when numba is loaded already
         self._kernel = _formatter(compiled)
-        self._kinds = np.array([1 if c in ints else 0 for c in self.columns], dtype=np.uint8)
+        self._kinds = np.array([1 if c in ints else 0 for c in self.columns],  # %d: 1, %.9g: 0
+                               dtype=np.uint8)
         self._flush_rows = flush_rows
         self._fsync = fsync
         self._cap = flush_rows * ring_blocks
