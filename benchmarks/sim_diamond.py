@@ -8,7 +8,9 @@ the kernels), so ``speedup`` is a same-run ratio. Both summaries are compared:
 (0 when the kernels reproduce the fallback to the bit). A third run, 5 s, has the
 compiled model and law but the CSV formatted by Python's ``%``
 (``sim_realtime_factor_diamond_python_csv``): the compiled formatter's share, same run;
-its log.csv is compared with the compiled run's byte for byte (``sim_diamond_csv_identical``).
+alternated twice with the same 5 s run fully compiled (``sim_realtime_factor_diamond_5s``;
+best of each, ``sim_diamond_csv_speedup_cpu`` their CPU ratio); its log.csv is compared
+with the compiled run's byte for byte (``sim_diamond_csv_identical``).
 The ``_cpu`` figures divide by this process's CPU time instead of the wall time (on a
 shared machine the wall time includes waiting for a CPU). ``pure_python_reference_s`` is
 a fixed pure-Python workload timed in this run.
@@ -48,25 +50,35 @@ def run(quick: bool = False) -> dict[str, float | bool]:
             compiled = dia.compiled_kernels() is not None
             wall, cpu, s_fast = _run(duration, Path(tmp) / "fast")
             base_duration = min(duration, 5.0)  # the slow paths: 5 s are enough for a rate
-            if base_duration != duration:
-                _, _, s_fast_short = _run(base_duration, Path(tmp) / "fast_short")
-            else:
-                s_fast_short = s_fast
-            csvformat.use_compiled(False)
-            wall_p, cpu_p, _ = _run(base_duration, Path(tmp) / "python_csv")
+            # the formatter's share: the same 5 s run with the compiled formatter and with
+            # Python's %, alternated twice (best of each: the machine is shared)
+            short_k: list[tuple[float, float]] = []
+            short_p: list[tuple[float, float]] = []
+            for rep in range(2):
+                csvformat.use_compiled(True)
+                w_k, c_k, s_fast_short = _run(base_duration, Path(tmp) / f"fast_short{rep}")
+                short_k.append((w_k, c_k))
+                csvformat.use_compiled(False)
+                w_p, c_p, _ = _run(base_duration, Path(tmp) / f"python_csv{rep}")
+                short_p.append((w_p, c_p))
+            same_csv = ((Path(tmp) / "fast_short0" / "run" / "log.csv").read_bytes()
+                        == (Path(tmp) / "python_csv0" / "run" / "log.csv").read_bytes())
+            wall_p, cpu_p = min(w for w, _ in short_p), min(c for _, c in short_p)
+            wall_k, cpu_k = min(w for w, _ in short_k), min(c for _, c in short_k)
             dia.use_compiled(False)
             wall_b, cpu_b, s_base = _run(base_duration, Path(tmp) / "base")
-            short = "fast_short" if base_duration != duration else "fast"
-            same_csv = ((Path(tmp) / short / "run" / "log.csv").read_bytes()
-                        == (Path(tmp) / "python_csv" / "run" / "log.csv").read_bytes())
         finally:
             dia.use_compiled(prev)
             csvformat.use_compiled(prev_csv)
     diff = max(abs(a - b) for k in keys for a, b in zip(s_fast_short[k], s_base[k], strict=True))
     return {
-        # the compiled model and law, the CSV formatted by Python's % (the same bytes)
+        # 5 s runs, alternated: everything compiled, and the compiled model and law with the
+        # CSV formatted by Python's % (the same bytes)
+        "sim_realtime_factor_diamond_5s": base_duration / wall_k,
+        "sim_realtime_factor_diamond_5s_cpu": base_duration / cpu_k,
         "sim_realtime_factor_diamond_python_csv": base_duration / wall_p,
         "sim_realtime_factor_diamond_python_csv_cpu": base_duration / cpu_p,
+        "sim_diamond_csv_speedup_cpu": cpu_p / cpu_k,
         "sim_diamond_csv_identical": same_csv,
         "sim_realtime_factor_diamond": duration / wall,
         "sim_diamond_wall_s": wall,
