@@ -1434,7 +1434,7 @@ def _k_kappa(cj: np.ndarray, lo_i: np.ndarray, hi_i: np.ndarray, units: np.ndarr
     The sums for every y of one (v, z) are accumulated side by side, j outermost: each
     sum still adds its terms in j order (the same bits as a sum per y), and the y loop
     has no dependence between iterations, so the compiler runs it in SIMD lanes (the
-    stability report of a Diamond run: 37 → ~10 ms)."""
+    stability report of a Diamond run: 35 → 15 ms, 2.3× faster)."""
     nu_, nj = units.shape[0], cj.shape[3]
     cvz = np.empty((2, nj))
     uy0 = np.ascontiguousarray(units[:, 0])
