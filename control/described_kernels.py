@@ -23,11 +23,12 @@ for cond ≳ 1e7, which :data:`control.laws.SINGULAR_CONDITION` already treats a
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+
+from control.jit import LazyKernels, rebind
 
 #: kernel status: the cycle is complete; the numpy code must finish it
 DONE, FINISH_IN_NUMPY = 0, 1
@@ -391,53 +392,28 @@ def _k_step(x: np.ndarray, q: np.ndarray, rx: np.ndarray, rxd: np.ndarray, rxdd:
     res[R_STATUS] = DONE
 
 
-_COMPILED: dict[str, Callable[..., Any]] | None = None
-_TRIED = False
-_ENABLED = True
+def _build_kernels(jit: Any) -> dict[str, Callable[..., Any]]:
+    g: dict[str, Any] = {"_k_jl_coeffs": jit(_k_jl_coeffs)}
+    g["_k_pose"] = jit(rebind(_k_pose, g))
+    g["_k_regressor"] = jit(_k_regressor)
+    g["_k_jacobi"] = jit(_k_jacobi)
+    g["_k_step"] = jit(rebind(_k_step, g))
+    return {"step": g["_k_step"], "regressor": g["_k_regressor"], "pose": g["_k_pose"],
+            "jacobi": g["_k_jacobi"]}
+
+
+_KERNELS = LazyKernels(_build_kernels)
 
 
 def use_compiled(enabled: bool) -> bool:
     """Switch the compiled step on or off for laws built from now on (the benchmark
     and the agreement tests compare both in one process); returns the previous setting."""
-    global _ENABLED
-    old, _ENABLED = _ENABLED, bool(enabled)
-    return old
-
-
-def _rebind(fn: Callable[..., Any], names: dict[str, Any]) -> Callable[..., Any]:
-    """``fn`` with the kernels it calls resolved to their compiled versions."""
-    import types
-
-    glb = dict(fn.__globals__)
-    glb.update(names)
-    new = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__, fn.__closure__)
-    new.__qualname__ = fn.__qualname__
-    new.__module__ = fn.__module__
-    return new
+    return bool(_KERNELS.use(enabled))
 
 
 def compiled_kernels() -> dict[str, Callable[..., Any]] | None:
     """The compiled kernels (``step``, ``regressor``, ``pose``, ``jacobi``), or None without
     numba, with ``PARADAPT_NO_NUMBA=1`` or after ``use_compiled(False)``. Compiled on first
     use and cached on disk by numba (``cache=True``)."""
-    global _COMPILED, _TRIED
-    if not _ENABLED:
-        return None
-    if _TRIED:
-        return _COMPILED
-    _TRIED = True
-    if os.environ.get("PARADAPT_NO_NUMBA", "") not in ("", "0"):
-        return None
-    try:
-        import numba
-    except ImportError:
-        return None
-    jit: Any = numba.njit(cache=True, nogil=True)
-    g: dict[str, Any] = {"_k_jl_coeffs": jit(_k_jl_coeffs)}
-    g["_k_pose"] = jit(_rebind(_k_pose, g))
-    g["_k_regressor"] = jit(_k_regressor)
-    g["_k_jacobi"] = jit(_k_jacobi)
-    g["_k_step"] = jit(_rebind(_k_step, g))
-    _COMPILED = {"step": g["_k_step"], "regressor": g["_k_regressor"], "pose": g["_k_pose"],
-                 "jacobi": g["_k_jacobi"]}
-    return _COMPILED
+    kernels: dict[str, Callable[..., Any]] | None = _KERNELS.get()
+    return kernels

@@ -23,11 +23,11 @@ returns None otherwise (or with ``PARADAPT_NO_NUMBA=1``), and the log formats wi
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
+
+from control.jit import LazyKernels
 
 #: the format kinds of a column: ``%.9g`` and ``%d``
 KIND_G9, KIND_INT = 0, 1
@@ -191,37 +191,20 @@ def _k_format(arr: np.ndarray, kinds: np.ndarray, pow10: np.ndarray, est10: np.n
     return pos
 
 
-_KERNEL: Callable[..., int] | None = None
-_TRIED = False
-_ENABLED = True
+_KERNELS = LazyKernels(lambda jit: jit(_k_format))
 
 
 def use_compiled(enabled: bool) -> bool:
     """Switch the compiled formatter on or off for the logs opened from now on (benchmarks
     compare both in one process); returns the previous setting."""
-    global _ENABLED
-    old, _ENABLED = _ENABLED, bool(enabled)
-    return old
+    return bool(_KERNELS.use(enabled))
 
 
 def compiled_formatter() -> Callable[..., int] | None:
     """The compiled :func:`_k_format` (numba, cached on disk), or None without numba, with
     ``PARADAPT_NO_NUMBA=1`` or after ``use_compiled(False)``."""
-    global _KERNEL, _TRIED
-    if not _ENABLED:
-        return None
-    if _TRIED:
-        return _KERNEL
-    _TRIED = True
-    if os.environ.get("PARADAPT_NO_NUMBA", "") not in ("", "0"):
-        return None
-    try:
-        import numba
-    except ImportError:
-        return None
-    jit: Any = numba.njit(cache=True, nogil=True)
-    _KERNEL = jit(_k_format)
-    return _KERNEL
+    kernel: Callable[..., int] | None = _KERNELS.get()
+    return kernel
 
 
 def format_block(kernel: Callable[..., int], arr: np.ndarray, kinds: np.ndarray,

@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from control.jit import LazyKernels, rebind
 from control.robots.base import ParameterSet, RobotModel
 
 # --------------------------------------------------------------------------- constants
@@ -1463,70 +1464,42 @@ def _k_kappa(cj: np.ndarray, lo_i: np.ndarray, hi_i: np.ndarray, units: np.ndarr
     return best
 
 
-_COMPILED: dict[str, Callable[..., object]] | None = None
-_COMPILE_TRIED = False
-_ENABLED = True
+def _build_kernels(jit: Any) -> dict[str, Callable[..., object]]:
+    links = jit(_k_links)
+    g: dict[str, Any] = {"_k_links": links}
+    accel = jit(rebind(_k_accel, g))
+    g["_k_accel"] = accel
+    regressor = jit(rebind(_k_regressor, g))
+    g["_k_regressor"] = regressor
+    theorem1 = jit(rebind(_k_theorem1, g))
+    g["_k_theorem1"] = theorem1
+    rk4 = jit(rebind(_k_rk4, g))
+    g["_k_rk4"] = rk4
+    ik = jit(_k_ik)
+    g["_k_ik"] = ik
+    return {"links": links, "accel": accel, "rk4": rk4,
+            "ik": ik,
+            "rk4_flat": jit(rebind(_k_rk4_flat, g)),
+            "regressor": regressor, "theorem1": theorem1,
+            "theorem1_packed": jit(rebind(_k_theorem1_packed, g)),
+            "kappa": jit(_k_kappa)}
+
+
+_KERNELS = LazyKernels(_build_kernels)
 
 
 def use_compiled(enabled: bool) -> bool:
     """Switch the compiled kernels on or off for what is built from now on (benchmarks
     compare both in one process); returns the previous setting."""
-    global _ENABLED
-    old, _ENABLED = _ENABLED, bool(enabled)
-    return old
+    return bool(_KERNELS.use(enabled))
 
 
 def compiled_kernels() -> dict[str, Callable[..., object]] | None:
     """The numba-compiled kernels (``rk4``, ``regressor``), or None without numba or with
     the environment variable PARADAPT_NO_NUMBA=1. Compiled on first use and cached on disk
     by numba (``cache=True``: later processes load them in milliseconds)."""
-    global _COMPILED, _COMPILE_TRIED
-    if not _ENABLED:
-        return None
-    if _COMPILE_TRIED:
-        return _COMPILED
-    _COMPILE_TRIED = True
-    import os
-
-    if os.environ.get("PARADAPT_NO_NUMBA", "") not in ("", "0"):
-        return None
-    try:
-        import numba
-    except ImportError:
-        return None
-    jit: Any = numba.njit(cache=True, nogil=True)
-    links = jit(_k_links)
-    g: dict[str, Any] = {"_k_links": links}
-    accel = jit(_rebind(_k_accel, g))
-    g["_k_accel"] = accel
-    regressor = jit(_rebind(_k_regressor, g))
-    g["_k_regressor"] = regressor
-    theorem1 = jit(_rebind(_k_theorem1, g))
-    g["_k_theorem1"] = theorem1
-    rk4 = jit(_rebind(_k_rk4, g))
-    g["_k_rk4"] = rk4
-    ik = jit(_k_ik)
-    g["_k_ik"] = ik
-    _COMPILED = {"links": links, "accel": accel, "rk4": rk4,
-                 "ik": ik,
-                 "rk4_flat": jit(_rebind(_k_rk4_flat, g)),
-                 "regressor": regressor, "theorem1": theorem1,
-                 "theorem1_packed": jit(_rebind(_k_theorem1_packed, g)),
-                 "kappa": jit(_k_kappa)}
-    return _COMPILED
-
-
-def _rebind(fn: Callable[..., object], names: dict[str, Any]) -> Callable[..., object]:
-    """``fn`` with the kernels it calls resolved to their compiled versions (numba
-    compiles a call to a global Python function only when that global is a jitted one)."""
-    import types
-
-    glb = dict(fn.__globals__)
-    glb.update(names)
-    new = types.FunctionType(fn.__code__, glb, fn.__name__, fn.__defaults__, fn.__closure__)
-    new.__qualname__ = fn.__qualname__
-    new.__module__ = fn.__module__
-    return new
+    kernels: dict[str, Callable[..., object]] | None = _KERNELS.get()
+    return kernels
 
 
 def _k_theorem1(x0: float, x1: float, q0: float, q1: float, r0: float, r1: float, rd0: float,
