@@ -12,33 +12,13 @@ from pathlib import Path
 
 import pytest
 
-import hal.rt as rt
 from firmware_bridge import codec
 from firmware_bridge.codec import DriveState, Fault, Feedback, Frame
 from firmware_bridge.links import Link
 from hal.backends.common import DriveBus, LinkEncoders
 from hal.config import parse_config
 from hal.rt import RealTimeClock
-
-
-class FakeTime:
-    def __init__(self) -> None:
-        self.t = 100.0
-
-    def monotonic(self) -> float:
-        self.t += 1e-7
-        return self.t
-
-    def sleep(self, s: float) -> None:
-        self.t += s
-
-
-@pytest.fixture
-def fake_time(monkeypatch) -> FakeTime:  # noqa: ANN001
-    ft = FakeTime()
-    monkeypatch.setattr(rt.time, "monotonic", ft.monotonic)
-    monkeypatch.setattr(rt.time, "sleep", ft.sleep)
-    return ft
+from tests.hal._fake_time import FakeTime
 
 
 class LateLink(Link):

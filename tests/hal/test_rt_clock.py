@@ -8,28 +8,7 @@ import pytest
 
 import hal.rt as rt
 from hal.rt import RealTimeClock
-
-
-class FakeTime:
-    """A monotonic clock the test moves by hand; sleep advances it exactly."""
-
-    def __init__(self) -> None:
-        self.t = 100.0
-
-    def monotonic(self) -> float:
-        self.t += 1e-7  # every read costs a little, so spinning ends
-        return self.t
-
-    def sleep(self, s: float) -> None:
-        self.t += s
-
-
-@pytest.fixture
-def fake_time(monkeypatch) -> FakeTime:  # noqa: ANN001
-    ft = FakeTime()
-    monkeypatch.setattr(rt.time, "monotonic", ft.monotonic)
-    monkeypatch.setattr(rt.time, "sleep", ft.sleep)
-    return ft
+from tests.hal._fake_time import FakeTime
 
 
 def test_waits_to_absolute_deadlines(fake_time: FakeTime) -> None:
