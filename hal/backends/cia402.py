@@ -904,7 +904,6 @@ class Cia402Drives(BusDrives):
         self.bus.stop_drives(emergency=True)
 
 
-
 class Cia402Encoders(BusEncoders):
     """TPDO positions → actuator lengths (m), homed at activation, int32 unwrapped.
 
