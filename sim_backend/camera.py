@@ -292,7 +292,8 @@ class SimStereoRig:
         cover = np.bincount(iv * pw + iu, minlength=pw * ph).reshape(ph, pw) / per_px
         signal = np.minimum(cover, 1.0) * (self.marker_dn - self.background_dn)
         if self.blur_sigma_px > 0:
-            signal = cv2.GaussianBlur(signal, (0, 0), self.blur_sigma_px)
+            # OpenCV's stubs type the result as any numeric array; the input is float64
+            signal = np.asarray(cv2.GaussianBlur(signal, (0, 0), self.blur_sigma_px), dtype=np.float64)
         patch = self.background_dn + signal
         if self.noise_sigma_dn > 0:
             patch = patch + rng.normal(0.0, self.noise_sigma_dn, patch.shape)
