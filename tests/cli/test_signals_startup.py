@@ -29,6 +29,7 @@ import pytest
 
 from paradapt.experiment import LINK_SUMMARY_KEYS, SUMMARY_KEYS
 from paradapt.rundir import LOCK_NAME
+from tests.hal._rt import check_realtime_run
 
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(sys.platform != "linux", reason="Linux process semantics")]
@@ -134,10 +135,11 @@ def _run(tmp_path: Path, backend: str, at_s: float, sig: signal.Signals, clock: 
     reason = "interrupted (Ctrl-C)" if sig == signal.SIGINT else f"terminated ({sig.name})"
     if (out / "summary.json").exists():
         faults = json.loads((out / "summary.json").read_text())["faults"]
-        if faults and not any(reason in f for f in faults):
+        if faults and not any(reason in f for f in faults) and (out / "run.json").exists():
             # a stall of this shared VM can end a real-time run in a safe stop of its own
-            # (stale or jumping encoders) before the signal comes: not the case under test
-            pytest.skip(f"the run ended on its own fault first: {faults}")
+            # (stale or jumping encoders) before the signal comes: that skips only when a
+            # stall measured before that fault explains it; any other fault fails
+            check_realtime_run(out, expected=reason)
     assert proc.returncode == 128 + sig, (proc.returncode, err)
     assert "Traceback" not in err, err
     if clock == "run":

@@ -203,14 +203,12 @@ def test_can_setup_is_executable_posix_sh():
 
 
 def test_can_setup_accepts_1mbit():
-    pytest.importorskip("firmware_bridge.busload")
     res = _can_setup("--dry-run")
     assert res.returncode == 0, res.stderr
     assert res.stdout.splitlines() == IP_1M
 
 
 def test_can_setup_refuses_500k_before_touching_the_interface():
-    pytest.importorskip("firmware_bridge.busload")
     res = _can_setup("--dry-run", "can0", "500000")
     assert res.returncode == 1
     assert res.stdout == ""

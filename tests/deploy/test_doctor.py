@@ -586,7 +586,8 @@ def test_serial_load_checked_on_the_serial_backend():
 
 
 def test_real_bus_load_model_accepts_1mbit_refuses_500k():
-    busload = pytest.importorskip("firmware_bridge.busload")
+    from firmware_bridge import busload
+
     assert busload.MAX_LOAD == doctor.MAX_BUS_LOAD
     facts = SystemFacts()
     assert only(doctor.check_bus_load(CAN, facts)).status == PASS
@@ -595,7 +596,6 @@ def test_real_bus_load_model_accepts_1mbit_refuses_500k():
 
 
 def test_real_serial_model_refuses_115200():
-    pytest.importorskip("firmware_bridge.busload")
     facts = SystemFacts()
     assert only(doctor.check_bus_load(SERIAL, facts)).status == PASS
     slow = replace(SERIAL, serial=replace(SERIAL.serial, baudrate=115_200))
@@ -763,8 +763,9 @@ def test_doctor_on_this_machine_prints_every_check_and_fails(capsys):
 
 def test_calibration_written_by_the_vision_helper_is_understood(tmp_path):
     """The file `paradapt calibrate` writes (image_width / image_height) passes or fails."""
-    calibration = pytest.importorskip("vision.calibration")
     import numpy as np
+
+    from vision import calibration
 
     calib = calibration.StereoCalibration(
         K1=np.eye(3), D1=np.zeros(5), K2=np.eye(3), D2=np.zeros(5), R=np.eye(3),

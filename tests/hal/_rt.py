@@ -2,31 +2,36 @@
 
 A run on the real-time clock shares a loaded machine with everything else; a stall of
 the VM (40–150 ms seen on CI) can end it early in a correct safe stop (stale encoder
-feedback, a stale camera, a drive watchdog). So a real-time test asserts that the run
-completed, left a valid summary, run.json and log, and that every fault it reports is
-either the one the test expects or such a stall stop *backed by a stall measured in the
-same run* (a gap between logged cycles, a late wake-up, an overrun, or the simulated
-firmware's longest silence from the host, serial process or CAN thread). A stall reason without a measured
-stall, or any other reason, fails. Timing figures are measured in ``benchmarks/``
-(``paradapt bench``), never asserted.
+feedback, a stale camera, a drive watchdog). Such a run did not test what the test is
+about, so it is *skipped*, and only when all three hold:
+
+- the fault is one a stall can cause (:data:`STALL_REASONS`, :data:`DRIFT_REASONS`);
+- a stall was measured *before* the fault, in the run's own log: a gap between logged
+  cycles or a late wake-up that ended no later than the fault's time;
+- that stall is long enough to explain *that* fault under the limits the run used: the
+  limit the fault message states (``limit 3`` cycles of staleness, ``limit 25 ms`` of
+  camera age), the drive watchdog for a watchdog trip, :data:`DRIFT_MIN_S` for a drift.
+
+Any other fault, or a stall stop without such a stall, fails the test. A loop too slow to
+sleep is not a stall: it is the loop's own problem and fails. Timing figures are measured
+in ``benchmarks/`` (``paradapt bench``), never asserted.
 """
 
 from __future__ import annotations
 
 import json
-import math
+import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 
 from hal.runlog import read_log
 
 #: reasons a stall of the whole machine can produce (the supervisor's and the drives')
-STALL_REASONS = ("stale encoder feedback", "stale camera", "WATCHDOG")
-#: the smallest measured stall that can explain a stall stop, s (two 1 kHz periods: the
-#: default encoder staleness limit is 3 cycles)
-STALL_MIN_S = 0.002
+STALL_REASONS = ("stale encoder feedback", "stale camera", "WATCHDOG",
+                 "EMCY 0x8250 (RPDO timeout)", "lost: no heartbeat")
 #: what a long stall leads to besides: the simulated platform (a free body: the cables
 #: are forces, not constraints) drifts under the held tensions for as long, and the
 #: controller's saturated answer after it accelerates it further (0.25 kg under up to
@@ -35,53 +40,71 @@ STALL_MIN_S = 0.002
 DRIFT_REASONS = ("jumped", "workspace exit", "tracking error")
 #: the smallest measured stall after which a drift stop is correct, s
 DRIFT_MIN_S = 0.010
+#: the simulated drives' watchdog on the real-time clock unless the test set another, s
+#: (hal.backends.SIM_REALTIME_WATCHDOG_S)
+WATCHDOG_S = 0.25
 
 
-def measured_stall_s(out: Path, period_s: float = 1e-3) -> float:
-    """The longest stall the run itself measured, s: a gap between logged cycles beyond
-    one period, the latest wake-up (``late_us``), the longest cycle (``cycle_us``)
-    beyond a period, the serial firmware's longest silence beyond a period, or the
-    longest run of cycles in which the loop never slept (late + work ≥ 90 % of the
-    period: a simulated firmware below the loop's priority on its CPU got no time to
-    answer — the machine too slow for real time then, which a stop must catch)."""
+def fault_time_s(fault: str) -> float | None:
+    """The time a supervisor fault names (``t=0.123 s: ...``), or None."""
+    m = re.match(r"t=([0-9.eE+-]+) s:", fault)
+    return float(m.group(1)) if m else None
+
+
+def stall_before_s(out: Path, t_fault: float | None, period_s: float = 1e-3) -> tuple[float, float]:
+    """(longest stall, when it ended) measured in the run's log up to ``t_fault``, s: a gap
+    between logged cycles beyond one period, or a late wake-up (``late_us``)."""
     log = read_log(out / "log.csv")
-    worst = 0.0
-    t = log["t_s"]
+    t = np.asarray(log["t_s"], dtype=float)
+    worst, at = 0.0, float("nan")
     if len(t) > 1:
-        worst = max(worst, float(np.diff(t).max()) - period_s)
-    for col, less in (("late_us", 0.0), ("cycle_us", period_s)):
-        if col in log and len(log[col]):
-            worst = max(worst, float(np.nanmax(log[col])) * 1e-6 - less)
-    if "late_us" in log and "cycle_us" in log:
-        busy = (log["late_us"] + log["cycle_us"]) * 1e-6 >= 0.9 * period_s
-        run = longest = 0
-        for b in busy:
-            run = run + 1 if b else 0
-            longest = max(longest, run)
-        worst = max(worst, longest * period_s)
-    info = json.loads((out / "run.json").read_text())
-    loop = info.get("loop", {})
-    if int(loop.get("overruns", 0) or 0) > 0:
-        worst = max(worst, period_s * (1 + int(loop.get("missed_periods", 0) or 0)))
-    late_max = loop.get("late_max_us")
-    if isinstance(late_max, int | float) and math.isfinite(late_max):
-        worst = max(worst, late_max * 1e-6)
-    gap = info.get("firmware", {}).get("rx_gap_max_ms")
-    if isinstance(gap, int | float):
-        worst = max(worst, gap * 1e-3 - period_s)
-    return worst
+        gaps = np.diff(t) - period_s
+        ends = t[1:]
+        keep = ends <= (t_fault + period_s if t_fault is not None else np.inf)
+        if keep.any():
+            i = int(np.argmax(np.where(keep, gaps, -np.inf)))
+            worst, at = float(gaps[i]), float(ends[i])
+    if "late_us" in log and len(log["late_us"]):
+        late = np.asarray(log["late_us"], dtype=float) * 1e-6
+        keep = t <= (t_fault + period_s if t_fault is not None else np.inf)
+        if keep.any():
+            i = int(np.nanargmax(np.where(keep, late, -np.inf)))
+            if late[i] > worst:
+                worst, at = float(late[i]), float(t[i])
+    return worst, at
 
 
-def check_realtime_run(out: Path, expected: str | None = None) -> tuple[dict[str, Any], list[str]]:
-    """Assert the run in ``out`` left a valid record and only correct faults.
+def stall_needed_s(fault: str, info: dict[str, Any], period_s: float = 1e-3,
+                   watchdog_s: float = WATCHDOG_S) -> float:
+    """The shortest stall that explains ``fault`` under the limits the run used, s."""
+    if any(r in fault for r in DRIFT_REASONS):
+        return DRIFT_MIN_S
+    if "stale encoder feedback" in fault:
+        m = re.search(r"\(limit (\d+)\)", fault)
+        return (int(m.group(1)) if m else 3) * period_s
+    if "stale camera" in fault:
+        m = re.search(r"\(limit ([0-9.]+) ms\)", fault)
+        return float(m.group(1)) * 1e-3 if m else 0.0
+    if "lost: no heartbeat" in fault:
+        m = re.search(r"\(limit 1\.5 x (\d+) ms\)", fault)
+        return 1.5 * float(m.group(1)) * 1e-3 if m else 0.0
+    # a watchdog trip or an RPDO timeout: the drive saw no command for its whole timeout
+    return watchdog_s
+
+
+def check_realtime_run(out: Path, expected: str | None = None,
+                       watchdog_s: float = WATCHDOG_S) -> dict[str, Any]:
+    """Assert the run in ``out`` left a valid record and only correct faults; skip it
+    (reason ``machine stall: ...``) when a machine stall measured before its fault
+    explains that fault.
 
     Args:
         out: the run directory (summary.json, run.json, log.csv).
         expected: words of the fault the test provokes (an injection), if any.
+        watchdog_s: the drives' watchdog timeout the run used, s.
 
     Returns:
-        (summary, stall_faults): the summary, and the faults accepted as stall stops
-        (empty when the run was not disturbed).
+        The summary.
     """
     s = json.loads((out / "summary.json").read_text())
     info = json.loads((out / "run.json").read_text())
@@ -94,15 +117,20 @@ def check_realtime_run(out: Path, expected: str | None = None) -> tuple[dict[str
     for name, col in log.items():
         if name.startswith("u") and name.endswith(("_n", "_nm")):
             assert np.all(np.isfinite(col)), f"non-finite command in {name}"
-    stalls: list[str] = []
     for fault in s["faults"]:
         if expected is not None and expected in fault:
             continue
         drift = any(r in fault for r in DRIFT_REASONS)
         assert drift or any(r in fault for r in STALL_REASONS), f"wrong fault reason: {fault!r}"
-        stall = measured_stall_s(out)
-        need = DRIFT_MIN_S if drift else STALL_MIN_S
+        t_fault = fault_time_s(fault)
+        stall, at = stall_before_s(out, t_fault)
+        need = stall_needed_s(fault, info, watchdog_s=watchdog_s)
+        if "WATCHDOG" in fault or "RPDO timeout" in fault:  # the drive's own measure of the host's silence
+            gap = info.get("firmware", {}).get("rx_gap_max_ms")
+            if isinstance(gap, int | float) and gap * 1e-3 > stall:
+                stall, at = gap * 1e-3, t_fault if t_fault is not None else float("nan")
         assert stall >= need, (f"stall stop {fault!r} without a measured stall of "
-                               f"{need * 1e3:.0f} ms (longest {stall * 1e3:.2f} ms)")
-        stalls.append(fault)
-    return s, stalls
+                               f"{need * 1e3:.0f} ms before it (longest {stall * 1e3:.2f} ms)")
+        pytest.skip(f"machine stall: {stall * 1e3:.1f} ms measured, ending at t={at:.3f} s, "
+                    f"before the fault {fault!r} (explains it from {need * 1e3:.0f} ms)")
+    return s

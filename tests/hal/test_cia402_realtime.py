@@ -17,25 +17,18 @@ import pytest
 
 from hal.runlog import read_log
 from paradapt.cli import EXIT_OK, main
-
-#: a gap between logged cycles this long is the machine's stall, not the backend's
-STALL_S = 0.05
+from tests.hal._rt import check_realtime_run
 
 
 @pytest.mark.slow
 def test_default_run_over_virtual_can_with_simulated_cia402_drives(tmp_path: Path) -> None:
     status = main(["run", "--backend", "cia402", "--interface", "virtual", "--out", str(tmp_path),
                    "--no-plots", "--quiet"])
-    summary = json.loads((tmp_path / "summary.json").read_text())
+    # a stall of the whole machine (other jobs on this shared 2-core VM; 194 ms seen) holds
+    # the tensions for that long while the plant moves on: that says nothing about the
+    # backend, and skips only when a stall measured before the fault explains it
+    summary = check_realtime_run(tmp_path)
     log = read_log(tmp_path / "log.csv")
-    if status != EXIT_OK:
-        # a stall of the whole machine (other jobs on this shared 2-core VM; 194 ms seen)
-        # holds the tensions for that long while the plant moves on: that says nothing
-        # about the backend. Name it and skip; any other fault fails the test.
-        gap = float(np.diff(log["t_s"]).max()) if len(log["t_s"]) > 1 else 0.0
-        if gap >= STALL_S:
-            pytest.skip(f"the machine stalled the loop {gap * 1e3:.0f} ms before the fault "
-                        f"{summary['faults']}")
     assert status == EXIT_OK, summary["faults"]
     assert summary["faults"] == [] and summary["duration_s"] == 20.0
     assert summary["bus"]["errors"] == 0

@@ -21,7 +21,7 @@ def test_injected_drive_fault_from_the_cli_ends_in_safe_stop(tmp_path: Path) -> 
     assert code == 3
     s = json.loads((out / "summary.json").read_text())
     # real time: a stall of the machine before 0.3 s may stop it first, correctly
-    check_realtime_run(out, expected="drive 1 is no longer ENABLED: state FAULT")
+    check_realtime_run(out, expected="drive 1 is no longer ENABLED: state FAULT", watchdog_s=0.02)
     assert len(s["faults"]) == 1
     log = read_log(out / "log.csv")
     assert 0 < len(log["t_s"]) < 1000
@@ -50,8 +50,8 @@ def test_config_file_chooses_the_backend(tmp_path: Path) -> None:
                  "--out", str(out), "--quiet", "--no-plots"])
     # real time with the lab file's 20 ms watchdog: a stall stop is correct, not a failure
     assert code in (0, 3)
-    s, stalls = check_realtime_run(out)
-    assert s["backend"] == "can" and (code == 0) == (not stalls)
+    s = check_realtime_run(out, watchdog_s=0.02)  # skips on an explained machine stall
+    assert s["backend"] == "can" and code == 0
     # the simulated firmware measures its longest silence from the host (what backs a
     # stale-feedback stop): the host sends every period, so it is at least ~ a period
     fw = json.loads((out / "run.json").read_text())["firmware"]

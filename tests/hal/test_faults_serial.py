@@ -40,8 +40,6 @@ def test_injected_fault_ends_in_safe_stop_over_pty(tmp_path: Path, kind: str) ->
                                                  "inject": [f"{kind}@{T_INJ}"]},
                             duration_s=0.8, overrides=OVERRIDES)
     assert len(s["faults"]) == 1, s["faults"]
-    # the injected reason, or a stall stop before it backed by a measured stall
-    _, stalls = check_realtime_run(tmp_path, expected=CASES[kind])
     assert fault_time(s["faults"][0]) > 0.0  # no timing: this is a real-time run
     assert len(log["t_s"]) >= 1 and np.all(np.isfinite(log["u2_n"]))
     cfg = rig.info["config"]
@@ -49,12 +47,15 @@ def test_injected_fault_ends_in_safe_stop_over_pty(tmp_path: Path, kind: str) ->
     assert calls > 0
     assert hi <= cfg.tension_max_n and lo_nonzero >= cfg.tension_min_n
     assert rig.drives.state.value == "finalized"
-    if kind == "kill-firmware" and not stalls:
+    # the injected reason; a stall stop before it skips only when a stall measured
+    # before it explains it (tests/hal/_rt.py), any other reason fails
+    check_realtime_run(tmp_path, expected=CASES[kind], watchdog_s=1.0)
+    if kind == "kill-firmware":
         assert "stats" not in rig.info["firmware"]  # the process is gone
         return
     states = rig.info["firmware"]["stats"]["states"]
     assert all(st != "ENABLED" for st in states), states
-    if kind == "estop" and not stalls:
+    if kind == "estop":
         assert states == ["ESTOP"] * 3
 
 

@@ -76,8 +76,8 @@ def test_robot_guide_lab_template_run(tmp_path: Path) -> None:
     status = main(["run", "--backend", "can", "--interface", "virtual", "--config", str(LAB),
                    "--duration", "1", "--out", str(out), "--no-plots", "--quiet"])
     # real time with the lab file's 20 ms watchdog: only what holds at any speed
-    s, stalls = check_realtime_run(out)
-    assert status == (3 if stalls else 0), s["faults"]
+    s = check_realtime_run(out, watchdog_s=0.02)  # skips on an explained machine stall
+    assert status == 0, s["faults"]
     assert s["backend"] == "can"
     # the lab template's minimum tension holds at encode time
     assert min(s["tension_min_n"]) >= 2.0 - 1e-9 and max(s["tension_max_n"]) <= 80.0

@@ -28,7 +28,7 @@ def test_default_run_over_virtual_can_in_real_time(tmp_path: Path) -> None:
     rig, clock = open_hardware_rig(b, b.scenario, {"interface": "virtual"})
     assert clock.realtime and rig.lockstep is None
     run_built(b, tmp_path, rig=rig, clock=clock)
-    s, _ = check_realtime_run(tmp_path)
+    s = check_realtime_run(tmp_path)
     assert s["loop"]["cycles"] > 0
     p = rig.info["plant"]
     assert p.applied_max_n <= 80.0 and p.applied_min_nonzero_n >= 0.0
@@ -41,7 +41,7 @@ def test_default_run_over_the_pty_serial_link_in_real_time(tmp_path: Path) -> No
     b = build(load_scenario(backend="serial"))
     rig, clock = open_hardware_rig(b, b.scenario, {"port": "sim"})
     run_built(b, tmp_path, rig=rig, clock=clock)
-    s, _ = check_realtime_run(tmp_path)
+    s = check_realtime_run(tmp_path)
     assert s["loop"]["cycles"] > 0
     cfg = rig.info["config"]
     hi, lo_nonzero, calls = rig.info["truth_shm"].applied()

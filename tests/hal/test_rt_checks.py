@@ -1,5 +1,6 @@
-"""The real-time tests' outcome check (tests/hal/_rt.py) can fail: a wrong reason, or a
-stall stop the run did not measure a stall for, is refused."""
+"""The real-time tests' outcome check (tests/hal/_rt.py) can fail: a wrong reason, a
+stall stop the run did not measure a stall for before the fault, or one too short to
+explain the fault under the limits the run used, fails; only an explained stall skips."""
 
 from __future__ import annotations
 
@@ -8,12 +9,16 @@ from pathlib import Path
 
 import pytest
 
+from tests.conftest import skip_allowed
 from tests.hal._rt import check_realtime_run
 
+STALE = "stale encoder feedback: 4 cycles without a sample (limit 3)"
 
-def _run_dir(tmp_path: Path, faults: list[str], t: list[float], late_us: float = 5.0) -> Path:
+
+def _run_dir(tmp_path: Path, faults: list[str], t: list[float], late_us: float = 5.0,
+             firmware: dict[str, float] | None = None) -> Path:
     (tmp_path / "summary.json").write_text(json.dumps({"faults": faults}))
-    (tmp_path / "run.json").write_text(json.dumps({"loop": {"overruns": 0}, "firmware": {},
+    (tmp_path / "run.json").write_text(json.dumps({"loop": {"overruns": 0}, "firmware": firmware or {},
                                                         "log_sync_flushes": 0}))
     rows = "".join(f"{v},10.0,{late_us},100.0\n" for v in t)
     (tmp_path / "log.csv").write_text("t_s,u1_n,late_us,cycle_us\n" + rows)
@@ -21,40 +26,70 @@ def _run_dir(tmp_path: Path, faults: list[str], t: list[float], late_us: float =
 
 
 def test_a_clean_run_passes(tmp_path: Path) -> None:
-    _, stalls = check_realtime_run(_run_dir(tmp_path, [], [0.0, 0.001, 0.002]))
-    assert stalls == []
+    s = check_realtime_run(_run_dir(tmp_path, [], [0.0, 0.001, 0.002]))
+    assert s["faults"] == []
 
 
-def test_a_stall_stop_after_a_measured_stall_is_accepted(tmp_path: Path) -> None:
-    fault = "t=0.050 s: stale encoder feedback: 4 cycles without a sample (limit 3)"
-    _, stalls = check_realtime_run(_run_dir(tmp_path, [fault], [0.0, 0.001, 0.045]))
-    assert stalls == [fault]
+def test_a_stall_stop_after_a_measured_stall_skips_with_an_allowed_reason(tmp_path: Path) -> None:
+    with pytest.raises(pytest.skip.Exception) as exc:
+        check_realtime_run(_run_dir(tmp_path, [f"t=0.050 s: {STALE}"], [0.0, 0.001, 0.045]))
+    reason = str(exc.value)
+    assert reason.startswith("machine stall: 43.0 ms") and skip_allowed(reason)
 
 
-def test_a_stall_stop_without_a_stall_is_refused(tmp_path: Path) -> None:
-    fault = "t=0.003 s: stale encoder feedback: 4 cycles without a sample (limit 3)"
+def test_a_stall_stop_without_a_stall_fails(tmp_path: Path) -> None:
     with pytest.raises(AssertionError, match="without a measured stall"):
-        check_realtime_run(_run_dir(tmp_path, [fault], [0.0, 0.001, 0.002]))
+        check_realtime_run(_run_dir(tmp_path, [f"t=0.003 s: {STALE}"], [0.0, 0.001, 0.002]))
 
 
-def test_a_stall_stop_after_cycles_that_never_slept_is_accepted(tmp_path: Path) -> None:
-    fault = "t=0.004 s: stale encoder feedback: 4 cycles without a sample (limit 3)"
-    d = _run_dir(tmp_path, [fault], [0.0, 0.001, 0.002, 0.003], late_us=300.0)
+def test_a_stall_after_the_fault_does_not_explain_it(tmp_path: Path) -> None:
+    with pytest.raises(AssertionError, match="without a measured stall of 3 ms before it"):
+        check_realtime_run(_run_dir(tmp_path, [f"t=0.002 s: {STALE}"], [0.0, 0.001, 0.002, 0.2]))
+
+
+def test_a_stall_shorter_than_the_limit_the_test_raised_fails(tmp_path: Path) -> None:
+    fault = "t=0.050 s: stale encoder feedback: 201 cycles without a sample (limit 200)"
+    with pytest.raises(AssertionError, match="stall of 200 ms"):
+        check_realtime_run(_run_dir(tmp_path, [fault], [0.0, 0.001, 0.045]))
+
+
+def test_a_loop_too_slow_to_sleep_is_not_a_stall(tmp_path: Path) -> None:
+    d = _run_dir(tmp_path, [f"t=0.004 s: {STALE}"], [0.0, 0.001, 0.002, 0.003], late_us=300.0)
     log = (d / "log.csv").read_text().replace(",100.0\n", ",800.0\n")
     (d / "log.csv").write_text(log)  # 300 µs late + 800 µs of work: never slept
-    assert check_realtime_run(d)[1] == [fault]
+    with pytest.raises(AssertionError, match="without a measured stall"):
+        check_realtime_run(d)
+
+
+def test_a_watchdog_trip_needs_a_silence_as_long_as_the_watchdog(tmp_path: Path) -> None:
+    fault = "t=0.100 s: drive 1 is no longer ENABLED: state FAULT (WATCHDOG)"
+    with pytest.raises(AssertionError, match="stall of 20 ms"):
+        check_realtime_run(_run_dir(tmp_path, [fault], [0.0, 0.001, 0.002],
+                                    firmware={"rx_gap_max_ms": 5.0}), watchdog_s=0.02)
+    with pytest.raises(pytest.skip.Exception):
+        check_realtime_run(_run_dir(tmp_path, [fault], [0.0, 0.001, 0.002],
+                                    firmware={"rx_gap_max_ms": 25.0}), watchdog_s=0.02)
 
 
 def test_a_drift_stop_needs_a_long_stall(tmp_path: Path) -> None:
-    fault = "t=0.010 s: encoders: encoder 1 jumped 30.0 mm in at most 2 ms (limit 5 m/s)"
+    fault = "t=0.300 s: encoders: encoder 1 jumped 30.0 mm in at most 2 ms (limit 5 m/s)"
     with pytest.raises(AssertionError, match="without a measured stall of 10 ms"):
         check_realtime_run(_run_dir(tmp_path, [fault], [0.0, 0.001, 0.006]))
-    check_realtime_run(_run_dir(tmp_path, [fault], [0.0, 0.001, 0.2]))
+    with pytest.raises(pytest.skip.Exception):
+        check_realtime_run(_run_dir(tmp_path, [fault], [0.0, 0.001, 0.2]))
 
 
 def test_a_wrong_reason_is_refused_even_after_a_stall(tmp_path: Path) -> None:
     with pytest.raises(AssertionError, match="wrong fault reason"):
         check_realtime_run(_run_dir(tmp_path, ["t=0.2 s: drives: sent 0 of 3 command frames"],
                                     [0.0, 0.001, 0.2]))
-    check_realtime_run(_run_dir(tmp_path, ["t=0.2 s: drive 1 is no longer ENABLED"],
-                                [0.0, 0.001, 0.002]), expected="no longer ENABLED")
+    s = check_realtime_run(_run_dir(tmp_path, ["t=0.2 s: drive 1 is no longer ENABLED"],
+                                    [0.0, 0.001, 0.002]), expected="no longer ENABLED")
+    assert s["faults"] == ["t=0.2 s: drive 1 is no longer ENABLED"]
+
+
+def test_the_skip_policy_refuses_an_outcome_as_a_reason() -> None:
+    assert not skip_allowed("the run ended on its own fault first: ['tracking error']")
+    assert not skip_allowed("could not import 'firmware_bridge.busload': boom")  # ours: installed
+    assert not skip_allowed("could not import 'numpy': boom")  # installed here
+    assert skip_allowed("could not import 'no_such_module_here': No module named ...")

@@ -88,6 +88,7 @@ def _running_host(out: Path) -> Iterator[tuple[subprocess.Popen[bytes], int]]:
     Real time on a shared machine: a stall of the machine may end a run in a correct
     safe stop of its own before it is signalled (checked: :mod:`tests.hal._rt`); then a
     new run is started, up to :data:`ATTEMPTS`."""
+    stall: pytest.skip.Exception | None = None
     for _ in range(ATTEMPTS):
         shutil.rmtree(out, ignore_errors=True)
         proc = _start(out)
@@ -98,12 +99,17 @@ def _running_host(out: Path) -> Iterator[tuple[subprocess.Popen[bytes], int]]:
                     yield proc, children[0]
                     return
             proc.wait(timeout=DEADLINE_S)
-            _, stalls = check_realtime_run(out)  # ended on its own: only a stall stop
-            assert stalls, f"the run ended on its own without a stall stop (exit {proc.returncode})"
+            try:  # ended on its own: only an explained stall stop, which is tried again
+                check_realtime_run(out)
+            except pytest.skip.Exception as exc:
+                stall = exc
+                continue
+            pytest.fail(f"the run ended on its own without a stall stop (exit {proc.returncode})")
         finally:
             if proc.poll() is None:
                 proc.kill()
-    pytest.fail(f"{ATTEMPTS} runs in a row ended in a stall stop before the signal")
+    assert stall is not None
+    raise stall  # every attempt ended in an explained machine stall
 
 
 @pytest.mark.slow

@@ -64,12 +64,11 @@ def test_simulated_drives_in_real_time_get_a_stall_tolerant_watchdog() -> None:
 def test_real_time_run_over_virtual_can_shares_one_cpu_and_gives_it_back(tmp_path: Path) -> None:
     before = os.sched_getaffinity(0)
     _, log, rig, clock = run_hw(tmp_path, "can", {"interface": "virtual"}, duration_s=0.3)
-    _, stalls = check_realtime_run(tmp_path)
     st = clock.stats()
     assert st["cpus"] == [rig.info["loop_cpu"]] == [max(before)]
     assert os.sched_getaffinity(0) == before  # the rig and the clock gave the CPUs back
-    if not stalls:  # every period either ran or was counted as missed
-        assert st["cycles"] + st["missed_periods"] == 300
+    check_realtime_run(tmp_path)  # skips on an explained machine stall
+    assert st["cycles"] + st["missed_periods"] == 300  # every period ran or was counted
 
 
 def test_lockstep_summary_has_loop_and_bus_without_lateness(tmp_path: Path) -> None:

@@ -154,8 +154,8 @@ def test_a_python_can_configured_run_goes_through_the_cli(
     # a real-time run: a stall of this shared machine may end it in a correct safe stop
     # (exit 3); what must hold at any speed is that python-can's configuration chose the
     # virtual bus and the run talked over it
-    s, stalls = check_realtime_run(out)
-    assert code == (3 if stalls else 0)
+    s = check_realtime_run(out)  # skips on an explained machine stall
+    assert code == 0
     assert s["bus"]["frames_sent"] > 0 and s["bus"]["frames_received"] > 0
 
 
