@@ -41,7 +41,7 @@ R_STATUS, R_COND, R_NSAT, R_UNTIL = range(4)
 
 
 def _k_jl_coeffs(th2: float, out: np.ndarray) -> None:
-    """α, β, α'/θ, β'/θ of T(φ) (see :func:`control.robots.described._jl_coeffs`)."""
+    """α, β, α'/θ, β'/θ of T(φ) (see :func:`control.robots.rigid_body._jl_coeffs`)."""
     if th2 < 1e-6:
         out[0] = 0.5 - th2 / 24.0 + th2 * th2 / 720.0
         out[1] = 1.0 / 6.0 - th2 / 120.0 + th2 * th2 / 5040.0
@@ -60,7 +60,7 @@ def _k_pose(phi0: float, phi1: float, phi2: float, v0: float, v1: float, v2: flo
             r0: np.ndarray, rot: np.ndarray, t: np.ndarray, td: np.ndarray,
             co: np.ndarray) -> None:
     """R = exp([φ]×) R₀, T(φ), Ṫ along φ̇ = v into ``rot``, ``t``, ``td`` (3 × 3); the
-    formulas of :func:`control.robots.described.rotation_and_jacobians`."""
+    formulas of :func:`control.robots.rigid_body.rotation_and_jacobians`."""
     th2 = phi0 * phi0 + phi1 * phi1 + phi2 * phi2
     _k_jl_coeffs(th2, co)
     a, b, da, db = co[0], co[1], co[2], co[3]

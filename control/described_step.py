@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from control.laws import SINGULAR_CONDITION, LawState, Theorem1
-from control.robots.described import _cross, _cross2, _rot2, hat, rotation_and_jacobians
+from control.robots.rigid_body import _cross, _cross2, _rot2, hat, rotation_and_jacobians
 from control.tension import saturate
 from control.types import Command, Measurement, Reference
 
