@@ -15,13 +15,16 @@ not the drive); everything about the CANopen drive is here::
         sdo_timeout_s: 0.3         # one SDO request
         fault_reset: false         # reset a drive found in FAULT at activation
         torque_actual: auto        # 0x6077 in the TPDO: auto (if the bus has room), true, false
+        scale_tolerance: 0.01      # a drive's 0x6076/0x6091/0x608F may differ from this
+                                   # file (and its vendor EDS) by this fraction, no more
+        mode_timeout_s: 0.1        # how long 0x6061 may take to show mode 10
         drives:
           - node_id: 1             # CANopen node id 1..127
             eds: vendor.eds        # its EDS or DCF (default: the shipped generic one)
-            rated_torque_nm: null  # null: read 0x6076 (or torque_constant_nm_per_a x
-                                   # rated_current_a / 0x6075)
-            gear_ratio: null       # motor turns per drum turn; null: read 0x6091
-            increments_per_rev: null  # per motor turn; null: read 0x608F
+            rated_torque_nm: null  # checked against 0x6076 (null: 0x6076 as read, or
+                                   # torque_constant_nm_per_a x rated_current_a / 0x6075)
+            gear_ratio: null       # motor turns per drum turn; checked against 0x6091
+            increments_per_rev: null  # per motor turn; checked against 0x608F
             max_torque_permille: null # 0x6072; null: from robot.tension_max_n
 
 Every value is checked before anything opens; an error names the key, the value and
@@ -48,7 +51,7 @@ def generic_eds_path() -> str:
 
 
 _KEYS = {"sync_cob_id", "heartbeat_period_s", "step_timeout_s", "sdo_timeout_s", "fault_reset",
-         "torque_actual", "drives"}
+         "torque_actual", "drives", "scale_tolerance", "mode_timeout_s"}
 _DRIVE_KEYS = {"node_id", "eds", "rated_torque_nm", "torque_constant_nm_per_a", "rated_current_a",
                "gear_ratio", "increments_per_rev", "max_torque_permille"}
 
@@ -97,6 +100,11 @@ class Cia402Config:
     sdo_timeout_s: float = 0.3
     fault_reset: bool = False
     torque_actual: str = "auto"
+    #: largest relative difference allowed between a scale the drive reports (0x6076,
+    #: 0x6091, 0x608F) and the same scale in this file or in the drive's vendor EDS
+    scale_tolerance: float = 0.01
+    #: how long the mode display 0x6061 may take to show the mode written to 0x6060, s
+    mode_timeout_s: float = 0.1
 
 
 def _err(key: str, value: object, allowed: str) -> HardwareConfigError:
@@ -149,6 +157,8 @@ def parse_cia402(raw: Mapping[str, Any] | None, n_drives: int) -> Cia402Config:
     tq = {True: "true", False: "false"}.get(tq, tq) if isinstance(tq, bool) else tq
     if tq not in ("auto", "true", "false"):
         raise _err("torque_actual", tq, "auto, true, false")
+    tol = _num(raw, "scale_tolerance", "", 0.0, 0.1, 0.01)
+    mode_to = _num(raw, "mode_timeout_s", "", 0.0, 10.0, 0.1)
     drives_raw = raw.get("drives")
     if drives_raw is None:
         drives_raw = [{"node_id": i + 1} for i in range(n_drives)]
@@ -188,4 +198,4 @@ def parse_cia402(raw: Mapping[str, Any] | None, n_drives: int) -> Cia402Config:
             max_torque_permille=_int(d, "max_torque_permille", where, 1, 0xFFFF, None)))
     return Cia402Config(drives=tuple(drives), sync_cob_id=sync, heartbeat_period_s=hb,
                         step_timeout_s=step, sdo_timeout_s=sdo, fault_reset=reset,
-                        torque_actual=tq)
+                        torque_actual=tq, scale_tolerance=tol, mode_timeout_s=mode_to)

@@ -29,14 +29,14 @@ class HardwareConfigError(ConfigureError, ValueError):
 
 _HARDWARE_KEYS = {"backend", "rate_hz", "can", "serial", "cameras", "calibration", "loop"}
 _LOOP_KEYS = {"cpu", "priority", "route_workqueues"}
-_CAN_KEYS = {"interface", "channel", "bitrate"}
+_CAN_KEYS = {"interface", "channel", "bitrate", "options"}
 _SERIAL_KEYS = {"port", "baudrate"}
 _CAMERA_KEYS = {"left", "right", "width", "height", "fps"}
 _ROBOT_KEYS = {"model", "frame", "end_effector_mass_kg", "home", "drives",
                "encoder_counts_per_rev", "tension_min_n", "tension_max_n",
                "watchdog_timeout_s", "cameras", "serial_adapter_serial"}
 _DRIVE_KEYS = {"node_id", "drum_radius_m", "torque_constant_nm_per_a", "current_limit_a",
-               "home_length_m"}
+               "home_length_m", "direction"}
 _TOP_KEYS = {"hardware", "robot"}
 # --- cia402 backend: hardware.cia402 is kept raw here and typed by hal.cia402_config ---
 _HARDWARE_KEYS = _HARDWARE_KEYS | {"cia402"}
@@ -52,6 +52,10 @@ class DriveConfig:
         torque_constant_nm_per_a: torque constant at the drum, N·m/A.
         current_limit_a: the drive's own current limit, A (its tension ≤ the rating).
         home_length_m: actuator length at the homing pose, m (None: from the model).
+        direction: +1 or -1, the sense of this winch: +1 when a positive effort winds
+            the cable in and the encoder count grows as the cable pays out (the
+            project's convention), -1 for a winch mounted the other way. The host
+            applies it (CiA 402: 0x607E where the drive has it; docs/hardware/drive-checks.md).
     """
 
     node_id: int
@@ -59,6 +63,7 @@ class DriveConfig:
     torque_constant_nm_per_a: float = 0.3
     current_limit_a: float = 8.0
     home_length_m: float | None = None
+    direction: int = 1
 
     @property
     def current_limit_ma(self) -> int:
@@ -74,6 +79,9 @@ class HardwareConfig:
         backend: "sim" | "can" | "serial".
         rate_hz: control rate, Hz.
         can_interface, can_channel, can_bitrate: python-can bus.
+        can_options: further keyword arguments of python-can's ``Bus`` constructor
+            (``hardware.can.options``: e.g. ``port`` of ``udp_multicast``, ``index`` of a
+            PCAN/Kvaser device); string keys, scalar values.
         serial_port, serial_baudrate: pyserial device path or URL, baud.
         cameras: the camera keys (left, right, width, height, fps) plus calibration.
         drives: one per actuator.
@@ -98,6 +106,7 @@ class HardwareConfig:
     can_interface: str = "socketcan"
     can_channel: str = "paradapt"
     can_bitrate: int = 1_000_000
+    can_options: dict[str, Any] = field(default_factory=dict)
     serial_port: str = ""
     serial_baudrate: int = 1_000_000
     cameras: dict[str, Any] = field(default_factory=dict)
@@ -243,7 +252,10 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
         home = d.get("home_length_m")
         if home is not None:
             home = _num(d, "home_length_m", where, 0.0, 0.0, 1000.0, lo_open=True)
-        drives.append(DriveConfig(node, r, kt, lim, home))
+        direction = d.get("direction", 1)
+        if isinstance(direction, bool) or direction not in (1, -1):
+            raise _err(f"{where}.direction", direction, "1 or -1 (the winch's sense)")
+        drives.append(DriveConfig(node, r, kt, lim, home, int(direction)))
     cpr = _int(rb, "encoder_counts_per_rev", "robot", 120_000, 4, 1 << 30)
     if cpr % 4:
         raise _err("robot.encoder_counts_per_rev", cpr, "a positive multiple of 4 (pulses per "
@@ -260,6 +272,7 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
         backend=backend, rate_hz=rate,
         can_interface=_name(can_sec, "interface", "hardware.can", "socketcan"),
         can_channel=_name(can_sec, "channel", "hardware.can", "paradapt"), can_bitrate=bitrate,
+        can_options=can_options(can_sec.get("options")),
         serial_port=_name(ser_sec, "port", "hardware.serial", ""), serial_baudrate=baud,
         cameras=cameras, drives=tuple(drives), encoder_counts_per_rev=cpr,
         cia402=_cia402_section(hw),
@@ -267,6 +280,45 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
         loop_cpu=loop_cpu, loop_priority=loop_prio, route_workqueues=route_wq,
         source=source)
     return cfg
+
+
+#: python-can's own Bus arguments that have their key in hardware.can (not in options)
+_CAN_OWN = ("interface", "channel", "bitrate", "bustype", "context", "config_context")
+
+
+def can_options(raw: Any) -> dict[str, Any]:
+    """``hardware.can.options``: extra keyword arguments of python-can's ``can.Bus``.
+
+    Python-can reads its own defaults from ``~/.canrc`` / ``can.ini`` (and ``CAN_*``
+    environment variables) only for what the call leaves out; these options are given
+    in the call, so they win (docs/hardware/drive-checks.md).
+
+    Raises:
+        HardwareConfigError: not a mapping, a key that is not a string (or one with
+            its own key: interface, channel, bitrate), a value that is not a scalar.
+    """
+    if raw is None:
+        return {}
+    if not isinstance(raw, Mapping):
+        raise _err("hardware.can.options", raw, "a mapping of python-can Bus arguments "
+                   "(e.g. {port: 43113} for udp_multicast, {index: 1})")
+    out: dict[str, Any] = {}
+    for key, value in raw.items():
+        if not isinstance(key, str) or not key.isidentifier():
+            raise _err(f"hardware.can.options[{key!r}]", value, "a key that is a python-can "
+                       "Bus argument name (a string)")
+        if key in _CAN_OWN:
+            raise _err(f"hardware.can.options.{key}", value, f"not {key!r}: it has its own key "
+                       f"(hardware.can.{'interface' if key == 'bustype' else key})"
+                       if key in ("interface", "channel", "bitrate", "bustype")
+                       else "a Bus argument other than python-can's configuration context")
+        if value is not None and not isinstance(value, bool | int | float | str):
+            raise _err(f"hardware.can.options.{key}", value, "a scalar (number, string, "
+                       "true/false or null)")
+        if isinstance(value, float) and not math.isfinite(value):
+            raise _err(f"hardware.can.options.{key}", value, "a finite number")
+        out[key] = value
+    return out
 
 
 def _cia402_section(hw: Mapping[str, Any]) -> dict[str, Any]:

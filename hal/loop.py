@@ -172,6 +172,9 @@ class ControlLoop:
         observer: called as observer(row, stopping) with each row written to the log
             (the tuple in ``log.columns`` order; ``stopping`` on the safe stop's rows),
             in the loop's thread: it must only hand the row on (telemetry queues it).
+        precheck: called as precheck(rig, clock) once the drives are enabled and before
+            the first cycle (e.g. the polarity check of ``paradapt.polarity``): '' to go
+            on, else the reason, which stops the run safely before the trajectory starts.
     """
 
     def __init__(self, rig: Rig, law: Law, ref: tuple[list, list, list], period_s: float,
@@ -180,8 +183,10 @@ class ControlLoop:
                  velocity_fn: Callable[[], np.ndarray] | None = None,
                  progress: Callable[[int, float, tuple, list], None] | None = None,
                  progress_every: int = 500,
-                 observer: Callable[[tuple, bool], None] | None = None) -> None:
+                 observer: Callable[[tuple, bool], None] | None = None,
+                 precheck: Callable[[Rig, object], str] | None = None) -> None:
         self.rig = rig
+        self.precheck = precheck
         self.observer = observer
         self.law = law
         self.ref = ref
@@ -226,6 +231,12 @@ class ControlLoop:
             except HalError as exc:  # a drive that does not come up: nothing runs
                 fault = f"activate: {exc}"
                 raise _Abort from None
+            if self.precheck is not None:
+                if not realtime:
+                    self.clock.start()  # type: ignore[attr-defined]
+                fault = self.precheck(rig, self.clock)
+                if fault:
+                    raise _Abort
             _, enc0 = rig.encoders.read(0.0)
             q_home = enc0.q if enc0 is not None else None
             if q_home is None:

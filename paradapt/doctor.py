@@ -385,7 +385,7 @@ class SystemFacts:
         hw = load_hw(source) if source and os.path.isfile(source) else parse_hw({})
         ccfg = parse_cia402(hw.cia402, hw.n_drives)
         bus = Cia402Bus(lambda: can.Bus(interface=hw.can_interface, channel=hw.can_channel,
-                                        bitrate=hw.can_bitrate), hw, ccfg)
+                                        bitrate=hw.can_bitrate, **hw.can_options), hw, ccfg)
         return bus.probe()
 
     def serial_link_load(self, rate_hz: float, n_drives: int, baudrate: int) -> Any:

@@ -309,7 +309,7 @@ def open_backend(b: Built, backend_options: dict[str, Any] | None = None) -> Rig
     scn = b.scenario
     opts = dict(backend_options or {})
     if scn.backend == "sim":
-        from sim_backend.rig import SimSpec  # the registry is the only runtime importer
+        from sim_backend.rig import SimSpec, reversed_drives  # the registry is the only runtime importer
         from sim_backend.sensors import EncoderModel
 
         s = scn.sensors
@@ -321,7 +321,7 @@ def open_backend(b: Built, backend_options: dict[str, Any] | None = None) -> Rig
                     "latency_s": float(s["camera_latency_s"]),
                     "dropout": float(s["camera_dropout"])},
             velocity_noise=float(s["velocity_noise"]), substep_s=scn.plant_substep_s,
-            seed=scn.seed)
+            seed=scn.seed, reversed_drives=reversed_drives(b, b.robot.m))
         opts.setdefault("tracker", scn.tracker if scn.tracker == "ideal" else "ideal")
         rig = open_rig("sim", spec=spec, **opts)
         dist = scn.disturbance
@@ -542,12 +542,14 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
                                  f"{exc}") from None
         raise_pending(got)
         phase = "the start of the loop"
+        precheck, polarity_out = _polarity_precheck(b)
         bus = rig.info.get("bus")
         link_stats = getattr(getattr(bus, "link", None), "stats", None)  # kept past shutdown
         loop = ControlLoop(rig, b.law, b.ref, b.period_s, b.supervisor,
                            TaskEstimator(b.robot, scn.estimator), b.x_home, log, clock,  # type: ignore[arg-type]
                            velocity_fn=velocity, progress=progress,
-                           observer=tele.observe if tele is not None else None)
+                           observer=tele.observe if tele is not None else None,
+                           precheck=precheck)
     except BaseException as exc:  # a signal, a refusal or an error: close what opened
         with deferred():
             if log is not None:
@@ -610,6 +612,8 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
             # the run log's writer thread: blocks the loop had to write itself because
             # the writer was two blocks behind (each one a long cycle; 0 when it keeps up)
             info["log_sync_flushes"] = int(getattr(log, "sync_flushes", 0))
+        if polarity_out:
+            info["polarity_check"] = polarity_out
         tuning = rig.info.get("link_tuning")
         if isinstance(tuning, dict) and "workqueue_note" in tuning:
             # hardware.loop.route_workqueues (opt-in): what was done to the kernel's mask
@@ -631,6 +635,27 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
 
         raise KeyboardInterrupt() if got[0] == _signal.SIGINT else Signalled(got[0])
     return summary
+
+
+def _polarity_precheck(b: Built) -> tuple[Callable[[Rig, object], str] | None, dict[str, Any]]:
+    """The polarity check of :mod:`paradapt.polarity` as the loop's precheck (planned
+    now, from the nominal model, before any drive is enabled), and the dict its report
+    goes into; (None, {}) when ``startup.polarity_check`` leaves it off."""
+    from paradapt import polarity
+
+    scn = b.scenario
+    if not polarity.enabled(scn.backend, scn.startup.get("polarity_check", "auto")):
+        return None, {}
+    sup = b.supervisor
+    pl = polarity.plan(b, np.asarray(sup.limit(sup.cfg.hold)[0]))
+    out: dict[str, Any] = {}
+
+    def precheck(rig: Rig, clock: object) -> str:
+        report = polarity.check(b, rig, clock, pl)
+        out.update(report.as_dict())
+        return report.fault
+
+    return precheck, out
 
 
 def startup_report(b: Built) -> dict[str, Any]:

@@ -66,16 +66,42 @@ def resolve(opts: dict[str, Any]) -> tuple[HardwareConfig, Cia402Config]:
     return cfg, ccfg
 
 
-def sim_specs(cfg: HardwareConfig, ccfg: Cia402Config, overrides: dict[int, dict[str, Any]]) -> list[Any]:
-    """The simulated drives matching the configuration (plus test overrides by node id)."""
+def _ratio(value: float) -> tuple[int, int]:
+    """A gear ratio as 0x6091's motor revolutions / shaft revolutions."""
+    from fractions import Fraction
+
+    f = Fraction(value).limit_denominator(1000)
+    return f.numerator, f.denominator
+
+
+def sim_specs(cfg: HardwareConfig, ccfg: Cia402Config, overrides: dict[int, dict[str, Any]],
+              sim: dict[str, Any] | None = None) -> list[Any]:
+    """The simulated drives matching the configuration: the scales the hardware file
+    gives (rated torque, gear, encoder), then the scenario's ``sim`` section (drives the
+    simulation makes disagree with the file, or mounts reversed; drive numbers 1-based),
+    then test overrides by node id."""
     from sim_backend.cia402_drive import DriveSpec
 
+    sim = sim or {}
+    reversed_drives = set(sim.get("reversed_drives") or ())
+    own = dict(sim.get("cia402_drives") or {})
     specs = []
-    for d, hw in zip(ccfg.drives, cfg.drives, strict=True):
+    for i, (d, hw) in enumerate(zip(ccfg.drives, cfg.drives, strict=True)):
         kw: dict[str, Any] = {"node_id": d.node_id, "drum_radius_m": hw.drum_radius_m,
                               "increments_per_rev": cfg.encoder_counts_per_rev}
-        if d.rated_torque_nm is not None:
-            kw["rated_torque_mnm"] = int(round(d.rated_torque_nm * 1000))
+        vals: dict[str, Any] = {"rated_torque_nm": d.rated_torque_nm, "gear_ratio": d.gear_ratio,
+                                "increments_per_rev": d.increments_per_rev}
+        vals.update(own.get(i + 1, {}))
+        if vals.get("rated_torque_nm") is not None:
+            kw["rated_torque_mnm"] = int(round(vals["rated_torque_nm"] * 1000))
+        if vals.get("gear_ratio") is not None:
+            kw["gear_motor_revs"], kw["gear_shaft_revs"] = _ratio(float(vals["gear_ratio"]))
+        if vals.get("increments_per_rev") is not None:
+            kw["increments_per_rev"] = int(vals["increments_per_rev"])
+        if vals.get("mode_delay_s"):
+            kw["mode_delay_s"] = float(vals["mode_delay_s"])
+        if i + 1 in reversed_drives:
+            kw["reversed"] = True
         kw.update(overrides.get(d.node_id, {}))
         if kw.pop("absent", False):
             kw["present"] = False
@@ -136,7 +162,8 @@ def compose_cia402_rig(built: Any, **opts: Any) -> Rig:
 
         plant = RecordingPlant(Plant(b.robot, b.true, b.x_home, substep_s=b.scenario.plant_substep_s),
                                bool(opts.get("keep_history", False)))
-    specs = sim_specs(cfg, ccfg, dict(opts.get("sim_drives") or {})) if sim else []
+    specs = sim_specs(cfg, ccfg, dict(opts.get("sim_drives") or {}),
+                      getattr(b.scenario, "sim", None)) if sim else []
 
     def open_bus() -> can.BusABC:
         if sim:
@@ -150,7 +177,8 @@ def compose_cia402_rig(built: Any, **opts: Any) -> Rig:
                 holder["affinity"] = pin_calling_thread(loop_cpu)
                 drives.start()
             return can.Bus(interface="virtual", channel=cfg.can_channel)
-        return can.Bus(interface=cfg.can_interface, channel=cfg.can_channel, bitrate=cfg.can_bitrate)
+        return can.Bus(interface=cfg.can_interface, channel=cfg.can_channel, bitrate=cfg.can_bitrate,
+                       **cfg.can_options)
 
     def on_close() -> None:
         drives = holder.pop("sim", None)

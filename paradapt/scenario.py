@@ -81,8 +81,18 @@ CHOICES: dict[str, tuple[str, ...]] = {
 SECTION_DEFAULTS: dict[str, dict[str, Any]] = {
     "projection": {"kinematic": 0.15, "dynamic": 0.15, "zero_halfwidth": 0.0},
     "adaptation": {"on_saturation": "freeze", "hold_after_clip_s": 1.0, "leakage_per_s": 0.0},
-    "startup": {"mode": "smooth", "identify_kinematics": True, "hold_s": 0.5, "ramp_s": 1.0},
+    "startup": {"mode": "smooth", "identify_kinematics": True, "hold_s": 0.5, "ramp_s": 1.0,
+                "polarity_check": "auto"},
+    # the simulated drives only (never the hardware file): faults of the wiring and of
+    # the drives' own parameters, for the checks that must catch them
+    "sim": {"reversed_drives": [], "cia402_drives": {}},
 }
+#: startup.polarity_check: auto = on for the can, serial and cia402 backends (real or
+#: simulated drives), off on the in-process sim backend
+POLARITY_CHECK = ("auto", True, False)
+#: keys of sim.cia402_drives.<drive number> (the simulated CiA 402 drive's own values)
+SIM_CIA402_KEYS = {"rated_torque_nm": (1e-4, 1000.0), "gear_ratio": (1e-3, 1e5),
+                   "increments_per_rev": (1, 1 << 30), "mode_delay_s": (0.0, 10.0)}
 SAFETY_DEFAULTS: dict[str, Any] = {"max_condition": 50.0}
 GAIN_KEYS = ("K1", "K2", "delta", "rho", "Gamma", "gamma_k")
 
@@ -111,6 +121,11 @@ class Scenario:
     hardware: dict[str, Any] | None = None
     adaptation: dict[str, Any] = field(default_factory=lambda: dict(SECTION_DEFAULTS["adaptation"]))
     startup: dict[str, Any] = field(default_factory=lambda: dict(SECTION_DEFAULTS["startup"]))
+    #: the simulated drives' faults (``reversed_drives``: drive numbers, 1-based, whose
+    #: winch the simulation mounts the other way; ``cia402_drives``: {drive number:
+    #: {rated_torque_nm, gear_ratio, increments_per_rev, mode_delay_s}} of the simulated
+    #: CiA 402 drives, overriding what the hardware file says); docs/hardware/drive-checks.md
+    sim: dict[str, Any] = field(default_factory=lambda: copy.deepcopy(SECTION_DEFAULTS["sim"]))
     #: described robots: an external wrench applied to the simulated plant from t_s on
     #: ({t_s: s, wrench: [n values, N / N·m]}), to test the sustained-infeasibility stop
     disturbance: dict[str, Any] | None = None
@@ -146,6 +161,10 @@ def _parse_override(item: str) -> tuple[str, Any]:
 
 def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
     parts = key.split(".")
+    sec = SECTION_DEFAULTS.get(parts[0])
+    if sec is not None and isinstance(data.get(parts[0], {}), dict):
+        # a section newer than the file: its defaults, so that --set can reach into it
+        data[parts[0]] = {**copy.deepcopy(sec), **data.get(parts[0], {})}
     node: Any = data
     for i, part in enumerate(parts[:-1]):
         if not isinstance(node, dict) or part not in node:
@@ -156,7 +175,8 @@ def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
         raise ScenarioError(f"scenario key {key!r} is not inside a section")
     last = parts[-1]
     in_free_section = parts[0] in ("trajectory", "gain_presets", "hardware", "initial_error",
-                                   "disturbance") or key == "safety.infeasible_cycles"
+                                   "disturbance") or key == "safety.infeasible_cycles" or (
+        key.startswith("sim.cia402_drives."))
     if last not in node and not in_free_section:
         raise ScenarioError(f"unknown scenario key {key!r}; known keys here: {sorted(node)}")
     node[last] = value
@@ -287,6 +307,7 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     if not isinstance(data["startup"].get("identify_kinematics"), bool):
         raise ScenarioError(f"startup.identify_kinematics={data['startup'].get('identify_kinematics')!r} "
                             "must be true or false")
+    _check_sim(data)
     hw = data.get("hardware")
     if hw is not None and not isinstance(hw, dict):
         raise ScenarioError(f"hardware={hw!r}: must be a mapping of hardware settings, or absent")
@@ -298,6 +319,37 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     data = dict(data)
     data["seed"] = int(data["seed"])
     return Scenario(**data)
+
+
+def _check_sim(data: dict[str, Any]) -> None:
+    """``startup.polarity_check`` and the ``sim`` section (drive numbers are 1-based)."""
+    pc = data["startup"].get("polarity_check")
+    if pc not in POLARITY_CHECK or (isinstance(pc, int) and not isinstance(pc, bool)):
+        raise ScenarioError(f"startup.polarity_check={pc!r} not allowed; allowed: auto, true, false")
+    sim = data["sim"]
+    rev = sim["reversed_drives"]
+    if not isinstance(rev, list) or any(isinstance(v, bool) or not isinstance(v, int) or not
+                                        1 <= v <= 64 for v in rev):
+        raise ScenarioError(f"sim.reversed_drives={rev!r}: allowed: a list of drive numbers "
+                            "(1 = the first drive), e.g. [2]")
+    drv = sim["cia402_drives"]
+    if not isinstance(drv, dict):
+        raise ScenarioError(f"sim.cia402_drives={drv!r}: allowed: a mapping drive number -> "
+                            f"{{{', '.join(sorted(SIM_CIA402_KEYS))}}}")
+    for k, spec in drv.items():
+        if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= 64 or not isinstance(
+                spec, dict):
+            raise ScenarioError(f"sim.cia402_drives.{k}={spec!r}: allowed: a drive number "
+                                f"(1 = the first) -> a mapping of {sorted(SIM_CIA402_KEYS)}")
+        for key, v in spec.items():
+            if key not in SIM_CIA402_KEYS:
+                raise ScenarioError(f"unknown scenario key 'sim.cia402_drives.{k}.{key}'; "
+                                    f"known keys here: {sorted(SIM_CIA402_KEYS)}")
+            lo, hi = SIM_CIA402_KEYS[key]
+            if isinstance(v, bool) or not isinstance(v, int | float) or not lo <= v <= hi or (
+                    key == "increments_per_rev" and not isinstance(v, int)):
+                raise ScenarioError(f"sim.cia402_drives.{k}.{key}={v!r} out of range: allowed "
+                                    f"[{lo:g}, {hi:g}]")
 
 
 def _fill_sections(data: dict[str, Any]) -> dict[str, Any]:

@@ -34,6 +34,7 @@ from hal.backends import pin_calling_thread, restore_affinity
 from hal.backends.common import Peer, TruthCameraTracker
 from hal.config import HardwareConfig
 from hal.errors import ConfigureError
+from sim_backend.rig import reversed_drives
 from sim_backend.sensors import CameraModel
 
 #: serial fault kinds the firmware process injects itself (``--inject``)
@@ -77,7 +78,8 @@ def can_peer(built: Any, cfg: HardwareConfig, *, lockstep: bool, keep_history: b
         n_drives=cfg.n_drives, current_limit_ma=d0.current_limit_ma,
         scaling=DriveScaling(d0.drum_radius_m, d0.torque_constant_nm_per_a),
         encoder=EncoderScaling(ppr=cfg.encoder_counts_per_rev // 4, quadrature=4,
-                               drum_radius_m=d0.drum_radius_m))
+                               drum_radius_m=d0.drum_radius_m),
+        reversed_drives=reversed_drives(built, cfg.n_drives))
 
     def start() -> None:
         if lockstep:

@@ -24,7 +24,11 @@ What ``LocalNode`` does not have is written here (NOTES.md §3):
   (gear ratio), the drum radius, limited by 0x6072 (max torque, ‰), applied to the same
   plant as the other simulated firmware (:class:`sim_backend.firmware_rig.RecordingPlant`);
 * the position actual value 0x6064 in encoder increments (0x608F per motor turn) from
-  the plant's actuator lengths, int32 wrapping.
+  the plant's actuator lengths, int32 wrapping, reversed by the polarity 0x607E (bit 7);
+* for tests of the host's checks: scales that disagree with the hardware file
+  (:class:`DriveSpec` ``rated_torque_mnm``, ``gear_*``, ``increments_per_rev``), a mode
+  display that shows the new mode late (``mode_delay_s``) and a winch mounted the other
+  way (``reversed``: its torque pays the cable out, its count grows as the cable winds in).
 
 Not modelled: current loops and motor dynamics (torque is applied at the SYNC), the
 quick stop deceleration ramp (quick stop removes the torque at once and stays in quick
@@ -113,6 +117,12 @@ class DriveSpec:
     read_only: tuple[int, ...] = ()  # objects whose SDO writes it refuses (0x06010002)
     initial_fault: int = 0  # an error code it powers up latched in (0: none)
     present: bool = True  # False: no such node on the bus (it never answers)
+    #: the winch is mounted the other way: positive torque pays the cable out (the plant
+    #: then gets no tension: a cable cannot push) and the count grows as it winds in
+    reversed: bool = False
+    #: the mode display 0x6061 shows a newly written mode this long after the write, s
+    #: (wall-clock: configuration happens before the loop's simulated time runs)
+    mode_delay_s: float = 0.0
 
 
 @dataclass
@@ -167,6 +177,9 @@ class SimCia402Drive:
         self.target = 0
         self.applied = 0
         self.count_offset = 0
+        self.polarity = 0  # 0x607E
+        self.mode_shown = 0
+        self.mode_shown_at = 0.0
         self.since_rpdo_s = 0.0
         mt: Any = self.od[0x6072]
         self.max_torque = int(mt.default)
@@ -245,7 +258,7 @@ class SimCia402Drive:
         if index == 0x6041:
             return self.statusword()
         if index == 0x6061:
-            return self.mode
+            return self.mode if time.monotonic() >= self.mode_shown_at else self.mode_shown
         if index == 0x6064:
             return self.position()
         if index == 0x6077:
@@ -270,7 +283,10 @@ class SimCia402Drive:
             mode = struct.unpack("<b", data)[0]
             if mode not in self.spec.modes:
                 raise SdoAbortedError(0x06090030)
+            self.mode_shown, self.mode_shown_at = self.mode, time.monotonic() + self.spec.mode_delay_s
             self.mode = mode
+        elif index == 0x607E:
+            self.polarity = data[0]
         elif index == 0x6071:
             self.target = struct.unpack("<h", data)[0]
         elif index == 0x6076:
@@ -411,7 +427,14 @@ class SimCia402Drive:
         """Tension this drive's torque produces at the drum, N."""
         s = self.spec
         gear = s.gear_motor_revs / s.gear_shaft_revs
-        return self.applied / 1000.0 * s.rated_torque_mnm / 1000.0 * gear / s.drum_radius_m
+        t = self.applied / 1000.0 * s.rated_torque_mnm / 1000.0 * gear / s.drum_radius_m
+        return -t if s.reversed else t
+
+    def count_sign(self) -> int:
+        """+1 when the count grows as the cable pays out (reversed winch and the
+        position polarity bit 7 of 0x607E each flip it)."""
+        sign = -1 if self.spec.reversed else 1
+        return -sign if self.polarity & 0x80 else sign
 
 
 class SimCia402Drives(BusThreadDevice):
@@ -456,8 +479,8 @@ class SimCia402Drives(BusThreadDevice):
     def _latch_positions(self) -> None:
         q = np.asarray(self.plant.actuator_positions(), dtype=float)
         for i, d in enumerate(self.drives):
-            d._position = wrap_int32(d.spec.initial_count + round((q[i] - self._q0[i]) / self._mpc[i])
-                                     + d.count_offset)
+            d._position = wrap_int32(d.spec.initial_count + d.count_sign()
+                                     * round((q[i] - self._q0[i]) / self._mpc[i]) + d.count_offset)
 
     def _apply(self) -> None:
         self.plant.set_efforts([d.tension_n() for d in self.drives])

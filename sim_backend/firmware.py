@@ -83,6 +83,9 @@ class FirmwareConfig:
         initial_counts: encoder counts at power-on per drive (default 0; set near
             2**31 to exercise wrap).
         max_speed_m_per_s: a latched count implying a faster cable is an encoder fault.
+        reversed_drives: drives (0-based) whose winch is mounted the other way: their
+            current pays the cable out (no tension: a cable cannot push) and their
+            count grows as the cable winds in (scenario ``sim.reversed_drives``).
     """
 
     n_drives: int = 3
@@ -93,6 +96,7 @@ class FirmwareConfig:
     encoder: EncoderScaling = field(default_factory=EncoderScaling)
     initial_counts: Sequence[int] | None = None
     max_speed_m_per_s: float = 10.0
+    reversed_drives: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         if not 1 <= self.n_drives <= codec.MAX_NODES:
@@ -275,13 +279,17 @@ class FirmwareCore:
 
     def tensions_n(self) -> list[float]:
         """Cable tension each drive applies now, N."""
-        return [self.config.scaling.tension_n(d.applied_ma) for d in self.drives]
+        rev = self.config.reversed_drives
+        return [self.config.scaling.tension_n(-d.applied_ma if i in rev else d.applied_ma)
+                for i, d in enumerate(self.drives)]
 
     def counts(self) -> list[int]:
         """Encoder counts now (int32, wrapped), as the next SYNC would latch them."""
         q = np.asarray(self.plant.actuator_positions(), dtype=float)
+        rev = self.config.reversed_drives
         return [
-            wrap_int32(self._count0[i] + round((q[i] - self._q0[i]) / self._mpc) + d.count_offset)
+            wrap_int32(self._count0[i] + (-1 if i in rev else 1) * round((q[i] - self._q0[i]) / self._mpc)
+                       + d.count_offset)
             for i, d in enumerate(self.drives)
         ]
 

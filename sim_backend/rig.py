@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -40,6 +41,9 @@ class SimSpec:
             latency_s, dropout); velocity_noise: std of the velocity sensor (SI/s).
         substep_s: plant integration step, s.
         seed: seed of every random stream of the rig.
+        reversed_drives: actuators (0-based) mounted the other way: their effort acts
+            reversed (a cable gets none: it cannot push) and their count runs the other
+            way (scenario ``sim.reversed_drives``, to test the polarity check).
     """
 
     robot: RobotModel
@@ -50,6 +54,21 @@ class SimSpec:
     velocity_noise: float = 0.0
     substep_s: float = 5e-4
     seed: int = 0
+    reversed_drives: tuple[int, ...] = ()
+
+
+def reversed_drives(built: Any, n_drives: int) -> tuple[int, ...]:
+    """The scenario's ``sim.reversed_drives`` (1-based) as 0-based drive indices.
+
+    Raises:
+        ValueError: a drive number the robot does not have.
+    """
+    nums = list((getattr(built.scenario, "sim", None) or {}).get("reversed_drives") or ())
+    bad = [k for k in nums if not 1 <= k <= n_drives]
+    if bad:
+        raise ValueError(f"sim.reversed_drives={nums}: drive(s) {bad} do not exist; allowed: "
+                         f"1..{n_drives}")
+    return tuple(k - 1 for k in nums)
 
 
 class SimWorld:
@@ -96,6 +115,10 @@ class SimDrives(Drives):
         self.world.enabled = False
 
     def _write(self, t: float, effort: np.ndarray) -> Status:
+        rev = self.world.spec.reversed_drives
+        if rev:
+            effort = np.array(effort, dtype=float)
+            effort[list(rev)] *= -1.0
         self.world.plant.set_efforts(effort)
         return Status.OK
 
@@ -130,6 +153,9 @@ class SimEncoders(Encoders):
         home = self._home
         qs = self.world.plant.actuator_tuple()
         m = len(home)
+        rev = self.world.spec.reversed_drives
+        if rev:  # a reversed count: home − (q − home)
+            qs = tuple(2.0 * home[i] - q if i in rev else q for i, q in enumerate(qs))
         if m == len(qs) == 2:  # two or three actuators: the same arithmetic, unrolled
             h0, h1 = home
             c0, c1 = round((qs[0] - h0) * inv), round((qs[1] - h1) * inv)

@@ -51,7 +51,8 @@ def open_can_rig(cfg: HardwareConfig, home_m: Sequence[float] | np.ndarray, hold
             peer.start()
         try:
             return capture_link(CanLink.open(cfg.can_interface, cfg.can_channel, cfg.can_bitrate,
-                                             rate_hz=cfg.rate_hz, n_drives=cfg.n_drives),
+                                             rate_hz=cfg.rate_hz, n_drives=cfg.n_drives,
+                                             **cfg.can_options),
                                 capture, cfg.can_channel)
         except Exception:
             if peer is not None:

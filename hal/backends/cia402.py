@@ -88,6 +88,13 @@ from hal.errors import ConfigureError
 
 #: worst-case bus-load budget (as firmware_bridge.busload)
 MAX_LOAD = 0.7
+#: plausible scales (docs/hardware/drive-checks.md): a value outside is a unit or entry
+#: mistake, refused before anything is enabled
+RATED_TORQUE_RANGE_NM = (1e-3, 1000.0)
+GEAR_RANGE = (0.1, 1000.0)  # motor turns per drum turn
+INCREMENTS_RANGE = (16.0, float(1 << 30))  # per motor turn
+#: 0x607E bits 7 (position) and 6 (velocity): a reversed winch
+POLARITY_REVERSED = 0xC0
 
 
 def sdo_error_text(exc: Exception) -> str:
@@ -212,7 +219,11 @@ class Cia402Bus:
         self._hb_index = {0x700 + d.node_id: i for i, d in enumerate(ccfg.drives)}
         self.encoders: list[TorqueEncoder] = []
         self.scalings: list[TorqueScaling] = []
-        self.mpc: list[float] = []  # metres of cable per increment
+        self.mpc: list[float] = []  # metres of cable per increment (signed: direction)
+        #: per drive: the host's sign on the target torque, and on the position (1 where
+        #: the drive's polarity 0x607E reverses it itself)
+        self.torque_sign = [1] * self.n
+        self.position_sign = [1] * self.n
         self.torque_actual = torque_actual_fits(cfg, ccfg)
         self._rpdo_msgs: list[can.Message] = []
         self._sync_msg = can.Message(arbitration_id=ccfg.sync_cob_id, data=b"",
@@ -395,9 +406,10 @@ class Cia402Bus:
         encs = self.encoders
         sent = 0
         last = self.last_permille
+        sign = self.torque_sign
         for i, msg in enumerate(self._rpdo_msgs):
             p = last[i] = encs[i].permille(setpoints_n[i])
-            msg.data = bytearray(pack(controlword, p))
+            msg.data = bytearray(pack(controlword, p * sign[i]))
             try:
                 bus.send(msg)
                 sent += 1
@@ -569,51 +581,47 @@ class Cia402Bus:
                     raise ConfigureError(
                         f"cia402 node {nid}: identity 0x1018:{sub} ({key}) is 0x{ident[key]:08X}, "
                         f"its EDS {d.eds} describes 0x{want:08X}: wrong EDS or wrong node id")
-        # mode of operation 10 and its display
+        # mode of operation 10 and its display: polled, since CiA 402 lets a drive show
+        # the new mode some ms after the write
         self._sdo(nid, f"setting mode of operation 0x6060 = {MODE_CST} (cyclic synchronous "
                   "torque) refused",
                   lambda: sdo.download(0x6060, 0, struct.pack("<b", MODE_CST)))
-        shown = self._sdo(nid, "reading 0x6061", lambda: node.sdo[0x6061].raw)
+        deadline = time.monotonic() + ccfg.mode_timeout_s
+        while True:
+            shown = self._sdo(nid, "reading 0x6061", lambda: node.sdo[0x6061].raw)
+            if shown == MODE_CST or time.monotonic() >= deadline:
+                break
+            time.sleep(0.001)
         if shown != MODE_CST:
-            raise ConfigureError(f"cia402 node {nid}: mode of operation display 0x6061 = {shown} after "
-                                 f"writing 0x6060 = {MODE_CST}; the drive does not accept cyclic "
-                                 f"synchronous torque")
-        # scaling: rated torque, gear, encoder
-        rated = d.rated_torque_nm
-        if rated is None and d.torque_constant_nm_per_a is not None:
-            amps = d.rated_current_a
-            if amps is None:
-                amps = self._sdo(nid, "reading rated current 0x6075", lambda: node.sdo[0x6075].raw) / 1000.0
-            rated = d.torque_constant_nm_per_a * amps
-            # the drive scales 0x6071 by its 0x6076: make it the torque the host assumes
-            mnm = int(round(rated * 1000))
-            self._sdo(nid, f"writing rated torque 0x6076 = {mnm} mN·m (k_t x rated current)",
-                      lambda: sdo.download(0x6076, 0, struct.pack("<I", mnm)))
-            rated = mnm / 1000.0
-        if rated is None:
-            rated = self._sdo(nid, "reading rated torque 0x6076", lambda: node.sdo[0x6076].raw) / 1000.0
-        gear = d.gear_ratio
-        if gear is None:
-            motor = self._sdo(nid, "reading gear ratio 0x6091:1", lambda: node.sdo[0x6091][1].raw)
-            shaft = self._sdo(nid, "reading gear ratio 0x6091:2", lambda: node.sdo[0x6091][2].raw)
-            gear = motor / shaft if shaft else 0.0
-        incr = d.increments_per_rev
-        if incr is None:
-            inc = self._sdo(nid, "reading encoder resolution 0x608F:1", lambda: node.sdo[0x608F][1].raw)
-            revs = self._sdo(nid, "reading encoder resolution 0x608F:2", lambda: node.sdo[0x608F][2].raw)
-            incr = inc / revs if revs else 0
+            raise ConfigureError(f"cia402 node {nid}: mode of operation display 0x6061 = {shown} "
+                                 f"{ccfg.mode_timeout_s:g} s after writing 0x6060 = {MODE_CST} "
+                                 "(hardware.cia402.mode_timeout_s); the drive does not accept "
+                                 "cyclic synchronous torque")
+        rated, gear, incr = self._read_scales(i, d, node)
         r = cfg.drives[i].drum_radius_m
         try:
             scaling = TorqueScaling(float(rated), float(gear), r)
         except ValueError as exc:
             raise ConfigureError(f"cia402 node {nid}: scaling: {exc} (0x6076/0x6091 or the config)") from None
-        if not incr or incr <= 0:
-            raise ConfigureError(f"cia402 node {nid}: encoder increments per revolution {incr!r}; "
-                                 "allowed: > 0 (0x608F or hardware.cia402.drives[].increments_per_rev)")
+        at_rated = scaling.tension_n(1000)
+        if not RATED_TENSION_N / 1000.0 <= at_rated <= 1000.0 * RATED_TENSION_N:
+            raise ConfigureError(
+                f"cia402 node {nid} (drive {i + 1}): rated torque {rated:g} N·m x gear {gear:g} / "
+                f"drum radius {r:g} m is {at_rated:.4g} N at the drum, an implausible scale; "
+                f"allowed: [{RATED_TENSION_N / 1000.0:g}, {1000.0 * RATED_TENSION_N:g}] N "
+                "(0x6076, 0x6091 or robot.drives[].drum_radius_m wrong?)")
+        self._set_polarity(i, node, nid, cfg.drives[i].direction)
         # torque limit: no more than the motor rating at the drum, whatever the host sends
         limit = d.max_torque_permille
         if limit is None:
             limit = scaling.permille_floor(cfg.tension_max_n)
+        elif scaling.tension_n(limit) > 2.0 * RATED_TENSION_N:
+            raise ConfigureError(
+                f"cia402 node {nid} (drive {i + 1}): hardware.cia402.drives[{i}]."
+                f"max_torque_permille={limit} ‰ is {scaling.tension_n(limit):.1f} N at the drum "
+                f"with the drive's scales, more than twice the {RATED_TENSION_N:g} N rating: an "
+                f"implausible setting (a unit or scale mistake?); allowed: <= "
+                f"{scaling.permille_floor(RATED_TENSION_N)} ‰")
         self._check_torque_limit(nid, limit, scaling, "would be set")
         self._sdo(nid, f"writing max torque 0x6072 = {limit} ‰",
                   lambda: sdo.download(0x6072, 0, struct.pack("<H", limit)))
@@ -629,7 +637,145 @@ class Cia402Bus:
         self._write_u(nid, node, 0x1017, "<H", hb_ms, f"producer heartbeat time 0x1017 = {hb_ms} ms")
         self._map_pdos(i, node, nid)
         self.scalings.append(scaling)
-        self.mpc.append(2.0 * math.pi * r / (incr * gear))
+        self.mpc.append(self.position_sign[i] * 2.0 * math.pi * r / (incr * gear))
+
+    def _read_scales(self, i: int, d: Cia402DriveConfig,
+                     node: canopen.RemoteNode) -> tuple[float, float, float]:
+        """Rated torque (N·m), gear ratio and increments per motor turn as the drive holds
+        them (0x6076, 0x6091, 0x608F), each checked against the hardware file and the
+        vendor EDS within ``scale_tolerance`` and for plausibility; the file's value only
+        for an object the drive does not have.
+
+        Raises:
+            ConfigureError: a disagreement (the drive, the object and both values named),
+                an implausible or missing scale.
+        """
+        nid = d.node_id
+        sdo = node.sdo
+        if d.rated_torque_nm is None and d.torque_constant_nm_per_a is not None:
+            amps = d.rated_current_a
+            if amps is None:
+                amps = self._sdo(nid, "reading rated current 0x6075", lambda: node.sdo[0x6075].raw) / 1000.0
+            # the drive scales 0x6071 by its 0x6076: make it the torque the host assumes
+            mnm = int(round(d.torque_constant_nm_per_a * amps * 1000))
+            self._sdo(nid, f"writing rated torque 0x6076 = {mnm} mN·m (k_t x rated current)",
+                      lambda: sdo.download(0x6076, 0, struct.pack("<I", mnm)))
+            file_rated: float | None = mnm / 1000.0
+            rated_key = "torque_constant_nm_per_a x rated current (written to 0x6076)"
+        else:
+            file_rated = d.rated_torque_nm
+            rated_key = f"hardware.cia402.drives[{i}].rated_torque_nm"
+        mnm_read = self._read_object(nid, node, 0x6076, 0, "rated torque")
+        rated = self._agree(i, d, node, "rated torque 0x6076", None if mnm_read is None
+                            else mnm_read / 1000.0, file_rated, rated_key, "N·m",
+                            self._eds_value(d, node, 0x6076, 0, 1e-3))
+        motor = self._read_object(nid, node, 0x6091, 1, "gear ratio")
+        shaft = self._read_object(nid, node, 0x6091, 2, "gear ratio")
+        read_gear = None if motor is None or shaft is None else (motor / shaft if shaft else 0.0)
+        eds_m, eds_s = (self._eds_value(d, node, 0x6091, k, 1.0) for k in (1, 2))
+        gear = self._agree(i, d, node, "gear ratio 0x6091", read_gear, d.gear_ratio,
+                           f"hardware.cia402.drives[{i}].gear_ratio", "motor turns per drum turn",
+                           None if eds_m is None or not eds_s else eds_m / eds_s)
+        inc = self._read_object(nid, node, 0x608F, 1, "encoder resolution")
+        revs = self._read_object(nid, node, 0x608F, 2, "encoder resolution")
+        read_incr = None if inc is None or revs is None else (inc / revs if revs else 0.0)
+        eds_i, eds_r = (self._eds_value(d, node, 0x608F, k, 1.0) for k in (1, 2))
+        incr = self._agree(i, d, node, "position encoder resolution 0x608F", read_incr,
+                           None if d.increments_per_rev is None else float(d.increments_per_rev),
+                           f"hardware.cia402.drives[{i}].increments_per_rev",
+                           "increments per motor turn",
+                           None if eds_i is None or not eds_r else eds_i / eds_r)
+        for what, v, (lo, hi), key in (
+                ("rated torque 0x6076", rated, RATED_TORQUE_RANGE_NM, "N·m"),
+                ("gear ratio 0x6091", gear, GEAR_RANGE, "motor turns per drum turn"),
+                ("position encoder resolution 0x608F", incr, INCREMENTS_RANGE,
+                 "increments per motor turn")):
+            if not (math.isfinite(v) and lo <= v <= hi):
+                raise ConfigureError(
+                    f"cia402 node {nid} (drive {i + 1}): {what} = {v:g} {key} is implausible; "
+                    f"allowed: [{lo:g}, {hi:g}] {key}")
+        return rated, gear, incr
+
+    def _read_object(self, nid: int, node: canopen.RemoteNode, index: int, sub: int,
+                     what: str) -> float | None:
+        """A scale object read by SDO; None when the drive (or its EDS) does not have it."""
+        od: Any = node.object_dictionary
+        if index not in od:
+            return None
+        try:
+            obj = node.sdo[index] if sub == 0 else node.sdo[index][sub]
+            return float(obj.raw)
+        except KeyError:
+            return None
+        except SdoAbortedError as exc:
+            if exc.code in (0x06020000, 0x06090011):  # no such object / sub-index
+                return None
+            raise ConfigureError(f"cia402 node {nid}: reading {what} 0x{index:04X}:{sub}: "
+                                 f"{sdo_error_text(exc)}") from None
+        except SdoCommunicationError as exc:
+            raise ConfigureError(f"cia402 node {nid}: reading {what} 0x{index:04X}:{sub}: "
+                                 f"{sdo_error_text(exc)}") from None
+
+    @staticmethod
+    def _eds_value(d: Cia402DriveConfig, node: canopen.RemoteNode, index: int, sub: int,
+                   unit: float) -> float | None:
+        """The value a vendor EDS/DCF states for a scale (None: generic EDS, or none)."""
+        if not d.eds or d.eds.endswith(GENERIC_EDS):
+            return None
+        od: Any = node.object_dictionary
+        if index not in od:
+            return None
+        try:
+            obj = od[index] if sub == 0 else od[index][sub]
+        except KeyError:
+            return None
+        v = getattr(obj, "value", None)
+        if v is None:
+            v = getattr(obj, "default", None)
+        return None if v in (None, "") else float(v) * unit
+
+    def _agree(self, i: int, d: Cia402DriveConfig, node: canopen.RemoteNode, what: str,
+               read: float | None, given: float | None, key: str, unit: str,
+               eds: float | None) -> float:
+        """The drive's value of a scale, refused when the file or the EDS disagrees."""
+        nid = d.node_id
+        tol = self.ccfg.scale_tolerance
+        if read is None:
+            if given is None:
+                raise ConfigureError(f"cia402 node {nid} (drive {i + 1}) has no {what} and "
+                                     f"{key} is not set; allowed: set {key}")
+            return given
+        for value, source in ((given, key), (eds, f"its EDS {d.eds}")):
+            if value is None:
+                continue
+            if abs(read - value) > tol * abs(value):
+                off = 100.0 * (read - value) / value if value else math.inf
+                raise ConfigureError(
+                    f"cia402 node {nid} (drive {i + 1}): {what} reads {read:g} {unit}, "
+                    f"{source} says {value:g} {unit} ({off:+.1f} %); allowed: within "
+                    f"{100 * tol:g} % (hardware.cia402.scale_tolerance): the drive applies its "
+                    "own value, so every tension would be off by that much")
+        return read
+
+    def _set_polarity(self, i: int, node: canopen.RemoteNode, nid: int, direction: int) -> None:
+        """The winch's sense (``robot.drives[i].direction``): 0x607E (polarity, bit 7
+        position, bit 6 velocity) written and read back where the drive has it, the
+        host's sign on the position otherwise; the torque's sign is always the host's
+        (CiA 402's polarity does not cover torque)."""
+        self.torque_sign[i] = direction
+        od: Any = node.object_dictionary
+        want = POLARITY_REVERSED if direction < 0 else 0
+        if 0x607E in od:
+            self._sdo(nid, f"writing polarity 0x607E = 0x{want:02X}",
+                      lambda: node.sdo.download(0x607E, 0, struct.pack("<B", want)))
+            got = int(self._sdo(nid, "reading polarity 0x607E", lambda: node.sdo[0x607E].raw))
+            if got & POLARITY_REVERSED != want:
+                raise ConfigureError(f"cia402 node {nid} (drive {i + 1}): polarity 0x607E reads "
+                                     f"back 0x{got:02X} after writing 0x{want:02X} "
+                                     f"(robot.drives[{i}].direction={direction})")
+            self.position_sign[i] = 1
+        else:
+            self.position_sign[i] = direction
 
     def _write_u(self, nid: int, node: canopen.RemoteNode, index: int, fmt: str, value: int,
                  what: str) -> None:
@@ -764,7 +910,7 @@ class Cia402Bus:
                     self._command(i, Controlword.DISABLE_VOLTAGE, PowerState.SWITCH_ON_DISABLED,
                                   f"disable voltage from {state_name(sw)}")
                 # the target the drive applies from its first SYNC on: the holding tension
-                p = self.encoders[i].permille(hold_n[i])
+                p = self.encoders[i].permille(hold_n[i]) * self.torque_sign[i]
                 self._sdo(nid, f"writing target torque 0x6071 = {p} ‰",
                           lambda i=i, p=p: self.remote[i].sdo.download(0x6071, 0, struct.pack("<h", p)))
                 walked.append(i)
@@ -888,7 +1034,8 @@ class Cia402Drives(BusDrives):
             if i >= len(bus.encoders):
                 amps.append(0.0)
                 continue
-            p = s.torque_actual if s.torque_actual is not None else bus.last_permille[i]
+            p = (s.torque_actual * bus.torque_sign[i] if s.torque_actual is not None
+                 else bus.last_permille[i])
             d = bus.cfg.drives[i]
             amps.append(bus.scalings[i].tension_n(p) * d.drum_radius_m / d.torque_constant_nm_per_a)
         return DriveStatus(

@@ -187,7 +187,10 @@ class DriveBus:
                            scaling=DriveScaling(d.drum_radius_m, d.torque_constant_nm_per_a))
             for d in cfg.drives
         ]
-        self.mpc = [2.0 * math.pi * d.drum_radius_m / cfg.encoder_counts_per_rev
+        # signed by the winch's sense (robot.drives[i].direction): the host's sign on
+        # the count. The wire's command is a tension the firmware turns into winding-in
+        # current, so the effort's sense is the firmware's own.
+        self.mpc = [d.direction * 2.0 * math.pi * d.drum_radius_m / cfg.encoder_counts_per_rev
                     for d in cfg.drives]
         self._seq = 0
         self._t_of_seq = [0.0] * 256

@@ -105,6 +105,11 @@ def home(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
     fault = ""
     first = last = None
     k = 0
+    polarity_result: dict[str, Any] | None = None
+    from paradapt import polarity
+
+    pol_plan = (polarity.plan(b, hold) if polarity.enabled(
+        backend, scn.startup.get("polarity_check", "auto")) else None)
     signum = 0
     try:
         try:
@@ -117,6 +122,12 @@ def home(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
         rig.activate()
         if not realtime:
             clock.start()
+        if pol_plan is not None:
+            report = polarity.check(b, rig, clock, pol_plan, k0=k)
+            polarity_result = report.as_dict()
+            fault = report.fault
+            k = report.k_end
+            n += k
         while k < n and not fault:
             t = k * b.period_s
             st, enc = rig.encoders.read(t)
@@ -148,6 +159,8 @@ def home(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
             if stop is not None:
                 stop()
     result: dict[str, Any] = {"backend": backend, "settle_s": args.settle, "faults": []}
+    if polarity_result is not None:
+        result["polarity_check"] = polarity_result
     if signum:
         result["faults"].append(f"t={k * b.period_s:.3f} s: {fault}")
         return 128 + signum, result
