@@ -128,7 +128,7 @@ def compose_can_rig(built: Built, interface: str | None = None, channel: str | N
                     config: str | None = None, lockstep: bool = False, inject: Any = (),
                     keep_history: bool = False, rt: bool = True,
                     handshake_timeout_s: float = 2.0, can_log: str | None = None,
-                    **opts: Any) -> Rig:
+                    cameras: bool = True, **opts: Any) -> Rig:
     """The ``can`` rig: hardware on the configured interface, or with ``interface
     virtual`` the simulated drives attached to a private virtual channel.
 
@@ -154,7 +154,7 @@ def compose_can_rig(built: Built, interface: str | None = None, channel: str | N
         if schedule:
             raise HardwareConfigError("--inject needs the simulated firmware (--interface virtual)")
         return open_can_rig(cfg, home, hold, schedule, handshake_timeout_s=handshake_timeout_s,
-                            capture=capture)
+                            capture=capture, cameras=cameras)
     from sim_backend.attach import can_peer, private_channel
 
     if not lockstep:
@@ -170,7 +170,7 @@ def compose_can_rig(built: Built, interface: str | None = None, channel: str | N
 
 def compose_serial_rig(built: Built, port: str | None = None, config: str | None = None,
                        inject: Any = (), rt: bool = True, handshake_timeout_s: float = 5.0,
-                       lockstep: bool = False, keep_history: bool = False,
+                       lockstep: bool = False, keep_history: bool = False, cameras: bool = True,
                        **opts: Any) -> Rig:
     """The ``serial`` rig: hardware on the configured port, or with ``port sim`` the
     simulated firmware process attached by a socketpair.
@@ -191,7 +191,7 @@ def compose_serial_rig(built: Built, port: str | None = None, config: str | None
         if schedule:
             raise HardwareConfigError("--inject needs the simulated firmware (--port sim)")
         return open_serial_rig(cfg, home, hold, schedule,
-                               handshake_timeout_s=handshake_timeout_s)
+                               handshake_timeout_s=handshake_timeout_s, cameras=cameras)
     from sim_backend.attach import serial_peer
 
     cfg = sim_watchdog(cfg, opts)

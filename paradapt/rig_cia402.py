@@ -48,7 +48,7 @@ from hal.config import HardwareConfig, HardwareConfigError
 
 #: options of this composer beyond hal.backends.OPTION_KEYS
 _OWN_KEYS = ("fault_reset", "sim_drives", "lockstep", "inject", "keep_history", "rt",
-             "handshake_timeout_s")
+             "handshake_timeout_s", "cameras")
 
 
 def resolve(opts: dict[str, Any]) -> tuple[HardwareConfig, Cia402Config]:
@@ -222,7 +222,7 @@ def compose_cia402_rig(built: Any, **opts: Any) -> Rig:
                                      sync=None if lockstep else catch_up)
         truth = lambda: (plant.x, plant.xdot)  # noqa: E731
     else:
-        tracker = hardware_tracker(cfg)
+        tracker = hardware_tracker(cfg, bool(opts.get("cameras", True)))
         truth = None
     if schedule:
         tracker = FaultableTracker(tracker, injector)

@@ -18,6 +18,8 @@ Options (``opts``; the CLI passes the first four):
     inject: ["KIND@SECONDS", ...] fault injection (see :data:`common.FAULT_KINDS`).
     watchdog_s: drive watchdog override, s (generous in tests on a loaded machine).
     rt: ask for SCHED_FIFO/mlockall in real-time runs (default True; falls back).
+    cameras: False for a rig without the stereo tracker (:class:`NoTracker`; ``paradapt
+        home``, which reads only drives and encoders); default True.
 """
 
 from __future__ import annotations
@@ -27,12 +29,12 @@ import math
 import os
 from typing import Any
 
-from hal.base import Rig
+from hal.base import Rig, Status, Tracker, TrackerSample
 from hal.config import HardwareConfig, HardwareConfigError, load_config, parse_config
 
 #: option names accepted by :func:`resolve_config` (``paradapt.backends.open_hardware_rig``'s options)
 OPTION_KEYS = ("interface", "channel", "port", "config", "bitrate", "baudrate", "lockstep",
-               "inject", "watchdog_s", "rt", "keep_history", "handshake_timeout_s")
+               "inject", "watchdog_s", "rt", "keep_history", "handshake_timeout_s", "cameras")
 
 
 def resolve_config(opts: dict[str, Any], backend: str) -> HardwareConfig:
@@ -87,13 +89,23 @@ def sim_watchdog(cfg: HardwareConfig, opts: dict[str, Any]) -> HardwareConfig:
     return dataclasses.replace(cfg, watchdog_timeout_s=SIM_REALTIME_WATCHDOG_S)
 
 
-def hardware_tracker(cfg: HardwareConfig) -> Any:
+class NoTracker(Tracker):
+    """No camera: every read is STALE. For procedures that read only the drives and
+    encoders (``paradapt home``), so that they run on a rig without stereo cameras."""
+
+    def _read(self, t: float) -> tuple[Status, TrackerSample | None]:
+        return Status.STALE, None
+
+
+def hardware_tracker(cfg: HardwareConfig, cameras: bool = True) -> Any:
     """The stereo tracker of the robot's cameras (``hardware.cameras`` and
     ``hardware.calibration`` of ``--config``), checked before anything opens.
 
     Raises:
         HardwareConfigError: no calibration file configured, or a bad camera value.
     """
+    if not cameras:
+        return NoTracker()
     from hal.tracker_vision import camera_tracker_from_config
 
     if not cfg.cameras.get("calibration"):

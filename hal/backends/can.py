@@ -32,7 +32,8 @@ from hal.config import HardwareConfig
 
 def open_can_rig(cfg: HardwareConfig, home_m: Sequence[float] | np.ndarray, hold_n: Sequence[float],
                  schedule: Sequence[tuple[str, float]] = (), *, peer: Peer | None = None,
-                 handshake_timeout_s: float = 2.0, capture: dict | None = None) -> Rig:
+                 handshake_timeout_s: float = 2.0, capture: dict | None = None,
+                 cameras: bool = True) -> Rig:
     """The CAN rig (devices UNCONFIGURED; nothing is opened before ``configure``).
 
     Args:
@@ -44,6 +45,7 @@ def open_can_rig(cfg: HardwareConfig, home_m: Sequence[float] | np.ndarray, hold
         handshake_timeout_s: deadline of the configuration and enable handshakes, s.
         capture: a frame capture (:func:`hal.backends.can_capture.capture_request`): every
             frame sent and received is written there; None or empty: no capture.
+        cameras: False: no stereo tracker (:class:`hal.backends.NoTracker`), for homing.
     """
     capture = capture if capture is not None else {}
     def open_link() -> Link:
@@ -76,7 +78,7 @@ def open_can_rig(cfg: HardwareConfig, home_m: Sequence[float] | np.ndarray, hold
         # for a few cycles in a row — can still answer within the cycle
         encoders.feedback_wait_s = 0.3 / cfg.rate_hz
     tracker: Tracker = peer.tracker if peer is not None and peer.tracker is not None else (
-        hardware_tracker(cfg))
+        hardware_tracker(cfg, cameras))
     if schedule:
         tracker = FaultableTracker(tracker, injector)
     return Rig(drives, encoders, tracker, "can", lockstep=lockstep,

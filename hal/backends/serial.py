@@ -45,7 +45,7 @@ from hal.rt import restore_unbound_workqueues, route_unbound_workqueues
 
 def open_serial_rig(cfg: HardwareConfig, home_m: Sequence[float] | np.ndarray, hold_n: Sequence[float],
                     schedule: Sequence[tuple[str, float]] = (), *, peer: Peer | None = None,
-                    handshake_timeout_s: float = 5.0) -> Rig:
+                    handshake_timeout_s: float = 5.0, cameras: bool = True) -> Rig:
     """The serial rig (devices UNCONFIGURED; nothing is opened before ``configure``).
 
     Args:
@@ -103,7 +103,7 @@ def open_serial_rig(cfg: HardwareConfig, home_m: Sequence[float] | np.ndarray, h
     # feedback
     encoders.feedback_wait_s = 0.3 / cfg.rate_hz
     tracker: Tracker = peer.tracker if peer is not None and peer.tracker is not None else (
-        hardware_tracker(cfg))
+        hardware_tracker(cfg, cameras))
     if schedule:
         tracker = FaultableTracker(tracker, injector)
     info: dict[str, Any] = {**(peer.info if peer is not None else {})}

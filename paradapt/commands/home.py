@@ -9,6 +9,10 @@ configuration, e.g. on its homing support, cables slack or lightly taut):
    non-finite encoder feedback, drive fault bits, a drive leaving ENABLED or a link
    fault stop it (exit 3, the drives are disabled);
 3. check the cables stood still (no actuator moved more than ``--tolerance``);
+3b. the polarity and plausibility check (:mod:`paradapt.polarity`, ``startup.
+   polarity_check``): a small tension step on each drive in turn, the measured cable
+   length change checked for sign and size against the nominal model; a drive that
+   fails it is named and nothing is latched (exit 3);
 4. latch the counts: each actuator's count now *is* its configured home length
    (``robot.drives[i].home_length_m``, else the model's length at the homing pose);
    report them (and write them as JSON with ``--out``), then disable the drives.
@@ -54,7 +58,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _options(args: argparse.Namespace, backend: str) -> dict[str, Any]:
-    opts: dict[str, Any] = {}
+    # homing reads the drives and encoders only: no stereo cameras or calibration needed
+    opts: dict[str, Any] = {"cameras": False}
     for key in ("interface", "channel", "port", "config", "can_log"):
         val = getattr(args, key, None)
         if val is not None:
@@ -122,12 +127,6 @@ def home(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
         rig.activate()
         if not realtime:
             clock.start()
-        if pol_plan is not None:
-            report = polarity.check(b, rig, clock, pol_plan, k0=k)
-            polarity_result = report.as_dict()
-            fault = report.fault
-            k = report.k_end
-            n += k
         while k < n and not fault:
             t = k * b.period_s
             st, enc = rig.encoders.read(t)
@@ -144,6 +143,13 @@ def home(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
             nk = clock.wait_next(k)
             if nk is not None and nk > k:
                 k = nk
+        if pol_plan is not None and not fault:
+            # after the latch, from the rest on the homing support: the step lifts the
+            # platform off it (the drives are disabled right after)
+            report = polarity.check(b, rig, clock, pol_plan, k0=k)
+            polarity_result = report.as_dict()
+            fault = report.fault
+            k = report.k_end
     except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP (paradapt.signals)
         fault = f"{describe(exc)}: drives disabled"
         signum = signum_of(exc)
