@@ -542,7 +542,7 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
                                  f"{exc}") from None
         raise_pending(got)
         phase = "the start of the loop"
-        precheck, polarity_out = _polarity_precheck(b)
+        precheck, polarity_out = _polarity_precheck(b, rig)
         bus = rig.info.get("bus")
         link_stats = getattr(getattr(bus, "link", None), "stats", None)  # kept past shutdown
         loop = ControlLoop(rig, b.law, b.ref, b.period_s, b.supervisor,
@@ -637,14 +637,15 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
     return summary
 
 
-def _polarity_precheck(b: Built) -> tuple[Callable[[Rig, object], str] | None, dict[str, Any]]:
+def _polarity_precheck(b: Built, rig: Rig) -> tuple[Callable[[Rig, object], str] | None,
+                                                     dict[str, Any]]:
     """The polarity check of :mod:`paradapt.polarity` as the loop's precheck (planned
     now, from the nominal model, before any drive is enabled), and the dict its report
     goes into; (None, {}) when ``startup.polarity_check`` leaves it off."""
     from paradapt import polarity
 
     scn = b.scenario
-    if not polarity.enabled(scn.backend, scn.startup.get("polarity_check", "auto")):
+    if not polarity.enabled(scn.startup.get("polarity_check", "auto"), rig):
         return None, {}
     sup = b.supervisor
     pl = polarity.plan(b, np.asarray(sup.limit(sup.cfg.hold)[0]))

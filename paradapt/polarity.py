@@ -85,10 +85,12 @@ class PolarityReport:
         return {"fault": self.fault, "steps": [dict(vars(s)) for s in self.steps]}
 
 
-def enabled(backend: str, setting: Any) -> bool:
-    """Whether the check runs: ``auto`` = on for the can, serial and cia402 backends."""
+def enabled(setting: Any, rig: Any) -> bool:
+    """Whether the check runs: ``auto`` = on for real drives (a rig without a simulated
+    truth), off for simulated ones (no wiring to get wrong; ``true`` runs it there too,
+    e.g. with ``sim.reversed_drives``, and it then shifts the plant's time by its length)."""
     if setting == "auto":
-        return backend in ("can", "serial", "cia402")
+        return getattr(rig, "truth", None) is None
     return bool(setting)
 
 
@@ -160,6 +162,10 @@ class Plan:
     #: per drive: (step, n periods, the efforts of the pulse, the predicted own motion)
     steps: list[tuple[float, int, list[np.ndarray], float]]
     fault: str = ""
+    #: per drive: the least-squares quadratic over the drift window, as a matrix that
+    #: maps the window's samples to the drift carried on over the measurement (matrix
+    #: products in the cycle: no fitting routine's first-call cost under a watchdog)
+    drift_maps: list[np.ndarray] = field(default_factory=list)
     #: the efforts the drives were enabled at (the check ramps from them to ``hold``)
     enable_hold: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
@@ -214,6 +220,11 @@ def plan(b: Any, hold: Sequence[float],
             if abs(pred) >= need:
                 break
         out.steps.append((step, n, seq, pred))
+        t_b = np.arange(3 * n + 1, dtype=float)
+        design = np.stack([np.ones_like(t_b), t_b, t_b ** 2], axis=1)
+        t_p = t_b[-1] + np.arange(n + LATENCY_CYCLES + 1, dtype=float)
+        ext = np.stack([np.ones_like(t_p), t_p, t_p ** 2], axis=1)
+        out.drift_maps.append((ext - ext[0]) @ np.linalg.pinv(design))
     return out
 
 
@@ -303,13 +314,10 @@ def _check(b: Any, rig: Any, clock: Any, pl: Plan, state: dict[str, int]) -> Pol
             report.fault = f"polarity check, drive {i + 1}: {pulse}"
             return report
         # the drift as a constant acceleration fitted to the window before, carried on
-        t_b = np.arange(len(base))
-        coef = np.polyfit(t_b, base[:, i], 2)
-        # only while drive i alone is stepped (and a feedback latency after): the
-        # counter-pulse that follows moves the platform the other way, and would make
-        # a cable whose own step did nothing look right
-        t_p = t_b[-1] + np.arange(n + LATENCY_CYCLES + 1)
-        drift = np.polyval(coef, t_p) - np.polyval(coef, t_p[0])
+        # (measured only while drive i alone is stepped, and a feedback latency after:
+        # the counter-pulse that follows moves the platform the other way, and would
+        # make a cable whose own step did nothing look right)
+        drift = pl.drift_maps[i] @ base[:, i]
         dev = pulse[: n + LATENCY_CYCLES + 1, i] - pulse[0, i] - drift
         meas = _extreme(dev)
         unit, scale = ("mrad", 1e3) if revolute else ("mm", 1e3)

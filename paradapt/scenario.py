@@ -87,8 +87,8 @@ SECTION_DEFAULTS: dict[str, dict[str, Any]] = {
     # the drives' own parameters, for the checks that must catch them
     "sim": {"reversed_drives": [], "cia402_drives": {}},
 }
-#: startup.polarity_check: auto = on for the can, serial and cia402 backends (real or
-#: simulated drives), off on the in-process sim backend
+#: startup.polarity_check: auto = on for real drives, off for simulated ones
+#: (paradapt.polarity.enabled)
 POLARITY_CHECK = ("auto", True, False)
 #: keys of sim.cia402_drives.<drive number> (the simulated CiA 402 drive's own values)
 SIM_CIA402_KEYS = {"rated_torque_nm": (1e-4, 1000.0), "gear_ratio": (1e-3, 1e5),

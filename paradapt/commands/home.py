@@ -114,7 +114,7 @@ def home(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
     from paradapt import polarity
 
     pol_plan = (polarity.plan(b, hold) if polarity.enabled(
-        backend, scn.startup.get("polarity_check", "auto")) else None)
+        scn.startup.get("polarity_check", "auto"), rig) else None)
     signum = 0
     try:
         try:

@@ -239,9 +239,11 @@ def _lockstep_home(monkeypatch: pytest.MonkeyPatch, backend: str) -> None:
 
 
 def _scenario_file(tmp_path: Path, sim: dict | None) -> str:
+    """The Kamal-ol-molk's scenario with the check on (simulated drives: ``auto`` is off)."""
     from paradapt.scenario import default_file
 
     data = yaml.safe_load(default_file("kamal").read_text())
+    data.setdefault("startup", {})["polarity_check"] = True
     if sim is not None:
         data["sim"] = sim
     p = tmp_path / "scn.yaml"
@@ -278,7 +280,8 @@ def test_home_refuses_a_reversed_drive(tmp_path: Path, monkeypatch: pytest.Monke
 
     _lockstep_home(monkeypatch, backend)
     out = tmp_path / "home.json"
-    assert main(["home", "--backend", backend, "--settle", "0.1", "--out", str(out)]) == EXIT_OK
+    assert main(["home", "--backend", backend, "--settle", "0.1", "--out", str(out),
+                 "--scenario", _scenario_file(tmp_path, None)]) == EXIT_OK
     assert [s["ok"] for s in json.loads(out.read_text())["polarity_check"]["steps"]] == [True] * 3
     status = main(["home", "--backend", backend, "--settle", "0.1", "--out", str(out),
                    "--scenario", _scenario_file(tmp_path, {"reversed_drives": [2]})])
@@ -295,7 +298,8 @@ def test_direction_minus_one_on_an_own_protocol_drive_is_caught(tmp_path: Path) 
     cfg = _lab(tmp_path, backend="can", robot_drives=[{"node_id": 1}, {"node_id": 2},
                                                       {"node_id": 3, "direction": -1}])
     status = main(["run", "--config", cfg, "--interface", "virtual", "--lockstep", "--duration",
-                   "0.2", "--out", str(tmp_path / "r"), "--no-plots", "--quiet"])
+                   "0.2", "--set", "startup.polarity_check=true", "--out", str(tmp_path / "r"),
+                   "--no-plots", "--quiet"])
     assert status == EXIT_FAULT
     fault = json.loads((tmp_path / "r" / "summary.json").read_text())["faults"][0]
     assert "polarity check: drive 3:" in fault and "the wrong sign" in fault
@@ -309,11 +313,28 @@ def test_direction_minus_one_makes_a_reversed_cia402_drive_run(tmp_path: Path) -
     cfg = _lab(tmp_path, robot_drives=[{"node_id": 1}, {"node_id": 2, "direction": -1},
                                        {"node_id": 3}])
     status = main(["run", "--config", cfg, "--interface", "virtual", "--lockstep", "--duration",
-                   "0.3", "--set", "sim.reversed_drives=[2]", "--out", str(tmp_path / "r"),
-                   "--no-plots", "--quiet"])
+                   "0.3", "--set", "sim.reversed_drives=[2]", "--set", "startup.polarity_check=true",
+                   "--out", str(tmp_path / "r"), "--no-plots", "--quiet"])
     assert status == EXIT_OK
     pc = json.loads((tmp_path / "r" / "run.json").read_text())["polarity_check"]
     assert pc["fault"] == "" and all(s["ok"] for s in pc["steps"])
+
+
+def test_the_check_is_on_by_default_for_real_drives_only(tmp_path: Path) -> None:
+    from paradapt import polarity
+    from paradapt.backends import open_for_scenario
+    from paradapt.experiment import build
+    from paradapt.scenario import load_scenario
+
+    for backend in ("can", "cia402"):
+        cfg = _lab(tmp_path, backend=backend, can={"interface": "socketcan", "channel": "absent0"})
+        b = build(load_scenario(backend=backend, duration_s=0.2))
+        real, _ = open_for_scenario(b, b.scenario, {"config": cfg, "cameras": False})
+        sim, _ = open_for_scenario(b, b.scenario, {"interface": "virtual", "lockstep": True})
+        assert polarity.enabled("auto", real) and not polarity.enabled("auto", sim)
+        assert polarity.enabled(True, sim) and not polarity.enabled(False, real)
+        real.shutdown()
+        sim.shutdown()
 
 
 def test_sim_keys_are_checked() -> None:
