@@ -19,6 +19,10 @@ starting from the holding efforts:
 The holding efforts of the check are the nominal statics at the homing pose (the
 safety hold plus the least non-negative extra that cancels the platform's acceleration,
 reached by a :data:`RAMP_CYCLES` ramp from the efforts the drives were enabled at).
+Before the first step the platform must stay held: an acceleration that points the way
+the model predicts for one drive's effort acting reversed (for a cable: no tension at
+all), at least half as large, refuses the run naming that drive; a winch mounted the
+other way lets the platform go at once, which would swamp the steps' small motions.
 
 ``δ`` is at most :data:`STEP_N` (2 N, 2.5 % of the 80 N rating; for revolute actuators
 2 % of their rating), and within the efforts' limits; ``n`` is the shortest of 10, 20, 40,
@@ -48,7 +52,7 @@ STEP_FRACTION_REVOLUTE = 0.02
 MIN_MOTION_M = 2e-4
 MIN_MOTION_RAD = 2e-3
 #: the measured own motion must be within this factor of the predicted one
-SIZE_FACTOR = 4.0
+SIZE_FACTOR = 2.0
 #: pulse lengths tried, periods at 1 kHz (scaled by the rate)
 #: cycles of holding efforts allowed before the first encoder sample after the enable
 WARMUP_CYCLES = 50
@@ -166,11 +170,18 @@ class Plan:
     #: maps the window's samples to the drift carried on over the measurement (matrix
     #: products in the cycle: no fitting routine's first-call cost under a watchdog)
     drift_maps: list[np.ndarray] = field(default_factory=list)
+    #: the holding window before the first step: its length (periods), the map of its
+    #: samples to a fitted acceleration (per s²), and per drive the actuators'
+    #: acceleration the nominal model predicts when that drive's effort acts reversed
+    #: (a cable: none at all)
+    hold_cycles: int = 0
+    accel_map: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    reversed_accel: list[np.ndarray] = field(default_factory=list)
     #: the efforts the drives were enabled at (the check ramps from them to ``hold``)
     enable_hold: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
-def plan(b: Any, hold: Sequence[float],
+def plan(b: Any, hold: Sequence[float] | np.ndarray,
          limits: tuple[Sequence[float], Sequence[float]] | None = None) -> Plan:
     """Each drive's step, pulse and predicted motion (no device touched)."""
     dt = float(b.period_s)
@@ -225,6 +236,17 @@ def plan(b: Any, hold: Sequence[float],
         t_p = t_b[-1] + np.arange(n + LATENCY_CYCLES + 1, dtype=float)
         ext = np.stack([np.ones_like(t_p), t_p, t_p ** 2], axis=1)
         out.drift_maps.append((ext - ext[0]) @ np.linalg.pinv(design))
+    w = 3 * out.steps[0][1] if out.steps else 0
+    if w >= 3:
+        t_w = np.arange(w + 1, dtype=float)
+        design = np.stack([np.ones_like(t_w), t_w, t_w ** 2], axis=1)
+        out.hold_cycles = w
+        out.accel_map = 2.0 / dt ** 2 * np.linalg.pinv(design)[2]
+        q_hold = model.simulate([hold_v] * w, dt)
+        for j in range(m):
+            u = hold_v.copy()
+            u[j] = -hold_v[j]
+            out.reversed_accel.append(out.accel_map @ (model.simulate([u] * w, dt) - q_hold))
     return out
 
 
@@ -302,6 +324,32 @@ def _check(b: Any, rig: Any, clock: Any, pl: Plan, state: dict[str, int]) -> Pol
     if isinstance(ramp, str):
         report.fault = f"polarity check: {ramp}"
         return report
+    if pl.hold_cycles:
+        # held still? a drive whose effort acts reversed (a cable: pulls nothing) lets
+        # the platform go at once, faster than any step would show
+        still = run([hold_v] * pl.hold_cycles)
+        if isinstance(still, str):
+            report.fault = f"polarity check: {still}"
+            return report
+        acc = pl.accel_map @ still
+        for j, pat0 in enumerate(pl.reversed_accel):
+            size = float(np.linalg.norm(pat0))
+            if size <= 0:
+                continue
+            # the effort reversed alone, or the whole winch (its count reversed too)
+            flipped = pat0.copy()
+            flipped[j] = -flipped[j]
+            along, pat = max((float(acc @ p) / size, p) for p in (pat0, flipped))
+            if along >= 0.5 * size and along >= 0.9 * float(np.linalg.norm(acc)):
+                unit = "rad/s²" if revolute else "m/s²"
+                report.fault = (
+                    f"polarity check: drive {j + 1}: the platform is not held by the "
+                    f"statics efforts: the actuators accelerate at "
+                    f"{np.round(acc, 3).tolist()} {unit}, as the model predicts when drive "
+                    f"{j + 1}'s effort acts reversed ({np.round(pat, 3).tolist()} {unit}): a "
+                    "winch mounted the other way pays its cable out (robot.drives"
+                    f"[{j}].direction), or its cable is slack; the run is refused")
+                return report
     need = MIN_MOTION_RAD if revolute else MIN_MOTION_M
     for i, (step, n, seq, pred) in enumerate(pl.steps):
         # the drift under the holding efforts just before, over as long as the pulse

@@ -266,8 +266,10 @@ def test_run_refuses_a_reversed_drive_before_the_trajectory(tmp_path: Path, back
     assert main([*common, "--set", "sim.reversed_drives=[2]", "--out", str(tmp_path / "rev")]) == EXIT_FAULT
     summary = json.loads((tmp_path / "rev" / "summary.json").read_text())
     assert len(summary["faults"]) == 1
-    assert summary["faults"][0].startswith("t=0.000 s: polarity check: drive 2: a +2 N step moved "
-                                           "actuator 2 by")
+    # the platform let go at once, the way drive 2 reversed makes it (the model's pattern)
+    assert summary["faults"][0].startswith("t=0.000 s: polarity check: drive 2: the platform is "
+                                           "not held by the statics efforts")
+    assert "as the model predicts when drive 2's effort acts reversed" in summary["faults"][0]
     rows = (tmp_path / "rev" / "log.csv").read_text().splitlines()
     # no cycle of the trajectory ran (the header, at most the safe stop's rows)
     assert json.loads((tmp_path / "rev" / "run.json").read_text())["cycles"] == 0, rows[:3]
