@@ -34,14 +34,16 @@ hardware:
     sdo_timeout_s: 0.3         # one SDO request, s
     fault_reset: false         # reset a drive found in FAULT at activation (never silently; or --fault-reset / paradapt home)
     torque_actual: auto        # 0x6077 in the TPDO: auto (only if the PDO set stays <= 70 % worst case), true, false
+    scale_tolerance: 0.01      # a drive's 0x6076/0x6091/0x608F may differ from the values below (and its EDS) by 1 %, no more
+    mode_timeout_s: 0.1        # how long 0x6061 may take to show mode 10 after the write, s
     drives:                    # one per robot.drives entry, same order
       - node_id: 1             # MEASURE: the drive's CANopen node id (vendor tool / DIP switches), 1..127
         eds: ""                # MEASURE: the vendor's EDS/DCF for this drive and firmware; "" = shipped generic CiA 402 EDS
-        rated_torque_nm: null  # null: read 0x6076 (mN·m); else the motor's rated torque, N·m
+        rated_torque_nm: null  # the motor's rated torque, N·m, checked against 0x6076 (null: 0x6076 as read)
         torque_constant_nm_per_a: null  # instead of the rated torque: k_t x rated_current_a (or 0x6075), written to 0x6076
         rated_current_a: null  # with torque_constant_nm_per_a; null: read 0x6075 (mA)
-        gear_ratio: null       # null: read 0x6091 (motor turns / drum turns); else e.g. 4.8
-        increments_per_rev: null   # null: read 0x608F (increments per motor turn)
+        gear_ratio: null       # motor turns / drum turn, e.g. 4.8, checked against 0x6091 (null: 0x6091 as read)
+        increments_per_rev: null   # increments per motor turn, checked against 0x608F (null: 0x608F as read)
         max_torque_permille: null  # null: 0x6072 from robot.tension_max_n (never above 80 N at the drum)
       - node_id: 2             # MEASURE
         eds: ""
