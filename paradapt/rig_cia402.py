@@ -85,6 +85,10 @@ def sim_specs(cfg: HardwareConfig, ccfg: Cia402Config, overrides: dict[int, dict
     sim = sim or {}
     reversed_drives = set(sim.get("reversed_drives") or ())
     own = dict(sim.get("cia402_drives") or {})
+    bad = sorted(k for k in own if not 1 <= k <= len(ccfg.drives))
+    if bad:
+        raise HardwareConfigError(f"sim.cia402_drives: drive(s) {bad} do not exist; allowed: "
+                                  f"1..{len(ccfg.drives)}")
     specs = []
     for i, (d, hw) in enumerate(zip(ccfg.drives, cfg.drives, strict=True)):
         kw: dict[str, Any] = {"node_id": d.node_id, "drum_radius_m": hw.drum_radius_m,
@@ -149,6 +153,10 @@ def compose_cia402_rig(built: Any, **opts: Any) -> Rig:
                                   f"interface is {cfg.can_interface!r}")
     if schedule and not sim:
         raise HardwareConfigError("--inject needs the simulated drives (--interface virtual)")
+    if sim:
+        from sim_backend.rig import reversed_drives
+
+        reversed_drives(b, cfg.n_drives)  # sim.reversed_drives names drives that exist
     if sim and not lockstep:
         cfg = sim_watchdog(cfg, opts)
     if sim and not opts.get("channel"):

@@ -16,7 +16,7 @@ def test_shipped_defaults() -> None:
     assert k.adaptation == {"on_saturation": "freeze", "hold_after_clip_s": 1.0,
                             "leakage_per_s": 0.0}
     assert k.startup == {"mode": "smooth", "identify_kinematics": True, "hold_s": 0.5,
-                         "ramp_s": 1.0}
+                         "ramp_s": 1.0, "polarity_check": "auto"}
     assert k.safety["max_condition"] == 50.0
     d = load_scenario("diamond")
     assert d.projection == {"kinematic": 0.2, "dynamic": 0.9, "zero_halfwidth": 2e-4}
