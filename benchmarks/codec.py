@@ -94,6 +94,7 @@ def _cantools_tick() -> Callable[[], None] | None:
                     "SYNC": int(i == N_DRIVES - 1),
                     "CLAMPED": 0,
                     "INVALID": 0,
+                    "BRAKE": 0,
                     "SEQ": seq,
                     "CURRENT_SETPOINT": setpoints[i],
                 }
@@ -106,6 +107,7 @@ def _cantools_tick() -> Callable[[], None] | None:
                     "CURRENT_MEASURED": sig["CURRENT_SETPOINT"],  # type: ignore[call-overload]
                     "STATE": 1,
                     "LIMITED": 0,
+                    "BRAKED": 0,
                     "FAULT_WATCHDOG": 0,
                     "FAULT_OVERCURRENT": 0,
                     "FAULT_ENCODER": 0,

@@ -62,11 +62,13 @@ class CommandFlag(enum.IntFlag):
     SYNC = 0x02  # after this frame every drive applies its setpoint and latches its encoder
     CLAMPED = 0x04  # the host clamped this setpoint to its tension limits
     INVALID = 0x08  # the host replaced a NaN/inf setpoint by zero
+    BRAKE = 0x10  # close the holding brake (the drive keeps its setpoint while it closes)
 
 
-COMMAND_RESERVED_MASK = 0xF0
+COMMAND_RESERVED_MASK = 0xE0
 # plain-int copies for the 1 kHz path (IntFlag arithmetic costs microseconds a call)
 _F_ENABLE, _F_SYNC, _F_CLAMPED, _F_INVALID = 0x01, 0x02, 0x04, 0x08
+_F_BRAKE = 0x10
 
 
 class Fault(enum.IntFlag):
@@ -83,7 +85,9 @@ _FAULTS = tuple(Fault(i) for i in range(16))
 
 STATUS_STATE_MASK = 0x03
 STATUS_LIMITED = 0x04  # the drive clamped the setpoint to its current limit
-STATUS_RESERVED_MASK = 0x08
+STATUS_BRAKED = 0x08  # the drive's holding brake is closed (its drum is locked)
+#: no status bit is reserved any more (bit 3 became BRAKED); kept for readers of the mask
+STATUS_RESERVED_MASK = 0x00
 STATUS_FAULT_SHIFT = 4
 
 
@@ -155,6 +159,7 @@ class Command:
         enable: power stage on.
         sync: this frame is the tick's SYNC point (see PROTOCOL.md).
         clamped, invalid: the host's encode-time limiter changed the setpoint.
+        brake: close the drive's holding brake (see PROTOCOL.md, "Holding brake").
     """
 
     node: int
@@ -164,6 +169,7 @@ class Command:
     sync: bool = False
     clamped: bool = False
     invalid: bool = False
+    brake: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -178,6 +184,7 @@ class Feedback:
         limited: the drive clamped the setpoint to its current limit.
         faults: active fault bits.
         seq: sequence counter of the last command the drive applied.
+        braked: the drive's holding brake is closed.
     """
 
     node: int
@@ -187,6 +194,7 @@ class Feedback:
     limited: bool
     faults: Fault
     seq: int
+    braked: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -273,6 +281,7 @@ def encode_command(cmd: Command, *, limit_ma: int = INT16_MAX) -> bytes:
         | (_F_SYNC if cmd.sync else 0)
         | (_F_CLAMPED if cmd.clamped else 0)
         | (_F_INVALID if cmd.invalid else 0)
+        | (_F_BRAKE if cmd.brake else 0)
     )
     return _COMMAND.pack(flags, cmd.seq, cmd.current_ma)
 
@@ -287,6 +296,7 @@ def encode_feedback(fb: Feedback) -> bytes:
     status = (
         int(DriveState(fb.state))
         | (STATUS_LIMITED if fb.limited else 0)
+        | (STATUS_BRAKED if fb.braked else 0)
         | (int(fb.faults) << STATUS_FAULT_SHIFT)
     )
     return _FEEDBACK.pack(fb.count, fb.current_ma, status, fb.seq)
@@ -365,12 +375,13 @@ def decode_command(data: bytes, node: int) -> Command:
         sync=bool(flags & _F_SYNC),
         clamped=bool(flags & _F_CLAMPED),
         invalid=bool(flags & _F_INVALID),
+        brake=bool(flags & _F_BRAKE),
     )
 
 
 def unpack_feedback(data: bytes | bytearray) -> tuple[int, int, int, int]:
     """``(count, current_ma, status, seq)`` of an 8-byte feedback payload, the status
-    byte raw (state in bits 0–1, LIMITED bit 2, faults in bits 4–7).
+    byte raw (state in bits 0–1, LIMITED bit 2, BRAKED bit 3, faults in bits 4–7).
 
     The 1 kHz path's decoder: one struct unpack, no message object; the same checks
     as :func:`decode_feedback`, which builds the :class:`Feedback` from it.
@@ -380,10 +391,7 @@ def unpack_feedback(data: bytes | bytearray) -> tuple[int, int, int, int]:
     """
     if len(data) != FEEDBACK_DLC:
         raise DecodeError(f"feedback: {len(data)} bytes, expected {FEEDBACK_DLC}")
-    fields = _FEEDBACK_UNPACK(data)
-    if fields[2] & STATUS_RESERVED_MASK:
-        raise DecodeError(f"feedback: reserved status bit set (0x{fields[2]:02x})")
-    return fields  # type: ignore[return-value]
+    return _FEEDBACK_UNPACK(data)  # type: ignore[return-value]
 
 
 _FEEDBACK_UNPACK = _FEEDBACK.unpack
@@ -400,6 +408,7 @@ def decode_feedback(data: bytes, node: int) -> Feedback:
         limited=bool(status & STATUS_LIMITED),
         faults=_FAULTS[status >> STATUS_FAULT_SHIFT],
         seq=seq,
+        braked=bool(status & STATUS_BRAKED),
     )
 
 
@@ -677,14 +686,17 @@ class CommandEncoder:
         return ma, flags
 
     def encode(
-        self, drive: int, tension_n: float, seq: int, *, enable: bool = True, sync: bool = False
+        self, drive: int, tension_n: float, seq: int, *, enable: bool = True, sync: bool = False,
+        brake: bool = False,
     ) -> Frame:
-        """One command frame for drive ``drive`` (0-based) with the limiter applied."""
+        """One command frame for drive ``drive`` (0-based) with the limiter applied
+        (``brake``: with the BRAKE flag, the holding brake commanded closed)."""
         if not 0 <= drive < self.n_drives:
             raise EncodeError(f"drive {drive!r} outside [0, {self.n_drives - 1}]")
         if not 0 <= seq <= 255:
             raise EncodeError(f"seq {seq!r} outside [0, 255]")
-        flags = (_F_ENABLE if enable else 0) | (_F_SYNC if sync else 0)
+        flags = (_F_ENABLE if enable else 0) | (_F_SYNC if sync else 0) | (
+            _F_BRAKE if brake else 0)
         # the 1 kHz path: a finite tension inside the limits is converted here at once;
         # anything else (NaN, inf, out of range, not a number) takes current_ma's way
         t = tension_n

@@ -6,17 +6,38 @@ acceleration evaluation a step, symplectic, second order) for robots whose
 acceleration does not depend on the velocity (``robot.accel_uses_velocity`` False:
 Kamal-ol-molk, C = 0 and F_v = 0), by classical RK4 otherwise. Cable tensions can only
 pull: they are clipped to [0, rating] at the drum before they act.
+
+Holding brakes (:meth:`Plant.command_brakes`): each drum may carry a spring-applied brake
+that closes :data:`BRAKE_CLOSE_S` after it is commanded closed (and opens at once when
+released). A closed brake holds its drum: the cable length is locked where it was when
+the brake closed. With every drum locked the rigid cables fix the platform: it stays at
+the pose the locked lengths give (their least-squares pose, found once by Gauss-Newton
+from the pose where the last brake closed) at rest. While only some drums are locked, a
+locked cable acts as a stiff spring-damper on its locked length
+(:data:`BRAKED_CABLE_STIFFNESS_N_PER_M`, critically damped, tension only) beside the
+driven cables, integrated by RK4 in :data:`BRAKED_SUBSTEP_S` steps. What it does not
+model: brake slip under overload, the cable's own elasticity while the drum is driven.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from control.robots.base import ParameterSet, RobotModel
 from control.types import Vector
+
+#: time from the command to close a holding brake until it holds, s: spring-applied
+#: servo-motor brakes close in 10–40 ms (data-sheet "engage time"); 20 ms is mid-range
+BRAKE_CLOSE_S = 0.02
+#: axial stiffness of a cable whose drum is locked, N/m: EA/L of a 6 mm Dyneema or steel
+#: cable (EA ≈ 1 MN) a few metres long
+BRAKED_CABLE_STIFFNESS_N_PER_M = 2.0e5
+#: integration step while some (not all) drums are locked, s (the stiff cable's period
+#: is ≥ 10 ms for platforms of a few kg and more; RK4 at 0.5 ms resolves it)
+BRAKED_SUBSTEP_S = 5e-4
 
 
 class Plant:
@@ -66,6 +87,149 @@ class Plant:
         #: (x, actuator positions at x) when the compiled period gave them with x (the
         #: ARAS-Diamond's): valid while self.x is that very tuple
         self._q_at: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+        m = robot.m
+        #: per drum: brake commanded closed; time left until it holds (s, inf: open)
+        self._brake_cmd = [False] * m
+        self._brake_left = [math.inf] * m
+        #: per drum: the locked actuator length (m), None while the drum turns
+        self.locked: list[float | None] = [None] * m
+        self._frozen = False
+
+    # brakes --------------------------------------------------------------------------
+    def command_brakes(self, closed: Sequence[bool]) -> None:
+        """Command each drum's holding brake closed (True) or released (False). A brake
+        commanded closed holds :data:`BRAKE_CLOSE_S` later; a released one opens now."""
+        if len(closed) != len(self._brake_cmd):
+            raise ValueError(f"{len(closed)} brake commands for {len(self._brake_cmd)} drums")
+        for i, c in enumerate(closed):
+            c = bool(c)
+            if c and not self._brake_cmd[i]:
+                self._brake_left[i] = BRAKE_CLOSE_S
+            elif not c:
+                self._brake_left[i] = math.inf
+                if self.locked[i] is not None:
+                    self.locked[i] = None
+                    self._frozen = False
+            self._brake_cmd[i] = c
+
+    @property
+    def brakes_closed(self) -> list[bool]:
+        """Per drum: its brake holds (the cable length is locked)."""
+        return [v is not None for v in self.locked]
+
+    def _brake_timers(self, dt_s: float) -> float:
+        """Count the closing brakes down by up to dt_s; returns the time until the next
+        brake closes within dt_s (dt_s when none does), closing it."""
+        step = dt_s
+        for i, left in enumerate(self._brake_left):
+            if self._brake_cmd[i] and self.locked[i] is None and left < step:
+                step = max(left, 0.0)
+        for i in range(len(self._brake_left)):
+            if self._brake_cmd[i] and self.locked[i] is None:
+                self._brake_left[i] -= step
+                if self._brake_left[i] <= 1e-12:
+                    self.locked[i] = float(self.actuator_tuple()[i])
+        return step
+
+    def _advance_braked(self, dt_s: float) -> None:
+        """advance() while a brake closes or holds (see the module docstring)."""
+        done = 0.0
+        while done < dt_s - 1e-12:
+            pending = any(c and lk is None for c, lk in zip(self._brake_cmd, self.locked,
+                                                            strict=True))
+            step = self._brake_timers(dt_s - done) if pending else dt_s - done
+            if step > 0:
+                if all(v is not None for v in self.locked):
+                    self._hold_locked()
+                elif any(v is not None for v in self.locked):
+                    self._advance_springs(step)
+                else:
+                    self._advance_free(step)
+                self.t += step
+                done += step
+            if all(v is not None for v in self.locked):
+                self._hold_locked()
+
+    def _advance_free(self, dt_s: float) -> None:
+        """The ordinary integration over dt_s (no drum locked yet)."""
+        t0 = self.t
+        self._steps_for = (math.nan, 1, 0.0)
+        self._advance_unbraked(dt_s)
+        self.t = t0  # the caller keeps the time
+
+    def _hold_locked(self) -> None:
+        """Every drum locked: the platform at rest where the locked lengths put it."""
+        if self._frozen:
+            return
+        target = np.array([float(v) for v in self.locked])  # type: ignore[arg-type]
+        x = np.array(self.x, dtype=float)
+        for _ in range(8):  # Gauss-Newton on the locked lengths
+            q = self._q_of(x)
+            r = q - target
+            if float(np.max(np.abs(r))) < 1e-9:
+                break
+            jac = np.empty((len(q), len(x)))
+            for k in range(len(x)):
+                dx = np.zeros(len(x))
+                dx[k] = 1e-7
+                jac[:, k] = (self._q_of(x + dx) - q) / 1e-7
+            step, *_ = np.linalg.lstsq(jac, -r, rcond=None)
+            x = x + step
+        self.x = tuple(float(v) for v in x)
+        self.xdot = tuple(0.0 for _ in self.x)
+        self._a_last = None
+        self._q_at = None
+        self._frozen = True
+
+    def _q_of(self, x: np.ndarray) -> np.ndarray:
+        if self._ik is not None:
+            return np.asarray(self._ik(*x), dtype=float)
+        return np.asarray(self.robot.actuator_positions(np.asarray(x), self.params), dtype=float)
+
+    def _advance_springs(self, dt_s: float) -> None:
+        """Some drums locked: their cables as stiff critically damped springs, RK4."""
+        steps = max(1, math.ceil(dt_s / BRAKED_SUBSTEP_S - 1e-9))
+        h = dt_s / steps
+        k = BRAKED_CABLE_STIFFNESS_N_PER_M
+        mass = float(np.max(np.diag(np.atleast_2d(self._mass_matrix()))))
+        c = 2.0 * math.sqrt(k * mass / max(1, len(self.locked)))
+        locked = self.locked
+        u_drv = self._u
+        hi = self._hi
+        robot, params = self.robot, self.params
+        eps = 1e-6
+
+        def acc(x: np.ndarray, v: np.ndarray) -> np.ndarray:
+            q = self._q_of(x)
+            qd = (self._q_of(x + eps * v) - q) / eps
+            u = np.array(u_drv, dtype=float)
+            for i, lk in enumerate(locked):
+                if lk is not None:
+                    u[i] = min(max(k * (q[i] - lk) + c * qd[i], 0.0), hi[i])
+            return np.asarray(robot.forward_dynamics(x, v, u, params), dtype=float)
+
+        x = np.array(self.x, dtype=float)
+        v = np.array(self.xdot, dtype=float)
+        for _ in range(steps):  # classical RK4 on (x, v), as the unbraked general path
+            a1 = acc(x, v)
+            v1 = v + 0.5 * h * a1
+            a2 = acc(x + 0.5 * h * v, v1)
+            v2 = v + 0.5 * h * a2
+            a3 = acc(x + 0.5 * h * v1, v2)
+            v3 = v + h * a3
+            a4 = acc(x + h * v2, v3)
+            x = x + h / 6.0 * (v + 2.0 * v1 + 2.0 * v2 + v3)
+            v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        self.x = tuple(float(e) for e in x)
+        self.xdot = tuple(float(e) for e in v)
+        self._a_last = None
+        self._q_at = None
+
+    def _mass_matrix(self) -> np.ndarray:
+        mm = getattr(self.robot, "mass_matrix", None)
+        if mm is None:
+            return np.ones(1)
+        return np.asarray(mm(np.asarray(self.x), self.params.dyn), dtype=float)
 
     def _make_accel(self, w_ext: np.ndarray | None = None) -> Callable[..., tuple[float, ...]]:
         fn = getattr(self.robot, "accel_function", None)
@@ -99,7 +263,14 @@ class Plant:
         self._a_last = None
 
     def advance(self, dt_s: float) -> None:
-        """Integrate over dt_s with the held efforts."""
+        """Integrate over dt_s with the held efforts (and the brakes, when any is
+        commanded closed)."""
+        if True in self._brake_cmd:
+            self._advance_braked(dt_s)
+            return
+        self._advance_unbraked(dt_s)
+
+    def _advance_unbraked(self, dt_s: float) -> None:
         pending = self._wext_at
         if pending is not None and self.t >= pending[0] - 1e-12:
             self._accel = self._make_accel(pending[1])

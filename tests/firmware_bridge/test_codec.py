@@ -35,6 +35,10 @@ GOLDEN = [
     (Command(node=3, current_ma=-1, seq=255, enable=False, clamped=True), 0x203, "04 ff ff ff"),
     # INVALID|ENABLE = 0x09, node 8 -> 0x208
     (Command(node=8, current_ma=0, seq=0, invalid=True), 0x208, "09 00 00 00"),
+    # BRAKE|ENABLE = 0x11, seq 7, 2500 mA = 0x09c4: hold the setpoint while the brake closes
+    (Command(node=2, current_ma=2500, seq=7, brake=True), 0x202, "11 07 c4 09"),
+    # BRAKE alone = 0x10: disabled with the brake kept closed
+    (Command(node=4, current_ma=0, seq=8, enable=False, brake=True), 0x204, "10 08 00 00"),
     # count -2, 1000 mA, status = ENABLED 1 | LIMITED 4 | (WATCHDOG|DRIVER = 9) << 4, seq 42
     (
         Feedback(2, -2, 1000, DriveState.ENABLED, True, Fault.WATCHDOG | Fault.DRIVER, 42),
@@ -51,6 +55,12 @@ GOLDEN = [
         Feedback(3, -0x8000_0000, 0, DriveState.FAULT, False, Fault.ENCODER, 7),
         0x183,
         "00 00 00 80 00 00 42 07",
+    ),
+    (
+        # DISABLED 0 | BRAKED 0x08 = 0x08: the brake holds the drum
+        Feedback(4, 100, 0, DriveState.DISABLED, False, Fault(0), 9, braked=True),
+        0x184,
+        "64 00 00 00 00 00 08 09",
     ),
     (Heartbeat(node=3, state=DriveState.FAULT, counter=7), 0x703, "02 07"),
     (EStop(reason=3), 0x000, "e5 03"),
@@ -75,10 +85,9 @@ def test_golden_decode(msg: codec.Message, ident: int, hexdata: str) -> None:
     ("ident", "hexdata", "match"),
     [
         (0x201, "03 05 40", "3 bytes, expected 4"),
-        (0x201, "13 05 40 1f", "reserved flag bits"),
+        (0x201, "23 05 40 1f", "reserved flag bits"),
         (0x200, "03 05 40 1f", "node 0 outside"),
         (0x209, "03 05 40 1f", "node 9 outside"),
-        (0x181, "00 00 00 00 00 00 08 00", "reserved status bit"),
         (0x000, "e4 03", "magic 0xe4"),
         (0x601, "02 01 88 13", "reserved byte"),
         (0x581, "01 09 14 00", "result 9"),

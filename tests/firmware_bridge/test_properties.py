@@ -105,18 +105,20 @@ cmd_ma = st.integers(min_value=-0x7FFF, max_value=0x7FFF)  # commands are symmet
 
 
 @settings(max_examples=200, deadline=None)
-@given(node=nodes, ma=cmd_ma, seq=u8, flags=st.integers(min_value=0, max_value=15))
+@given(node=nodes, ma=cmd_ma, seq=u8, flags=st.integers(min_value=0, max_value=31))
 def test_cantools_agrees_on_command(node: int, ma: int, seq: int, flags: int) -> None:
-    cmd = Command(node, ma, seq, *(bool(flags & b) for b in (1, 2, 4, 8)))
+    cmd = Command(node, ma, seq, *(bool(flags & b) for b in (1, 2, 4, 8, 16)))
     frame = codec.encode(cmd)
     sig = DB.decode_message(frame.arbitration_id, frame.data, decode_choices=False)
     assert sig["CURRENT_SETPOINT"] == pytest.approx(ma / 1000.0)
-    assert (sig["SEQ"], sig["ENABLE"], sig["SYNC"], sig["CLAMPED"], sig["INVALID"]) == (
+    assert (sig["SEQ"], sig["ENABLE"], sig["SYNC"], sig["CLAMPED"], sig["INVALID"],
+            sig["BRAKE"]) == (
         seq,
         cmd.enable,
         cmd.sync,
         cmd.clamped,
         cmd.invalid,
+        cmd.brake,
     )
     assert DB.encode_message(frame.arbitration_id, sig) == frame.data
 
@@ -130,16 +132,19 @@ def test_cantools_agrees_on_command(node: int, ma: int, seq: int, flags: int) ->
     limited=st.booleans(),
     faults=st.integers(min_value=0, max_value=15),
     seq=u8,
+    braked=st.booleans(),
 )
 def test_cantools_agrees_on_feedback(
-    node: int, count: int, ma: int, state: DriveState, limited: bool, faults: int, seq: int
+    node: int, count: int, ma: int, state: DriveState, limited: bool, faults: int, seq: int,
+    braked: bool,
 ) -> None:
-    fb = Feedback(node, count, ma, state, limited, Fault(faults), seq)
+    fb = Feedback(node, count, ma, state, limited, Fault(faults), seq, braked)
     frame = codec.encode(fb)
     sig = DB.decode_message(frame.arbitration_id, frame.data, decode_choices=False)
     assert sig["ENCODER_COUNT"] == count
     assert sig["CURRENT_MEASURED"] == pytest.approx(ma / 1000.0)
     assert sig["STATE"] == state and sig["LIMITED"] == limited and sig["SEQ_ECHO"] == seq
+    assert sig["BRAKED"] == braked
     bits = [sig[f"FAULT_{n}"] for n in ("WATCHDOG", "OVERCURRENT", "ENCODER", "DRIVER")]
     assert bits == [bool(faults & b) for b in (1, 2, 4, 8)]
     # the other way: cantools encodes, the hand codec decodes
