@@ -168,6 +168,32 @@ class Drives(Device):
     def emergency_stop(self) -> None:  # noqa: B027
         """Disable every drive at once, bypassing any ramp (backends override)."""
 
+    def engage_brakes(self, t: float) -> Status:
+        """Command every drive's holding brake closed (the safe stop of a suspended robot).
+
+        From this call on, each :meth:`write` keeps the drives' effort *and* the brake
+        command: the motors hold the load while the brakes close (their engage time),
+        and :meth:`deactivate` afterwards leaves the brakes closed. A drive that faulted
+        still gets the command (its brake closes with its power stage off). Allowed in
+        ACTIVE and INACTIVE; returns Status.ERROR with ``fault`` set when the backend has
+        no brakes or the command could not be sent.
+        """
+        if self.state not in (State.ACTIVE, State.INACTIVE):
+            self.fault = f"engage_brakes() in state {self.state.value}"
+            return Status.ERROR
+        return self._engage_brakes(t)
+
+    def _engage_brakes(self, t: float) -> Status:
+        """Backend hook for :meth:`engage_brakes` (every backend of this project overrides
+        it; the default says that there are no brakes)."""
+        self.fault = f"{type(self).__name__} has no holding brakes"
+        return Status.ERROR
+
+    def brakes_closed(self) -> list[bool]:
+        """Per drive, whether its holding brake reports closed (all False when the backend
+        cannot tell or has none)."""
+        return [False] * self.count
+
 
 @dataclass(slots=True)
 class EncoderSample:

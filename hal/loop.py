@@ -4,7 +4,11 @@ One cycle: read encoders and tracker → supervise inputs → estimate X between
 samples → law update → supervise and clip the command → write the drives → log.
 Nothing in a cycle raises: backend statuses and law errors become faults, and a
 fault runs the supervisor's safe stop (ramp to the holding effort within
-``ramp_cycles`` ≤ 2 periods, then disable) before the loop returns.
+``ramp_cycles`` ≤ 2 periods, then disable) before the loop returns. For a robot that
+hangs on its cables (``SafetyConfig.brake_cycles`` > 0) the holding effort is the statics
+of the last estimated pose, the drives' brakes are commanded closed with the ramp, and
+the drives hold for ``brake_cycles`` periods while the brakes close before they are
+disabled; an emergency stop of such a robot commands the brakes before it cuts power.
 
 Time comes from a clock object: :class:`LockstepClock` advances a simulated rig
 instead of sleeping (deterministic, faster than real time); real-time clocks
@@ -125,6 +129,8 @@ class LoopResult:
     signum: int | None = None
     stop_cycles: int = 0
     saturations: int = 0
+    #: the safe stop's report (filled in by the application: summary.json → stop)
+    stop: dict | None = None
 
 
 def log_columns(robot, law: Law, timing: bool = False) -> list[str]:  # noqa: ANN001
@@ -214,6 +220,7 @@ class ControlLoop:
         last_u: list[float] = list(sup.cfg.hold)
         fault = ""
         k = 0
+        x_est = None
         realtime = bool(getattr(self.clock, "realtime", False))
         try:
             if realtime:
@@ -247,6 +254,8 @@ class ControlLoop:
             check_encoders, check_camera = sup.check_encoders, sup.check_camera
             check_state, check_command = sup.check_state, sup.check_command
             limit, check_feasible, check_drives = sup.limit, sup.check_feasible, sup.check_drives
+            measured = getattr(rig.drives, "measured_effort", None)
+            check_slack = sup.check_slack if sup.cfg.slack_n and measured is not None else None
             est_update, law_update = est.update, law.update
             velocity_fn, progress, every = self.velocity_fn, self.progress, self.progress_every
             log_row = self._log_row if self.log is not None else None
@@ -305,6 +314,8 @@ class ControlLoop:
                     fault = f"drives: {rig.drives.fault or 'write failed'}"
                     break
                 fault = check_drives(fault_bits())
+                if check_slack is not None and not fault:
+                    fault = check_slack(measured())  # type: ignore[misc]
                 last_u = u
                 if log_row is not None:
                     log_row(t, x_est, k, err, cmd, u, state, q, truth)
@@ -339,7 +350,8 @@ class ControlLoop:
             with _signals_deferred() as interrupted:
                 if fault:
                     result.faults.append(f"t={k * dt:.3f} s: {fault}")
-                    result.stop_cycles = self._safe_stop(k, last_u, is_emergency(fault))
+                    result.stop_cycles = self._safe_stop(k, last_u, is_emergency(fault),
+                                                         x_est, state)
                 try:
                     rig.shutdown()
                 finally:
@@ -361,21 +373,47 @@ class ControlLoop:
         result.saturations = state.saturations if state is not None else 0
         return result
 
-    def _safe_stop(self, k: int, last_u: list[float], emergency: bool = False) -> int:
+    def _safe_stop(self, k: int, last_u: list[float], emergency: bool = False,
+                   x_est: object = None, state: LawState | None = None) -> int:
         """Ramp to the holding effort, then disable (an emergency stop disables at once,
-        without the ramp). Returns the cycles it took."""
-        rig = self.rig
+        without the ramp). With brakes (a robot hanging on its cables) the brakes are
+        commanded closed first and the holding effort, the statics of the last estimated
+        pose, is kept for ``brake_cycles`` more periods before the disable. Returns the
+        cycles it took."""
+        rig, sup = self.rig, self.sup
         n = 0
+        brakes = sup.cfg.brake_cycles > 0
+        self.stop_hold_n: list[float] | None = None
+        truth = rig.truth
+        #: the true pose when the stop began and after each of its cycles (simulation)
+        self.stop_trace: list[tuple[float, ...]] = []
+        if truth is not None:
+            with contextlib.suppress(Exception):
+                self.stop_trace.append(tuple(truth()[0]))  # type: ignore[operator]
         try:
+            t = k * self.period_s
+            if brakes:
+                # commanded before anything else: a brake takes its engage time to hold,
+                # the ramp and the hold below keep the platform up meanwhile
+                rig.drives.engage_brakes(t)
             if emergency:
                 rig.drives.emergency_stop()
                 return 0
-            for u in self.sup.safe_stop_profile(last_u):
+            theta_k = state.theta_k if state is not None else None
+            theta_m = state.theta_m if state is not None else None
+            hold = sup.stop_hold(x_est, theta_k, theta_m) if brakes else None  # type: ignore[arg-type]
+            self.stop_hold_n = hold
+            steps = sup.safe_stop_profile(last_u, hold)
+            if brakes:
+                steps += [steps[-1]] * sup.cfg.brake_cycles
+            for u in steps:
                 t = (k + n) * self.period_s
                 rig.drives.write(t, np.asarray(u))
                 self._log_stop_row(t, k + n, list(u))
                 n += 1
                 self.clock.wait_next(k + n)  # type: ignore[attr-defined]
+                if truth is not None:
+                    self.stop_trace.append(tuple(truth()[0]))  # type: ignore[operator]
         except Exception:  # the drives are disabled below whatever went wrong here
             rig.drives.emergency_stop()
         finally:

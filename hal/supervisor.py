@@ -13,14 +13,22 @@ infeasible for more than that many consecutive cycles. Each check returns a reas
 string ('' = fine): faults are values.
 
 On a fault the loop runs :meth:`Supervisor.safe_stop_profile`: efforts ramp from the
-last command to the holding pretension over ``ramp_cycles`` (≤ 2) periods, then the
+last command to the holding effort over ``ramp_cycles`` (≤ 2) periods, then the
 drives are disabled; an emergency stop disables at once.
+
+A robot whose weight hangs on its cables (``brake_cycles`` > 0) stops differently: the
+holding effort is the statics of the last estimated pose (``hold_statics``: the tensions
+that carry the platform there, within the limits) instead of the fixed ``hold``, the
+drives' holding brakes are commanded closed, and the drives keep those tensions for
+``brake_cycles`` periods (the brakes' engage time) before they are disabled with the
+brakes closed. A commanded or measured tension below ``slack_n`` (the cable is no longer
+taut, which the kinematic model and the encoders assume) is a fault.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,6 +51,12 @@ class SafetyConfig:
         max_error: largest |X − X_d| per axis before a fault (SI).
         max_condition: largest condition number of the estimated Jᵀ (reported by the
             law every cycle) before a fault; inf disables the check.
+        hold_statics: for a suspended robot, ``f(x, theta_k, theta_m)`` → the holding
+            effort per actuator at the last estimated pose x (N); None: ``hold``.
+        brake_cycles: cycles the stop holds with the brakes commanded closed before it
+            disables (0: no brakes, the stop of a robot that does not hang on them).
+        slack_n: per actuator, a commanded or measured tension below this is a slack
+            cable and a fault (N; empty: no check).
     """
 
     limit_lo: tuple[float, ...]
@@ -59,6 +73,10 @@ class SafetyConfig:
     #: more consecutive cycles than this with the tension distribution infeasible is a
     #: fault (0: off, the default of the hand-written robots)
     infeasible_cycles: int = 0
+    hold_statics: Callable[[Sequence[float], Sequence[float], Sequence[float]],
+                           Sequence[float]] | None = None
+    brake_cycles: int = 0
+    slack_n: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         for i, (lo, hi, rat) in enumerate(zip(self.limit_lo, self.limit_hi, self.rating,
@@ -77,6 +95,16 @@ class SafetyConfig:
         if not self.max_condition > 1.0:
             raise ValueError(f"max_condition={self.max_condition!r} must be > 1 "
                              "(a condition number is >= 1)")
+        if not 0 <= self.brake_cycles <= 1000:
+            raise ValueError(f"brake_cycles={self.brake_cycles} outside [0, 1000] cycles")
+        if self.slack_n and len(self.slack_n) != len(self.limit_lo):
+            raise ValueError(f"slack_n has {len(self.slack_n)} entries; "
+                             f"{len(self.limit_lo)} actuators")
+        for i, (sl, lo) in enumerate(zip(self.slack_n, self.limit_lo, strict=False)):
+            if not 0.0 <= sl <= lo:
+                raise ValueError(f"slack threshold {sl} N of actuator {i + 1} must be in "
+                                 f"[0, limit_lo={lo}] N (a commanded tension is never below "
+                                 "limit_lo)")
 
 
 class Supervisor:
@@ -191,9 +219,37 @@ class Supervisor:
                 return f"drive {i + 1} fault bits 0x{bits:04x}"
         return ""
 
-    def safe_stop_profile(self, last: Vector) -> list[list[float]]:
-        """Commands of the ramp to the holding effort (``ramp_cycles`` of them), clipped."""
-        hold = np.asarray(self.cfg.hold, dtype=float)
+    def check_slack(self, measured: Sequence[float]) -> str:
+        """'' or the fault when a cable is slack: a measured (or commanded) tension below
+        its ``slack_n`` threshold while the model takes every cable as taut."""
+        for i, (v, lim) in enumerate(zip(measured, self.cfg.slack_n, strict=False)):
+            if v < lim:
+                return (f"slack cable {i + 1}: tension {v:.4g} N below the slack threshold "
+                        f"{lim:.4g} N (the model takes the cables as taut)")
+        return ""
+
+    def stop_hold(self, x: Vector | None, theta_k: Vector | None = None,
+                  theta_m: Vector | None = None) -> list[float]:
+        """The holding effort of the safe stop: the statics of pose ``x`` with the given
+        estimates when the robot hangs on its cables (``hold_statics``), else ``hold``;
+        clipped into the limits. A statics that cannot be evaluated (no pose yet, a
+        non-finite result) falls back to ``hold``."""
+        hold = list(self.cfg.hold)
+        fn = self.cfg.hold_statics
+        if fn is not None and x is not None and theta_k is not None and theta_m is not None:
+            try:
+                u = [float(v) for v in fn(x, theta_k, theta_m)]
+            except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+                u = []
+            if len(u) == len(hold) and all(math.isfinite(v) for v in u):
+                hold = u
+        return self.limit(hold)[0]
+
+    def safe_stop_profile(self, last: Vector,
+                          hold_n: Sequence[float] | None = None) -> list[list[float]]:
+        """Commands of the ramp to the holding effort (``ramp_cycles`` of them), clipped;
+        ``hold_n`` (from :meth:`stop_hold`) instead of ``hold`` when given."""
+        hold = np.asarray(self.cfg.hold if hold_n is None else hold_n, dtype=float)
         start = np.array([v if math.isfinite(v) else h for v, h in zip(last, hold, strict=True)])
         n = self.cfg.ramp_cycles
         steps = [start + (hold - start) * (k + 1) / n for k in range(n)]

@@ -29,7 +29,7 @@ from hal.backends import (
 )
 from hal.backends.common import parse_injections
 from hal.base import Rig
-from hal.config import HardwareConfig, HardwareConfigError
+from hal.config import DriveConfig, HardwareConfig, HardwareConfigError
 from hal.loop import LockstepClock
 from paradapt.experiment import Built, open_backend
 from paradapt.scenario import Scenario
@@ -114,10 +114,64 @@ def check_against_model(cfg: HardwareConfig, b: Built) -> tuple[np.ndarray, list
     return home, hold
 
 
-def _common(b: Built, backend: str, opts: dict[str, Any],
-            inject: Any) -> tuple[HardwareConfig, np.ndarray, list[float], list[tuple[str, float]]]:
+#: current limit of the simulated drives of a described robot's virtual rig, A (within the
+#: protocol's int16 mA range); the torque constant is chosen so that it makes the rating
+SIM_CURRENT_LIMIT_A = 30.0
+
+
+def simulated(backend: str, opts: dict[str, Any]) -> bool:
+    """Whether the options attach simulated drives (``--interface virtual`` on CAN and
+    CiA 402, ``--port sim`` on serial)."""
+    if backend == "serial":
+        return opts.get("port") == "sim"
+    return opts.get("interface") == "virtual"
+
+
+def drives_from_robot(cfg: HardwareConfig, b: Built, backend: str,
+                      lockstep: bool = False) -> HardwareConfig:
+    """The virtual rig of a described robot takes its drives from the robot description:
+    one simulated drive per actuator, each rated at its cable's ``tension_max_n`` (the
+    torque constant makes :data:`SIM_CURRENT_LIMIT_A` that tension on the scenario's drum
+    radius), when no hardware file (``--config``) says otherwise. A hardware file's
+    drives are kept (and checked against the robot by :func:`check_against_model`). The
+    bus-load check is made for the new drive count, except in lockstep: a lockstep
+    virtual bus carries a tick's frames without bus timing, which it does not model.
+
+    Raises:
+        HardwareConfigError: the robot has more actuators than the protocol has nodes,
+            or its message set does not fit the bus in real time.
+    """
+    robot = b.robot
+    if cfg.source or not hasattr(robot, "distribute_effort"):
+        return cfg
+    from firmware_bridge.codec import MAX_NODES
+
+    if robot.m > MAX_NODES:
+        raise HardwareConfigError(f"{robot.name} has {robot.m} actuators; the {backend} "
+                                  f"backend drives at most {MAX_NODES}")
+    radius = float(b.scenario.sensors["drum_radius_m"])
+    rating = [float(v) for v in robot.effort_max]
+    kt = max(rating) * radius / SIM_CURRENT_LIMIT_A
+    drives = tuple(DriveConfig(node_id=i + 1, drum_radius_m=radius, torque_constant_nm_per_a=kt,
+                               current_limit_a=r * radius / kt) for i, r in enumerate(rating))
+    cfg = dataclasses.replace(cfg, drives=drives, tension_max_n=max(rating), tension_min_n=0.0)
+    if not lockstep:
+        cfg.check_transport(backend)
+    return cfg
+
+
+def _common(b: Built, backend: str, opts: dict[str, Any], inject: Any,
+            lockstep: bool = False
+            ) -> tuple[HardwareConfig, np.ndarray, list[float], list[tuple[str, float]]]:
     """The checks every hardware backend makes before anything opens."""
-    cfg = resolve_config({k: v for k, v in opts.items() if v is not None}, backend)
+    given = {k: v for k, v in opts.items() if v is not None}
+    sim = simulated(backend, given)
+    cfg = resolve_config(given, backend,
+                         check_transport=not (sim and not given.get("config")))
+    if sim:
+        cfg = drives_from_robot(cfg, b, backend, lockstep)
+        if cfg.source or not hasattr(b.robot, "distribute_effort"):
+            cfg.check_transport(backend)
     home, hold = check_against_model(cfg, b)
     schedule = parse_injections(inject or (), backend)
     check_injection_times(schedule, float(b.scenario.duration_s))
@@ -145,7 +199,7 @@ def compose_can_rig(built: Built, interface: str | None = None, channel: str | N
     capture = capture_request(can_log)
     cfg, home, hold, schedule = _common(
         built, "can", {"interface": interface, "channel": channel, "config": config, **opts},
-        inject)
+        inject, lockstep=lockstep)
     sim = cfg.can_interface == "virtual"
     if lockstep and not sim:
         raise HardwareConfigError(f"lockstep needs --interface virtual (the simulated firmware); "

@@ -51,8 +51,11 @@ SUMMARY_KEYS = (
     "robot", "controller", "backend", "duration_s", "rate_hz", "seed", "rms_error",
     "steady_rms_error", "max_error", "steady_max_error", "itae", "tension_min_n",
     "tension_max_n", "saturations", "estimates", "initial_estimates", "true_parameters",
-    "stability_conditions", "sensor_model", "faults", "wall_time_s",
+    "stability_conditions", "sensor_model", "faults", "wall_time_s", "stop",
 )
+#: how long the simulated plant runs on after a safe stop to measure how far the
+#: platform drops (``summary.json`` → ``stop.platform_drop_m``), s
+STOP_OBSERVE_S = 2.0
 #: what runs over a firmware link (``--backend can|serial``) add to :data:`SUMMARY_KEYS`;
 #: the in-process ``sim`` backend keeps exactly SUMMARY_KEYS (no bus, no real-time
 #: clock: its estimate between frames is in run.json and scenario.yaml)
@@ -199,17 +202,69 @@ def build(scn: Scenario) -> Built:
         rating = tuple(float(v) for v in robot.effort_max)
         margin = float(sf["workspace_margin"])
         ws_lo, ws_hi = robot.workspace_box(margin)
+        hold, statics, brake_cycles, slack = _stop_settings(robot, scn, lo, hi, x_home, period)
         sup = Supervisor(SafetyConfig(
             limit_lo=lo, limit_hi=hi, rating=rating,
-            hold=tuple(min(max(float(sf["hold"]), a), b) for a, b in zip(lo, hi, strict=True)),
+            hold=hold,
             encoder_stale_cycles=int(sf["encoder_stale_cycles"]),
             camera_stale_s=float(sf["camera_stale_s"]), workspace_lo=ws_lo, workspace_hi=ws_hi,
             max_error=float(sf["max_error"]), max_condition=float(sf["max_condition"]),
-            infeasible_cycles=int(sf.get("infeasible_cycles", 0))))
+            infeasible_cycles=int(sf.get("infeasible_cycles", 0)),
+            hold_statics=statics, brake_cycles=brake_cycles, slack_n=slack))
     except (KeyError, TypeError, ValueError) as exc:
         raise ScenarioError(str(exc)) from exc
     return Built(scn, robot, true, law, (x.tolist(), xd.tolist(), xdd.tolist()), n, period,
                  sup, x_home)
+
+
+def _stop_settings(robot: RobotModel, scn: Scenario, lo: tuple[float, ...],
+                   hi: tuple[float, ...], x_home: np.ndarray, period_s: float) -> tuple[
+                       tuple[float, ...], Any, int, tuple[float, ...]]:
+    """The safe stop's settings from ``safety``: (hold at the homing pose, the statics
+    function of the stop or None, brake cycles, slack thresholds).
+
+    ``safety.hold: statics`` (described cable robots): the hold is the tension
+    distribution of the platform's weight at the last estimated pose with the current
+    estimates, in [limit_lo, limit_hi], at the law's preferred level (μ2/(μ1+μ2)); at the
+    homing pose with the nominal model it is also the tension the drives are enabled at.
+    ``safety.brakes``: the stop commands the holding brakes and keeps the hold for
+    ceil(``brake_engage_s`` / period) + 1 periods before it disables. ``safety.slack_n`` >
+    0: a measured tension below it faults (per actuator, capped at limit_lo)."""
+    sf = scn.safety
+    e = scn.effort
+    statics = None
+    if sf["hold"] == "statics":
+        fn = getattr(robot, "holding_tensions", None)
+        if fn is None:
+            raise ScenarioError(f"safety.hold=statics needs a described cable robot (a robot "
+                                f"file); {robot.name} takes a number of N or N·m")
+        level = float(e["mu2"]) / (float(e["mu1"]) + float(e["mu2"]))
+        lo_a, hi_a = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+
+        def statics(x: Any, theta_k: Any, theta_m: Any) -> list[float]:
+            u, _ = fn(np.asarray(x, dtype=float),
+                      ParameterSet(np.asarray(theta_k), np.asarray(theta_m)), lo_a, hi_a, level)
+            return [float(v) for v in u]
+
+        nom = robot.nominal_parameters()
+        hold = tuple(statics(x_home, nom.kin, nom.dyn))
+    else:
+        hold = tuple(min(max(float(sf["hold"]), a), b) for a, b in zip(lo, hi, strict=True))
+    brake_cycles = 0
+    if sf.get("brakes", False):
+        brake_cycles = int(math.ceil(float(sf.get("brake_engage_s", 0.03)) / period_s - 1e-9)) + 1
+        if brake_cycles > 1000:
+            raise ScenarioError(f"safety.brake_engage_s={sf['brake_engage_s']} s is "
+                                f"{brake_cycles} control periods; allowed: <= 1000")
+    slack_v = float(sf.get("slack_n", 0.0))
+    slack: tuple[float, ...] = ()
+    if slack_v > 0:
+        if slack_v > min(lo) + 1e-12:
+            raise ScenarioError(f"safety.slack_n={slack_v:g} N is above effort.limit_lo="
+                                f"{min(lo):g} N: every commanded tension would count as slack; "
+                                f"allowed: [0, {min(lo):g}] N")
+        slack = tuple(slack_v for _ in lo)
+    return hold, statics, brake_cycles, slack
 
 
 def _robot_of(scn: Scenario) -> RobotModel:
@@ -576,6 +631,7 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
             return summary
     res = loop.run(b.n_cycles)
     wall = time.perf_counter() - t0
+    res.stop = stop_report(b, rig, res, loop)
     with deferred() as got:  # the outputs are written whole, whatever signal comes
         tele_info = tele.finish(res.faults) if tele is not None else None
         failed = []
@@ -631,6 +687,62 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
 
         raise KeyboardInterrupt() if got[0] == _signal.SIGINT else Signalled(got[0])
     return summary
+
+
+def stop_report(b: Built, rig: Rig, res: LoopResult, loop: Any) -> dict[str, Any] | None:
+    """``summary.json`` → ``stop`` of a run that ended in a safe stop (None otherwise).
+
+    ``hold_n``: the holding effort the stop ramped to (the statics of the last estimated
+    pose for a suspended robot); ``brakes``: whether the stop commanded the holding
+    brakes, and ``brakes_closed`` what the plant's brakes were at the end (simulation);
+    ``platform_drop_m``: on a simulated backend, the plant is run on for
+    :data:`STOP_OBSERVE_S` after the stop (the drives off, the brakes as they were left)
+    and this is the largest displacement of the platform's reference point along gravity
+    from where the stop began, m (≥ 0; None without a simulated plant or for a robot
+    that declares no brakes, whose plant is not run on)."""
+    if not res.faults:
+        return None
+    brakes = b.supervisor.cfg.brake_cycles > 0
+    hold = getattr(loop, "stop_hold_n", None)
+    out: dict[str, Any] = {"hold_n": None if hold is None else [float(v) for v in hold],
+                           "brakes": brakes, "brakes_closed": None, "platform_drop_m": None,
+                           "observed_s": 0.0}
+    plant = _sim_plant(rig)
+    trace = list(getattr(loop, "stop_trace", []))
+    if plant is None or not brakes or not trace:
+        return out
+    g = np.asarray(getattr(getattr(b.robot, "desc", None), "gravity_m_s2", ()), dtype=float)
+    if not g.size or not np.any(g):
+        return out
+    down = g / float(np.linalg.norm(g))
+    d = len(down)
+    dt = b.period_s
+    t = 0.0
+    try:
+        while t < STOP_OBSERVE_S - 1e-9:
+            plant.advance(dt)
+            t += dt
+            trace.append(tuple(plant.x))
+            if getattr(plant, "_frozen", False):  # every drum locked: it cannot move on
+                t = STOP_OBSERVE_S
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+        trace.append(tuple([math.nan] * len(trace[0])))  # left the model: a fall
+    p0 = np.asarray(trace[0][:d], dtype=float)
+    drops = [float((np.asarray(x[:d], dtype=float) - p0) @ down) for x in trace]
+    drop = max(drops) if all(math.isfinite(v) for v in drops) else math.inf
+    out["platform_drop_m"] = max(0.0, drop)
+    out["brakes_closed"] = [bool(v) for v in getattr(plant, "brakes_closed", [])]
+    out["observed_s"] = round(t, 9)
+    return out
+
+
+def _sim_plant(rig: Rig) -> Any:
+    """The simulated plant of a rig (sim, or the plant behind simulated drives), or None."""
+    world = rig.info.get("world")
+    if world is not None:
+        return world.plant
+    plant = rig.info.get("plant")
+    return getattr(plant, "plant", plant)
 
 
 def startup_report(b: Built) -> dict[str, Any]:
@@ -797,6 +909,7 @@ def summarize(b: Built, res: LoopResult, log: dict[str, np.ndarray] | RunColumns
                          "encoder_counts_per_rev": 4 * int(s["encoder_ppr"])},
         "faults": list(res.faults),
         "wall_time_s": wall,
+        "stop": getattr(res, "stop", None),
     }
     return {k: summary[k] for k in SUMMARY_KEYS}
 

@@ -374,6 +374,15 @@ K1_PER_INERTIA = 80.0
 #: adaptation gains scaled as the Kamal-ol-molk's defaults (Γ = 1 at m = 0.25 kg,
 #: γ_k = 0.2 at ~1 m cables and ~10 N tensions): see :func:`default_scenario`
 GAMMA_M_COEF = 4.0
+#: the default lower tension bound u_min of a described robot, as a fraction of its
+#: weakest cable's rating, when the description's own tension_min_n is lower: a cable
+#: commanded at 0 N goes slack (the straight-cable model and the encoders' lengths then
+#: no longer hold). 2 % of the rating is twice the slack threshold below, and well above
+#: a drive's torque resolution and drum friction (~0.1-1 % of the rating)
+TAUT_FRACTION = 0.02
+#: the default slack threshold (``safety.slack_n``) as a fraction of the weakest rating:
+#: a measured tension below it is a slack cable and a fault
+SLACK_FRACTION = 0.01
 GAMMA_K_COEF = 80.0
 #: trajectory: period of the figure-eight, s, and its first amplitude as a fraction of
 #: the workspace half-range (shrunk by 0.7 until the check passes with margin)
@@ -464,7 +473,13 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
       where the box corners are no longer wrench-feasible);
     * sustained infeasibility (50 cycles) is a safe stop; the conditioning guard
       ``safety.max_condition`` is :func:`_condition_limit` (50 unless the robot's own
-      geometry needs more).
+      geometry needs more);
+    * cables kept taut: ``u_min`` is the largest of the cables' ``tension_min_n`` and
+      :data:`TAUT_FRACTION` of the weakest rating, and a measured tension below
+      :data:`SLACK_FRACTION` of it (``safety.slack_n``) is a fault;
+    * the safe stop of a robot whose weight hangs on its cables (gravity in the task
+      space): it holds the statics of the last estimated pose (``safety.hold: statics``)
+      and closes the drives' holding brakes before it disables (``safety.brakes``).
     """
     from control.distribution import distribute_wrench
     from control.trajectories import make_trajectory
@@ -473,7 +488,10 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
     p = Path(path).resolve()
     robot = load_robot(p)
     nom = robot.nominal_parameters()
-    u_min = float(np.max(robot.effort_min))
+    u_min = max(float(np.max(robot.effort_min)),
+                TAUT_FRACTION * float(np.min(robot.effort_max)))
+    slack_n = min(SLACK_FRACTION * float(np.min(robot.effort_max)), u_min)
+    suspended = robot.hangs_on_cables
     # the scenario's u_max is the largest rating; each cable keeps its own (the law and the
     # distribution take min(rating_i, u_max)), so one weaker cable limits only itself
     u_max = float(np.max(robot.effort_max))
@@ -543,8 +561,10 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
                     "camera_dropout": 0.0, "encoder_ppr": 30000,
                     "drum_radius_m": float(robot.drum_radius_m[0]), "velocity_noise": 0.0},
         "safety": {"max_error": float(max(0.05, 0.05 * frame)), "camera_stale_s": 0.05,
-                   "encoder_stale_cycles": 3, "hold": u_min, "workspace_margin": 0.05,
-                   "infeasible_cycles": 50, "max_condition": max_cond},
+                   "encoder_stale_cycles": 3,
+                   "hold": "statics" if suspended else u_min, "workspace_margin": 0.05,
+                   "infeasible_cycles": 50, "max_condition": max_cond,
+                   "brakes": suspended, "slack_n": slack_n},
         "plant_substep_s": 1.0e-3,  # RK4 at 1 kHz: the platform modes are ~30 rad/s
         "gain_presets": {"default": {"theorem1": adaptive, "nominal": fixed, "pd": fixed,
                                      "remark1": adaptive}},

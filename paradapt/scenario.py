@@ -64,6 +64,8 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "safety.camera_stale_s": (1e-3, 1.0, "s"),
     "safety.encoder_stale_cycles": (1, 1000, "cycles"),
     "safety.hold": (0.0, 1e5, "N or N·m"),
+    "safety.slack_n": (0.0, 1e5, "N"),
+    "safety.brake_engage_s": (0.0, 1.0, "s"),
     "safety.workspace_margin": (0.0, 1.0, "m (or rad)"),
 }
 CHOICES: dict[str, tuple[str, ...]] = {
@@ -83,7 +85,11 @@ SECTION_DEFAULTS: dict[str, dict[str, Any]] = {
     "adaptation": {"on_saturation": "freeze", "hold_after_clip_s": 1.0, "leakage_per_s": 0.0},
     "startup": {"mode": "smooth", "identify_kinematics": True, "hold_s": 0.5, "ramp_s": 1.0},
 }
-SAFETY_DEFAULTS: dict[str, Any] = {"max_condition": 50.0}
+SAFETY_DEFAULTS: dict[str, Any] = {"max_condition": 50.0, "brakes": False, "slack_n": 0.0,
+                                   "brake_engage_s": 0.03}
+#: ``safety.hold`` may name this instead of a number: the statics of the last estimated
+#: pose (described cable robots; the default of those whose weight hangs on the cables)
+HOLD_STATICS = "statics"
 GAIN_KEYS = ("K1", "K2", "delta", "rho", "Gamma", "gamma_k")
 
 
@@ -254,6 +260,8 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
             raise ScenarioError(f"{key}={val!r} not allowed; allowed: {', '.join(choices)}")
     for key, (lo, hi, unit) in RANGES.items():
         val = _get(data, key)
+        if key == "safety.hold" and val == HOLD_STATICS:
+            continue  # the statics of the last pose (checked against the robot by build)
         if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
             raise ScenarioError(f"{key}={val!r} must be a finite number in [{lo:g}, {hi:g}] {unit}")
         if not lo <= val <= hi:
@@ -291,6 +299,9 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     if hw is not None and not isinstance(hw, dict):
         raise ScenarioError(f"hardware={hw!r}: must be a mapping of hardware settings, or absent")
     _check_cycles(data)
+    if not isinstance(data["safety"].get("brakes"), bool):
+        raise ScenarioError(f"safety.brakes={data['safety'].get('brakes')!r} must be true or "
+                            "false")
     ic = data["safety"].get("infeasible_cycles", 0)
     if isinstance(ic, bool) or not isinstance(ic, int) or not 0 <= ic <= 1_000_000:
         raise ScenarioError(f"safety.infeasible_cycles={ic!r} out of range: allowed integer "

@@ -48,6 +48,13 @@ def camera_model(built: Any, salt: int) -> CameraModel:
                        rng=np.random.default_rng([built.scenario.seed, salt]))
 
 
+def has_brakes(built: Any) -> bool:
+    """The simulated drives get holding brakes when the scenario's safe stop uses them
+    (``safety.brakes``: a robot whose weight hangs on its cables)."""
+    sup = getattr(built, "supervisor", None)
+    return bool(getattr(getattr(sup, "cfg", None), "brake_cycles", 0))
+
+
 def private_channel() -> str:
     """A virtual CAN channel of its own: two rigs in one process must not hear each other."""
     return f"paradapt-{uuid.uuid4().hex[:8]}"
@@ -77,7 +84,8 @@ def can_peer(built: Any, cfg: HardwareConfig, *, lockstep: bool, keep_history: b
         n_drives=cfg.n_drives, current_limit_ma=d0.current_limit_ma,
         scaling=DriveScaling(d0.drum_radius_m, d0.torque_constant_nm_per_a),
         encoder=EncoderScaling(ppr=cfg.encoder_counts_per_rev // 4, quadrature=4,
-                               drum_radius_m=d0.drum_radius_m))
+                               drum_radius_m=d0.drum_radius_m),
+        brakes=has_brakes(built))
 
     def start() -> None:
         if lockstep:

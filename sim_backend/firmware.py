@@ -11,7 +11,12 @@ SYNC point (setpoints applied and encoders latched together), a command watchdog
 forces zero tension and FAULT(WATCHDOG) when commands stop for longer than its
 timeout, the current limit (LIMITED bit), encoder counts from the plant's actuator
 lengths (int32, wrapping, arbitrary power-on value) with a jump detector (FAULT
-ENCODER), configuration with acknowledgement, heartbeats, e-stop, counters.
+ENCODER), configuration with acknowledgement, heartbeats, e-stop, counters; with
+``FirmwareConfig.brakes`` a spring-applied holding brake per drive (closed whenever the
+power stage is off or a command carries BRAKE, released by an enabling command without
+BRAKE; the plant models its engage time and the locked drum, and the feedback reports
+BRAKED) and, for a hung firmware, the power stage's own watchdog, which closes the brakes
+``watchdog_timeout_s`` after the firmware stopped.
 What it does not model: current-loop dynamics (measured current = applied setpoint),
 bus timing and arbitration, electrical faults other than the injected ones.
 
@@ -83,6 +88,8 @@ class FirmwareConfig:
         initial_counts: encoder counts at power-on per drive (default 0; set near
             2**31 to exercise wrap).
         max_speed_m_per_s: a latched count implying a faster cable is an encoder fault.
+        brakes: every drive has a holding brake (see the module docstring); the plant
+            must offer ``command_brakes`` and ``brakes_closed``.
     """
 
     n_drives: int = 3
@@ -93,6 +100,7 @@ class FirmwareConfig:
     encoder: EncoderScaling = field(default_factory=EncoderScaling)
     initial_counts: Sequence[int] | None = None
     max_speed_m_per_s: float = 10.0
+    brakes: bool = False
 
     def __post_init__(self) -> None:
         if not 1 <= self.n_drives <= codec.MAX_NODES:
@@ -126,6 +134,7 @@ class DriveSim:
     pending_ma: int = 0
     pending_seq: int = 0
     pending_enable: bool = False
+    pending_brake: bool = False
     applied_ma: int = 0
     applied_seq: int = 0
     limited: bool = False
@@ -167,6 +176,7 @@ class FirmwareCore:
         self.current_limit_ma = [c.current_limit_ma] * c.n_drives
         self.heartbeat_period_s = c.heartbeat_period_s
         self.hung = False
+        self._hung_s = 0.0
         self.time_s = 0.0
         self._since_heartbeat_s = 0.0
         self._since_latch_s = 0.0
@@ -236,6 +246,7 @@ class FirmwareCore:
             if msg.node <= len(self.drives):
                 d = self.drives[msg.node - 1]
                 d.pending_ma, d.pending_seq, d.pending_enable = msg.current_ma, msg.seq, msg.enable
+                d.pending_brake = msg.brake
                 d.since_command_s = 0.0
             return self._sync() if msg.sync else []
         if isinstance(msg, Config) and msg.node <= len(self.drives):
@@ -249,6 +260,11 @@ class FirmwareCore:
         self.time_s += dt_s
         self._since_latch_s += dt_s
         out: list[Frame] = []
+        if self.hung and self.config.brakes:
+            # the power stage's own watchdog: no firmware, no power, the brakes close
+            self._hung_s += dt_s
+            if self._hung_s > self.watchdog_timeout_s + 1e-12:
+                self.plant.command_brakes([True] * len(self.drives))  # type: ignore[attr-defined]
         if not self.hung:
             tripped = False
             for d in self.drives:
@@ -295,6 +311,16 @@ class FirmwareCore:
 
     def _apply_efforts(self) -> None:
         self.plant.set_efforts(self.tensions_n())
+        if self.config.brakes:
+            # spring-applied: closed unless the power stage is on and no BRAKE was asked
+            self.plant.command_brakes([  # type: ignore[attr-defined]
+                d.state is not DriveState.ENABLED or d.pending_brake for d in self.drives])
+
+    def brakes_closed(self) -> list[bool]:
+        """Per drive: its holding brake holds (False for drives without brakes)."""
+        if not self.config.brakes:
+            return [False] * len(self.drives)
+        return list(self.plant.brakes_closed)  # type: ignore[attr-defined]
 
     def _sync(self) -> list[Frame]:
         self.stats.syncs += 1
@@ -302,6 +328,7 @@ class FirmwareCore:
         max_step = self.config.max_speed_m_per_s * max(self._since_latch_s, 1e-3) / self._mpc
         self._since_latch_s = 0.0
         out: list[Frame] = []
+        braked = self.brakes_closed()
         for i, d in enumerate(self.drives):
             if d.last_count is not None:
                 step = wrap_int32(counts[i] - d.last_count)
@@ -329,6 +356,7 @@ class FirmwareCore:
                         limited=d.limited,
                         faults=d.faults,
                         seq=d.applied_seq,
+                        braked=braked[i],
                     )
                 )
             )

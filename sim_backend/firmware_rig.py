@@ -73,6 +73,14 @@ class RecordingPlant:
                 self.resting = False
         self.plant.set_efforts(u)
 
+    def command_brakes(self, closed: Sequence[bool]) -> None:
+        """The drums' holding brakes (:meth:`sim_backend.plant.Plant.command_brakes`)."""
+        self.plant.command_brakes(closed)
+
+    @property
+    def brakes_closed(self) -> list[bool]:
+        return self.plant.brakes_closed
+
     def advance(self, dt_s: float) -> None:
         """Integrate, except while the robot still rests at the homing pose: it sits on
         its homing support (as on the lab robot) until the drives apply tensions other

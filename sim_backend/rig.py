@@ -81,19 +81,39 @@ class SimWorld:
 
 
 class SimDrives(Drives):
-    """Tension (or torque) setpoints applied to the plant at once."""
+    """Tension (or torque) setpoints applied to the plant at once.
+
+    Holding brakes: :meth:`engage_brakes` commands the plant's drum brakes closed
+    (:meth:`sim_backend.plant.Plant.command_brakes`: they hold after their engage time);
+    a disable or an emergency stop after it leaves them closed. Without that call the
+    brakes are never used (the stop of a robot that does not hang on its cables)."""
 
     def __init__(self, world: SimWorld) -> None:
         super().__init__(world.spec.robot.m)
         self.world = world
         self._no_faults = [0] * self.count
+        self._braking = False
 
     def _on_activate(self) -> None:
+        self._braking = False
+        self.world.plant.command_brakes([False] * self.count)
         self.world.enabled = True
 
     def _on_deactivate(self) -> None:
         self.world.plant.set_efforts([0.0] * self.count)
         self.world.enabled = False
+
+    def _engage_brakes(self, t: float) -> Status:
+        self._braking = True
+        self.world.plant.command_brakes([True] * self.count)
+        return Status.OK
+
+    def brakes_closed(self) -> list[bool]:
+        return self.world.plant.brakes_closed
+
+    def measured_effort(self) -> tuple[float, ...]:
+        """The efforts acting at the actuators now (N or N·m)."""
+        return self.world.plant.efforts
 
     def _write(self, t: float, effort: np.ndarray) -> Status:
         self.world.plant.set_efforts(effort)

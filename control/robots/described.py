@@ -567,6 +567,29 @@ class DescribedCableRobot(RobotModel):
         u, feasible = distribute_wrench(jt_hat, w, lo, hi, level=mu2 / (mu1 + mu2))
         return u.tolist(), feasible
 
+    def holding_tensions(self, x: np.ndarray, params: ParameterSet, lo: np.ndarray,
+                         hi: np.ndarray, level: float) -> tuple[np.ndarray, bool]:
+        """Statics: tensions u in [lo, hi] (N) with Jᵀ(X; θ_k) u = Y_m(X, 0, 0, 0) θ_m, the
+        generalised weight of the platform at rest at pose X, nearest the preferred level
+        (the distribution the law uses, :func:`control.distribution.distribute_wrench`);
+        ``feasible`` False when no tensions in the limits carry it (then the nearest ones,
+        clipped). What the safe stop holds while the brakes close."""
+        x = np.asarray(x, dtype=float)
+        zero = np.zeros(self.n)
+        w = self.dyn_regressor(x, zero, zero, zero) @ np.asarray(params.dyn, dtype=float)
+        lo_ = np.maximum(self.effort_min, np.asarray(lo, dtype=float))
+        hi_ = np.minimum(self.effort_max, np.asarray(hi, dtype=float))
+        u, feasible = distribute_wrench(self.wrench_matrix(x, params), w, lo_, hi_, level)
+        return np.asarray(u, dtype=float), bool(feasible)
+
+    @property
+    def hangs_on_cables(self) -> bool:
+        """Whether gravity acts in the task space (a suspended robot: its weight is carried
+        by the cables, and a stop that lets them go drops the platform)."""
+        zero = np.zeros(self.n)
+        w = self.dyn_regressor(self.home, zero, zero, zero) @ self.nominal_parameters().dyn
+        return bool(np.any(np.abs(w[:self.d]) > 0.0))
+
     def fast_law(self, law):  # noqa: ANN001, ANN201 - a Law
         """The same law by the step arranged for this robot
         (:class:`control.described_step.DescribedTheorem1`, equal to rounding) when ``law``

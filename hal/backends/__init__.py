@@ -35,8 +35,11 @@ OPTION_KEYS = ("interface", "channel", "port", "config", "bitrate", "baudrate", 
                "inject", "watchdog_s", "rt", "keep_history", "handshake_timeout_s")
 
 
-def resolve_config(opts: dict[str, Any], backend: str) -> HardwareConfig:
-    """The hardware configuration of ``opts`` (file, then option overrides), validated.
+def resolve_config(opts: dict[str, Any], backend: str,
+                   check_transport: bool = True) -> HardwareConfig:
+    """The hardware configuration of ``opts`` (file, then option overrides), validated
+    (``check_transport`` False: the caller checks the bus load itself, for the drives it
+    gives the configuration — a simulated rig's drives come from the robot).
 
     Raises:
         HardwareConfigError: unknown option, bad file or value, missing port, a rate the
@@ -67,7 +70,8 @@ def resolve_config(opts: dict[str, Any], backend: str) -> HardwareConfig:
     if backend == "serial" and not cfg.serial_port:
         raise HardwareConfigError("backend serial needs a port: --port DEVICE|URL|sim (or "
                                   "hardware.serial.port in --config); none was given")
-    cfg.check_transport(backend)
+    if check_transport:
+        cfg.check_transport(backend)
     return cfg
 
 

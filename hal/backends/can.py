@@ -11,10 +11,13 @@ tracker is the configuration's stereo cameras
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Sequence
 
 import numpy as np
 
+from firmware_bridge.busload import MAX_LOAD
 from firmware_bridge.links import CanLink, Link
 from hal.backends import hardware_tracker
 from hal.backends.can_capture import capture_link
@@ -50,8 +53,12 @@ def open_can_rig(cfg: HardwareConfig, home_m: Sequence[float] | np.ndarray, hold
         if peer is not None:
             peer.start()
         try:
+            # a lockstep peer carries each tick's frames without bus timing (nothing it
+            # models depends on the bitrate): the bus-load check is for real time
+            unpaced = peer is not None and peer.lockstep is not None
             return capture_link(CanLink.open(cfg.can_interface, cfg.can_channel, cfg.can_bitrate,
-                                             rate_hz=cfg.rate_hz, n_drives=cfg.n_drives),
+                                             rate_hz=cfg.rate_hz, n_drives=cfg.n_drives,
+                                             max_load=math.inf if unpaced else MAX_LOAD),
                                 capture, cfg.can_channel)
         except Exception:
             if peer is not None:

@@ -35,6 +35,7 @@ from firmware_bridge.codec import (
     Fault,
     Feedback,
     Heartbeat,
+    RATED_TENSION_N,
     Message,
     Unwrapper,
     config_frame,
@@ -144,6 +145,7 @@ class NodeState:
     fresh: bool = False
     seen: bool = False
     heartbeats: int = 0
+    braked: bool = False  # FEEDBACK status bit 3: the holding brake is closed
 
 
 class DriveBus:
@@ -184,7 +186,10 @@ class DriveBus:
         self.nodes = [NodeState() for _ in range(n)]
         self.encoders = [
             CommandEncoder(n, tension_min_n=cfg.tension_min_n, tension_max_n=cfg.tension_max_n,
-                           scaling=DriveScaling(d.drum_radius_m, d.torque_constant_nm_per_a))
+                           scaling=DriveScaling(d.drum_radius_m, d.torque_constant_nm_per_a),
+                           # a hardware file is validated against the 80 N motor; a virtual
+                           # rig of a described robot carries its cables' own rating
+                           rated_tension_n=max(RATED_TENSION_N, cfg.tension_max_n))
             for d in cfg.drives
         ]
         self.mpc = [2.0 * math.pi * d.drum_radius_m / cfg.encoder_counts_per_rev
@@ -202,6 +207,8 @@ class DriveBus:
         self.injector: Injector | None = None
         self._pumped_t: float | None = None
         self.estop_requested = ""
+        #: the safe stop asked for the holding brakes: every tick from then on carries BRAKE
+        self.brake = False
         self.config_acks: list[ConfigAck] = []
         #: told how long each read of the cycle was blocked waiting for the drives, s
         #: (the real-time clock's ``add_wait``: kept out of the host's work per cycle)
@@ -244,6 +251,7 @@ class DriveBus:
                 s.seq = m.seq
                 s.fresh = True
                 s.seen = True
+                s.braked = m.braked
             elif isinstance(m, Heartbeat):
                 if m.node <= n:
                     nodes[m.node - 1].heartbeats += 1
@@ -285,6 +293,7 @@ class DriveBus:
             s.count = s.unwrap.update(count)
             s.state = _STATES[status & 0x03]
             s.faults = status >> 4
+            s.braked = bool(status & 0x08)
             s.current_ma = current_ma
             s.seq = seq
             s.fresh = True
@@ -319,7 +328,8 @@ class DriveBus:
         now = self.time_source() if self.time_source is not None else None
         self._t_of_seq[seq] = t if now is None or now < t else now
         last = self.n - 1
-        frames = [enc.encode(i, setpoints_n[i], seq, enable=enable, sync=i == last)
+        brake = self.brake
+        frames = [enc.encode(i, setpoints_n[i], seq, enable=enable, sync=i == last, brake=brake)
                   for i, enc in enumerate(self.encoders)]
         assert self.link is not None
         return self.link.send_batch(frames)
@@ -509,8 +519,26 @@ class LinkDrives(BusDrives):
             self.bus.release()
             raise
 
+    def _on_activate(self) -> None:
+        self.bus.brake = False
+        super()._on_activate()
+
     def _on_deactivate(self) -> None:
         self.bus.disable()
+
+    def _engage_brakes(self, t: float) -> Status:
+        """Every later tick (and the disable) carries the BRAKE flag (PROTOCOL.md, "Holding
+        brake"); the ticks go to every drive, also to one that faulted."""
+        self.bus.brake = True
+        return Status.OK
+
+    def brakes_closed(self) -> list[bool]:
+        return [s.braked for s in self.bus.nodes]
+
+    def measured_effort(self) -> list[float]:
+        """Per drive, the tension its measured current makes, N (from the last feedback)."""
+        return [enc.scaling.tension_n(s.current_ma)
+                for enc, s in zip(self.bus.encoders, self.bus.nodes, strict=True)]
 
     def _pump(self, t: float) -> None:
         self.bus.pump(t, again=False)
@@ -522,7 +550,7 @@ class LinkDrives(BusDrives):
         bus = self.bus
         enabled = DriveState.ENABLED
         for s in bus.nodes:
-            if s.state is not enabled:
+            if s.state is not enabled and not bus.brake:  # the stop's ticks go to all
                 return self._not_enabled()
         sent = bus.send_tick(t, effort, True)  # type: ignore[arg-type]
         if bus.after_tick is not None:
