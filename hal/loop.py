@@ -401,7 +401,7 @@ class ControlLoop:
                 return 0
             theta_k = state.theta_k if state is not None else None
             theta_m = state.theta_m if state is not None else None
-            hold = sup.stop_hold(x_est, theta_k, theta_m) if brakes else None  # type: ignore[arg-type]
+            hold = sup.stop_hold(x_est, theta_k, theta_m)  # type: ignore[arg-type]
             self.stop_hold_n = hold
             steps = sup.safe_stop_profile(last_u, hold)
             if brakes:

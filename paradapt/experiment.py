@@ -56,6 +56,8 @@ SUMMARY_KEYS = (
 #: how long the simulated plant runs on after a safe stop to measure how far the
 #: platform drops (``summary.json`` → ``stop.platform_drop_m``), s
 STOP_OBSERVE_S = 2.0
+#: a drop beyond this ends the run-on early: the platform fell, m
+FALL_M = 1.0
 #: what runs over a firmware link (``--backend can|serial``) add to :data:`SUMMARY_KEYS`;
 #: the in-process ``sim`` backend keeps exactly SUMMARY_KEYS (no bus, no real-time
 #: clock: its estimate between frames is in run.json and scenario.yaml)
@@ -698,8 +700,9 @@ def stop_report(b: Built, rig: Rig, res: LoopResult, loop: Any) -> dict[str, Any
     ``platform_drop_m``: on a simulated backend, the plant is run on for
     :data:`STOP_OBSERVE_S` after the stop (the drives off, the brakes as they were left)
     and this is the largest displacement of the platform's reference point along gravity
-    from where the stop began, m (≥ 0; None without a simulated plant or for a robot
-    that declares no brakes, whose plant is not run on)."""
+    from where the stop began, m (≥ 0; the run-on ends early once every brake holds, or
+    once the platform fell by more than :data:`FALL_M`; None without a simulated plant
+    or for a hand-written robot, whose stop is the lab robot's)."""
     if not res.faults:
         return None
     brakes = b.supervisor.cfg.brake_cycles > 0
@@ -709,7 +712,7 @@ def stop_report(b: Built, rig: Rig, res: LoopResult, loop: Any) -> dict[str, Any
                            "observed_s": 0.0}
     plant = _sim_plant(rig)
     trace = list(getattr(loop, "stop_trace", []))
-    if plant is None or not brakes or not trace:
+    if plant is None or not trace:
         return out
     g = np.asarray(getattr(getattr(b.robot, "desc", None), "gravity_m_s2", ()), dtype=float)
     if not g.size or not np.any(g):
@@ -718,6 +721,7 @@ def stop_report(b: Built, rig: Rig, res: LoopResult, loop: Any) -> dict[str, Any
     d = len(down)
     dt = b.period_s
     t = 0.0
+    p_start = np.asarray(trace[0][:d], dtype=float)
     try:
         while t < STOP_OBSERVE_S - 1e-9:
             plant.advance(dt)
@@ -725,6 +729,8 @@ def stop_report(b: Built, rig: Rig, res: LoopResult, loop: Any) -> dict[str, Any
             trace.append(tuple(plant.x))
             if getattr(plant, "_frozen", False):  # every drum locked: it cannot move on
                 t = STOP_OBSERVE_S
+            elif float((np.asarray(plant.x[:d]) - p_start) @ down) > FALL_M:
+                break
     except (ValueError, ArithmeticError, np.linalg.LinAlgError):
         trace.append(tuple([math.nan] * len(trace[0])))  # left the model: a fall
     p0 = np.asarray(trace[0][:d], dtype=float)

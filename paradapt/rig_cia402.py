@@ -66,14 +66,26 @@ def resolve(opts: dict[str, Any]) -> tuple[HardwareConfig, Cia402Config]:
     return cfg, ccfg
 
 
-def sim_specs(cfg: HardwareConfig, ccfg: Cia402Config, overrides: dict[int, dict[str, Any]]) -> list[Any]:
-    """The simulated drives matching the configuration (plus test overrides by node id)."""
+def sim_specs(cfg: HardwareConfig, ccfg: Cia402Config, overrides: dict[int, dict[str, Any]],
+              built: Any = None) -> list[Any]:
+    """The simulated drives matching the configuration (plus test overrides by node id).
+    For a described robot whose drives come from the robot (no hardware file), each
+    drive's rated torque 0x6076 makes its cable's rating at 1000 ‰, and the drives have
+    holding brakes when the scenario's stop uses them."""
+    from paradapt.backends import drives_from_robot
+    from sim_backend.attach import has_brakes
     from sim_backend.cia402_drive import DriveSpec
 
+    from_robot = built is not None and drives_from_robot(cfg, built, "cia402", True) is not cfg
+    brakes = built is not None and has_brakes(built)
     specs = []
-    for d, hw in zip(ccfg.drives, cfg.drives, strict=True):
+    for i, (d, hw) in enumerate(zip(ccfg.drives, cfg.drives, strict=True)):
         kw: dict[str, Any] = {"node_id": d.node_id, "drum_radius_m": hw.drum_radius_m,
-                              "increments_per_rev": cfg.encoder_counts_per_rev}
+                              "increments_per_rev": cfg.encoder_counts_per_rev,
+                              "has_brake": brakes}
+        if from_robot:
+            rating = float(built.robot.effort_max[i])
+            kw["rated_torque_mnm"] = int(round(rating * hw.drum_radius_m * 1000))
         if d.rated_torque_nm is not None:
             kw["rated_torque_mnm"] = int(round(d.rated_torque_nm * 1000))
         kw.update(overrides.get(d.node_id, {}))
@@ -108,6 +120,20 @@ def compose_cia402_rig(built: Any, **opts: Any) -> Rig:
     """
     b = built
     cfg, ccfg = resolve(opts)
+    lockstep = bool(opts.get("lockstep", False))
+    if cfg.can_interface == "virtual":
+        from paradapt.backends import drives_from_robot
+
+        # a described robot's virtual rig: one simulated drive per actuator (the CiA 402
+        # PDO set is checked for that count in real time; lockstep has no bus timing)
+        robot_cfg = drives_from_robot(cfg, b, "cia402", lockstep)
+        if robot_cfg is not cfg:
+            cfg = robot_cfg
+            ccfg = parse_cia402(cfg.cia402, cfg.n_drives)
+            if opts.get("fault_reset"):
+                ccfg = dataclasses.replace(ccfg, fault_reset=True)
+            if not lockstep:
+                check_fits(cfg, ccfg)
     home, hold = _check_against_model(cfg, b)
     inject = list(opts.get("inject") or ())
     for spec in inject:
@@ -116,7 +142,6 @@ def compose_cia402_rig(built: Any, **opts: Any) -> Rig:
                                       "cia402 backend (CAN frames, not a byte stream)")
     schedule = parse_injections(inject, "can")
     check_injection_times(schedule, float(b.scenario.duration_s))
-    lockstep = bool(opts.get("lockstep", False))
     sim = cfg.can_interface == "virtual"
     if lockstep and not sim:
         raise HardwareConfigError(f"lockstep needs --interface virtual (the simulated drives); "
@@ -136,7 +161,7 @@ def compose_cia402_rig(built: Any, **opts: Any) -> Rig:
 
         plant = RecordingPlant(Plant(b.robot, b.true, b.x_home, substep_s=b.scenario.plant_substep_s),
                                bool(opts.get("keep_history", False)))
-    specs = sim_specs(cfg, ccfg, dict(opts.get("sim_drives") or {})) if sim else []
+    specs = sim_specs(cfg, ccfg, dict(opts.get("sim_drives") or {}), b) if sim else []
 
     def open_bus() -> can.BusABC:
         if sim:

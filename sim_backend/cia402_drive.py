@@ -24,7 +24,10 @@ What ``LocalNode`` does not have is written here (NOTES.md §3):
   (gear ratio), the drum radius, limited by 0x6072 (max torque, ‰), applied to the same
   plant as the other simulated firmware (:class:`sim_backend.firmware_rig.RecordingPlant`);
 * the position actual value 0x6064 in encoder increments (0x608F per motor turn) from
-  the plant's actuator lengths, int32 wrapping.
+  the plant's actuator lengths, int32 wrapping;
+* with ``DriveSpec.has_brake`` a spring-applied holding brake: closed whenever the drive
+  is not in operation enabled, or when 0x60FE:01 bit 0 "set brake" is set (with bit 0 of
+  the 0x60FE:02 mask); the plant models its engage time and the locked drum.
 
 Not modelled: current loops and motor dynamics (torque is applied at the SYNC), the
 quick stop deceleration ramp (quick stop removes the torque at once and stays in quick
@@ -113,6 +116,7 @@ class DriveSpec:
     read_only: tuple[int, ...] = ()  # objects whose SDO writes it refuses (0x06010002)
     initial_fault: int = 0  # an error code it powers up latched in (0: none)
     present: bool = True  # False: no such node on the bus (it never answers)
+    has_brake: bool = False  # a holding brake on its motor (see the module docstring)
 
 
 @dataclass
@@ -168,6 +172,8 @@ class SimCia402Drive:
         self.applied = 0
         self.count_offset = 0
         self.since_rpdo_s = 0.0
+        self.outputs = 0  # 0x60FE:01 physical outputs
+        self.output_mask = 0  # 0x60FE:02 bit mask
         mt: Any = self.od[0x6072]
         self.max_torque = int(mt.default)
         s = self.spec
@@ -278,6 +284,12 @@ class SimCia402Drive:
         elif index == 0x6072:
             if not self.spec.ignore_max_torque:
                 self.max_torque = struct.unpack("<H", data)[0]
+        elif index == 0x60FE and subindex in (1, 2):
+            value = struct.unpack("<I", data)[0]
+            if subindex == 1:
+                self.outputs = value
+            else:
+                self.output_mask = value
         elif (0x1600 <= index <= 0x1603 or 0x1A00 <= index <= 0x1A03) and subindex >= 1:
             entry = struct.unpack("<I", data)[0]
             obj_index, bits = entry >> 16, entry & 0xFF
@@ -407,6 +419,14 @@ class SimCia402Drive:
         """0x6064 as latched at the last SYNC (or power-up), increments."""
         return self._position
 
+    @property
+    def brake_commanded(self) -> bool:
+        """The holding brake is to close: no operation enabled, or "set brake" output."""
+        if not self.spec.has_brake:
+            return False
+        return (self.state is not PowerState.OPERATION_ENABLED
+                or bool(self.outputs & self.output_mask & 0x1))
+
     def tension_n(self) -> float:
         """Tension this drive's torque produces at the drum, N."""
         s = self.spec
@@ -461,6 +481,8 @@ class SimCia402Drives(BusThreadDevice):
 
     def _apply(self) -> None:
         self.plant.set_efforts([d.tension_n() for d in self.drives])
+        if any(d.spec.has_brake for d in self.drives):
+            self.plant.command_brakes([d.brake_commanded for d in self.drives])  # type: ignore[attr-defined]
 
     def states(self) -> list[PowerState]:
         return [d.state for d in self.drives]

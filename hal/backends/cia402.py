@@ -451,7 +451,8 @@ class Cia402Bus:
         silent = self._open_network()
         for i, d in enumerate(ccfg.drives):
             self._configure_node(i, d, booted=d.node_id not in silent)
-        self.encoders = [TorqueEncoder(s, cfg.tension_min_n, cfg.tension_max_n)
+        self.encoders = [TorqueEncoder(s, cfg.tension_min_n, cfg.tension_max_n,
+                                       rated_tension_n=max(RATED_TENSION_N, cfg.tension_max_n))
                          for s in self.scalings]
         self._rpdo_msgs = [can.Message(arbitration_id=0x200 + d.node_id, data=bytes(4),
                                        is_extended_id=False) for d in ccfg.drives]
@@ -648,13 +649,16 @@ class Cia402Bus:
 
     def _check_torque_limit(self, nid: int, permille: int, scaling: TorqueScaling, what: str) -> None:
         at_drum = scaling.tension_n(permille)
-        if at_drum > RATED_TENSION_N * (1 + 1e-9):
-            allowed = scaling.permille_floor(RATED_TENSION_N)
+        # a hardware file is validated against the 80 N motor; a virtual rig of a
+        # described robot carries its cables' own rating (robot.tension_max_n)
+        rating = max(RATED_TENSION_N, self.cfg.tension_max_n)
+        if at_drum > rating * (1 + 1e-9):
+            allowed = scaling.permille_floor(rating)
             raise ConfigureError(
                 f"cia402 node {nid}: max torque 0x6072 {what} {permille} ‰ of "
                 f"{scaling.rated_torque_nm:g} N·m = {at_drum:.1f} N at the drum (gear "
                 f"{scaling.gear_ratio:g}, drum radius {scaling.drum_radius_m:g} m), above the "
-                f"{RATED_TENSION_N:g} N motor rating; allowed: <= {allowed} ‰")
+                f"{rating:g} N motor rating; allowed: <= {allowed} ‰")
 
     def _map_pdos(self, i: int, node: canopen.RemoteNode, nid: int) -> None:
         """RPDO1 = controlword + target torque, TPDO1 (SYNC) = statusword + position
@@ -902,6 +906,36 @@ class Cia402Drives(BusDrives):
     def emergency_stop(self) -> None:
         """Quick stop through the controlword at once (no ramp)."""
         self.bus.stop_drives(emergency=True)
+
+    def _on_activate(self) -> None:
+        self._brakes_set = False
+        super()._on_activate()
+
+    def _engage_brakes(self, t: float) -> Status:
+        """Close every drive's holding brake by its digital output: CiA 402 (IEC
+        61800-7-201) object 0x60FE "digital outputs", sub 1 bit 0 "set brake", enabled by
+        the same bit of the sub 2 bit mask, written by SDO (a drive without 0x60FE
+        answers with an abort, reported here). The drive keeps its torque meanwhile, and
+        its state machine keeps the brake closed after the disable (a drive closes its
+        brake itself when it leaves operation enabled; the explicit output closes it
+        *before*, while the motors still carry the load). CiA 402 has no standard brake
+        feedback: :meth:`brakes_closed` reports the outputs written."""
+        bus = self.bus
+        failed = []
+        for nid, node in zip([d.node_id for d in bus.ccfg.drives], bus.remote, strict=False):
+            try:
+                node.sdo.download(0x60FE, 2, struct.pack("<I", 1))
+                node.sdo.download(0x60FE, 1, struct.pack("<I", 1))
+            except (SdoAbortedError, SdoCommunicationError) as exc:
+                failed.append(f"node {nid}: {sdo_error_text(exc)}")
+        self._brakes_set = not failed
+        if failed:
+            self.fault = "setting the brake output 0x60FE: " + "; ".join(failed)
+            return Status.ERROR
+        return Status.OK
+
+    def brakes_closed(self) -> list[bool]:
+        return [bool(getattr(self, "_brakes_set", False))] * self.count
 
 
 class Cia402Encoders(BusEncoders):
