@@ -77,6 +77,76 @@ def open_hardware_rig(b: Built, scn: Scenario, opts: dict[str, Any]) -> tuple[Ri
     return rig, clock_for(rig, b.period_s, bool(opts.get("rt", True)))
 
 
+def precheck(robot_name: str | None, backend: str | None, opts: dict[str, Any],
+             duration_s: float | None = None) -> None:
+    """The refusals of the rig's composer that need neither the scenario nor its build,
+    made first (before a described robot's scenario is derived and the trajectory checked,
+    which take seconds): the option combinations (``--inject`` or ``--lockstep`` without
+    simulated drives, lockstep on serial), the hardware file and options, the injected
+    kinds for the backend, and the drive count of a hardware file against the robot's
+    actuators (a virtual rig without one takes its drives from the robot). With
+    ``duration_s`` also the injection times. The composer repeats every check.
+
+    Raises:
+        ValueError: (HardwareConfigError for the hardware's) naming what is wrong.
+    """
+    if not backend or backend not in ("sim", "can", "serial", "cia402"):
+        return
+    if backend == "sim":
+        if opts.get("inject"):
+            raise ValueError("--inject needs the simulated drive firmware: --backend can "
+                             "--interface virtual, or --backend serial --port sim")
+        return
+    transport = "serial" if backend == "serial" else "can"
+    if backend == "serial" and opts.get("lockstep"):
+        raise HardwareConfigError("lockstep is not available on the serial backend (the "
+                                  "firmware process keeps real time); use --backend can "
+                                  "--interface virtual")
+    keys = ("interface", "channel", "port", "config", "bitrate")
+    given = {k: opts[k] for k in keys if opts.get(k) is not None}
+    cfg = resolve_config(given, backend, check_transport=False)
+    sim = cfg.serial_port == "sim" if backend == "serial" else cfg.can_interface == "virtual"
+    what = "drives" if backend == "cia402" else "firmware"
+    if opts.get("lockstep") and not sim:
+        raise HardwareConfigError(f"lockstep needs --interface virtual (the simulated "
+                                  f"{what}); interface is {cfg.can_interface!r}")
+    inject = list(opts.get("inject") or ())
+    if backend == "cia402":
+        for spec in inject:
+            if str(spec).partition("@")[0] == "garbage-bytes":
+                raise HardwareConfigError(f"--inject {spec!r}: 'garbage-bytes' does not apply "
+                                          "to the cia402 backend (CAN frames, not a byte "
+                                          "stream)")
+    schedule = parse_injections(inject, transport)
+    if schedule and not sim:
+        where = "--port sim" if backend == "serial" else "--interface virtual"
+        raise HardwareConfigError(f"--inject needs the simulated {what} ({where})")
+    if duration_s is not None:
+        check_injection_times(schedule, float(duration_s))
+    if robot_name is None:
+        return
+    from paradapt.robotfile import is_robot_file, load_robot
+
+    if is_robot_file(robot_name):
+        robot: Any = load_robot(robot_name)
+        described = True
+    else:
+        from control.robots import get_robot
+
+        robot = get_robot(robot_name)
+        described = False
+    from firmware_bridge.codec import MAX_NODES
+
+    if described and sim and not cfg.source:
+        if robot.m > MAX_NODES:
+            raise HardwareConfigError(f"{robot.name} has {robot.m} actuators; the {backend} "
+                                      f"backend drives at most {MAX_NODES}")
+        return
+    if cfg.n_drives != robot.m:
+        raise HardwareConfigError(f"robot.drives has {cfg.n_drives} entries; {robot.name} has "
+                                  f"{robot.m} actuators")
+
+
 def check_against_model(cfg: HardwareConfig, b: Built) -> tuple[np.ndarray, list[float]]:
     """Home lengths (m) and holding tensions (N) for the scenario ``b``, checked.
 

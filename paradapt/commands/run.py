@@ -149,8 +149,22 @@ def prepare(args: argparse.Namespace, **extra: Any) -> Prepared:
             raise ConfigError(str(exc)) from None
         if args.backend is None:
             args.backend = cfg.backend
-    scn = scenario_from_args(args, **extra)
     opts = backend_options(args)
+    if args.backend:
+        with held():
+            from paradapt.backends import precheck
+        try:  # the backend's own refusals first: a described robot's scenario takes seconds
+            precheck(getattr(args, "robot", None), args.backend, opts)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+    scn = scenario_from_args(args, **extra)
+    if scn.backend != "sim" and opts.get("inject"):
+        from paradapt.backends import precheck
+
+        try:  # the injection times, now that the duration is known (before the build)
+            precheck(None, scn.backend, opts, scn.duration_s)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
     if opts.get("config") and scn.backend == "sim":
         raise ConfigError(f"--config {args.config!r} is a hardware configuration, and backend sim "
                           "uses none; give --backend can|serial, or leave --config out")
