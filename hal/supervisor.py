@@ -73,8 +73,7 @@ class SafetyConfig:
     #: more consecutive cycles than this with the tension distribution infeasible is a
     #: fault (0: off, the default of the hand-written robots)
     infeasible_cycles: int = 0
-    hold_statics: Callable[[Sequence[float], Sequence[float], Sequence[float]],
-                           Sequence[float]] | None = None
+    hold_statics: Callable[[Vector, Vector, Vector], Sequence[float]] | None = None
     brake_cycles: int = 0
     slack_n: tuple[float, ...] = ()
 

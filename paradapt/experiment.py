@@ -744,7 +744,7 @@ def stop_report(b: Built, rig: Rig, res: LoopResult, loop: Any) -> dict[str, Any
 
 def _sim_plant(rig: Rig) -> Any:
     """The simulated plant of a rig (sim, or the plant behind simulated drives), or None."""
-    world = rig.info.get("world")
+    world: Any = rig.info.get("world")
     if world is not None:
         return world.plant
     plant = rig.info.get("plant")

@@ -12,7 +12,6 @@ tracker is the configuration's stereo cameras
 from __future__ import annotations
 
 import math
-
 from collections.abc import Sequence
 
 import numpy as np

@@ -26,6 +26,7 @@ import numpy as np
 
 from control.types import Vector
 from firmware_bridge.codec import (
+    RATED_TENSION_N,
     CommandEncoder,
     ConfigAck,
     ConfigKey,
@@ -35,7 +36,6 @@ from firmware_bridge.codec import (
     Fault,
     Feedback,
     Heartbeat,
-    RATED_TENSION_N,
     Message,
     Unwrapper,
     config_frame,
