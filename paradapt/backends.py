@@ -204,8 +204,9 @@ def drives_from_robot(cfg: HardwareConfig, b: Built, backend: str,
     torque constant makes :data:`SIM_CURRENT_LIMIT_A` that tension on the scenario's drum
     radius), when no hardware file (``--config``) says otherwise. A hardware file's
     drives are kept (and checked against the robot by :func:`check_against_model`). The
-    bus-load check is made for the new drive count, except in lockstep: a lockstep
-    virtual bus carries a tick's frames without bus timing, which it does not model.
+    bus-load check is made for the new drive count, except where the simulated link
+    does not pace its frames (a lockstep virtual CAN bus carries a tick's frames without
+    bus timing; the serial backend's ``--port sim`` socketpair has no baud rate).
 
     Raises:
         HardwareConfigError: the robot has more actuators than the protocol has nodes,
@@ -225,7 +226,7 @@ def drives_from_robot(cfg: HardwareConfig, b: Built, backend: str,
     drives = tuple(DriveConfig(node_id=i + 1, drum_radius_m=radius, torque_constant_nm_per_a=kt,
                                current_limit_a=r * radius / kt) for i, r in enumerate(rating))
     cfg = dataclasses.replace(cfg, drives=drives, tension_max_n=max(rating), tension_min_n=0.0)
-    if not lockstep:
+    if not lockstep and backend != "serial":
         cfg.check_transport(backend)
     return cfg
 

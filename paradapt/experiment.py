@@ -697,12 +697,16 @@ def stop_report(b: Built, rig: Rig, res: LoopResult, loop: Any) -> dict[str, Any
     ``hold_n``: the holding effort the stop ramped to (the statics of the last estimated
     pose for a suspended robot); ``brakes``: whether the stop commanded the holding
     brakes, and ``brakes_closed`` what the plant's brakes were at the end (simulation);
-    ``platform_drop_m``: on a simulated backend, the plant is run on for
+    ``brakes_reported``: what the drives report of their brakes (the own protocol's
+    BRAKED bit; CiA 402: the brake outputs written); ``platform_drop_m``: on a simulated
+    backend with the plant in this process (sim, can, cia402), the plant is run on for
     :data:`STOP_OBSERVE_S` after the stop (the drives off, the brakes as they were left)
     and this is the largest displacement of the platform's reference point along gravity
     from where the stop began, m (≥ 0; the run-on ends early once every brake holds, or
     once the platform fell by more than :data:`FALL_M`; None without a simulated plant
-    or for a hand-written robot, whose stop is the lab robot's)."""
+    or for a hand-written robot, whose stop is the lab robot's; on serial, whose plant is
+    in the firmware process, over the stop's own cycles only, ``observed_s`` saying how
+    long)."""
     if not res.faults:
         return None
     brakes = b.supervisor.cfg.brake_cycles > 0
@@ -710,12 +714,26 @@ def stop_report(b: Built, rig: Rig, res: LoopResult, loop: Any) -> dict[str, Any
     out: dict[str, Any] = {"hold_n": None if hold is None else [float(v) for v in hold],
                            "brakes": brakes, "brakes_closed": None, "platform_drop_m": None,
                            "observed_s": 0.0}
+    if brakes:
+        try:  # what the drives themselves report (the own protocol's BRAKED bit, ...)
+            out["brakes_reported"] = [bool(v) for v in rig.drives.brakes_closed()]
+        except Exception:  # noqa: BLE001 - a report, never a reason to lose the summary
+            out["brakes_reported"] = None
     plant = _sim_plant(rig)
     trace = list(getattr(loop, "stop_trace", []))
-    if plant is None or not trace:
-        return out
     g = np.asarray(getattr(getattr(b.robot, "desc", None), "gravity_m_s2", ()), dtype=float)
-    if not g.size or not np.any(g):
+    if not trace or not g.size or not np.any(g):
+        return out
+    if plant is None:
+        # the plant is in another process (serial): only the stop's own cycles, from the
+        # true state it shares, are observed
+        if len(trace) > 1 and all(np.all(np.isfinite(x)) for x in trace):
+            d = len(g)
+            p0 = np.asarray(trace[0][:d], dtype=float)
+            down = g / float(np.linalg.norm(g))
+            out["platform_drop_m"] = max(0.0, max(
+                float((np.asarray(x[:d], dtype=float) - p0) @ down) for x in trace))
+            out["observed_s"] = round((len(trace) - 1) * b.period_s, 9)
         return out
     down = g / float(np.linalg.norm(g))
     d = len(down)

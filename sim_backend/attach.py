@@ -215,14 +215,21 @@ def serial_peer(built: Any, cfg: HardwareConfig, schedule: Sequence[tuple[str, f
         args = ["--drives", str(cfg.n_drives), "--period-s", f"{1.0 / cfg.rate_hz:.9g}",
                 "--watchdog-ms", str(int(round(cfg.watchdog_timeout_s * 1000))),
                 "--current-limit-ma", str(cfg.drives[0].current_limit_ma),
+                "--torque-constant", f"{cfg.drives[0].torque_constant_nm_per_a:.12g}",
+                "--drum-radius", f"{cfg.drives[0].drum_radius_m:.12g}",
                 "--plant", "sim_backend.firmware_rig:plant_from_env", "--truth-shm", shm,
                 "--socket-fd", str(fw_end.fileno())]
+        if has_brakes(built):
+            args.append("--brakes")
         for kind, t_s in schedule:
             if kind in SERIAL_PROCESS_KINDS:
                 args += ["--inject", f"{kind}@{t_s:.6g}"]
         holder["affinity"] = pin_calling_thread(loop_cpu)  # before the spawn: inherited
         old = os.environ.get(ENV_VAR)
-        os.environ[ENV_VAR] = plant_spec_json(built.robot.name, built.x_home,
+        # a described robot by its file (the process loads it), a hand-written one by name
+        robot_ref = (str(built.scenario.robot) if hasattr(built.robot, "distribute_effort")
+                     else built.robot.name)
+        os.environ[ENV_VAR] = plant_spec_json(robot_ref, built.x_home,
                                               built.scenario.plant_substep_s)
         try:
             proc = firmware_proc.spawn(args, pass_fds=[fw_end.fileno()])

@@ -45,7 +45,7 @@ from types import FrameType
 import numpy as np
 
 from firmware_bridge import framing
-from firmware_bridge.codec import ID_FEEDBACK_BASE, MAX_NODES, Frame
+from firmware_bridge.codec import ID_FEEDBACK_BASE, MAX_NODES, DriveScaling, EncoderScaling, Frame
 from firmware_bridge.faults import corrupt_crc
 from sim_backend.firmware import FirmwareConfig, FirmwareCore, PlantPort
 from sim_backend.firmware_plant import SpringCablePlant
@@ -252,6 +252,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--period-s", type=float, default=0.001, help="firmware tick, s")
     parser.add_argument("--watchdog-ms", type=int, default=20)
     parser.add_argument("--current-limit-ma", type=int, default=8000)
+    parser.add_argument("--torque-constant", type=float, default=0.3, metavar="NM_PER_A",
+                        help="torque constant at the drum shaft (tension <-> current)")
+    parser.add_argument("--drum-radius", type=float, default=0.03, metavar="M")
+    parser.add_argument("--brakes", action="store_true",
+                        help="every drive has a holding brake (the plant models it)")
     parser.add_argument("--inject", action="append", default=[], metavar="KIND@SECONDS")
     parser.add_argument("--plant", default="", help="MODULE:FACTORY, called with n_drives")
     parser.add_argument(
@@ -279,6 +284,9 @@ def main(argv: list[str] | None = None) -> int:
             n_drives=args.drives,
             watchdog_timeout_s=args.watchdog_ms / 1000.0,
             current_limit_ma=args.current_limit_ma,
+            scaling=DriveScaling(args.drum_radius, args.torque_constant),
+            encoder=EncoderScaling(drum_radius_m=args.drum_radius),
+            brakes=args.brakes,
         )
         if args.plant:
             plant = _load_plant(args.plant, args.drives)

@@ -16,6 +16,7 @@ import json
 import math
 import os
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -116,7 +117,14 @@ def plant_from_env(n_drives: int) -> RecordingPlant:
     if not raw:
         raise ValueError(f"{ENV_VAR} is not set (the parent process sets the plant's spec)")
     spec = json.loads(raw)
-    robot = get_robot(spec["robot"])
+    name = str(spec["robot"])
+    robot: Any
+    if name.lower().endswith((".yaml", ".yml")):  # a described robot: its description file
+        from paradapt.robotfile import load_robot
+
+        robot = load_robot(name)
+    else:
+        robot = get_robot(name)
     if robot.m != n_drives:
         raise ValueError(f"robot {robot.name} has {robot.m} actuators, --drives is {n_drives}")
     plant = Plant(robot, robot.true_parameters(), spec["x0"], substep_s=float(spec["substep_s"]))

@@ -21,6 +21,7 @@ and the simulation does not need it (its link is a socketpair).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -70,9 +71,10 @@ def open_serial_rig(cfg: HardwareConfig, home_m: Sequence[float] | np.ndarray, h
             if isinstance(port, str):
                 link = SerialLink.open(port, cfg.serial_baudrate, rate_hz=cfg.rate_hz,
                                        n_drives=cfg.n_drives)
-            else:  # an open port the peer made (the simulation's socketpair)
+            else:  # an open port the peer made (the simulation's socketpair): it paces
+                # no bytes by a baud rate, so the load is recorded, not refused
                 load = busload.check_serial_fits(cfg.rate_hz, cfg.n_drives,
-                                                 cfg.serial_baudrate)
+                                                 cfg.serial_baudrate, max_load=math.inf)
                 link = SerialLink(port)  # type: ignore[arg-type]
                 link.load = load
         except BaseException:
