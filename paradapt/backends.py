@@ -29,7 +29,7 @@ from hal.backends import (
 )
 from hal.backends.common import parse_injections
 from hal.base import Rig
-from hal.config import HardwareConfig, HardwareConfigError
+from hal.config import DriveConfig, HardwareConfig, HardwareConfigError
 from hal.loop import LockstepClock
 from paradapt.experiment import Built, open_backend
 from paradapt.scenario import Scenario
@@ -77,6 +77,76 @@ def open_hardware_rig(b: Built, scn: Scenario, opts: dict[str, Any]) -> tuple[Ri
     return rig, clock_for(rig, b.period_s, bool(opts.get("rt", True)))
 
 
+def precheck(robot_name: str | None, backend: str | None, opts: dict[str, Any],
+             duration_s: float | None = None) -> None:
+    """The refusals of the rig's composer that need neither the scenario nor its build,
+    made first (before a described robot's scenario is derived and the trajectory checked,
+    which take seconds): the option combinations (``--inject`` or ``--lockstep`` without
+    simulated drives, lockstep on serial), the hardware file and options, the injected
+    kinds for the backend, and the drive count of a hardware file against the robot's
+    actuators (a virtual rig without one takes its drives from the robot). With
+    ``duration_s`` also the injection times. The composer repeats every check.
+
+    Raises:
+        ValueError: (HardwareConfigError for the hardware's) naming what is wrong.
+    """
+    if not backend or backend not in ("sim", "can", "serial", "cia402"):
+        return
+    if backend == "sim":
+        if opts.get("inject"):
+            raise ValueError("--inject needs the simulated drive firmware: --backend can "
+                             "--interface virtual, or --backend serial --port sim")
+        return
+    transport = "serial" if backend == "serial" else "can"
+    if backend == "serial" and opts.get("lockstep"):
+        raise HardwareConfigError("lockstep is not available on the serial backend (the "
+                                  "firmware process keeps real time); use --backend can "
+                                  "--interface virtual")
+    keys = ("interface", "channel", "port", "config", "bitrate")
+    given = {k: opts[k] for k in keys if opts.get(k) is not None}
+    cfg = resolve_config(given, backend, check_transport=False)
+    sim = cfg.serial_port == "sim" if backend == "serial" else cfg.can_interface == "virtual"
+    what = "drives" if backend == "cia402" else "firmware"
+    if opts.get("lockstep") and not sim:
+        raise HardwareConfigError(f"lockstep needs --interface virtual (the simulated "
+                                  f"{what}); interface is {cfg.can_interface!r}")
+    inject = list(opts.get("inject") or ())
+    if backend == "cia402":
+        for spec in inject:
+            if str(spec).partition("@")[0] == "garbage-bytes":
+                raise HardwareConfigError(f"--inject {spec!r}: 'garbage-bytes' does not apply "
+                                          "to the cia402 backend (CAN frames, not a byte "
+                                          "stream)")
+    schedule = parse_injections(inject, transport)
+    if schedule and not sim:
+        where = "--port sim" if backend == "serial" else "--interface virtual"
+        raise HardwareConfigError(f"--inject needs the simulated {what} ({where})")
+    if duration_s is not None:
+        check_injection_times(schedule, float(duration_s))
+    if robot_name is None:
+        return
+    from paradapt.robotfile import is_robot_file, load_robot
+
+    if is_robot_file(robot_name):
+        robot: Any = load_robot(robot_name)
+        described = True
+    else:
+        from control.robots import get_robot
+
+        robot = get_robot(robot_name)
+        described = False
+    from firmware_bridge.codec import MAX_NODES
+
+    if described and sim and not cfg.source:
+        if robot.m > MAX_NODES:
+            raise HardwareConfigError(f"{robot.name} has {robot.m} actuators; the {backend} "
+                                      f"backend drives at most {MAX_NODES}")
+        return
+    if cfg.n_drives != robot.m:
+        raise HardwareConfigError(f"robot.drives has {cfg.n_drives} entries; {robot.name} has "
+                                  f"{robot.m} actuators")
+
+
 def check_against_model(cfg: HardwareConfig, b: Built) -> tuple[np.ndarray, list[float]]:
     """Home lengths (m) and holding tensions (N) for the scenario ``b``, checked.
 
@@ -114,10 +184,65 @@ def check_against_model(cfg: HardwareConfig, b: Built) -> tuple[np.ndarray, list
     return home, hold
 
 
-def _common(b: Built, backend: str, opts: dict[str, Any],
-            inject: Any) -> tuple[HardwareConfig, np.ndarray, list[float], list[tuple[str, float]]]:
+#: current limit of the simulated drives of a described robot's virtual rig, A (within the
+#: protocol's int16 mA range); the torque constant is chosen so that it makes the rating
+SIM_CURRENT_LIMIT_A = 30.0
+
+
+def simulated(backend: str, opts: dict[str, Any]) -> bool:
+    """Whether the options attach simulated drives (``--interface virtual`` on CAN and
+    CiA 402, ``--port sim`` on serial)."""
+    if backend == "serial":
+        return opts.get("port") == "sim"
+    return opts.get("interface") == "virtual"
+
+
+def drives_from_robot(cfg: HardwareConfig, b: Built, backend: str,
+                      lockstep: bool = False) -> HardwareConfig:
+    """The virtual rig of a described robot takes its drives from the robot description:
+    one simulated drive per actuator, each rated at its cable's ``tension_max_n`` (the
+    torque constant makes :data:`SIM_CURRENT_LIMIT_A` that tension on the scenario's drum
+    radius), when no hardware file (``--config``) says otherwise. A hardware file's
+    drives are kept (and checked against the robot by :func:`check_against_model`). The
+    bus-load check is made for the new drive count, except where the simulated link
+    does not pace its frames (a lockstep virtual CAN bus carries a tick's frames without
+    bus timing; the serial backend's ``--port sim`` socketpair has no baud rate).
+
+    Raises:
+        HardwareConfigError: the robot has more actuators than the protocol has nodes,
+            or its message set does not fit the bus in real time.
+    """
+    robot = b.robot
+    if cfg.source or not hasattr(robot, "distribute_effort"):
+        return cfg
+    from firmware_bridge.codec import MAX_NODES
+
+    if robot.m > MAX_NODES:
+        raise HardwareConfigError(f"{robot.name} has {robot.m} actuators; the {backend} "
+                                  f"backend drives at most {MAX_NODES}")
+    radius = float(b.scenario.sensors["drum_radius_m"])
+    rating = [float(v) for v in robot.effort_max]
+    kt = max(rating) * radius / SIM_CURRENT_LIMIT_A
+    drives = tuple(DriveConfig(node_id=i + 1, drum_radius_m=radius, torque_constant_nm_per_a=kt,
+                               current_limit_a=r * radius / kt) for i, r in enumerate(rating))
+    cfg = dataclasses.replace(cfg, drives=drives, tension_max_n=max(rating), tension_min_n=0.0)
+    if not lockstep and backend != "serial":
+        cfg.check_transport(backend)
+    return cfg
+
+
+def _common(b: Built, backend: str, opts: dict[str, Any], inject: Any,
+            lockstep: bool = False
+            ) -> tuple[HardwareConfig, np.ndarray, list[float], list[tuple[str, float]]]:
     """The checks every hardware backend makes before anything opens."""
-    cfg = resolve_config({k: v for k, v in opts.items() if v is not None}, backend)
+    given = {k: v for k, v in opts.items() if v is not None}
+    sim = simulated(backend, given)
+    cfg = resolve_config(given, backend,
+                         check_transport=not (sim and not given.get("config")))
+    if sim:
+        cfg = drives_from_robot(cfg, b, backend, lockstep)
+        if cfg.source or not hasattr(b.robot, "distribute_effort"):
+            cfg.check_transport(backend)
     home, hold = check_against_model(cfg, b)
     schedule = parse_injections(inject or (), backend)
     check_injection_times(schedule, float(b.scenario.duration_s))
@@ -145,7 +270,7 @@ def compose_can_rig(built: Built, interface: str | None = None, channel: str | N
     capture = capture_request(can_log)
     cfg, home, hold, schedule = _common(
         built, "can", {"interface": interface, "channel": channel, "config": config, **opts},
-        inject)
+        inject, lockstep=lockstep)
     sim = cfg.can_interface == "virtual"
     if lockstep and not sim:
         raise HardwareConfigError(f"lockstep needs --interface virtual (the simulated firmware); "

@@ -49,6 +49,13 @@ def camera_model(built: Any, salt: int) -> CameraModel:
                        rng=np.random.default_rng([built.scenario.seed, salt]))
 
 
+def has_brakes(built: Any) -> bool:
+    """The simulated drives get holding brakes when the scenario's safe stop uses them
+    (``safety.brakes``: a robot whose weight hangs on its cables)."""
+    sup = getattr(built, "supervisor", None)
+    return bool(getattr(getattr(sup, "cfg", None), "brake_cycles", 0))
+
+
 def private_channel() -> str:
     """A virtual CAN channel of its own: two rigs in one process must not hear each other."""
     return f"paradapt-{uuid.uuid4().hex[:8]}"
@@ -79,7 +86,8 @@ def can_peer(built: Any, cfg: HardwareConfig, *, lockstep: bool, keep_history: b
         scaling=DriveScaling(d0.drum_radius_m, d0.torque_constant_nm_per_a),
         encoder=EncoderScaling(ppr=cfg.encoder_counts_per_rev // 4, quadrature=4,
                                drum_radius_m=d0.drum_radius_m),
-        reversed_drives=reversed_drives(built, cfg.n_drives))
+        reversed_drives=reversed_drives(built, cfg.n_drives),
+        brakes=has_brakes(built))
 
     def start() -> None:
         if lockstep:
@@ -209,14 +217,21 @@ def serial_peer(built: Any, cfg: HardwareConfig, schedule: Sequence[tuple[str, f
         args = ["--drives", str(cfg.n_drives), "--period-s", f"{1.0 / cfg.rate_hz:.9g}",
                 "--watchdog-ms", str(int(round(cfg.watchdog_timeout_s * 1000))),
                 "--current-limit-ma", str(cfg.drives[0].current_limit_ma),
+                "--torque-constant", f"{cfg.drives[0].torque_constant_nm_per_a:.12g}",
+                "--drum-radius", f"{cfg.drives[0].drum_radius_m:.12g}",
                 "--plant", "sim_backend.firmware_rig:plant_from_env", "--truth-shm", shm,
                 "--socket-fd", str(fw_end.fileno())]
+        if has_brakes(built):
+            args.append("--brakes")
         for kind, t_s in schedule:
             if kind in SERIAL_PROCESS_KINDS:
                 args += ["--inject", f"{kind}@{t_s:.6g}"]
         holder["affinity"] = pin_calling_thread(loop_cpu)  # before the spawn: inherited
         old = os.environ.get(ENV_VAR)
-        os.environ[ENV_VAR] = plant_spec_json(built.robot.name, built.x_home,
+        # a described robot by its file (the process loads it), a hand-written one by name
+        robot_ref = (str(built.scenario.robot) if hasattr(built.robot, "distribute_effort")
+                     else built.robot.name)
+        os.environ[ENV_VAR] = plant_spec_json(robot_ref, built.x_home,
                                               built.scenario.plant_substep_s)
         try:
             proc = firmware_proc.spawn(args, pass_fds=[fw_end.fileno()])

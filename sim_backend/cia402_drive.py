@@ -28,7 +28,10 @@ What ``LocalNode`` does not have is written here (NOTES.md §3):
 * for tests of the host's checks: scales that disagree with the hardware file
   (:class:`DriveSpec` ``rated_torque_mnm``, ``gear_*``, ``increments_per_rev``), a mode
   display that shows the new mode late (``mode_delay_s``) and a winch mounted the other
-  way (``reversed``: its torque pays the cable out, its count grows as the cable winds in).
+  way (``reversed``: its torque pays the cable out, its count grows as the cable winds in);
+* with ``DriveSpec.has_brake`` a spring-applied holding brake: closed whenever the drive
+  is not in operation enabled, or when 0x60FE:01 bit 0 "set brake" is set (with bit 0 of
+  the 0x60FE:02 mask); the plant models its engage time and the locked drum.
 
 Not modelled: current loops and motor dynamics (torque is applied at the SYNC), the
 quick stop deceleration ramp (quick stop removes the torque at once and stays in quick
@@ -123,6 +126,7 @@ class DriveSpec:
     #: the mode display 0x6061 shows a newly written mode this long after the write, s
     #: (wall-clock: configuration happens before the loop's simulated time runs)
     mode_delay_s: float = 0.0
+    has_brake: bool = False  # a holding brake on its motor (see the module docstring)
 
 
 @dataclass
@@ -181,6 +185,8 @@ class SimCia402Drive:
         self.mode_shown = 0
         self.mode_shown_at = 0.0
         self.since_rpdo_s = 0.0
+        self.outputs = 0  # 0x60FE:01 physical outputs
+        self.output_mask = 0  # 0x60FE:02 bit mask
         mt: Any = self.od[0x6072]
         self.max_torque = int(mt.default)
         s = self.spec
@@ -294,6 +300,12 @@ class SimCia402Drive:
         elif index == 0x6072:
             if not self.spec.ignore_max_torque:
                 self.max_torque = struct.unpack("<H", data)[0]
+        elif index == 0x60FE and subindex in (1, 2):
+            value = struct.unpack("<I", data)[0]
+            if subindex == 1:
+                self.outputs = value
+            else:
+                self.output_mask = value
         elif (0x1600 <= index <= 0x1603 or 0x1A00 <= index <= 0x1A03) and subindex >= 1:
             entry = struct.unpack("<I", data)[0]
             obj_index, bits = entry >> 16, entry & 0xFF
@@ -423,6 +435,14 @@ class SimCia402Drive:
         """0x6064 as latched at the last SYNC (or power-up), increments."""
         return self._position
 
+    @property
+    def brake_commanded(self) -> bool:
+        """The holding brake is to close: no operation enabled, or "set brake" output."""
+        if not self.spec.has_brake:
+            return False
+        return (self.state is not PowerState.OPERATION_ENABLED
+                or bool(self.outputs & self.output_mask & 0x1))
+
     def tension_n(self) -> float:
         """Tension this drive's torque produces at the drum, N."""
         s = self.spec
@@ -484,6 +504,8 @@ class SimCia402Drives(BusThreadDevice):
 
     def _apply(self) -> None:
         self.plant.set_efforts([d.tension_n() for d in self.drives])
+        if any(d.spec.has_brake for d in self.drives):
+            self.plant.command_brakes([d.brake_commanded for d in self.drives])  # type: ignore[attr-defined]
 
     def states(self) -> list[PowerState]:
         return [d.state for d in self.drives]
