@@ -17,7 +17,9 @@ runs that cycle with the numpy step instead (rare along a feasible trajectory).
 
 The condition number and the closed-form solve use one Jacobi eigen-decomposition of
 Ĵᵀ Ĵ (6 × 6, symmetric): cond(Ĵᵀ) = sqrt(λ_max/λ_min). Squaring costs accuracy only
-for cond ≳ 1e7, which :data:`control.laws.SINGULAR_CONDITION` already treats as singular.
+for cond ≳ 1e7, which :data:`control.guard.SINGULAR_CONDITION` already treats as singular.
+The conditioning guard and the adaptation hold are :mod:`control.guard`'s functions,
+compiled and called from the kernel.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from control.guard import adaptation_hold, condition_guard
 from control.jit import LazyKernels, rebind
 
 #: kernel status: the cycle is complete; the numpy code must finish it
@@ -303,14 +306,11 @@ def _k_step(x: np.ndarray, q: np.ndarray, rx: np.ndarray, rxd: np.ndarray, rxdd:
     for i in range(1, 6):
         lmin = min(lmin, gg[i, i])
         lmax = max(lmax, gg[i, i])
-    if not lmin > 0.0:
-        return
-    cond = math.sqrt(lmax / lmin)
-    if not cond <= 1e7:  # control.laws.SINGULAR_CONDITION
-        return
+    cond, invert = condition_guard(math.sqrt(lmax / lmin) if lmin > 0.0 else math.inf,
+                                   prm[P_MAXCOND])
     res[R_COND] = cond
-    if not cond <= prm[P_MAXCOND]:
-        return
+    if not invert:
+        return  # the numpy step finishes the guarded cycle (the same guard)
     # closed form: u = u_p + Ĵ G⁻¹ (w − Ĵᵀ u_p)
     level = prm[P_LEVEL]
     up = np.empty(mc)
@@ -347,13 +347,9 @@ def _k_step(x: np.ndarray, q: np.ndarray, rx: np.ndarray, rxd: np.ndarray, rxdd:
             u[j] = lims[3, j]
             nsat += 1
     res[R_NSAT] = nsat
-    hold = False
-    if flg[F_FREEZE]:
-        if nsat > 0:
-            hold = True
-            res[R_UNTIL] = prm[P_T] + prm[P_HOLD]
-        else:
-            hold = prm[P_T] < prm[P_UNTIL]
+    hold, until = adaptation_hold(prm[P_T], nsat > 0, prm[P_UNTIL], flg[F_FREEZE] != 0,
+                                  prm[P_HOLD])
+    res[R_UNTIL] = until
     for j in range(npar):
         thm_new[j] = thm[j]
     for j in range(thk.shape[0]):
@@ -393,7 +389,9 @@ def _k_step(x: np.ndarray, q: np.ndarray, rx: np.ndarray, rxd: np.ndarray, rxdd:
 
 
 def _build_kernels(jit: Any) -> dict[str, Callable[..., Any]]:
-    g: dict[str, Any] = {"_k_jl_coeffs": jit(_k_jl_coeffs)}
+    g: dict[str, Any] = {"_k_jl_coeffs": jit(_k_jl_coeffs),
+                         "condition_guard": jit(condition_guard),
+                         "adaptation_hold": jit(adaptation_hold)}
     g["_k_pose"] = jit(rebind(_k_pose, g))
     g["_k_regressor"] = jit(_k_regressor)
     g["_k_jacobi"] = jit(_k_jacobi)

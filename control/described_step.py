@@ -22,7 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from control.laws import SINGULAR_CONDITION, LawState, Theorem1
+from control.guard import condition_guard
+from control.laws import LawState, Theorem1
 from control.robots.described import _cross, _cross2, _rot2, hat, rotation_and_jacobians
 from control.tension import saturate
 from control.types import Command, Measurement, Reference
@@ -172,15 +173,13 @@ class DescribedTheorem1(Theorem1):
             ym = r.dyn_regressor(x, xd, xdd, xd)
         th_m = np.asarray(state.theta_m)
         w = ym @ th_m - self._k1 * nu - self._k2 * e
-        # the conditioning guard of Law._effort: no inverse of an ill-conditioned Ĵᵀ
+        # the conditioning guard (control.guard): no inverse of an ill-conditioned Ĵᵀ
         if np.all(np.isfinite(jt)):
             sv = np.linalg.svd(jt, compute_uv=False)
             cond = float(sv[0] / sv[-1]) if sv[-1] > 0.0 else math.inf
-            if not cond <= SINGULAR_CONDITION:
-                cond = math.inf
         else:
             cond = math.inf
-        well = cond <= self.adapt.max_condition
+        cond, well = condition_guard(cond, self.adapt.max_condition)
         if well:
             u_arr, feasible = distribute_wrench(jt, w, self._lo, self._hi, self._level)
             u, nsat = saturate(u_arr.tolist(), self.effort.limit_lo, self.effort.limit_hi)

@@ -23,8 +23,9 @@ infeasible, the estimates are held (``on_saturation="freeze"``) or integrated as
 value. Every cycle the estimated Jᵀ's condition number is computed and reported in
 ``Command.condition``; above ``AdaptConfig.max_condition`` (or when Ĵᵀ is singular) the
 law computes no inverse, commands the lowest-magnitude admissible effort and does not
-adapt — the supervisor turns the reported value into a safe stop. Both Theorem-1
-implementations (and every law on the generic path) behave the same there; none raises.
+adapt — the supervisor turns the reported value into a safe stop. That decision is
+:func:`control.guard.condition_guard`, called by every implementation (both here, the
+described robots' step and the compiled kernels); none raises.
 
 The reference (X_d, Ẋ_d, Ẍ_d) is passed in by the loop rather than evaluated inside
 the law, so the loop can tabulate it once; the state is an explicit immutable value.
@@ -45,6 +46,8 @@ from typing import NamedTuple
 import numpy as np
 
 from control.flat23 import jt_hat
+from control.guard import SINGULAR_CONDITION as SINGULAR_CONDITION  # re-exported
+from control.guard import adaptation_hold, condition_guard
 from control.observer import observer_coefficients, observer_initial_state
 from control.robots.base import RobotModel
 from control.tension import distribute, distribute3, saturate
@@ -53,9 +56,6 @@ from control.types import Command, Measurement, Reference, Vector
 LAWS = ("theorem1", "remark1", "nominal", "pd")
 #: what the adaptation does in a cycle whose command was clipped or infeasible
 ON_SATURATION = ("freeze", "integrate")
-#: a condition number above this is reported as inf ("singular"): the scalar path computes
-#: it from Ĵᵀ Ĵ, whose rounding cannot resolve more than about 1/√ε, so both paths agree
-SINGULAR_CONDITION = 1e7
 
 
 @dataclass(frozen=True)
@@ -132,8 +132,8 @@ class AdaptConfig:
             admissible effort, does not adapt, and reports the value in
             ``Command.condition`` for the supervisor's safe stop.
         identify: optional ``identify(x, q) -> θ_k`` called by :meth:`Law.init_state` on
-            the first measurement (start-up identification at the homing pose); its
-            result is projected into the box.
+            the first measurement (start-up identification at the homing pose); a
+            result outside the projection box refuses the run (it is not clamped).
     """
 
     on_saturation: str = "freeze"
@@ -165,7 +165,7 @@ def condition_from_gram(p00: float, p01: float, p11: float) -> float:
         return math.inf
     dd = p00 - p11
     cond = 0.5 * (p00 + p11 + math.sqrt(dd * dd + 4.0 * p01 * p01)) / math.sqrt(det)
-    return cond if cond <= SINGULAR_CONDITION else math.inf
+    return condition_guard(cond, math.inf)[0]
 
 
 class LawState(NamedTuple):
@@ -237,7 +237,11 @@ class Law:
         """The state before the first tick (ν(0) = 0).
 
         With ``adapt.identify`` the kinematic estimates start from its result at this
-        first measurement (projected into the box) instead of ``theta_k0``.
+        first measurement instead of ``theta_k0``.
+
+        Raises:
+            ValueError: the identification gave a non-finite value or one outside the
+                projection box (:meth:`_check_identified`, naming the figures).
         """
         self._coef = observer_coefficients(self.gains.delta, dt)
         err = tuple(float(a - b) for a, b in zip(meas.x, ref.x, strict=True))
@@ -246,21 +250,46 @@ class Law:
         self.identified_k = None
         if ident is not None and self.adaptive:
             got = [float(v) for v in ident(meas.x, meas.q)]
-            if len(got) == len(th_k) and all(math.isfinite(v) for v in got):
-                th_k = tuple(min(max(v, a), b) for v, a, b in zip(got, *self.box_k, strict=True))
-                self.identified_k = th_k
+            self._check_identified(got)
+            th_k = tuple(got)
+            self.identified_k = th_k
         return LawState(observer_initial_state(self.gains.delta, err), th_k,
                         tuple(self.theta_m0))
+
+    def _check_identified(self, got: list[float]) -> None:
+        """Refuse a start-up identification that gives no finite value or lands outside the
+        projection box: the robot then differs from its description by more than the box
+        allows (or the homing pose, the encoders' home lengths or the camera are wrong),
+        and clamping the result into the box would start the run from estimates known to
+        be wrong. The message names every parameter outside, its value and its box."""
+        names = self.robot.kin_names
+        units = getattr(self.robot, "param_units", {})
+        if len(got) != len(names):
+            raise ValueError(f"start-up identification gave {len(got)} values; "
+                             f"{self.robot.name} has {len(names)} kinematic parameters")
+        bad = []
+        for name, v, a, b in zip(names, got, *self.box_k, strict=True):
+            # the box edges with a relative rounding margin (an identification at a box
+            # edge computed in another order is not outside it)
+            tol = 1e-9 * max(1.0, abs(a), abs(b))
+            if not a - tol <= v <= b + tol:
+                unit = units.get(name, "")
+                bad.append(f"{name} = {v:.6g}{' ' + unit if unit else ''} outside "
+                           f"[{a:.6g}, {b:.6g}]")
+        if bad:
+            raise ValueError(
+                "start check: the start-up identification at the homing pose gave "
+                + "; ".join(bad) + " (the projection box, nominal ± projection.kinematic): "
+                "the robot differs from its description more than the box allows, or the "
+                "homing pose, the encoders' home lengths or the camera are wrong; measure "
+                "the robot or widen projection.kinematic")
 
     def _hold(self, t: float, nsat: int, feasible: bool, state: LawState) -> tuple[bool, float]:
         """(hold the estimates this cycle?, the new hold end): with ``freeze``, a clipped or
         infeasible cycle holds them, and so do the ``hold_after_clip_s`` after it."""
-        until = state.hold_until_s
-        if self.adapt.on_saturation != "freeze":
-            return False, until
-        if nsat > 0 or not feasible:
-            return True, t + self.adapt.hold_after_clip_s
-        return t < until, until
+        return adaptation_hold(t, nsat > 0 or not feasible, state.hold_until_s,
+                               self.adapt.on_saturation == "freeze",
+                               self.adapt.hold_after_clip_s)
 
     # shared numpy pieces ---------------------------------------------------------
     def _effort(self, jt_hat: np.ndarray, w: np.ndarray) -> tuple[list[float], int, bool, float]:
@@ -274,10 +303,9 @@ class Law:
         if not np.all(np.isfinite(jt_hat)):
             return list(self._safe_u), 0, False, math.inf
         _, sv, vt = np.linalg.svd(jt_hat)
-        cond = float(sv[0] / sv[-1]) if sv[-1] > 0.0 else math.inf
-        if not cond <= SINGULAR_CONDITION:
-            cond = math.inf
-        if not cond <= self.adapt.max_condition:
+        cond, invert = condition_guard(float(sv[0] / sv[-1]) if sv[-1] > 0.0 else math.inf,
+                                       self.adapt.max_condition)
+        if not invert:
             return list(self._safe_u), 0, False, cond
         dist = getattr(r, "distribute_effort", None)  # a robot's own distribution (m − n ≥ 1)
         if dist is not None:
@@ -485,11 +513,11 @@ class Theorem1Fast(Law):
         cond = (0.5 * (p00 + p11 + math.sqrt(dd * dd + 4.0 * p01 * p01)) / math.sqrt(det)
                 if det > 0.0 else math.inf)
         ca, cb = self._coef
-        if not cond <= max_cond or cond > SINGULAR_CONDITION:  # also NaN: no inverse
-            if cond > SINGULAR_CONDITION:
-                cond = math.inf
+        cond, invert = condition_guard(cond, max_cond)
+        if not invert:  # no inverse; the hold starts as after a clipped cycle (Law._hold)
+            until = adaptation_hold(t, True, state.hold_until_s, freeze, hold_s)[1]
             new = LawState((ca * qc0 + cb * e0, ca * qc1 + cb * e1), th_k, th_m,
-                           state.saturations, state.infeasible + 1, state.hold_until_s)
+                           state.saturations, state.infeasible + 1, until)
             return Command(list(self._safe_u), (nu0, nu1), 0, False, cond), new  # type: ignore[arg-type]
         z0 = (p11 * w0 - p01 * w1) / det
         z1 = (p00 * w1 - p01 * w0) / det
@@ -519,12 +547,8 @@ class Theorem1Fast(Law):
         elif r2 > hi2:
             r2 = hi2
             nsat += 1
-        until = state.hold_until_s
-        if freeze and (nsat or not feasible):
-            until = t + hold_s
-            hold = True
-        else:
-            hold = freeze and t < until
+        hold, until = adaptation_hold(t, nsat > 0 or not feasible, state.hold_until_s, freeze,
+                                      hold_s)
         if self.adaptive and not hold:
             s0 = nu0 + rho * math.tanh(e0)
             s1 = nu1 + rho * math.tanh(e1)

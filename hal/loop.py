@@ -297,7 +297,7 @@ class ControlLoop:
                 if fault:
                     break
                 u, reason = limit(cmd.u)
-                reason = reason or check_feasible(bool(cmd.feasible))
+                reason = reason or check_feasible(bool(cmd.feasible), cmd.saturated)
                 if reason:
                     fault = reason
                     break

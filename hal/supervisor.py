@@ -6,11 +6,14 @@ the drive rating) before it reaches a backend, which checks the limit again at
 encode time. The supervisor faults on: non-finite values anywhere, stale encoder
 feedback (more than ``encoder_stale_cycles`` cycles without a fresh sample), a
 stale camera (last capture older than ``camera_stale_s``), leaving the workspace box,
-a tracking error above ``max_error``, an estimated Jᵀ whose condition number (reported
-by the law in ``Command.condition``) exceeds ``max_condition``, drive fault bits, any
-backend error, and (when ``infeasible_cycles`` > 0) the tension distribution reporting
-infeasible for more than that many consecutive cycles. Each check returns a reason
-string ('' = fine): faults are values.
+a tracking error above ``max_error`` (one limit per axis: metres and radians apart), an
+estimated Jᵀ whose condition number (reported by the law in ``Command.condition``)
+exceeds ``max_condition``, drive fault bits, any backend error, (when
+``infeasible_cycles`` > 0) the tension distribution reporting infeasible for more than
+that many consecutive cycles, (when ``saturated_cycles`` > 0) a command clipped or
+infeasible in most cycles for a sustained stretch (see :meth:`Supervisor.check_feasible`),
+and (when ``home_pose`` is given) a first camera frame farther from the homing pose than
+``start_tolerance``. Each check returns a reason string ('' = fine): faults are values.
 
 On a fault the loop runs :meth:`Supervisor.safe_stop_profile`: efforts ramp from the
 last command to the holding pretension over ``ramp_cycles`` (≤ 2) periods, then the
@@ -40,9 +43,17 @@ class SafetyConfig:
         encoder_stale_cycles: cycles without a fresh encoder sample before a fault.
         camera_stale_s: age of the last camera capture before a fault, s.
         workspace_lo, workspace_hi: task-space box (SI).
-        max_error: largest |X − X_d| per axis before a fault (SI).
+        max_error: largest |X − X_d| before a fault (SI): one value for every axis, or
+            one per axis (``safety.max_error_m`` on position axes, ``max_error_rad`` on
+            rotation axes).
         max_condition: largest condition number of the estimated Jᵀ (reported by the
             law every cycle) before a fault; inf disables the check.
+        axis_units: unit of each task axis ("m" or "rad"), for the messages.
+        saturated_cycles: the sustained-saturation limit (0: off); see
+            :meth:`Supervisor.check_feasible`.
+        home_pose: the homing pose the run starts from; the first camera frame must lie
+            within ``start_tolerance`` of it on every axis (None: no check).
+        start_tolerance: largest |X_camera − X_home| of the first frame, per axis (SI).
     """
 
     limit_lo: tuple[float, ...]
@@ -54,11 +65,17 @@ class SafetyConfig:
     camera_stale_s: float = 0.05
     workspace_lo: tuple[float, ...] = (-math.inf,)
     workspace_hi: tuple[float, ...] = (math.inf,)
-    max_error: float = math.inf
+    max_error: float | tuple[float, ...] = math.inf
     max_condition: float = math.inf
     #: more consecutive cycles than this with the tension distribution infeasible is a
     #: fault (0: off, the default of the hand-written robots)
     infeasible_cycles: int = 0
+    axis_units: tuple[str, ...] = ()
+    #: a command clipped or infeasible in most cycles, the count below exceeding this, is a
+    #: fault (0: off; the scenarios' default ``safety.saturated_cycles`` is 1000)
+    saturated_cycles: int = 0
+    home_pose: tuple[float, ...] | None = None
+    start_tolerance: float | tuple[float, ...] = math.inf
 
     def __post_init__(self) -> None:
         for i, (lo, hi, rat) in enumerate(zip(self.limit_lo, self.limit_hi, self.rating,
@@ -77,6 +94,10 @@ class SafetyConfig:
         if not self.max_condition > 1.0:
             raise ValueError(f"max_condition={self.max_condition!r} must be > 1 "
                              "(a condition number is >= 1)")
+        if isinstance(self.saturated_cycles, bool) or not (
+                isinstance(self.saturated_cycles, int) and self.saturated_cycles >= 0):
+            raise ValueError(f"saturated_cycles={self.saturated_cycles!r} must be an integer "
+                             ">= 0 (0: off)")
 
 
 class Supervisor:
@@ -89,6 +110,13 @@ class Supervisor:
         self._enc_stale = 0
         self.clipped = 0
         self._infeasible = 0
+        #: the sustained-saturation count, and the cycles / saturated cycles since it was 0
+        self._sat = 0
+        self._sat_span = (0, 0)
+        self._clipped_seen = 0
+        self._err_lim: tuple[float, ...] | None = (
+            None if isinstance(cfg.max_error, int | float) else tuple(cfg.max_error))
+        self._frame_seen = cfg.home_pose is None
 
     def limit(self, u: Vector) -> tuple[list[float], str]:
         """Clip a command into the limits; a non-finite entry is a fault (reason returned)."""
@@ -133,20 +161,58 @@ class Supervisor:
                      x: Vector | None) -> str:
         if x is not None and not all(math.isfinite(v) for v in x):
             return f"non-finite camera measurement {_fmt(x)}"
+        if not self._frame_seen and x is not None:
+            self._frame_seen = True
+            reason = self.check_start_pose(x)
+            if reason:
+                return reason
         if t_capture is not None and t - t_capture > self.cfg.camera_stale_s + 1e-9:
             return (f"stale camera: last frame {1e3 * (t - t_capture):.1f} ms old "
                     f"(limit {1e3 * self.cfg.camera_stale_s:.0f} ms)")
         return ""
 
+    def check_start_pose(self, x: Vector) -> str:
+        """'' or the fault when the first camera frame ``x`` is farther from the homing
+        pose than ``start_tolerance`` on some axis: the camera, its calibration or the
+        homing disagree, and every later estimate would be built on that."""
+        home = self.cfg.home_pose
+        if home is None:
+            return ""
+        if len(home) != len(x):
+            raise ValueError(f"home_pose has {len(home)} axes; the camera gives {len(x)}")
+        tol = self._per_axis(self.cfg.start_tolerance, len(x))
+        for i, (v, h, lim) in enumerate(zip(x, home, tol, strict=True)):
+            if not abs(float(v) - float(h)) <= lim:
+                unit = self._unit(i)
+                return (f"start check: the first camera frame {_fmt(x)} is {abs(v - h):.4g} "
+                        f"{unit} from the homing pose {_fmt(home)} on axis {i + 1}, above "
+                        f"the tolerance {lim:.4g} {unit} (safety.start_tolerance_{unit}); "
+                        "check the camera calibration and the homing before running")
+        return ""
+
+    def _unit(self, i: int) -> str:
+        units = self.cfg.axis_units
+        return units[i] if i < len(units) else "m"
+
+    @staticmethod
+    def _per_axis(value: float | tuple[float, ...], n: int) -> tuple[float, ...]:
+        if isinstance(value, int | float):
+            return (float(value),) * n
+        if len(value) != n:
+            raise ValueError(f"a per-axis limit has {len(value)} entries; {n} axes")
+        return tuple(value)
+
     def check_state(self, x: Vector, err: Vector) -> str:
         lo, hi = self.cfg.workspace_lo, self.cfg.workspace_hi
-        lim = self.cfg.max_error
+        lims = self._err_lim
+        if lims is None:
+            lims = self._err_lim = self._per_axis(self.cfg.max_error, len(err))
         if len(lo) == len(x):  # the common case, one pass: every comparison fails on NaN
             for v, a, b in zip(x, lo, hi, strict=True):
                 if not a <= v <= b:
                     break
             else:
-                for e in err:
+                for e, lim in zip(err, lims, strict=True):
                     if not -lim <= e <= lim:
                         break
                 else:
@@ -158,9 +224,11 @@ class Supervisor:
             if check_box and not lo[i] <= v <= hi[i]:
                 return (f"workspace exit: axis {i + 1} at {v:.4g} outside "
                         f"[{lo[i]:.4g}, {hi[i]:.4g}]")
-        for i, e in enumerate(err):
+        for i, (e, lim) in enumerate(zip(err, lims, strict=True)):
             if not -lim <= e <= lim:
-                return f"tracking error {e:.4g} on axis {i + 1} above the limit {lim:.4g}"
+                unit = self._unit(i)
+                return (f"tracking error {e:.4g} {unit} on axis {i + 1} above the limit "
+                        f"{lim:.4g} {unit} (safety.max_error_{unit})")
         return ""
 
     def check_command(self, cmd: object) -> str:
@@ -169,19 +237,50 @@ class Supervisor:
         cond = getattr(cmd, "condition", 0.0)
         if cond <= self.cfg.max_condition:
             return ""
-        value = "inf (singular)" if math.isinf(cond) else f"{cond:.4g}"
+        value, limit = ("inf (singular)", f"{self.cfg.max_condition:.4g}") if math.isinf(
+            cond) else _distinct(cond, self.cfg.max_condition)
         return (f"ill-conditioned estimated Jacobian: cond(J^T) = {value} above the limit "
-                f"{self.cfg.max_condition:.4g} (check the kinematic estimates and their "
-                "projection box)")
+                f"{limit} (check the kinematic estimates and their projection box)")
 
-    def check_feasible(self, feasible: bool) -> str:
+    def check_feasible(self, feasible: bool, saturated: int = 0) -> str:
         """'' or the fault when the distribution has been infeasible for more than
-        ``infeasible_cycles`` consecutive cycles."""
+        ``infeasible_cycles`` consecutive cycles, or the command has been saturated for a
+        sustained stretch.
+
+        Sustained saturation: a count goes up by one in every cycle whose command the law's
+        final saturation (``saturated`` actuators) or :meth:`limit` clipped or whose
+        distribution was infeasible, and down by one (never below 0) in every other cycle;
+        above ``saturated_cycles`` the run stops. So a command clipped in every cycle stops
+        after ``saturated_cycles`` + 1 cycles, one clipped in a fraction f > 1/2 of the
+        cycles after about ``saturated_cycles`` / (2f − 1), and one clipped in less than
+        half the cycles never. With ``on_saturation: freeze`` such a stretch holds the
+        estimates throughout, so without this stop the run would go on unadapted and
+        unreported.
+        """
         self._infeasible = 0 if feasible else self._infeasible + 1
         lim = self.cfg.infeasible_cycles
         if lim and self._infeasible > lim:
             return (f"sustained infeasibility: no tensions in limits realise the commanded "
                     f"wrench for {self._infeasible} cycles (limit {lim})")
+        slim = self.cfg.saturated_cycles
+        if slim:
+            clipped = self.clipped
+            bad = saturated > 0 or not feasible or clipped != self._clipped_seen
+            self._clipped_seen = clipped
+            span, nbad = self._sat_span
+            if bad:
+                self._sat += 1
+                self._sat_span = (span + 1, nbad + 1)
+            elif self._sat:
+                self._sat -= 1
+                self._sat_span = (span + 1, nbad) if self._sat else (0, 0)
+            if self._sat > slim:
+                span, nbad = self._sat_span
+                return (f"sustained saturation: the command was clipped or infeasible in {nbad} "
+                        f"of the last {span} cycles ({100.0 * nbad / span:.1f} %), count "
+                        f"{self._sat} above safety.saturated_cycles = {slim}; the adaptation "
+                        "cannot correct a command the limits cut (lower the demand or check "
+                        "the effort bounds)")
         return ""
 
     @staticmethod
@@ -198,6 +297,16 @@ class Supervisor:
         n = self.cfg.ramp_cycles
         steps = [start + (hold - start) * (k + 1) / n for k in range(n)]
         return [self.limit(s)[0] for s in steps]
+
+
+def _distinct(value: float, limit: float) -> tuple[str, str]:
+    """``value`` and ``limit`` printed with as few significant digits (at least 4) as tell
+    them apart: 1.50003 above 1.5 prints as "1.50003" and "1.5", not "1.5" and "1.5"."""
+    for digits in range(4, 18):
+        a, b = f"{value:.{digits}g}", f"{limit:.{digits}g}"
+        if a != b:
+            return a, b
+    return repr(value), repr(limit)
 
 
 def _fmt(values: object) -> str:

@@ -204,12 +204,22 @@ def build(scn: Scenario) -> Built:
             hold=tuple(min(max(float(sf["hold"]), a), b) for a, b in zip(lo, hi, strict=True)),
             encoder_stale_cycles=int(sf["encoder_stale_cycles"]),
             camera_stale_s=float(sf["camera_stale_s"]), workspace_lo=ws_lo, workspace_hi=ws_hi,
-            max_error=float(sf["max_error"]), max_condition=float(sf["max_condition"]),
-            infeasible_cycles=int(sf.get("infeasible_cycles", 0))))
+            max_error=_per_axis_kind(robot, sf, "max_error"),
+            max_condition=float(sf["max_condition"]),
+            infeasible_cycles=int(sf.get("infeasible_cycles", 0)),
+            axis_units=robot.axis_units(), saturated_cycles=int(sf["saturated_cycles"]),
+            home_pose=tuple(float(v) for v in x_home),
+            start_tolerance=_per_axis_kind(robot, sf, "start_tolerance")))
     except (KeyError, TypeError, ValueError) as exc:
         raise ScenarioError(str(exc)) from exc
     return Built(scn, robot, true, law, (x.tolist(), xd.tolist(), xdd.tolist()), n, period,
                  sup, x_home)
+
+
+def _per_axis_kind(robot: RobotModel, safety: dict, key: str) -> tuple[float, ...]:
+    """``safety.<key>_m`` on the position axes and ``safety.<key>_rad`` on the orientation
+    axes of ``robot`` (:meth:`RobotModel.axis_units`), one value per axis."""
+    return tuple(float(safety[f"{key}_{unit}"]) for unit in robot.axis_units())
 
 
 def _robot_of(scn: Scenario) -> RobotModel:

@@ -542,7 +542,9 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
         "sensors": {"camera_rate_hz": 100.0, "camera_noise_m": 1.0e-4, "camera_latency_s": 0.0,
                     "camera_dropout": 0.0, "encoder_ppr": 30000,
                     "drum_radius_m": float(robot.drum_radius_m[0]), "velocity_noise": 0.0},
-        "safety": {"max_error": float(max(0.05, 0.05 * frame)), "camera_stale_s": 0.05,
+        "safety": {"max_error_m": float(max(0.05, 0.05 * frame)), "max_error_rad": 0.2,
+                   "start_tolerance_m": 0.01, "start_tolerance_rad": 0.05,
+                   "camera_stale_s": 0.05, "saturated_cycles": 1000,
                    "encoder_stale_cycles": 3, "hold": u_min, "workspace_margin": 0.05,
                    "infeasible_cycles": 50, "max_condition": max_cond},
         "plant_substep_s": 1.0e-3,  # RK4 at 1 kHz: the platform modes are ~30 rad/s

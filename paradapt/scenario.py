@@ -60,7 +60,10 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "sensors.encoder_ppr": (1, 10_000_000, "pulses/rev"),
     "sensors.drum_radius_m": (1e-3, 1.0, "m"),
     "sensors.velocity_noise": (0.0, 10.0, "SI/s"),
-    "safety.max_error": (1e-4, 10.0, "m (or rad)"),
+    "safety.max_error_m": (1e-4, 10.0, "m (position axes)"),
+    "safety.max_error_rad": (1e-4, math.pi, "rad (orientation axes)"),
+    "safety.start_tolerance_m": (1e-5, 1.0, "m (position axes)"),
+    "safety.start_tolerance_rad": (1e-5, 1.0, "rad (orientation axes)"),
     "safety.camera_stale_s": (1e-3, 1.0, "s"),
     "safety.encoder_stale_cycles": (1, 1000, "cycles"),
     "safety.hold": (0.0, 1e5, "N or N·m"),
@@ -83,7 +86,21 @@ SECTION_DEFAULTS: dict[str, dict[str, Any]] = {
     "adaptation": {"on_saturation": "freeze", "hold_after_clip_s": 1.0, "leakage_per_s": 0.0},
     "startup": {"mode": "smooth", "identify_kinematics": True, "hold_s": 0.5, "ramp_s": 1.0},
 }
-SAFETY_DEFAULTS: dict[str, Any] = {"max_condition": 50.0}
+SAFETY_DEFAULTS: dict[str, Any] = {
+    "max_condition": 50.0,
+    # per axis kind: a file written before the split gives one ``max_error`` (see
+    # LEGACY_MAX_ERROR); the kind it lacks takes these
+    "max_error_m": 0.25, "max_error_rad": 0.5,
+    # the first camera frame against the homing pose (hal.supervisor.check_start_pose)
+    "start_tolerance_m": 0.01, "start_tolerance_rad": 0.05,
+    # the sustained-saturation stop (hal.supervisor.Supervisor.check_feasible): ~1 s of a
+    # command clipped in every cycle at 1 kHz; 0 switches it off
+    "saturated_cycles": 1000,
+}
+#: ``safety.max_error`` of files written before the limits were split by axis kind: it is
+#: read as the limit of the axis kind of a robot whose axes are all of one kind, and
+#: refused on a robot with both (its meaning there is ambiguous: 0.749 is 0.749 m and 43°)
+LEGACY_MAX_ERROR = {"kamal": "max_error_m", "diamond": "max_error_rad"}
 GAIN_KEYS = ("K1", "K2", "delta", "rho", "Gamma", "gamma_k")
 
 
@@ -144,7 +161,20 @@ def _parse_override(item: str) -> tuple[str, Any]:
     return key.strip(), value
 
 
+def _legacy_max_error(robot: Any, key: str) -> str:
+    """The per-kind key a ``safety.max_error`` stands for on ``robot``, or a refusal."""
+    new = LEGACY_MAX_ERROR.get(robot) if isinstance(robot, str) else None
+    if new is None:
+        raise ScenarioError(
+            f"{key} is no longer accepted on robot {robot!r}: one value applied to metres and "
+            "radians alike; give safety.max_error_m (position axes, m) and "
+            "safety.max_error_rad (orientation axes, rad) instead")
+    return f"safety.{new}"
+
+
 def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
+    if key == "safety.max_error":  # the key before the split by axis kind
+        key = _legacy_max_error(data.get("robot"), key)
     parts = key.split(".")
     node: Any = data
     for i, part in enumerate(parts[:-1]):
@@ -156,7 +186,8 @@ def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
         raise ScenarioError(f"scenario key {key!r} is not inside a section")
     last = parts[-1]
     in_free_section = parts[0] in ("trajectory", "gain_presets", "hardware", "initial_error",
-                                   "disturbance") or key == "safety.infeasible_cycles"
+                                   "disturbance") or key == "safety.infeasible_cycles" or (
+                                       parts[0] == "safety" and last in SAFETY_DEFAULTS)
     if last not in node and not in_free_section:
         raise ScenarioError(f"unknown scenario key {key!r}; known keys here: {sorted(node)}")
     node[last] = value
@@ -291,10 +322,11 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     if hw is not None and not isinstance(hw, dict):
         raise ScenarioError(f"hardware={hw!r}: must be a mapping of hardware settings, or absent")
     _check_cycles(data)
-    ic = data["safety"].get("infeasible_cycles", 0)
-    if isinstance(ic, bool) or not isinstance(ic, int) or not 0 <= ic <= 1_000_000:
-        raise ScenarioError(f"safety.infeasible_cycles={ic!r} out of range: allowed integer "
-                            "[0, 1000000] cycles (0: off)")
+    for key in ("infeasible_cycles", "saturated_cycles"):
+        ic = data["safety"].get(key, 0)
+        if isinstance(ic, bool) or not isinstance(ic, int) or not 0 <= ic <= 1_000_000:
+            raise ScenarioError(f"safety.{key}={ic!r} out of range: allowed integer "
+                                "[0, 1000000] cycles (0: off)")
     data = dict(data)
     data["seed"] = int(data["seed"])
     return Scenario(**data)
@@ -318,7 +350,14 @@ def _fill_sections(data: dict[str, Any]) -> dict[str, Any]:
                                 f"known keys here: {sorted(defaults)}")
         data[sec] = {**defaults, **given}
     if isinstance(data.get("safety"), dict):
-        data["safety"] = {**SAFETY_DEFAULTS, **data["safety"]}
+        saf = dict(data["safety"])
+        if "max_error" in saf:  # a file written before the split by axis kind
+            new = _legacy_max_error(data.get("robot"), "safety.max_error").split(".")[1]
+            if new in saf:
+                raise ScenarioError(f"safety.max_error and safety.{new} are both given: "
+                                    f"give safety.{new} only")
+            saf[new] = saf.pop("max_error")
+        data["safety"] = {**SAFETY_DEFAULTS, **saf}
     return data
 
 

@@ -109,6 +109,12 @@ class RobotModel(ABC):
         return {"lambda_min_M": nan, "lambda_max_M": nan, "kappa_c": nan,
                 "fv_min": 0.0, "fv_max": 0.0}
 
+    def axis_units(self) -> tuple[str, ...]:
+        """The unit of each task axis, "m" (position) or "rad" (orientation): the supervisor
+        takes its per-axis limits (``safety.max_error_m`` / ``_rad``, the start tolerance)
+        by it. Default: ``task_unit`` on every axis; robots with both kinds override."""
+        return (self.task_unit,) * self.n
+
     def workspace_box(self, margin: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """(lo, hi) task-space box the supervisor keeps the robot in, ``margin`` inside the
         model's limits (SI). Default: unbounded."""

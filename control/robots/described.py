@@ -584,6 +584,10 @@ class DescribedCableRobot(RobotModel):
         return fast
 
     # --- workspace -----------------------------------------------------------------
+    def axis_units(self) -> tuple[str, ...]:
+        """"m" on the position axes, "rad" on the orientation axes (th, rx, ry, rz)."""
+        return tuple("m" if i < self.d else "rad" for i in range(self.n))
+
     def workspace_box(self, margin: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """The description's workspace box, widened by ``margin`` on the position axes
         (the supervisor box; its margin is a tolerance outside the described box)."""

@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from control.guard import adaptation_hold, condition_guard
 from control.jit import LazyKernels, rebind
 from control.robots.base import ParameterSet, RobotModel
 
@@ -1466,7 +1467,7 @@ def _k_kappa(cj: np.ndarray, lo_i: np.ndarray, hi_i: np.ndarray, units: np.ndarr
 
 def _build_kernels(jit: Any) -> dict[str, Callable[..., object]]:
     links = jit(_k_links)
-    g: dict[str, Any] = {"_k_links": links}
+    g: dict[str, Any] = {"_k_links": links, "condition_guard": jit(condition_guard)}
     accel = jit(rebind(_k_accel, g))
     g["_k_accel"] = accel
     regressor = jit(rebind(_k_regressor, g))
@@ -1516,7 +1517,8 @@ def _k_theorem1(x0: float, x1: float, q0: float, q1: float, r0: float, r1: float
     the 2×2 solve by Cramer's rule. ``thk``/``thm`` are updated in place, except when
     cond(Ĵᵀ) > ``max_cond`` or (``freeze``) a command was clipped, as
     :meth:`control.laws.Law._hold` and the conditioning guard of ``Law._effort`` do;
-    ``out`` = [u0, u1, ν0, ν1, nsat, qc0⁺, qc1⁺, cond(Ĵᵀ)]. False (nothing changed) at a
+    ``out`` = [u0, u1, ν0, ν1, nsat, qc0⁺, qc1⁺, cond(Ĵᵀ)] (the guard is
+    :func:`control.guard.condition_guard`, compiled). False (nothing changed) at a
     singular pose: the caller then runs the generic step, which raises naming the pose.
     """
     s_g = math.sin(x1)
@@ -1546,8 +1548,9 @@ def _k_theorem1(x0: float, x1: float, q0: float, q1: float, r0: float, r1: float
     # cond of the 2×2 Ĵᵀ in closed form: σ_max² / |det| (σ_max σ_min = |det|)
     tr = j00 * j00 + j01 * j01 + j10 * j10 + j11 * j11
     disc = tr * tr - 4.0 * det * det
-    cond = math.inf if det == 0.0 else 0.5 * (tr + math.sqrt(max(disc, 0.0))) / abs(det)
-    if not cond <= max_cond:  # the law forms no inverse (the caller commands the safe effort)
+    cond, invert = condition_guard(
+        math.inf if det == 0.0 else 0.5 * (tr + math.sqrt(max(disc, 0.0))) / abs(det), max_cond)
+    if not invert:  # the law forms no inverse (the caller commands the safe effort)
         out[0], out[1], out[2], out[3] = 0.0, 0.0, nu0, nu1
         out[4] = 0
         out[5], out[6] = coef_a * qc0 + coef_b * e0, coef_a * qc1 + coef_b * e1
@@ -1624,7 +1627,7 @@ def _theorem1_class() -> Any:
     global _T1_CLASS
     if _T1_CLASS is not None:
         return _T1_CLASS
-    from control.laws import SINGULAR_CONDITION, LawState, Theorem1
+    from control.laws import LawState, Theorem1
     from control.types import Command
 
     class DiamondTheorem1(Theorem1):
@@ -1677,16 +1680,15 @@ def _theorem1_class() -> Any:
             if not ok:  # a singular pose: the generic step raises the error naming it
                 return super().update(t, dt, meas, ref, state)
             o = out.tolist()
-            cond = o[7] if o[7] <= SINGULAR_CONDITION else math.inf
-            until = state.hold_until_s
+            cond, invert = condition_guard(o[7], self.adapt.max_condition)
             # floats, not numpy scalars, from here on: the supervisor, the drives and the
             # log take them several times faster
-            if not cond <= self.adapt.max_condition:  # as Law._effort: the safe effort
+            if not invert:  # as Law._effort: the safe effort
                 u, nsat, feasible = list(self._safe_u), 0, False
             else:
                 u, nsat, feasible = o[0:2], int(o[4]), True
-            if self._freeze and (nsat > 0 or not feasible):
-                until = t + self.adapt.hold_after_clip_s
+            until = adaptation_hold(t, nsat > 0 or not feasible, state.hold_until_s,
+                                    self._freeze, self.adapt.hold_after_clip_s)[1]
             th_k = tuple(thk.tolist()) if self.adaptive else state.theta_k
             th_m = tuple(thm.tolist()) if self.adaptive else state.theta_m
             new = LawState((o[5], o[6]), th_k, th_m, state.saturations + (nsat > 0),

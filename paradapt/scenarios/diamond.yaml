@@ -38,7 +38,11 @@ sensors:
   drum_radius_m: 0.03         # unused for revolute joints
   velocity_noise: 0.0
 safety:
-  max_error: 0.5              # rad
+  max_error_m: 0.25           # m, tracking error on a position axis (none on this robot)
+  max_error_rad: 0.5          # rad, tracking error on an orientation axis that faults the run
+  start_tolerance_m: 0.01     # m, first camera frame against the homing pose
+  start_tolerance_rad: 0.05   # rad, the same on an orientation axis
+  saturated_cycles: 1000      # sustained clipping/infeasibility count before a safe stop (0: off)
   camera_stale_s: 0.05
   encoder_stale_cycles: 3
   hold: 0.0                   # N*m: the safe stop ramps the torques to zero

@@ -36,7 +36,11 @@ sensors:
   drum_radius_m: 0.03
   velocity_noise: 0.0         # m/s, the velocity sensor Remark 1 assumes
 safety:
-  max_error: 0.25             # m, tracking error that faults the run
+  max_error_m: 0.25           # m, tracking error on a position axis that faults the run
+  max_error_rad: 0.5          # rad, the same on an orientation axis (none on this robot)
+  start_tolerance_m: 0.01     # m, first camera frame against the homing pose
+  start_tolerance_rad: 0.05   # rad, the same on an orientation axis
+  saturated_cycles: 1000      # sustained clipping/infeasibility count before a safe stop (0: off)
   camera_stale_s: 0.05
   encoder_stale_cycles: 3
   hold: 2.0                   # N, holding pretension of the safe stop
