@@ -113,7 +113,7 @@ def test_external_wrench_beyond_the_cables_ends_in_a_safe_stop(tmp_path: Path) -
     wrench becomes infeasible and stays so; the supervisor stops the run, saying why,
     with the drives ramped to the holding tension and disabled."""
     s = _run(str(PLANAR4), tmp_path, "theorem1", "duration_s=2",
-             "disturbance={t_s: 1.0, wrench: [0.0, -150.0, 0.0]}", "safety.max_error=0.5")
+             "disturbance={t_s: 1.0, wrench: [0.0, -150.0, 0.0]}", "safety.max_error_m=0.5")
     assert len(s["faults"]) == 1
     assert "sustained infeasibility" in s["faults"][0] and "(limit 50)" in s["faults"][0]
     t_fault = float(s["faults"][0].split("t=")[1].split(" s")[0])
