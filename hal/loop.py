@@ -297,7 +297,8 @@ class ControlLoop:
                 if fault:
                     break
                 u, reason = limit(cmd.u)
-                reason = reason or check_feasible(bool(cmd.feasible), cmd.saturated)
+                reason = reason or check_feasible(bool(cmd.feasible), cmd.saturated,
+                                                  t < state.hold_until_s)
                 if reason:
                     fault = reason
                     break

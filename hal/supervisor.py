@@ -242,20 +242,23 @@ class Supervisor:
         return (f"ill-conditioned estimated Jacobian: cond(J^T) = {value} above the limit "
                 f"{limit} (check the kinematic estimates and their projection box)")
 
-    def check_feasible(self, feasible: bool, saturated: int = 0) -> str:
+    def check_feasible(self, feasible: bool, saturated: int = 0, held: bool = False) -> str:
         """'' or the fault when the distribution has been infeasible for more than
         ``infeasible_cycles`` consecutive cycles, or the command has been saturated for a
         sustained stretch.
 
         Sustained saturation: a count goes up by one in every cycle whose command the law's
         final saturation (``saturated`` actuators) or :meth:`limit` clipped or whose
-        distribution was infeasible, and down by one (never below 0) in every other cycle;
-        above ``saturated_cycles`` the run stops. So a command clipped in every cycle stops
-        after ``saturated_cycles`` + 1 cycles, one clipped in a fraction f > 1/2 of the
-        cycles after about ``saturated_cycles`` / (2f − 1), and one clipped in less than
-        half the cycles never. With ``on_saturation: freeze`` such a stretch holds the
-        estimates throughout, so without this stop the run would go on unadapted and
-        unreported.
+        distribution was infeasible, stays in a cycle in which the law held its estimates
+        (``held``: the hold after a clipped cycle, ``adaptation.hold_after_clip_s``; such a
+        cycle is no evidence that the limits suffice), and goes down by one (never below 0)
+        in every other cycle; above ``saturated_cycles`` the run stops. So a command
+        clipped in every cycle stops after ``saturated_cycles`` + 1 cycles, one clipped in
+        a fraction f > 1/2 of the cycles (the others adapting) after about
+        ``saturated_cycles`` / (2f − 1), and one clipped in half the cycles or fewer never.
+        A frozen adaptation (``on_saturation: freeze``: every cycle clipped or held) lets
+        the count only rise, so it ends in this stop after ``saturated_cycles`` + 1 clipped
+        cycles at the latest instead of running on unadapted and unreported.
         """
         self._infeasible = 0 if feasible else self._infeasible + 1
         lim = self.cfg.infeasible_cycles
@@ -271,6 +274,9 @@ class Supervisor:
             if bad:
                 self._sat += 1
                 self._sat_span = (span + 1, nbad + 1)
+            elif held:
+                if self._sat:
+                    self._sat_span = (span + 1, nbad)
             elif self._sat:
                 self._sat -= 1
                 self._sat_span = (span + 1, nbad) if self._sat else (0, 0)

@@ -81,6 +81,22 @@ def test_infeasible_cycles_and_the_supervisors_own_clip_count_too() -> None:
     assert all(off.check_feasible(False, 3) == "" for _ in range(5000))
 
 
+def test_a_frozen_adaptation_only_lets_the_count_rise() -> None:
+    """One clipped cycle in ten, the nine after it held (freeze with a hold): the
+    estimates never move, so the count never falls and the run stops after 11 clipped
+    cycles (limit 10); the same clipping with the other cycles adapting never stops."""
+    sup = _sup(10)
+    reason = ""
+    for k in range(5000):
+        clip = k % 10 == 0
+        reason = sup.check_feasible(True, int(clip), held=not clip)
+        if reason:
+            break
+    assert k == 100 and "in 11 of the last 101 cycles" in reason
+    sup = _sup(10)
+    assert all(sup.check_feasible(True, int(k % 10 == 0)) == "" for k in range(5000))
+
+
 def test_kamal_three_newton_bound_ends_in_a_safe_stop_naming_the_count(
         tmp_path: Path) -> None:
     """NOTES: with the tension bound at 3 N (paper start) 78.5 % of the cycles clip, the
