@@ -210,8 +210,12 @@ def build(scn: Scenario) -> Built:
             hold=hold,
             encoder_stale_cycles=int(sf["encoder_stale_cycles"]),
             camera_stale_s=float(sf["camera_stale_s"]), workspace_lo=ws_lo, workspace_hi=ws_hi,
-            max_error=float(sf["max_error"]), max_condition=float(sf["max_condition"]),
+            max_error=_per_axis_kind(robot, sf, "max_error"),
+            max_condition=float(sf["max_condition"]),
             infeasible_cycles=int(sf.get("infeasible_cycles", 0)),
+            axis_units=robot.axis_units(), saturated_cycles=int(sf["saturated_cycles"]),
+            home_pose=tuple(float(v) for v in x_home),
+            start_tolerance=_per_axis_kind(robot, sf, "start_tolerance"),
             hold_statics=statics, brake_cycles=brake_cycles, slack_n=slack))
     except (KeyError, TypeError, ValueError) as exc:
         raise ScenarioError(str(exc)) from exc
@@ -267,6 +271,12 @@ def _stop_settings(robot: RobotModel, scn: Scenario, lo: tuple[float, ...],
                                 f"allowed: [0, {min(lo):g}] N")
         slack = tuple(slack_v for _ in lo)
     return hold, statics, brake_cycles, slack
+
+
+def _per_axis_kind(robot: RobotModel, safety: dict, key: str) -> tuple[float, ...]:
+    """``safety.<key>_m`` on the position axes and ``safety.<key>_rad`` on the orientation
+    axes of ``robot`` (:meth:`RobotModel.axis_units`), one value per axis."""
+    return tuple(float(safety[f"{key}_{unit}"]) for unit in robot.axis_units())
 
 
 def _robot_of(scn: Scenario) -> RobotModel:

@@ -60,7 +60,10 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "sensors.encoder_ppr": (1, 10_000_000, "pulses/rev"),
     "sensors.drum_radius_m": (1e-3, 1.0, "m"),
     "sensors.velocity_noise": (0.0, 10.0, "SI/s"),
-    "safety.max_error": (1e-4, 10.0, "m (or rad)"),
+    "safety.max_error_m": (1e-4, 10.0, "m (position axes)"),
+    "safety.max_error_rad": (1e-4, math.pi, "rad (orientation axes)"),
+    "safety.start_tolerance_m": (1e-5, 1.0, "m (position axes)"),
+    "safety.start_tolerance_rad": (1e-5, 1.0, "rad (orientation axes)"),
     "safety.camera_stale_s": (1e-3, 1.0, "s"),
     "safety.encoder_stale_cycles": (1, 1000, "cycles"),
     "safety.hold": (0.0, 1e5, "N or N·m"),
@@ -95,11 +98,26 @@ POLARITY_CHECK = ("auto", True, False)
 #: keys of sim.cia402_drives.<drive number> (the simulated CiA 402 drive's own values)
 SIM_CIA402_KEYS = {"rated_torque_nm": (1e-4, 1000.0), "gear_ratio": (1e-3, 1e5),
                    "increments_per_rev": (1, 1 << 30), "mode_delay_s": (0.0, 10.0)}
-SAFETY_DEFAULTS: dict[str, Any] = {"max_condition": 50.0, "brakes": False, "slack_n": 0.0,
-                                   "brake_engage_s": 0.03}
+SAFETY_DEFAULTS: dict[str, Any] = {
+    "max_condition": 50.0,
+    # the stop of a robot that hangs on its cables (paradapt.experiment._stop_settings)
+    "brakes": False, "slack_n": 0.0, "brake_engage_s": 0.03,
+    # per axis kind: a file written before the split gives one ``max_error`` (see
+    # LEGACY_MAX_ERROR); the kind it lacks takes these
+    "max_error_m": 0.25, "max_error_rad": 0.5,
+    # the first camera frame against the homing pose (hal.supervisor.check_start_pose)
+    "start_tolerance_m": 0.01, "start_tolerance_rad": 0.05,
+    # the sustained-saturation stop (hal.supervisor.Supervisor.check_feasible): ~1 s of a
+    # command clipped in every cycle at 1 kHz; 0 switches it off
+    "saturated_cycles": 1000,
+}
 #: ``safety.hold`` may name this instead of a number: the statics of the last estimated
 #: pose (described cable robots; the default of those whose weight hangs on the cables)
 HOLD_STATICS = "statics"
+#: ``safety.max_error`` of files written before the limits were split by axis kind: it is
+#: read as the limit of the axis kind of a robot whose axes are all of one kind, and
+#: refused on a robot with both (its meaning there is ambiguous: 0.749 is 0.749 m and 43°)
+LEGACY_MAX_ERROR = {"kamal": "max_error_m", "diamond": "max_error_rad"}
 GAIN_KEYS = ("K1", "K2", "delta", "rho", "Gamma", "gamma_k")
 
 
@@ -165,7 +183,20 @@ def _parse_override(item: str) -> tuple[str, Any]:
     return key.strip(), value
 
 
+def _legacy_max_error(robot: Any, key: str) -> str:
+    """The per-kind key a ``safety.max_error`` stands for on ``robot``, or a refusal."""
+    new = LEGACY_MAX_ERROR.get(robot) if isinstance(robot, str) else None
+    if new is None:
+        raise ScenarioError(
+            f"{key} is no longer accepted on robot {robot!r}: one value applied to metres and "
+            "radians alike; give safety.max_error_m (position axes, m) and "
+            "safety.max_error_rad (orientation axes, rad) instead")
+    return f"safety.{new}"
+
+
 def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
+    if key == "safety.max_error":  # the key before the split by axis kind
+        key = _legacy_max_error(data.get("robot"), key)
     parts = key.split(".")
     sec = SECTION_DEFAULTS.get(parts[0])
     if sec is not None and isinstance(data.get(parts[0], {}), dict):
@@ -182,7 +213,8 @@ def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
     last = parts[-1]
     in_free_section = parts[0] in ("trajectory", "gain_presets", "hardware", "initial_error",
                                    "disturbance") or key == "safety.infeasible_cycles" or (
-        key.startswith("sim.cia402_drives."))
+        key.startswith("sim.cia402_drives.")) or (
+                                       parts[0] == "safety" and last in SAFETY_DEFAULTS)
     if last not in node and not in_free_section:
         raise ScenarioError(f"unknown scenario key {key!r}; known keys here: {sorted(node)}")
     node[last] = value
@@ -323,10 +355,11 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     if not isinstance(data["safety"].get("brakes"), bool):
         raise ScenarioError(f"safety.brakes={data['safety'].get('brakes')!r} must be true or "
                             "false")
-    ic = data["safety"].get("infeasible_cycles", 0)
-    if isinstance(ic, bool) or not isinstance(ic, int) or not 0 <= ic <= 1_000_000:
-        raise ScenarioError(f"safety.infeasible_cycles={ic!r} out of range: allowed integer "
-                            "[0, 1000000] cycles (0: off)")
+    for key in ("infeasible_cycles", "saturated_cycles"):
+        ic = data["safety"].get(key, 0)
+        if isinstance(ic, bool) or not isinstance(ic, int) or not 0 <= ic <= 1_000_000:
+            raise ScenarioError(f"safety.{key}={ic!r} out of range: allowed integer "
+                                "[0, 1000000] cycles (0: off)")
     data = dict(data)
     data["seed"] = int(data["seed"])
     return Scenario(**data)
@@ -381,7 +414,14 @@ def _fill_sections(data: dict[str, Any]) -> dict[str, Any]:
                                 f"known keys here: {sorted(defaults)}")
         data[sec] = {**defaults, **given}
     if isinstance(data.get("safety"), dict):
-        data["safety"] = {**SAFETY_DEFAULTS, **data["safety"]}
+        saf = dict(data["safety"])
+        if "max_error" in saf:  # a file written before the split by axis kind
+            new = _legacy_max_error(data.get("robot"), "safety.max_error").split(".")[1]
+            if new in saf:
+                raise ScenarioError(f"safety.max_error and safety.{new} are both given: "
+                                    f"give safety.{new} only")
+            saf[new] = saf.pop("max_error")
+        data["safety"] = {**SAFETY_DEFAULTS, **saf}
     return data
 
 

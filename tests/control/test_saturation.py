@@ -44,7 +44,9 @@ class LowLimitWindow(Theorem1Fast):
 
 
 def _run(tmp_path: Path, mode: str) -> tuple[dict, dict, float]:
-    b = build(load_scenario("kamal", overrides=["duration_s=16",
+    # what is studied is the adaptation through a 2 s stretch of clipping, so the
+    # sustained-saturation stop that would end the run in it is off
+    b = build(load_scenario("kamal", overrides=["duration_s=16", "safety.saturated_cycles=0",
                                                 f"adaptation.on_saturation={mode}"]))
     law = b.law
     windowed = LowLimitWindow(law.robot, law.gains, law.effort, law.theta_k0, law.theta_m0,

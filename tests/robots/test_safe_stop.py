@@ -160,7 +160,7 @@ def test_the_kamal_ol_molk_stop_is_unchanged(tmp_path: Path) -> None:
 # ------------------------------------------------------------------ the stops
 def test_sim_backend_stop_holds_cogiro(scenarios: dict, tmp_path: Path) -> None:
     """A tracking-error stop on the in-process sim backend."""
-    s = _stop_run(scenarios["cogiro"], tmp_path, "sim", None, "safety.max_error=0.0001")
+    s = _stop_run(scenarios["cogiro"], tmp_path, "sim", None, "safety.max_error_m=0.0001")
     _assert_held(s)
     assert "tracking error" in s["faults"][0]
     hold = np.asarray(s["stop"]["hold_n"])
