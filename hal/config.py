@@ -40,6 +40,8 @@ _DRIVE_KEYS = {"node_id", "drum_radius_m", "torque_constant_nm_per_a", "current_
 _TOP_KEYS = {"hardware", "robot"}
 # --- cia402 backend: hardware.cia402 is kept raw here and typed by hal.cia402_config ---
 _HARDWARE_KEYS = _HARDWARE_KEYS | {"cia402"}
+# --- odrive backend: hardware.odrive is kept raw here and typed by hal.odrive_config ---
+_HARDWARE_KEYS = _HARDWARE_KEYS | {"odrive"}
 
 
 @dataclass(frozen=True)
@@ -104,6 +106,8 @@ class HardwareConfig:
     # --- cia402 backend: the raw ``hardware.cia402`` section; typed and validated by
     # hal.cia402_config.parse_cia402 (the CANopen drive keys live there) ---
     cia402: dict[str, Any] = field(default_factory=dict)
+    # --- odrive backend: the raw ``hardware.odrive`` section (hal.odrive_config) ---
+    odrive: dict[str, Any] = field(default_factory=dict)
     drives: tuple[DriveConfig, ...] = (DriveConfig(1), DriveConfig(2), DriveConfig(3))
     encoder_counts_per_rev: int = 120_000
     tension_min_n: float = 0.0
@@ -191,8 +195,8 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
     _check_keys(hw, _HARDWARE_KEYS, "hardware")
     _check_keys(rb, _ROBOT_KEYS, "robot")
     backend = _str(hw, "backend", "hardware", "can")
-    if backend not in ("sim", "can", "serial", "cia402"):
-        raise _err("hardware.backend", backend, "sim, can, serial, cia402")
+    if backend not in ("sim", "can", "serial", "cia402", "odrive"):
+        raise _err("hardware.backend", backend, "sim, can, serial, cia402, odrive")
     rate = _num(hw, "rate_hz", "hardware", 1000.0, 0.0, 10_000.0, lo_open=True)
     can_sec = hw.get("can") or {}
     ser_sec = hw.get("serial") or {}
@@ -263,6 +267,7 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
         serial_port=_name(ser_sec, "port", "hardware.serial", ""), serial_baudrate=baud,
         cameras=cameras, drives=tuple(drives), encoder_counts_per_rev=cpr,
         cia402=_cia402_section(hw),
+        odrive=_odrive_section(hw),
         tension_min_n=t_min, tension_max_n=t_max, watchdog_timeout_s=wd, home_x_m=home_x,
         loop_cpu=loop_cpu, loop_priority=loop_prio, route_workqueues=route_wq,
         source=source)
@@ -274,6 +279,14 @@ def _cia402_section(hw: Mapping[str, Any]) -> dict[str, Any]:
     sec = hw.get("cia402") or {}
     if not isinstance(sec, Mapping):
         raise _err("hardware.cia402", sec, "a mapping")
+    return dict(sec)
+
+
+def _odrive_section(hw: Mapping[str, Any]) -> dict[str, Any]:
+    """``hardware.odrive`` as given (checked by :func:`hal.odrive_config.parse_odrive`)."""
+    sec = hw.get("odrive") or {}
+    if not isinstance(sec, Mapping):
+        raise _err("hardware.odrive", sec, "a mapping")
     return dict(sec)
 
 

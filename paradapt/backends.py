@@ -210,8 +210,16 @@ def compose_cia402_rig(built: Built, **opts: Any) -> Rig:
     return compose(built, **opts)
 
 
+def compose_odrive_rig(built: Built, **opts: Any) -> Rig:
+    """The ``odrive`` rig (:mod:`paradapt.rig_odrive`; imported on use)."""
+    from paradapt.rig_odrive import compose_odrive_rig as compose
+
+    return compose(built, **opts)
+
+
 COMPOSERS: dict[str, Callable[..., Rig]] = {
     "can": compose_can_rig,
     "serial": compose_serial_rig,
     "cia402": compose_cia402_rig,
+    "odrive": compose_odrive_rig,
 }

@@ -46,6 +46,7 @@ register_backend("sim", "sim_backend.rig:open_sim_rig")
 register_backend("can", "paradapt.backends:compose_can_rig")
 register_backend("serial", "paradapt.backends:compose_serial_rig")
 register_backend("cia402", "paradapt.rig_cia402:compose_cia402_rig")
+register_backend("odrive", "paradapt.rig_odrive:compose_odrive_rig")
 
 SUMMARY_KEYS = (
     "robot", "controller", "backend", "duration_s", "rate_hz", "seed", "rms_error",

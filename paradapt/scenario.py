@@ -69,7 +69,7 @@ RANGES: dict[str, tuple[float, float, str]] = {
 CHOICES: dict[str, tuple[str, ...]] = {
     "robot": ("kamal", "diamond"),
     "controller": LAWS,
-    "backend": ("sim", "can", "serial", "cia402"),
+    "backend": ("sim", "can", "serial", "cia402", "odrive"),
     "tracker": ("ideal", "vision"),
     "estimator": ESTIMATOR_MODES,
     "trajectory.kind": TRAJECTORY_KINDS,

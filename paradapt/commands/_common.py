@@ -27,7 +27,7 @@ def add_scenario_options(p: argparse.ArgumentParser, controller: bool = True) ->
                    "gains YAML file such as paradapt tune's best_gains.yaml")
     p.add_argument("--duration", type=float, metavar="S", help="experiment length, s")
     p.add_argument("--seed", type=int, help="seed of every random stream")
-    p.add_argument("--backend", help="sim | can | serial | cia402 (or an entry-point backend)")
+    p.add_argument("--backend", help="sim | can | serial | cia402 | odrive (or an entry-point backend)")
     p.add_argument("--tracker", choices=["ideal", "vision"], help="sim tracker")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override any scenario field (dotted keys, YAML values); repeatable")

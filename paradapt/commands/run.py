@@ -113,8 +113,8 @@ def backend_options(args: argparse.Namespace) -> dict[str, Any]:
 
 
 #: which backends each hardware option belongs to ("cia402": the CiA 402 backend, on CAN)
-_OPTION_BACKENDS = {"interface": ("can", "cia402"), "channel": ("can", "cia402"),
-                    "bitrate": ("can", "cia402"), "port": ("serial",)}
+_OPTION_BACKENDS = {"interface": ("can", "cia402", "odrive"), "channel": ("can", "cia402", "odrive"),
+                    "bitrate": ("can", "cia402", "odrive"), "port": ("serial",)}
 
 
 @dataclass
