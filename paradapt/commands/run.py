@@ -40,6 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "and received to FILE with python-can's writers (.blf, .asc or .log by "
                    "extension; see README 'Watching and opening runs')")
     add_telemetry_options(p)
+    add_bag_options(p)
     p.add_argument("--inject", action="append", metavar="KIND@SECONDS",
                    help="inject a fault into the simulated firmware or its link (testing the "
                    "safe stop): drop-feedback, corrupt-frame, garbage-bytes, bus-off, "
@@ -68,6 +69,35 @@ def add_telemetry_options(p: argparse.ArgumentParser) -> None:
                    "log.csv keeps every cycle)")
     p.add_argument("--image-decimation", type=int, default=10, metavar="N",
                    help="--tracker vision: record every N-th camera pair (default 10)")
+
+
+def add_bag_options(p: argparse.ArgumentParser) -> None:
+    """--bag DIR, --bag-decimation N (the run as a ROS 2 bag: :mod:`paradapt.rosbag`)."""
+    p.add_argument("--bag", metavar="DIR", help="also write the run as a ROS 2 bag (rosbag2, MCAP, "
+                   "standard message types) to DIR, which must not exist; needs the 'rosbag' "
+                   "extra (replay: ros2 bag play DIR)")
+    p.add_argument("--bag-decimation", type=int, default=1, metavar="N",
+                   help="--bag: every N-th cycle (default 1: every cycle)")
+
+
+def check_bag_options(args: argparse.Namespace) -> None:
+    """Refuse a --bag that cannot be written, before anything runs (ConfigError)."""
+    bag = getattr(args, "bag", None)
+    dec = getattr(args, "bag_decimation", 1)
+    if dec < 1:
+        raise ConfigError(f"--bag-decimation {dec}: allowed >= 1")
+    if bag is None:
+        return
+    if Path(bag).exists():
+        raise ConfigError(f"--bag {bag!r} exists; allowed: a directory that does not exist yet "
+                          "(rosbag2 writes a new one)")
+    if not Path(bag).absolute().parent.is_dir():
+        raise ConfigError(f"--bag {bag!r}: its parent directory does not exist")
+    try:
+        import rosbags.rosbag2  # noqa: F401
+    except ImportError:
+        raise ConfigError("--bag needs the optional 'rosbags' package: pip install "
+                          "'paradapt[rosbag]'") from None
 
 
 def telemetry_options(args: argparse.Namespace) -> dict[str, Any]:
@@ -162,6 +192,7 @@ def prepare(args: argparse.Namespace, **extra: Any) -> Prepared:
         raise ConfigError(f"--can-log records CAN frames: it needs --backend can (the backend is "
                           f"{scn.backend})")
     telemetry_options(args)  # checked now, before anything is created
+    check_bag_options(args)
     try:
         b = build(scn)
     except (ScenarioError, ValueError) as exc:
@@ -298,6 +329,19 @@ def execute(args: argparse.Namespace, label: str = "", prepared: Prepared | None
         return EXIT_FAULT, summary | {"_out": str(out)}
     finally:
         rd.release()
+    if getattr(args, "bag", None):
+        from paradapt.rosbag import BagError, write_bag
+
+        try:
+            rep = write_bag(out, args.bag, getattr(args, "bag_decimation", 1))
+            if not args.quiet:
+                print(f"paradapt run: ROS 2 bag in {rep.path} ({sum(c for _, c in rep.topics.values())} "
+                      f"messages on {len(rep.topics)} topics); replay: ros2 bag play {rep.path}",
+                      file=sys.stderr)
+        except (BagError, OSError) as exc:
+            summary["faults"].append(f"output: bag not written ({exc})")
+            print(f"paradapt run: FAULT bag not written to {args.bag}: {exc}", file=sys.stderr)
+            return EXIT_FAULT, summary | {"_out": str(out)}
     status = EXIT_OK
     if summary["faults"]:
         status = EXIT_FAULT
