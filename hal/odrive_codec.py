@@ -345,7 +345,7 @@ class TorqueEncoder:
             t = self.hi
         tq = t * self.nm_per_n
         f = np.float32(tq)
-        if f > tq:  # float32 rounded up: one step towards zero torque
+        if float(f) > tq:  # float32 rounded up: one step towards zero torque
             f = np.nextafter(f, np.float32(0.0))
         return float(f)
 
@@ -399,6 +399,13 @@ def message_set_load(rate_hz: float, n_axes: int, bitrate: float, *,
         nominal += n_axes * hz * frame_bits(nbytes)
         frames += n_axes * hz
     return OdriveLoad(nominal / bitrate, worst / bitrate, frames, per)
+
+
+def streamable_rate_hz(rate_hz: float) -> float:
+    """The highest rate <= ``rate_hz`` the ODrive can stream estimates at (1000 / n Hz)."""
+    if rate_hz < 1.0:
+        return 0.0
+    return 1000.0 / math.ceil(1000.0 / min(rate_hz, 1000.0) - 1e-9)
 
 
 def max_rate_hz(n_axes: int, bitrate: float, budget: float = 0.7, **periods: float) -> float:

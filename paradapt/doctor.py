@@ -47,7 +47,7 @@ MAX_BUS_LOAD = 0.7
 WANT_LATENCY_TIMER_MS = 1
 #: A camera must deliver at least this fraction of the configured frame rate.
 FPS_TOLERANCE = 0.95
-BACKENDS = ("sim", "can", "serial", "cia402")
+BACKENDS = ("sim", "can", "serial", "cia402", "odrive")
 
 
 # --------------------------------------------------------------------------------------
@@ -388,6 +388,27 @@ class SystemFacts:
                                         bitrate=hw.can_bitrate), hw, ccfg)
         return bus.probe()
 
+    def odrive_config(self, source: str) -> tuple[Any, Any]:
+        """(hardware configuration, ``hardware.odrive`` section) of the file ``source``."""
+        from hal.config import load_config as load_hw
+        from hal.config import parse_config as parse_hw
+        from hal.odrive_config import parse_odrive
+
+        hw = load_hw(source) if source and os.path.isfile(source) else parse_hw({})
+        return hw, parse_odrive(hw.odrive, hw.n_drives)
+
+    def odrive_probe(self, source: str) -> list[tuple[bool, int, str]]:
+        """Probe the ODrives of the configuration file ``source`` on its CAN bus
+        (:meth:`hal.backends.odrive.OdriveBus.probe`): (ok, node id, text) per axis."""
+        import can
+
+        from hal.backends.odrive import OdriveBus
+
+        hw, ocfg = self.odrive_config(source)
+        bus = OdriveBus(lambda: can.Bus(interface=hw.can_interface, channel=hw.can_channel,
+                                        bitrate=hw.can_bitrate), hw, ocfg)
+        return bus.probe()
+
     def serial_link_load(self, rate_hz: float, n_drives: int, baudrate: int) -> Any:
         """The serial line load of the message set (``firmware_bridge.busload.serial_load``).
 
@@ -616,7 +637,7 @@ def check_governor(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
 def check_can(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
     """The CAN interface is present, up, at the configured bitrate and not bus-off."""
     name = "can-interface"
-    if cfg.backend not in ("can", "cia402"):
+    if cfg.backend not in ("can", "cia402", "odrive"):
         return [Finding(SKIP, name, f"not used (hardware.backend = {cfg.backend})")]
     ch = cfg.can.channel
     setup = f"sudo deploy/can-setup.sh {ch} {cfg.can.bitrate}"
@@ -897,6 +918,8 @@ def check_bus_load(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
         return [Finding(SKIP, name, "not used (hardware.backend = sim)")]
     if cfg.backend == "cia402":  # the CANopen PDO set (check_cia402_bus_load)
         return check_cia402_bus_load(cfg, facts)
+    if cfg.backend == "odrive":  # the CAN Simple set (check_odrive_bus_load)
+        return check_odrive_bus_load(cfg, facts)
     reinstall = "reinstall paradapt (pip install -e .): firmware_bridge.busload is missing"
     # one verdict for both links: the load (and its description) differs, the rule does not
     try:
@@ -941,6 +964,7 @@ CHECKS: tuple[tuple[str, Check], ...] = (
     ("calibration", check_calibration),
     ("bus-load", check_bus_load),
     ("cia402-drives", lambda cfg, facts: check_cia402_drives(cfg, facts)),
+    ("odrive-drives", lambda cfg, facts: check_odrive_drives(cfg, facts)),
 )
 
 
@@ -1017,3 +1041,50 @@ def check_cia402_bus_load(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding
                         f"set hardware.can.bitrate to 1000000, or hardware.rate_hz <= {top:g}")]
     note = "" if load8.worst_case <= MAX_BUS_LOAD else "; torque actual left out of the TPDO"
     return [Finding(PASS, name, f"{what} <= {MAX_BUS_LOAD:.0%}{note}")]
+
+
+# --------------------------------------------------------------------------------------
+# odrive backend (ODrive CAN Simple): the axes and the message set's bus load
+
+
+def check_odrive_drives(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
+    """Each configured ODrive axis answers Get_Version, has no active error, and its torque
+    constant and limits agree with the configuration (one line per axis; nothing armed)."""
+    name = "odrive-drives"
+    if cfg.backend != "odrive":
+        return []  # no line at all: the other backends' reports stay as they were
+    out = []
+    for ok, node, text in facts.odrive_probe(cfg.source):
+        if ok:
+            out.append(Finding(PASS, name, f"node {node}: {text}"))
+        elif node < 0:  # the bus itself
+            out.append(Finding(FAIL, name, text, "set up the CAN interface first: section 4a "
+                               "of deploy/README.md (sudo deploy/can-setup.sh)"))
+        else:
+            out.append(Finding(FAIL, name, text,
+                               "check power, axis.config.can.node_id and the bitrate in "
+                               "odrivetool; the values named against robot.drives and "
+                               "hardware.odrive (docs/hardware/odrive.md)"))
+    return out
+
+
+def check_odrive_bus_load(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
+    """Set_Input_Torque + estimates per period, heartbeat, Get_Error and bus V/I fit the CAN
+    bitrate within the budget."""
+    from hal.odrive_codec import max_rate_hz, message_set_load
+
+    name = "bus-load"
+    _hw, ocfg = facts.odrive_config(cfg.source)
+    periods = {"heartbeat_period_s": ocfg.heartbeat_period_s,
+               "error_period_s": ocfg.error_period_s, "bus_vi_period_s": ocfg.bus_vi_period_s}
+    load = message_set_load(cfg.rate_hz, cfg.n_drives, cfg.can.bitrate, **periods)
+    what = (f"ODrive CAN Simple set, {cfg.n_drives} axes at {cfg.rate_hz:g} Hz on "
+            f"{cfg.can.bitrate} bit/s: {load.worst_case:.1%} worst case, {load.nominal:.1%} nominal")
+    if load.worst_case > MAX_BUS_LOAD:
+        from hal.odrive_codec import streamable_rate_hz
+
+        top = streamable_rate_hz(max_rate_hz(cfg.n_drives, cfg.can.bitrate, MAX_BUS_LOAD, **periods))
+        return [Finding(FAIL, name, f"{what} > {MAX_BUS_LOAD:.0%} allowed",
+                        f"set hardware.can.bitrate to 1000000, lengthen hardware.odrive's "
+                        f"heartbeat/error periods, or hardware.rate_hz <= {top:.6g} (1000 / n Hz)")]
+    return [Finding(PASS, name, f"{what} <= {MAX_BUS_LOAD:.0%}")]

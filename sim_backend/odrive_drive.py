@@ -301,6 +301,8 @@ class SimOdrives(BusThreadDevice):
         data = bytes(msg.data)
         if cmd == oc.CMD_SET_INPUT_TORQUE and len(data) >= 4:
             a.set_input_torque(oc.decode_torque(data))
+            if a.state is oc.AxisState.CLOSED_LOOP_CONTROL:
+                self.cyclic = True  # the host's cyclic phase: it calls catch_up each tick
         elif cmd == oc.CMD_SET_AXIS_STATE and len(data) >= 4:
             a.request_state(struct.unpack_from("<I", data)[0])
         elif cmd == oc.CMD_SET_CONTROLLER_MODE and len(data) >= 8:
@@ -315,12 +317,14 @@ class SimOdrives(BusThreadDevice):
             a.active_errors = 0
             a.disarm_reason = 0
 
-    def process_pending(self) -> int:
-        """Handle every frame waiting on the bus now (a hung group reads and drops them)."""
+    def process_pending(self, quiet_s: float = 0.0) -> int:
+        """Handle every frame waiting on the bus now (a hung group reads and drops them);
+        with ``quiet_s``, also those that follow within ``quiet_s`` of the last (the
+        thread's way to take a batch the host is still sending as one)."""
         n = 0
         with self._lock:
             while True:
-                msg = self.bus.recv(timeout=0.0)
+                msg = self.bus.recv(timeout=quiet_s if n else 0.0)
                 if msg is None:
                     break
                 n += 1
@@ -364,11 +368,11 @@ class SimOdrives(BusThreadDevice):
             self.advance(dt_s)
 
     # ------------------------------------------------------------------ real time
-    def catch_up(self, until_s: float | None = None) -> None:
+    def catch_up(self, until_s: float | None = None, quiet_s: float = 0.0) -> None:
         """Real time: answer every waiting frame, then advance simulated time to
         ``until_s`` (monotonic; now if None or later)."""
         with self._lock:
-            self.process_pending()
+            self.process_pending(quiet_s)
             now = time.monotonic()
             target = now if until_s is None or until_s > now else until_s
             if self._last_s is None:
@@ -387,7 +391,7 @@ class SimOdrives(BusThreadDevice):
         raise_priority()
         self.catch_up()
         while not self._stop.wait(IDLE_WAKE_S if self.cyclic else 0.0005):
-            self.catch_up()
+            self.catch_up(quiet_s=0.0003)
 
     # ------------------------------------------------------------------ injection
     def drop_feedback(self, n: int) -> None:

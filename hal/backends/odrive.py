@@ -96,7 +96,8 @@ def check_fits(cfg: HardwareConfig, ocfg: OdriveConfig) -> None:
             f"hardware.can.bitrate={cfg.can_bitrate}: {cfg.n_drives} x (Set_Input_Torque + "
             f"encoder estimates) at {cfg.rate_hz:g} Hz plus heartbeat, Get_Error and bus V/I "
             f"load the bus {100 * load.worst_case:.1f} % worst case; allowed: <= "
-            f"{100 * MAX_LOAD:.0f} % (<= {top:g} Hz at this bitrate)")
+            f"{100 * MAX_LOAD:.0f} % (<= {top:g} Hz at this bitrate; the highest rate the ODrive "
+            f"streams at within it: {oc.streamable_rate_hz(top):.6g} Hz)")
 
 
 @dataclass
@@ -544,27 +545,32 @@ class OdriveBus:
         self.faulted = ""
         armed: list[int] = []
         try:
+            # the holding torques first (an IDLE axis applies none), then every axis armed
+            # in one batch, so that all drums take up their pretension together
             for i, s in enumerate(self.nodes):
-                nid = s.node_id
-                self._send(nid, oc.CMD_SET_INPUT_TORQUE, oc.torque_payload(
+                self._send(s.node_id, oc.CMD_SET_INPUT_TORQUE, oc.torque_payload(
                     self.encoders[i].torque_nm(hold_n[i])))
-                self._send(nid, oc.CMD_SET_AXIS_STATE,
+            for i, s in enumerate(self.nodes):
+                self._send(s.node_id, oc.CMD_SET_AXIS_STATE,
                            oc.axis_state_payload(oc.AxisState.CLOSED_LOOP_CONTROL))
                 armed.append(i)
-                deadline = time.monotonic() + self.ocfg.step_timeout_s
-                while True:
+            deadline = time.monotonic() + self.ocfg.step_timeout_s
+            while True:
+                for i, s in enumerate(self.nodes):
                     before = s.heartbeats
                     self._request(i, oc.CMD_HEARTBEAT, lambda s=s, b=before: s.heartbeats > b,
                                   "heartbeat")
-                    if s.axis_state == oc.AxisState.CLOSED_LOOP_CONTROL and not s.axis_error:
-                        break
-                    if self.kick is not None or time.monotonic() >= deadline:
-                        raise ConfigureError(
-                            f"odrive node {nid} did not reach CLOSED_LOOP_CONTROL within "
-                            f"{self.ocfg.step_timeout_s:g} s: state {oc.axis_state_name(s.axis_state)}, "
-                            f"axis error {oc.error_text(s.axis_error)}")
-                    time.sleep(0.005)
-                self.walk_log.append(f"node {nid}: CLOSED_LOOP_CONTROL")
+                bad = [s for s in self.nodes
+                       if s.axis_state != oc.AxisState.CLOSED_LOOP_CONTROL or s.axis_error]
+                if not bad:
+                    break
+                if self.kick is not None or time.monotonic() >= deadline:
+                    raise ConfigureError("; ".join(
+                        f"odrive node {s.node_id} did not reach CLOSED_LOOP_CONTROL within "
+                        f"{self.ocfg.step_timeout_s:g} s: state {oc.axis_state_name(s.axis_state)}, "
+                        f"axis error {oc.error_text(s.axis_error)}" for s in bad))
+                time.sleep(0.005)
+            self.walk_log.extend(f"node {s.node_id}: CLOSED_LOOP_CONTROL" for s in self.nodes)
         except ConfigureError:
             for i in armed:  # no axis stays armed after a refusal
                 try:

@@ -35,7 +35,7 @@ from paradapt.cli import EXIT_FAULT, EXIT_OK, ConfigError
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("home", help="homing: latch the encoders at the configured home lengths",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--backend", help="can | serial | cia402 (default: the config's hardware.backend, "
+    p.add_argument("--backend", help="can | serial | cia402 | odrive (default: the config's hardware.backend, "
                    "else can)")
     p.add_argument("--config", metavar="FILE", help="hardware configuration YAML (deploy/)")
     p.add_argument("--interface", help="python-can interface (virtual: simulated firmware)")
@@ -64,7 +64,7 @@ def _options(args: argparse.Namespace, backend: str) -> dict[str, Any]:
                           f"is {backend})")
     if backend == "can" and not opts.get("interface") and not opts.get("config"):
         opts["interface"] = "virtual"
-    if backend == "cia402":
+    if backend in ("cia402", "odrive"):
         if not opts.get("interface") and not opts.get("config"):
             opts["interface"] = "virtual"
         opts["fault_reset"] = True  # homing is where an operator resets a drive's fault
@@ -90,9 +90,9 @@ def home(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
     check_output_file(args.out, "--out")
     try:
         backend = args.backend or (load_config(args.config).backend if args.config else "can")
-        if backend not in ("can", "serial", "cia402"):
+        if backend not in ("can", "serial", "cia402", "odrive"):
             raise ConfigError(f"--backend {backend!r}: homing needs drives with encoders; "
-                              "allowed: can, serial, cia402")
+                              "allowed: can, serial, cia402, odrive")
         scn = load_scenario(robot=args.robot, path=args.scenario, backend=backend,
                             duration_s=args.settle)
         b = build(scn)
