@@ -6,8 +6,8 @@ Written from a run directory (``log.csv``, every cycle; ``summary.json``, the fa
 writes it when the run ends and ``paradapt export RUN_DIR --to rosbag2`` writes it from
 a run already on disk: both read the same files, so they give the same bag.
 
-Topics (every ``decimation``-th cycle, 1 by default: one message per cycle; the faults
-and images as they happened), ``header.stamp`` and the bag's receive time both the
+Topics (every ``decimation``-th cycle and the last, 1 by default: one message per
+cycle; the faults and images as they happened), ``header.stamp`` and the bag's receive time both the
 run's own clock (s from the first cycle):
 
 ==============================  ==================================  =========================
@@ -238,6 +238,8 @@ def write_bag(run_dir: str | Path, bag_dir: str | Path, decimation: int = 1) -> 
         events.sort(key=lambda e: (e[0], e[1]))
         ev = 0
         rows = list(range(0, n, decimation))
+        if n and rows[-1] != n - 1:
+            rows.append(n - 1)  # the last cycle always (the run's end, or its safe stop)
         for k in rows:
             tk = float(t[k])
             while ev < len(events) and events[ev][0] <= tk:
