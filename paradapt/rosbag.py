@@ -45,12 +45,12 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 #: rosbag2 metadata version written (8: read by ROS 2 Iron and later)
-BAG_VERSION = 8
+BAG_VERSION: Literal[8] = 8
 
 
 class BagError(ValueError):
@@ -99,25 +99,34 @@ def _task_axes(cols: list[str]) -> tuple[list[str], str]:
 
 
 def _images(mcap_path: Path) -> list[tuple[str, float, str, bytes]]:
-    """(side, t_s, format, JPEG bytes) of the camera channels of ``run.mcap`` (may be [])."""
+    """(side, run time s, format, JPEG bytes) of the camera channels of ``run.mcap``.
+
+    ``run.mcap`` stamps its messages on the wall clock of their cycle; its first ``/pose``
+    message is the run's first cycle (t = 0), which gives the offset back to run time.
+    [] without images (or without a ``/pose`` message to place them)."""
     if not mcap_path.exists():
         return []
     from mcap.reader import make_reader
 
-    out = []
+    raw: list[tuple[str, int, str, bytes]] = []
+    t0_ns: int | None = None
     with open(mcap_path, "rb") as fh:
         reader = make_reader(fh)
         try:
             for _schema, channel, message in reader.iter_messages(
-                    topics=["/camera/left", "/camera/right"]):
+                    topics=["/pose", "/camera/left", "/camera/right"]):
+                if channel.topic == "/pose":
+                    if t0_ns is None or message.log_time < t0_ns:
+                        t0_ns = message.log_time
+                    continue
                 obj = json.loads(message.data)
-                ts = obj.get("timestamp") or {}
-                t_s = float(obj.get("t_s", ts.get("sec", 0) + 1e-9 * ts.get("nsec", 0)))
-                out.append((channel.topic.rsplit("/", 1)[1], t_s, str(obj.get("format", "jpeg")),
-                            base64.b64decode(obj.get("data", ""))))
+                raw.append((channel.topic.rsplit("/", 1)[1], message.log_time,
+                            str(obj.get("format", "jpeg")), base64.b64decode(obj.get("data", ""))))
         except Exception:  # a run.mcap cut by a kill: the images up to there
             pass
-    return out
+    if t0_ns is None:
+        return []
+    return [(side, (ns - t0_ns) / 1e9, fmt, data) for side, ns, fmt, data in raw]
 
 
 def write_bag(run_dir: str | Path, bag_dir: str | Path, decimation: int = 1) -> BagReport:

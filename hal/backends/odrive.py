@@ -396,6 +396,12 @@ class OdriveBus:
                                  f"{self.ocfg.sdo_timeout_s:g} s (powered? node id? bitrate "
                                  f"{self.cfg.can_bitrate}? firmware 0.6 or later?)")
 
+    def _heartbeat(self, i: int) -> None:
+        """Request axis ``i``'s heartbeat (RTR) and wait for it (its state and error)."""
+        s = self.nodes[i]
+        before = s.heartbeats
+        self._request(i, oc.CMD_HEARTBEAT, lambda: s.heartbeats > before, "heartbeat")
+
     def _identify(self, i: int) -> None:
         """Version and heartbeat of axis ``i``; refuses another firmware and active errors."""
         s = self.nodes[i]
@@ -409,8 +415,7 @@ class OdriveBus:
                 f"odrive node {nid}: firmware {s.version.fw_text}, the configuration's endpoint ids "
                 f"are for {self.ocfg.firmware}; allowed: firmware {self.ocfg.firmware}.x (set "
                 f"hardware.odrive.firmware and .endpoints for the installed firmware)")
-        before = s.heartbeats
-        self._request(i, oc.CMD_HEARTBEAT, lambda: s.heartbeats > before, "heartbeat")
+        self._heartbeat(i)
         if s.axis_error:
             if not self.fault_reset:
                 raise ConfigureError(
@@ -418,8 +423,7 @@ class OdriveBus:
                     f"cause, then clear them with --fault-reset (or `paradapt home`); never cleared "
                     f"silently")
             self._send(nid, oc.CMD_CLEAR_ERRORS, b"\0")
-            before = s.heartbeats
-            self._request(i, oc.CMD_HEARTBEAT, lambda: s.heartbeats > before, "heartbeat")
+            self._heartbeat(i)
             if s.axis_error:
                 raise ConfigureError(f"odrive node {nid}: errors {oc.error_text(s.axis_error)} "
                                      f"remain after Clear_Errors")
@@ -556,10 +560,8 @@ class OdriveBus:
                 armed.append(i)
             deadline = time.monotonic() + self.ocfg.step_timeout_s
             while True:
-                for i, s in enumerate(self.nodes):
-                    before = s.heartbeats
-                    self._request(i, oc.CMD_HEARTBEAT, lambda s=s, b=before: s.heartbeats > b,
-                                  "heartbeat")
+                for i in range(self.n):
+                    self._heartbeat(i)
                 bad = [s for s in self.nodes
                        if s.axis_state != oc.AxisState.CLOSED_LOOP_CONTROL or s.axis_error]
                 if not bad:
@@ -586,8 +588,10 @@ class OdriveBus:
         for s in self.nodes:
             s.fresh = s.seen = False
             s.hb_t = s.est_t = 0.0
-        for i, s in enumerate(self.nodes):
-            self._request(i, oc.CMD_GET_ENCODER_ESTIMATES, lambda s=s: s.seen, "encoder estimate")
+        for i in range(self.n):
+            node = self.nodes[i]
+            self._request(i, oc.CMD_GET_ENCODER_ESTIMATES, lambda node=node: node.seen,  # type: ignore[misc]
+                          "encoder estimate")
         self.cyclic = True
 
     def stop_drives(self, emergency: bool = False) -> None:

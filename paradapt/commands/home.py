@@ -35,8 +35,8 @@ from paradapt.cli import EXIT_FAULT, EXIT_OK, ConfigError
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("home", help="homing: latch the encoders at the configured home lengths",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--backend", help="can | serial | cia402 | odrive (default: the config's hardware.backend, "
-                   "else can)")
+    p.add_argument("--backend", help="can | serial | cia402 | odrive (default: the config's "
+                   "hardware.backend, else can)")
     p.add_argument("--config", metavar="FILE", help="hardware configuration YAML (deploy/)")
     p.add_argument("--interface", help="python-can interface (virtual: simulated firmware)")
     p.add_argument("--channel", help="CAN channel")

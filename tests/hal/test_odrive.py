@@ -75,7 +75,8 @@ def test_bus_load_refused_before_anything_opens(tmp_path: Path) -> None:
     b = built("odrive")
     from paradapt.backends import open_hardware_rig
 
-    with pytest.raises(HardwareConfigError, match=r"bus .* worst case; allowed: <= 70 % \(<= 500 Hz .* within it: 500 Hz"):
+    with pytest.raises(HardwareConfigError,
+                       match=r"bus .* worst case; allowed: <= 70 % \(<= 500 Hz .* within it: 500 Hz"):
         open_hardware_rig(b, b.scenario, {**VIRTUAL, "bitrate": 500_000})
 
 
@@ -300,12 +301,17 @@ def test_no_set_input_torque_on_the_wire_exceeds_80_n(r: float, gear: float, t_m
 
 # ------------------------------------------------------------------------ doctor and home
 def test_doctor_probes_each_odrive_axis(tmp_path: Path) -> None:
-    from paradapt.doctor import CanConfig, DoctorConfig, SystemFacts, check_odrive_bus_load, \
-        check_odrive_drives
+    from paradapt.doctor import (
+        CanConfig,
+        DoctorConfig,
+        SystemFacts,
+        check_odrive_bus_load,
+        check_odrive_drives,
+    )
+    from paradapt.rig_odrive import sim_specs
     from sim_backend.firmware_rig import RecordingPlant
     from sim_backend.odrive_drive import SimOdrives
     from sim_backend.plant import Plant
-    from paradapt.rig_odrive import sim_specs
 
     path = _hw_file(tmp_path, drives=[{"node_id": 1}, {"node_id": 2},
                                       {"node_id": 3, "torque_constant_nm_per_a": 0.25}])

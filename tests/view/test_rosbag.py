@@ -8,11 +8,11 @@ from pathlib import Path
 
 import numpy as np
 
-from paradapt.cli import EXIT_FAULT, EXIT_OK, EXIT_USAGE, main
-
 # the 'rosbag' extra, which the 'test' extra includes: not skipped when absent
 from rosbags import rosbag2
 from rosbags.typesys import Stores, get_typestore
+
+from paradapt.cli import EXIT_FAULT, EXIT_OK, EXIT_USAGE, main
 
 TS = get_typestore(Stores.ROS2_HUMBLE)
 TOPICS = {
@@ -127,3 +127,24 @@ def test_bad_bag_options_are_refused_before_the_run(tmp_path: Path) -> None:
                  "--out", str(tmp_path / "r2")]) == EXIT_USAGE
     assert main(["export", str(tmp_path), "--to", "rosbag2"]) == EXIT_USAGE  # no log.csv
     assert main(["export", str(tmp_path), "--to", "ros1"]) == EXIT_USAGE
+
+
+def test_vision_run_carries_the_camera_images(tmp_path: Path) -> None:
+    from mcap.reader import make_reader
+
+    out, bag = tmp_path / "run", tmp_path / "bag"
+    assert main(["run", "--tracker", "vision", "--duration", "0.5", "--no-plots", "--quiet",
+                 "--out", str(out), "--bag", str(bag)]) == EXIT_OK
+    with open(out / "run.mcap", "rb") as fh:
+        recorded = sum(1 for _ in make_reader(fh).iter_messages(topics=["/camera/left"]))
+    assert recorded >= 2
+    msgs = _read(bag)
+    for side in ("left", "right"):
+        imgs = msgs[f"/camera/{side}/image/compressed"]
+        assert len(imgs) == recorded
+        for t, m, _ in imgs:
+            assert m.format == "jpeg" and bytes(m.data[:2]) == b"\xff\xd8"  # a JPEG
+            assert 0 <= t <= 500_000_000 and _stamp_ns(m) == t
+            assert m.header.frame_id == f"camera_{side}"
+    # the first pair is the first cycle's (the camera delivers from t = 0)
+    assert msgs["/camera/left/image/compressed"][0][0] == 0
