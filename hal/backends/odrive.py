@@ -595,7 +595,9 @@ class OdriveBus:
         self.cyclic = True
 
     def stop_drives(self, emergency: bool = False) -> None:
-        """Every axis IDLE (best effort); an emergency stop sends the ODrive's Estop."""
+        """Every axis IDLE (best effort); an emergency stop sends the ODrive's Estop. The
+        normal path then asks each axis for its heartbeat and waits (at most 0.1 s) for
+        them to confirm they left closed loop."""
         if self.bus is None:
             return
         try:
@@ -612,6 +614,13 @@ class OdriveBus:
                 self.pump()
             elif self.after_tick is not None:
                 self.after_tick(self.t_now)
+            if emergency:
+                return
+            before = [s.heartbeats for s in self.nodes]
+            for s in self.nodes:
+                self._send(s.node_id, oc.CMD_HEARTBEAT, rtr=True)
+            self._wait(lambda: all(s.heartbeats > b for s, b in zip(self.nodes, before, strict=True)),
+                       0.1)
         except (can.CanError, OSError):
             pass
 

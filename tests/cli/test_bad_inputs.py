@@ -177,7 +177,8 @@ def test_controller_backend_and_robot_combinations(tmp_path: Path, capsys) -> No
                      *FAST], "--robot diamond with scenario file", "which is for robot 'kamal'",
             left=out)
     refused(capsys, ["run", "--interface", "virtual", "--out", str(out), *FAST],
-            "--interface is an option of --backend can / cia402; this run's backend is sim", left=out)
+            "--interface is an option of --backend can / cia402 / odrive; this run's backend is sim",
+            left=out)
     refused(capsys, ["run", "--backend", "serial", "--channel", "can0", "--port", "sim",
                      "--out", str(out), *FAST], "--channel is an option of --backend can / cia402",
             left=out)

@@ -53,7 +53,8 @@ def test_loop_section_sets_cpu_and_priority() -> None:
 
 
 def test_unknown_backend_is_refused() -> None:
-    with pytest.raises(Exception, match=r"backend='ethercat' unknown; available: can, cia402, serial, sim"):
+    with pytest.raises(Exception,
+                       match=r"backend='ethercat' unknown; available: can, cia402, odrive, serial, sim"):
         open_rig("ethercat")
 
 
