@@ -27,7 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description=__doc__)
     add_scenario_options(p)
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-    p.add_argument("--interface", help="python-can interface for --backend can|cia402 (e.g. virtual)")
+    p.add_argument("--interface", help="python-can interface for --backend can|cia402|odrive "
+                   "(e.g. virtual)")
     p.add_argument("--channel", help="CAN channel for --backend can")
     p.add_argument("--bitrate", type=int, metavar="BIT_S",
                    help="CAN bitrate for --backend can, bit/s (the message set must fit: "
@@ -49,8 +50,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="with --interface virtual: the simulated drives in lockstep with the loop "
                    "(deterministic for a seed, faster than real time) instead of real time")
     p.add_argument("--fault-reset", action="store_true", default=None,
-                   help="--backend cia402: reset a drive found in fault at activation (never "
-                   "done silently otherwise)")
+                   help="--backend cia402|odrive: reset a drive found in fault at activation "
+                   "(ODrive: Clear_Errors at configure; never done silently otherwise)")
     p.set_defaults(func=main)
 
 

@@ -93,10 +93,29 @@ def test_default_experiment_matches_the_sim_backend(tmp_path: Path) -> None:
         assert a <= 1.5 * r, (s["steady_rms_error"], sim["steady_rms_error"])
 
 
+@pytest.mark.slow
+def test_real_time_run_over_virtual_can(tmp_path: Path) -> None:
+    """Real time on a shared machine: what holds at any speed (no timing, no RMS ratio):
+    no fault, the tensions applied within the limits, the axes IDLE, the log complete."""
+    out = tmp_path / "rt"
+    status = main(["run", "--backend", "odrive", "--interface", "virtual", "--duration", "3",
+                   "--no-plots", "--quiet", "--out", str(out)])
+    s = json.loads((out / "summary.json").read_text())
+    assert status == EXIT_OK, s["faults"]
+    fw = json.loads((out / "run.json").read_text())["firmware"]
+    assert fw["states"] == ["IDLE"] * 3
+    assert 0.0 < fw["applied_min_nonzero_n"] and fw["applied_max_n"] <= 80.0
+    log = np.loadtxt(out / "log.csv", delimiter=",", skiprows=1)
+    assert len(log) == s["loop"]["cycles"] and log[-1, 0] >= 2.9
+
+
 def test_lockstep_is_deterministic_for_a_seed(tmp_path: Path) -> None:
+    from paradapt.experiment import LINK_SUMMARY_KEYS, SUMMARY_KEYS
+
     s1, _, _, _ = run_hw(tmp_path / "a", "odrive", VIRTUAL)
     s2, _, _, _ = run_hw(tmp_path / "b", "odrive", VIRTUAL)
     assert s1["faults"] == [] and s1["loop"]["cycles"] == 1000
+    assert list(s1) == list(SUMMARY_KEYS) + list(LINK_SUMMARY_KEYS)  # as every link backend
     assert (tmp_path / "a" / "log.csv").read_bytes() == (tmp_path / "b" / "log.csv").read_bytes()
     s3, _, _, _ = run_hw(tmp_path / "c", "odrive", VIRTUAL, overrides=["seed=1"])
     assert (tmp_path / "a" / "log.csv").read_bytes() != (tmp_path / "c" / "log.csv").read_bytes()
