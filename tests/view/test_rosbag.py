@@ -148,3 +148,28 @@ def test_vision_run_carries_the_camera_images(tmp_path: Path) -> None:
             assert m.header.frame_id == f"camera_{side}"
     # the first pair is the first cycle's (the camera delivers from t = 0)
     assert msgs["/camera/left/image/compressed"][0][0] == 0
+
+
+def test_angular_task_coordinates_go_to_joint_states(tmp_path: Path) -> None:
+    """A robot whose task axes are angles (the ARAS-Diamond's φ, γ): JointState, not Pose."""
+    from paradapt.rosbag import write_bag
+
+    run = tmp_path / "run"
+    run.mkdir()
+    cols = ["t_s", "phi_rad", "gamma_rad", "phi_d_rad", "gamma_d_rad", "e_phi_rad", "e_gamma_rad",
+            "u1_nm", "u2_nm", "q1_rad", "q2_rad", "phi_true_rad", "gamma_true_rad", "saturated",
+            "feasible"]
+    rows = [[k * 1e-3, 0.1 + k, 0.2, 0.1, 0.2, k, 0.0, 1.0, -1.0, 0.5 * k, 0.0, 0.1, 0.2, 0, 1]
+            for k in range(4)]
+    (run / "log.csv").write_text(",".join(cols) + "\n" + "".join(
+        ",".join(repr(float(v)) for v in r) + "\n" for r in rows))
+    (run / "summary.json").write_text(json.dumps({"faults": [], "backend": "sim"}))
+    rep = write_bag(run, tmp_path / "bag")
+    assert rep.topics["/paradapt/task/estimated"] == ("sensor_msgs/msg/JointState", 4)
+    assert "/paradapt/pose/estimated" not in rep.topics
+    msgs = _read(tmp_path / "bag")
+    est = [m for _, m, _ in msgs["/paradapt/task/estimated"]]
+    assert est[2].name == ["phi", "gamma"] and list(est[2].position) == [2.1, 0.2]
+    act = [m for _, m, _ in msgs["/paradapt/actuators"]]
+    assert list(act[3].position) == [1.5, 0.0] and list(act[3].velocity) == [500.0, 0.0]
+    assert list(act[0].effort) == [1.0, -1.0]
