@@ -98,7 +98,7 @@ def test_real_time_run_over_virtual_can(tmp_path: Path) -> None:
     """Real time on a shared machine: what holds at any speed (no timing, no RMS ratio):
     no fault, the tensions applied within the limits, the axes IDLE, the log complete."""
     out = tmp_path / "rt"
-    status = main(["run", "--backend", "odrive", "--interface", "virtual", "--duration", "3",
+    status = main(["run", "--config", str(_generous(tmp_path)), "--duration", "3",
                    "--no-plots", "--quiet", "--out", str(out)])
     s = json.loads((out / "summary.json").read_text())
     assert status == EXIT_OK, s["faults"]
@@ -196,6 +196,13 @@ def _hw_file(tmp_path: Path, rate_hz: float = 1000.0, odrive: dict | None = None
     p = tmp_path / "lab.yaml"
     p.write_text(yaml.safe_dump(data))
     return p
+
+
+def _generous(tmp_path: Path, **robot: Any) -> Path:
+    """A hardware file for real-time runs on a shared machine: the simulated ODrives'
+    answers and the watchdog may wait for a CPU (timeouts here are not under test)."""
+    return _hw_file(tmp_path, odrive={"sdo_timeout_s": 5.0, "step_timeout_s": 5.0},
+                    watchdog_timeout_s=1.0, **robot)
 
 
 def test_drive_fault_named_with_its_disarm_reason_at_500_hz(tmp_path: Path) -> None:
@@ -332,8 +339,9 @@ def test_doctor_probes_each_odrive_axis(tmp_path: Path) -> None:
     from sim_backend.odrive_drive import SimOdrives
     from sim_backend.plant import Plant
 
-    path = _hw_file(tmp_path, drives=[{"node_id": 1}, {"node_id": 2},
-                                      {"node_id": 3, "torque_constant_nm_per_a": 0.25}])
+    path = _hw_file(tmp_path, odrive={"sdo_timeout_s": 5.0},  # a starved simulation answers late
+                    drives=[{"node_id": 1}, {"node_id": 2},
+                            {"node_id": 3, "torque_constant_nm_per_a": 0.25}])
     from hal.config import load_config
 
     hw = load_config(path)
@@ -359,7 +367,7 @@ def test_doctor_probes_each_odrive_axis(tmp_path: Path) -> None:
 
 def test_home_over_odrive(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "home.json"
-    assert main(["home", "--backend", "odrive", "--out", str(out)]) == EXIT_OK
+    assert main(["home", "--config", str(_generous(tmp_path)), "--out", str(out)]) == EXIT_OK
     res = json.loads(out.read_text())
     assert res["motion_m"] < 1e-3 and len(res["drives"]) == 3
 
