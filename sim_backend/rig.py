@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -40,6 +41,9 @@ class SimSpec:
             latency_s, dropout); velocity_noise: std of the velocity sensor (SI/s).
         substep_s: plant integration step, s.
         seed: seed of every random stream of the rig.
+        reversed_drives: actuators (0-based) mounted the other way: their effort acts
+            reversed (a cable gets none: it cannot push) and their count runs the other
+            way (scenario ``sim.reversed_drives``, to test the polarity check).
     """
 
     robot: RobotModel
@@ -50,6 +54,21 @@ class SimSpec:
     velocity_noise: float = 0.0
     substep_s: float = 5e-4
     seed: int = 0
+    reversed_drives: tuple[int, ...] = ()
+
+
+def reversed_drives(built: Any, n_drives: int) -> tuple[int, ...]:
+    """The scenario's ``sim.reversed_drives`` (1-based) as 0-based drive indices.
+
+    Raises:
+        ValueError: a drive number the robot does not have.
+    """
+    nums = list((getattr(built.scenario, "sim", None) or {}).get("reversed_drives") or ())
+    bad = [k for k in nums if not 1 <= k <= n_drives]
+    if bad:
+        raise ValueError(f"sim.reversed_drives={nums}: drive(s) {bad} do not exist; allowed: "
+                         f"1..{n_drives}")
+    return tuple(k - 1 for k in nums)
 
 
 class SimWorld:
@@ -81,21 +100,45 @@ class SimWorld:
 
 
 class SimDrives(Drives):
-    """Tension (or torque) setpoints applied to the plant at once."""
+    """Tension (or torque) setpoints applied to the plant at once.
+
+    Holding brakes: :meth:`engage_brakes` commands the plant's drum brakes closed
+    (:meth:`sim_backend.plant.Plant.command_brakes`: they hold after their engage time);
+    a disable or an emergency stop after it leaves them closed. Without that call the
+    brakes are never used (the stop of a robot that does not hang on its cables)."""
 
     def __init__(self, world: SimWorld) -> None:
         super().__init__(world.spec.robot.m)
         self.world = world
         self._no_faults = [0] * self.count
+        self._braking = False
 
     def _on_activate(self) -> None:
+        self._braking = False
+        self.world.plant.command_brakes([False] * self.count)
         self.world.enabled = True
 
     def _on_deactivate(self) -> None:
         self.world.plant.set_efforts([0.0] * self.count)
         self.world.enabled = False
 
+    def _engage_brakes(self, t: float) -> Status:
+        self._braking = True
+        self.world.plant.command_brakes([True] * self.count)
+        return Status.OK
+
+    def brakes_closed(self) -> list[bool]:
+        return self.world.plant.brakes_closed
+
+    def measured_effort(self) -> tuple[float, ...]:
+        """The efforts acting at the actuators now (N or N·m)."""
+        return self.world.plant.efforts
+
     def _write(self, t: float, effort: np.ndarray) -> Status:
+        rev = self.world.spec.reversed_drives
+        if rev:
+            effort = np.array(effort, dtype=float)
+            effort[list(rev)] *= -1.0
         self.world.plant.set_efforts(effort)
         return Status.OK
 
@@ -130,6 +173,9 @@ class SimEncoders(Encoders):
         home = self._home
         qs = self.world.plant.actuator_tuple()
         m = len(home)
+        rev = self.world.spec.reversed_drives
+        if rev:  # a reversed count: home − (q − home)
+            qs = tuple(2.0 * home[i] - q if i in rev else q for i, q in enumerate(qs))
         if m == len(qs) == 2:  # two or three actuators: the same arithmetic, unrolled
             h0, h1 = home
             c0, c1 = round((qs[0] - h0) * inv), round((qs[1] - h1) * inv)

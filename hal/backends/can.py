@@ -11,10 +11,12 @@ tracker is the configuration's stereo cameras
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
 
+from firmware_bridge.busload import MAX_LOAD
 from firmware_bridge.links import CanLink, Link
 from hal.backends import hardware_tracker
 from hal.backends.can_capture import capture_link
@@ -32,7 +34,8 @@ from hal.config import HardwareConfig
 
 def open_can_rig(cfg: HardwareConfig, home_m: Sequence[float] | np.ndarray, hold_n: Sequence[float],
                  schedule: Sequence[tuple[str, float]] = (), *, peer: Peer | None = None,
-                 handshake_timeout_s: float = 2.0, capture: dict | None = None) -> Rig:
+                 handshake_timeout_s: float = 2.0, capture: dict | None = None,
+                 cameras: bool = True) -> Rig:
     """The CAN rig (devices UNCONFIGURED; nothing is opened before ``configure``).
 
     Args:
@@ -44,14 +47,20 @@ def open_can_rig(cfg: HardwareConfig, home_m: Sequence[float] | np.ndarray, hold
         handshake_timeout_s: deadline of the configuration and enable handshakes, s.
         capture: a frame capture (:func:`hal.backends.can_capture.capture_request`): every
             frame sent and received is written there; None or empty: no capture.
+        cameras: False: no stereo tracker (:class:`hal.backends.NoTracker`), for homing.
     """
     capture = capture if capture is not None else {}
     def open_link() -> Link:
         if peer is not None:
             peer.start()
         try:
+            # a lockstep peer carries each tick's frames without bus timing (nothing it
+            # models depends on the bitrate): the bus-load check is for real time
+            unpaced = peer is not None and peer.lockstep is not None
             return capture_link(CanLink.open(cfg.can_interface, cfg.can_channel, cfg.can_bitrate,
-                                             rate_hz=cfg.rate_hz, n_drives=cfg.n_drives),
+                                             rate_hz=cfg.rate_hz, n_drives=cfg.n_drives,
+                                             max_load=math.inf if unpaced else MAX_LOAD,
+                                             **cfg.can_options),
                                 capture, cfg.can_channel)
         except Exception:
             if peer is not None:
@@ -75,7 +84,7 @@ def open_can_rig(cfg: HardwareConfig, home_m: Sequence[float] | np.ndarray, hold
         # for a few cycles in a row — can still answer within the cycle
         encoders.feedback_wait_s = 0.3 / cfg.rate_hz
     tracker: Tracker = peer.tracker if peer is not None and peer.tracker is not None else (
-        hardware_tracker(cfg))
+        hardware_tracker(cfg, cameras))
     if schedule:
         tracker = FaultableTracker(tracker, injector)
     return Rig(drives, encoders, tracker, "can", lockstep=lockstep,

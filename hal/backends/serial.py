@@ -21,6 +21,7 @@ and the simulation does not need it (its link is a socketpair).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -45,7 +46,7 @@ from hal.rt import restore_unbound_workqueues, route_unbound_workqueues
 
 def open_serial_rig(cfg: HardwareConfig, home_m: Sequence[float] | np.ndarray, hold_n: Sequence[float],
                     schedule: Sequence[tuple[str, float]] = (), *, peer: Peer | None = None,
-                    handshake_timeout_s: float = 5.0) -> Rig:
+                    handshake_timeout_s: float = 5.0, cameras: bool = True) -> Rig:
     """The serial rig (devices UNCONFIGURED; nothing is opened before ``configure``).
 
     Args:
@@ -70,9 +71,10 @@ def open_serial_rig(cfg: HardwareConfig, home_m: Sequence[float] | np.ndarray, h
             if isinstance(port, str):
                 link = SerialLink.open(port, cfg.serial_baudrate, rate_hz=cfg.rate_hz,
                                        n_drives=cfg.n_drives)
-            else:  # an open port the peer made (the simulation's socketpair)
+            else:  # an open port the peer made (the simulation's socketpair): it paces
+                # no bytes by a baud rate, so the load is recorded, not refused
                 load = busload.check_serial_fits(cfg.rate_hz, cfg.n_drives,
-                                                 cfg.serial_baudrate)
+                                                 cfg.serial_baudrate, max_load=math.inf)
                 link = SerialLink(port)  # type: ignore[arg-type]
                 link.load = load
         except BaseException:
@@ -103,7 +105,7 @@ def open_serial_rig(cfg: HardwareConfig, home_m: Sequence[float] | np.ndarray, h
     # feedback
     encoders.feedback_wait_s = 0.3 / cfg.rate_hz
     tracker: Tracker = peer.tracker if peer is not None and peer.tracker is not None else (
-        hardware_tracker(cfg))
+        hardware_tracker(cfg, cameras))
     if schedule:
         tracker = FaultableTracker(tracker, injector)
     info: dict[str, Any] = {**(peer.info if peer is not None else {})}
