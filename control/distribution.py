@@ -19,6 +19,10 @@ Method (:func:`distribute_wrench`), exact for every r:
    enumerating those sets (2m + C(2m, 2) + … candidates, vectorised) and keeping the
    feasible candidate of least norm gives the exact optimum; no feasible candidate
    means the polytope is empty: infeasible.
+   The enumeration's size, Σ_{s ≤ r} C(2m, s), grows combinatorially with the
+   redundancy; :func:`check_redundancy` refuses a robot whose count exceeds
+   :data:`MAX_CANDIDATES` (so the memory of one call stays below about 100 MB), and
+   :func:`distribute_wrench` refuses it too rather than allocating without bound.
 3. Infeasible: the candidate with the smallest largest bound violation is returned,
    clipped into [lo, hi], with ``feasible=False`` (cables stay taut at ≥ lo; the wrench
    is then not met exactly).
@@ -36,6 +40,30 @@ import numpy as np
 
 #: tolerance on bounds and on the equality, N
 TOL = 1e-9
+#: most candidate active sets one call may enumerate (Σ_{s ≤ r} C(2m, s)); with r ≤ 9 at
+#: this count the arrays of one call stay below about 100 MB (e.g. a planar xyth robot
+#: with 10 cables: 137 980 candidates; 12 cables: 2.6e6, refused)
+MAX_CANDIDATES = 300_000
+
+
+def candidate_count(m: int, n: int) -> int:
+    """Σ_{s ≤ r} C(2m, s), r = m − n: the active sets the exact method enumerates."""
+    from math import comb
+
+    return sum(comb(2 * m, s) for s in range(m - n + 1))
+
+
+def check_redundancy(m: int, n: int) -> None:
+    """Refuse (``ValueError``, naming the limit) a robot of ``m`` actuators and ``n`` task
+    coordinates whose tension distribution would enumerate more than
+    :data:`MAX_CANDIDATES` active sets."""
+    k = candidate_count(m, n)
+    if k > MAX_CANDIDATES:
+        best = max(mm for mm in range(n + 1, m) if candidate_count(mm, n) <= MAX_CANDIDATES)
+        raise ValueError(f"{m} actuators on n = {n} task coordinates (redundancy {m - n}): the "
+                         f"exact tension distribution would enumerate {k:.3g} active sets, "
+                         f"allowed at most {MAX_CANDIDATES}; use at most {best} actuators for "
+                         f"n = {n}")
 
 
 def closed_form(a: np.ndarray, w: np.ndarray, u_p: np.ndarray) -> np.ndarray:
@@ -95,6 +123,7 @@ def distribute_wrench(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarr
         return u0, True
     n, m = a.shape
     r = m - n
+    check_redundancy(m, n)
     vt = np.linalg.svd(a)[2]
     null = vt[n:].T  # (m, r), orthonormal
     g = np.vstack([null, -null])

@@ -99,6 +99,60 @@ class Cia402Config:
     torque_actual: str = "auto"
 
 
+#: size cap of an EDS/DCF file, bytes (vendor EDS files are tens to hundreds of KiB)
+MAX_EDS_BYTES = 4 << 20
+#: objects every CiA 402 drive's object dictionary must hold: identity, controlword,
+#: statusword, modes of operation, target torque
+REQUIRED_OBJECTS = (0x1018, 0x6040, 0x6041, 0x6060, 0x6071)
+
+
+def check_eds(path: str, where: str) -> None:
+    """Parse an EDS/DCF file now, so that a bad one is refused before a run directory
+    exists rather than when the drive is configured.
+
+    Read through :func:`hal.yamlfile.read_bytes` (a regular file of at most
+    :data:`MAX_EDS_BYTES`), refused when it holds a NUL byte (binary) or is empty, parsed
+    by ``canopen`` (an INI file; text is read as Latin-1, which every byte decodes), and
+    required to describe :data:`REQUIRED_OBJECTS`.
+
+    Raises:
+        HardwareConfigError: naming the key, the file and what is wrong.
+    """
+    import io
+
+    from hal.yamlfile import YamlFileError, clip, read_bytes
+
+    key = f"hardware.cia402.{where}eds"
+    try:
+        raw = read_bytes(path, key, MAX_EDS_BYTES)
+    except YamlFileError as exc:
+        raise HardwareConfigError(str(exc)) from None
+    if not raw.strip():
+        raise HardwareConfigError(f"{key} {path!r}: the file is empty; expected an EDS/DCF")
+    nul = raw.find(b"\0")
+    if nul >= 0:
+        raise HardwareConfigError(f"{key} {path!r}: is a binary file (NUL byte at offset "
+                                  f"{nul}); expected an EDS/DCF (INI text)")
+    try:
+        from canopen.objectdictionary import import_od
+    except ImportError:  # pragma: no cover - canopen is a dependency of the cia402 backend
+        raise HardwareConfigError(f"{key}: reading an EDS needs canopen: pip install "
+                                  "'paradapt[cia402]'") from None
+    src = io.StringIO(raw.decode("latin-1"))
+    src.name = path if path.lower().endswith((".eds", ".dcf")) else path + ".eds"
+    try:
+        od = import_od(src)
+    except Exception as exc:  # noqa: BLE001 - configparser, canopen and value errors alike
+        why = clip(" ".join(str(exc).split()), 200)
+        raise HardwareConfigError(f"{key} {path!r}: not a readable EDS/DCF "
+                                  f"({type(exc).__name__}: {why})") from None
+    missing = [f"0x{i:04X}" for i in REQUIRED_OBJECTS if i not in od]
+    if missing:
+        raise HardwareConfigError(f"{key} {path!r}: describes no {', '.join(missing)}; a CiA 402 "
+                                  "drive's EDS has the identity 0x1018 and the objects 0x6040, "
+                                  "0x6041, 0x6060, 0x6071")
+
+
 def _err(key: str, value: object, allowed: str) -> HardwareConfigError:
     return HardwareConfigError(f"hardware.cia402.{key}={value!r}; allowed: {allowed}")
 
@@ -178,6 +232,8 @@ def parse_cia402(raw: Mapping[str, Any] | None, n_drives: int) -> Cia402Config:
         if eds and not os.path.isfile(eds):
             raise _err(f"{where}eds", eds, "an existing EDS/DCF file (the drive vendor's; "
                        "empty for the shipped generic CiA 402 drive)")
+        if eds:
+            check_eds(eds, where)
         drives.append(Cia402DriveConfig(
             node_id=node, eds=eds,
             rated_torque_nm=_num(d, "rated_torque_nm", where, 0.0, 1000.0, None),

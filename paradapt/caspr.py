@@ -27,7 +27,7 @@ none).
 from __future__ import annotations
 
 import math
-import xml.sax
+import xml.parsers.expat
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -63,45 +63,82 @@ class Node:
         return [c for c in self.children if c.tag == tag]
 
 
-class _Builder(xml.sax.ContentHandler):
-    def __init__(self) -> None:
-        super().__init__()
-        self.stack: list[Node] = []
-        self.root: Node | None = None
-        self.loc: xml.sax.xmlreader.Locator | None = None
+#: size cap of one CASPR XML file, bytes (the shipped models are under 20 KiB)
+MAX_XML_BYTES = 4 << 20
+#: most elements one file may hold
+MAX_ELEMENTS = 100_000
 
-    def setDocumentLocator(self, locator: xml.sax.xmlreader.Locator) -> None:  # noqa: N802
-        self.loc = locator
 
-    def startElement(self, name: str, attrs: xml.sax.xmlreader.AttributesImpl) -> None:  # noqa: N802
-        node = Node(name, dict(attrs), int(self.loc.getLineNumber() or 0) if self.loc else 0)
-        if self.stack:
-            self.stack[-1].children.append(node)
-        else:
-            self.root = node
-        self.stack.append(node)
-
-    def endElement(self, name: str) -> None:  # noqa: N802
-        self.stack.pop()
-
-    def characters(self, content: str) -> None:
-        if self.stack:
-            self.stack[-1].text += content
+def _is_url(arg: str) -> bool:
+    """``scheme://...`` (a URL, which is refused: only local files are read)."""
+    head, sep, _ = arg.partition("://")
+    return bool(sep) and head.replace("+", "").replace("-", "").replace(".", "").isalnum()
 
 
 def parse_xml(path: str | Path) -> Node:
-    """The element tree of an XML file with each element's line (external DTDs unread)."""
-    b = _Builder()
-    parser = xml.sax.make_parser()
-    parser.setFeature(xml.sax.handler.feature_external_ges, False)
-    parser.setFeature(xml.sax.handler.feature_external_pes, False)
-    parser.setContentHandler(b)
+    """The element tree of a local XML file with each element's line.
+
+    The file is read by the project's reader (a regular file of at most
+    :data:`MAX_XML_BYTES`; a FIFO, a device or a directory is refused) and the bytes are
+    handed to expat, so nothing but the named file is ever opened: a URL argument is
+    refused, no external DTD or entity is fetched, and a document that declares an entity
+    (internal or external; the "billion laughs" expansion) is refused. A document type
+    declaration without entities (CASPR's ``<!DOCTYPE ... SYSTEM "bodies.dtd">``) is
+    accepted and its DTD is not read.
+    """
+    from hal.yamlfile import YamlFileError, read_bytes
+
+    if _is_url(str(path)):
+        raise CasprError(f"{path}: a URL; import-caspr reads local files only (download it "
+                         "first and name the file)")
     try:
-        parser.parse(str(path))
-    except (OSError, xml.sax.SAXException) as exc:
-        raise CasprError(f"{path}: cannot read as XML: {exc}") from None
-    assert b.root is not None
-    return b.root
+        raw = read_bytes(path, "CASPR file", MAX_XML_BYTES)
+    except YamlFileError as exc:
+        raise CasprError(str(exc)) from None
+    root: list[Node] = []
+    stack: list[Node] = []
+    texts: list[list[str]] = []
+    count = [0]
+    parser = xml.parsers.expat.ParserCreate()
+
+    def refuse_entity(name: str, *_: object) -> None:
+        raise CasprError(f"{path}, line {parser.CurrentLineNumber}: declares the entity "
+                         f"{name!r}; entity declarations are refused (no expansion, no "
+                         "external file is read)")
+
+    def start(name: str, attrs: dict[str, str]) -> None:
+        count[0] += 1
+        if count[0] > MAX_ELEMENTS:
+            raise CasprError(f"{path}: more than {MAX_ELEMENTS} elements; allowed at most that")
+        node = Node(name, dict(attrs), int(parser.CurrentLineNumber))
+        if stack:
+            stack[-1].children.append(node)
+        else:
+            root.append(node)
+        stack.append(node)
+        texts.append([])
+
+    def end(name: str) -> None:
+        stack.pop().text = "".join(texts.pop())  # joined once: linear in the text
+
+    def chars(content: str) -> None:
+        if texts:
+            texts[-1].append(content)
+
+    parser.StartElementHandler = start
+    parser.EndElementHandler = end
+    parser.CharacterDataHandler = chars
+    parser.EntityDeclHandler = refuse_entity
+    parser.UnparsedEntityDeclHandler = refuse_entity
+    parser.SetParamEntityParsing(xml.parsers.expat.XML_PARAM_ENTITY_PARSING_NEVER)
+    try:
+        parser.Parse(raw, True)
+    except xml.parsers.expat.ExpatError as exc:
+        raise CasprError(f"{path}: cannot read as XML: {xml.parsers.expat.errors.messages[exc.code]}"
+                         f" at line {exc.lineno}, column {exc.offset + 1}") from None
+    if not root:
+        raise CasprError(f"{path}: no XML element")
+    return root[0]
 
 
 def _err(src: str | Path, node: Node, msg: str) -> CasprError:
@@ -306,7 +343,11 @@ def import_caspr(bodies: str | Path, cables: str | Path, cable_set: str | None =
         inertia = tuple(ivals[k] for k in ("Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz"))
         grav = (0.0, 0.0, -G_CASPR)
         com_t = tuple(com)
-        rot0 = tuple(float(v) for v in _rotvec(_rot_xyz(*q0[3:6])))
+        try:
+            rot0 = tuple(float(v) for v in _rotvec(_rot_xyz(*q0[3:6])))
+        except ValueError as exc:
+            raise CasprError(f"{bodies}: q_initial orientation {list(q0[3:6])}: {exc}; a "
+                             "description needs a home orientation below 180°") from None
         rot_lim = [(-0.35, 0.35)] * 3  # the Euler limits do not map to the rotation vector
     # workspace box per position axis: q_min/q_max when given, else home ± a quarter of the
     # frame size; kept inside the anchors' extent, or on home's side of an anchor plane

@@ -986,8 +986,15 @@ def check_cia402_drives(cfg: DoctorConfig, facts: SystemFacts) -> list[Finding]:
     name = "cia402-drives"
     if cfg.backend != "cia402":
         return []  # no line at all: the other backends' reports stay as they were
+    from hal.config import HardwareConfigError
+
     out = []
-    for ok, node, text in facts.cia402_probe(cfg.source):
+    try:
+        probed = facts.cia402_probe(cfg.source)
+    except HardwareConfigError as exc:  # the validator ``run`` uses, its message
+        return [Finding(FAIL, name, str(exc), "fix hardware.cia402 in the --config file "
+                        "(paradapt run refuses the same file with this message)")]
+    for ok, node, text in probed:
         if ok:
             out.append(Finding(PASS, name, f"node {node}: {text}"))
         elif node == 0:  # the bus itself

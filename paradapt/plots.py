@@ -26,6 +26,26 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from control.robots.base import RobotModel
+from hal.yamlfile import YamlFileError, check_regular, clip, load_file
+
+#: size cap of a run's scenario.yaml read by ``plot``, bytes
+MAX_SCENARIO_BYTES = 1 << 20
+#: size cap of a run's log.csv read by ``plot``, bytes (about 2 h at 1 kHz for Kamal)
+MAX_LOG_BYTES = 1 << 30
+
+
+def _run_robot(name: str, scn_path: Path) -> RobotModel:
+    """The robot of a run: a registered name, or a described robot's description file
+    (as the run recorded its path)."""
+    from control.robots import get_robot
+    from paradapt.robotfile import RobotFileError, is_robot_file, load_robot
+
+    if is_robot_file(name):
+        try:
+            return load_robot(name)
+        except RobotFileError as exc:
+            raise ValueError(f"{scn_path}: the run's robot description: {exc}") from None
+    return get_robot(name)
 
 #: figure names, in the order they are written (``<name>.<format>``)
 FIGURES = ("error", "path", "efforts", "estimates")
@@ -233,12 +253,12 @@ def load_run(run_dir: str | Path) -> tuple[RobotModel, dict[str, dict[str, np.nd
         ValueError: no log.csv or scenario.yaml, or an unreadable one (the message
             names the file).
     """
-    import yaml
-
-    from control.robots import get_robot
     from hal.runlog import read_log
 
     root = Path(run_dir)
+    if root.exists() and not root.is_dir():
+        raise ValueError(f"{root}: is not a directory (expected a run directory with log.csv "
+                         "and scenario.yaml)")
     if not root.is_dir():
         raise ValueError(f"{root}: not a directory (expected a run directory with log.csv "
                          f"and scenario.yaml)")
@@ -256,14 +276,19 @@ def load_run(run_dir: str | Path) -> tuple[RobotModel, dict[str, dict[str, np.nd
     for run in runs:
         scn_path = run / "scenario.yaml"
         try:
-            scn = yaml.safe_load(scn_path.read_text(encoding="utf-8"))
-        except OSError as exc:
-            raise ValueError(f"{scn_path}: cannot read ({exc.strerror})") from None
-        except yaml.YAMLError as exc:
-            raise ValueError(f"{scn_path}: not valid YAML ({exc})") from None
+            scn = load_file(scn_path, "scenario file", MAX_SCENARIO_BYTES)
+        except YamlFileError as exc:
+            raise ValueError(str(exc)) from None
         if not isinstance(scn, dict) or "robot" not in scn:
             raise ValueError(f"{scn_path}: not a scenario (no robot key)")
-        rob = get_robot(str(scn["robot"]))
+        rob = _run_robot(str(scn["robot"]), scn_path)
+        try:
+            check_regular(run / "log.csv", "run log")
+            if (run / "log.csv").stat().st_size > MAX_LOG_BYTES:
+                raise ValueError(f"run log {str(run / 'log.csv')!r}: larger than {MAX_LOG_BYTES} "
+                                 "bytes; allowed at most that")
+        except YamlFileError as exc:
+            raise ValueError(str(exc)) from None
         if robot is not None and rob.name != robot.name:
             raise ValueError(f"{run}: robot {rob.name} differs from {robot.name} of the other "
                              f"runs in {root}")
@@ -271,7 +296,7 @@ def load_run(run_dir: str | Path) -> tuple[RobotModel, dict[str, dict[str, np.nd
         try:
             log = read_log(run / "log.csv")
         except (OSError, ValueError) as exc:
-            raise ValueError(f"{run / 'log.csv'}: {exc}") from None
+            raise ValueError(f"{run / 'log.csv'}: {clip(str(exc))}") from None
         if not len(log.get("t_s", ())):
             raise ValueError(f"{run / 'log.csv'}: no rows to plot")
         summary: dict[str, Any] = {}
@@ -283,6 +308,9 @@ def load_run(run_dir: str | Path) -> tuple[RobotModel, dict[str, dict[str, np.nd
         truth = dict(summary.get("true_parameters") or rob.true_parameters().as_dict(rob))
         label = str(summary.get("controller") or scn.get("controller") or run.name)
         logs[label if label not in logs else run.name] = log
-        limits = effort_limits(rob, scn)
+        try:
+            limits = effort_limits(rob, scn)
+        except (AttributeError, TypeError, ValueError) as exc:
+            raise ValueError(f"{scn_path}: effort section unreadable ({clip(str(exc))})") from None
     assert robot is not None
     return robot, logs, truth, limits

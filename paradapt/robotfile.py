@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from control.distribution import check_redundancy
 from control.robots.described import (
     KINDS,
     ActuatorDesc,
@@ -58,6 +59,7 @@ from control.robots.described import (
     KinParam,
     RobotDescription,
 )
+from hal.yamlfile import YamlFileError, clip, compose, construct_scalar, decode_text, read_bytes
 
 
 class RobotFileError(ValueError):
@@ -69,17 +71,36 @@ def is_robot_file(name: str | None) -> bool:
     return bool(name) and str(name).lower().endswith((".yaml", ".yml"))
 
 
-def _to_py(node: yaml.Node, path: str, lines: dict[str, int]) -> Any:
+#: size cap of a description file, bytes (the largest shipped one is under 4 KiB)
+MAX_FILE_BYTES = 1 << 20
+#: most cables a description may have (see :data:`control.distribution.MAX_CANDIDATES`
+#: for the bound on the redundancy the tension distribution accepts)
+MAX_CABLES = 100
+#: lightest platform, kg: below it the dynamics are numerically meaningless
+MIN_MASS_KG = 1e-3
+
+
+def _to_py(node: yaml.Node, path: str, lines: dict[str, int], src: str) -> Any:
+    """The node's value (as :mod:`hal.yamlfile` reads it), recording each key's line and
+    refusing a key given twice."""
     lines[path] = node.start_mark.line + 1
     if isinstance(node, yaml.MappingNode):
         out: dict[str, Any] = {}
         for k, v in node.value:
-            key = str(yaml.safe_load(yaml.serialize(k)))  # scalar keys only
-            out[key] = _to_py(v, f"{path}.{key}" if path else key, lines)
+            if not isinstance(k, yaml.ScalarNode):
+                raise RobotFileError(f"{src}, line {k.start_mark.line + 1}: a key must be a "
+                                     "plain scalar")
+            key = str(construct_scalar(k))
+            where = f"{path}.{key}" if path else key
+            if key in out:
+                raise RobotFileError(f"{src}, line {k.start_mark.line + 1}: duplicate key "
+                                     f"{clip(where)!r} (first given on line {lines[where]}); "
+                                     "each key may be given once")
+            out[key] = _to_py(v, where, lines, src)
         return out
     if isinstance(node, yaml.SequenceNode):
-        return [_to_py(v, f"{path}[{i}]", lines) for i, v in enumerate(node.value)]
-    return yaml.safe_load(yaml.serialize(node))
+        return [_to_py(v, f"{path}[{i}]", lines, src) for i, v in enumerate(node.value)]
+    return construct_scalar(node)
 
 
 class _Ctx:
@@ -137,12 +158,14 @@ TOP_KEYS = ("name", "kind", "gravity_m_s2", "platform", "cables", "parameters",
 
 def parse_description(text: str, source: str = "<description>") -> RobotDescription:
     """Validate a description's YAML text into a :class:`RobotDescription`."""
+    from hal.yamlfile import _one_line
+
     try:
-        root = yaml.compose(text)
+        root = compose(text)
     except yaml.YAMLError as exc:
-        raise RobotFileError(f"{source}: not valid YAML: {exc}") from None
+        raise RobotFileError(f"{source}: not valid YAML ({_one_line(exc)})") from None
     lines: dict[str, int] = {}
-    data = _to_py(root, "", lines) if root is not None else None
+    data = _to_py(root, "", lines, source) if root is not None else None
     cx = _Ctx(source, lines)
     if not isinstance(data, dict):
         raise RobotFileError(f"{source}: a description must be a mapping at top level")
@@ -163,7 +186,7 @@ def parse_description(text: str, source: str = "<description>") -> RobotDescript
     if bad:
         raise cx.err(f"platform.{bad[0]}", f"unknown key(s) platform.{bad}; allowed: mass_kg, "
                      "com_m, inertia_kgm2")
-    mass = cx.num(plat, "mass_kg", "platform.mass_kg", 0.0, 1e4, "kg", lo_open=True)
+    mass = cx.num(plat, "mass_kg", "platform.mass_kg", MIN_MASS_KG, 1e4, "kg")
     com = cx.vec(plat, "com_m", "platform.com_m", d, "m", lim=10.0) if "com_m" in plat else (
         (0.0,) * d)
     if kind == "xy":
@@ -180,8 +203,8 @@ def parse_description(text: str, source: str = "<description>") -> RobotDescript
             if np.min(np.linalg.eigvalsh(mat)) <= 0:
                 raise cx.err("platform.inertia_kgm2", "platform.inertia_kgm2 must be positive "
                              "definite (Ixx, Iyy, Izz, Ixy, Ixz, Iyz about the centre of mass)")
-    true_mass = cx.num(data, "true_mass_kg", "true_mass_kg", 0.0, 1e4, "kg", default=mass,
-                       lo_open=True)
+    true_mass = cx.num(data, "true_mass_kg", "true_mass_kg", MIN_MASS_KG, 1e4, "kg",
+                       default=mass)
     # parameters
     params_raw = data.get("parameters") or {}
     if not isinstance(params_raw, dict):
@@ -201,6 +224,8 @@ def parse_description(text: str, source: str = "<description>") -> RobotDescript
     cab_raw = data.get("cables")
     if not isinstance(cab_raw, list) or not cab_raw:
         raise cx.err("cables", "missing or empty 'cables' list")
+    if len(cab_raw) > MAX_CABLES:
+        raise cx.err("cables", f"{len(cab_raw)} cables; allowed at most {MAX_CABLES}")
     ua = data.get("uncertain_anchors", "none")
     if ua not in ("all", "none"):
         raise cx.err("uncertain_anchors", f"uncertain_anchors={ua!r} not allowed; allowed: all, none")
@@ -267,6 +292,10 @@ def parse_description(text: str, source: str = "<description>") -> RobotDescript
     if m < n + 1:
         raise cx.err("cables", f"{m} actuators for a {kind} platform (n = {n}); a cable robot "
                      f"needs m >= n + 1 = {n + 1}")
+    try:
+        check_redundancy(m, n)
+    except ValueError as exc:
+        raise cx.err("cables", str(exc)) from None
     home = cx.vec(data, "home", "home", d if kind == "xyz" else n, "m (rad for th)", lim=1e4)
     rot0 = (0.0, 0.0, 0.0)
     if kind == "xyz":
@@ -313,11 +342,14 @@ def parse_description(text: str, source: str = "<description>") -> RobotDescript
 
 
 def load_description(path: str | Path) -> RobotDescription:
+    """Read a description file through the project's reader (a regular UTF-8 file of at
+    most :data:`MAX_FILE_BYTES`) and validate it (:func:`parse_description`)."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise RobotFileError(f"cannot read robot description {p}: {exc.strerror}") from None
+        text = decode_text(read_bytes(p, "robot description", MAX_FILE_BYTES), p,
+                           "robot description")
+    except YamlFileError as exc:
+        raise RobotFileError(str(exc)) from None
     return parse_description(text, str(p))
 
 

@@ -59,6 +59,7 @@ def check_out(path: Path, overwrite: bool = False, flag: str = "--out") -> None:
                               "directory (it is created when missing)")
         if not os.access(path, os.W_OK | os.X_OK):
             raise RunDirError(f"{flag} {str(path)!r}: the directory is not writable")
+        _probe(path, flag)
         _refuse_if_locked(path, flag)  # a run in progress is named, whatever else is there
         entries = _entries(path)
         if entries and not overwrite:
@@ -78,6 +79,19 @@ def check_out(path: Path, overwrite: bool = False, flag: str = "--out") -> None:
     if not os.access(parent, os.W_OK | os.X_OK):
         raise RunDirError(f"{flag} {str(path)!r}: cannot create it, {str(parent)!r} is not "
                           "writable")
+    _probe(path, flag)
+
+
+def _probe(path: Path, flag: str) -> None:
+    """:func:`paradapt.inputs.check_output_dir`'s probe (a file made and removed in the
+    nearest existing directory): ``os.access`` says yes to root where creating a file
+    still fails (``/proc``, some read-only mounts)."""
+    from paradapt.inputs import InputError, check_output_dir
+
+    try:
+        check_output_dir(path, flag)
+    except InputError as exc:
+        raise RunDirError(str(exc)) from None
 
 
 def _refuse_if_locked(path: Path, flag: str) -> None:
@@ -122,6 +136,13 @@ def check_output_file(path: str | None, flag: str) -> None:
         raise RunDirError(f"{flag} {str(p)!r}: the file is not writable")
     if not p.exists() and not os.access(parent, os.W_OK | os.X_OK):
         raise RunDirError(f"{flag} {str(p)!r}: the directory {str(parent)!r} is not writable")
+    from paradapt.inputs import InputError
+    from paradapt.inputs import check_output_file as _check
+
+    try:  # a FIFO or socket at the path; the write probe (see _probe)
+        _check(p, flag)
+    except InputError as exc:
+        raise RunDirError(str(exc)) from None
 
 
 def default_path(suffix: str = "", parent: Path = DEFAULT_PARENT) -> Path:

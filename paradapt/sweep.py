@@ -184,10 +184,33 @@ class Point:
     hash: str
 
 
-def load_spec(path: str | Path) -> SweepSpec:
+#: most points a sweep may have unless ``--max-points`` raises it (each point is one run)
+MAX_POINTS = 10_000
+
+
+def load_spec(path: str | Path, max_points: int = MAX_POINTS) -> SweepSpec:
     """Read and validate a sweep spec file (see :func:`parse_spec`)."""
     src = Path(path)
-    return parse_spec(read_spec_file(src, "sweep spec"), source=str(src), base_dir=src.parent)
+    return parse_spec(read_spec_file(src, "sweep spec"), source=str(src), base_dir=src.parent,
+                      max_points=max_points)
+
+
+def axis_size(ax: Axis) -> int:
+    """How many values ``ax`` contributes to a Cartesian product (0: none, continuous)."""
+    if ax.kind in ("values",) or (ax.kind == "range" and ax.values):
+        return len(ax.values)
+    if ax.kind == "range":
+        return 0
+    return ax.draws
+
+
+def design_size(axes: Sequence[Axis], design: str, samples: int, cross: Sequence[str]) -> int:
+    """The number of points the design will have, computed from the spec alone (nothing
+    is built): the product of the axis sizes (cartesian), or samples times the product of
+    the crossed axes' sizes (lhs / random)."""
+    if design == "cartesian":
+        return math.prod(axis_size(a) for a in axes)
+    return samples * math.prod(axis_size(a) for a in axes if a.key in cross)
 
 
 def read_spec_file(path: Path, what: str) -> Any:
@@ -224,10 +247,12 @@ def parse_base(data: Any, source: str, base_dir: Path | None = None) -> Base:
                 overrides=[f"{k}={yaml_value(v)}" for k, v in sets.items()])
 
 
-def parse_spec(data: Any, source: str = "<spec>", base_dir: Path | None = None) -> SweepSpec:
+def parse_spec(data: Any, source: str = "<spec>", base_dir: Path | None = None,
+               max_points: int = MAX_POINTS) -> SweepSpec:
     """Validate a spec mapping: every axis key and its bounding values go through the
     scenario validator, so a bad key or a range outside what a scenario allows is refused
-    here, naming the axis, before any run starts.
+    here, naming the axis, before any run starts. The design's size is computed first
+    and refused above ``max_points`` before any point is built or validated.
 
     Raises:
         SweepSpecError: the first problem found, naming the key and what is allowed.
@@ -262,6 +287,15 @@ def parse_spec(data: Any, source: str = "<spec>", base_dir: Path | None = None) 
     elif not isinstance(samples, int) or isinstance(samples, bool) or not 1 <= samples <= 1_000_000:
         raise SweepSpecError(f"samples={samples!r}: a {design} design needs samples, an integer "
                              "in [1, 1000000]")
+    if design == "cartesian":
+        for a in axes:
+            if a.kind == "range" and not a.values:
+                a.grid(np.random.default_rng(0))  # the refusal: a range needs num or step
+    size = design_size(axes, design, int(samples or 0), cross)
+    if size > max_points:
+        raise SweepSpecError(f"{source}: the {design} design has {size:.4g} points; allowed at "
+                             f"most {max_points} (--max-points N raises the limit; each point "
+                             "is one run)")
     seed = data.get("seed", 0)
     if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**32:
         raise SweepSpecError(f"seed={seed!r} must be an integer in [0, 2**32 - 1]")
@@ -589,6 +623,65 @@ def run_points_local(tasks: Sequence[dict[str, Any]], jobs: int,
             raise
 
 
+def check_engine(engine: str, address: str | None, fmt: str = "csv",
+                 out: Path | None = None) -> None:
+    """Everything about the engine, the table format and the output directory that can be
+    checked before a directory or a process exists (``sweep`` and ``tune`` call it first).
+
+    ``--engine ray`` needs Ray installed; ``--address`` is ``auto`` (a cluster must be
+    running on this node: ``ray start`` wrote its address, or ``RAY_ADDRESS`` is set),
+    ``ray://HOST:PORT`` (needs Ray's client extra, ``grpc``), or ``HOST:PORT``.
+
+    Raises:
+        SweepSpecError: naming the option and what is allowed.
+    """
+    if engine not in ENGINES:
+        raise SweepSpecError(f"--engine {engine!r} unknown; allowed: {', '.join(ENGINES)}")
+    if fmt not in FORMATS:
+        raise SweepSpecError(f"--format {fmt!r} unknown; allowed: {', '.join(FORMATS)}")
+    if fmt != "csv":
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            raise SweepSpecError(f"--format {fmt} needs pyarrow: pip install 'paradapt[parquet]'") from None
+    if address is not None and engine != "ray":
+        raise SweepSpecError("--address applies to --engine ray")
+    if engine == "ray":
+        import importlib.util
+
+        if importlib.util.find_spec("ray") is None:
+            raise SweepSpecError("--engine ray needs Ray: pip install 'paradapt[cluster]'")
+        if address is not None:
+            _check_ray_address(address)
+    if out is not None:
+        from paradapt.inputs import InputError, check_output_dir
+
+        try:
+            check_output_dir(out, "--out")
+        except InputError as exc:
+            raise SweepSpecError(str(exc)) from None
+
+
+def _check_ray_address(address: str) -> None:
+    import importlib.util
+    import re
+
+    allowed = "allowed: auto, ray://HOST:PORT or HOST:PORT"
+    if address == "auto":
+        if not os.environ.get("RAY_ADDRESS") and not Path("/tmp/ray/ray_current_cluster").is_file():
+            raise SweepSpecError("--address auto: no Ray cluster is running on this node (start "
+                                 "one with `ray start --head`, or omit --address for a private "
+                                 "local instance)")
+        return
+    m = re.fullmatch(r"(ray://)?([A-Za-z0-9.\-]+|\[[0-9A-Fa-f:]+\]):([0-9]{1,5})", address)
+    if m is None or not 1 <= int(m.group(3)) <= 65535:
+        raise SweepSpecError(f"--address {address[:200]!r}: not a Ray address; {allowed} "
+                             "(port 1-65535)")
+    if m.group(1) and importlib.util.find_spec("grpc") is None:
+        raise SweepSpecError(f"--address {address}: ray:// needs Ray's client extra: "
+                             "pip install 'ray[client]'")
+
+
 def run_points_ray(tasks: Sequence[dict[str, Any]], address: str | None, jobs: int,
                    on_result: Callable[[dict[str, Any]], None]) -> None:
     """Run each task as a Ray task and stream the records back with ``ray.wait``.
@@ -608,11 +701,19 @@ def run_points_ray(tasks: Sequence[dict[str, Any]], address: str | None, jobs: i
         raise SweepSpecError("--engine ray needs Ray: pip install 'paradapt[cluster]'") from None
     started = False
     if not ray.is_initialized():
-        if address is None:
-            ray.init(num_cpus=max(1, jobs), include_dashboard=False, _node_ip_address="127.0.0.1",
-                     log_to_driver=False, configure_logging=False)
-        else:
-            ray.init(address=address, log_to_driver=False)
+        try:
+            if address is None:
+                ray.init(num_cpus=max(1, jobs), include_dashboard=False,
+                         _node_ip_address="127.0.0.1", log_to_driver=False,
+                         configure_logging=False)
+            else:
+                ray.init(address=address, log_to_driver=False)
+        except Exception as exc:  # noqa: BLE001 - Ray's errors are of many types
+            from hal.yamlfile import clip
+
+            raise SweepSpecError(f"--engine ray{' --address ' + address if address else ''}: "
+                                 f"Ray could not start or connect "
+                                 f"({type(exc).__name__}: {clip(str(exc))})") from None
         started = True
     try:
         remote = ray.remote(num_cpus=TASK_NUM_CPUS, memory=TASK_MEMORY_BYTES,
@@ -695,15 +796,7 @@ def run_sweep(spec: SweepSpec, out: Path, engine: str = "local", jobs: int | Non
     Raises:
         SweepSpecError: bad engine or format, or a point the validator refuses.
     """
-    if engine not in ENGINES:
-        raise SweepSpecError(f"--engine {engine!r} unknown; allowed: {', '.join(ENGINES)}")
-    if fmt not in FORMATS:
-        raise SweepSpecError(f"--format {fmt!r} unknown; allowed: {', '.join(FORMATS)}")
-    if fmt != "csv":
-        try:
-            import pyarrow  # noqa: F401
-        except ImportError:
-            raise SweepSpecError(f"--format {fmt} needs pyarrow: pip install 'paradapt[parquet]'") from None
+    check_engine(engine, address, fmt, out)
     points = design_points(spec)
     out.mkdir(parents=True, exist_ok=True)
     (out / "spec.yaml").write_text(yaml.safe_dump(_spec_dict(spec), sort_keys=False))

@@ -54,6 +54,7 @@ import yaml
 
 from paradapt.scenario import GAIN_KEYS, ScenarioError, load_scenario
 from paradapt.sweep import (
+    MAX_POINTS,
     Base,
     SweepSpec,
     SweepSpecError,
@@ -242,13 +243,15 @@ class TuneSpec:
     presets: dict[str, dict[str, Any]] = field(default_factory=dict)
 
 
-def load_tune_spec(path: str | Path) -> TuneSpec:
+def load_tune_spec(path: str | Path, max_points: int = MAX_POINTS) -> TuneSpec:
     src = Path(path)
-    return parse_tune_spec(read_spec_file(src, "tune spec"), str(src), src.parent)
+    return parse_tune_spec(read_spec_file(src, "tune spec"), str(src), src.parent, max_points)
 
 
-def parse_tune_spec(data: Any, source: str = "<tune spec>", base_dir: Path | None = None) -> TuneSpec:
-    """Validate a tune spec mapping (every key named in its error).
+def parse_tune_spec(data: Any, source: str = "<tune spec>", base_dir: Path | None = None,
+                    max_points: int = MAX_POINTS) -> TuneSpec:
+    """Validate a tune spec mapping (every key named in its error). ``max_points``: the
+    most scenarios one trial may run (the scenario set's design size, as in a sweep).
 
     Raises:
         SweepSpecError: the first problem found.
@@ -262,16 +265,19 @@ def parse_tune_spec(data: Any, source: str = "<tune spec>", base_dir: Path | Non
         raise SweepSpecError(f"{source}: unknown key(s) {unknown}; allowed: {list(TUNE_KEYS)}")
     base = parse_base(data.get("base"), source, base_dir)
     ctrl = data.get("controller", "theorem1")
-    if ctrl not in LAWS:
+    if not isinstance(ctrl, str) or ctrl not in LAWS:
         raise SweepSpecError(f"controller={ctrl!r} not allowed; allowed: {', '.join(LAWS)}")
     scn = load_scenario(robot=base.robot, path=base.scenario, overrides=base.overrides)
     presets = {name: p[ctrl] for name, p in scn.gain_presets.items() if ctrl in p}
     start = data.get("start", scn.gains)
-    if start not in presets:
+    if not isinstance(start, str) or start not in presets:
         raise SweepSpecError(f"start={start!r}: no preset with {ctrl} gains; presets: {list(presets)}")
-    compare = list(data.get("compare") or [])
+    compare = data.get("compare") or []
+    if not isinstance(compare, list):
+        raise SweepSpecError(f"compare={compare!r}: a list of preset names; presets: "
+                             f"{list(presets)}")
     for c in compare:
-        if c not in presets:
+        if not isinstance(c, str) or c not in presets:
             raise SweepSpecError(f"compare names {c!r}: no preset with {ctrl} gains; presets: "
                                  f"{list(presets)}")
     raw = data.get("search") or {}
@@ -279,7 +285,7 @@ def parse_tune_spec(data: Any, source: str = "<tune spec>", base_dir: Path | Non
         raise SweepSpecError("search must name at least one gain: NAME: {range: [lo, hi], log: true}")
     search = []
     for name, r in raw.items():
-        if name not in GAIN_KEYS:
+        if not isinstance(name, str) or name not in GAIN_KEYS:
             raise SweepSpecError(f"search: {name!r} is not a gain; gains: {list(GAIN_KEYS)}")
         if not isinstance(r, dict) or set(r) - {"range", "log"} or "range" not in r:
             raise SweepSpecError(f"search.{name}: expected {{range: [lo, hi], log: true|false}}")
@@ -305,12 +311,23 @@ def parse_tune_spec(data: Any, source: str = "<tune spec>", base_dir: Path | Non
                              "cross, seed")
     sweep = parse_spec({**sc, "base": data.get("base"), "metrics": [
         "steady_rms_error", "max_error", "steady_max_error", "saturations", "faults"]},
-        f"{source}: scenarios", base_dir)
+        f"{source}: scenarios", base_dir, max_points=max_points)
     sweep.base = base
     o = data.get("objective") or {}
     if not isinstance(o, dict) or set(o) - set(OBJECTIVE_KEYS):
         raise SweepSpecError(f"objective: allowed keys {list(OBJECTIVE_KEYS)}; got {o!r}")
+    for key, want in (("metric", str), ("quantile", float), ("fault_value", float),
+                      ("saturation_penalty", float)):
+        v = o.get(key)
+        ok = isinstance(v, str) if want is str else (
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v))
+        if key in o and not ok:
+            raise SweepSpecError(f"objective.{key}={v!r}: expected "
+                                 + ("a metric name" if want is str else "a finite number"))
     obj = Objective(**o)
+    if obj.fault_value < 0 or obj.saturation_penalty < 0:
+        raise SweepSpecError(f"objective: fault_value={obj.fault_value} and saturation_penalty="
+                             f"{obj.saturation_penalty} must be >= 0")
     if obj.metric not in ("steady_rms_error", "rms_error", "max_error", "steady_max_error", "itae"):
         raise SweepSpecError(f"objective.metric={obj.metric!r}: allowed steady_rms_error, rms_error, "
                              "max_error, steady_max_error, itae")

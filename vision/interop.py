@@ -73,8 +73,7 @@ def load_calibration(spec: str | os.PathLike[str],
             raise CalibrationFileError(f"calibration directory {d}: expected left.yaml and "
                                        f"right.yaml (ROS camera_info files)")
     for p in parts:
-        if not p.is_file():
-            raise CalibrationFileError(f"calibration file {p} does not exist")
+        _check_file(p)
     if len(parts) > 2:
         raise CalibrationFileError(f"calibration {text!r}: {len(parts)} files; expected one, "
                                    f"or two (ROS LEFT,RIGHT or OpenCV INTRINSICS,EXTRINSICS)")
@@ -95,7 +94,56 @@ def load_calibration(spec: str | os.PathLike[str],
     else:
         calib = _load_kalibr(parts[0])
     _check_size(calib, image_size, text)
+    check_values(calib, text)
     return calib
+
+
+#: size cap of one calibration file, bytes (a calibration is a few KiB)
+MAX_CALIBRATION_BYTES = 1 << 20
+#: image width and height allowed, px
+IMAGE_SIDE_PX = (16, 16384)
+#: focal lengths allowed, px
+FOCAL_PX = (1.0, 1e6)
+
+
+def _check_file(p: Path) -> None:
+    """A calibration file must be a regular file of at most :data:`MAX_CALIBRATION_BYTES`
+    (a FIFO, a device or a directory is refused naming it, without reading it)."""
+    from hal.yamlfile import YamlFileError, read_bytes
+
+    try:
+        read_bytes(p, "calibration file", MAX_CALIBRATION_BYTES)
+    except YamlFileError as exc:
+        raise CalibrationFileError(str(exc)) from None
+
+
+def check_values(calib: StereoCalibration, src: str) -> None:
+    """Refuse values no camera has: image sides outside :data:`IMAGE_SIDE_PX`, focal
+    lengths outside :data:`FOCAL_PX` (a zero focal length makes every triangulated point
+    infinite), a principal point outside the image, a rotation R that is not one, a zero
+    or non-finite baseline T."""
+    w, h = (int(v) for v in calib.image_size)
+    lo, hi = IMAGE_SIDE_PX
+    if not (lo <= w <= hi and lo <= h <= hi):
+        raise CalibrationFileError(f"calibration {src}: image size {w}x{h} px; allowed "
+                                   f"[{lo}, {hi}] px per side")
+    for name, k in (("left", calib.K1), ("right", calib.K2)):
+        fx, fy, cx, cy = float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2])
+        flo, fhi = FOCAL_PX
+        if not (flo <= fx <= fhi and flo <= fy <= fhi):
+            raise CalibrationFileError(f"calibration {src}: {name} focal lengths fx={fx:g}, "
+                                       f"fy={fy:g} px; allowed [{flo:g}, {fhi:g}] px")
+        if not (0.0 <= cx <= w and 0.0 <= cy <= h):
+            raise CalibrationFileError(f"calibration {src}: {name} principal point ({cx:g}, "
+                                       f"{cy:g}) px outside the {w}x{h} image")
+    r = np.asarray(calib.R, dtype=float)
+    if not (np.all(np.isfinite(r)) and np.allclose(r @ r.T, np.eye(3), atol=1e-4)
+            and np.linalg.det(r) > 0):
+        raise CalibrationFileError(f"calibration {src}: R is not a rotation matrix")
+    t = np.asarray(calib.T, dtype=float).reshape(-1)
+    if not (np.all(np.isfinite(t)) and 1e-4 <= float(np.linalg.norm(t)) <= 100.0):
+        raise CalibrationFileError(f"calibration {src}: baseline |T| = "
+                                   f"{float(np.linalg.norm(t)):g} m; allowed [0.0001, 100] m")
 
 
 def detect_format(path: Path) -> str:
@@ -104,7 +152,13 @@ def detect_format(path: Path) -> str:
     Raises:
         CalibrationFileError: none of them.
     """
-    head = path.read_text(encoding="utf-8", errors="replace")[:200_000]
+    from hal.yamlfile import YamlFileError, read_bytes
+
+    try:
+        head = read_bytes(path, "calibration file", MAX_CALIBRATION_BYTES)[:200_000].decode(
+            "utf-8", errors="replace")
+    except YamlFileError as exc:
+        raise CalibrationFileError(str(exc)) from None
     if "opencv-matrix" in head or head.startswith("%YAML"):
         fs = _open_fs(path)
         try:
@@ -136,15 +190,18 @@ def _open_fs(path: Path) -> Any:
 
 
 def _yaml(path: Path) -> Any:
-    import yaml
+    """A ROS / Kalibr YAML file through the project's strict reader (size cap, UTF-8, no
+    tags, bounded aliases, no repeated key)."""
+    from hal.yamlfile import YamlFileError, decode_text, load_text, read_bytes
 
-    text = path.read_text(encoding="utf-8")
-    if text.startswith("%YAML"):  # FileStorage's directive, which PyYAML 1.1 refuses
-        text = text.split("\n", 1)[1] if "\n" in text else ""
     try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise CalibrationFileError(f"calibration file {path} is not valid YAML: {exc}") from None
+        text = decode_text(read_bytes(path, "calibration file", MAX_CALIBRATION_BYTES), path,
+                           "calibration file")
+        if text.startswith("%YAML"):  # FileStorage's directive, which PyYAML 1.1 refuses
+            text = text.split("\n", 1)[1] if "\n" in text else ""
+        return load_text(text, path, "calibration file")
+    except YamlFileError as exc:
+        raise CalibrationFileError(str(exc)) from None
 
 
 def _mat(value: Any, shape: tuple[int, ...] | None, where: str) -> np.ndarray:

@@ -43,8 +43,12 @@ def robot_arg(value: str) -> str:
     if value in ("kamal", "diamond"):
         return value
     if value.lower().endswith((".yaml", ".yml")):
-        if not Path(value).is_file():
-            raise argparse.ArgumentTypeError(f"robot description {value!r} not found")
+        from hal.yamlfile import YamlFileError, check_regular
+
+        try:  # not opened here: the description is read (and capped) when it is loaded
+            check_regular(value, "robot description")
+        except YamlFileError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
         return value
     raise argparse.ArgumentTypeError(f"{value!r}: allowed kamal, diamond or a description "
                                      "file *.yaml")

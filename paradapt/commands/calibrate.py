@@ -339,8 +339,11 @@ def _image_size(text: str | None) -> tuple[int, int] | None:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError as exc:
         raise ConfigError(f"--image-size {text!r}: expected WIDTHxHEIGHT in px") from exc
-    if w <= 0 or h <= 0:
-        raise ConfigError(f"--image-size {text!r}: width and height must be > 0 px")
+    from vision.interop import IMAGE_SIDE_PX
+
+    lo, hi = IMAGE_SIDE_PX
+    if not (lo <= w <= hi and lo <= h <= hi):
+        raise ConfigError(f"--image-size {text!r}: width and height allowed [{lo}, {hi}] px")
     return w, h
 
 
@@ -359,6 +362,15 @@ def _import(args: argparse.Namespace, spec: BoardSpec) -> int:
     if not (args.out or args.json or args.ros_dir):
         raise ConfigError("give --out FILE, --json FILE and/or --ros-dir DIR: nothing would "
                           "be saved")
+    _check_outputs(args)
+    from paradapt.inputs import InputError, check_output_file
+
+    try:  # an output that is one of the files read would be overwritten
+        for flag, path in (("--out", args.out), ("--json", args.json)):
+            if path:
+                check_output_file(path, flag, inputs=args.from_file.split(","))
+    except InputError as exc:
+        raise ConfigError(str(exc)) from None
     try:
         calib = load_calibration(args.from_file, _image_size(args.image_size))
         if args.register_board:

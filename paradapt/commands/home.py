@@ -88,6 +88,7 @@ def home(args: argparse.Namespace) -> tuple[int, dict[str, Any]]:
     from paradapt.rundir import check_output_file
 
     check_output_file(args.out, "--out")
+    check_output_file(args.can_log, "--can-log")
     try:
         backend = args.backend or (load_config(args.config).backend if args.config else "can")
         if backend not in ("can", "serial", "cia402"):

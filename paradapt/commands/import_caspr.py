@@ -24,8 +24,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from paradapt.caspr import CasprError, import_caspr
+    from paradapt.inputs import InputError, check_output_file
     from paradapt.robotfile import RobotFileError, dump_description, parse_description
 
+    try:
+        check_output_file(args.out, "--out", inputs=[args.bodies, args.cables])
+    except InputError as exc:
+        raise ConfigError(str(exc)) from None
     try:
         desc = import_caspr(args.bodies, args.cables, args.cable_set, args.name)
         text = dump_description(desc)

@@ -36,6 +36,12 @@ def main(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
     out = Path(args.out) if args.out else Path(args.run_dir)
+    from paradapt.inputs import InputError, check_output_dir
+
+    try:
+        check_output_dir(out, "--out")
+    except InputError as exc:
+        raise ConfigError(str(exc)) from None
     paths = save_figures(run_figures(robot, logs, truth, limits), out, args.fmt)
     for p in paths:
         print(p)

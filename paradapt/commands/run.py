@@ -161,6 +161,13 @@ def prepare(args: argparse.Namespace, **extra: Any) -> Prepared:
     if opts.get("can_log") is not None and scn.backend != "can":
         raise ConfigError(f"--can-log records CAN frames: it needs --backend can (the backend is "
                           f"{scn.backend})")
+    if opts.get("can_log") is not None:
+        from paradapt.inputs import InputError, check_output_file
+
+        try:
+            check_output_file(opts["can_log"], "--can-log")
+        except InputError as exc:
+            raise ConfigError(str(exc)) from None
     telemetry_options(args)  # checked now, before anything is created
     try:
         b = build(scn)
@@ -177,7 +184,19 @@ def prepare(args: argparse.Namespace, **extra: Any) -> Prepared:
         from paradapt.rundir import DEFAULT_PARENT
 
         check_out(DEFAULT_PARENT, overwrite=True, flag="the runs directory")
-    return Prepared(scn, b, opts, out, f"-{scn.robot}-{scn.controller}")
+    return Prepared(scn, b, opts, out, f"-{run_name(scn.robot, b.robot)}-{scn.controller}")
+
+
+def run_name(robot: str, model: Any = None) -> str:
+    """The robot's part of a default run-directory name: a registered robot's name, or a
+    described robot's ``name`` (its file's stem without one), reduced to letters, digits,
+    ``.``, ``_`` and ``-`` (never a path)."""
+    import re
+
+    name = robot
+    if robot.lower().endswith((".yaml", ".yml")):
+        name = str(getattr(getattr(model, "desc", None), "name", "") or Path(robot).stem)
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", name)[:64].strip("._") or "robot"
 
 
 def open_rig(p: Prepared) -> tuple[Any, Any]:

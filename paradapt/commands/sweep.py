@@ -31,19 +31,24 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="results table format (parquet needs pyarrow)")
     p.add_argument("--no-plots", action="store_true", help="skip the sweep's PNG plots")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--max-points", type=int, default=None, metavar="N",
+                   help="most points the design may have (default 10000; each point is a run)")
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    from paradapt.sweep import SweepSpecError, load_spec, run_sweep
+    from paradapt.sweep import MAX_POINTS, SweepSpecError, check_engine, load_spec, run_sweep
 
     if args.jobs is not None and args.jobs < 1:
         raise ConfigError(f"--jobs {args.jobs}: allowed >= 1")
+    if args.max_points is not None and args.max_points < 1:
+        raise ConfigError(f"--max-points {args.max_points}: allowed >= 1")
     if args.address and args.engine != "ray":
         raise ConfigError("--address applies to --engine ray")
     try:
-        spec = load_spec(args.spec)
         out = Path(args.out) if args.out else Path("sweeps") / Path(args.spec).stem
+        check_engine(args.engine, args.address, args.format, out)
+        spec = load_spec(args.spec, max_points=args.max_points or MAX_POINTS)
         res = run_sweep(spec, out, engine=args.engine, jobs=args.jobs, address=args.address,
                         retry_failed=args.retry_failed, fmt=args.format,
                         progress=False if args.quiet else None, plots=not args.no_plots)

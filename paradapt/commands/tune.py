@@ -24,11 +24,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--jobs", type=int, metavar="N", help="parallel local processes (default: CPUs)")
     p.add_argument("--trials", type=int, metavar="N", help="override the spec's number of trials")
     p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument("--max-points", type=int, default=None, metavar="N",
+                   help="most scenarios per trial (default 10000; each is a run)")
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    from paradapt.sweep import SweepSpecError
+    from paradapt.sweep import MAX_POINTS, SweepSpecError, check_engine
     from paradapt.tune import load_tune_spec, run_tune
 
     if args.jobs is not None and args.jobs < 1:
@@ -38,8 +40,11 @@ def main(args: argparse.Namespace) -> int:
     if args.address and args.engine != "ray":
         raise ConfigError("--address applies to --engine ray")
     try:
-        spec = load_tune_spec(args.spec)
         out = Path(args.out) if args.out else Path("tune") / Path(args.spec).stem
+        check_engine(args.engine, args.address, "csv", out)
+        if args.max_points is not None and args.max_points < 1:
+            raise ConfigError(f"--max-points {args.max_points}: allowed >= 1")
+        spec = load_tune_spec(args.spec, max_points=args.max_points or MAX_POINTS)
         res = run_tune(spec, out, engine=args.engine, jobs=args.jobs, address=args.address,
                        trials=args.trials, progress=not args.quiet)
     except SweepSpecError as exc:

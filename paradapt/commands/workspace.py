@@ -96,10 +96,12 @@ def main(args: argparse.Namespace) -> int:
                 orient.append(o)
     zs = [None] if n < 6 else list(np.linspace(lo[2], hi[2], args.slices))
     out = Path(args.out)
+    from paradapt.inputs import InputError, check_output_dir
+
     try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"--out {str(out)!r}: cannot create ({exc.strerror})") from None
+        check_output_dir(out, "--out")
+    except InputError as exc:
+        raise ConfigError(str(exc)) from None
     maps = []
     rows = []
     for z in zs:
@@ -112,6 +114,10 @@ def main(args: argparse.Namespace) -> int:
         for i, x in enumerate(xs):
             for j, y in enumerate(ys):
                 rows.append((x, y, fixed[2] if z is not None else math.nan, int(feas[i, j])))
+    try:  # made only now: every check and the computation are done
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {str(out)!r}: cannot create ({exc.strerror})") from None
     with (out / "workspace.csv").open("w") as fh:
         fh.write("x_m,y_m,z_m,feasible\n")
         for r in rows:

@@ -36,7 +36,7 @@ def _bad(replace: tuple[str, str], match: str, src=PLANAR4) -> None:  # noqa: AN
 def test_refusals_name_key_line_and_range() -> None:
     _bad(("kind: xyth", "kind: xyzw"), r"bad.yaml, line 6: kind='xyzw' not allowed; allowed: xy, xyth, xyz")
     _bad(("mass_kg: 1.0", "mass_kg: -1.0"),
-         r"line 9: platform.mass_kg=-1.0 out of range: allowed \(0, 10000\] kg")
+         r"line 9: platform.mass_kg=-1.0 out of range: allowed \[0.001, 10000\] kg")
     _bad(("tension_max_n: 100.0", "tension_max_n: 0"), r"line 14: cables\[0\].tension_max_n=0 out of range")
     _bad(("attachment: [-0.1, 0.05]", "attachment: [-0.1]"),
          r"line 14: cables\[0\].attachment=\[-0.1\] must be a list of 2 entries")
