@@ -234,6 +234,12 @@ def parse_base(data: Any, source: str, base_dir: Path | None = None) -> Base:
     unknown = sorted(set(data) - set(BASE_KEYS))
     if unknown:
         raise SweepSpecError(f"{source}: unknown key(s) {unknown} in base; allowed: {list(BASE_KEYS)}")
+    robot = data.get("robot")
+    if isinstance(robot, str) and robot.lower().endswith((".yaml", ".yml")):
+        rp = Path(robot)  # a description file: relative to the spec, like a scenario file
+        if not rp.is_absolute() and base_dir is not None and not rp.exists():
+            rp = base_dir / rp
+        robot = str(rp.resolve())
     scn = data.get("scenario")
     if scn is not None:
         p = Path(str(scn))
@@ -243,7 +249,7 @@ def parse_base(data: Any, source: str, base_dir: Path | None = None) -> Base:
     sets = data.get("set") or {}
     if not isinstance(sets, dict):
         raise SweepSpecError(f"{source}: base.set must be a mapping KEY: VALUE")
-    return Base(robot=data.get("robot"), scenario=scn,
+    return Base(robot=robot, scenario=scn,
                 overrides=[f"{k}={yaml_value(v)}" for k, v in sets.items()])
 
 
@@ -401,6 +407,20 @@ def check_axis(base: Base, ax: Axis) -> None:
             raise SweepSpecError(f"axis {ax.key!r}: value {v!r} refused: {exc}") from None
 
 
+def robot_model(robot: str) -> Any:
+    """The model of a sweep's robot: a registered name or a description file."""
+    from paradapt.robotfile import RobotFileError, is_robot_file, load_robot
+
+    if is_robot_file(robot):
+        try:
+            return load_robot(robot)
+        except RobotFileError as exc:
+            raise SweepSpecError(str(exc)) from None
+    from control.robots import get_robot
+
+    return get_robot(robot)
+
+
 def check_metric(metric: str, robot: str) -> None:
     """A metric is a summary.json key, or ``key.entry`` into one of its mappings."""
     from paradapt.experiment import SUMMARY_KEYS
@@ -410,9 +430,7 @@ def check_metric(metric: str, robot: str) -> None:
         raise SweepSpecError(f"metric {metric!r}: not a summary.json key; allowed: "
                              f"{', '.join(SUMMARY_KEYS)} (or KEY.ENTRY into a mapping)")
     if tail and head in ("estimates", "initial_estimates", "true_parameters"):
-        from control.robots import get_robot
-
-        r = get_robot(robot)
+        r = robot_model(robot)
         names = list(r.kin_names + r.dyn_names)
         if tail not in names:
             raise SweepSpecError(f"metric {metric!r}: {robot} has no parameter {tail!r}; "
@@ -884,7 +902,7 @@ def _lookup(summary: dict[str, Any], metric: str) -> Any:
 
 def table_rows(spec: SweepSpec, records: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """One row per record: index, hash, axis values, status, reason, wall time, metrics."""
-    from control.robots import get_robot
+    from control.robots import ROBOTS
 
     axes_cache: dict[str, tuple[str, ...]] = {}
     rows = []
@@ -892,7 +910,12 @@ def table_rows(spec: SweepSpec, records: Sequence[dict[str, Any]]) -> list[dict[
         s = rec.get("summary") or {}
         robot = s.get("robot")
         if robot and robot not in axes_cache:
-            axes_cache[robot] = get_robot(robot).task_axes
+            # a described robot's summary gives its name; its model is the base's file
+            src = robot if robot in ROBOTS else (spec.base.robot or "")
+            try:
+                axes_cache[robot] = tuple(robot_model(src).task_axes)
+            except (SweepSpecError, ValueError):
+                axes_cache[robot] = ()
         task_axes = axes_cache.get(robot or "", ())
         row: dict[str, Any] = {"index": rec["index"], "hash": rec["hash"]}
         for a in spec.axes:

@@ -82,7 +82,9 @@ def load_calibration(spec: str | os.PathLike[str],
         raise CalibrationFileError(f"calibration {text!r}: two files are a ROS camera_info "
                                    f"pair or OpenCV intrinsics,extrinsics; {parts[0]} is {kind}")
     if kind == "paradapt":
-        return load(parts[0], image_size)
+        calib = load(parts[0], image_size)
+        check_values(calib, text)
+        return calib
     if kind == "opencv-stereo":
         calib = _load_opencv(parts, image_size)
     elif kind == "ros-camera-info":

@@ -29,18 +29,16 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from paradapt.inputs import InputError, check_output_dir
     from paradapt.plots import load_run, run_figures, save_figures
 
-    try:
-        robot, logs, truth, limits = load_run(args.run_dir)
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from None
     out = Path(args.out) if args.out else Path(args.run_dir)
-    from paradapt.inputs import InputError, check_output_dir
-
     try:
+        if args.out:  # (the run directory itself is checked as a run directory below)
+            check_output_dir(out, "--out")
+        robot, logs, truth, limits = load_run(args.run_dir)
         check_output_dir(out, "--out")
-    except InputError as exc:
+    except (InputError, ValueError) as exc:
         raise ConfigError(str(exc)) from None
     paths = save_figures(run_figures(robot, logs, truth, limits), out, args.fmt)
     for p in paths:
