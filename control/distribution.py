@@ -20,12 +20,20 @@ Method (:func:`distribute_wrench`), exact for every r:
    feasible candidate of least norm gives the exact optimum; no feasible candidate
    means the polytope is empty: infeasible.
    The enumeration's size, Σ_{s ≤ r} C(2m, s), grows combinatorially with the
-   redundancy; :func:`check_redundancy` refuses a robot whose count exceeds
-   :data:`MAX_CANDIDATES` (so the memory of one call stays below about 100 MB), and
-   :func:`distribute_wrench` refuses it too rather than allocating without bound.
+   redundancy, so it is used only up to :data:`MAX_CANDIDATES` active sets (every
+   shipped robot: at most a few hundred).
+2'. Above that (many cables: a 20- or 100-cable planar robot), :func:`dual_newton`
+   solves the same QP through its dual in R^n: u(ν) = clip(u_p + Aᵀν, lo, hi) is the
+   box-constrained minimiser of the Lagrangian, and the concave dual φ(ν) has gradient
+   w − A u(ν); a semismooth Newton method (Hessian −A D Aᵀ with D the free cables,
+   backtracking on φ) drives the gradient to zero. Memory O(m n), time per iteration
+   O(m n² + n³), at most :data:`NEWTON_ITERATIONS` iterations. Same optimum (the QP is
+   strictly convex) when feasible; an unbounded dual (the iterate's norm beyond
+   :data:`NEWTON_DIVERGED`, or no convergence) means infeasible.
 3. Infeasible: the candidate with the smallest largest bound violation is returned,
    clipped into [lo, hi], with ``feasible=False`` (cables stay taut at ≥ lo; the wrench
-   is then not met exactly).
+   is then not met exactly). With the dual method, the last iterate's tensions u(ν)
+   (inside [lo, hi] by construction) are returned instead.
 
 The comparison with Pott's closed form plus its improved fallback (fix the worst cable
 at its bound, redistribute the rest) and with scipy's QP/LP solvers — coverage of the
@@ -40,10 +48,14 @@ import numpy as np
 
 #: tolerance on bounds and on the equality, N
 TOL = 1e-9
-#: most candidate active sets one call may enumerate (Σ_{s ≤ r} C(2m, s)); with r ≤ 9 at
-#: this count the arrays of one call stay below about 100 MB (e.g. a planar xyth robot
-#: with 10 cables: 137 980 candidates; 12 cables: 2.6e6, refused)
-MAX_CANDIDATES = 300_000
+#: most candidate active sets the exact enumeration handles (Σ_{s ≤ r} C(2m, s)); above
+#: it :func:`dual_newton` is used. At this count one enumeration takes a few ms and a few
+#: MB (a spatial 8-cable robot: 137; a planar xyth robot with 6 cables: 232)
+MAX_CANDIDATES = 2_000
+#: most Newton iterations of :func:`dual_newton` (each one n × n solve)
+NEWTON_ITERATIONS = 200
+#: a dual iterate this far out (relative to the problem's scale) is an unbounded dual
+NEWTON_DIVERGED = 1e10
 
 
 def candidate_count(m: int, n: int) -> int:
@@ -53,17 +65,48 @@ def candidate_count(m: int, n: int) -> int:
     return sum(comb(2 * m, s) for s in range(m - n + 1))
 
 
-def check_redundancy(m: int, n: int) -> None:
-    """Refuse (``ValueError``, naming the limit) a robot of ``m`` actuators and ``n`` task
-    coordinates whose tension distribution would enumerate more than
-    :data:`MAX_CANDIDATES` active sets."""
-    k = candidate_count(m, n)
-    if k > MAX_CANDIDATES:
-        best = max(mm for mm in range(n + 1, m) if candidate_count(mm, n) <= MAX_CANDIDATES)
-        raise ValueError(f"{m} actuators on n = {n} task coordinates (redundancy {m - n}): the "
-                         f"exact tension distribution would enumerate {k:.3g} active sets, "
-                         f"allowed at most {MAX_CANDIDATES}; use at most {best} actuators for "
-                         f"n = {n}")
+def dual_newton(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                u_p: np.ndarray) -> tuple[np.ndarray, bool]:
+    """(QP) through its dual (step 2' of the module docstring): (u, feasible)."""
+    n, m = a.shape
+    scale = max(1.0, float(np.max(np.abs(hi))), float(np.max(np.abs(w))))
+    tol = TOL * scale
+
+    def u_of(nu: np.ndarray) -> np.ndarray:
+        return np.clip(u_p + a.T @ nu, lo, hi)
+
+    def phi(nu: np.ndarray, u: np.ndarray) -> float:
+        d = u - u_p
+        return float(0.5 * d @ d - nu @ (a @ u - w))
+
+    nu = np.linalg.lstsq(a @ a.T, w - a @ u_p, rcond=None)[0]  # the closed form's ν
+    u = u_of(nu)
+    f = phi(nu, u)
+    reg = 1e-12 * float(np.trace(a @ a.T)) / n
+    for _ in range(NEWTON_ITERATIONS):
+        g = w - a @ u
+        if float(np.max(np.abs(g))) <= tol:
+            return u, True
+        v = u_p + a.T @ nu
+        free = (v > lo) & (v < hi)
+        af = a[:, free]
+        h = af @ af.T + reg * np.eye(n)
+        try:
+            d = np.linalg.solve(h, g)
+        except np.linalg.LinAlgError:
+            d = g
+        t, slope = 1.0, float(g @ d)
+        while True:
+            cand = nu + t * d
+            uc = u_of(cand)
+            fc = phi(cand, uc)
+            if fc >= f + 1e-4 * t * slope or t < 1e-12:
+                break
+            t *= 0.5
+        if t < 1e-12 or float(np.linalg.norm(cand)) > NEWTON_DIVERGED * scale:
+            break
+        nu, u, f = cand, uc, fc
+    return u, bool(float(np.max(np.abs(w - a @ u))) <= tol)
 
 
 def closed_form(a: np.ndarray, w: np.ndarray, u_p: np.ndarray) -> np.ndarray:
@@ -123,7 +166,8 @@ def distribute_wrench(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarr
         return u0, True
     n, m = a.shape
     r = m - n
-    check_redundancy(m, n)
+    if candidate_count(m, n) > MAX_CANDIDATES:
+        return dual_newton(a, w, lo, hi, u_p)
     vt = np.linalg.svd(a)[2]
     null = vt[n:].T  # (m, r), orthonormal
     g = np.vstack([null, -null])

@@ -26,6 +26,8 @@ EXIT_INTERRUPTED = 130
 #: 128 + the signal, as a shell reports it, after the same safe stop as Ctrl-C
 EXIT_HANGUP = 129
 EXIT_TERMINATED = 143
+#: longest refusal message printed, characters (the rest is cut, its length said)
+MAX_ERROR_CHARS = 2000
 
 
 class ConfigError(ValueError):
@@ -65,7 +67,10 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 return int(args.func(args))
             except ConfigError as exc:
-                print(f"{command}: error: {exc}", file=sys.stderr)
+                from hal.yamlfile import clip
+
+                # a value quoted from a file is never printed whole (MAX_ERROR_CHARS)
+                print(f"{command}: error: {clip(str(exc), MAX_ERROR_CHARS)}", file=sys.stderr)
                 return EXIT_USAGE
             except BrokenPipeError:  # `paradapt compare | head`: the reader left; not an error
                 sys.stderr.close()

@@ -50,7 +50,6 @@ from typing import Any
 import numpy as np
 import yaml
 
-from control.distribution import check_redundancy
 from control.robots.described import (
     KINDS,
     ActuatorDesc,
@@ -73,8 +72,8 @@ def is_robot_file(name: str | None) -> bool:
 
 #: size cap of a description file, bytes (the largest shipped one is under 4 KiB)
 MAX_FILE_BYTES = 1 << 20
-#: most cables a description may have (see :data:`control.distribution.MAX_CANDIDATES`
-#: for the bound on the redundancy the tension distribution accepts)
+#: most cables a description may have: every per-cycle array is O(cables); the tension
+#: distribution's memory is O(cables x n) at any redundancy (:mod:`control.distribution`)
 MAX_CABLES = 100
 #: lightest platform, kg: below it the dynamics are numerically meaningless
 MIN_MASS_KG = 1e-3
@@ -292,10 +291,6 @@ def parse_description(text: str, source: str = "<description>") -> RobotDescript
     if m < n + 1:
         raise cx.err("cables", f"{m} actuators for a {kind} platform (n = {n}); a cable robot "
                      f"needs m >= n + 1 = {n + 1}")
-    try:
-        check_redundancy(m, n)
-    except ValueError as exc:
-        raise cx.err("cables", str(exc)) from None
     home = cx.vec(data, "home", "home", d if kind == "xyz" else n, "m (rad for th)", lim=1e4)
     rot0 = (0.0, 0.0, 0.0)
     if kind == "xyz":

@@ -7,6 +7,7 @@ with many cables described, checked and run in bounded memory or refused up fron
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import socket
@@ -255,38 +256,46 @@ def _ring(m: int) -> str:
                            "workspace": {"lo": [-0.3, -0.3], "hi": [0.3, 0.3]}})
 
 
-@pytest.mark.parametrize("m,words", [
-    (20, "20 actuators on n = 2 task coordinates (redundancy 18): the exact tension "
-         "distribution would enumerate 3.5e+11 active sets, allowed at most 300000; use at "
-         "most 10 actuators for n = 2"),
-    (100, "would enumerate"),
-    (101, "101 cables; allowed at most 100"),
-])
-def test_many_cables_are_refused_up_front_with_the_limit(worker: Worker, tmp_path: Path,
-                                                         m: int, words: str) -> None:
-    p = _inputs(tmp_path) / f"ring{m}.yaml"
-    p.write_text(_ring(m))
+def test_more_than_a_hundred_cables_are_refused_up_front(worker: Worker, tmp_path: Path) -> None:
+    p = _inputs(tmp_path) / "ring101.yaml"
+    p.write_text(_ring(101))
     for argv in (["describe", str(p)], ["workspace", str(p), "--out", "ws"],
                  ["run", "--robot", str(p), *FAST]):
-        refused(worker, tmp_path, argv, words)
+        refused(worker, tmp_path, argv, "line 2: 101 cables; allowed at most 100")
 
 
-def test_the_largest_allowed_ring_is_described(worker: Worker, tmp_path: Path) -> None:
-    p = _inputs(tmp_path) / "ring10.yaml"
-    p.write_text(_ring(10))
+@pytest.mark.parametrize("m", [20, 100])
+def test_many_cables_are_described_in_bounded_memory(worker: Worker, tmp_path: Path,
+                                                     m: int) -> None:
+    """Under the worker's 1 GiB address-space limit: the tension distribution of 18 or 98
+    redundant cables (2e11 or 1e59 active sets to enumerate) by the dual method."""
+    p = _inputs(tmp_path) / f"ring{m}.yaml"
+    p.write_text(_ring(m))
     rep = worker.run(["describe", str(p)], tmp_path)
-    assert rep["rc"] == 0, rep
-    assert "cables: 10 on m = 10 actuators; redundancy m - n = 8" in rep["out"]
-    assert "feasible, tensions" in rep["out"]
+    assert rep["rc"] == 0, rep["err"][-2000:]
+    assert f"cables: {m} on m = {m} actuators; redundancy m - n = {m - 2}" in rep["out"]
+    tensions = rep["out"].split("feasible, tensions [", 1)[1].split("]", 1)[0]
+    u = np.array([float(v) for v in tensions.split(",")])
+    assert u.shape == (m,) and np.all((u >= 1.0) & (u <= 100.0))
+    # the tensions hold the platform's weight: sum of u_i * (anchor_i - home) = m g
+    th = 2 * np.pi * np.arange(m) / m
+    np.testing.assert_allclose([u @ np.cos(th), u @ np.sin(th)], [0.0, 9.81], atol=0.05)
 
 
 @pytest.mark.slow
-def test_the_largest_allowed_ring_runs(worker: Worker, tmp_path: Path) -> None:
-    p = _inputs(tmp_path) / "ring10.yaml"
-    p.write_text(_ring(10))
-    rep = worker.run(["run", "--robot", str(p), "--duration", "0.2", "--out",
-                      str(tmp_path / "run10"), *FAST], tmp_path)
+@pytest.mark.parametrize("m", [20, 100])
+def test_many_cables_are_mapped_and_run_in_bounded_memory(worker: Worker, tmp_path: Path,
+                                                          m: int) -> None:
+    p = _inputs(tmp_path) / f"ring{m}.yaml"
+    p.write_text(_ring(m))
+    rep = worker.run(["workspace", str(p), "--out", str(tmp_path / "ws")], tmp_path)
     assert rep["rc"] == 0, rep["err"][-2000:]
+    assert "1681 grid points" in rep["out"]
+    rep = worker.run(["run", "--robot", str(p), "--duration", "0.5", "--out",
+                      str(tmp_path / "run"), *FAST], tmp_path)
+    assert rep["rc"] == 0, rep["err"][-2000:]
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["faults"] == [] and summary["saturations"] == 0, summary
 
 
 # ------------------------------------------------------------------ described robots everywhere

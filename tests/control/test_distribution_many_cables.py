@@ -1,0 +1,81 @@
+"""The dual method of control.distribution (many redundant cables) against the exact
+enumeration it replaces above MAX_CANDIDATES and against scipy's LP as ground truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from control.distribution import (
+    MAX_CANDIDATES,
+    _candidates,
+    candidate_count,
+    distribute_wrench,
+    dual_newton,
+    feasible_lp,
+)
+
+pytest.importorskip("scipy")
+
+
+def _case(rng: np.random.Generator, n: int, m: int) -> tuple[np.ndarray, ...]:
+    a = rng.normal(size=(n, m))
+    lo = rng.uniform(0.0, 5.0, m)
+    hi = lo + rng.uniform(1.0, 100.0, m)
+    return a, lo, hi
+
+
+def test_same_optimum_and_verdict_as_the_enumeration() -> None:
+    rng = np.random.default_rng(1)
+    feasible = 0
+    for _ in range(100):
+        n = int(rng.choice([2, 3, 6]))
+        m = n + int(rng.integers(1, 4 if n == 6 else 5))
+        assert candidate_count(m, n) <= MAX_CANDIDATES  # the enumeration runs
+        a, lo, hi = _case(rng, n, m)
+        w = a @ rng.uniform(lo, hi) + rng.normal(scale=rng.choice([0.0, 10.0, 100.0]), size=n)
+        u1, f1 = distribute_wrench(a, w, lo, hi)
+        u2, f2 = dual_newton(a, w, lo, hi, lo + 0.5 * (hi - lo))
+        assert f1 == f2 == feasible_lp(a, w, lo, hi)
+        assert np.all(u2 >= lo) and np.all(u2 <= hi)
+        if f1:
+            feasible += 1
+            np.testing.assert_allclose(u2, u1, atol=1e-6 * float(hi.max()))
+            np.testing.assert_allclose(a @ u2, w, atol=1e-6 * float(hi.max()))
+    assert 20 < feasible < 100  # both verdicts were exercised
+
+
+def test_many_cables_at_the_edge_of_the_feasible_set() -> None:
+    """Wrenches a hair inside or outside the zonotope A·[lo, hi] (a support point moved
+    along its normal): the verdict is the LP's, for 8 to 100 cables."""
+    rng = np.random.default_rng(3)
+    verdicts = set()
+    for _ in range(60):
+        n = int(rng.choice([2, 3, 6]))
+        m = int(rng.choice([n + 7, 20, 40, 100]))
+        assert candidate_count(m, n) > MAX_CANDIDATES  # the dual method runs
+        a, lo, hi = _case(rng, n, m)
+        nu = rng.normal(size=n)
+        nu /= np.linalg.norm(nu)
+        w = a @ np.where(a.T @ nu > 0, hi, lo) + rng.choice([1e-3, -1e-3, 1.0, -1.0]) * nu
+        u, ok = distribute_wrench(a, w, lo, hi)
+        assert ok == feasible_lp(a, w, lo, hi)
+        assert np.all(u >= lo) and np.all(u <= hi)
+        if ok:
+            np.testing.assert_allclose(a @ u, w, atol=1e-6 * float(hi.max()))
+        verdicts.add(ok)
+    assert verdicts == {True, False}
+
+
+def test_the_enumeration_is_never_built_for_many_cables(monkeypatch: pytest.MonkeyPatch) -> None:
+    import control.distribution as dist
+
+    def refuse(*_: object) -> np.ndarray:
+        raise AssertionError("enumerated")
+
+    monkeypatch.setattr(dist, "_candidates", refuse)
+    th = 2 * np.pi * np.arange(100) / 100
+    a = np.vstack([np.cos(th), np.sin(th)])
+    u, ok = distribute_wrench(a, np.array([0.0, 9.81]), np.full(100, 1.0), np.full(100, 100.0))
+    assert ok and abs(u @ np.sin(th) - 9.81) < 1e-9
+    assert _candidates is not refuse
