@@ -8,7 +8,6 @@ import pytest
 
 from control.distribution import (
     MAX_CANDIDATES,
-    _candidates,
     candidate_count,
     distribute_wrench,
     dual_newton,
@@ -78,4 +77,3 @@ def test_the_enumeration_is_never_built_for_many_cables(monkeypatch: pytest.Monk
     a = np.vstack([np.cos(th), np.sin(th)])
     u, ok = distribute_wrench(a, np.array([0.0, 9.81]), np.full(100, 1.0), np.full(100, 100.0))
     assert ok and abs(u @ np.sin(th) - 9.81) < 1e-9
-    assert _candidates is not refuse
