@@ -113,6 +113,8 @@ def _check_file(p: Path) -> None:
     (a FIFO, a device or a directory is refused naming it, without reading it)."""
     from hal.yamlfile import YamlFileError, read_bytes
 
+    if not p.exists():
+        raise CalibrationFileError(f"calibration file {p} does not exist")
     try:
         read_bytes(p, "calibration file", MAX_CALIBRATION_BYTES)
     except YamlFileError as exc:
