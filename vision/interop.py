@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 import os
+import stat
 from pathlib import Path
 from typing import Any
 
@@ -109,16 +110,23 @@ FOCAL_PX = (1.0, 1e6)
 
 
 def _check_file(p: Path) -> None:
-    """A calibration file must be a regular file of at most :data:`MAX_CALIBRATION_BYTES`
-    (a FIFO, a device or a directory is refused naming it, without reading it)."""
-    from hal.yamlfile import YamlFileError, read_bytes
-
-    if not p.exists():
-        raise CalibrationFileError(f"calibration file {p} does not exist")
+    """A calibration file must be a regular file of at most :data:`MAX_CALIBRATION_BYTES`:
+    a FIFO, a device or a directory is refused naming it, without opening it (``vision``
+    stands alone, so this is its own check; ``paradapt calibrate`` also reads every file
+    through the project's reader first)."""
     try:
-        read_bytes(p, "calibration file", MAX_CALIBRATION_BYTES)
-    except YamlFileError as exc:
-        raise CalibrationFileError(str(exc)) from None
+        st = os.stat(p)
+    except FileNotFoundError:
+        raise CalibrationFileError(f"calibration file {p} does not exist") from None
+    except OSError as exc:
+        raise CalibrationFileError(f"calibration file {p}: cannot read it "
+                                   f"({exc.strerror or exc})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise CalibrationFileError(f"calibration file {p}: not a regular file (a FIFO, a "
+                                   "device or a directory)")
+    if st.st_size > MAX_CALIBRATION_BYTES:
+        raise CalibrationFileError(f"calibration file {p}: {st.st_size} bytes; allowed at most "
+                                   f"{MAX_CALIBRATION_BYTES}")
 
 
 def check_values(calib: StereoCalibration, src: str) -> None:
@@ -156,13 +164,8 @@ def detect_format(path: Path) -> str:
     Raises:
         CalibrationFileError: none of them.
     """
-    from hal.yamlfile import YamlFileError, read_bytes
-
-    try:
-        head = read_bytes(path, "calibration file", MAX_CALIBRATION_BYTES)[:200_000].decode(
-            "utf-8", errors="replace")
-    except YamlFileError as exc:
-        raise CalibrationFileError(str(exc)) from None
+    _check_file(path)
+    head = path.read_bytes()[:200_000].decode("utf-8", errors="replace")
     if "opencv-matrix" in head or head.startswith("%YAML"):
         fs = _open_fs(path)
         try:
@@ -194,18 +197,29 @@ def _open_fs(path: Path) -> Any:
 
 
 def _yaml(path: Path) -> Any:
-    """A ROS / Kalibr YAML file through the project's strict reader (size cap, UTF-8, no
-    tags, bounded aliases, no repeated key)."""
-    from hal.yamlfile import YamlFileError, decode_text, load_text, read_bytes
+    """A ROS / Kalibr YAML file: UTF-8 text of at most :data:`MAX_CALIBRATION_BYTES`, with
+    no anchors or aliases (neither format uses them; an alias bomb would grow to
+    gigabytes once the value is copied) and no tags."""
+    import yaml
 
+    _check_file(path)
     try:
-        text = decode_text(read_bytes(path, "calibration file", MAX_CALIBRATION_BYTES), path,
-                           "calibration file")
-        if text.startswith("%YAML"):  # FileStorage's directive, which PyYAML 1.1 refuses
-            text = text.split("\n", 1)[1] if "\n" in text else ""
-        return load_text(text, path, "calibration file")
-    except YamlFileError as exc:
-        raise CalibrationFileError(str(exc)) from None
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise CalibrationFileError(f"calibration file {path} is not UTF-8 text (byte at offset "
+                                   f"{exc.start})") from None
+    if text.startswith("%YAML"):  # FileStorage's directive, which PyYAML 1.1 refuses
+        text = text.split("\n", 1)[1] if "\n" in text else ""
+    try:
+        for ev in yaml.parse(text, Loader=yaml.SafeLoader):
+            if isinstance(ev, yaml.AliasEvent) or getattr(ev, "anchor", None):
+                raise CalibrationFileError(f"calibration file {path}: uses YAML anchors or "
+                                           "aliases, which calibration files never need; "
+                                           "refused")
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        msg = " ".join(str(exc).split())[:300]
+        raise CalibrationFileError(f"calibration file {path} is not valid YAML: {msg}") from None
 
 
 def _mat(value: Any, shape: tuple[int, ...] | None, where: str) -> np.ndarray:

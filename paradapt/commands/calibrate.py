@@ -280,6 +280,25 @@ def run(args: argparse.Namespace) -> int:
     return _write_outputs(args, calib, report)
 
 
+def _check_inputs(spec: str) -> None:
+    """Each file of ``--from`` through the project's reader (a regular UTF-8 file of at
+    most :data:`vision.interop.MAX_CALIBRATION_BYTES`), before OpenCV or PyYAML sees it; a
+    directory is a ROS pair's form, whose two files the importer checks."""
+    from hal.yamlfile import YamlFileError, decode_text, read_bytes
+    from vision.interop import MAX_CALIBRATION_BYTES
+
+    parts = spec.split(",") if "," in spec and not Path(spec).exists() else [spec]
+    for part in parts:
+        p = Path(part)
+        if p.is_dir() or not (p.exists() or p.is_symlink()):
+            continue  # a ROS directory, or a missing file (the importer names it)
+        try:
+            decode_text(read_bytes(p, "calibration file", MAX_CALIBRATION_BYTES), p,
+                        "calibration file")
+        except YamlFileError as exc:
+            raise ConfigError(str(exc)) from None
+
+
 def _check_outputs(args: argparse.Namespace) -> None:
     """Every output path usable, before the (minutes-long) calibration starts."""
     from paradapt.rundir import RunDirError, check_out, check_output_file
@@ -363,6 +382,7 @@ def _import(args: argparse.Namespace, spec: BoardSpec) -> int:
         raise ConfigError("give --out FILE, --json FILE and/or --ros-dir DIR: nothing would "
                           "be saved")
     _check_outputs(args)
+    _check_inputs(args.from_file)
     from paradapt.inputs import InputError, check_output_file
 
     try:  # an output that is one of the files read would be overwritten

@@ -69,6 +69,8 @@ def test_hostile_file_is_refused_before_anything_is_created(worker: Worker, tmp_
         yaml_words = KINDS[kind][1 if name.endswith(".xml") else 0]
     if command == "calibrate --from" and kind == "directory":
         yaml_words = "expected left.yaml and right.yaml"  # a directory is a ROS pair's form
+    if command == "calibrate --from" and kind == "alias-bomb":
+        yaml_words = "uses YAML anchors or aliases"  # ROS and Kalibr files never need them
     refused(worker, tmp_path, argv(h), yaml_words)
 
 
