@@ -14,8 +14,6 @@ from control.distribution import (
     feasible_lp,
 )
 
-pytest.importorskip("scipy")
-
 
 def _case(rng: np.random.Generator, n: int, m: int) -> tuple[np.ndarray, ...]:
     a = rng.normal(size=(n, m))
