@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 import os
+import stat
 from pathlib import Path
 from typing import Any
 
@@ -73,8 +74,7 @@ def load_calibration(spec: str | os.PathLike[str],
             raise CalibrationFileError(f"calibration directory {d}: expected left.yaml and "
                                        f"right.yaml (ROS camera_info files)")
     for p in parts:
-        if not p.is_file():
-            raise CalibrationFileError(f"calibration file {p} does not exist")
+        _check_file(p)
     if len(parts) > 2:
         raise CalibrationFileError(f"calibration {text!r}: {len(parts)} files; expected one, "
                                    f"or two (ROS LEFT,RIGHT or OpenCV INTRINSICS,EXTRINSICS)")
@@ -83,7 +83,9 @@ def load_calibration(spec: str | os.PathLike[str],
         raise CalibrationFileError(f"calibration {text!r}: two files are a ROS camera_info "
                                    f"pair or OpenCV intrinsics,extrinsics; {parts[0]} is {kind}")
     if kind == "paradapt":
-        return load(parts[0], image_size)
+        calib = load(parts[0], image_size)
+        check_values(calib, text)
+        return calib
     if kind == "opencv-stereo":
         calib = _load_opencv(parts, image_size)
     elif kind == "ros-camera-info":
@@ -95,7 +97,65 @@ def load_calibration(spec: str | os.PathLike[str],
     else:
         calib = _load_kalibr(parts[0])
     _check_size(calib, image_size, text)
+    check_values(calib, text)
     return calib
+
+
+#: size cap of one calibration file, bytes (a calibration is a few KiB)
+MAX_CALIBRATION_BYTES = 1 << 20
+#: image width and height allowed, px
+IMAGE_SIDE_PX = (16, 16384)
+#: focal lengths allowed, px
+FOCAL_PX = (1.0, 1e6)
+
+
+def _check_file(p: Path) -> None:
+    """A calibration file must be a regular file of at most :data:`MAX_CALIBRATION_BYTES`:
+    a FIFO, a device or a directory is refused naming it, without opening it (``vision``
+    stands alone, so this is its own check; ``paradapt calibrate`` also reads every file
+    through the project's reader first)."""
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        raise CalibrationFileError(f"calibration file {p} does not exist") from None
+    except OSError as exc:
+        raise CalibrationFileError(f"calibration file {p}: cannot read it "
+                                   f"({exc.strerror or exc})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise CalibrationFileError(f"calibration file {p}: not a regular file (a FIFO, a "
+                                   "device or a directory)")
+    if st.st_size > MAX_CALIBRATION_BYTES:
+        raise CalibrationFileError(f"calibration file {p}: {st.st_size} bytes; allowed at most "
+                                   f"{MAX_CALIBRATION_BYTES}")
+
+
+def check_values(calib: StereoCalibration, src: str) -> None:
+    """Refuse values no camera has: image sides outside :data:`IMAGE_SIDE_PX`, focal
+    lengths outside :data:`FOCAL_PX` (a zero focal length makes every triangulated point
+    infinite), a principal point outside the image, a rotation R that is not one, a zero
+    or non-finite baseline T."""
+    w, h = (int(v) for v in calib.image_size)
+    lo, hi = IMAGE_SIDE_PX
+    if not (lo <= w <= hi and lo <= h <= hi):
+        raise CalibrationFileError(f"calibration {src}: image size {w}x{h} px; allowed "
+                                   f"[{lo}, {hi}] px per side")
+    for name, k in (("left", calib.K1), ("right", calib.K2)):
+        fx, fy, cx, cy = float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2])
+        flo, fhi = FOCAL_PX
+        if not (flo <= fx <= fhi and flo <= fy <= fhi):
+            raise CalibrationFileError(f"calibration {src}: {name} focal lengths fx={fx:g}, "
+                                       f"fy={fy:g} px; allowed [{flo:g}, {fhi:g}] px")
+        if not (0.0 <= cx <= w and 0.0 <= cy <= h):
+            raise CalibrationFileError(f"calibration {src}: {name} principal point ({cx:g}, "
+                                       f"{cy:g}) px outside the {w}x{h} image")
+    r = np.asarray(calib.R, dtype=float)
+    if not (np.all(np.isfinite(r)) and np.allclose(r @ r.T, np.eye(3), atol=1e-4)
+            and np.linalg.det(r) > 0):
+        raise CalibrationFileError(f"calibration {src}: R is not a rotation matrix")
+    t = np.asarray(calib.T, dtype=float).reshape(-1)
+    if not (np.all(np.isfinite(t)) and 1e-4 <= float(np.linalg.norm(t)) <= 100.0):
+        raise CalibrationFileError(f"calibration {src}: baseline |T| = "
+                                   f"{float(np.linalg.norm(t)):g} m; allowed [0.0001, 100] m")
 
 
 def detect_format(path: Path) -> str:
@@ -104,7 +164,8 @@ def detect_format(path: Path) -> str:
     Raises:
         CalibrationFileError: none of them.
     """
-    head = path.read_text(encoding="utf-8", errors="replace")[:200_000]
+    _check_file(path)
+    head = path.read_bytes()[:200_000].decode("utf-8", errors="replace")
     if "opencv-matrix" in head or head.startswith("%YAML"):
         fs = _open_fs(path)
         try:
@@ -136,15 +197,29 @@ def _open_fs(path: Path) -> Any:
 
 
 def _yaml(path: Path) -> Any:
+    """A ROS / Kalibr YAML file: UTF-8 text of at most :data:`MAX_CALIBRATION_BYTES`, with
+    no anchors or aliases (neither format uses them; an alias bomb would grow to
+    gigabytes once the value is copied) and no tags."""
     import yaml
 
-    text = path.read_text(encoding="utf-8")
+    _check_file(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise CalibrationFileError(f"calibration file {path} is not UTF-8 text (byte at offset "
+                                   f"{exc.start})") from None
     if text.startswith("%YAML"):  # FileStorage's directive, which PyYAML 1.1 refuses
         text = text.split("\n", 1)[1] if "\n" in text else ""
     try:
+        for ev in yaml.parse(text, Loader=yaml.SafeLoader):
+            if isinstance(ev, yaml.AliasEvent) or getattr(ev, "anchor", None):
+                raise CalibrationFileError(f"calibration file {path}: uses YAML anchors or "
+                                           "aliases, which calibration files never need; "
+                                           "refused")
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise CalibrationFileError(f"calibration file {path} is not valid YAML: {exc}") from None
+        msg = " ".join(str(exc).split())[:300]
+        raise CalibrationFileError(f"calibration file {path} is not valid YAML: {msg}") from None
 
 
 def _mat(value: Any, shape: tuple[int, ...] | None, where: str) -> np.ndarray:
