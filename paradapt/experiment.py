@@ -309,6 +309,7 @@ def open_backend(b: Built, backend_options: dict[str, Any] | None = None) -> Rig
     scn = b.scenario
     opts = dict(backend_options or {})
     if scn.backend == "sim":
+        from sim_backend.engines import engine_of
         from sim_backend.rig import SimSpec  # the registry is the only runtime importer
         from sim_backend.sensors import EncoderModel
 
@@ -321,7 +322,7 @@ def open_backend(b: Built, backend_options: dict[str, Any] | None = None) -> Rig
                     "latency_s": float(s["camera_latency_s"]),
                     "dropout": float(s["camera_dropout"])},
             velocity_noise=float(s["velocity_noise"]), substep_s=scn.plant_substep_s,
-            seed=scn.seed)
+            seed=scn.seed, engine=engine_of(scn))
         opts.setdefault("tracker", scn.tracker if scn.tracker == "ideal" else "ideal")
         rig = open_rig("sim", spec=spec, **opts)
         dist = scn.disturbance

@@ -24,6 +24,7 @@ from control.laws import LAWS, ON_SATURATION
 from control.trajectories import KINDS as TRAJECTORY_KINDS
 from hal.yamlfile import YamlFileError, load_file
 from hal.yamlfile import loads as yaml_loads
+from sim_backend.engines import ENGINES as PLANT_ENGINES
 
 
 class ScenarioError(ValueError):
@@ -75,6 +76,7 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "trajectory.kind": TRAJECTORY_KINDS,
     "adaptation.on_saturation": ON_SATURATION,
     "startup.mode": STARTUP_MODES,
+    "plant.engine": PLANT_ENGINES,
 }
 #: sections added after the first scenario files: filled in when a file lacks them, so an
 #: older ``scenario.yaml`` still reruns (a bare number for ``projection`` is both fractions)
@@ -82,6 +84,8 @@ SECTION_DEFAULTS: dict[str, dict[str, Any]] = {
     "projection": {"kinematic": 0.15, "dynamic": 0.15, "zero_halfwidth": 0.0},
     "adaptation": {"on_saturation": "freeze", "hold_after_clip_s": 1.0, "leakage_per_s": 0.0},
     "startup": {"mode": "smooth", "identify_kinematics": True, "hold_s": 0.5, "ramp_s": 1.0},
+    # the simulated plant: paradapt (its own integrator) | mujoco (sim_backend.engines)
+    "plant": {"engine": "paradapt"},
 }
 SAFETY_DEFAULTS: dict[str, Any] = {"max_condition": 50.0}
 GAIN_KEYS = ("K1", "K2", "delta", "rho", "Gamma", "gamma_k")
@@ -114,6 +118,8 @@ class Scenario:
     #: described robots: an external wrench applied to the simulated plant from t_s on
     #: ({t_s: s, wrench: [n values, N / N·m]}), to test the sustained-infeasibility stop
     disturbance: dict[str, Any] | None = None
+    #: the simulated plant's engine (``plant.engine``: paradapt | mujoco)
+    plant: dict[str, Any] = field(default_factory=lambda: dict(SECTION_DEFAULTS["plant"]))
 
     def law_gains(self) -> dict[str, Any]:
         """The gains of the selected controller from the selected preset."""
@@ -146,6 +152,8 @@ def _parse_override(item: str) -> tuple[str, Any]:
 
 def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
     parts = key.split(".")
+    if len(parts) > 1 and parts[0] in SECTION_DEFAULTS and parts[0] not in data:
+        data[parts[0]] = dict(SECTION_DEFAULTS[parts[0]])  # a section the file leaves out
     node: Any = data
     for i, part in enumerate(parts[:-1]):
         if not isinstance(node, dict) or part not in node:

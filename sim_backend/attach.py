@@ -66,11 +66,12 @@ def can_peer(built: Any, cfg: HardwareConfig, *, lockstep: bool, keep_history: b
         loop_cpu: the loop's CPU, shared by the firmware thread (real time).
     """
     from sim_backend.firmware import FirmwareConfig, VirtualCanFirmware
+    from sim_backend.engines import engine_of, make_plant
     from sim_backend.firmware_rig import RecordingPlant, realtime_can_firmware
-    from sim_backend.plant import Plant
 
-    plant = RecordingPlant(Plant(built.robot, built.true, built.x_home,
-                                 substep_s=built.scenario.plant_substep_s), keep_history)
+    plant = RecordingPlant(make_plant(built.robot, built.true, built.x_home,
+                                      substep_s=built.scenario.plant_substep_s,
+                                      engine=engine_of(built.scenario)), keep_history)
     holder: dict[str, Any] = {}
     d0 = cfg.drives[0]
     fw_cfg = FirmwareConfig(
@@ -194,6 +195,7 @@ def serial_peer(built: Any, cfg: HardwareConfig, schedule: Sequence[tuple[str, f
         loop_cpu: the CPU the process shares with the loop (it inherits the pinning).
     """
     from sim_backend import firmware_proc
+    from sim_backend.engines import engine_of
     from sim_backend.firmware_rig import ENV_VAR, plant_spec_json, raise_priority
     from sim_backend.firmware_truth import TruthReader
     from sim_backend.socket_port import SocketPort
@@ -215,7 +217,8 @@ def serial_peer(built: Any, cfg: HardwareConfig, schedule: Sequence[tuple[str, f
         holder["affinity"] = pin_calling_thread(loop_cpu)  # before the spawn: inherited
         old = os.environ.get(ENV_VAR)
         os.environ[ENV_VAR] = plant_spec_json(built.robot.name, built.x_home,
-                                              built.scenario.plant_substep_s)
+                                              built.scenario.plant_substep_s,
+                                              engine_of(built.scenario))
         try:
             proc = firmware_proc.spawn(args, pass_fds=[fw_end.fileno()])
         except RuntimeError as exc:

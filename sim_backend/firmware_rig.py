@@ -22,7 +22,7 @@ import numpy as np
 from firmware_bridge.codec import Frame
 from sim_backend.plant import Plant
 
-#: environment variable with the child plant's spec: {"robot", "x0", "substep_s"}
+#: environment variable with the child plant's spec: {"robot", "x0", "substep_s", "engine"}
 ENV_VAR = "PARADAPT_FIRMWARE_PLANT"
 
 
@@ -91,9 +91,12 @@ class RecordingPlant:
                                                float(self.calls))
 
 
-def plant_spec_json(robot: str, x0: Sequence[float], substep_s: float) -> str:
-    """The :data:`ENV_VAR` value for :func:`plant_from_env`."""
-    return json.dumps({"robot": robot, "x0": [float(v) for v in x0], "substep_s": substep_s})
+def plant_spec_json(robot: str, x0: Sequence[float], substep_s: float,
+                    engine: str = "paradapt") -> str:
+    """The :data:`ENV_VAR` value for :func:`plant_from_env` (``engine``: see
+    :mod:`sim_backend.engines`)."""
+    return json.dumps({"robot": robot, "x0": [float(v) for v in x0], "substep_s": substep_s,
+                       "engine": engine})
 
 
 def plant_from_env(n_drives: int) -> RecordingPlant:
@@ -111,7 +114,10 @@ def plant_from_env(n_drives: int) -> RecordingPlant:
     robot = get_robot(spec["robot"])
     if robot.m != n_drives:
         raise ValueError(f"robot {robot.name} has {robot.m} actuators, --drives is {n_drives}")
-    plant = Plant(robot, robot.true_parameters(), spec["x0"], substep_s=float(spec["substep_s"]))
+    from sim_backend.engines import make_plant
+
+    plant = make_plant(robot, robot.true_parameters(), spec["x0"],
+                       substep_s=float(spec["substep_s"]), engine=str(spec.get("engine", "paradapt")))
     return RecordingPlant(plant)
 
 

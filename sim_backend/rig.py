@@ -25,7 +25,7 @@ from hal.base import (
     Tracker,
     TrackerSample,
 )
-from sim_backend.plant import Plant
+from sim_backend.engines import make_plant
 from sim_backend.sensors import CameraModel, EncoderModel
 
 
@@ -40,6 +40,7 @@ class SimSpec:
             latency_s, dropout); velocity_noise: std of the velocity sensor (SI/s).
         substep_s: plant integration step, s.
         seed: seed of every random stream of the rig.
+        engine: the plant engine (:data:`sim_backend.engines.ENGINES`).
     """
 
     robot: RobotModel
@@ -50,6 +51,7 @@ class SimSpec:
     velocity_noise: float = 0.0
     substep_s: float = 5e-4
     seed: int = 0
+    engine: str = "paradapt"
 
 
 class SimWorld:
@@ -58,7 +60,8 @@ class SimWorld:
     def __init__(self, spec: SimSpec) -> None:
         self.spec = spec
         self.rng = np.random.default_rng(spec.seed)
-        self.plant = Plant(spec.robot, spec.true_params, spec.x0, substep_s=spec.substep_s)
+        self.plant = make_plant(spec.robot, spec.true_params, spec.x0, substep_s=spec.substep_s,
+                                engine=spec.engine)
         self.q_home = self.plant.actuator_positions()
         self.t = 0.0
         self.enabled = False

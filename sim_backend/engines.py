@@ -1,0 +1,55 @@
+"""The plant engines a simulation can run on (scenario key ``plant.engine``).
+
+* ``paradapt`` (default): :class:`sim_backend.plant.Plant`, the robot model's own
+  ``forward_dynamics`` integrated by velocity Verlet or RK4 — fast, no dependency;
+* ``mujoco``: the robot built as a MuJoCo model (:mod:`sim_backend.mujoco_plant` for cable
+  robots, :mod:`sim_backend.mujoco_diamond` for the ARAS-Diamond) — an independent
+  implementation of the same physics, to check that the controller does not merely agree
+  with the equations it was derived from. Needs the optional ``mujoco`` extra.
+
+Every backend that simulates the robot (``sim``, ``can``, ``serial``, ``cia402`` with
+``--interface virtual``) builds its plant here, so each runs on either engine.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from control.robots.base import ParameterSet, RobotModel
+from control.types import Vector
+
+#: the engines, default first
+ENGINES = ("paradapt", "mujoco")
+
+
+def make_plant(robot: RobotModel, params: ParameterSet, x0: Vector, xdot0: Vector | None = None,
+               substep_s: float = 5e-4, engine: str = "paradapt") -> Any:
+    """The simulated plant of ``robot`` with the true parameters ``params`` on ``engine``.
+
+    Raises:
+        ValueError: an unknown engine (the message lists the allowed ones).
+        ImportError: ``mujoco`` without the MuJoCo package (the message says how to
+            install it).
+    """
+    if engine == "paradapt":
+        from sim_backend.plant import Plant
+
+        return Plant(robot, params, x0, xdot0, substep_s=substep_s)
+    if engine == "mujoco":
+        if getattr(robot, "actuator_kind", "") == "cable":
+            from sim_backend.mujoco_plant import MujocoPlant
+
+            return MujocoPlant(robot, params, x0, xdot0, substep_s=substep_s)
+        if robot.name == "diamond":
+            from sim_backend.mujoco_diamond import MujocoDiamondPlant
+
+            return MujocoDiamondPlant(robot, params, x0, xdot0, substep_s=substep_s)
+        raise ValueError(f"plant.engine=mujoco has no MuJoCo model of robot {robot.name!r}; "
+                         "it builds cable robots and the ARAS-Diamond")
+    raise ValueError(f"plant.engine={engine!r} unknown; allowed: {', '.join(ENGINES)}")
+
+
+def engine_of(scenario: Any) -> str:
+    """The plant engine a scenario selects (``plant.engine``; ``paradapt`` when absent)."""
+    section = getattr(scenario, "plant", None) or {}
+    return str(section.get("engine", ENGINES[0]))

@@ -1,0 +1,269 @@
+"""The ARAS-Diamond built in MuJoCo: its closed chain by an equality constraint.
+
+The spherical five-bar of :mod:`control.robots.diamond` as a MuJoCo model, for
+``plant.engine: mujoco``:
+
+* two open chains from the base: link 1 (hinge about the base axis a = z, angle θ2)
+  carrying link 3 (hinge about b), and link 2 (hinge about z, angle θ1) carrying link 4
+  (hinge about c); every axis passes through the remote centre of motion (the origin);
+* the loop is closed by one ``connect`` equality constraint: the point at 1 m along the
+  end-effector axis d of link 3 coincides with link 4's. Because both links already
+  turn about the origin, sharing that point leaves them only the relative rotation about
+  d — the revolute joint on the end-effector axis (one of the constraint's three rows is
+  redundant, which MuJoCo's regularised solver takes);
+* each link's body frame is the link frame of the model (R = [unit((p×q)×p), unit(p×q),
+  p]), its inertia the plant's true 36 parameters: first moment h_i = m_i ρ_i and inertia
+  about the RCM I_Ai, entered as a mass m_i (the published one: a body turning about a
+  fixed point moves with h_i and I_Ai alone, so any positive mass gives the same motion)
+  at ρ_i = h_i/m_i with the centroidal inertia I_Ai − (|h_i|² E − h_i h_iᵀ)/m_i;
+* a motor per actuated hinge (τ1 on θ1, τ2 on θ2, N·m), clipped to the rating;
+* gravity the robot's (base frame, default [0, −9.81, 0]).
+
+MuJoCo's equality constraints are soft: the constraint force is a stiff, critically
+damped spring on the violation (``solref`` time constant :data:`EQ_TIMECONST_S`,
+``solimp`` impedance :data:`EQ_SOLIMP`); the closure error this leaves is measured in
+the tests and reported in the docs. The task-space viscous friction F_v ẋ of the
+paper's model (Table II) has no MuJoCo joint counterpart (it acts on φ, γ, not on a
+hinge); it is applied as the joint torques (Jᵀ)⁻¹(−F_v ẋ) at every step, with Jᵀ from
+the robot model's kinematics at the MuJoCo state and ẋ the rate at mid-step extrapolated
+from the last two steps (so the held torque is second-order accurate in the step, as
+the rest of the integration; held at the step's start it was first order: 55 µrad
+apart from the project's plant after 0.3 s against 1 nrad without friction).
+
+Task coordinates are read back from MuJoCo's link orientations: d = R₃ (sin β, 0, cos β),
+φ = atan2(d_y, d_x), γ = arccos d_z; the joint angles from the hinges.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from control.robots.base import ParameterSet, RobotModel
+from control.types import Vector
+from sim_backend.mujoco_plant import _f, import_mujoco
+
+#: time constant of the loop-closure constraint, s (MuJoCo's solref[0]; at least twice the
+#: step MuJoCo recommends — it is raised to 2 substeps when the step is coarser)
+EQ_TIMECONST_S = 2e-3
+#: impedance of the loop-closure constraint (MuJoCo's solimp: d0, d_width, width)
+EQ_SOLIMP = (0.9999, 0.9999, 0.001)
+
+
+def _u(theta: float, alpha: float) -> np.ndarray:
+    return np.array([math.sin(alpha) * math.cos(theta), math.sin(alpha) * math.sin(theta),
+                     math.cos(alpha)])
+
+
+def _link_frame(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    n = np.cross(p, q)
+    e2 = n / np.linalg.norm(n)
+    return np.column_stack((np.cross(e2, p), e2, p))
+
+
+def _quat(mj: Any, rot: np.ndarray) -> np.ndarray:
+    out = np.empty(4)
+    mj.mju_mat2Quat(out, np.ascontiguousarray(rot).reshape(-1))
+    return out
+
+
+def diamond_xml(robot: Any, params: ParameterSet, x0: Vector, timestep_s: float) -> tuple[str, tuple[float, float]]:
+    """The MJCF text of the ARAS-Diamond assembled at pose ``x0`` = [φ, γ], and the joint
+    angles (θ1, θ2) there (the hinges' zero)."""
+    from control.robots.diamond import _MASS_KG, BETA_RAD, N_RIGID, _alpha_of
+
+    mj = import_mujoco()
+    alpha = _alpha_of(params)
+    phi, gamma = (float(v) for v in x0)
+    th1, th2 = (float(v) for v in robot.actuator_positions(np.array([phi, gamma]), params))
+    b, c = _u(th2, alpha), _u(th1, alpha)
+    d = np.array([math.sin(gamma) * math.cos(phi), math.sin(gamma) * math.sin(phi), math.cos(gamma)])
+    z = np.array([0.0, 0.0, 1.0])
+    r1, r2 = _link_frame(z, b), _link_frame(z, c)
+    r3, r4 = _link_frame(b, d), _link_frame(c, d)
+    theta = np.asarray(params.dyn, dtype=float)[:N_RIGID]
+
+    def inertial(i: int) -> str:
+        h = theta[9 * i:9 * i + 3]
+        ixx, ixy, ixz, iyy, iyz, izz = theta[9 * i + 3:9 * i + 9]
+        mass = _MASS_KG[i]
+        ic = (np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+              - (float(h @ h) * np.eye(3) - np.outer(h, h)) / mass)
+        return (f'<inertial pos="{_f(h / mass)}" mass="{mass!r}" fullinertia="'
+                f'{_f([ic[0, 0], ic[1, 1], ic[2, 2], ic[0, 1], ic[0, 2], ic[1, 2]])}"/>')
+
+    tc = max(EQ_TIMECONST_S, 2.0 * timestep_s)
+    anchor = (math.sin(BETA_RAD), 0.0, math.cos(BETA_RAD))  # d in link 3's frame, 1 m out
+    g = np.asarray(robot.gravity, dtype=float)
+    xml = (
+        '<mujoco model="aras_diamond">'
+        f'<option timestep="{timestep_s!r}" integrator="RK4" gravity="{_f(g)}">'
+        '<flag contact="disable"/></option>'
+        '<worldbody>'
+        f'<body name="link1" quat="{_f(_quat(mj, r1))}">{inertial(0)}'
+        '<joint name="j1" type="hinge" axis="0 0 1"/>'
+        f'<body name="link3" quat="{_f(_quat(mj, r1.T @ r3))}">{inertial(2)}'
+        '<joint name="j3" type="hinge" axis="0 0 1"/></body></body>'
+        f'<body name="link2" quat="{_f(_quat(mj, r2))}">{inertial(1)}'
+        '<joint name="j2" type="hinge" axis="0 0 1"/>'
+        f'<body name="link4" quat="{_f(_quat(mj, r2.T @ r4))}">{inertial(3)}'
+        '<joint name="j4" type="hinge" axis="0 0 1"/></body></body>'
+        '</worldbody>'
+        f'<equality><connect body1="link3" body2="link4" anchor="{_f(anchor)}" '
+        f'solref="{tc!r} 1" solimp="{_f(EQ_SOLIMP)}"/></equality>'
+        '<actuator><motor name="tau1" joint="j2" gear="1"/>'
+        '<motor name="tau2" joint="j1" gear="1"/></actuator></mujoco>')
+    return xml, (th1, th2)
+
+
+class MujocoDiamondPlant:
+    """The ARAS-Diamond's plant integrated by MuJoCo (the interface of
+    :class:`sim_backend.plant.Plant`).
+
+    Args:
+        robot: an :class:`control.robots.diamond.ArasDiamond`.
+        params: the true parameters (α from θ_k, the 36 rigid-body parameters, F_v).
+        x0: initial pose [φ, γ], rad; the model is assembled there.
+        xdot0: initial rate; only rest (zeros) is supported.
+        substep_s: MuJoCo's step, s.
+
+    Raises:
+        ImportError: MuJoCo missing (the message says how to install it).
+        ValueError: a non-zero xdot0, a pose outside the workspace, a bad substep.
+    """
+
+    method = "mujoco-rk4"
+
+    def __init__(self, robot: RobotModel, params: ParameterSet, x0: Vector,
+                 xdot0: Vector | None = None, substep_s: float = 5e-4) -> None:
+        if not (substep_s > 0):
+            raise ValueError(f"plant substep_s={substep_s!r} must be > 0 s")
+        if xdot0 is not None and any(float(v) != 0.0 for v in xdot0):
+            raise ValueError("the MuJoCo ARAS-Diamond starts at rest: xdot0 must be zeros")
+        mj = import_mujoco()
+        from control.robots.diamond import BETA_RAD
+
+        self._mj = mj
+        self.robot = robot
+        self.params = params
+        self.n = 2
+        self.substep_s = substep_s
+        self.xml, (self._th1_0, self._th2_0) = diamond_xml(robot, params, x0, substep_s)
+        self.model = mj.MjModel.from_xml_string(self.xml)
+        self.data = mj.MjData(self.model)
+        mj.mj_forward(self.model, self.data)
+        self._link3 = self.model.body("link3").id
+        self._link4 = self.model.body("link4").id
+        self._d_local = np.array([math.sin(BETA_RAD), 0.0, math.cos(BETA_RAD)])
+        self._fv = tuple(float(v) for v in np.asarray(params.dyn, dtype=float)[36:38])
+        self._kin = np.asarray(params.kin, dtype=float)
+        self._lo = tuple(float(v) for v in robot.effort_min)
+        self._hi = tuple(float(v) for v in robot.effort_max)
+        self._u = (0.0, 0.0)
+        self.t = 0.0
+        self._steps_for: tuple[float, int, float] = (math.nan, 1, 0.0)
+        self._phi_last = float(x0[0])
+        #: the rate at the previous step's start (the friction's extrapolation), or None
+        self._v_last: tuple[float, float] | None = None
+        self._read_state()
+
+    def _read_state(self) -> None:
+        d = self.data
+        rot3 = d.xmat[self._link3].reshape(3, 3)
+        ax = rot3 @ self._d_local
+        dx, dy, dz = (float(v) for v in ax)
+        phi = math.atan2(dy, dx)
+        phi += 2.0 * math.pi * round((self._phi_last - phi) / (2.0 * math.pi))  # continuous
+        gamma = math.acos(max(-1.0, min(1.0, dz)))
+        # the axis' rate from link 3's angular velocity (link 1's about z plus its own
+        # hinge about b, the third column of its frame)
+        q1v, q3v = float(d.qvel[0]), float(d.qvel[1])
+        omega = np.array([0.0, 0.0, q1v]) + rot3[:, 2] * q3v
+        ddot = np.cross(omega, ax)
+        rho2 = dx * dx + dy * dy
+        self.x = (phi, gamma)
+        self.xdot = ((dx * float(ddot[1]) - dy * float(ddot[0])) / rho2,
+                     -float(ddot[2]) / math.sqrt(rho2))
+        self._phi_last = phi
+
+    def _joint_angles(self) -> tuple[float, float]:
+        qpos = self.data.qpos  # j1 (θ2), j3, j2 (θ1), j4 in tree order
+        return self._th1_0 + float(qpos[2]), self._th2_0 + float(qpos[0])
+
+    def closure_error_m(self) -> float:
+        """Distance between link 3's and link 4's points 1 m out on the end-effector
+        axis, m (= rad of axis misalignment): what the soft constraint leaves."""
+        d = self.data
+        a3 = d.xmat[self._link3].reshape(3, 3) @ self._d_local
+        a4 = d.xmat[self._link4].reshape(3, 3) @ self._d_local
+        return float(np.linalg.norm(a3 - a4))
+
+    # PlantPort -------------------------------------------------------------------------
+    def set_efforts(self, efforts: Vector) -> None:
+        """Apply joint torques [τ1, τ2] (held until the next call), clipped to the rating."""
+        if len(efforts) != 2:
+            raise ValueError(f"{len(efforts)} efforts for 2 actuators")
+        self._u = tuple([lo if not v >= lo else hi if v > hi else float(v)  # type: ignore[assignment]
+                         for v, lo, hi in zip(efforts, self._lo, self._hi, strict=True)])
+        self.data.ctrl[:] = self._u
+
+    def schedule_wrench(self, t_s: float, wrench: Vector) -> None:
+        """Not offered: the ARAS-Diamond's plant takes no external wrench (as the
+        project's own plant, whose ``forward_dynamics`` has none for this robot)."""
+        raise ValueError("the ARAS-Diamond's plant takes no external wrench")
+
+    def _friction(self) -> None:
+        """The task-space viscous friction −F_v ẋ as hinge torques (Jᵀ)⁻¹(−F_v ẋ)."""
+        fv0, fv1 = self._fv
+        if fv0 == 0.0 and fv1 == 0.0:
+            return
+        self._mj.mj_kinematics(self.model, self.data)
+        self._read_state()
+        x = np.asarray(self.x)
+        q = np.asarray(self._joint_angles())
+        y0, yk = self.robot.jt_terms(x, q)
+        jt = y0 + np.tensordot(self._kin, yk, axes=1)
+        v0, v1 = self.xdot
+        last = self._v_last
+        self._v_last = (v0, v1)
+        if last is not None:  # the rate at mid-step, extrapolated from the last step's change
+            v0, v1 = 1.5 * v0 - 0.5 * last[0], 1.5 * v1 - 0.5 * last[1]
+        tau = np.linalg.solve(jt, np.array([-fv0 * v0, -fv1 * v1]))
+        qf = self.data.qfrc_applied
+        qf[2] = tau[0]  # τ1 on θ1 (joint j2)
+        qf[0] = tau[1]  # τ2 on θ2 (joint j1)
+
+    def advance(self, dt_s: float) -> None:
+        """Integrate over dt_s with the held torques (the friction updated every step)."""
+        if dt_s == self._steps_for[0]:
+            _, steps, h = self._steps_for
+        else:
+            steps = max(1, math.ceil(dt_s / self.substep_s - 1e-9))
+            h = dt_s / steps
+            self._steps_for = (dt_s, steps, h)
+            self.model.opt.timestep = h
+        mj, m, d = self._mj, self.model, self.data
+        for _ in range(steps):
+            self._friction()
+            mj.mj_step(m, d)
+        if not math.isfinite(float(d.qpos.sum() + d.qvel.sum())):
+            raise ValueError(f"MuJoCo ARAS-Diamond: the state became non-finite at t = "
+                             f"{self.t:.4f} s (last pose {self.x})")
+        mj.mj_kinematics(m, d)  # the link frames at the new state
+        self._read_state()
+        self.t += dt_s
+
+    def actuator_positions(self) -> np.ndarray:
+        """Joint angles [θ1, θ2], rad (MuJoCo's hinges)."""
+        return np.asarray(self._joint_angles())
+
+    def actuator_tuple(self) -> tuple[float, ...]:
+        """:meth:`actuator_positions` as a tuple of floats."""
+        return self._joint_angles()
+
+    @property
+    def efforts(self) -> tuple[float, ...]:
+        """The torques acting now (after clipping)."""
+        return self._u
