@@ -65,8 +65,8 @@ def can_peer(built: Any, cfg: HardwareConfig, *, lockstep: bool, keep_history: b
         keep_history: record every change of applied tensions (tests).
         loop_cpu: the loop's CPU, shared by the firmware thread (real time).
     """
-    from sim_backend.firmware import FirmwareConfig, VirtualCanFirmware
     from sim_backend.engines import engine_of, make_plant
+    from sim_backend.firmware import FirmwareConfig, VirtualCanFirmware
     from sim_backend.firmware_rig import RecordingPlant, realtime_can_firmware
 
     plant = RecordingPlant(make_plant(built.robot, built.true, built.x_home,

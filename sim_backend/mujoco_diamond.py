@@ -69,7 +69,8 @@ def _quat(mj: Any, rot: np.ndarray) -> np.ndarray:
     return out
 
 
-def diamond_xml(robot: Any, params: ParameterSet, x0: Vector, timestep_s: float) -> tuple[str, tuple[float, float]]:
+def diamond_xml(robot: Any, params: ParameterSet, x0: Vector,
+                timestep_s: float) -> tuple[str, tuple[float, float]]:
     """The MJCF text of the ARAS-Diamond assembled at pose ``x0`` = [φ, γ], and the joint
     angles (θ1, θ2) there (the hinges' zero)."""
     from control.robots.diamond import _MASS_KG, BETA_RAD, N_RIGID, _alpha_of

@@ -231,7 +231,13 @@ class MujocoPlant:
         self.substep_s = substep_s
         self.layout = cable_layout(robot, params)
         self.xml = cable_robot_xml(self.layout, substep_s)
-        self.model = mj.MjModel.from_xml_string(self.xml)
+        try:
+            self.model = mj.MjModel.from_xml_string(self.xml)
+        except ValueError as exc:
+            raise ValueError(f"MuJoCo refuses the model of robot {robot.name!r}: "
+                             f"{str(exc).splitlines()[0]} (a platform inertia that no rigid body "
+                             "has — principal moments with A + B < C — cannot be simulated "
+                             "there)") from None
         self.data = mj.MjData(self.model)
         self.t = 0.0
         self._lo = tuple(float(v) for v in robot.effort_min)
