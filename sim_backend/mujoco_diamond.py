@@ -24,8 +24,9 @@ damped spring on the violation (``solref`` time constant :data:`EQ_TIMECONST_S`,
 ``solimp`` impedance :data:`EQ_SOLIMP`); the closure error this leaves is measured in
 the tests and reported in the docs. The task-space viscous friction F_v ẋ of the
 paper's model (Table II) has no MuJoCo joint counterpart (it acts on φ, γ, not on a
-hinge); it is applied as the joint torques (Jᵀ)⁻¹(−F_v ẋ) at every step, with Jᵀ from
-the robot model's kinematics at the MuJoCo state and ẋ the rate at mid-step extrapolated
+hinge); it is applied as the joint torques (Jᵀ)⁻¹(−F_v ẋ) at every step, with Jᵀ of
+the robot model's kinematics (:meth:`~control.robots.diamond.ArasDiamond.jt_terms`) at
+the MuJoCo state and ẋ the rate at mid-step extrapolated
 from the last two steps (so the held torque is second-order accurate in the step, as
 the rest of the integration; held at the step's start it was first order: 55 µrad
 apart from the project's plant after 0.3 s against 1 nrad without friction).
@@ -158,8 +159,9 @@ class MujocoDiamondPlant:
         self._link3 = self.model.body("link3").id
         self._link4 = self.model.body("link4").id
         self._d_local = np.array([math.sin(BETA_RAD), 0.0, math.cos(BETA_RAD)])
+        self._sb, self._cb = math.sin(BETA_RAD), math.cos(BETA_RAD)
         self._fv = tuple(float(v) for v in np.asarray(params.dyn, dtype=float)[36:38])
-        self._kin = np.asarray(params.kin, dtype=float)
+        self._cot_alpha = float(params.kin[0])
         self._lo = tuple(float(v) for v in robot.effort_min)
         self._hi = tuple(float(v) for v in robot.effort_max)
         self._u = (0.0, 0.0)
@@ -172,21 +174,21 @@ class MujocoDiamondPlant:
 
     def _read_state(self) -> None:
         d = self.data
-        rot3 = d.xmat[self._link3].reshape(3, 3)
-        ax = rot3 @ self._d_local
-        dx, dy, dz = (float(v) for v in ax)
+        r = d.xmat[self._link3].tolist()  # link 3's frame, row-major
+        sb, cb = self._sb, self._cb  # d = R₃ (sin β, 0, cos β)
+        dx, dy, dz = r[0] * sb + r[2] * cb, r[3] * sb + r[5] * cb, r[6] * sb + r[8] * cb
         phi = math.atan2(dy, dx)
         phi += 2.0 * math.pi * round((self._phi_last - phi) / (2.0 * math.pi))  # continuous
         gamma = math.acos(max(-1.0, min(1.0, dz)))
-        # the axis' rate from link 3's angular velocity (link 1's about z plus its own
-        # hinge about b, the third column of its frame)
-        q1v, q3v = float(d.qvel[0]), float(d.qvel[1])
-        omega = np.array([0.0, 0.0, q1v]) + rot3[:, 2] * q3v
-        ddot = np.cross(omega, ax)
+        # the axis' rate from link 3's angular velocity ω = z q̇1 + b q̇3 (link 1's turn
+        # about z plus link 3's own about b, its frame's third column)
+        qv = d.qvel.tolist()
+        q1v, q3v = qv[0], qv[1]
+        wx, wy, wz = r[2] * q3v, r[5] * q3v, q1v + r[8] * q3v
+        ddx, ddy, ddz = wy * dz - wz * dy, wz * dx - wx * dz, wx * dy - wy * dx
         rho2 = dx * dx + dy * dy
         self.x = (phi, gamma)
-        self.xdot = ((dx * float(ddot[1]) - dy * float(ddot[0])) / rho2,
-                     -float(ddot[2]) / math.sqrt(rho2))
+        self.xdot = ((dx * ddy - dy * ddx) / rho2, -ddz / math.sqrt(rho2))
         self._phi_last = phi
 
     def _joint_angles(self) -> tuple[float, float]:
@@ -216,25 +218,29 @@ class MujocoDiamondPlant:
         raise ValueError("the ARAS-Diamond's plant takes no external wrench")
 
     def _friction(self) -> None:
-        """The task-space viscous friction −F_v ẋ as hinge torques (Jᵀ)⁻¹(−F_v ẋ)."""
+        """The task-space viscous friction −F_v ẋ as hinge torques τ with Jᵀ τ = −F_v ẋ,
+        Jᵀ = [[1, 1], [e, −e]], e = cos Â cot γ / sin Â − cot α / sin Â (the model's
+        :meth:`~control.robots.diamond.ArasDiamond.jt_terms`, Â = (θ1 − θ2)/2 from the
+        hinges)."""
         fv0, fv1 = self._fv
         if fv0 == 0.0 and fv1 == 0.0:
             return
         self._mj.mj_kinematics(self.model, self.data)
         self._read_state()
-        x = np.asarray(self.x)
-        q = np.asarray(self._joint_angles())
-        y0, yk = self.robot.jt_terms(x, q)
-        jt = y0 + np.tensordot(self._kin, yk, axes=1)
+        th1, th2 = self._joint_angles()
+        a_hat = 0.5 * (th1 - th2)
+        s_a = math.sin(a_hat)
+        gamma = self.x[1]
+        e = (math.cos(a_hat) * math.cos(gamma) / math.sin(gamma) - self._cot_alpha) / s_a
         v0, v1 = self.xdot
         last = self._v_last
         self._v_last = (v0, v1)
         if last is not None:  # the rate at mid-step, extrapolated from the last step's change
             v0, v1 = 1.5 * v0 - 0.5 * last[0], 1.5 * v1 - 0.5 * last[1]
-        tau = np.linalg.solve(jt, np.array([-fv0 * v0, -fv1 * v1]))
+        f0, f1 = -fv0 * v0, -fv1 * v1
         qf = self.data.qfrc_applied
-        qf[2] = tau[0]  # τ1 on θ1 (joint j2)
-        qf[0] = tau[1]  # τ2 on θ2 (joint j1)
+        qf[2] = 0.5 * (f0 + f1 / e)  # τ1 on θ1 (joint j2)
+        qf[0] = 0.5 * (f0 - f1 / e)  # τ2 on θ2 (joint j1)
 
     def advance(self, dt_s: float) -> None:
         """Integrate over dt_s with the held torques (the friction updated every step)."""
