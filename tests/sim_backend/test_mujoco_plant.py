@@ -232,3 +232,30 @@ def test_serial_firmware_process_builds_the_mujoco_plant(monkeypatch: pytest.Mon
     assert isinstance(plant_from_env(3).plant, MujocoPlant)
     monkeypatch.setenv(ENV_VAR, plant_spec_json("kamal", [1.0, 0.9], 5e-4))
     assert not isinstance(plant_from_env(3).plant, MujocoPlant)
+
+
+@pytest.mark.parametrize("kind,wrench", [("xyth", [3.0, -2.0, 0.1]),
+                                         ("xyz", [3.0, -2.0, 4.0, 0.0, 0.0, 0.0]),
+                                         ("xyz", [0.0, 0.0, 0.0, 0.2, -0.1, 0.15])])
+def test_external_wrench_acts_as_on_the_own_plant(kind: str, wrench: list[float]) -> None:
+    """``schedule_wrench`` (the disturbance of described robots' scenarios) from 0.1 s on:
+    the same motion on both plants (a spatial torque is mapped to the body once a
+    period, so it is held over 1 ms: still within the bounds)."""
+    robot = _asymmetric(kind)
+    p = robot.true_parameters()
+    own = make_plant(robot, p, robot.home, engine="paradapt")
+    mjp = make_plant(robot, p, robot.home, engine="mujoco")
+    free = make_plant(robot, p, robot.home, engine="mujoco")  # no wrench: the contrast
+    for plant in (own, mjp):
+        plant.schedule_wrench(0.1, wrench)
+    efforts = _holding_plus_sines(robot, 0.4, 0.0)
+    d = 3 if kind == "xyz" else 2
+    effect = 0.0
+    for u in efforts:
+        for plant in (own, mjp, free):
+            plant.set_efforts(u)
+            plant.advance(PERIOD_S)
+        assert np.max(np.abs(np.subtract(own.x[:d], mjp.x[:d]))) <= POS_TOL_M
+        assert np.max(np.abs(np.subtract(own.x[d:], mjp.x[d:]))) <= ROT_TOL_RAD
+        effect = max(effect, float(np.max(np.abs(np.subtract(mjp.x, free.x)))))
+    assert effect > 1e-3  # the wrench acted: a millimetre or a milliradian and more
