@@ -24,6 +24,7 @@ from control.laws import LAWS, ON_SATURATION
 from control.trajectories import KINDS as TRAJECTORY_KINDS
 from hal.yamlfile import YamlFileError, load_file
 from hal.yamlfile import loads as yaml_loads
+from sim_backend.engines import ENGINES as PLANT_ENGINES
 
 
 class ScenarioError(ValueError):
@@ -80,6 +81,7 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "trajectory.kind": TRAJECTORY_KINDS,
     "adaptation.on_saturation": ON_SATURATION,
     "startup.mode": STARTUP_MODES,
+    "plant.engine": PLANT_ENGINES,
 }
 #: sections added after the first scenario files: filled in when a file lacks them, so an
 #: older ``scenario.yaml`` still reruns (a bare number for ``projection`` is both fractions)
@@ -91,6 +93,8 @@ SECTION_DEFAULTS: dict[str, dict[str, Any]] = {
     # the simulated drives only (never the hardware file): faults of the wiring and of
     # the drives' own parameters, for the checks that must catch them
     "sim": {"reversed_drives": [], "cia402_drives": {}},
+    # the simulated plant: paradapt (its own integrator) | mujoco (sim_backend.engines)
+    "plant": {"engine": "paradapt"},
 }
 #: startup.polarity_check: auto = on for real drives, off for simulated ones
 #: (paradapt.polarity.enabled)
@@ -153,6 +157,8 @@ class Scenario:
     #: described robots: an external wrench applied to the simulated plant from t_s on
     #: ({t_s: s, wrench: [n values, N / N·m]}), to test the sustained-infeasibility stop
     disturbance: dict[str, Any] | None = None
+    #: the simulated plant's engine (``plant.engine``: paradapt | mujoco)
+    plant: dict[str, Any] = field(default_factory=lambda: dict(SECTION_DEFAULTS["plant"]))
 
     def law_gains(self) -> dict[str, Any]:
         """The gains of the selected controller from the selected preset."""

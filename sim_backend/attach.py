@@ -73,12 +73,13 @@ def can_peer(built: Any, cfg: HardwareConfig, *, lockstep: bool, keep_history: b
         keep_history: record every change of applied tensions (tests).
         loop_cpu: the loop's CPU, shared by the firmware thread (real time).
     """
+    from sim_backend.engines import engine_of, make_plant
     from sim_backend.firmware import FirmwareConfig, VirtualCanFirmware
     from sim_backend.firmware_rig import RecordingPlant, realtime_can_firmware
-    from sim_backend.plant import Plant
 
-    plant = RecordingPlant(Plant(built.robot, built.true, built.x_home,
-                                 substep_s=built.scenario.plant_substep_s), keep_history)
+    plant = RecordingPlant(make_plant(built.robot, built.true, built.x_home,
+                                      substep_s=built.scenario.plant_substep_s,
+                                      engine=engine_of(built.scenario)), keep_history)
     holder: dict[str, Any] = {}
     d0 = cfg.drives[0]
     fw_cfg = FirmwareConfig(
@@ -204,6 +205,7 @@ def serial_peer(built: Any, cfg: HardwareConfig, schedule: Sequence[tuple[str, f
         loop_cpu: the CPU the process shares with the loop (it inherits the pinning).
     """
     from sim_backend import firmware_proc
+    from sim_backend.engines import engine_of
     from sim_backend.firmware_rig import ENV_VAR, plant_spec_json, raise_priority
     from sim_backend.firmware_truth import TruthReader
     from sim_backend.socket_port import SocketPort
@@ -232,7 +234,8 @@ def serial_peer(built: Any, cfg: HardwareConfig, schedule: Sequence[tuple[str, f
         robot_ref = (str(built.scenario.robot) if hasattr(built.robot, "distribute_effort")
                      else built.robot.name)
         os.environ[ENV_VAR] = plant_spec_json(robot_ref, built.x_home,
-                                              built.scenario.plant_substep_s)
+                                              built.scenario.plant_substep_s,
+                                              engine_of(built.scenario))
         try:
             proc = firmware_proc.spawn(args, pass_fds=[fw_end.fileno()])
         except RuntimeError as exc:

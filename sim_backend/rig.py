@@ -26,7 +26,7 @@ from hal.base import (
     Tracker,
     TrackerSample,
 )
-from sim_backend.plant import Plant
+from sim_backend.engines import make_plant
 from sim_backend.sensors import CameraModel, EncoderModel
 
 
@@ -44,6 +44,7 @@ class SimSpec:
         reversed_drives: actuators (0-based) mounted the other way: their effort acts
             reversed (a cable gets none: it cannot push) and their count runs the other
             way (scenario ``sim.reversed_drives``, to test the polarity check).
+        engine: the plant engine (:data:`sim_backend.engines.ENGINES`).
     """
 
     robot: RobotModel
@@ -55,6 +56,7 @@ class SimSpec:
     substep_s: float = 5e-4
     seed: int = 0
     reversed_drives: tuple[int, ...] = ()
+    engine: str = "paradapt"
 
 
 def reversed_drives(built: Any, n_drives: int) -> tuple[int, ...]:
@@ -77,7 +79,8 @@ class SimWorld:
     def __init__(self, spec: SimSpec) -> None:
         self.spec = spec
         self.rng = np.random.default_rng(spec.seed)
-        self.plant = Plant(spec.robot, spec.true_params, spec.x0, substep_s=spec.substep_s)
+        self.plant = make_plant(spec.robot, spec.true_params, spec.x0, substep_s=spec.substep_s,
+                                engine=spec.engine)
         self.q_home = self.plant.actuator_positions()
         self.t = 0.0
         self.enabled = False
