@@ -247,6 +247,13 @@ class MujocoPlant:
         self._wext_at: tuple[float, np.ndarray] | None = None
         self._wext: np.ndarray | None = None
         self._xyz = self.layout.kind == "xyz"
+        m = robot.m
+        #: holding brakes, as the own plant's (sim_backend.plant): per drum commanded
+        #: closed, time left until it holds (s), the locked actuator length (m) or None
+        self._brake_cmd = [False] * m
+        self._brake_left = [math.inf] * m
+        self.locked: list[float | None] = [None] * m
+        self._frozen = False
         self._set_state(np.asarray(x0, dtype=float),
                         np.zeros(self.n) if xdot0 is None else np.asarray(xdot0, dtype=float))
 
@@ -335,6 +342,74 @@ class MujocoPlant:
         self.data.qfrc_applied[:3] = w[:3]
         self.data.qfrc_applied[3:6] = rot.T @ tau_world
 
+    # brakes --------------------------------------------------------------------------
+    def command_brakes(self, closed: Sequence[bool]) -> None:
+        """Command each drum's holding brake closed (True) or released (False), with the
+        own plant's engage time (:data:`sim_backend.plant.BRAKE_CLOSE_S`). A locked drum's
+        cable is a stiff, critically damped spring that only pulls
+        (:data:`sim_backend.plant.BRAKED_CABLE_STIFFNESS_N_PER_M`), applied through its
+        winch's actuator at every MuJoCo step; with every drum locked the platform rests
+        where it is (rigid cables fix it), as on the own plant."""
+        if len(closed) != len(self._brake_cmd):
+            raise ValueError(f"{len(closed)} brake commands for {len(self._brake_cmd)} drums")
+        from sim_backend.plant import BRAKE_CLOSE_S
+
+        for i, c in enumerate(closed):
+            c = bool(c)
+            if c and not self._brake_cmd[i]:
+                self._brake_left[i] = BRAKE_CLOSE_S
+            elif not c:
+                self._brake_left[i] = math.inf
+                if self.locked[i] is not None:
+                    self.locked[i] = None
+                    self._frozen = False
+            self._brake_cmd[i] = c
+
+    @property
+    def brakes_closed(self) -> list[bool]:
+        """Per drum: its brake holds (the cable length is locked)."""
+        return [v is not None for v in self.locked]
+
+    def _advance_braked(self, steps: int, h: float) -> None:
+        """``steps`` MuJoCo steps of ``h`` while a brake closes or holds."""
+        from sim_backend.plant import BRAKED_CABLE_STIFFNESS_N_PER_M as k_lock
+
+        mj, model, d = self._mj, self.model, self.data
+        mass = float(np.max(np.diag(np.atleast_2d(self._mass_matrix()))))
+        c_lock = 2.0 * math.sqrt(k_lock * mass / max(1, len(self.locked)))
+        # the stiff cable's step: explicit stepping of k/m needs h well below 2/ω
+        sub = max(1, math.ceil(h / (0.2 / math.sqrt(k_lock / max(mass, 1e-9)))))
+        model.opt.timestep = h / sub
+        for _ in range(steps * sub):
+            for i in range(len(self.locked)):
+                if self._brake_cmd[i] and self.locked[i] is None:
+                    self._brake_left[i] -= h / sub
+                    if self._brake_left[i] <= 1e-12:
+                        mj.mj_fwdPosition(model, d)
+                        self.locked[i] = float(d.ten_length[i])
+            if all(v is not None for v in self.locked):
+                d.qvel[:] = 0.0  # every drum locked: the platform at rest where it is
+                self._frozen = True
+                break
+            ctrl = list(self._u)
+            if any(v is not None for v in self.locked):
+                mj.mj_fwdPosition(model, d)
+                mj.mj_fwdVelocity(model, d)
+                for i, lk in enumerate(self.locked):
+                    if lk is not None:
+                        pull = k_lock * (float(d.ten_length[i]) - lk) + c_lock * float(d.ten_velocity[i])
+                        ctrl[i] = min(max(pull, 0.0), 1e9)
+            d.ctrl[:] = ctrl
+            mj.mj_step(model, d, 1)
+        d.ctrl[:] = self._u
+        model.opt.timestep = h
+
+    def _mass_matrix(self) -> np.ndarray:
+        mm = getattr(self.robot, "mass_matrix", None)
+        if mm is None:
+            return np.ones(1)
+        return np.asarray(mm(np.asarray(self.x), self.params.dyn), dtype=float)
+
     def advance(self, dt_s: float) -> None:
         """Integrate over dt_s with the held efforts."""
         pending = self._wext_at
@@ -349,7 +424,13 @@ class MujocoPlant:
             self._steps_for = (dt_s, steps, h)
             self.model.opt.timestep = h
         self._apply_wrench()
-        self._mj.mj_step(self.model, self.data, steps)
+        if self._frozen:
+            self.t += dt_s
+            return
+        if any(self._brake_cmd):
+            self._advance_braked(steps, h)
+        else:
+            self._mj.mj_step(self.model, self.data, steps)
         d = self.data
         if not math.isfinite(float(d.qpos.sum() + d.qvel.sum())):  # NaN propagates into the sum
             raise ValueError(f"MuJoCo plant: the state became non-finite at t = {self.t:.4f} s "
