@@ -82,7 +82,9 @@ def _bad_eds(tmp_path: Path) -> dict[str, tuple[Path, str]]:
     good = Path(generic_eds_path()).read_text(encoding="latin-1")
     files = {"empty": (b"", "the file is empty"),
              "binary": (b"\x7fELF\x02\x01\x01\x00" * 64, "is a binary file (NUL byte"),
-             "truncated": (good[: len(good) // 3].encode("latin-1"), "not a readable EDS/DCF"),
+             # cut inside a section header (a file that ended mid-write)
+             "truncated": (good[: good.index("[6041]") + 3].encode("latin-1"),
+                           "not a readable EDS/DCF"),
              "not-an-eds": (b"[Section]\nkey=value\n", "describes no 0x1018")}
     out = {}
     for name, (raw, words) in files.items():
