@@ -107,7 +107,8 @@ def check_against_model(cfg: HardwareConfig, b: Built) -> tuple[np.ndarray, list
                 f"robot.home={list(cfg.home_x_m)} m is {dist * 1e3:.1f} mm from the scenario's "
                 f"start X_d(0)={x_home.round(4).tolist()} m; allowed: within 1 mm (the run "
                 f"starts at the homing pose)")
-    model = np.asarray(robot.actuator_positions(x_home, b.true), dtype=float)
+    # the home lengths the lab measured (the robot as built, sensors.home_lengths)
+    model = np.asarray(b.q_home, dtype=float)
     home = np.array([d.home_length_m if d.home_length_m is not None else model[i]
                      for i, d in enumerate(cfg.drives)])
     hold = [min(max(h, cfg.tension_min_n), cfg.tension_max_n) for h in sup.hold]

@@ -39,6 +39,8 @@ from hal.loop import ControlLoop, LockstepClock, LoopResult, log_columns
 from hal.registry import open_rig, register_backend
 from hal.runlog import RunLog
 from hal.supervisor import SafetyConfig, Supervisor
+from paradapt.asbuilt import AsBuilt, plant_parameters
+from paradapt.asbuilt import draw as draw_as_built
 from paradapt.scenario import Scenario, ScenarioError
 
 # the rigs this application composes, by name (the HAL registers none itself)
@@ -51,7 +53,8 @@ SUMMARY_KEYS = (
     "robot", "controller", "backend", "duration_s", "rate_hz", "seed", "rms_error",
     "steady_rms_error", "max_error", "steady_max_error", "itae", "tension_min_n",
     "tension_max_n", "saturations", "estimates", "initial_estimates", "true_parameters",
-    "stability_conditions", "sensor_model", "faults", "wall_time_s",
+    "stability_conditions", "sensor_model", "faults", "wall_time_s", "deviation",
+    "home_length_errors_m",
 )
 #: what runs over a firmware link (``--backend can|serial``) add to :data:`SUMMARY_KEYS`;
 #: the in-process ``sim`` backend keeps exactly SUMMARY_KEYS (no bus, no real-time
@@ -75,11 +78,32 @@ class Built:
     period_s: float
     supervisor: Supervisor
     x_home: np.ndarray
+    #: the simulated robot as built (:mod:`paradapt.asbuilt`): the plant's model and
+    #: parameters, the deviation drawn, the home lengths the encoders are homed to
+    as_built: AsBuilt | None = None
+
+    @property
+    def plant_robot(self) -> RobotModel:
+        """The model the simulated plant integrates (the robot as built)."""
+        return self.as_built.plant_robot if self.as_built is not None else self.robot
+
+    @property
+    def plant_params(self) -> ParameterSet:
+        """The parameters the simulated plant integrates :attr:`plant_robot` with."""
+        return plant_parameters(self.as_built) if self.as_built is not None else self.true
+
+    @property
+    def q_home(self) -> np.ndarray:
+        """The actuator positions the encoders are homed to (measured, m or rad)."""
+        if self.as_built is not None:
+            return self.as_built.home_measured_m
+        return np.asarray(self.robot.actuator_positions(self.x_home, self.true), dtype=float)
 
 
 def initial_estimates(robot: RobotModel, true: ParameterSet,
                       errors: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
-    """True parameters scaled by (1 + error).
+    """The parameters ``true`` scaled by (1 + error); :func:`build` passes the *nominal*
+    ones (what the user knows), so ``initial_error`` is an offset from nominal.
 
     ``errors`` names parameters individually; ``default_kin`` / ``default_dyn`` apply to
     every kinematic / dynamic parameter not named (0 when absent).
@@ -137,8 +161,9 @@ def projection_boxes(robot: RobotModel, nominal: ParameterSet, proj: dict[str, f
 def build(scn: Scenario) -> Built:
     """Everything but the rig, validated (raises ScenarioError / ValueError)."""
     robot = _robot_of(scn)
-    true = robot.true_parameters()
-    k0, m0 = initial_estimates(robot, true, scn.initial_error)
+    # the estimates start at the nominal values (plus initial_error); the plant's truth
+    # is the robot as built, drawn below once the homing pose is known
+    k0, m0 = initial_estimates(robot, robot.nominal_parameters(), scn.initial_error)
     g = scn.law_gains()
     try:
         sizes = {"K1": robot.n, "K2": robot.n, "Gamma": len(robot.dyn_names),
@@ -187,13 +212,15 @@ def build(scn: Scenario) -> Built:
         else:
             x, xd, xdd = traj.sample_many(ts)
         x_home = x[0]
+        ab = draw_as_built(robot, scn.as_built, scn.sensors, scn.seed, x_home)
+        true = ab.true
         outside = [i for i in range(0, len(x), max(1, len(x) // 200)) if not robot.workspace_ok(x[i])]
         if outside:
             i = outside[0]
             raise ValueError(f"the trajectory leaves the {robot.name} workspace at t={ts[i]:.3f} s "
                              f"(X_d={x[i].round(4).tolist()})")
         if hasattr(robot, "distribute_effort"):
-            _check_feasible_trajectory(robot, scn, law, ts, x, xd, xdd)
+            _check_feasible_trajectory(robot, scn, law, ts, x, xd, xdd, true)
         _check_disturbance(robot, scn)
         sf = scn.safety
         rating = tuple(float(v) for v in robot.effort_max)
@@ -209,7 +236,7 @@ def build(scn: Scenario) -> Built:
     except (KeyError, TypeError, ValueError) as exc:
         raise ScenarioError(str(exc)) from exc
     return Built(scn, robot, true, law, (x.tolist(), xd.tolist(), xdd.tolist()), n, period,
-                 sup, x_home)
+                 sup, x_home, ab)
 
 
 def _robot_of(scn: Scenario) -> RobotModel:
@@ -222,7 +249,8 @@ def _robot_of(scn: Scenario) -> RobotModel:
 
 
 def _check_feasible_trajectory(robot: RobotModel, scn: Scenario, law: Law, ts: np.ndarray,
-                               x: np.ndarray, xd: np.ndarray, xdd: np.ndarray) -> None:
+                               x: np.ndarray, xd: np.ndarray, xdd: np.ndarray,
+                               true: ParameterSet | None = None) -> None:
     """Refuse a trajectory whose desired motion leaves the wrench-feasible set (tensions in
     [u_min, u_max]) under the nominal model or at a corner of the uncertainty box (the
     projection boxes; all corners up to 32, else both extreme corners and 30 seeded
@@ -248,7 +276,7 @@ def _check_feasible_trajectory(robot: RobotModel, scn: Scenario, law: Law, ts: n
         u_hi = np.minimum(np.asarray(rated, dtype=float), u_hi)
     bad = first_infeasible(robot, ts, x, xd, xdd, sets, np.full(robot.m, float(e["u_min"])),
                            u_hi, stride=max(10, len(ts) // 500),
-                           measured=robot.true_parameters())
+                           measured=true if true is not None else robot.true_parameters())
     if bad is not None:
         limits = (f"[{e['u_min']}, {e['u_max']}] N" if np.all(u_hi == float(e["u_max"])) else
                   f"[{e['u_min']} N, each cable's rating up to {e['u_max']} N]")
@@ -314,14 +342,16 @@ def open_backend(b: Built, backend_options: dict[str, Any] | None = None) -> Rig
 
         s = scn.sensors
         spec = SimSpec(
-            robot=b.robot, true_params=b.true, x0=b.x_home,
+            robot=b.plant_robot, true_params=b.plant_params, x0=b.x_home,
             encoder=EncoderModel(4 * int(s["encoder_ppr"]), float(s["drum_radius_m"]),
                                  b.robot.actuator_kind),
             camera={"rate_hz": float(s["camera_rate_hz"]), "noise_m": float(s["camera_noise_m"]),
                     "latency_s": float(s["camera_latency_s"]),
-                    "dropout": float(s["camera_dropout"])},
+                    "dropout": float(s["camera_dropout"]),
+                    "latency_jitter_s": float(s.get("camera_latency_jitter_s", 0.0))},
             velocity_noise=float(s["velocity_noise"]), substep_s=scn.plant_substep_s,
-            seed=scn.seed)
+            seed=scn.seed, q_home_measured=b.q_home, effects=plant_effects(b),
+            initial_efforts=holding_efforts(b))
         opts.setdefault("tracker", scn.tracker if scn.tracker == "ideal" else "ideal")
         rig = open_rig("sim", spec=spec, **opts)
         dist = scn.disturbance
@@ -331,6 +361,36 @@ def open_backend(b: Built, backend_options: dict[str, Any] | None = None) -> Rig
             world.plant.schedule_wrench(float(dist["t_s"]), wrench)
         return rig
     return open_rig(scn.backend, built=b, **opts)
+
+
+def plant_effects(b: Built) -> Any:
+    """The scenario's plant effects (:mod:`paradapt.effects`) for the simulated plant, or
+    None when every one is off (the rigid plant, as before)."""
+    from paradapt.effects import normalise, to_effects
+
+    sec = normalise(b.scenario.plant, b.scenario.sensors, b.robot.n)
+    radius = getattr(b.robot, "drum_radius_m", None)
+    r = float(np.max(radius)) if radius is not None else float(
+        b.scenario.sensors["drum_radius_m"])
+    eff = to_effects(sec, r, b.scenario.seed)
+    return eff if eff.any else None
+
+
+def holding_efforts(b: Built) -> list[float]:
+    """The efforts the law commands at the homing pose at rest (nominal model): what the
+    plant with drive trains starts in equilibrium with (cables pre-stretched by them)."""
+    robot, law = b.robot, b.law
+    nom = robot.nominal_parameters()
+    x = np.asarray(b.x_home, dtype=float)
+    zero = np.zeros(robot.n)
+    try:
+        y0, yk = robot.jt_terms(x, b.q_home)
+        jt = y0 + np.tensordot(nom.kin, yk, axes=1)
+        ym = robot.dyn_regressor(x, zero, zero, zero)
+        u, _, _, _ = law._effort(jt, ym @ nom.dyn)
+    except (ValueError, np.linalg.LinAlgError, AttributeError):
+        return [0.0] * robot.m
+    return [float(v) for v in u]
 
 
 def stability_report(b: Built) -> dict[str, Any]:
@@ -600,6 +660,8 @@ def run_built(b: Built, out: Path, progress: Callable[..., None] | None = None,
             "cycles": res.cycles,
             "safe_stop_cycles": res.stop_cycles,
             "startup": startup_report(b),
+            "as_built": b.as_built.detail if b.as_built is not None else {},
+            "plant": _plant_info(rig),
             "loop": loop_stats,
             "link": link_dict,
             # the simulated firmware's own counters (frames, faults, the serial process's
@@ -676,6 +738,19 @@ def _open_telemetry(b: Built, out: Path, log: Any, rig: Rig,
     if tele is not None and wait_s > 0:
         tele.wait_subscribed(wait_s)  # before anything is configured or enabled
     return tele
+
+
+def _plant_info(rig: Rig) -> dict[str, Any]:
+    """The simulated plant's kind and integration step (the step is chosen from the stiffest
+    cable when the plant has elastic cables)."""
+    world: Any = rig.info.get("world")
+    plant = getattr(world, "plant", None) or rig.info.get("plant")
+    plant = getattr(plant, "plant", plant)  # a RecordingPlant wraps the plant
+    if plant is None:
+        return {}
+    eff = getattr(plant, "effects", None)
+    return {"kind": type(plant).__name__, "substep_s": float(getattr(plant, "substep_s", 0.0)),
+            "effects": eff.as_dict() if eff is not None else {}}
 
 
 def _firmware_stats(holder: object) -> dict[str, Any]:
@@ -797,6 +872,9 @@ def summarize(b: Built, res: LoopResult, log: dict[str, np.ndarray] | RunColumns
                          "encoder_counts_per_rev": 4 * int(s["encoder_ppr"])},
         "faults": list(res.faults),
         "wall_time_s": wall,
+        # the robot as built: true/nominal − 1 per parameter, measured − true home lengths
+        "deviation": dict(b.as_built.deviation) if b.as_built is not None else {},
+        "home_length_errors_m": b.as_built.home_errors_m if b.as_built is not None else [],
     }
     return {k: summary[k] for k in SUMMARY_KEYS}
 

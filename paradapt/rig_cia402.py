@@ -134,7 +134,8 @@ def compose_cia402_rig(built: Any, **opts: Any) -> Rig:
         from sim_backend.firmware_rig import RecordingPlant
         from sim_backend.plant import Plant
 
-        plant = RecordingPlant(Plant(b.robot, b.true, b.x_home, substep_s=b.scenario.plant_substep_s),
+        plant = RecordingPlant(Plant(b.plant_robot, b.plant_params, b.x_home,
+                                     substep_s=b.scenario.plant_substep_s),
                                bool(opts.get("keep_history", False)))
     specs = sim_specs(cfg, ccfg, dict(opts.get("sim_drives") or {})) if sim else []
 

@@ -422,7 +422,7 @@ def _uncertain_sets(robot: DescribedCableRobot, init: dict[str, float],
     from control.workspace import box_corners
     from paradapt.experiment import initial_estimates, projection_boxes
 
-    k0, m0 = initial_estimates(robot, robot.true_parameters(), init)
+    k0, m0 = initial_estimates(robot, robot.nominal_parameters(), init)
     box_k, box_m = projection_boxes(robot, robot.nominal_parameters(), projection, k0, m0)
     sets: dict[str, Any] = {"initial estimates": ParameterSet(k0, m0)}
     nk = len(k0)
@@ -445,6 +445,15 @@ def _condition_limit(robot: DescribedCableRobot, traj: dict[str, Any],
     return float(max(MIN_CONDITION_LIMIT, round(CONDITION_MARGIN * worst, 1)))
 
 
+#: the derived scenario's robot as built (paradapt/asbuilt.py): each anchor coordinate within
+#: ±5 mm of the description (a frame surveyed with a tape or a laser meter), each platform
+#: attachment within ±1 mm (machined), the mass and inertia within ±10 %
+AS_BUILT: dict[str, Any] = {"mode": "drawn", "kinematic": 0.0, "dynamic": 0.10,
+                            "anchors_mm": 5.0, "attachments_mm": 1.0}
+#: standard deviation of each cable's measured home length, m
+HOME_ERROR_M = 1.0e-3
+
+
 def default_scenario(path: str | Path) -> dict[str, Any]:
     """The scenario ``paradapt run --robot FILE`` uses when no scenario file is given.
 
@@ -457,9 +466,9 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
       ρ = 1; Γ_j = 4 s_j²/m and γ_k = 80 m l²/u² with s_j the parameter's scale (its
       value, m·r or m·r²), l the mean cable length and u the mean tension at home —
       the Kamal-ol-molk defaults' values carried over by dimensional scaling;
-    * initial estimates: every anchor parameter ±5 % of the frame size off, every dynamic
-      parameter ±10 % of its scale off (signs from a fixed seed); projection boxes centred
-      on the nominal values, ±8 % of the scale for the anchors and ±12 % for the dynamic
+    * the robot as built (:data:`AS_BUILT`, drawn per seed) and home lengths measured to
+      :data:`HOME_ERROR_M`; the initial estimates are the nominal values; projection boxes
+      centred on the nominal values, ±8 % of the scale for the anchors and ±12 % for the dynamic
       parameters (they hold the initial estimates; a wider box lets the adaptation wander
       where the box corners are no longer wrench-feasible);
     * sustained infeasibility (50 cycles) is a safe stop; the conditioning guard
@@ -493,11 +502,9 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
     nk = len(robot.kin_names)
     gamma_m = [GAMMA_M_COEF * float(s) ** 2 / mass for s in scales[nk:]]
     gamma_k = GAMMA_K_COEF * mass * l_mean ** 2 / u_mean ** 2
-    rng = np.random.default_rng(0)
-    signs = rng.choice([-1.0, 1.0], size=len(scales))
-    init = {name: float(0.05 * s) for name, s in zip(robot.kin_names, signs[:nk], strict=True)}
-    for j, name in enumerate(robot.dyn_names):
-        init[name] = 0.10 if name == "m" else float(0.10 * signs[nk + j])
+    # the estimates start at the nominal values (what the description says); the plant is
+    # the robot as built (AS_BUILT): its anchors and attachments off by millimetres
+    init = {name: 0.0 for name in (*robot.kin_names, *robot.dyn_names)}
     projection = {"kinematic": 0.08, "dynamic": 0.12}
     others = _uncertain_sets(robot, init, projection)
     traj = _trajectory(robot, 1.0)
@@ -541,7 +548,9 @@ def default_scenario(path: str | Path) -> dict[str, Any]:
                    "limit_lo": u_min, "limit_hi": u_max},
         "sensors": {"camera_rate_hz": 100.0, "camera_noise_m": 1.0e-4, "camera_latency_s": 0.0,
                     "camera_dropout": 0.0, "encoder_ppr": 30000,
-                    "drum_radius_m": float(robot.drum_radius_m[0]), "velocity_noise": 0.0},
+                    "drum_radius_m": float(robot.drum_radius_m[0]), "velocity_noise": 0.0,
+                    "home_lengths": "measured", "home_error_m": HOME_ERROR_M},
+        "as_built": dict(AS_BUILT, deviation={}),
         "safety": {"max_error": float(max(0.05, 0.05 * frame)), "camera_stale_s": 0.05,
                    "encoder_stale_cycles": 3, "hold": u_min, "workspace_margin": 0.05,
                    "infeasible_cycles": 50, "max_condition": max_cond},

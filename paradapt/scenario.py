@@ -24,6 +24,8 @@ from control.laws import LAWS, ON_SATURATION
 from control.trajectories import KINDS as TRAJECTORY_KINDS
 from hal.yamlfile import YamlFileError, load_file
 from hal.yamlfile import loads as yaml_loads
+from paradapt import asbuilt as _asbuilt
+from paradapt import effects as _effects
 
 
 class ScenarioError(ValueError):
@@ -82,8 +84,14 @@ SECTION_DEFAULTS: dict[str, dict[str, Any]] = {
     "projection": {"kinematic": 0.15, "dynamic": 0.15, "zero_halfwidth": 0.0},
     "adaptation": {"on_saturation": "freeze", "hold_after_clip_s": 1.0, "leakage_per_s": 0.0},
     "startup": {"mode": "smooth", "identify_kinematics": True, "hold_s": 0.5, "ramp_s": 1.0},
+    # the robot as built (paradapt/asbuilt.py); a file without it: truth = description
+    "as_built": _asbuilt.DEFAULTS,
+    # effects real robots have, on the simulated plant (paradapt/effects.py); all off
+    "plant": _effects.DEFAULTS,
 }
 SAFETY_DEFAULTS: dict[str, Any] = {"max_condition": 50.0}
+#: sensors keys added after the first scenario files (the home-length measurement)
+SENSOR_DEFAULTS: dict[str, Any] = {**_asbuilt.SENSOR_DEFAULTS, **_effects.SENSOR_DEFAULTS}
 GAIN_KEYS = ("K1", "K2", "delta", "rho", "Gamma", "gamma_k")
 
 
@@ -114,6 +122,10 @@ class Scenario:
     #: described robots: an external wrench applied to the simulated plant from t_s on
     #: ({t_s: s, wrench: [n values, N / N·m]}), to test the sustained-infeasibility stop
     disturbance: dict[str, Any] | None = None
+    #: the simulated robot's deviation from its description (:mod:`paradapt.asbuilt`)
+    as_built: dict[str, Any] = field(default_factory=lambda: copy.deepcopy(_asbuilt.DEFAULTS))
+    #: effects real robots have, on the simulated plant (:mod:`paradapt.effects`)
+    plant: dict[str, Any] = field(default_factory=lambda: copy.deepcopy(_effects.DEFAULTS))
 
     def law_gains(self) -> dict[str, Any]:
         """The gains of the selected controller from the selected preset."""
@@ -146,6 +158,8 @@ def _parse_override(item: str) -> tuple[str, Any]:
 
 def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
     parts = key.split(".")
+    if len(parts) > 1 and parts[0] in SECTION_DEFAULTS and parts[0] not in data:
+        data[parts[0]] = copy.deepcopy(SECTION_DEFAULTS[parts[0]])  # a section a file omits
     node: Any = data
     for i, part in enumerate(parts[:-1]):
         if not isinstance(node, dict) or part not in node:
@@ -156,7 +170,8 @@ def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
         raise ScenarioError(f"scenario key {key!r} is not inside a section")
     last = parts[-1]
     in_free_section = parts[0] in ("trajectory", "gain_presets", "hardware", "initial_error",
-                                   "disturbance") or key == "safety.infeasible_cycles"
+                                   "disturbance") or key == "safety.infeasible_cycles" or (
+                                       key.startswith("as_built.deviation."))
     if last not in node and not in_free_section:
         raise ScenarioError(f"unknown scenario key {key!r}; known keys here: {sorted(node)}")
     node[last] = value
@@ -279,11 +294,17 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     for k, v in data["initial_error"].items():
         if not isinstance(v, int | float) or not -0.5 <= v <= 0.5:
             raise ScenarioError(f"initial_error.{k}={v!r} out of range: allowed [-0.5, 0.5] "
-                                "(fraction of the true value)")
+                                "(fraction of the nominal value: an extra offset of the "
+                                "initial estimate)")
     if abs(data["rate_hz"] / data["sensors"]["camera_rate_hz"] - round(
             data["rate_hz"] / data["sensors"]["camera_rate_hz"])) > 1e-9:
         raise ScenarioError(f"rate_hz={data['rate_hz']} must be a multiple of "
                             f"sensors.camera_rate_hz={data['sensors']['camera_rate_hz']}")
+    try:
+        _asbuilt.check_section(data["as_built"], data["sensors"])
+        data = {**data, "plant": _effects.normalise(data["plant"], data["sensors"])}
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
     if not isinstance(data["startup"].get("identify_kinematics"), bool):
         raise ScenarioError(f"startup.identify_kinematics={data['startup'].get('identify_kinematics')!r} "
                             "must be true or false")
@@ -316,9 +337,11 @@ def _fill_sections(data: dict[str, Any]) -> dict[str, Any]:
         if extra:
             raise ScenarioError(f"unknown scenario key(s) {[f'{sec}.{k}' for k in extra]}; "
                                 f"known keys here: {sorted(defaults)}")
-        data[sec] = {**defaults, **given}
+        data[sec] = {**copy.deepcopy(defaults), **given}
     if isinstance(data.get("safety"), dict):
         data["safety"] = {**SAFETY_DEFAULTS, **data["safety"]}
+    if isinstance(data.get("sensors"), dict):
+        data["sensors"] = {**SENSOR_DEFAULTS, **data["sensors"]}
     return data
 
 

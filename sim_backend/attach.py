@@ -15,8 +15,9 @@ interfaces.
   one end of a socketpair (:mod:`sim_backend.socket_port` says why not a pty), the
   plant's true state shared back through shared memory (:mod:`sim_backend.firmware_truth`).
 
-``built`` is the application's built scenario, read for ``robot``, ``true``,
-``x_home`` and ``scenario`` (``plant_substep_s``, ``sensors``, ``seed``).
+``built`` is the application's built scenario, read for ``robot``, ``plant_robot`` and
+``plant_params`` (the robot as built), ``x_home`` and ``scenario`` (``plant_substep_s``,
+``sensors``, ``seed``).
 """
 
 from __future__ import annotations
@@ -69,7 +70,7 @@ def can_peer(built: Any, cfg: HardwareConfig, *, lockstep: bool, keep_history: b
     from sim_backend.firmware_rig import RecordingPlant, realtime_can_firmware
     from sim_backend.plant import Plant
 
-    plant = RecordingPlant(Plant(built.robot, built.true, built.x_home,
+    plant = RecordingPlant(Plant(built.plant_robot, built.plant_params, built.x_home,
                                  substep_s=built.scenario.plant_substep_s), keep_history)
     holder: dict[str, Any] = {}
     d0 = cfg.drives[0]
@@ -215,7 +216,8 @@ def serial_peer(built: Any, cfg: HardwareConfig, schedule: Sequence[tuple[str, f
         holder["affinity"] = pin_calling_thread(loop_cpu)  # before the spawn: inherited
         old = os.environ.get(ENV_VAR)
         os.environ[ENV_VAR] = plant_spec_json(built.robot.name, built.x_home,
-                                              built.scenario.plant_substep_s)
+                                              built.scenario.plant_substep_s,
+                                              built.plant_params)
         try:
             proc = firmware_proc.spawn(args, pass_fds=[fw_end.fileno()])
         except RuntimeError as exc:

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from control.robots.base import ParameterSet
 from firmware_bridge.codec import Frame
 from sim_backend.plant import Plant
 
@@ -91,9 +92,16 @@ class RecordingPlant:
                                                float(self.calls))
 
 
-def plant_spec_json(robot: str, x0: Sequence[float], substep_s: float) -> str:
-    """The :data:`ENV_VAR` value for :func:`plant_from_env`."""
-    return json.dumps({"robot": robot, "x0": [float(v) for v in x0], "substep_s": substep_s})
+def plant_spec_json(robot: str, x0: Sequence[float], substep_s: float,
+                    params: ParameterSet | None = None) -> str:
+    """The :data:`ENV_VAR` value for :func:`plant_from_env`; ``params``: the plant's true
+    parameters (the robot as built; None: the robot's own ``true_parameters()``)."""
+    spec: dict[str, object] = {"robot": robot, "x0": [float(v) for v in x0],
+                               "substep_s": substep_s}
+    if params is not None:
+        spec["kin"] = [float(v) for v in params.kin]
+        spec["dyn"] = [float(v) for v in params.dyn]
+    return json.dumps(spec)
 
 
 def plant_from_env(n_drives: int) -> RecordingPlant:
@@ -111,7 +119,16 @@ def plant_from_env(n_drives: int) -> RecordingPlant:
     robot = get_robot(spec["robot"])
     if robot.m != n_drives:
         raise ValueError(f"robot {robot.name} has {robot.m} actuators, --drives is {n_drives}")
-    plant = Plant(robot, robot.true_parameters(), spec["x0"], substep_s=float(spec["substep_s"]))
+    params = robot.true_parameters()
+    if "kin" in spec:
+        params = ParameterSet(np.asarray(spec["kin"], dtype=float),
+                              np.asarray(spec["dyn"], dtype=float))
+        from control.robots.kamal import KamalOlMolk
+
+        if isinstance(robot, KamalOlMolk):  # its plant model is built for its frame
+            robot = KamalOlMolk(float(params.kin[0]), float(params.kin[1]),
+                                float(params.dyn[0]))
+    plant = Plant(robot, params, spec["x0"], substep_s=float(spec["substep_s"]))
     return RecordingPlant(plant)
 
 

@@ -25,6 +25,7 @@ from hal.base import (
     Tracker,
     TrackerSample,
 )
+from sim_backend.effects import PlantEffects, make_plant
 from sim_backend.plant import Plant
 from sim_backend.sensors import CameraModel, EncoderModel
 
@@ -38,8 +39,14 @@ class SimSpec:
         x0: initial task position (the homing pose), SI.
         encoder: encoder model; camera: camera model settings (rate_hz, noise_m,
             latency_s, dropout); velocity_noise: std of the velocity sensor (SI/s).
-        substep_s: plant integration step, s.
+        substep_s: plant integration step, s (with elastic cables, finer where the stiffest
+            cable needs it: :func:`sim_backend.effects.auto_substep`).
+        effects, initial_efforts: the plant's drive-train and platform effects and the
+            efforts it starts in equilibrium with (:mod:`sim_backend.effects`).
         seed: seed of every random stream of the rig.
+        q_home_measured: the actuator positions the encoders are homed to (m or rad):
+            the lab's measurement of the true home positions; None: the plant's exact
+            ones. The encoders count from the true home and report from this one.
     """
 
     robot: RobotModel
@@ -50,6 +57,11 @@ class SimSpec:
     velocity_noise: float = 0.0
     substep_s: float = 5e-4
     seed: int = 0
+    q_home_measured: np.ndarray | None = None
+    #: effects real robots have (:class:`sim_backend.effects.PlantEffects`; None: none)
+    effects: PlantEffects | None = None
+    #: the efforts the plant starts in equilibrium with (effects only), N or N·m
+    initial_efforts: list[float] | None = None
 
 
 class SimWorld:
@@ -58,8 +70,12 @@ class SimWorld:
     def __init__(self, spec: SimSpec) -> None:
         self.spec = spec
         self.rng = np.random.default_rng(spec.seed)
-        self.plant = Plant(spec.robot, spec.true_params, spec.x0, substep_s=spec.substep_s)
+        self.plant: Plant = make_plant(spec.robot, spec.true_params, spec.x0, spec.substep_s,
+                                       spec.effects, spec.initial_efforts)
         self.q_home = self.plant.actuator_positions()
+        #: what the encoders are homed to (the measured home positions)
+        self.q_home_measured = (self.q_home.copy() if spec.q_home_measured is None
+                                else np.asarray(spec.q_home_measured, dtype=float))
         self.t = 0.0
         self.enabled = False
 
@@ -123,8 +139,20 @@ class SimEncoders(Encoders):
         self._res = world.spec.encoder.resolution
         self._inv_res = 1.0 / self._res
         self._home = tuple(float(v) for v in world.q_home)
+        #: home + counts · resolution is what a homed encoder reports: counts from the
+        #: true home, reported from the measured one (the same arithmetic, one offset)
+        self._shift = tuple(float(a - b) for a, b in zip(world.q_home_measured, world.q_home,
+                                                          strict=True))
+        self._exact = not any(self._shift)
 
     def _read(self, t: float) -> tuple[Status, EncoderSample | None]:
+        st, sample = self._read_exact(t)
+        if self._exact or sample is None:
+            return st, sample
+        q = [v + s for v, s in zip(sample.q, self._shift, strict=True)]
+        return st, EncoderSample(q, sample.t_sample, sample.counts)  # type: ignore[arg-type]
+
+    def _read_exact(self, t: float) -> tuple[Status, EncoderSample | None]:
         res = self._res
         inv = self._inv_res
         home = self._home
@@ -152,7 +180,8 @@ class SimTracker(Tracker):
         super().__init__()
         self.world = world
         cam = dict(world.spec.camera)
-        self.camera = CameraModel(rng=np.random.default_rng([world.spec.seed, 1]), **cam)
+        self.camera = CameraModel(rng=np.random.default_rng([world.spec.seed, 1]),
+                                  jitter_rng=np.random.default_rng([world.spec.seed, 26]), **cam)
         self._last: TrackerSample | None = None
 
     def _read(self, t: float) -> tuple[Status, TrackerSample | None]:

@@ -7,7 +7,9 @@
   Revolute actuators: one count is 2π / counts_per_rev rad.
 * Camera: samples the true task position at ``rate_hz`` (frame k at k / rate_hz),
   adds Gaussian noise of standard deviation ``noise_m`` per axis, and delivers each
-  sample ``latency_s`` after capture; ``dropout`` is the probability a frame is lost.
+  sample ``latency_s`` after capture; ``dropout`` is the probability a frame is lost;
+  ``latency_jitter_s`` adds to each frame's latency a uniform delay in [0, jitter] (its own
+  seeded stream), frames still delivered in order (a later frame never overtakes).
 * Velocity sensor (only for the laws that assume one: Remark 1): the true velocity
   plus Gaussian noise ``velocity_noise``.
 """
@@ -49,7 +51,9 @@ class CameraModel:
     """Noisy, delayed, sampled position measurement; see the module docstring."""
 
     def __init__(self, rate_hz: float = 100.0, noise_m: float = 1e-4, latency_s: float = 0.0,
-                 dropout: float = 0.0, rng: np.random.Generator | None = None) -> None:
+                 dropout: float = 0.0, rng: np.random.Generator | None = None,
+                 latency_jitter_s: float = 0.0,
+                 jitter_rng: np.random.Generator | None = None) -> None:
         if not (rate_hz > 0):
             raise ValueError(f"camera rate_hz={rate_hz!r} must be > 0")
         if not (noise_m >= 0 and latency_s >= 0 and 0 <= dropout < 1):
@@ -65,6 +69,13 @@ class CameraModel:
         #: else, and a block of standard normals is the same stream as draws of n)
         self._noise: list[float] = []
         self._noise_at = 0
+        if not latency_jitter_s >= 0:
+            raise ValueError(f"camera latency_jitter_s={latency_jitter_s!r} must be >= 0 s")
+        self.latency_jitter_s = latency_jitter_s
+        self._jrng = jitter_rng or np.random.default_rng(1)
+        #: per pending frame, its delivery time (with jitter only)
+        self._due_at: deque[float] = deque()
+        self._last_due = -math.inf
 
     def due(self, t: float) -> bool:
         """True when a frame is captured at or before t and not yet taken."""
@@ -93,10 +104,20 @@ class CameraModel:
             else:
                 x = tuple([float(v) + nz[i + j] for j, v in enumerate(x_true)])
         self._pending.append((t_cap, seq, x))
+        if self.latency_jitter_s:
+            due = max(self._last_due, t_cap + self.latency_s
+                      + float(self._jrng.uniform(0.0, self.latency_jitter_s)))
+            self._last_due = due
+            self._due_at.append(due)
 
     def deliver(self, t: float) -> tuple[float, int, tuple[float, ...]] | None:
         """The newest captured sample whose delivery time (capture + latency) ≤ t."""
         out = None
+        if self.latency_jitter_s:
+            while self._pending and self._due_at[0] <= t + 1e-9:
+                self._due_at.popleft()
+                out = self._pending.popleft()
+            return out
         while self._pending and self._pending[0][0] + self.latency_s <= t + 1e-9:
             out = self._pending.popleft()
         return out

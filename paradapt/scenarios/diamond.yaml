@@ -15,9 +15,16 @@ trajectory:                   # (48): phi_d = pi/9 sin t + pi/2, gamma_d = pi/9 
   amplitude: [0.3490658503988659, 0.3490658503988659]
   omega: [1.0, 1.0]
   phase: [0.0, 0.0]
-initial_error:                # "about 10 % and 20 %": every kinematic / dynamic parameter
-  default_kin: 0.10
-  default_dyn: 0.20
+initial_error:                # "about 10 % and 20 %" (the paper's): an extra offset of the initial
+  default_kin: 0.10           # estimates from the NOMINAL values (Table II), on every kinematic /
+  default_dyn: 0.20           # dynamic parameter
+as_built:                     # the simulated robot's deviation from its description (docs/simulation/robot-as-built.md)
+  mode: drawn                 # on top of the published parameter set (the plant's, against Table II's nominal)
+  kinematic: 0.01             # cot(alpha) +/- 1 % (alpha +/- 0.3 deg: machining of the links' angles)
+  dynamic: 0.05               # each of the 38 dynamic parameters +/- 5 % (CAD-derived masses and inertias)
+  anchors_mm: 0.0             # described robots only
+  attachments_mm: 0.0
+  deviation: {}
 projection:                   # projection boxes, centred on the robot's NOMINAL parameters
   kinematic: 0.2              # cot(alpha) in 1 * (1 -/+ 0.2): xi stays >= 0.5 of its true value
   dynamic: 0.9                # wide: 19 of the 38 are identifiable (README); a box that clips the others mid-run (0.5) drives cot(alpha) to its edge
@@ -37,6 +44,8 @@ sensors:
   encoder_ppr: 30000
   drum_radius_m: 0.03         # unused for revolute joints
   velocity_noise: 0.0
+  home_lengths: measured      # the joints' home angles: true + N(0, home_error_m)
+  home_error_m: 5.0e-4        # rad (0.03 deg: an index pulse on the motor side)
 safety:
   max_error: 0.5              # rad
   camera_stale_s: 0.05

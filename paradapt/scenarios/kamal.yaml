@@ -12,10 +12,17 @@ tracker: ideal                # ideal (noisy point camera model) | vision (rende
 estimator: encoders           # X between camera frames: zoh (hold) | encoders (propagate) | encoders_fit (corrected, blended)
 trajectory:
   kind: figure_eight          # figure_eight (40) | circle | min_jerk | sinusoids
-initial_error:                # initial estimate = true value * (1 + error)
-  c: 0.10
-  d: -0.10
-  m: 0.10
+initial_error:                # initial estimate = NOMINAL value * (1 + error): an extra offset from
+  c: 0.0                      # what the user knows (the estimates start at the nominal values)
+  d: 0.0
+  m: 0.0
+as_built:                     # the simulated robot's deviation from its description (docs/simulation/robot-as-built.md)
+  mode: drawn                 # drawn: true = nominal * (1 + U(-tol, tol)) per seed | exact: `deviation` | none: truth = nominal
+  kinematic: 0.02             # c, d: +/- 2 % (43 / 36 mm: frame build and the pulleys' cable exit points)
+  dynamic: 0.10               # m: +/- 10 % (marker, fasteners, the cables' own mass carried)
+  anchors_mm: 0.0             # described robots only
+  attachments_mm: 0.0         # described robots only
+  deviation: {}               # exact mode: parameter -> true/nominal - 1, e.g. {c: 0.06, d: -0.05}
 projection:                   # projection boxes, centred on the robot's NOMINAL parameters
   kinematic: 0.15             # c, d in nominal * (1 -/+ 0.15) (2.16, 1.8 m: [1.836, 2.484], [1.53, 2.07] m)
   dynamic: 0.3                # m in nominal * (1 -/+ 0.3) (0.25 kg: [0.175, 0.325] kg)
@@ -35,6 +42,8 @@ sensors:
   encoder_ppr: 30000          # pulses per revolution (x4 quadrature)
   drum_radius_m: 0.03
   velocity_noise: 0.0         # m/s, the velocity sensor Remark 1 assumes
+  home_lengths: measured      # measured: true + N(0, home_error_m) per cable | nominal: from the nominal model | exact
+  home_error_m: 1.0e-3        # m, standard deviation of each cable's measured home length (tape, 1 mm)
 safety:
   max_error: 0.25             # m, tracking error that faults the run
   camera_stale_s: 0.05
@@ -58,7 +67,7 @@ gain_presets:
   # Shipped defaults: tuned in simulation (README "Gains"); gamma_k is 10x below the
   # paper's and rho 10x above it.
   default:
-    theorem1: {K1: [10.0, 10.0], K2: [50.0, 50.0], delta: 100.0, rho: 1.0, Gamma: [1.0], gamma_k: [0.2, 0.2]}
+    theorem1: {K1: [10.0, 10.0], K2: [50.0, 50.0], delta: 100.0, rho: 1.0, Gamma: [2.0], gamma_k: [0.2, 0.2]}
     nominal:  {K1: [10.0, 10.0], K2: [50.0, 50.0], delta: 100.0, rho: 1.0, Gamma: [0.0], gamma_k: [0.0, 0.0]}
     remark1:  {K1: [10.0, 10.0], K2: [5.0, 5.0], delta: 100.0, rho: 0.0, Gamma: [5.0], gamma_k: [0.05, 0.05]}
     pd:       {K1: [10.0, 10.0], K2: [50.0, 50.0], delta: 100.0, rho: 0.0, Gamma: [0.0], gamma_k: [0.0, 0.0]}

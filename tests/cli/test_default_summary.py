@@ -27,11 +27,17 @@ BEFORE = {
     "tension_max_n": [11.2781869, 11.3608291, 9.94340009],
 }
 ESTIMATES = {"c": 2.1604682287577925, "d": 1.8036488887933393, "m": 0.26043867510701757}
+#: the scenario those results came from: the simulated robot *is* its description (no
+#: deviation, exact home lengths), the estimates 10 % off, Γ = 1 — since then the default
+#: is the robot as built (docs/simulation/robot-as-built.md); this pins the same path
+AS_DRAWN = ["--set", "as_built.mode=none", "--set", "sensors.home_lengths=exact",
+            "--set", "initial_error.c=0.1", "--set", "initial_error.d=-0.1",
+            "--set", "initial_error.m=0.1", "--set", "gain_presets.default.theorem1.Gamma=[1.0]"]
 
 
 def test_the_default_run_gives_the_results_it_gave_before(tmp_path: Path) -> None:
     out = tmp_path / "r"
-    assert main(["run", "--quiet", "--no-plots", "--no-mcap", "--out", str(out)]) == 0
+    assert main(["run", "--quiet", "--no-plots", "--no-mcap", "--out", str(out), *AS_DRAWN]) == 0
     s = json.loads((out / "summary.json").read_text())
     assert s["duration_s"] == 20.0 and s["faults"] == [] and s["saturations"] == 0
     for key in ("rms_error", "steady_rms_error", "max_error", "steady_max_error", "itae"):

@@ -12,7 +12,12 @@ def test_default_scenario_is_the_paper_experiment() -> None:
     assert (s.robot, s.controller, s.backend, s.duration_s, s.rate_hz) == (
         "kamal", "theorem1", "sim", 20.0, 1000.0)
     assert s.trajectory["kind"] == "figure_eight"
-    assert all(abs(abs(v) - 0.10) < 1e-12 for v in s.initial_error.values())
+    # the estimates start at the nominal values; the simulated robot is built off them
+    # (c, d ±2 %, m ±10 %, drawn per seed) and its home lengths measured to 1 mm
+    assert all(v == 0.0 for v in s.initial_error.values())
+    assert (s.as_built["mode"], s.as_built["kinematic"], s.as_built["dynamic"]) == (
+        "drawn", 0.02, 0.10)
+    assert (s.sensors["home_lengths"], s.sensors["home_error_m"]) == ("measured", 1e-3)
     # boxes centred on the nominal values, per parameter kind (issue 14)
     assert s.projection == {"kinematic": 0.15, "dynamic": 0.3, "zero_halfwidth": 0.0}
     assert s.effort["limit_hi"] == 80.0
