@@ -24,7 +24,8 @@ DEFAULTS: dict[str, Any] = {
     "torque_step": 0.0,
     "static_friction": 0.0,
     "friction_velocity": 1.0e-3,
-    "wrench": {"kind": "none", "t_s": 0.0, "value": [], "frequency_hz": 1.0,
+    # external wrenches on the platform (N, N·m per task axis; [] off), summed, from t_s on
+    "wrench": {"t_s": 0.0, "step": [], "sinusoid": [], "frequency_hz": 1.0, "noise": [],
                "bandwidth_hz": 5.0},
     "payload": {"t_s": 10.0, "mass_kg": 0.0},
 }
@@ -48,7 +49,8 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "payload.t_s": (0.0, 86_400.0, "s"),
     "payload.mass_kg": (-1e3, 1e4, "kg added to the platform"),
 }
-WRENCH_KINDS = ("none", "step", "sinusoid", "noise")
+#: the wrench's amplitude keys: a step, a sinusoid's amplitude, band-limited noise's std
+WRENCH_KINDS = ("step", "sinusoid", "noise")
 
 
 def normalise(sec: Any, sensors: dict[str, Any], n: int | None = None) -> dict[str, Any]:
@@ -77,18 +79,16 @@ def normalise(sec: Any, sensors: dict[str, Any], n: int | None = None) -> dict[s
                 math.isfinite(node) and lo <= node <= hi):
             raise ValueError(f"plant.{key}={node!r} out of range: allowed [{lo:g}, {hi:g}] {unit}")
     w = out["wrench"]
-    if w["kind"] not in WRENCH_KINDS:
-        raise ValueError(f"plant.wrench.kind={w['kind']!r} not allowed; allowed: "
-                         f"{', '.join(WRENCH_KINDS)}")
-    val = w["value"]
-    if not isinstance(val, list) or not all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-            for v in val):
-        raise ValueError(f"plant.wrench.value={val!r} must be a list of finite numbers "
-                         "(N, N·m per task axis)")
-    if w["kind"] != "none" and n is not None and len(val) != n:
-        raise ValueError(f"plant.wrench.value has {len(val)} entries; the robot has {n} task "
-                         "axes (N, N·m on each)")
+    for kind in WRENCH_KINDS:
+        val = w[kind]
+        if not isinstance(val, list) or not all(
+                isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+                for v in val):
+            raise ValueError(f"plant.wrench.{kind}={val!r} must be a list of finite numbers "
+                             "(N, N·m per task axis), or [] (off)")
+        if val and n is not None and len(val) != n:
+            raise ValueError(f"plant.wrench.{kind} has {len(val)} entries; the robot has {n} "
+                             "task axes (N, N·m on each), or [] (off)")
     if out["drum_inertia_kgm2"] > 0 and out["cable_ea_n"] <= 0:
         raise ValueError("plant.drum_inertia_kgm2 > 0 needs elastic cables: set plant.cable_ea_n "
                          "> 0 (with rigid cables the drum's inertia would be the platform's)")
@@ -111,8 +111,10 @@ def to_effects(sec: dict[str, Any], drum_radius_m: float, seed: int) -> Any:
         drive_coulomb=float(sec["drive_coulomb"]), drive_viscous=float(sec["drive_viscous"]),
         torque_bandwidth_hz=float(sec["torque_bandwidth_hz"]),
         torque_step=float(sec["torque_step"]), static_friction=float(sec["static_friction"]),
-        friction_velocity=float(sec["friction_velocity"]), wrench_kind=str(w["kind"]),
-        wrench_t_s=float(w["t_s"]), wrench_value=tuple(float(v) for v in w["value"]),
+        friction_velocity=float(sec["friction_velocity"]),
+        wrench_t_s=float(w["t_s"]), wrench_step=tuple(float(v) for v in w["step"]),
+        wrench_sinusoid=tuple(float(v) for v in w["sinusoid"]),
+        wrench_noise=tuple(float(v) for v in w["noise"]),
         wrench_frequency_hz=float(w["frequency_hz"]),
         wrench_bandwidth_hz=float(w["bandwidth_hz"]), payload_t_s=float(p["t_s"]),
         payload_kg=float(p["mass_kg"]), seed=int(seed))

@@ -222,6 +222,7 @@ def build(scn: Scenario) -> Built:
         if hasattr(robot, "distribute_effort"):
             _check_feasible_trajectory(robot, scn, law, ts, x, xd, xdd, true)
         _check_disturbance(robot, scn)
+        _effects_of(scn, robot)  # the plant section, checked against the robot
         sf = scn.safety
         rating = tuple(float(v) for v in robot.effort_max)
         margin = float(sf["workspace_margin"])
@@ -366,13 +367,27 @@ def open_backend(b: Built, backend_options: dict[str, Any] | None = None) -> Rig
 def plant_effects(b: Built) -> Any:
     """The scenario's plant effects (:mod:`paradapt.effects`) for the simulated plant, or
     None when every one is off (the rigid plant, as before)."""
+    return _effects_of(b.scenario, b.robot)
+
+
+def _effects_of(scn: Scenario, robot: RobotModel) -> Any:
+    """:func:`plant_effects` from the scenario and the robot (ScenarioError when bad)."""
     from paradapt.effects import normalise, to_effects
 
-    sec = normalise(b.scenario.plant, b.scenario.sensors, b.robot.n)
-    radius = getattr(b.robot, "drum_radius_m", None)
-    r = float(np.max(radius)) if radius is not None else float(
-        b.scenario.sensors["drum_radius_m"])
-    eff = to_effects(sec, r, b.scenario.seed)
+    try:
+        sec = normalise(scn.plant, scn.sensors, robot.n)
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+    if robot.actuator_kind != "cable" and (sec["cable_ea_n"] or sec["drum_inertia_kgm2"]):
+        raise ScenarioError(f"plant.cable_ea_n / plant.drum_inertia_kgm2 are for cable robots; "
+                            f"{robot.name} has revolute joints (its drive trains: drive_coulomb, "
+                            "drive_viscous, torque_bandwidth_hz, torque_step)")
+    if sec["payload"]["mass_kg"] and robot.name == "diamond":
+        raise ScenarioError("plant.payload.mass_kg is not modelled for the ARAS-Diamond "
+                            "(its end effector's mass is inside the links' 38 parameters)")
+    radius = getattr(robot, "drum_radius_m", None)
+    r = float(np.max(radius)) if radius is not None else float(scn.sensors["drum_radius_m"])
+    eff = to_effects(sec, r, scn.seed)
     return eff if eff.any else None
 
 

@@ -25,8 +25,10 @@ before they act (docs/simulation/plant-effects.md):
   the friction;
 * **static friction at the end effector** (``static_friction``, N or N·m per task axis):
   −F_s·tanh(Ẋ/``friction_velocity``) as a generalised force (Remark 2's F_s sign(Ẋ));
-* **external wrenches** (``wrench``: ``step`` / ``sinusoid`` / ``noise`` — band-limited
-  white noise, first-order at ``bandwidth_hz``, seeded) and a **payload change**
+* **external wrenches** from ``wrench_t_s`` on, summed: a step, a sinusoid of
+  ``wrench_frequency_hz``, band-limited noise (white, first-order at
+  ``wrench_bandwidth_hz``, of the given standard deviation, seeded; drawn once a control
+  period) — each a vector per task axis, () off — and a **payload change**
   (``payload_kg`` added to the platform at ``payload_t_s``).
 
 Integration: per substep a linearly implicit Euler step of the velocities (every
@@ -49,9 +51,6 @@ from control.robots.base import ParameterSet, RobotModel
 from control.types import Vector
 from sim_backend.plant import Plant
 
-#: wrench kinds
-WRENCH_KINDS = ("none", "step", "sinusoid", "noise")
-
 
 @dataclass(frozen=True)
 class PlantEffects:
@@ -68,9 +67,10 @@ class PlantEffects:
     torque_step: float = 0.0
     static_friction: float = 0.0
     friction_velocity: float = 1e-3
-    wrench_kind: str = "none"
     wrench_t_s: float = 0.0
-    wrench_value: tuple[float, ...] = ()
+    wrench_step: tuple[float, ...] = ()
+    wrench_sinusoid: tuple[float, ...] = ()
+    wrench_noise: tuple[float, ...] = ()
     wrench_frequency_hz: float = 1.0
     wrench_bandwidth_hz: float = 5.0
     payload_t_s: float = 0.0
@@ -83,7 +83,9 @@ class PlantEffects:
         """True when any effect is on (else the rigid :class:`Plant` is used)."""
         return bool(self.cable_ea_n or self.drum_inertia_kgm2 or self.drive_coulomb
                     or self.drive_viscous or self.torque_bandwidth_hz or self.torque_step
-                    or self.static_friction or self.wrench_kind != "none" or self.payload_kg)
+                    or self.static_friction or self.payload_kg
+                    or any(self.wrench_step) or any(self.wrench_sinusoid)
+                    or any(self.wrench_noise))
 
     def as_dict(self) -> dict[str, Any]:
         return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "extra"}
@@ -178,7 +180,10 @@ class EffectsPlant(Plant):
         self._um = u0.copy()  # the effort the motor applies (after the lag)
         self._cmd = u0.copy()  # the quantised command
         q = np.asarray(self.actuator_tuple_geometric())
-        self._qm = q - (u0 / self._k(q) if self.elastic else 0.0)  # pre-stretched
+        self._qm = q.copy()
+        if self.elastic:  # pre-stretched: EA/(q_m + extra)·(q − q_m) = u0
+            ea, extra = e.cable_ea_n, e.cable_extra_length_m
+            self._qm = (q - u0 * extra / ea) / (1.0 + u0 / ea)
         self._vm = np.zeros(m)
         self._tension = u0.copy()
         self._rng = np.random.default_rng([int(e.seed), 25])
@@ -209,18 +214,19 @@ class EffectsPlant(Plant):
         w = np.zeros(n)
         if self._wext_at is not None and t >= self._wext_at[0] - 1e-12:
             w += self._wext_at[1]
-        if e.wrench_kind == "none" or t < e.wrench_t_s - 1e-12:
+        if t < e.wrench_t_s - 1e-12:
             return w
-        val = np.zeros(n)
-        val[:len(e.wrench_value)] = e.wrench_value
-        if e.wrench_kind == "step":
-            return w + val
-        if e.wrench_kind == "sinusoid":
-            return w + val * math.sin(2.0 * math.pi * e.wrench_frequency_hz * (t - e.wrench_t_s))
-        a = math.exp(-2.0 * math.pi * e.wrench_bandwidth_hz * dt)
-        self._w_noise = a * self._w_noise + math.sqrt(1.0 - a * a) * val * (
-            self._rng.standard_normal(n))
-        return w + self._w_noise
+        if e.wrench_step:
+            w += np.asarray(e.wrench_step)
+        if e.wrench_sinusoid:
+            w += np.asarray(e.wrench_sinusoid) * math.sin(
+                2.0 * math.pi * e.wrench_frequency_hz * (t - e.wrench_t_s))
+        if e.wrench_noise:
+            a = math.exp(-2.0 * math.pi * e.wrench_bandwidth_hz * dt)
+            self._w_noise = a * self._w_noise + math.sqrt(1.0 - a * a) * np.asarray(
+                e.wrench_noise) * self._rng.standard_normal(n)
+            w += self._w_noise
+        return w
 
     def _apply_payload(self) -> None:
         e = self.effects

@@ -40,6 +40,7 @@ sensors:
   camera_rate_hz: 1000.0      # the task-space angles, measured every cycle
   camera_noise_m: 1.0e-4      # rad here
   camera_latency_s: 0.0
+  camera_latency_jitter_s: 0.0 # s, uniform extra delay per frame (frames stay in order)
   camera_dropout: 0.0
   encoder_ppr: 30000
   drum_radius_m: 0.03         # unused for revolute joints
@@ -63,6 +64,14 @@ startup:                      # README "Start-up"
   identify_kinematics: false  # none for this robot: cot(alpha) is not identifiable at the home pose (control/startup.py)
   hold_s: 0.5                 # s, regulation at X_d(0) with adaptation running
   ramp_s: 1.0                 # s, the reference's speed ramps from 0 to the trajectory's (time warp)
+plant:                        # effects real robots have, all OFF here (docs/simulation/plant-effects.md); at the joints:
+  drive_coulomb: 0.0          # N*m, Coulomb friction of each joint's drive train
+  drive_viscous: 0.0          # N*m*s/rad, viscous friction of each joint's drive train (beyond the model's F_v)
+  torque_bandwidth_hz: 0.0    # Hz, the motor's torque loop as a first-order lag; 0: none
+  torque_step: 0.0            # N*m, torque command quantum; 0: none
+  static_friction: 0.0        # N*m per task axis (phi, gamma)
+  friction_velocity: 1.0e-3   # rad/s, width of the friction's sign smoothing
+  wrench: {t_s: 0.0, step: [], sinusoid: [], frequency_hz: 1.0, noise: [], bandwidth_hz: 5.0}  # N*m per task axis
 plant_substep_s: 2.5e-4
 
 gain_presets:

@@ -38,6 +38,7 @@ sensors:
   camera_rate_hz: 100.0
   camera_noise_m: 1.0e-4      # standard deviation per axis, m
   camera_latency_s: 0.0
+  camera_latency_jitter_s: 0.0 # s, uniform extra delay per frame (frames stay in order)
   camera_dropout: 0.0         # probability a frame is lost
   encoder_ppr: 30000          # pulses per revolution (x4 quadrature)
   drum_radius_m: 0.03
@@ -61,7 +62,29 @@ startup:                      # README "Start-up"
   identify_kinematics: true   # kinematic estimates from the camera and the measured lengths at home
   hold_s: 0.5                 # s, regulation at X_d(0) with adaptation running
   ramp_s: 1.0                 # s, the reference's speed ramps from 0 to the trajectory's (time warp)
-plant_substep_s: 5.0e-4       # plant integration step, s (velocity Verlet for this robot)
+plant:                        # effects real robots have, all OFF here (values of the robot's hardware: kamal_lab.yaml;
+                              # docs/simulation/plant-effects.md). Units at the cable: N, m, s
+  cable_ea_n: 0.0             # N, axial stiffness EA per cable (stiffness EA/L); 0: rigid
+  cable_damping_s: 0.0        # s, Kelvin-Voigt internal damping = this x EA/L
+  cable_extra_length_m: 0.0   # m, cable from the drum to its first pulley (adds compliance)
+  drum_inertia_kgm2: 0.0      # kg*m^2, winch and motor inertia at the drum (needs cable_ea_n > 0)
+  drive_coulomb: 0.0          # N, Coulomb friction of the drive train, at the cable
+  drive_viscous: 0.0          # N*s/m, viscous friction of the drive train, at the cable
+  torque_bandwidth_hz: 0.0    # Hz, the drive's torque loop as a first-order lag; 0: none
+  torque_step: 0.0            # N, torque command quantum; 0: none
+  static_friction: 0.0        # N per task axis, at the end effector: -F_s sign(Xdot)
+  friction_velocity: 1.0e-3   # m/s, width of the friction's sign smoothing (tanh)
+  wrench:                     # external wrenches on the end effector, summed, from t_s on ([]: off)
+    t_s: 0.0
+    step: []                  # N per axis
+    sinusoid: []              # N per axis, amplitude
+    frequency_hz: 1.0
+    noise: []                 # N per axis, standard deviation of band-limited white noise
+    bandwidth_hz: 5.0
+  payload:                    # mass added to the end effector at t_s (0: none)
+    t_s: 10.0
+    mass_kg: 0.0
+plant_substep_s: 5.0e-4       # plant integration step, s (velocity Verlet; finer when the stiffest cable needs it)
 
 gain_presets:
   # Shipped defaults: tuned in simulation (README "Gains"); gamma_k is 10x below the

@@ -92,8 +92,11 @@ def test_supervisor_turns_the_reported_condition_into_a_fault_naming_it() -> Non
 
 def _run_near_singular(tmp_path: Path, fast: bool) -> tuple[dict, dict]:
     """The default scenario with the kinematic estimates pushed to 2 % of nominal
-    (cond(Ĵᵀ) = 86 at the homing pose, limit 50) and no start-up identification."""
-    scn = load_scenario("kamal", overrides=["duration_s=0.5", "startup.identify_kinematics=false"])
+    (cond(Ĵᵀ) = 86 at the homing pose, limit 50) and no start-up identification; the robot
+    as described and its home lengths exact, so that the condition number is the one
+    computed here (the robot as built moves it to 85.9 on seed 0)."""
+    scn = load_scenario("kamal", overrides=["duration_s=0.5", "startup.identify_kinematics=false",
+                                            "as_built.mode=none", "sensors.home_lengths=exact"])
     b = build(scn)
     law = b.law
     th = (0.02 * 2.16, 0.02 * 1.8)

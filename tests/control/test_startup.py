@@ -18,6 +18,11 @@ from tests.hal._hw import run_hw
 
 ROBOT = KamalOlMolk()
 TRUE = ROBOT.true_parameters()
+#: the experiment these figures were measured on (and the README quotes): the simulated
+#: robot is its description, the home lengths exact, the estimates 10 % off (the paper's
+#: start-up problem); the default is now the robot as built, from nominal estimates
+AS_DESCRIBED = ["as_built.mode=none", "sensors.home_lengths=exact", "initial_error.c=0.1",
+                "initial_error.d=-0.1", "initial_error.m=0.1"]
 
 
 @pytest.mark.parametrize("x", [(0.8, 0.82), (0.4, 0.3), (1.7, 1.5), (1.0, 0.82)])
@@ -66,8 +71,9 @@ def _run(tmp_path: Path, overrides: list[str]) -> tuple[dict, dict]:
 
 
 def test_default_run_has_no_lurch_and_still_tracks(tmp_path: Path) -> None:
-    """Issue 14, item 1: peak ≤ 10 mm per axis over the whole run (measured 0.19 / 0.87 mm;
-    the paper's start: 30.3 / 23.5 mm), steady RMS ≤ 0.1 mm, ĉ, d̂ within 2 %."""
+    """Issue 14, item 1: peak ≤ 10 mm per axis over the whole run (measured 0.22 / 0.46 mm
+    on the robot as built, seed 0; 0.19 / 0.87 mm on the robot as described with 10 %
+    wrong estimates), steady RMS ≤ 0.1 mm, ĉ, d̂ within 2 % of the plant's c, d."""
     s, run = _run(tmp_path, [])
     assert s["faults"] == []
     assert max(s["max_error"]) <= 0.010, s["max_error"]
@@ -75,15 +81,18 @@ def test_default_run_has_no_lurch_and_still_tracks(tmp_path: Path) -> None:
     assert max(s["steady_rms_error"]) <= 1e-4, s["steady_rms_error"]
     for k in ("c", "d"):
         assert abs(s["estimates"][k] / s["true_parameters"][k] - 1) < 0.02
-    # the run started from the scenario's wrong estimates and identified c, d at home
-    assert s["initial_estimates"]["c"] == pytest.approx(2.376)
+    # the run started from the nominal estimates and identified the plant's c, d at home
+    # (from the measured home lengths: 1 mm errors move them by ~1 mm, 5e-4)
+    assert s["initial_estimates"]["c"] == pytest.approx(2.16)
     ident = run["startup"]["identified"]
-    assert abs(ident["c"] / 2.16 - 1) < 1e-3 and abs(ident["d"] / 1.8 - 1) < 1e-3
+    for k in ("c", "d"):
+        assert abs(ident[k] / s["true_parameters"][k] - 1) < 1e-3
+    assert abs(ident["d"] / 1.8 - 1) > 5e-3  # the plant's d, not the drawing's (+1.8 %)
     assert run["startup"]["mode"] == "smooth"
 
 
 def test_the_papers_start_is_one_key_away(tmp_path: Path) -> None:
-    s, run = _run(tmp_path, ["duration_s=1.0", "startup.mode=paper"])
+    s, run = _run(tmp_path, ["duration_s=1.0", "startup.mode=paper", *AS_DESCRIBED])
     assert run["startup"] == {**run["startup"], "mode": "paper", "identified": None,
                               "hold_s": 0.0, "ramp_s": 0.0}
     assert s["max_error"][0] > 0.025 and s["max_error"][1] > 0.020  # the 3 cm lurch
@@ -96,7 +105,7 @@ def test_start_up_is_the_same_over_the_can_backend(tmp_path: Path) -> None:
                           duration_s=2.0)
     assert s["faults"] == []
     assert max(s["max_error"]) <= 0.002, s["max_error"]
-    assert abs(log["est_c"][0] / 2.16 - 1) < 1e-3
+    assert abs(log["est_c"][0] / s["true_parameters"]["c"] - 1) < 1e-3  # the plant's c
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +113,8 @@ def paper_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
     out = {}
     for name, extra in (("paper", []), ("paper_gamma_k_0.2",
                                         ["gain_presets.paper.theorem1.gamma_k=[0.2,0.2]"])):
-        out[name] = run_built(build(load_scenario("kamal", overrides=["gains=paper", *extra])),
+        out[name] = run_built(build(load_scenario("kamal", overrides=["gains=paper", *extra,
+                                                                      *AS_DESCRIBED])),
                               tmp_path_factory.mktemp(name))
     return out
 
