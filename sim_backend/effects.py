@@ -267,8 +267,15 @@ class EffectsPlant(Plant):
         if self.n == 2:
             m2 = (float(mass[0, 0]), float(mass[0, 1]), float(mass[1, 0]), float(mass[1, 1]))
             w2 = (float(w_ext[0]), float(w_ext[1]))
+            self._cmd_l = [float(v) for v in self._cmd]
+            self._um_l = [float(v) for v in self._um]
+            self._qm_l = [float(v) for v in self._qm]
+            self._vm_l = [float(v) for v in self._vm]
             for _ in range(steps):
                 self._substep2(h, lag, w2, m2)
+            self._um = np.array(self._um_l)
+            self._qm = np.array(self._qm_l)
+            self._vm = np.array(self._vm_l)
         else:
             for _ in range(steps):
                 self._substep(h, lag, w_ext, mass)
@@ -281,9 +288,13 @@ class EffectsPlant(Plant):
         e = self.effects
         tanh = math.tanh
         m = self.robot.m
-        cmd = self._cmd
-        um = [float(a) + (float(b) - float(a)) * lag for a, b in zip(self._um, cmd, strict=True)]
-        self._um = um  # type: ignore[assignment]
+        cmd = self._cmd_l
+        um = self._um_l
+        if lag == 1.0:
+            um = list(cmd)
+        else:
+            um = [a + (b - a) * lag for a, b in zip(um, cmd, strict=True)]
+        self._um_l = um
         x0, x1 = self.x
         v0, v1 = self.xdot
         ik = self._ik if self._ik is not None else (lambda *xx: plant_ik(self, xx))
@@ -302,12 +313,12 @@ class EffectsPlant(Plant):
         cs = [0.0] * m
         if self.elastic and self.m_drum > 0:
             ea, extra, tau_d = e.cable_ea_n, e.cable_extra_length_m, e.cable_damping_s
-            qm, vm = self._qm, self._vm
+            qm, vm = self._qm_l, self._vm_l
             for j in range(m):
-                k = ea / (float(qm[j]) + extra)
+                k = ea / (qm[j] + extra)
                 c = tau_d * k
                 cs[j] = c
-                t_raw = k * (q[j] - float(qm[j])) + c * (qd[j] - float(vm[j]))
+                t_raw = k * (q[j] - qm[j]) + c * (qd[j] - vm[j])
                 if t_raw > 0.0:
                     efforts[j] = t_raw
                     dpl[j] = c
@@ -338,9 +349,12 @@ class EffectsPlant(Plant):
             a0 += (m11 * g0 - m01 * g1) / det
             a1 += (m00 * g1 - m10 * g0) / det
         # (M + h(J_qᵀ D J_q + D_s)) Δv = h M a
-        b00 = sum(dpl[j] * ja[j] * ja[j] for j in range(m))
-        b01 = sum(dpl[j] * ja[j] * jb[j] for j in range(m))
-        b11 = sum(dpl[j] * jb[j] * jb[j] for j in range(m))
+        b00 = b01 = b11 = 0.0
+        for j in range(m):
+            dj, aj, bj = dpl[j], ja[j], jb[j]
+            b00 += dj * aj * aj
+            b01 += dj * aj * bj
+            b11 += dj * bj * bj
         l00 = m00 + h * (b00 + ds0)
         l01 = m01 + h * b01
         l10 = m10 + h * b01
@@ -360,17 +374,17 @@ class EffectsPlant(Plant):
         self._tension = efforts  # type: ignore[assignment]
         if self.elastic and self.m_drum > 0:
             md = self.m_drum
-            qm, vm = self._qm, self._vm
+            qm, vm = self._qm_l, self._vm_l
             nq, nv = [0.0] * m, [0.0] * m
             for j in range(m):
-                vj = float(vm[j])
+                vj = vm[j]
                 thm = tanh(vj / ve) if fc else 0.0
                 force = efforts[j] - um[j] - (fc * thm + fv * vj)
                 slope = fc / ve * (1.0 - thm * thm) + fv + (cs[j] if taut[j] else 0.0)
                 vj += h * force / (md + h * slope)
                 nv[j] = vj
-                nq[j] = float(qm[j]) + h * vj
-            self._qm, self._vm = nq, nv  # type: ignore[assignment]
+                nq[j] = qm[j] + h * vj
+            self._qm_l, self._vm_l = nq, nv
 
     def _substep(self, h: float, lag: float, w_ext: np.ndarray, mass: np.ndarray) -> None:
         e = self.effects

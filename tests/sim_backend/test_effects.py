@@ -188,3 +188,32 @@ def test_the_lab_preset_loads_with_every_effect_on() -> None:
                   "drive_coulomb", "drive_viscous", "torque_bandwidth_hz", "torque_step",
                   "static_friction", "wrench_sinusoid", "wrench_noise", "payload_kg"}
     assert b.scenario.sensors["camera_latency_jitter_s"] > 0
+
+
+def _summary(tmp_path: Path, name: str, path: Path | None, sets: list[str]) -> dict:
+    from paradapt.experiment import run_built
+
+    return run_built(build(load_scenario(path=path, overrides=sets)), tmp_path / name)
+
+
+def test_drum_friction_gives_the_error_an_independent_probe_measured(tmp_path: Path) -> None:
+    """docs/simulation/plant-effects.md: Coulomb friction of 0.5 N at each drum, the default
+    scenario, seed 0: steady RMS 9.8 / 3.5 mm (an independent script changing the rigid
+    plant's efforts per period measured 9.7 / 4.3 mm); without it 0.055 / 0.066 mm."""
+    s = _summary(tmp_path, "f", None, ["plant.drive_coulomb=0.5"])
+    assert s["faults"] == []
+    x, y = s["steady_rms_error"]
+    assert 7e-3 <= x <= 13e-3 and 2.5e-3 <= y <= 6e-3, (x, y)
+
+
+@pytest.mark.slow
+def test_the_lab_preset_is_limited_by_the_drive_train(tmp_path: Path) -> None:
+    """docs/simulation/plant-effects.md: with every effect at the Kamal-ol-molk's values
+    Theorem 1's steady RMS is ~0.1 m (seed 0: 100 / 48 mm) — the drive train's friction and
+    the drum's inertia, which the law does not model; the lab preset without those three
+    keeps it below 1 mm (0.52 / 0.28 mm)."""
+    lab = _summary(tmp_path, "lab", LAB, [])
+    assert lab["faults"] == [] and min(lab["steady_rms_error"]) > 0.01
+    rest = _summary(tmp_path, "rest", LAB, ["plant.drive_coulomb=0", "plant.drive_viscous=0",
+                                             "plant.drum_inertia_kgm2=0"])
+    assert rest["faults"] == [] and max(rest["steady_rms_error"]) < 1e-3
