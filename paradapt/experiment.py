@@ -93,6 +93,16 @@ class Built:
         return plant_parameters(self.as_built) if self.as_built is not None else self.true
 
     @property
+    def effects(self) -> Any:
+        """The plant effects of the scenario (:func:`plant_effects`; None: the rigid plant)."""
+        return plant_effects(self)
+
+    @property
+    def initial_efforts(self) -> list[float]:
+        """The efforts a plant with drive trains starts in equilibrium with."""
+        return holding_efforts(self)
+
+    @property
     def q_home(self) -> np.ndarray:
         """The actuator positions the encoders are homed to (measured, m or rad)."""
         if self.as_built is not None:

@@ -131,11 +131,12 @@ def compose_cia402_rig(built: Any, **opts: Any) -> Rig:
     plant = None
     loop_cpu = sim_firmware_cpu(cfg) if sim and not lockstep else cfg.loop_cpu
     if sim:
+        from sim_backend.effects import make_plant
         from sim_backend.firmware_rig import RecordingPlant
-        from sim_backend.plant import Plant
 
-        plant = RecordingPlant(Plant(b.plant_robot, b.plant_params, b.x_home,
-                                     substep_s=b.scenario.plant_substep_s),
+        plant = RecordingPlant(make_plant(b.plant_robot, b.plant_params, b.x_home,
+                                          b.scenario.plant_substep_s, b.effects,
+                                          b.initial_efforts),
                                bool(opts.get("keep_history", False)))
     specs = sim_specs(cfg, ccfg, dict(opts.get("sim_drives") or {})) if sim else []
 

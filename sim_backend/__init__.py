@@ -6,8 +6,14 @@ parameters, sensor models (quantised encoders, a noisy 100 fps camera with laten
 simulated drive firmware speaking :mod:`firmware_bridge`, and a simulated stereo
 camera for :mod:`vision`.
 
-What it does not model: cable elasticity, sag and mass; pulley friction and winding
-radius changes; motor electrical dynamics (a tension command is applied at once);
-camera rolling shutter and motion blur beyond the blur option; CAN arbitration,
-bandwidth and error frames other than injected ones.
+The plant is the robot as built (``paradapt.asbuilt``: its parameters drawn off the
+description, the encoders homed to measured lengths) and, when the scenario's ``plant``
+section turns them on, has elastic cables, drum inertia, drive-train friction, the
+drive's torque lag and quantisation, end-effector friction, external wrenches and a
+payload change (:mod:`sim_backend.effects`).
+
+What it does not model: cable sag and mass; pulley friction and winding radius
+changes; motor electrical dynamics beyond the torque loop's first-order lag; camera
+rolling shutter and motion blur beyond the blur option; CAN arbitration, bandwidth and
+error frames other than injected ones.
 """

@@ -66,12 +66,14 @@ def can_peer(built: Any, cfg: HardwareConfig, *, lockstep: bool, keep_history: b
         keep_history: record every change of applied tensions (tests).
         loop_cpu: the loop's CPU, shared by the firmware thread (real time).
     """
+    from sim_backend.effects import make_plant
     from sim_backend.firmware import FirmwareConfig, VirtualCanFirmware
     from sim_backend.firmware_rig import RecordingPlant, realtime_can_firmware
-    from sim_backend.plant import Plant
 
-    plant = RecordingPlant(Plant(built.plant_robot, built.plant_params, built.x_home,
-                                 substep_s=built.scenario.plant_substep_s), keep_history)
+    # the robot as built, with the scenario's plant effects (None: the rigid plant)
+    plant = RecordingPlant(make_plant(built.plant_robot, built.plant_params, built.x_home,
+                                      built.scenario.plant_substep_s, built.effects,
+                                      built.initial_efforts), keep_history)
     holder: dict[str, Any] = {}
     d0 = cfg.drives[0]
     fw_cfg = FirmwareConfig(
