@@ -12,7 +12,8 @@ from paradapt.cli import main as cli_main
 from paradapt.sweep import SweepSpecError
 from paradapt.tune import GainsFileError, load_gains_file, parse_tune_spec, run_tune, write_gains_file
 
-GAINS = {"K1": [10.0, 10.0], "K2": [50.0, 50.0], "delta": 100.0, "rho": 1.0, "Gamma": [1.0],
+#: the Kamal-ol-molk default preset's theorem1 gains (paradapt/scenarios/kamal.yaml)
+GAINS = {"K1": [10.0, 10.0], "K2": [50.0, 50.0], "delta": 100.0, "rho": 1.0, "Gamma": [2.0],
          "gamma_k": [0.2, 0.2]}
 SPEC = {
     "base": {"robot": "kamal", "set": {"duration_s": 0.4}},

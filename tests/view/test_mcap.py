@@ -93,7 +93,8 @@ def test_counts_schemas_and_poses_match_the_log(runs: dict[str, Path], name: str
     assert tm["limit_lo"] == [2.0, 2.0, 2.0] and tm["limit_hi"] == [80.0, 80.0, 80.0]
     em = msgs["/estimates"][k][1]
     assert em["estimate"]["c"] == pytest.approx(log["est_c"][row], rel=1e-8)
-    assert em["truth"] == {"c": 2.16, "d": 1.8, "m": 0.25}
+    # the simulated robot's true parameters (the robot as built, not the description)
+    assert em["truth"] == json.loads((d / "summary.json").read_text())["true_parameters"]
     assert em["lower"]["c"] < em["estimate"]["c"] < em["upper"]["c"]
     assert msgs["/encoders"][k][1]["q"]["q2"] == pytest.approx(log["q2_m"][row], rel=1e-8)
     assert msgs["/error"][k][1]["x"] == pytest.approx(log["e_x_m"][row], rel=1e-8, abs=1e-15)
@@ -127,9 +128,11 @@ def _flat(v: object) -> list:
 
 def test_a_fault_is_recorded_with_its_reason(tmp_path: Path) -> None:
     out = tmp_path / "fault"
-    # a tracking-error limit the paper's start-up transient exceeds: a supervised safe stop
+    # a tracking-error limit the paper's start-up transient exceeds (its estimates 10 % off
+    # the nominal values, released at once): a supervised safe stop
     assert main(["run", "--duration", "1", "--quiet", "--no-plots", "--out", str(out),
-                 "--set", "startup.mode=paper", "--set", "safety.max_error=0.01"]) == 3
+                 "--set", "startup.mode=paper", "--set", "safety.max_error=0.01",
+                 "--set", "initial_error.c=0.1", "--set", "initial_error.d=-0.1"]) == 3
     msgs, _ = read_mcap(out / "run.mcap")
     (t_f, fault), = msgs["/faults"]
     summary = json.loads((out / "summary.json").read_text())
