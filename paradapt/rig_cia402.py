@@ -191,9 +191,10 @@ def compose_cia402_rig(built: Any, **opts: Any) -> Rig:
         from sim_backend.engines import engine_of, make_plant
         from sim_backend.firmware_rig import RecordingPlant
 
-        plant = RecordingPlant(make_plant(b.robot, b.true, b.x_home,
+        plant = RecordingPlant(make_plant(b.plant_robot, b.plant_params, b.x_home,
                                           substep_s=b.scenario.plant_substep_s,
-                                          engine=engine_of(b.scenario)),
+                                          engine=engine_of(b.scenario), effects=b.effects,
+                                          initial_efforts=b.initial_efforts),
                                bool(opts.get("keep_history", False)))
     specs = sim_specs(cfg, ccfg, dict(opts.get("sim_drives") or {}),
                       getattr(b.scenario, "sim", None), b) if sim else []

@@ -24,6 +24,8 @@ from control.laws import LAWS, ON_SATURATION
 from control.trajectories import KINDS as TRAJECTORY_KINDS
 from hal.yamlfile import YamlFileError, load_file
 from hal.yamlfile import loads as yaml_loads
+from paradapt import asbuilt as _asbuilt
+from paradapt import effects as _effects
 from sim_backend.engines import ENGINES as PLANT_ENGINES
 
 
@@ -93,8 +95,11 @@ SECTION_DEFAULTS: dict[str, dict[str, Any]] = {
     # the simulated drives only (never the hardware file): faults of the wiring and of
     # the drives' own parameters, for the checks that must catch them
     "sim": {"reversed_drives": [], "cia402_drives": {}},
-    # the simulated plant: paradapt (its own integrator) | mujoco (sim_backend.engines)
-    "plant": {"engine": "paradapt"},
+    # the robot as built (paradapt/asbuilt.py); a file without it: truth = description
+    "as_built": _asbuilt.DEFAULTS,
+    # the simulated plant: its engine, paradapt (its own integrator) | mujoco
+    # (sim_backend.engines), and the effects real robots have (paradapt/effects.py; all off)
+    "plant": {"engine": "paradapt", **_effects.DEFAULTS},
 }
 #: startup.polarity_check: auto = on for real drives, off for simulated ones
 #: (paradapt.polarity.enabled)
@@ -122,6 +127,8 @@ HOLD_STATICS = "statics"
 #: read as the limit of the axis kind of a robot whose axes are all of one kind, and
 #: refused on a robot with both (its meaning there is ambiguous: 0.749 is 0.749 m and 43°)
 LEGACY_MAX_ERROR = {"kamal": "max_error_m", "diamond": "max_error_rad"}
+#: sensors keys added after the first scenario files (the home-length measurement)
+SENSOR_DEFAULTS: dict[str, Any] = {**_asbuilt.SENSOR_DEFAULTS, **_effects.SENSOR_DEFAULTS}
 GAIN_KEYS = ("K1", "K2", "delta", "rho", "Gamma", "gamma_k")
 
 
@@ -157,8 +164,11 @@ class Scenario:
     #: described robots: an external wrench applied to the simulated plant from t_s on
     #: ({t_s: s, wrench: [n values, N / N·m]}), to test the sustained-infeasibility stop
     disturbance: dict[str, Any] | None = None
-    #: the simulated plant's engine (``plant.engine``: paradapt | mujoco)
-    plant: dict[str, Any] = field(default_factory=lambda: dict(SECTION_DEFAULTS["plant"]))
+    #: the simulated robot's deviation from its description (:mod:`paradapt.asbuilt`)
+    as_built: dict[str, Any] = field(default_factory=lambda: copy.deepcopy(_asbuilt.DEFAULTS))
+    #: the simulated plant: its engine (``plant.engine``: paradapt | mujoco) and the effects
+    #: real robots have (:mod:`paradapt.effects`)
+    plant: dict[str, Any] = field(default_factory=lambda: copy.deepcopy(SECTION_DEFAULTS["plant"]))
 
     def law_gains(self) -> dict[str, Any]:
         """The gains of the selected controller from the selected preset."""
@@ -220,7 +230,8 @@ def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
     in_free_section = parts[0] in ("trajectory", "gain_presets", "hardware", "initial_error",
                                    "disturbance") or key == "safety.infeasible_cycles" or (
         key.startswith("sim.cia402_drives.")) or (
-                                       parts[0] == "safety" and last in SAFETY_DEFAULTS)
+                                       parts[0] == "safety" and last in SAFETY_DEFAULTS) or (
+                                       key.startswith("as_built.deviation."))
     if last not in node and not in_free_section:
         raise ScenarioError(f"unknown scenario key {key!r}; known keys here: {sorted(node)}")
     node[last] = value
@@ -345,11 +356,17 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     for k, v in data["initial_error"].items():
         if not isinstance(v, int | float) or not -0.5 <= v <= 0.5:
             raise ScenarioError(f"initial_error.{k}={v!r} out of range: allowed [-0.5, 0.5] "
-                                "(fraction of the true value)")
+                                "(fraction of the nominal value: an extra offset of the "
+                                "initial estimate)")
     if abs(data["rate_hz"] / data["sensors"]["camera_rate_hz"] - round(
             data["rate_hz"] / data["sensors"]["camera_rate_hz"])) > 1e-9:
         raise ScenarioError(f"rate_hz={data['rate_hz']} must be a multiple of "
                             f"sensors.camera_rate_hz={data['sensors']['camera_rate_hz']}")
+    try:
+        _asbuilt.check_section(data["as_built"], data["sensors"])
+        data = {**data, "plant": _effects.normalise(data["plant"], data["sensors"])}
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
     if not isinstance(data["startup"].get("identify_kinematics"), bool):
         raise ScenarioError(f"startup.identify_kinematics={data['startup'].get('identify_kinematics')!r} "
                             "must be true or false")
@@ -418,7 +435,7 @@ def _fill_sections(data: dict[str, Any]) -> dict[str, Any]:
         if extra:
             raise ScenarioError(f"unknown scenario key(s) {[f'{sec}.{k}' for k in extra]}; "
                                 f"known keys here: {sorted(defaults)}")
-        data[sec] = {**defaults, **given}
+        data[sec] = {**copy.deepcopy(defaults), **given}
     if isinstance(data.get("safety"), dict):
         saf = dict(data["safety"])
         if "max_error" in saf:  # a file written before the split by axis kind
@@ -428,6 +445,8 @@ def _fill_sections(data: dict[str, Any]) -> dict[str, Any]:
                                     f"give safety.{new} only")
             saf[new] = saf.pop("max_error")
         data["safety"] = {**SAFETY_DEFAULTS, **saf}
+    if isinstance(data.get("sensors"), dict):
+        data["sensors"] = {**SENSOR_DEFAULTS, **data["sensors"]}
     return data
 
 

@@ -15,8 +15,9 @@ interfaces.
   one end of a socketpair (:mod:`sim_backend.socket_port` says why not a pty), the
   plant's true state shared back through shared memory (:mod:`sim_backend.firmware_truth`).
 
-``built`` is the application's built scenario, read for ``robot``, ``true``,
-``x_home`` and ``scenario`` (``plant_substep_s``, ``sensors``, ``seed``).
+``built`` is the application's built scenario, read for ``robot``, ``plant_robot`` and
+``plant_params`` (the robot as built), ``x_home`` and ``scenario`` (``plant_substep_s``,
+``sensors``, ``seed``).
 """
 
 from __future__ import annotations
@@ -77,9 +78,11 @@ def can_peer(built: Any, cfg: HardwareConfig, *, lockstep: bool, keep_history: b
     from sim_backend.firmware import FirmwareConfig, VirtualCanFirmware
     from sim_backend.firmware_rig import RecordingPlant, realtime_can_firmware
 
-    plant = RecordingPlant(make_plant(built.robot, built.true, built.x_home,
+    # the robot as built, with the scenario's plant effects (None: the rigid plant)
+    plant = RecordingPlant(make_plant(built.plant_robot, built.plant_params, built.x_home,
                                       substep_s=built.scenario.plant_substep_s,
-                                      engine=engine_of(built.scenario)), keep_history)
+                                      engine=engine_of(built.scenario), effects=built.effects,
+                                      initial_efforts=built.initial_efforts), keep_history)
     holder: dict[str, Any] = {}
     d0 = cfg.drives[0]
     fw_cfg = FirmwareConfig(
@@ -235,7 +238,7 @@ def serial_peer(built: Any, cfg: HardwareConfig, schedule: Sequence[tuple[str, f
                      else built.robot.name)
         os.environ[ENV_VAR] = plant_spec_json(robot_ref, built.x_home,
                                               built.scenario.plant_substep_s,
-                                              engine_of(built.scenario))
+                                              engine_of(built.scenario), built.plant_params)
         try:
             proc = firmware_proc.spawn(args, pass_fds=[fw_end.fileno()])
         except RuntimeError as exc:

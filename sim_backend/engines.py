@@ -23,18 +23,37 @@ ENGINES = ("paradapt", "mujoco")
 
 
 def make_plant(robot: RobotModel, params: ParameterSet, x0: Vector, xdot0: Vector | None = None,
-               substep_s: float = 5e-4, engine: str = "paradapt") -> Any:
-    """The simulated plant of ``robot`` with the true parameters ``params`` on ``engine``.
+               substep_s: float = 5e-4, engine: str = "paradapt", effects: Any = None,
+               initial_efforts: Vector | None = None) -> Any:
+    """The simulated plant of ``robot`` with the true parameters ``params`` on ``engine``,
+    with the plant effects ``effects`` (:class:`sim_backend.effects.PlantEffects`, None or
+    all off: the rigid robot) starting in equilibrium with ``initial_efforts``.
+
+    The effects (elastic cables, drive-train friction, torque lag, ...) are modelled on the
+    own plant only: MuJoCo runs the rigid robot, so a scenario that asks for both is
+    refused rather than run without them.
 
     Raises:
-        ValueError: an unknown engine (the message lists the allowed ones).
+        ValueError: an unknown engine (the message lists the allowed ones), or effects on
+            the MuJoCo engine.
         ImportError: ``mujoco`` without the MuJoCo package (the message says how to
             install it).
     """
     if engine == "paradapt":
+        if effects is not None and getattr(effects, "any", False):
+            if xdot0 is not None:
+                raise ValueError("a plant with effects starts at rest (xdot0 must be None)")
+            from sim_backend.effects import make_plant as make_effects_plant
+
+            return make_effects_plant(robot, params, x0, substep_s, effects, initial_efforts)
         from sim_backend.plant import Plant
 
         return Plant(robot, params, x0, xdot0, substep_s=substep_s)
+    if effects is not None and getattr(effects, "any", False):
+        raise ValueError("plant.engine=mujoco runs the rigid robot: the plant effects "
+                         "(plant.cable_ea_n, drive_coulomb, drive_viscous, torque_bandwidth_hz, "
+                         "...) are modelled on plant.engine=paradapt only; turn them off or use "
+                         "the own plant")
     if engine == "mujoco":
         if getattr(robot, "actuator_kind", "") == "cable":
             from sim_backend.mujoco_plant import MujocoPlant

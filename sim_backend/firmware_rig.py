@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from control.robots.base import ParameterSet
 from firmware_bridge.codec import Frame
 from sim_backend.plant import Plant
 
@@ -101,11 +102,16 @@ class RecordingPlant:
 
 
 def plant_spec_json(robot: str, x0: Sequence[float], substep_s: float,
-                    engine: str = "paradapt") -> str:
+                    engine: str = "paradapt", params: ParameterSet | None = None) -> str:
     """The :data:`ENV_VAR` value for :func:`plant_from_env` (``engine``: see
-    :mod:`sim_backend.engines`)."""
-    return json.dumps({"robot": robot, "x0": [float(v) for v in x0], "substep_s": substep_s,
-                       "engine": engine})
+    :mod:`sim_backend.engines`; ``params``: the plant's true parameters, the robot as
+    built; None: the robot's own ``true_parameters()``)."""
+    spec: dict[str, object] = {"robot": robot, "x0": [float(v) for v in x0],
+                               "substep_s": substep_s, "engine": engine}
+    if params is not None:
+        spec["kin"] = [float(v) for v in params.kin]
+        spec["dyn"] = [float(v) for v in params.dyn]
+    return json.dumps(spec)
 
 
 def plant_from_env(n_drives: int) -> RecordingPlant:
@@ -130,10 +136,19 @@ def plant_from_env(n_drives: int) -> RecordingPlant:
         robot = get_robot(name)
     if robot.m != n_drives:
         raise ValueError(f"robot {robot.name} has {robot.m} actuators, --drives is {n_drives}")
+    params = robot.true_parameters()
+    if "kin" in spec:
+        params = ParameterSet(np.asarray(spec["kin"], dtype=float),
+                              np.asarray(spec["dyn"], dtype=float))
+        from control.robots.kamal import KamalOlMolk
+
+        if isinstance(robot, KamalOlMolk):  # its plant model is built for its frame
+            robot = KamalOlMolk(float(params.kin[0]), float(params.kin[1]),
+                                float(params.dyn[0]))
     from sim_backend.engines import make_plant
 
-    plant = make_plant(robot, robot.true_parameters(), spec["x0"],
-                       substep_s=float(spec["substep_s"]), engine=str(spec.get("engine", "paradapt")))
+    plant = make_plant(robot, params, spec["x0"], substep_s=float(spec["substep_s"]),
+                       engine=str(spec.get("engine", "paradapt")))
     return RecordingPlant(plant)
 
 

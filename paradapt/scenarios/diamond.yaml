@@ -15,9 +15,16 @@ trajectory:                   # (48): phi_d = pi/9 sin t + pi/2, gamma_d = pi/9 
   amplitude: [0.3490658503988659, 0.3490658503988659]
   omega: [1.0, 1.0]
   phase: [0.0, 0.0]
-initial_error:                # "about 10 % and 20 %": every kinematic / dynamic parameter
-  default_kin: 0.10
-  default_dyn: 0.20
+initial_error:                # "about 10 % and 20 %" (the paper's): an extra offset of the initial
+  default_kin: 0.10           # estimates from the NOMINAL values (Table II), on every kinematic /
+  default_dyn: 0.20           # dynamic parameter
+as_built:                     # the simulated robot's deviation from its description (docs/simulation/robot-as-built.md)
+  mode: drawn                 # on top of the published parameter set (the plant's, against Table II's nominal)
+  kinematic: 0.01             # cot(alpha) +/- 1 % (alpha +/- 0.3 deg: machining of the links' angles)
+  dynamic: 0.05               # each of the 38 dynamic parameters +/- 5 % (CAD-derived masses and inertias)
+  anchors_mm: 0.0             # described robots only
+  attachments_mm: 0.0
+  deviation: {}
 projection:                   # projection boxes, centred on the robot's NOMINAL parameters
   kinematic: 0.2              # cot(alpha) in 1 * (1 -/+ 0.2): xi stays >= 0.5 of its true value
   dynamic: 0.9                # wide: 19 of the 38 are identifiable (README); a box that clips the others mid-run (0.5) drives cot(alpha) to its edge
@@ -33,10 +40,13 @@ sensors:
   camera_rate_hz: 1000.0      # the task-space angles, measured every cycle
   camera_noise_m: 1.0e-4      # rad here
   camera_latency_s: 0.0
+  camera_latency_jitter_s: 0.0 # s, uniform extra delay per frame (frames stay in order)
   camera_dropout: 0.0
   encoder_ppr: 30000
   drum_radius_m: 0.03         # unused for revolute joints
   velocity_noise: 0.0
+  home_lengths: measured      # the joints' home angles: true + N(0, home_error_m)
+  home_error_m: 5.0e-4        # rad (0.03 deg: an index pulse on the motor side)
 safety:
   max_error_m: 0.25           # m, tracking error on a position axis (none on this robot)
   max_error_rad: 0.5          # rad, tracking error on an orientation axis that faults the run
@@ -58,6 +68,14 @@ startup:                      # README "Start-up"
   identify_kinematics: false  # none for this robot: cot(alpha) is not identifiable at the home pose (control/startup.py)
   hold_s: 0.5                 # s, regulation at X_d(0) with adaptation running
   ramp_s: 1.0                 # s, the reference's speed ramps from 0 to the trajectory's (time warp)
+plant:                        # effects real robots have, all OFF here (docs/simulation/plant-effects.md); at the joints:
+  drive_coulomb: 0.0          # N*m, Coulomb friction of each joint's drive train
+  drive_viscous: 0.0          # N*m*s/rad, viscous friction of each joint's drive train (beyond the model's F_v)
+  torque_bandwidth_hz: 0.0    # Hz, the motor's torque loop as a first-order lag; 0: none
+  torque_step: 0.0            # N*m, torque command quantum; 0: none
+  static_friction: 0.0        # N*m per task axis (phi, gamma)
+  friction_velocity: 1.0e-3   # rad/s, width of the friction's sign smoothing
+  wrench: {t_s: 0.0, step: [], sinusoid: [], frequency_hz: 1.0, noise: [], bandwidth_hz: 5.0}  # N*m per task axis
 plant_substep_s: 2.5e-4
 
 gain_presets:

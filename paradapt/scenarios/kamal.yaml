@@ -12,10 +12,17 @@ tracker: ideal                # ideal (noisy point camera model) | vision (rende
 estimator: encoders           # X between camera frames: zoh (hold) | encoders (propagate) | encoders_fit (corrected, blended)
 trajectory:
   kind: figure_eight          # figure_eight (40) | circle | min_jerk | sinusoids
-initial_error:                # initial estimate = true value * (1 + error)
-  c: 0.10
-  d: -0.10
-  m: 0.10
+initial_error:                # initial estimate = NOMINAL value * (1 + error): an extra offset from
+  c: 0.0                      # what the user knows (the estimates start at the nominal values)
+  d: 0.0
+  m: 0.0
+as_built:                     # the simulated robot's deviation from its description (docs/simulation/robot-as-built.md)
+  mode: drawn                 # drawn: true = nominal * (1 + U(-tol, tol)) per seed | exact: `deviation` | none: truth = nominal
+  kinematic: 0.02             # c, d: +/- 2 % (43 / 36 mm: frame build and the pulleys' cable exit points)
+  dynamic: 0.10               # m: +/- 10 % (marker, fasteners, the cables' own mass carried)
+  anchors_mm: 0.0             # described robots only
+  attachments_mm: 0.0         # described robots only
+  deviation: {}               # exact mode: parameter -> true/nominal - 1, e.g. {c: 0.06, d: -0.05}
 projection:                   # projection boxes, centred on the robot's NOMINAL parameters
   kinematic: 0.15             # c, d in nominal * (1 -/+ 0.15) (2.16, 1.8 m: [1.836, 2.484], [1.53, 2.07] m)
   dynamic: 0.3                # m in nominal * (1 -/+ 0.3) (0.25 kg: [0.175, 0.325] kg)
@@ -31,10 +38,13 @@ sensors:
   camera_rate_hz: 100.0
   camera_noise_m: 1.0e-4      # standard deviation per axis, m
   camera_latency_s: 0.0
+  camera_latency_jitter_s: 0.0 # s, uniform extra delay per frame (frames stay in order)
   camera_dropout: 0.0         # probability a frame is lost
   encoder_ppr: 30000          # pulses per revolution (x4 quadrature)
   drum_radius_m: 0.03
   velocity_noise: 0.0         # m/s, the velocity sensor Remark 1 assumes
+  home_lengths: measured      # measured: true + N(0, home_error_m) per cable | nominal: from the nominal model | exact
+  home_error_m: 1.0e-3        # m, standard deviation of each cable's measured home length (tape, 1 mm)
 safety:
   max_error_m: 0.25           # m, tracking error on a position axis that faults the run
   max_error_rad: 0.5          # rad, the same on an orientation axis (none on this robot)
@@ -56,13 +66,35 @@ startup:                      # README "Start-up"
   identify_kinematics: true   # kinematic estimates from the camera and the measured lengths at home
   hold_s: 0.5                 # s, regulation at X_d(0) with adaptation running
   ramp_s: 1.0                 # s, the reference's speed ramps from 0 to the trajectory's (time warp)
-plant_substep_s: 5.0e-4       # plant integration step, s (velocity Verlet for this robot)
+plant:                        # effects real robots have, all OFF here (values of the robot's hardware: kamal_lab.yaml;
+                              # docs/simulation/plant-effects.md). Units at the cable: N, m, s
+  cable_ea_n: 0.0             # N, axial stiffness EA per cable (stiffness EA/L); 0: rigid
+  cable_damping_s: 0.0        # s, Kelvin-Voigt internal damping = this x EA/L
+  cable_extra_length_m: 0.0   # m, cable from the drum to its first pulley (adds compliance)
+  drum_inertia_kgm2: 0.0      # kg*m^2, winch and motor inertia at the drum (needs cable_ea_n > 0)
+  drive_coulomb: 0.0          # N, Coulomb friction of the drive train, at the cable
+  drive_viscous: 0.0          # N*s/m, viscous friction of the drive train, at the cable
+  torque_bandwidth_hz: 0.0    # Hz, the drive's torque loop as a first-order lag; 0: none
+  torque_step: 0.0            # N, torque command quantum; 0: none
+  static_friction: 0.0        # N per task axis, at the end effector: -F_s sign(Xdot)
+  friction_velocity: 1.0e-3   # m/s, width of the friction's sign smoothing (tanh)
+  wrench:                     # external wrenches on the end effector, summed, from t_s on ([]: off)
+    t_s: 0.0
+    step: []                  # N per axis
+    sinusoid: []              # N per axis, amplitude
+    frequency_hz: 1.0
+    noise: []                 # N per axis, standard deviation of band-limited white noise
+    bandwidth_hz: 5.0
+  payload:                    # mass added to the end effector at t_s (0: none)
+    t_s: 10.0
+    mass_kg: 0.0
+plant_substep_s: 5.0e-4       # plant integration step, s (velocity Verlet; finer when the stiffest cable needs it)
 
 gain_presets:
   # Shipped defaults: tuned in simulation (README "Gains"); gamma_k is 10x below the
   # paper's and rho 10x above it.
   default:
-    theorem1: {K1: [10.0, 10.0], K2: [50.0, 50.0], delta: 100.0, rho: 1.0, Gamma: [1.0], gamma_k: [0.2, 0.2]}
+    theorem1: {K1: [10.0, 10.0], K2: [50.0, 50.0], delta: 100.0, rho: 1.0, Gamma: [2.0], gamma_k: [0.2, 0.2]}
     nominal:  {K1: [10.0, 10.0], K2: [50.0, 50.0], delta: 100.0, rho: 1.0, Gamma: [0.0], gamma_k: [0.0, 0.0]}
     remark1:  {K1: [10.0, 10.0], K2: [5.0, 5.0], delta: 100.0, rho: 0.0, Gamma: [5.0], gamma_k: [0.05, 0.05]}
     pd:       {K1: [10.0, 10.0], K2: [50.0, 50.0], delta: 100.0, rho: 0.0, Gamma: [0.0], gamma_k: [0.0, 0.0]}
