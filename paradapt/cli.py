@@ -14,6 +14,7 @@ import argparse
 import pkgutil
 import sys
 from importlib import import_module
+from typing import Any
 
 import paradapt.commands as _commands
 from paradapt import __version__
@@ -42,12 +43,27 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"paradapt {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for info in sorted(pkgutil.iter_modules(_commands.__path__), key=lambda m: m.name):
-        if info.name.startswith("_"):
-            continue
-        module = import_module(f"{_commands.__name__}.{info.name}")
+    for module in command_modules():
         module.register(sub)
     return parser
+
+
+#: entry-point group of commands other packages add (each a module with ``register``, as
+#: :mod:`paradapt.commands`' own): ``paradapt bench`` is :mod:`benchmarks.command`, which
+#: registers itself there, so the application never imports the benchmarks that measure it
+COMMAND_GROUP = "paradapt.commands"
+
+
+def command_modules() -> list[Any]:
+    """The sub-command modules, by name: :mod:`paradapt.commands` and the entry points of
+    :data:`COMMAND_GROUP` (a name of both is paradapt's own)."""
+    from importlib.metadata import entry_points
+
+    names = {info.name: f"{_commands.__name__}.{info.name}"
+             for info in pkgutil.iter_modules(_commands.__path__) if not info.name.startswith("_")}
+    for ep in entry_points(group=COMMAND_GROUP):
+        names.setdefault(ep.name, ep.value)
+    return [import_module(names[n]) for n in sorted(names)]
 
 
 def main(argv: list[str] | None = None) -> int:

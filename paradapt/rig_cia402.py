@@ -82,7 +82,7 @@ def sim_specs(cfg: HardwareConfig, ccfg: Cia402Config, overrides: dict[int, dict
     then test overrides by node id. For a described robot whose drives come from the
     robot (no hardware file), each drive's rated torque 0x6076 makes its cable's rating
     at 1000 ‰, and the drives have holding brakes when the scenario's stop uses them."""
-    from paradapt.backends import drives_from_robot
+    from paradapt.rig_drives import drives_from_robot
     from sim_backend.attach import has_brakes
     from sim_backend.cia402_drive import DriveSpec
 
@@ -126,7 +126,7 @@ def sim_specs(cfg: HardwareConfig, ccfg: Cia402Config, overrides: dict[int, dict
 def _check_against_model(cfg: HardwareConfig, b: Any) -> Any:
     """Home lengths and hold tensions checked against the model (the composing layer's
     check, shared with the ``can`` and ``serial`` rigs)."""
-    from paradapt.backends import check_against_model
+    from paradapt.rig_drives import check_against_model
 
     return check_against_model(cfg, b)
 
@@ -150,7 +150,7 @@ def compose_cia402_rig(built: Any, **opts: Any) -> Rig:
     cfg, ccfg = resolve(opts)
     lockstep = bool(opts.get("lockstep", False))
     if cfg.can_interface == "virtual":
-        from paradapt.backends import drives_from_robot
+        from paradapt.rig_drives import drives_from_robot
 
         # a described robot's virtual rig: one simulated drive per actuator (the CiA 402
         # PDO set is checked for that count in real time; lockstep has no bus timing)

@@ -94,7 +94,7 @@ def compose_odrive_rig(built: Any, **opts: Any) -> Rig:
     Raises:
         ValueError: (HardwareConfigError) bad options or configuration, before anything opens.
     """
-    from paradapt.backends import check_against_model
+    from paradapt.rig_drives import check_against_model
     from sim_backend.attach import camera_model
 
     b = built

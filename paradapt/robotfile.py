@@ -456,7 +456,7 @@ def _uncertain_sets(robot: DescribedCableRobot, init: dict[str, float],
     :func:`paradapt.experiment.build` forms them, seed 0)."""
     from control.robots.base import ParameterSet
     from control.workspace import box_corners
-    from paradapt.experiment import initial_estimates, projection_boxes
+    from paradapt.estimates import initial_estimates, projection_boxes
 
     k0, m0 = initial_estimates(robot, robot.nominal_parameters(), init)
     box_k, box_m = projection_boxes(robot, robot.nominal_parameters(), projection, k0, m0)

@@ -26,12 +26,8 @@ from hal.yamlfile import YamlFileError, load_file
 from hal.yamlfile import loads as yaml_loads
 from paradapt import asbuilt as _asbuilt
 from paradapt import effects as _effects
+from paradapt.errors import ScenarioError
 from sim_backend.engines import ENGINES as PLANT_ENGINES
-
-
-class ScenarioError(ValueError):
-    """A scenario key or value is not allowed; the message says which and why."""
-
 
 #: ``smooth``: identify θ_k at the homing pose, hold, ramp the reference in; ``paper``:
 #: the paper's start (initial estimates, reference released at once)

@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from control.robots.described import description_to_json
 from firmware_bridge.codec import DriveScaling, EncoderScaling
 from hal.backends import pin_calling_thread, restore_affinity
 from hal.backends.common import Peer, TruthCameraTracker
@@ -233,12 +234,14 @@ def serial_peer(built: Any, cfg: HardwareConfig, schedule: Sequence[tuple[str, f
                 args += ["--inject", f"{kind}@{t_s:.6g}"]
         holder["affinity"] = pin_calling_thread(loop_cpu)  # before the spawn: inherited
         old = os.environ.get(ENV_VAR)
-        # a described robot by its file (the process loads it), a hand-written one by name
-        robot_ref = (str(built.scenario.robot) if hasattr(built.robot, "distribute_effort")
-                     else built.robot.name)
-        os.environ[ENV_VAR] = plant_spec_json(robot_ref, built.x_home,
-                                              built.scenario.plant_substep_s,
-                                              engine_of(built.scenario), built.plant_params)
+        # a described robot by its description (data: the process builds it from that), a
+        # hand-written one by name
+        desc = getattr(built.robot, "desc", None)
+        os.environ[ENV_VAR] = plant_spec_json(
+            built.robot.name, built.x_home, built.scenario.plant_substep_s,
+            engine_of(built.scenario), built.plant_params,
+            description_to_json(desc) if desc is not None and hasattr(
+                built.robot, "distribute_effort") else None)
         try:
             proc = firmware_proc.spawn(args, pass_fds=[fw_end.fileno()])
         except RuntimeError as exc:

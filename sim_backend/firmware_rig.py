@@ -102,12 +102,17 @@ class RecordingPlant:
 
 
 def plant_spec_json(robot: str, x0: Sequence[float], substep_s: float,
-                    engine: str = "paradapt", params: ParameterSet | None = None) -> str:
+                    engine: str = "paradapt", params: ParameterSet | None = None,
+                    description: str | None = None) -> str:
     """The :data:`ENV_VAR` value for :func:`plant_from_env` (``engine``: see
     :mod:`sim_backend.engines`; ``params``: the plant's true parameters, the robot as
-    built; None: the robot's own ``true_parameters()``)."""
+    built; None: the robot's own ``true_parameters()``; ``description``: a described
+    robot's :func:`control.robots.described.description_to_json`, which the firmware
+    process builds the robot from)."""
     spec: dict[str, object] = {"robot": robot, "x0": [float(v) for v in x0],
                                "substep_s": substep_s, "engine": engine}
+    if description is not None:
+        spec["description"] = description
     if params is not None:
         spec["kin"] = [float(v) for v in params.kin]
         spec["dyn"] = [float(v) for v in params.dyn]
@@ -128,10 +133,10 @@ def plant_from_env(n_drives: int) -> RecordingPlant:
     spec = json.loads(raw)
     name = str(spec["robot"])
     robot: Any
-    if name.lower().endswith((".yaml", ".yml")):  # a described robot: its description file
-        from paradapt.robotfile import load_robot
+    if "description" in spec:  # a described robot: its description, as data
+        from control.robots.described import DescribedCableRobot, description_from_json
 
-        robot = load_robot(name)
+        robot = DescribedCableRobot(description_from_json(str(spec["description"])))
     else:
         robot = get_robot(name)
     if robot.m != n_drives:

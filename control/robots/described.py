@@ -43,6 +43,7 @@ supported on described spatial robots).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -133,6 +134,38 @@ class RobotDescription:
     source: str = "<description>"
     extra: dict = field(default_factory=dict)
 
+
+
+def description_to_json(desc: RobotDescription) -> str:
+    """``desc`` as JSON text (pure data: what another process needs to build the same
+    robot with :func:`description_from_json`)."""
+    import json
+
+    return json.dumps(dataclasses.asdict(desc), allow_nan=False)
+
+
+def description_from_json(text: str) -> RobotDescription:
+    """The :class:`RobotDescription` that :func:`description_to_json` wrote.
+
+    Raises:
+        ValueError: not such a JSON text (a key missing or of another shape).
+    """
+    import json
+
+    try:
+        d = json.loads(text)
+        return RobotDescription(
+            **{**d,
+               "com_m": tuple(d["com_m"]), "inertia_kgm2": tuple(d["inertia_kgm2"]),
+               "gravity_m_s2": tuple(d["gravity_m_s2"]), "home": tuple(d["home"]),
+               "workspace_lo": tuple(d["workspace_lo"]), "workspace_hi": tuple(d["workspace_hi"]),
+               "home_rotation": tuple(d["home_rotation"]),
+               "cables": tuple(CableDesc(c["name"], tuple(c["anchor"]), tuple(c["attachment"]),
+                                         int(c["actuator"])) for c in d["cables"]),
+               "actuators": tuple(ActuatorDesc(**a) for a in d["actuators"]),
+               "params": tuple(KinParam(**k) for k in d["params"])})
+    except (KeyError, TypeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"not a robot description's JSON: {exc}") from None
 
 
 class DescribedCableRobot(RobotModel):

@@ -61,7 +61,7 @@ def scenario_from_args(args: argparse.Namespace, **extra: Any) -> Scenario:
     file_robot = None
     try:
         if args.gains:  # (paradapt.tune, and the sweep module it needs, only for --gains)
-            from paradapt.tune import gains_file_overrides, looks_like_gains_file
+            from paradapt.gainsfile import gains_file_overrides, looks_like_gains_file
         if args.gains and looks_like_gains_file(args.gains):  # --gains FILE: a preset
             file_direct, file_robot = gains_file_overrides(args.gains)
             if direct.get("controller") not in (None, file_direct["controller"]):

@@ -1,5 +1,8 @@
 """``paradapt bench``: run the benchmarks in ``benchmarks/`` and report their figures.
 
+The command is this package's, registered under the ``paradapt.commands`` entry points
+(:data:`paradapt.cli.COMMAND_GROUP`), so the application never imports its benchmarks.
+
 Each module ``benchmarks/NAME.py`` with ``run(quick) -> dict`` contributes the
 section NAME (or, with ``TOP_LEVEL = True``, its keys at the top level; a ``"_top"``
 mapping in its result is also put at the top level: ``codec_us_per_tick``, ``bus``).
@@ -34,7 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def available() -> list[str]:
     return sorted(m.name for m in pkgutil.iter_modules(benchmarks.__path__)
-                  if not m.name.startswith("_"))
+                  if not m.name.startswith("_") and m.name != "command")
 
 
 def main(args: argparse.Namespace) -> int:
