@@ -1,5 +1,5 @@
-"""The default 20 s experiment in real time over both transports (issue 3, item 1;
-issue 14: overruns and the host's own work per cycle).
+"""The default 20 s experiment in real time over both transports: overruns and the host's
+own work per cycle.
 
 ``paradapt run --backend can --interface virtual`` (simulated firmware on python-can's
 virtual bus, in-process, its own thread) and ``paradapt run --backend serial --port sim``

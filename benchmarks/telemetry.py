@@ -1,4 +1,4 @@
-"""Telemetry's cost to the real-time loop (issue 13, item 3).
+"""Telemetry's cost to the real-time loop .
 
 The default scenario in real time over virtual CAN (simulated firmware in-process,
 SCHED_FIFO when permitted), once without telemetry and once with ``run.mcap`` and the

@@ -95,7 +95,7 @@ def run(quick: bool) -> dict[str, float]:
 
 
 def calibration_figures(rig: SimStereoRig, views: int = 10) -> dict[str, float]:
-    """Issue 4 items 1–2 as figures: calibrate from rendered views of each board (the
+    """Calibration and tracking as figures: calibrate from rendered views of each board (the
     same pipeline as ``paradapt calibrate``), register with a board in the plane, and
     triangulate a 15 × 12 grid over the whole 2.16 × 1.8 m frame."""
     from vision.boards import BoardSpec

@@ -1,4 +1,4 @@
-"""The default run's results are pinned: the speed work on the lockstep path (issue 12)
+"""The default run's results are pinned: the speed work on the lockstep path
 must leave them as they were.
 
 The reference is the summary of ``paradapt run`` (default 20 s Kamal-ol-molk scenario,

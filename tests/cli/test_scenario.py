@@ -18,7 +18,7 @@ def test_default_scenario_is_the_paper_experiment() -> None:
     assert (s.as_built["mode"], s.as_built["kinematic"], s.as_built["dynamic"]) == (
         "drawn", 0.02, 0.10)
     assert (s.sensors["home_lengths"], s.sensors["home_error_m"]) == ("measured", 1e-3)
-    # boxes centred on the nominal values, per parameter kind (issue 14)
+    # boxes centred on the nominal values, per parameter kind
     assert s.projection == {"kinematic": 0.15, "dynamic": 0.3, "zero_halfwidth": 0.0}
     assert s.effort["limit_hi"] == 80.0
 

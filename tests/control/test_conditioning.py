@@ -1,4 +1,4 @@
-"""One conditioning guard for both Theorem-1 implementations (issue 14).
+"""One conditioning guard for both Theorem-1 implementations.
 
 Every cycle the law reports cond(Ĵᵀ) in ``Command.condition``; above the limit (or
 singular) it forms no inverse, commands the lowest admissible effort and does not adapt,

@@ -1,4 +1,4 @@
-"""Adaptation under saturation (issue 14): the tension limit drops to 3 N for 2 s of the
+"""Adaptation under saturation: the tension limit drops to 3 N for 2 s of the
 default Kamal-ol-molk run, which makes the demanded wrench infeasible for about half of
 the cycles of that stretch (the platform sags by up to 0.17 m).
 

@@ -1,4 +1,4 @@
-"""Start-up (issue 14): identification at the homing pose, the ramp-in of the reference,
+"""Start-up: identification at the homing pose, the ramp-in of the reference,
 and the figures of the default and the paper-gains runs, in lockstep with seed 0."""
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ def _run(tmp_path: Path, overrides: list[str]) -> tuple[dict, dict]:
 
 
 def test_default_run_has_no_lurch_and_still_tracks(tmp_path: Path) -> None:
-    """Issue 14, item 1: peak ≤ 10 mm per axis over the whole run (measured 0.22 / 0.46 mm
+    """Peak ≤ 10 mm per axis over the whole run (measured 0.22 / 0.46 mm
     on the robot as built, seed 0; 0.19 / 0.87 mm on the robot as described with 10 %
     wrong estimates), steady RMS ≤ 0.1 mm, ĉ, d̂ within 2 % of the plant's c, d."""
     s, run = _run(tmp_path, [])

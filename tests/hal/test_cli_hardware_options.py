@@ -30,7 +30,7 @@ def test_injected_drive_fault_from_the_cli_ends_in_safe_stop(tmp_path: Path) -> 
     assert info["clock"] == "realtime" and info["estimator"] == "encoders"
     assert info["link"]["frames_sent"] > 0
     assert "late_us" in log and "cycle_us" in log
-    # over a firmware link the summary adds the loop and bus sections (issue 3)
+    # over a firmware link the summary adds the loop and bus sections
     from paradapt.experiment import BUS_KEYS, LOOP_KEYS, SUMMARY_KEYS
 
     assert tuple(s) == (*SUMMARY_KEYS, "loop", "bus")

@@ -1,4 +1,4 @@
-"""The import graph (issue 10, must-show 5): ``hal`` imports only ``control``,
+"""The import graph: ``hal`` imports only ``control``,
 ``firmware_bridge``, ``vision`` and third-party packages; ``control`` and
 ``firmware_bridge`` import nothing of ours but themselves. Imports are read with
 ``ast`` (also those inside functions) together with the module names given to

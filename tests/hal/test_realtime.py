@@ -1,5 +1,5 @@
 """The default 20 s experiment in real time over virtual CAN and over the pty serial
-link (issue 3, item 1; issue 14: tests that hold on a slower machine).
+link (tests that hold on a slower machine).
 
 Real time on a shared machine: these tests assert only what holds at any speed — the
 run completes, leaves a valid summary, run.json and log, every tension the simulated

@@ -1,4 +1,4 @@
-"""The run log's ring and writer (issue 14: logging out of the 1 kHz cycle): the same
+"""The run log's ring and writer (logging out of the 1 kHz cycle): the same
 bytes whichever thread formats them, the writer only inside the window it is given, and
 a writer that falls two blocks behind never loses a row (the loop writes them)."""
 

@@ -122,7 +122,7 @@ def test_sigterm_is_a_graceful_safe_stop(tmp_path: Path) -> None:
     assert len(s["faults"]) == 1 and "terminated (SIGTERM): safe stop" in s["faults"][0]
     assert (tmp_path / "log.csv").read_text().count("\n") > 300
     assert not _alive(child)  # the firmware process was stopped with the run
-    assert _system_writes(tmp_path) == []  # nothing system-wide to give back (issue 14)
+    assert _system_writes(tmp_path) == []  # nothing system-wide to give back
 
 
 @pytest.mark.slow

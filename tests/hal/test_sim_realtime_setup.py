@@ -122,7 +122,7 @@ def test_the_child_process_write_watch_sees_a_write(tmp_path: Path) -> None:
 @needs_affinity
 def test_serial_sim_leaves_the_machine_as_it_found_it(tmp_path: Path,
                                                       monkeypatch: pytest.MonkeyPatch) -> None:
-    """``--backend serial --port sim`` writes nothing under /sys or /proc/sys (issue 14:
+    """``--backend serial --port sim`` writes nothing under /sys or /proc/sys (
     the kernel's work-queue cpumask stays as it was), neither this process nor the
     firmware process it spawns, and gives the CPU affinity back."""
     env, child_log = watching_env(str(tmp_path))

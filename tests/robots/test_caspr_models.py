@@ -4,7 +4,7 @@ refused, naming what cannot be represented), their derived default scenario pass
 run's own pre-start check (or, where the robot cannot hold home under the uncertainty,
 the run refuses naming time and pose), the planar one tracks within the accuracy limits,
 and CAROCA, IPAnema 2 and CoGiRo are run and compared as the shipped examples are
-(item 1 of issue 11). README "Other cable robots" gives the full-length figures of each,
+. README "Other cable robots" gives the full-length figures of each,
 including what they do not meet."""
 
 from __future__ import annotations
@@ -166,7 +166,7 @@ def _check_pair_caspr(path: Path, tmp: Path) -> None:
                                              ("cogiro", None)])
 def test_caspr_model_runs_and_compares_like_the_examples(tmp_path: Path, model: str,
                                                          cable_set: str | None) -> None:
-    """Issue 11 item 2: the default scenario (anchors 5 % of the frame off, dynamics 10 %
+    """The default scenario (anchors 5 % of the frame off, dynamics 10 %
     off, 0.1 mm camera noise), 12 s: steady RMS ≤ 1 mm and ≤ 0.2° per axis, tensions in
     limits, no fault, no saturation, and the non-adaptive law from the same start ≥ 10×
     worse on some axis (CAROCA 150 kg, IPAnema 2 10 kg, CoGiRo 91 kg)."""

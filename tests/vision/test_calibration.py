@@ -1,4 +1,4 @@
-"""Calibration from rendered views (issue 4 item 1), file I/O, and refusals (item 5)."""
+"""Calibration from rendered views, file I/O, and refusals."""
 
 from __future__ import annotations
 

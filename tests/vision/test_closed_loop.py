@@ -1,4 +1,4 @@
-"""Issue 4 item 4: `paradapt run --tracker vision` closes the Kamal-ol-molk loop from
+"""`paradapt run --tracker vision` closes the Kamal-ol-molk loop from
 rendered pixels (default scenario, Theorem 1) with ≤ 2 mm steady-state RMS per axis."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Marker detection, tracking and triangulation on rendered frames (issue 4 items 2, 5)."""
+"""Marker detection, tracking and triangulation on rendered frames."""
 
 from __future__ import annotations
 

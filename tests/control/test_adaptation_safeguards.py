@@ -1,4 +1,4 @@
-"""The scenario keys of issue 14: boxes about the nominal values, the adaptation under
+"""The scenario keys of the adaptation's safeguards: boxes about the nominal values, the adaptation under
 saturation, the start-up, the conditioning limit — documented defaults and refusals."""
 
 from __future__ import annotations
@@ -67,7 +67,7 @@ def test_an_initial_estimate_outside_its_box_is_refused() -> None:
 
 
 def test_an_older_scenario_file_still_loads() -> None:
-    """A scenario.yaml written before issue 14: a bare projection fraction, no adaptation
+    """A scenario.yaml written before these keys existed: a bare projection fraction, no adaptation
     or startup section, no max_condition — the documented defaults fill in."""
     data = load_scenario("kamal").to_dict()
     for key in ("adaptation", "startup"):
