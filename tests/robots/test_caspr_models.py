@@ -166,8 +166,9 @@ def _check_pair_caspr(path: Path, tmp: Path) -> None:
                                              ("cogiro", None)])
 def test_caspr_model_runs_and_compares_like_the_examples(tmp_path: Path, model: str,
                                                          cable_set: str | None) -> None:
-    """The default scenario (anchors 5 % of the frame off, dynamics 10 %
-    off, 0.1 mm camera noise), 12 s: steady RMS ≤ 1 mm and ≤ 0.2° per axis, tensions in
-    limits, no fault, no saturation, and the non-adaptive law from the same start ≥ 10×
-    worse on some axis (CAROCA 150 kg, IPAnema 2 10 kg, CoGiRo 91 kg)."""
+    """The default scenario on the robot as built, the estimates starting 5 % of the
+    frame off on the anchors and 10 % off on the dynamics, 0.1 mm camera noise, 12 s:
+    steady RMS ≤ 1 mm and ≤ 0.2° per axis, tensions in limits, no fault, no saturation,
+    and the non-adaptive law from the same start ≥ 10× worse on some axis (CAROCA
+    150 kg, IPAnema 2 10 kg, CoGiRo 91 kg)."""
     _check_pair_caspr(_imported(tmp_path, model, cable_set), tmp_path)

@@ -1,10 +1,11 @@
 """Closed loop on the described robots (lockstep simulation, shortened to 12 s; the full
-20 s figures are in README "Other cable robots"): with the anchors 5 % of the frame size
-off and the dynamic parameters 10 % off, Theorem 1 tracks with steady RMS ≤ 1 mm and
-≤ 0.2° per axis at 0.1 mm camera noise, every tension in its limits, no fault, while the
-non-adaptive law from the same start is ≥ 10× worse on some axis. Also: the
-refusal of a trajectory that leaves the wrench-feasible set, and the safe stop when an
-external wrench makes the pose infeasible mid-run."""
+20 s figures are in the docs' cable-robot figures): on the robot as built, with the
+estimates starting 5 % of the frame size off on the anchors and 10 % off on the
+dynamics, Theorem 1 tracks with steady RMS ≤ 1 mm and ≤ 0.2° per axis at 0.1 mm camera
+noise, every tension in its limits, no fault, while the non-adaptive law from the same
+start is ≥ 10× worse on some axis. Also: the refusal of a trajectory that leaves the
+wrench-feasible set, and the safe stop when an external wrench makes the pose
+infeasible mid-run."""
 
 from __future__ import annotations
 
@@ -23,8 +24,25 @@ DATA = Path(__file__).parent / "data"
 SHORT = 12.0
 
 
+def wrong_start(robot: str) -> list[str]:
+    """Overrides that start the estimates 5 % of the frame off on every anchor coordinate
+    and 10 % off on the dynamics (signs drawn with seed 0), as a lab whose drawing is that
+    far from the frame would: what the comparison with the non-adaptive law needs (from
+    the nominal start, the robot as built is only millimetres off its description, and
+    the nominal law is nearly as good)."""
+    from paradapt.robotfile import load_robot
+
+    r = load_robot(robot)
+    nk = len(r.kin_names)
+    signs = np.random.default_rng(0).choice([-1.0, 1.0], size=nk + len(r.dyn_names))
+    init = {name: 0.05 * s for name, s in zip(r.kin_names, signs[:nk], strict=True)}
+    for j, name in enumerate(r.dyn_names):
+        init[name] = 0.10 if name == "m" else 0.10 * signs[nk + j]
+    return [f"initial_error.{k}={v!r}" for k, v in init.items()]
+
+
 def _run(robot: str, tmp: Path, controller: str = "theorem1", *sets: str) -> dict:
-    scn = load_scenario(robot=robot, overrides=[f"duration_s={SHORT}", *sets],
+    scn = load_scenario(robot=robot, overrides=[f"duration_s={SHORT}", *wrong_start(robot), *sets],
                         controller=controller)
     return run_built(build(scn), tmp / controller)
 
