@@ -122,6 +122,22 @@ class MinimumJerk(Trajectory):
 
 #: trajectory kinds a scenario may name
 KINDS = ("figure_eight", "circle", "min_jerk", "sinusoids")
+#: the ``trajectory`` keys each kind accepts besides ``kind``, and those it requires
+PARAMS: dict[str, tuple[str, ...]] = {
+    "figure_eight": (), "circle": ("center", "radius", "period_s"),
+    "min_jerk": ("start", "goal", "duration_s", "t0_s"),
+    "sinusoids": ("offset", "amplitude", "omega", "phase")}
+REQUIRED: dict[str, tuple[str, ...]] = {
+    "min_jerk": ("start", "goal", "duration_s"),
+    "sinusoids": ("offset", "amplitude", "omega", "phase")}
+#: what each parameter is (SI units; one entry per task axis where a list)
+PARAM_MEANINGS = {
+    "center": "circle centre, m", "radius": "circle radius, m (> 0)",
+    "period_s": "circle period, s (> 0)", "start": "start pose, task units",
+    "goal": "goal pose, task units", "duration_s": "motion time, s (> 0)",
+    "t0_s": "start time of the motion, s (default 0)", "offset": "offset per axis",
+    "amplitude": "amplitude per axis", "omega": "angular frequency per axis, rad/s",
+    "phase": "phase per axis, rad"}
 
 
 def make_trajectory(kind: str, **params: object) -> Trajectory:
@@ -130,15 +146,12 @@ def make_trajectory(kind: str, **params: object) -> Trajectory:
     Raises:
         ValueError: unknown kind (lists the allowed ones) or bad parameters.
     """
-    required = {"min_jerk": ("start", "goal", "duration_s"),
-                "sinusoids": ("offset", "amplitude", "omega", "phase")}.get(kind, ())
+    required = REQUIRED.get(kind, ())
     missing = [k for k in required if k not in params]
     if missing:
         raise ValueError(f"trajectory kind={kind!r} needs trajectory.{', trajectory.'.join(missing)} "
                          f"(all of: {', '.join(required)})")
-    allowed = {"figure_eight": (), "circle": ("center", "radius", "period_s"),
-               "min_jerk": ("start", "goal", "duration_s", "t0_s"),
-               "sinusoids": required}.get(kind)
+    allowed = PARAMS.get(kind)
     if allowed is not None and set(params) - set(allowed):
         raise ValueError(f"trajectory kind={kind!r}: unknown key(s) "
                          f"{sorted(set(params) - set(allowed))}; allowed: {list(allowed) or 'none'}")

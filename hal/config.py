@@ -38,6 +38,8 @@ _ROBOT_KEYS = {"model", "frame", "end_effector_mass_kg", "home", "drives",
 _DRIVE_KEYS = {"node_id", "drum_radius_m", "torque_constant_nm_per_a", "current_limit_a",
                "home_length_m"}
 _TOP_KEYS = {"hardware", "robot"}
+_HOME_KEYS = {"x_m", "y_m"}
+_ROBOT_CAMERA_KEYS = {"left_serial", "right_serial"}
 # --- cia402 backend: hardware.cia402 is kept raw here and typed by hal.cia402_config ---
 _HARDWARE_KEYS = _HARDWARE_KEYS | {"cia402"}
 
@@ -253,7 +255,7 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
     home_sec = rb.get("home")
     home_x: tuple[float, ...] | None = None
     if home_sec is not None:
-        _check_keys(home_sec, {"x_m", "y_m"}, "robot.home")
+        _check_keys(home_sec, _HOME_KEYS, "robot.home")
         home_x = (_num(home_sec, "x_m", "robot.home", 0.0, -100.0, 100.0),
                   _num(home_sec, "y_m", "robot.home", 0.0, -100.0, 100.0))
     cfg = HardwareConfig(
@@ -371,7 +373,7 @@ def _robot_description(rb: Mapping[str, Any]) -> None:
         _num(rb, "end_effector_mass_kg", "robot", 1.0, 0.0, 1000.0, lo_open=True)
     cams = rb.get("cameras")
     if cams is not None:
-        _check_keys(cams, {"left_serial", "right_serial"}, "robot.cameras")
+        _check_keys(cams, _ROBOT_CAMERA_KEYS, "robot.cameras")
         for key in cams:
             _name(cams, key, "robot.cameras", "")
     if "serial_adapter_serial" in rb:
@@ -381,3 +383,14 @@ def _robot_description(rb: Mapping[str, Any]) -> None:
 def _short(value: object) -> str:
     text = repr(value)
     return text if len(text) <= 40 else text[:37] + "..."
+
+
+#: every section of a hardware file and the keys it allows, as the checks above use them
+#: (the documentation's key reference is generated from this; ``robot.frame`` takes any
+#: ``<name>_m`` length, ``hardware.cia402`` is checked by :mod:`hal.cia402_config`)
+SECTIONS: dict[str, set[str]] = {
+    "": _TOP_KEYS, "hardware": _HARDWARE_KEYS, "hardware.can": _CAN_KEYS,
+    "hardware.serial": _SERIAL_KEYS, "hardware.cameras": _CAMERA_KEYS,
+    "hardware.loop": _LOOP_KEYS, "robot": _ROBOT_KEYS, "robot.frame": {"<name>_m"},
+    "robot.home": _HOME_KEYS, "robot.drives[]": _DRIVE_KEYS, "robot.cameras": _ROBOT_CAMERA_KEYS,
+}

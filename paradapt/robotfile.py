@@ -133,6 +133,16 @@ class _Ctx:
 TOP_KEYS = ("name", "kind", "gravity_m_s2", "platform", "cables", "parameters",
             "uncertain_anchors", "home", "home_orientation_rad", "workspace", "true_mass_kg",
             "notes")
+PLATFORM_KEYS = ("mass_kg", "com_m", "inertia_kgm2")
+CABLE_KEYS = ("name", "anchor", "attachment", "tension_min_n", "tension_max_n", "drum_radius_m",
+              "actuator")
+PARAMETER_KEYS = ("nominal", "true")
+WORKSPACE_KEYS = ("lo", "hi")
+#: every section of a description and the keys it allows, as parse_description uses them
+#: (the documentation's key reference is generated from this)
+SECTIONS: dict[str, tuple[str, ...]] = {
+    "": TOP_KEYS, "platform": PLATFORM_KEYS, "cables[]": CABLE_KEYS,
+    "parameters.<name>": PARAMETER_KEYS, "workspace": WORKSPACE_KEYS}
 
 
 def parse_description(text: str, source: str = "<description>") -> RobotDescription:
@@ -159,7 +169,7 @@ def parse_description(text: str, source: str = "<description>") -> RobotDescript
     plat = data.get("platform")
     if not isinstance(plat, dict):
         raise cx.err("platform", "missing section 'platform' (mass_kg, com_m, inertia_kgm2)")
-    bad = sorted(set(plat) - {"mass_kg", "com_m", "inertia_kgm2"})
+    bad = sorted(set(plat) - set(PLATFORM_KEYS))
     if bad:
         raise cx.err(f"platform.{bad[0]}", f"unknown key(s) platform.{bad}; allowed: mass_kg, "
                      "com_m, inertia_kgm2")
@@ -191,7 +201,7 @@ def parse_description(text: str, source: str = "<description>") -> RobotDescript
         path = f"parameters.{pname}"
         if isinstance(spec, int | float) and not isinstance(spec, bool):
             spec = {"nominal": spec}
-        if not isinstance(spec, dict) or set(spec) - {"nominal", "true"}:
+        if not isinstance(spec, dict) or set(spec) - set(PARAMETER_KEYS):
             raise cx.err(path, f"{path} must be a number or {{nominal: m, true: m}}")
         nom = cx.num(spec, "nominal", f"{path}.nominal", -1e4, 1e4, "m")
         tru = cx.num(spec, "true", f"{path}.true", -1e4, 1e4, "m", default=nom)
@@ -208,8 +218,7 @@ def parse_description(text: str, source: str = "<description>") -> RobotDescript
     acts: dict[str, ActuatorDesc] = {}
     act_order: list[str] = []
     used: set[str] = set()
-    ckeys = {"name", "anchor", "attachment", "tension_min_n", "tension_max_n", "drum_radius_m",
-             "actuator"}
+    ckeys = set(CABLE_KEYS)
     for i, c in enumerate(cab_raw):
         path = f"cables[{i}]"
         if not isinstance(c, dict):
@@ -276,7 +285,7 @@ def parse_description(text: str, source: str = "<description>") -> RobotDescript
     elif "home_orientation_rad" in data:
         raise cx.err("home_orientation_rad", "home_orientation_rad is for kind xyz only")
     ws = data.get("workspace")
-    if not isinstance(ws, dict) or set(ws) != {"lo", "hi"}:
+    if not isinstance(ws, dict) or set(ws) != set(WORKSPACE_KEYS):
         raise cx.err("workspace", "missing or malformed 'workspace': {lo: [...], hi: [...]} with "
                      f"{n} entries each (task coordinates)")
     lo = cx.vec(ws, "lo", "workspace.lo", n, "m / rad", lim=1e4)

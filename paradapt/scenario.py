@@ -85,6 +85,21 @@ SECTION_DEFAULTS: dict[str, dict[str, Any]] = {
 }
 SAFETY_DEFAULTS: dict[str, Any] = {"max_condition": 50.0}
 GAIN_KEYS = ("K1", "K2", "delta", "rho", "Gamma", "gamma_k")
+#: sections whose keys are free names, checked where they are used: the trajectory's
+#: parameters by its kind (control.trajectories), initial_error by the robot's parameters,
+#: the presets' names, the disturbance by the runner
+FREE_SECTIONS = ("trajectory", "gain_presets", "hardware", "initial_error", "disturbance")
+#: keys outside RANGES and CHOICES, checked on their own in validate()
+FREE_KEYS = ("safety.infeasible_cycles",)
+#: sections whose keys are exactly those of RANGES, CHOICES, SAFETY_DEFAULTS and FREE_KEYS
+FIXED_SECTIONS = ("effort", "sensors", "safety")
+
+
+def section_keys(section: str) -> set[str]:
+    """The keys a fixed section (:data:`FIXED_SECTIONS`) allows."""
+    dotted = [*RANGES, *CHOICES, *FREE_KEYS]
+    keys = {k.split(".", 1)[1] for k in dotted if k.startswith(section + ".")}
+    return keys | (set(SAFETY_DEFAULTS) if section == "safety" else set())
 
 
 @dataclass
@@ -155,8 +170,7 @@ def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
     if not isinstance(node, dict):
         raise ScenarioError(f"scenario key {key!r} is not inside a section")
     last = parts[-1]
-    in_free_section = parts[0] in ("trajectory", "gain_presets", "hardware", "initial_error",
-                                   "disturbance") or key == "safety.infeasible_cycles"
+    in_free_section = parts[0] in FREE_SECTIONS or key in FREE_KEYS
     if last not in node and not in_free_section:
         raise ScenarioError(f"unknown scenario key {key!r}; known keys here: {sorted(node)}")
     node[last] = value
@@ -239,6 +253,11 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
         if not isinstance(data[key], dict):
             raise ScenarioError(f"{key}={data[key]!r}: must be a section (a mapping of keys); "
                                 f"see {default_file('kamal')}")
+    for key in FIXED_SECTIONS:
+        extra = sorted(set(data[key]) - section_keys(key), key=str)
+        if extra:
+            raise ScenarioError(f"{source}: unknown scenario key(s) {[f'{key}.{k}' for k in extra]}; "
+                                f"known keys here: {sorted(section_keys(key))}")
     for key in ("robot", "controller", "gains", "backend", "tracker", "estimator"):
         if not isinstance(data[key], str):
             raise ScenarioError(f"{key}={data[key]!r} must be a name (a string)")
