@@ -29,6 +29,7 @@ from control.laws import Law, LawState
 from control.types import Measurement, Reference
 from hal.base import Rig, Status
 from hal.errors import HalError
+from hal.logcolumns import axis_unit
 from hal.runlog import RunLog
 from hal.supervisor import Supervisor
 
@@ -138,16 +139,17 @@ def log_columns(robot, law: Law, timing: bool = False) -> list[str]:  # noqa: AN
     eff = "n" if robot.actuator_kind == "cable" else "nm"
     qunit = "m" if robot.actuator_kind == "cable" else "rad"
     ax = robot.task_axes
+    au = {a: axis_unit(a, unit) for a in ax}  # an orientation axis is in rad
     cols = ["t_s"]
-    cols += [f"{a}_{unit}" for a in ax]
-    cols += [f"{a}_d_{unit}" for a in ax]
-    cols += [f"e_{a}_{unit}" for a in ax]
-    cols += [f"nu_{a}_{unit}_per_s" for a in ax]
+    cols += [f"{a}_{au[a]}" for a in ax]
+    cols += [f"{a}_d_{au[a]}" for a in ax]
+    cols += [f"e_{a}_{au[a]}" for a in ax]
+    cols += [f"nu_{a}_{au[a]}_per_s" for a in ax]
     cols += [f"u{i + 1}_{eff}" for i in range(robot.m)]
     cols += [f"est_{p}" for p in robot.kin_names + robot.dyn_names]
     cols += [f"q{i + 1}_{qunit}" for i in range(robot.m)]
     cols += [f"{name}_m" for name in getattr(robot, "extra_log_names", ())]
-    cols += [f"{a}_true_{unit}" for a in ax]
+    cols += [f"{a}_true_{au[a]}" for a in ax]
     cols += ["saturated", "feasible"]
     if timing:
         cols += ["late_us", "cycle_us"]

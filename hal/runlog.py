@@ -41,6 +41,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hal.logcolumns import current_name
+
 
 class RunLog:
     """Append-only CSV log.
@@ -272,7 +274,9 @@ class RunLog:
 def read_log(path: str | Path) -> dict[str, np.ndarray]:
     """Read a run log into column name -> 1-D float array.
 
-    Rows with the wrong number of fields (a line cut by a kill) are skipped.
+    Rows with the wrong number of fields (a line cut by a kill) are skipped. Column
+    names are returned as :func:`current_name` gives them, so a log written before the
+    orientation columns were named ``*_rad`` reads like a new one.
 
     Raises:
         ValueError: the file has no header row.
@@ -281,7 +285,7 @@ def read_log(path: str | Path) -> dict[str, np.ndarray]:
         header = fh.readline().strip()
         if not header:
             raise ValueError(f"{path}: empty run log (no header row)")
-        names = header.split(",")
+        names = [current_name(n) for n in header.split(",")]
         body = fh.read()
     if body.endswith("\n") or not body:
         try:  # numpy's C parser; a damaged file falls through to the tolerant one

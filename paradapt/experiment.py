@@ -35,6 +35,7 @@ from control.stability import adaptation_lag_condition, check_conditions
 from control.startup import kinematic_identifier, ramp_in
 from control.trajectories import make_trajectory
 from hal.base import Rig
+from hal.logcolumns import axis_unit
 from hal.loop import ControlLoop, LockstepClock, LoopResult, log_columns
 from hal.registry import open_rig, register_backend
 from hal.runlog import RunLog
@@ -732,9 +733,9 @@ class RunColumns:
         eff = "n" if robot.actuator_kind == "cable" else "nm"
         self.n, self.m = robot.n, robot.m
         self._t = ix["t_s"]
-        self._xd = [ix[f"{a}_d_{unit}"] for a in ax]
-        self._xt = [ix[f"{a}_true_{unit}"] for a in ax]
-        self._e = [ix[f"e_{a}_{unit}"] for a in ax]
+        self._xd = [ix[f"{a}_d_{axis_unit(a, unit)}"] for a in ax]
+        self._xt = [ix[f"{a}_true_{axis_unit(a, unit)}"] for a in ax]
+        self._e = [ix[f"e_{a}_{axis_unit(a, unit)}"] for a in ax]
         self._u = [ix[f"u{i + 1}_{eff}"] for i in range(robot.m)]
         self.true = StreamingMetrics(robot.n)
         self.est = StreamingMetrics(robot.n)
@@ -810,10 +811,11 @@ def _log_metrics(robot: RobotModel, log: dict[str, np.ndarray]
         return ({k: [math.nan] * robot.n for k in ("rms_error", "itae", "max_error",
                                                    "steady_rms_error", "steady_max_error")},
                 [], [])
-    xd = np.column_stack([log[f"{a}_d_{unit}"] for a in robot.task_axes])
-    xt = np.column_stack([log[f"{a}_true_{unit}"] for a in robot.task_axes])
+    au = {a: axis_unit(a, unit) for a in robot.task_axes}
+    xd = np.column_stack([log[f"{a}_d_{au[a]}"] for a in robot.task_axes])
+    xt = np.column_stack([log[f"{a}_true_{au[a]}"] for a in robot.task_axes])
     err = xt - xd if np.all(np.isfinite(xt)) else (
-        np.column_stack([log[f"e_{a}_{unit}"] for a in robot.task_axes]))
+        np.column_stack([log[f"e_{a}_{au[a]}"] for a in robot.task_axes]))
     eff = "n" if robot.actuator_kind == "cable" else "nm"
     u = np.column_stack([log[f"u{i + 1}_{eff}"] for i in range(robot.m)])
     return tracking_metrics(t, err), u.min(axis=0).tolist(), u.max(axis=0).tolist()

@@ -26,6 +26,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from control.robots.base import RobotModel
+from hal.logcolumns import axis_unit
 
 #: figure names, in the order they are written (``<name>.<format>``)
 FIGURES = ("error", "path", "efforts", "estimates")
@@ -48,9 +49,10 @@ def error_figure(robot: RobotModel, logs: Logs) -> Figure:
     axes = fig.subplots(robot.n, 1, sharex=True, squeeze=False)[:, 0]
     for name, log in logs.items():
         for i, a in enumerate(robot.task_axes):
-            err = log[f"{a}_true_{unit}"] - log[f"{a}_d_{unit}"]
+            au = axis_unit(a, unit)
+            err = log[f"{a}_true_{au}"] - log[f"{a}_d_{au}"]
             if not np.all(np.isfinite(err)):
-                err = log[f"e_{a}_{unit}"]
+                err = log[f"e_{a}_{au}"]
             axes[i].plot(log["t_s"], k * err, lw=0.8, label=name)
     for i, a in enumerate(robot.task_axes):
         axes[i].set_ylabel(f"{a} − {a}_d [{su}]")
@@ -70,13 +72,14 @@ def path_figure(robot: RobotModel, logs: Logs) -> Figure:
     ax = fig.subplots()
     first = next(iter(logs.values()))
     a0, a1 = robot.task_axes[:2]
-    ax.plot(k * first[f"{a0}_d_{unit}"], k * first[f"{a1}_d_{unit}"], "k--", lw=1.2,
+    u0, u1 = axis_unit(a0, unit), axis_unit(a1, unit)
+    ax.plot(k * first[f"{a0}_d_{u0}"], k * first[f"{a1}_d_{u1}"], "k--", lw=1.2,
             label="desired")
     for name, log in logs.items():
-        xa = log[f"{a0}_true_{unit}"]
-        ya = log[f"{a1}_true_{unit}"]
+        xa = log[f"{a0}_true_{u0}"]
+        ya = log[f"{a1}_true_{u1}"]
         if not np.all(np.isfinite(xa)):
-            xa, ya = log[f"{a0}_{unit}"], log[f"{a1}_{unit}"]
+            xa, ya = log[f"{a0}_{u0}"], log[f"{a1}_{u1}"]
         ax.plot(k * xa, k * ya, lw=0.8, label=name)
         ax.plot(k * xa[:1], k * ya[:1], "*", color="k")
         ax.plot(k * xa[-1:], k * ya[-1:], "+", color="k")
@@ -235,7 +238,6 @@ def load_run(run_dir: str | Path) -> tuple[RobotModel, dict[str, dict[str, np.nd
     """
     import yaml
 
-    from control.robots import get_robot
     from hal.runlog import read_log
 
     root = Path(run_dir)
@@ -263,7 +265,7 @@ def load_run(run_dir: str | Path) -> tuple[RobotModel, dict[str, dict[str, np.nd
             raise ValueError(f"{scn_path}: not valid YAML ({exc})") from None
         if not isinstance(scn, dict) or "robot" not in scn:
             raise ValueError(f"{scn_path}: not a scenario (no robot key)")
-        rob = get_robot(str(scn["robot"]))
+        rob = _robot_of_run(str(scn["robot"]), scn_path)
         if robot is not None and rob.name != robot.name:
             raise ValueError(f"{run}: robot {rob.name} differs from {robot.name} of the other "
                              f"runs in {root}")
@@ -286,3 +288,21 @@ def load_run(run_dir: str | Path) -> tuple[RobotModel, dict[str, dict[str, np.nd
         limits = effort_limits(rob, scn)
     assert robot is not None
     return robot, logs, truth, limits
+
+
+def _robot_of_run(name: str, scn_path: Path) -> RobotModel:
+    """The robot a run's ``scenario.yaml`` names: a registered robot, or a description
+    file (as given, else beside the run directory's scenario)."""
+    from control.robots import get_robot
+    from paradapt.robotfile import RobotFileError, is_robot_file, load_robot
+
+    if not is_robot_file(name):
+        return get_robot(name)
+    for cand in (Path(name), scn_path.parent / name):
+        if cand.is_file():
+            try:
+                return load_robot(cand)
+            except RobotFileError as exc:
+                raise ValueError(f"{scn_path}: robot {name}: {exc}") from None
+    raise ValueError(f"{scn_path}: robot description {name!r} not found (the run's robot "
+                     "file must exist to plot the run)")

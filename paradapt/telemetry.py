@@ -54,6 +54,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from hal.logcolumns import axis_unit
+
 #: JSON schema of a timestamp as Foxglove reads it (``{sec, nsec}``)
 _TIME = {"type": "object", "properties": {"sec": {"type": "integer"},
                                           "nsec": {"type": "integer"}}}
@@ -127,11 +129,12 @@ class Layout:
         u = self.unit
         ax = list(self.axes)
         ix = self._ix
-        self._meas = [(a, ix[f"{a}_{u}"]) for a in ax]
-        self._des = [(a, ix[f"{a}_d_{u}"]) for a in ax]
-        self._true = [(a, ix[f"{a}_true_{u}"]) for a in ax]
-        self._err = [(a, ix[f"e_{a}_{u}"]) for a in ax]
-        self._nu = [(a, ix[f"nu_{a}_{u}_per_s"]) for a in ax]
+        au = {a: axis_unit(a, u) for a in ax}  # an orientation axis is in rad
+        self._meas = [(a, ix[f"{a}_{au[a]}"]) for a in ax]
+        self._des = [(a, ix[f"{a}_d_{au[a]}"]) for a in ax]
+        self._true = [(a, ix[f"{a}_true_{au[a]}"]) for a in ax]
+        self._err = [(a, ix[f"e_{a}_{au[a]}"]) for a in ax]
+        self._nu = [(a, ix[f"nu_{a}_{au[a]}_per_s"]) for a in ax]
         self._u = [(c.split("_")[0], ix[c]) for c in self.efforts]
         self._est = [(p, ix[f"est_{p}"]) for p in self.params]
         self._q = [(c.rsplit("_", 1)[0], i) for c, i in ix.items()
