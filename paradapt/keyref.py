@@ -337,6 +337,9 @@ def robot_file_keys() -> list[Key]:
     notes = annotated(_example_block(rf.__doc__ or ""))
     out: list[Key] = []
     for section, keys in rf.SECTIONS.items():
+        if "<" in section:  # an entry under a free name: the entry itself is a key too
+            out.append(Key(section, "a number (the nominal value, m) or a mapping (below)",
+                           "", "one uncertain parameter, adapted"))
         for key in sorted(keys, key=lambda k: _order(notes, f"{section}.{k}" if section else k)):  # noqa: B023
             path = f"{section}.{key}" if section else key
             example, comment = notes.get(path, ("", ""))
