@@ -71,6 +71,7 @@ nav:
       - Run, compare, plot: guides/running.md
       - Outputs of a run: guides/outputs.md
       - Watching and opening runs: guides/watching.md
+      # - Recording ROS bags: guides/rosbag.md
   - Scenarios and robots:
       - Scenarios: robots/scenarios.md
       - The paper's two robots: robots/paper-robots.md
@@ -79,15 +80,22 @@ nav:
       - Workspace and tension distribution: robots/workspace.md
   - Simulation:
       - The simulator: simulation/index.md
+      # - The robot as built: simulation/robot-as-built.md
+      # - Plant effects: simulation/plant-effects.md
+      # - MuJoCo: simulation/mujoco.md
   - Sweeps and tuning: guides/sweeps.md
   - Hardware:
       - The hardware path: hardware/index.md
       - Own protocol over CAN and serial: hardware/protocol.md
       - CiA 402 drives: hardware/cia402.md
+      # - ODrive: hardware/odrive.md
+      # - Drive checks: hardware/drive-checks.md
       - Cameras and calibration: hardware/cameras.md
       - "The lab PC: install, doctor, homing, deploy": hardware/lab-pc.md
   - Safety:
       - The supervisor and its faults: safety/supervisor.md
+      # - The safe stop: safety/safe-stop.md
+      # - Supervisor checks: safety/supervisor-checks.md
   - The paper as implemented:
       - Equations and errata: paper/equations.md
       - Gains, start-up and stability: paper/gains.md
@@ -103,6 +111,7 @@ nav:
       - Scenario keys: reference/scenario-keys.md
       - Hardware keys: reference/hardware-keys.md
       - Robot description keys: reference/robot-keys.md
+      # - Input files: reference/input-files.md
       - Log columns: reference/log-columns.md
       - API:
           - control: reference/api/control.md

@@ -18,8 +18,10 @@ from mkdocs.exceptions import PluginError
 from paradapt import keyref
 
 PLACEHOLDER = re.compile(r"<!--\s*keys:\s*(\w+)\s*-->")
-SCENARIO_SECTIONS = ("trajectory", "initial_error", "projection", "effort", "sensors", "safety",
-                     "adaptation", "startup", "gain_presets", "disturbance")
+#: the scenario's sections (every dotted scenario key's first part): a code span naming
+#: ``<section>.<key>`` is checked
+SCENARIO_SECTIONS = sorted({k.path.split(".")[0] for k in keyref.scenario_keys() if "." in k.path}
+                           - {"hardware"})
 _SECTIONS_RE = "|".join(SCENARIO_SECTIONS)
 MENTION = re.compile(r"(?<![\w./<-])((?:" + _SECTIONS_RE + r"|hardware)(?:\.[A-Za-z_]\w*|\[\d*\])+)")
 CODE_SPAN = re.compile(r"(?<!`)`([^`\n]+)`(?!`)")
