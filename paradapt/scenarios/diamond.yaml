@@ -20,7 +20,7 @@ initial_error:                # "about 10 % and 20 %": every kinematic / dynamic
   default_dyn: 0.20
 projection:                   # projection boxes, centred on the robot's NOMINAL parameters
   kinematic: 0.2              # cot(alpha) in 1 * (1 -/+ 0.2): xi stays >= 0.5 of its true value
-  dynamic: 0.9                # wide: 19 of the 38 are identifiable (README); a box that clips the others mid-run (0.5) drives cot(alpha) to its edge
+  dynamic: 0.9                # wide: 19 of the 38 are identifiable (docs: robots/paper-robots.md); a box that clips the others mid-run (0.5) drives cot(alpha) to its edge
   zero_halfwidth: 2.0e-4      # kg*m or kg*m^2: m_i rho_i,y and I_i,xy, I_i,yz (nominal 0); 0.002 costs 6-8x the steady error
 effort:
   u_min: -2.0                 # unused for m = n (no null space)
@@ -44,12 +44,12 @@ safety:
   hold: 0.0                   # N*m: the safe stop ramps the torques to zero
   max_condition: 50.0         # largest cond(estimated J^T) before a safe stop ((48), box edges: 1.0-2.5)
   workspace_margin: 0.05      # rad
-adaptation:                   # where the paper's Lyapunov argument does not hold (README "Gains")
+adaptation:                   # where the paper's Lyapunov argument does not hold (docs: paper/gains.md)
   on_saturation: freeze       # freeze: hold the estimates in a cycle whose tensions were clipped or
                               # infeasible; integrate: adapt as printed (the paper)
   hold_after_clip_s: 1.0      # s, with freeze: keep holding this long after the last such cycle
   leakage_per_s: 0.0          # 1/s, sigma-modification toward the nominal values (0 = off)
-startup:                      # README "Start-up"
+startup:                      # docs: paper/gains.md, "Start-up"
   mode: smooth                # smooth: as below; paper: initial estimates, reference released at once
   identify_kinematics: false  # none for this robot: cot(alpha) is not identifiable at the home pose (control/startup.py)
   hold_s: 0.5                 # s, regulation at X_d(0) with adaptation running
