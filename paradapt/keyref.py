@@ -156,10 +156,21 @@ def scenario_keys() -> list[Key]:
         example, comment = notes.get(path, ("", ""))
         out.append(Key(path, allowed, example, comment or meaning))
 
+    def flat(prefix: str, d: dict[str, Any]) -> list[str]:
+        """A section's keys, its sub-sections' keys below them (an empty mapping is a
+        free one: its key only)."""
+        keys: list[str] = []
+        for k, v in d.items():
+            keys.append(f"{prefix}.{k}")
+            if isinstance(v, dict) and v:
+                keys += flat(f"{prefix}.{k}", v)
+        return keys
+
     nested: dict[str, list[str]] = {}
-    for path in [*sc.RANGES, *sc.CHOICES, *[f"{s}.{k}" for s, d in sc.SECTION_DEFAULTS.items()
-                                           for k in d],
-                 *[f"safety.{k}" for k in sc.SAFETY_DEFAULTS], *sc.FREE_KEYS]:
+    for path in [*sc.RANGES, *sc.CHOICES, *[p for s, d in sc.SECTION_DEFAULTS.items()
+                                           for p in flat(s, d)],
+                 *[f"safety.{k}" for k in sc.SAFETY_DEFAULTS],
+                 *[f"sensors.{k}" for k in getattr(sc, "SENSOR_DEFAULTS", {})], *sc.FREE_KEYS]:
         if "." in path:
             sec, _, _ = path.partition(".")
             if path not in nested.setdefault(sec, []):
@@ -275,9 +286,10 @@ def _nest(path: str, value: Any) -> Any:
 
 
 def hardware_keys() -> list[Key]:
-    """Every key of a hardware file (``--config``) that :func:`hal.config.parse_config` and
-    :func:`hal.cia402_config.parse_cia402` accept."""
-    from hal import cia402_config
+    """Every key of a hardware file (``--config``) that :func:`hal.config.parse_config`,
+    :func:`hal.cia402_config.parse_cia402` and :func:`hal.odrive_config.parse_odrive`
+    accept."""
+    from hal import cia402_config, odrive_config
     from hal import config as hc
 
     notes = {**annotated(_read("deploy/kamal-lab.yaml")),
@@ -289,6 +301,8 @@ def hardware_keys() -> list[Key]:
             path = f"{section}.{key}" if section else key
             if path == "hardware.cia402":
                 allowed = "a mapping (the CiA 402 drives; below)"
+            elif path == "hardware.odrive":
+                allowed = "a mapping (the ODrive axes; below)"
             elif section == "robot.frame":
                 allowed = _probe(hc.parse_config, lambda v: {"robot": {"frame": {"c_m": v}}})
             else:
@@ -296,8 +310,13 @@ def hardware_keys() -> list[Key]:
             allowed = _GENERAL.get(path, allowed)
             example, comment = notes.get(path, ("", ""))
             out.append(Key(path, allowed, example, comment))
+    parsers = {"hardware.cia402": lambda raw: cia402_config.parse_cia402(raw, 1),
+               "hardware.odrive": lambda raw: odrive_config.parse_odrive(raw, 1)}
     for section, keys in (("hardware.cia402", cia402_config._KEYS),
-                          ("hardware.cia402.drives[]", cia402_config._DRIVE_KEYS)):
+                          ("hardware.cia402.drives[]", cia402_config._DRIVE_KEYS),
+                          ("hardware.odrive", odrive_config._KEYS),
+                          ("hardware.odrive.drives[]", odrive_config._DRIVE_KEYS)):
+        parse = parsers[section.removesuffix(".drives[]")]
         for key in sorted(keys, key=lambda k: _order(notes, f"{section}.{k}")):  # noqa: B023
             path = f"{section}.{key}"
             if section.endswith("[]"):
@@ -306,8 +325,7 @@ def hardware_keys() -> list[Key]:
             else:
                 def build(v: Any, k: str = key) -> Any:
                     return {k: v}
-            allowed = _GENERAL.get(path) or _probe(lambda raw: cia402_config.parse_cia402(raw, 1),
-                                                   build)
+            allowed = _GENERAL.get(path) or _probe(parse, build)  # noqa: B023
             example, comment = notes.get(path, ("", ""))
             out.append(Key(path, allowed, example, comment))
     return out
@@ -318,6 +336,7 @@ _GENERAL = {
     "hardware.loop.cpu": "an integer in [0, number of CPUs - 1], or null",
     "robot.drives[].node_id": "an integer: the entry's position + 1 (1, 2, 3, ...)",
     "hardware.cia402.drives": "a list of one entry per entry of robot.drives",
+    "hardware.odrive.drives": "a list of one entry per entry of robot.drives",
 }
 
 
