@@ -25,9 +25,10 @@ all), at least half as large, refuses the run naming that drive; a winch mounted
 other way lets the platform go at once, which would swamp the steps' small motions.
 
 ``δ`` is at most :data:`STEP_N` (2 N, 2.5 % of the 80 N rating; for revolute actuators
-2 % of their rating), and within the efforts' limits; ``n`` is the shortest of 10, 20, 40,
-80 ms for which the predicted own motion is at least :data:`MIN_MOTION_M` (0.2 mm; 2 mrad
-for revolute actuators), so that the platform moves a few tenths of a millimetre.
+2 % of their rating), and within the efforts' limits; ``n`` is the shortest of
+:data:`PULSE_S` (2, 5, 10, 20, 40, 80 ms) for which the predicted own motion is at least
+:data:`MIN_MOTION_M` (0.2 mm; 2 mrad for revolute actuators), so that the platform moves
+a few tenths of a millimetre.
 
 A cable's length shortens when its tension rises; a wrong sign means the drive's encoder
 or its effort is reversed (``robot.drives[i].direction``); no motion at all (a winch
@@ -53,13 +54,13 @@ MIN_MOTION_M = 2e-4
 MIN_MOTION_RAD = 2e-3
 #: the measured own motion must be within this factor of the predicted one
 SIZE_FACTOR = 2.0
-#: pulse lengths tried, periods at 1 kHz (scaled by the rate)
 #: cycles of holding efforts allowed before the first encoder sample after the enable
 WARMUP_CYCLES = 50
 #: feedback latency allowed for, periods (a TPDO/feedback answers the previous SYNC)
 LATENCY_CYCLES = 2
 #: periods of the ramp from the enable's holding efforts to the statics
 RAMP_CYCLES = 20
+#: pulse lengths tried, s (the shortest whose predicted motion is large enough)
 PULSE_S = (0.002, 0.005, 0.01, 0.02, 0.04, 0.08)
 
 
