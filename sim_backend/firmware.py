@@ -328,7 +328,6 @@ class FirmwareCore:
         max_step = self.config.max_speed_m_per_s * max(self._since_latch_s, 1e-3) / self._mpc
         self._since_latch_s = 0.0
         out: list[Frame] = []
-        braked = self.brakes_closed()
         for i, d in enumerate(self.drives):
             if d.last_count is not None:
                 step = wrap_int32(counts[i] - d.last_count)
@@ -346,6 +345,10 @@ class FirmwareCore:
             else:
                 d.applied_ma, d.limited = 0, False
             d.applied_seq = d.pending_seq
+        self._apply_efforts()
+        # the brakes as the new states leave them (released at once, closing later)
+        braked = self.brakes_closed()
+        for i, d in enumerate(self.drives):
             out.append(
                 codec.encode(
                     Feedback(
@@ -361,7 +364,6 @@ class FirmwareCore:
                 )
             )
             self.stats.feedback_sent += 1
-        self._apply_efforts()
         return out
 
     def _configure(self, cfg: Config) -> ConfigAck:

@@ -899,6 +899,19 @@ class Cia402Drives(BusDrives):
             [power_state(s.statusword or 0) is PowerState.OPERATION_ENABLED for s in nodes],
             self.fault_bits(), amps)
 
+    def measured_effort(self) -> list[float]:
+        """Per drive, the tension at the drum of its torque actual (0x6077; else the last
+        target sent), N: what the slack check compares with ``safety.slack_n``."""
+        bus = self.bus
+        out = []
+        for i, s in enumerate(bus.nodes):
+            if i >= len(bus.scalings):
+                out.append(0.0)
+                continue
+            p = s.torque_actual if s.torque_actual is not None else bus.last_permille[i]
+            out.append(bus.scalings[i].tension_n(p))
+        return out
+
     def fault_bits(self) -> list[int]:
         """Per drive: the EMCY code, or the statusword fault bit (0 = none)."""
         return [s.emcy_code or ((s.statusword or 0) & SW_FAULT) for s in self.bus.nodes]
