@@ -48,7 +48,7 @@ from hal.config import HardwareConfig, HardwareConfigError
 
 #: options of this composer beyond hal.backends.OPTION_KEYS
 _OWN_KEYS = ("fault_reset", "sim_drives", "lockstep", "inject", "keep_history", "rt",
-             "handshake_timeout_s")
+             "handshake_timeout_s", "cameras")
 
 
 def resolve(opts: dict[str, Any]) -> tuple[HardwareConfig, Cia402Config]:
@@ -66,18 +66,35 @@ def resolve(opts: dict[str, Any]) -> tuple[HardwareConfig, Cia402Config]:
     return cfg, ccfg
 
 
+def _ratio(value: float) -> tuple[int, int]:
+    """A gear ratio as 0x6091's motor revolutions / shaft revolutions."""
+    from fractions import Fraction
+
+    f = Fraction(value).limit_denominator(1000)
+    return f.numerator, f.denominator
+
+
 def sim_specs(cfg: HardwareConfig, ccfg: Cia402Config, overrides: dict[int, dict[str, Any]],
-              built: Any = None) -> list[Any]:
-    """The simulated drives matching the configuration (plus test overrides by node id).
-    For a described robot whose drives come from the robot (no hardware file), each
-    drive's rated torque 0x6076 makes its cable's rating at 1000 ‰, and the drives have
-    holding brakes when the scenario's stop uses them."""
+              sim: dict[str, Any] | None = None, built: Any = None) -> list[Any]:
+    """The simulated drives matching the configuration: the scales the hardware file
+    gives (rated torque, gear, encoder), then the scenario's ``sim`` section (drives the
+    simulation makes disagree with the file, or mounts reversed; drive numbers 1-based),
+    then test overrides by node id. For a described robot whose drives come from the
+    robot (no hardware file), each drive's rated torque 0x6076 makes its cable's rating
+    at 1000 ‰, and the drives have holding brakes when the scenario's stop uses them."""
     from paradapt.backends import drives_from_robot
     from sim_backend.attach import has_brakes
     from sim_backend.cia402_drive import DriveSpec
 
+    sim = sim or {}
     from_robot = built is not None and drives_from_robot(cfg, built, "cia402", True) is not cfg
     brakes = built is not None and has_brakes(built)
+    reversed_drives = set(sim.get("reversed_drives") or ())
+    own = dict(sim.get("cia402_drives") or {})
+    bad = sorted(k for k in own if not 1 <= k <= len(ccfg.drives))
+    if bad:
+        raise HardwareConfigError(f"sim.cia402_drives: drive(s) {bad} do not exist; allowed: "
+                                  f"1..{len(ccfg.drives)}")
     specs = []
     for i, (d, hw) in enumerate(zip(ccfg.drives, cfg.drives, strict=True)):
         kw: dict[str, Any] = {"node_id": d.node_id, "drum_radius_m": hw.drum_radius_m,
@@ -86,8 +103,19 @@ def sim_specs(cfg: HardwareConfig, ccfg: Cia402Config, overrides: dict[int, dict
         if from_robot:
             rating = float(built.robot.effort_max[i])
             kw["rated_torque_mnm"] = int(round(rating * hw.drum_radius_m * 1000))
-        if d.rated_torque_nm is not None:
-            kw["rated_torque_mnm"] = int(round(d.rated_torque_nm * 1000))
+        vals: dict[str, Any] = {"rated_torque_nm": d.rated_torque_nm, "gear_ratio": d.gear_ratio,
+                                "increments_per_rev": d.increments_per_rev}
+        vals.update(own.get(i + 1, {}))
+        if vals.get("rated_torque_nm") is not None:
+            kw["rated_torque_mnm"] = int(round(vals["rated_torque_nm"] * 1000))
+        if vals.get("gear_ratio") is not None:
+            kw["gear_motor_revs"], kw["gear_shaft_revs"] = _ratio(float(vals["gear_ratio"]))
+        if vals.get("increments_per_rev") is not None:
+            kw["increments_per_rev"] = int(vals["increments_per_rev"])
+        if vals.get("mode_delay_s"):
+            kw["mode_delay_s"] = float(vals["mode_delay_s"])
+        if i + 1 in reversed_drives:
+            kw["reversed"] = True
         kw.update(overrides.get(d.node_id, {}))
         if kw.pop("absent", False):
             kw["present"] = False
@@ -148,6 +176,10 @@ def compose_cia402_rig(built: Any, **opts: Any) -> Rig:
                                   f"interface is {cfg.can_interface!r}")
     if schedule and not sim:
         raise HardwareConfigError("--inject needs the simulated drives (--interface virtual)")
+    if sim:
+        from sim_backend.rig import reversed_drives
+
+        reversed_drives(b, cfg.n_drives)  # sim.reversed_drives names drives that exist
     if sim and not lockstep:
         cfg = sim_watchdog(cfg, opts)
     if sim and not opts.get("channel"):
@@ -161,7 +193,8 @@ def compose_cia402_rig(built: Any, **opts: Any) -> Rig:
 
         plant = RecordingPlant(Plant(b.robot, b.true, b.x_home, substep_s=b.scenario.plant_substep_s),
                                bool(opts.get("keep_history", False)))
-    specs = sim_specs(cfg, ccfg, dict(opts.get("sim_drives") or {}), b) if sim else []
+    specs = sim_specs(cfg, ccfg, dict(opts.get("sim_drives") or {}),
+                      getattr(b.scenario, "sim", None), b) if sim else []
 
     def open_bus() -> can.BusABC:
         if sim:
@@ -175,7 +208,8 @@ def compose_cia402_rig(built: Any, **opts: Any) -> Rig:
                 holder["affinity"] = pin_calling_thread(loop_cpu)
                 drives.start()
             return can.Bus(interface="virtual", channel=cfg.can_channel)
-        return can.Bus(interface=cfg.can_interface, channel=cfg.can_channel, bitrate=cfg.can_bitrate)
+        return can.Bus(interface=cfg.can_interface, channel=cfg.can_channel, bitrate=cfg.can_bitrate,
+                       **cfg.can_options)
 
     def on_close() -> None:
         drives = holder.pop("sim", None)
@@ -219,7 +253,7 @@ def compose_cia402_rig(built: Any, **opts: Any) -> Rig:
                                      sync=None if lockstep else catch_up)
         truth = lambda: (plant.x, plant.xdot)  # noqa: E731
     else:
-        tracker = hardware_tracker(cfg)
+        tracker = hardware_tracker(cfg, bool(opts.get("cameras", True)))
         truth = None
     if schedule:
         tracker = FaultableTracker(tracker, injector)

@@ -34,6 +34,7 @@ from hal.backends import pin_calling_thread, restore_affinity
 from hal.backends.common import Peer, TruthCameraTracker
 from hal.config import HardwareConfig
 from hal.errors import ConfigureError
+from sim_backend.rig import reversed_drives
 from sim_backend.sensors import CameraModel
 
 #: serial fault kinds the firmware process injects itself (``--inject``)
@@ -85,6 +86,7 @@ def can_peer(built: Any, cfg: HardwareConfig, *, lockstep: bool, keep_history: b
         scaling=DriveScaling(d0.drum_radius_m, d0.torque_constant_nm_per_a),
         encoder=EncoderScaling(ppr=cfg.encoder_counts_per_rev // 4, quadrature=4,
                                drum_radius_m=d0.drum_radius_m),
+        reversed_drives=reversed_drives(built, cfg.n_drives),
         brakes=has_brakes(built))
 
     def start() -> None:
