@@ -44,8 +44,12 @@ class LowLimitWindow(Theorem1Fast):
 
 
 def _run(tmp_path: Path, mode: str) -> tuple[dict, dict, float]:
+    # the sustained-saturation stop off: with freeze the stretch's ~1000 clipped cycles
+    # (the others held) would end the run (docs/safety/supervisor-checks.md); this file
+    # studies the adaptation through the stretch and after it
     b = build(load_scenario("kamal", overrides=["duration_s=16",
-                                                f"adaptation.on_saturation={mode}"]))
+                                                f"adaptation.on_saturation={mode}",
+                                                "safety.saturated_cycles=0"]))
     law = b.law
     windowed = LowLimitWindow(law.robot, law.gains, law.effort, law.theta_k0, law.theta_m0,
                               law.box_k, law.box_m, adapt=law.adapt,
