@@ -1,4 +1,4 @@
-"""Adaptation under saturation: the tension limit drops to 3 N for 2 s of the
+"""Adaptation under saturation (issue 14): the tension limit drops to 3 N for 2 s of the
 default Kamal-ol-molk run, which makes the demanded wrench infeasible for about half of
 the cycles of that stretch (the platform sags by up to 0.17 m).
 
@@ -44,10 +44,12 @@ class LowLimitWindow(Theorem1Fast):
 
 
 def _run(tmp_path: Path, mode: str) -> tuple[dict, dict, float]:
-    # what is studied is the adaptation through a 2 s stretch of clipping, so the
-    # sustained-saturation stop that would end the run in it is off
-    b = build(load_scenario("kamal", overrides=["duration_s=16", "safety.saturated_cycles=0",
-                                                f"adaptation.on_saturation={mode}"]))
+    # the sustained-saturation stop off: with freeze the stretch's ~1000 clipped cycles
+    # (the others held) would end the run (docs/safety/supervisor-checks.md); this file
+    # studies the adaptation through the stretch and after it
+    b = build(load_scenario("kamal", overrides=["duration_s=16",
+                                                f"adaptation.on_saturation={mode}",
+                                                "safety.saturated_cycles=0"]))
     law = b.law
     windowed = LowLimitWindow(law.robot, law.gains, law.effort, law.theta_k0, law.theta_m0,
                               law.box_k, law.box_m, adapt=law.adapt,
