@@ -132,7 +132,8 @@ GAIN_KEYS = ("K1", "K2", "delta", "rho", "Gamma", "gamma_k")
 FREE_SECTIONS = ("trajectory", "gain_presets", "hardware", "initial_error", "disturbance")
 #: keys outside RANGES and CHOICES, checked on their own in validate()
 FREE_KEYS = ("safety.infeasible_cycles",)
-#: sections whose keys are exactly those of RANGES, CHOICES, SAFETY_DEFAULTS and FREE_KEYS
+#: sections whose keys are exactly those of RANGES, CHOICES, FREE_KEYS and the section's
+#: newer defaults (SAFETY_DEFAULTS, SENSOR_DEFAULTS)
 FIXED_SECTIONS = ("effort", "sensors", "safety")
 
 
@@ -140,7 +141,8 @@ def section_keys(section: str) -> set[str]:
     """The keys a fixed section (:data:`FIXED_SECTIONS`) allows."""
     dotted = [*RANGES, *CHOICES, *FREE_KEYS]
     keys = {k.split(".", 1)[1] for k in dotted if k.startswith(section + ".")}
-    return keys | (set(SAFETY_DEFAULTS) if section == "safety" else set())
+    extra = {"safety": SAFETY_DEFAULTS, "sensors": SENSOR_DEFAULTS}.get(section, {})
+    return keys | set(extra)
 
 
 @dataclass

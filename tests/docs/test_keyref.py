@@ -59,6 +59,21 @@ def test_every_key_of_the_shipped_files_is_listed() -> None:
             assert not missing, f"{family} keys accepted but not in the reference: {missing}"
 
 
+def _default(path: str) -> object:
+    """A value the validator accepts for a key the shipped file leaves out: the key's own
+    default where a defaults table has it, else the low end of its range."""
+    sec, _, rest = path.partition(".")
+    tables = {"safety": scenario.SAFETY_DEFAULTS, "sensors": scenario.SENSOR_DEFAULTS}
+    node: object = tables.get(sec, scenario.SECTION_DEFAULTS.get(sec))
+    if not rest:
+        return copy.deepcopy(scenario.SECTION_DEFAULTS.get(sec, {}))
+    for part in rest.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return scenario.RANGES.get(path, (0, 0, ""))[0]
+        node = node[part]
+    return copy.deepcopy(node)
+
+
 def test_every_listed_scenario_key_is_accepted() -> None:
     base = yaml.safe_load(scenario.default_file("kamal").read_text())
     free = ("trajectory.", "gain_presets.", "initial_error.", "disturbance", "hardware")
@@ -73,9 +88,7 @@ def test_every_listed_scenario_key_is_accepted() -> None:
         for p in parents:
             node = node.setdefault(p, {})
         if last not in node:
-            lo = scenario.RANGES.get(path, (0, 0, ""))[0]
-            node[last] = {} if path in {f.name for f in scenario.fields(scenario.Scenario)} \
-                and path in ("adaptation", "startup", "projection") else lo
+            node[last] = _default(path)
         scenario.validate(data, source="test")  # accepted
     # the trajectory parameters are those its kinds accept
     from control.trajectories import PARAMS, make_trajectory

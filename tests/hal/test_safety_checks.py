@@ -25,6 +25,10 @@ from paradapt.experiment import build, run_built
 from paradapt.scenario import ScenarioError, default_file, load_scenario
 from tests.robots.conftest import PLANAR4, SPATIAL8
 
+#: the simulated robot is its description, the home lengths exact, the estimates 10 % off
+AS_DESCRIBED = ["as_built.mode=none", "sensors.home_lengths=exact", "initial_error.c=0.1",
+                "initial_error.d=-0.1", "initial_error.m=0.1"]
+
 
 def _faults(summary: dict) -> list[str]:
     return list(summary["faults"])
@@ -101,7 +105,10 @@ def test_kamal_three_newton_bound_ends_in_a_safe_stop_naming_the_count(
         tmp_path: Path) -> None:
     """NOTES: with the tension bound at 3 N (paper start) 78.5 % of the cycles clip, the
     frozen estimates never move and the run used to end with no fault."""
-    over = ["startup.mode=paper", "effort.u_max=3", "effort.limit_hi=3", "duration_s=4"]
+    # the experiment of the NOTES: the robot as described, exact home lengths, the
+    # estimates 10 % off
+    over = ["startup.mode=paper", "effort.u_max=3", "effort.limit_hi=3", "duration_s=4",
+            *AS_DESCRIBED]
     s = run_built(build(load_scenario("kamal", overrides=over)), tmp_path / "on")
     (fault,) = _faults(s)
     assert "sustained saturation: the command was clipped or infeasible in" in fault
@@ -129,11 +136,12 @@ def test_diamond_torque_bound_ends_in_a_safe_stop_naming_the_count(tmp_path: Pat
 
 def test_described_robot_tension_bound_ends_in_a_safe_stop_naming_the_count(
         tmp_path: Path) -> None:
-    """planar4 with the tensions bounded at 40 N and a 40 N load from t = 1 s: no tensions
-    in the bound realise the wrench; with the consecutive-infeasibility stop off, the
-    saturation count ends the run one second later."""
-    over = ["duration_s=3", "effort.u_max=40", "effort.limit_hi=40",
-            "disturbance={t_s: 1.0, wrench: [0.0, -40.0, 0.0]}", "safety.infeasible_cycles=0"]
+    """planar4 with the tensions bounded at 40 N and a 50 N load from t = 1 s: no tensions
+    in the bound realise the wrench (40 N is still realised, at the bound, on the robot as
+    built); with the consecutive-infeasibility stop off and the tracking-error limit
+    opened, the saturation count ends the run one second later."""
+    over = ["duration_s=3", "effort.u_max=40", "effort.limit_hi=40", "safety.max_error_m=0.5",
+            "disturbance={t_s: 1.0, wrench: [0.0, -50.0, 0.0]}", "safety.infeasible_cycles=0"]
     s = run_built(build(load_scenario(robot=str(PLANAR4), overrides=over)), tmp_path)
     (fault,) = _faults(s)
     assert "sustained saturation" in fault and "safety.saturated_cycles = 1000" in fault
@@ -227,10 +235,15 @@ def test_run_whose_camera_disagrees_with_the_homing_pose_stops_before_any_effort
 
 
 def _kamal_at_home(scale: float):  # noqa: ANN202
-    b = build(load_scenario("kamal", overrides=["duration_s=1"]))
+    # the frame `scale` times its description on the simulated robot, home lengths exact
+    dev = scale - 1.0
+    b = build(load_scenario("kamal", overrides=[
+        "duration_s=1", "sensors.home_lengths=exact", "as_built.mode=exact",
+        f"as_built.deviation={{c: {dev!r}, d: {dev!r}}}"]))
     from control.types import Measurement, Reference
 
-    true = ParameterSet(kin=np.asarray(b.true.kin) * scale, dyn=np.asarray(b.true.dyn))
+    nom = b.robot.nominal_parameters()
+    true = ParameterSet(kin=np.asarray(nom.kin) * scale, dyn=np.asarray(nom.dyn))
     x = np.asarray(b.x_home)
     q = b.robot.actuator_positions(x, true)
     meas = Measurement(0.0, tuple(x), tuple(q))
@@ -255,8 +268,8 @@ def test_identification_outside_its_box_is_refused_not_clamped() -> None:
 
 def test_run_with_identification_outside_its_box_stops_before_any_effort(
         tmp_path: Path) -> None:
-    b, _, _, true = _kamal_at_home(1.25)
-    s = run_built(dataclasses.replace(b, true=true), tmp_path)
+    b, _, _, _ = _kamal_at_home(1.25)
+    s = run_built(b, tmp_path)
     (fault,) = _faults(s)
     assert fault.startswith("t=0.000 s: controller: start check: the start-up identification "
                             "at the homing pose gave c = 2.70")  # the encoders' resolution

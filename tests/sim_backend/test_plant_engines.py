@@ -37,6 +37,6 @@ def test_default_engine_is_the_own_plant_and_a_file_without_the_section_loads() 
     from sim_backend.plant import Plant
 
     scn = load_scenario()
-    assert scn.plant == {"engine": "paradapt"}
+    assert scn.plant["engine"] == "paradapt"
     robot = get_robot("kamal")
     assert type(make_plant(robot, robot.true_parameters(), [1.0, 0.9])) is Plant
