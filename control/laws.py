@@ -114,7 +114,7 @@ class EffortConfig:
 
 @dataclass(frozen=True)
 class AdaptConfig:
-    """How adaptation behaves where the paper's argument does not cover it (README).
+    """How adaptation behaves where the paper's argument does not cover it (docs/paper/gains.md).
 
     Attributes:
         on_saturation: ``"freeze"`` holds every estimate in a cycle where the final

@@ -1,5 +1,5 @@
 """Start-up of a run: identification of the kinematic parameters at the homing pose, and
-the ramp-in of the reference (the paper releases both at once; README "Start-up").
+the ramp-in of the reference (the paper releases both at once; docs/paper/gains.md, "Start-up").
 
 * :func:`kinematic_identifier` — ``identify(x, q) -> θ_k`` from one measured pose X (the
   camera) and the measured actuator positions q at that pose (the encoders after homing),

@@ -838,7 +838,7 @@ def _sim_plant(rig: Rig) -> Any:
 
 
 def startup_report(b: Built) -> dict[str, Any]:
-    """How the run started (README "Start-up"): the mode, the reference's hold and ramp,
+    """How the run started (docs/paper/gains.md, "Start-up"): the mode, the reference's hold and ramp,
     and the kinematic estimates the identification at the homing pose gave (or None)."""
     st = b.scenario.startup
     ident = b.law.identified_k

@@ -93,7 +93,7 @@ DEFAULT_METRICS = ("rms_error", "steady_rms_error", "max_error", "steady_max_err
 #: exit statuses of an interrupted run (Ctrl-C, SIGTERM, SIGHUP): such a point is not finished
 INTERRUPTED = (130, 143, 129)
 #: CPUs and memory one point declares as a Ray task (a 20 s Kamal-ol-molk run peaks
-#: below 300 MB resident; the Diamond's below 350 MB; see README "Sweeps and tuning")
+#: below 300 MB resident; the Diamond's below 350 MB; see docs/guides/sweeps.md)
 TASK_NUM_CPUS = 1
 TASK_MEMORY_BYTES = 512 * 1024 * 1024
 

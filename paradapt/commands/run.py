@@ -39,7 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "its hardware.backend is used when --backend is not given")
     p.add_argument("--can-log", metavar="FILE", help="--backend can: record every frame sent "
                    "and received to FILE with python-can's writers (.blf, .asc or .log by "
-                   "extension; see README 'Watching and opening runs')")
+                   "extension; see docs/guides/watching.md)")
     add_telemetry_options(p)
     add_bag_options(p)
     p.add_argument("--inject", action="append", metavar="KIND@SECONDS",
@@ -59,7 +59,7 @@ def add_telemetry_options(p: argparse.ArgumentParser) -> None:
     """--live, --live-rate, --live-wait, --no-mcap, --mcap-decimation, --image-decimation."""
     p.add_argument("--live", metavar="[HOST:]PORT", help="serve the run's channels over the "
                    "Foxglove WebSocket protocol (host default 127.0.0.1: this machine only; "
-                   "see README before binding a lab network address)")
+                   "see docs/guides/watching.md before binding a lab network address)")
     p.add_argument("--live-rate", type=float, default=50.0, metavar="HZ",
                    help="live messages per channel per second of run time (default 50)")
     p.add_argument("--live-wait", type=float, default=0.0, metavar="S",

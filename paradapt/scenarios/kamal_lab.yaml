@@ -53,12 +53,12 @@ safety:
   hold: 2.0                   # N, holding pretension of the safe stop
   max_condition: 50.0         # largest cond(estimated J^T) before a safe stop ((40), box edges: 1.2-1.5)
   workspace_margin: 0.1       # m, workspace box = frame minus this margin
-adaptation:                   # where the paper's Lyapunov argument does not hold (README "Gains")
+adaptation:                   # where the paper's Lyapunov argument does not hold (docs/paper/gains.md, "Gains")
   on_saturation: freeze       # freeze: hold the estimates in a cycle whose tensions were clipped or
                               # infeasible; integrate: adapt as printed (the paper)
   hold_after_clip_s: 1.0      # s, with freeze: keep holding this long after the last such cycle
   leakage_per_s: 0.0          # 1/s, sigma-modification toward the nominal values (0 = off)
-startup:                      # README "Start-up"
+startup:                      # docs/paper/gains.md, "Start-up"
   mode: smooth                # smooth: as below; paper: initial estimates, reference released at once
   identify_kinematics: true   # kinematic estimates from the camera and the measured lengths at home
   hold_s: 0.5                 # s, regulation at X_d(0) with adaptation running
@@ -87,7 +87,7 @@ plant:                        # effects real robots have (docs/simulation/plant-
 plant_substep_s: 5.0e-4       # plant integration step, s (velocity Verlet for this robot)
 
 gain_presets:
-  # Shipped defaults: tuned in simulation (README "Gains"); gamma_k is 10x below the
+  # Shipped defaults: tuned in simulation (docs/paper/gains.md, "Gains"); gamma_k is 10x below the
   # paper's and rho 10x above it.
   default:
     theorem1: {K1: [10.0, 10.0], K2: [50.0, 50.0], delta: 100.0, rho: 1.0, Gamma: [2.0], gamma_k: [0.2, 0.2]}

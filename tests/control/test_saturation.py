@@ -1,8 +1,8 @@
-"""Adaptation under saturation (issue 14): the tension limit drops to 3 N for 2 s of the
+"""Adaptation under saturation: the tension limit drops to 3 N for 2 s of the
 default Kamal-ol-molk run, which makes the demanded wrench infeasible for about half of
 the cycles of that stretch (the platform sags by up to 0.17 m).
 
-Documented bound (README "Gains", ``adaptation`` in kamal.yaml): with ``freeze`` the
+Documented bound (docs/paper/gains.md, "Gains", ``adaptation`` in kamal.yaml): with ``freeze`` the
 estimates do not move in a clipped or infeasible cycle nor for ``hold_after_clip_s``
 after it, so across a stretch whose clipped cycles recur within that hold they stay
 *exactly* at their pre-clip values (bound 0). Integrating as printed moves them by

@@ -18,7 +18,7 @@ from tests.hal._hw import run_hw
 
 ROBOT = KamalOlMolk()
 TRUE = ROBOT.true_parameters()
-#: the experiment these figures were measured on (and the README quotes): the simulated
+#: the experiment these figures were measured on (and the docs quote): the simulated
 #: robot is its description, the home lengths exact, the estimates 10 % off (the paper's
 #: start-up problem); the default is now the robot as built, from nominal estimates
 AS_DESCRIBED = ["as_built.mode=none", "sensors.home_lengths=exact", "initial_error.c=0.1",
@@ -129,7 +129,7 @@ def _at_edge(s: dict) -> list[str]:
 
 
 def test_paper_gains_figures(paper_runs) -> None:  # noqa: ANN001
-    """README "Gains": the paper's γ_k = 2 breaks the necessary condition (lag) on y
+    """docs/paper/gains.md, "Gains": the paper's γ_k = 2 breaks the necessary condition (lag) on y
     (k_a / bound = 1.93 at home), so the estimates oscillate between their box edges
     whatever the saturation handling; it is not saturation (no cycle clips). Measured:
     steady RMS 8.0 / 22.0 mm (was 71.7 / 120.9 mm with boxes about the initial estimates
@@ -147,7 +147,7 @@ def test_paper_gains_figures(paper_runs) -> None:  # noqa: ANN001
 
 
 def test_diamond_start_up_peak_before_and_after(tmp_path: Path) -> None:
-    """README: the ARAS-Diamond's start-up peak, the paper's start 0.124 / 0.140° at 0.011 s
+    """docs/paper/gains.md: the ARAS-Diamond's start-up peak, the paper's start 0.124 / 0.140° at 0.011 s
     (its reference starts at π/9 rad/s with the robot at rest), the default hold and
     ramp-in 0.015 / 0.015° (no identification at its degenerate home pose)."""
     peaks = {}

@@ -4,7 +4,7 @@ Real time on a shared machine: the test asserts what holds at any machine speed 
 run completes without a fault, every tension the drives applied stays in the limits,
 the drives end in switch on disabled, the log is complete — never timing or RMS
 ratios (the RMS against the lockstep run is a figure of ``paradapt bench --only
-cia402`` and of the README).
+cia402`` and of the docs).
 """
 
 from __future__ import annotations

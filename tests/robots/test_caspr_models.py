@@ -4,7 +4,7 @@ refused, naming what cannot be represented), their derived default scenario pass
 run's own pre-start check (or, where the robot cannot hold home under the uncertainty,
 the run refuses naming time and pose), the planar one tracks within the accuracy limits,
 and CAROCA, IPAnema 2 and CoGiRo are run and compared as the shipped examples are
-. README "Other cable robots" gives the full-length figures of each,
+. docs/figures/cable-robots.md gives the full-length figures of each,
 including what they do not meet."""
 
 from __future__ import annotations
@@ -87,7 +87,7 @@ def test_home_infeasible_under_uncertainty_is_refused_before_the_run(tmp_path: P
 def test_kntu_planar_tracks_within_the_limits(tmp_path: Path) -> None:
     """KNTU_planar, default scenario, 12 s: steady RMS ≤ 1 mm and ≤ 0.2°, no fault,
     tensions in [0.001, 60] N. (The non-adaptive law is within 2× of it on this
-    horizontal robot with low tensions: README says why; no 10× claim here.)"""
+    horizontal robot with low tensions: docs/figures/cable-robots.md says why; no 10× claim here.)"""
     path = _imported(tmp_path, "kntu_planar")
     res = run_built(build(load_scenario(robot=str(path), overrides=["duration_s=12"])),
                     tmp_path / "run")

@@ -89,7 +89,7 @@ def test_capture_replays_with_python_cans_player(tmp_path: Path) -> None:
 
 
 def test_candump_log_decodes_with_the_cantools_command(tmp_path: Path) -> None:
-    """The README's command: `python -m cantools decode firmware_bridge/paradapt.dbc < bus.log`."""
+    """The docs' command: `python -m cantools decode firmware_bridge/paradapt.dbc < bus.log`."""
     _, log, cap, _ = capture_run(tmp_path, ".log", duration_s=0.1)
     res = subprocess.run([sys.executable, "-m", "cantools", "decode", "--single-line", str(DBC)],
                          stdin=cap.open(), capture_output=True, text=True, timeout=120)
