@@ -5,7 +5,7 @@ serves the protocol's byte stream (COBS + CRC-16 frames) on the other end. Why n
 pseudo-terminal: the bytes written into a pty reach its reader through a kernel worker
 of an *unbound* work queue, which the scheduler wakes on an idle CPU; on a VM whose idle
 vCPUs take milliseconds to wake that hand-over stalled 5–12 ms several times a run, past
-the host's 3-cycle encoder staleness limit (docs/figures/realtime.md, "Real time on this VM"). Pinning
+the host's 3-cycle encoder staleness limit (docs/figures/realtime.md). Pinning
 those workers means writing the system-wide ``/sys/devices/virtual/workqueue/cpumask``,
 which a simulation must not do. A socketpair wakes the reader directly, on the writer's
 CPU. What it does not model of a UART: baud-rate pacing, line noise (injected instead,

@@ -153,8 +153,8 @@ def sim_firmware_cpu(cfg: HardwareConfig) -> int | None:
     project's CI VM (haltpoll idle, ``guest_halt_poll_ns=0``) an idle vCPU takes up to
     several ms to wake, so a 1 kHz loop with the firmware thread on the other CPU
     missed 0.15–2.5 % of its periods; on one CPU the hand-over is a local context
-    switch and the loop sits near the machine's own floor (docs/figures/realtime.md, "Real time on this
-    VM"; ``paradapt bench --only loop``). None when affinity is not available on this
+    switch and the loop sits near the machine's own floor (docs/figures/realtime.md;
+    ``paradapt bench --only loop``). None when affinity is not available on this
     platform.
     """
     if cfg.loop_cpu is not None:
