@@ -46,6 +46,7 @@ import numpy as np
 
 from control.robots.base import ParameterSet, RobotModel
 from control.types import Vector
+from sim_backend.plant import Plant as _OwnPlant
 
 #: the install hint shown when MuJoCo is missing
 INSTALL_HINT = "pip install 'paradapt[mujoco]' (or pip install mujoco)"
@@ -343,32 +344,15 @@ class MujocoPlant:
         self.data.qfrc_applied[3:6] = rot.T @ tau_world
 
     # brakes --------------------------------------------------------------------------
-    def command_brakes(self, closed: Sequence[bool]) -> None:
-        """Command each drum's holding brake closed (True) or released (False), with the
-        own plant's engage time (:data:`sim_backend.plant.BRAKE_CLOSE_S`). A locked drum's
-        cable is a stiff, critically damped spring that only pulls
-        (:data:`sim_backend.plant.BRAKED_CABLE_STIFFNESS_N_PER_M`), applied through its
-        winch's actuator at every MuJoCo step; with every drum locked the platform rests
-        where it is (rigid cables fix it), as on the own plant."""
-        if len(closed) != len(self._brake_cmd):
-            raise ValueError(f"{len(closed)} brake commands for {len(self._brake_cmd)} drums")
-        from sim_backend.plant import BRAKE_CLOSE_S
-
-        for i, c in enumerate(closed):
-            c = bool(c)
-            if c and not self._brake_cmd[i]:
-                self._brake_left[i] = BRAKE_CLOSE_S
-            elif not c:
-                self._brake_left[i] = math.inf
-                if self.locked[i] is not None:
-                    self.locked[i] = None
-                    self._frozen = False
-            self._brake_cmd[i] = c
-
-    @property
-    def brakes_closed(self) -> list[bool]:
-        """Per drum: its brake holds (the cable length is locked)."""
-        return [v is not None for v in self.locked]
+    #: the own plant's brake bookkeeping, on the same attributes (``_brake_cmd``,
+    #: ``_brake_left``, ``locked``, ``_frozen``): a brake commanded closed holds
+    #: :data:`sim_backend.plant.BRAKE_CLOSE_S` later, a released one opens at once. A locked
+    #: drum's cable is then a stiff, critically damped spring that only pulls
+    #: (:data:`sim_backend.plant.BRAKED_CABLE_STIFFNESS_N_PER_M`), applied through its
+    #: winch's actuator at every MuJoCo step; with every drum locked the platform rests
+    #: where it is (rigid cables fix it), as on the own plant.
+    command_brakes = _OwnPlant.command_brakes
+    brakes_closed = _OwnPlant.brakes_closed
 
     def _advance_braked(self, steps: int, h: float) -> None:
         """``steps`` MuJoCo steps of ``h`` while a brake closes or holds."""
