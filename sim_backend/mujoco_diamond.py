@@ -45,6 +45,7 @@ import numpy as np
 from control.robots.base import ParameterSet, RobotModel
 from control.types import Vector
 from sim_backend.mujoco_plant import _f, import_mujoco
+from sim_backend.plant import Plant as _OwnPlant
 
 #: time constant of the loop-closure constraint, s (MuJoCo's solref[0]; at least twice the
 #: step MuJoCo recommends — it is raised to 2 substeps when the step is coarser)
@@ -167,6 +168,11 @@ class MujocoDiamondPlant:
         self._u = (0.0, 0.0)
         self.t = 0.0
         self._steps_for: tuple[float, int, float] = (math.nan, 1, 0.0)
+        m_ = robot.m
+        self._brake_cmd = [False] * m_
+        self._brake_left = [math.inf] * m_
+        self.locked: list[float | None] = [None] * m_
+        self._frozen = False
         self._phi_last = float(x0[0])
         #: the rate at the previous step's start (the friction's extrapolation), or None
         self._v_last: tuple[float, float] | None = None
@@ -242,8 +248,32 @@ class MujocoDiamondPlant:
         qf[2] = 0.5 * (f0 + f1 / e)  # τ1 on θ1 (joint j2)
         qf[0] = 0.5 * (f0 - f1 / e)  # τ2 on θ2 (joint j1)
 
+    # brakes --------------------------------------------------------------------------
+    #: the own plant's brake bookkeeping (``_brake_cmd``, ``_brake_left``, ``locked``,
+    #: ``_frozen``): a brake commanded closed holds :data:`sim_backend.plant.BRAKE_CLOSE_S`
+    #: later. Once every joint's brake holds, the mechanism rests where it is; a partly
+    #: braked Diamond is not modelled (its joints turn freely until both brakes hold, which
+    #: the stop commands together).
+    command_brakes = _OwnPlant.command_brakes
+    brakes_closed = _OwnPlant.brakes_closed
+
+    def _count_brakes(self, dt_s: float) -> None:
+        for i in range(len(self.locked)):
+            if self._brake_cmd[i] and self.locked[i] is None:
+                self._brake_left[i] -= dt_s
+                if self._brake_left[i] <= 1e-12:
+                    self.locked[i] = float(self._joint_angles()[i])
+        if all(v is not None for v in self.locked):
+            self.data.qvel[:] = 0.0
+            self._frozen = True
+
     def advance(self, dt_s: float) -> None:
         """Integrate over dt_s with the held torques (the friction updated every step)."""
+        if any(self._brake_cmd):
+            self._count_brakes(dt_s)
+        if self._frozen:
+            self.t += dt_s
+            return
         if dt_s == self._steps_for[0]:
             _, steps, h = self._steps_for
         else:

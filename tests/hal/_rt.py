@@ -6,8 +6,10 @@ feedback, a stale camera, a drive watchdog). Such a run did not test what the te
 about, so it is *skipped*, and only when all three hold:
 
 - the fault is one a stall can cause (:data:`STALL_REASONS`, :data:`DRIFT_REASONS`);
-- a stall was measured *before* the fault, in the run's own log: a gap between logged
-  cycles or a late wake-up that ended no later than the fault's time;
+- a stall was measured just *before* the fault (:data:`STALL_WINDOW_S`,
+  :data:`DRIFT_WINDOW_S`), in the run's own log: a gap between logged cycles or a late
+  wake-up; or, for a stale encoder or a drive watchdog, by the simulated drive itself (its
+  longest time without the host's frames, ``firmware.rx_gap_max_ms``);
 - that stall is long enough to explain *that* fault under the limits the run used: the
   limit the fault message states (``limit 3`` cycles of staleness, ``limit 25 ms`` of
   camera age), the drive watchdog for a watchdog trip, :data:`DRIFT_MIN_S` for a drift.
@@ -20,6 +22,7 @@ in ``benchmarks/`` (``paradapt bench``), never asserted.
 from __future__ import annotations
 
 import json
+import math
 import re
 from pathlib import Path
 from typing import Any
@@ -51,22 +54,33 @@ def fault_time_s(fault: str) -> float | None:
     return float(m.group(1)) if m else None
 
 
-def stall_before_s(out: Path, t_fault: float | None, period_s: float = 1e-3) -> tuple[float, float]:
-    """(longest stall, when it ended) measured in the run's log up to ``t_fault``, s: a gap
-    between logged cycles beyond one period, or a late wake-up (``late_us``)."""
+#: how long before its fault a stall must have ended to explain it, s: a stall stop comes
+#: within a few cycles of the stall (the staleness limits are cycles, the watchdog is
+#: measured from the last command); a drift stop may build up over a longer time
+STALL_WINDOW_S = 0.05
+DRIFT_WINDOW_S = 0.5
+
+
+def stall_before_s(out: Path, t_fault: float | None, period_s: float = 1e-3,
+                   window_s: float = math.inf) -> tuple[float, float]:
+    """(longest stall, when it ended) measured in the run's log in the ``window_s`` before
+    ``t_fault``, s: a gap between logged cycles beyond one period, or a late wake-up
+    (``late_us``)."""
     log = read_log(out / "log.csv")
     t = np.asarray(log["t_s"], dtype=float)
+    hi = t_fault + period_s if t_fault is not None else np.inf
+    lo = t_fault - window_s if t_fault is not None else -np.inf
     worst, at = 0.0, float("nan")
     if len(t) > 1:
         gaps = np.diff(t) - period_s
         ends = t[1:]
-        keep = ends <= (t_fault + period_s if t_fault is not None else np.inf)
+        keep = (ends <= hi) & (ends >= lo)
         if keep.any():
             i = int(np.argmax(np.where(keep, gaps, -np.inf)))
             worst, at = float(gaps[i]), float(ends[i])
     if "late_us" in log and len(log["late_us"]):
         late = np.asarray(log["late_us"], dtype=float) * 1e-6
-        keep = t <= (t_fault + period_s if t_fault is not None else np.inf)
+        keep = (t <= hi) & (t >= lo)
         if keep.any():
             i = int(np.nanargmax(np.where(keep, late, -np.inf)))
             if late[i] > worst:
@@ -123,9 +137,13 @@ def check_realtime_run(out: Path, expected: str | None = None,
         drift = any(r in fault for r in DRIFT_REASONS)
         assert drift or any(r in fault for r in STALL_REASONS), f"wrong fault reason: {fault!r}"
         t_fault = fault_time_s(fault)
-        stall, at = stall_before_s(out, t_fault)
+        stall, at = stall_before_s(out, t_fault,
+                                   window_s=DRIFT_WINDOW_S if drift else STALL_WINDOW_S)
         need = stall_needed_s(fault, info, watchdog_s=watchdog_s)
-        if "WATCHDOG" in fault or "RPDO timeout" in fault:  # the drive's own measure of the host's silence
+        if any(r in fault for r in ("WATCHDOG", "RPDO timeout", "stale encoder feedback")):
+            # the simulated drive's own measure: its longest time without the host's
+            # frames, the host silent or the drive's thread or process not run (a starved
+            # drive latches no encoder sample either); it ends with the run, at the stop
             gap = info.get("firmware", {}).get("rx_gap_max_ms")
             if isinstance(gap, int | float) and gap * 1e-3 > stall:
                 stall, at = gap * 1e-3, t_fault if t_fault is not None else float("nan")

@@ -47,6 +47,18 @@ def test_a_stall_after_the_fault_does_not_explain_it(tmp_path: Path) -> None:
         check_realtime_run(_run_dir(tmp_path, [f"t=0.002 s: {STALE}"], [0.0, 0.001, 0.002, 0.2]))
 
 
+def test_a_stall_long_before_the_fault_does_not_explain_it(tmp_path: Path) -> None:
+    t = [0.0, 0.001, 0.045, *(0.045 + 0.001 * k for k in range(1, 500))]
+    with pytest.raises(AssertionError, match="without a measured stall"):
+        check_realtime_run(_run_dir(tmp_path, [f"t=0.540 s: {STALE}"], t))
+
+
+def test_a_starved_simulated_drive_explains_a_stale_encoder(tmp_path: Path) -> None:
+    with pytest.raises(pytest.skip.Exception):
+        check_realtime_run(_run_dir(tmp_path, [f"t=0.003 s: {STALE}"], [0.0, 0.001, 0.002],
+                                    firmware={"rx_gap_max_ms": 4.5}))
+
+
 def test_a_stall_shorter_than_the_limit_the_test_raised_fails(tmp_path: Path) -> None:
     fault = "t=0.050 s: stale encoder feedback: 201 cycles without a sample (limit 200)"
     with pytest.raises(AssertionError, match="stall of 200 ms"):

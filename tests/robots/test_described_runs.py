@@ -35,9 +35,9 @@ def wrong_start(robot: str) -> list[str]:
     r = load_robot(robot)
     nk = len(r.kin_names)
     signs = np.random.default_rng(0).choice([-1.0, 1.0], size=nk + len(r.dyn_names))
-    init = {name: 0.05 * s for name, s in zip(r.kin_names, signs[:nk], strict=True)}
+    init = {name: float(0.05 * s) for name, s in zip(r.kin_names, signs[:nk], strict=True)}
     for j, name in enumerate(r.dyn_names):
-        init[name] = 0.10 if name == "m" else 0.10 * signs[nk + j]
+        init[name] = 0.10 if name == "m" else float(0.10 * signs[nk + j])
     return [f"initial_error.{k}={v!r}" for k, v in init.items()]
 
 

@@ -184,10 +184,13 @@ def test_diamond_open_loop_agrees_and_the_loop_stays_closed() -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("robot", ["kamal", "diamond"])
 def test_default_closed_loop_steady_rms_within_1_5x(tmp_path: Path, robot: str) -> None:
-    """The default scenario (same seed) on both plants: the steady RMS errors agree."""
+    """The default scenario (same seed) on both plants: the steady RMS errors agree. The
+    ARAS-Diamond on its published set: its as-built draw moves each of its lumped
+    dynamic parameters on its own, which need not be a rigid body MuJoCo can build."""
     out = {}
+    extra = ["as_built.mode=none"] if robot == "diamond" else []
     for engine in ENGINES:
-        scn = load_scenario(robot=robot, overrides=[f"plant.engine={engine}"])
+        scn = load_scenario(robot=robot, overrides=[f"plant.engine={engine}", *extra])
         out[engine] = run_built(build(scn), tmp_path / engine)
         assert out[engine]["faults"] == []
     own = np.asarray(out["paradapt"]["steady_rms_error"])

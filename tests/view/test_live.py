@@ -119,7 +119,9 @@ def test_live_view_streams_error_tension_and_estimates(tmp_path: Path) -> None:
     u = got["/tensions"][-1][1]
     assert len(u["u"]) == 3 and u["limit_hi"] == [80.0, 80.0, 80.0]
     est = got["/estimates"][-1][1]
-    assert est["truth"] == {"c": 2.16, "d": 1.8, "m": 0.25}
+    # the simulated robot as built: the truth the run's summary names
+    assert est["truth"] == json.loads((out / "summary.json").read_text())["true_parameters"]
+    assert est["truth"] != {"c": 2.16, "d": 1.8, "m": 0.25}  # not its description
     # the same run without --live: the same summary (lockstep) to 1e-12
     plain = tmp_path / "plain"
     assert main(["run", "--duration", str(duration), "--quiet", "--no-plots", "--out",
