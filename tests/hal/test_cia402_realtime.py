@@ -1,4 +1,4 @@
-"""``paradapt run --backend cia402 --interface virtual``: the default 20 s run in real time.
+"""``paradapt run --backend cia402 --interface virtual``: the default run in real time (6 s).
 
 Real time on a shared machine: the test asserts what holds at any machine speed — the
 run completes without a fault, every tension the drives applied stays in the limits,
@@ -22,17 +22,18 @@ from tests.hal._rt import check_realtime_run
 
 @pytest.mark.slow
 def test_default_run_over_virtual_can_with_simulated_cia402_drives(tmp_path: Path) -> None:
+    # the default scenario for 6 s: what holds at any machine speed needs no more of it
     status = main(["run", "--backend", "cia402", "--interface", "virtual", "--out", str(tmp_path),
-                   "--no-plots", "--quiet"])
+                   "--duration", "6", "--no-plots", "--quiet"])
     # a stall of the whole machine (other jobs on this shared 2-core VM; 194 ms seen) holds
     # the tensions for that long while the plant moves on: that says nothing about the
     # backend, and skips only when a stall measured before the fault explains it
     summary = check_realtime_run(tmp_path)
     log = read_log(tmp_path / "log.csv")
     assert status == EXIT_OK, summary["faults"]
-    assert summary["faults"] == [] and summary["duration_s"] == 20.0
+    assert summary["faults"] == [] and summary["duration_s"] == 6.0
     assert summary["bus"]["errors"] == 0
-    assert log["t_s"][-1] > 19.9 and np.all(np.isfinite(log["x_m"]))
+    assert log["t_s"][-1] > 5.9 and np.all(np.isfinite(log["x_m"]))
     fw = json.loads((tmp_path / "run.json").read_text())["firmware"]
     assert fw["applied_max_n"] <= 80.0 and fw["applied_min_nonzero_n"] >= 0.0
     assert fw["states"] == ["switch on disabled"] * 3

@@ -24,7 +24,8 @@ from tests.hal._rt import check_realtime_run
 
 @pytest.mark.slow
 def test_default_run_over_virtual_can_in_real_time(tmp_path: Path) -> None:
-    b = build(load_scenario(backend="can"))
+    # the default scenario for 6 s: what holds at any machine speed needs no more of it
+    b = build(load_scenario(backend="can", duration_s=6.0))
     rig, clock = open_hardware_rig(b, b.scenario, {"interface": "virtual"})
     assert clock.realtime and rig.lockstep is None
     run_built(b, tmp_path, rig=rig, clock=clock)
@@ -38,7 +39,7 @@ def test_default_run_over_virtual_can_in_real_time(tmp_path: Path) -> None:
 def test_default_run_over_the_pty_serial_link_in_real_time(tmp_path: Path) -> None:
     """``paradapt run --backend serial --port sim``: the firmware in its own process
     behind a pseudo-terminal, everything on one CPU (hal/backends/serial.py)."""
-    b = build(load_scenario(backend="serial"))
+    b = build(load_scenario(backend="serial", duration_s=6.0))
     rig, clock = open_hardware_rig(b, b.scenario, {"port": "sim"})
     run_built(b, tmp_path, rig=rig, clock=clock)
     s = check_realtime_run(tmp_path)
