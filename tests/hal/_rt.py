@@ -88,8 +88,7 @@ def stall_before_s(out: Path, t_fault: float | None, period_s: float = 1e-3,
     return worst, at
 
 
-def stall_needed_s(fault: str, info: dict[str, Any], period_s: float = 1e-3,
-                   watchdog_s: float = WATCHDOG_S) -> float:
+def stall_needed_s(fault: str, period_s: float = 1e-3, watchdog_s: float = WATCHDOG_S) -> float:
     """The shortest stall that explains ``fault`` under the limits the run used, s."""
     if any(r in fault for r in DRIFT_REASONS):
         return DRIFT_MIN_S
@@ -139,7 +138,7 @@ def check_realtime_run(out: Path, expected: str | None = None,
         t_fault = fault_time_s(fault)
         stall, at = stall_before_s(out, t_fault,
                                    window_s=DRIFT_WINDOW_S if drift else STALL_WINDOW_S)
-        need = stall_needed_s(fault, info, watchdog_s=watchdog_s)
+        need = stall_needed_s(fault, watchdog_s=watchdog_s)
         if any(r in fault for r in ("WATCHDOG", "RPDO timeout", "stale encoder feedback")):
             # the simulated drive's own measure: its longest time without the host's
             # frames, the host silent or the drive's thread or process not run (a starved
