@@ -29,6 +29,7 @@ from hal.errors import ConfigureError
 from hal.odrive_config import parse_odrive
 from paradapt.cli import EXIT_FAULT, EXIT_OK, EXIT_USAGE, main
 from tests.hal._hw import built, fault_time, run_hw
+from tests.hal._rt import check_realtime_run
 
 DT = 1e-3
 T_INJ = 0.5
@@ -100,7 +101,9 @@ def test_real_time_run_over_virtual_can(tmp_path: Path) -> None:
     out = tmp_path / "rt"
     status = main(["run", "--config", str(_generous(tmp_path)), "--duration", "3",
                    "--no-plots", "--quiet", "--out", str(out)])
-    s = json.loads((out / "summary.json").read_text())
+    # a stop after a machine stall measured just before it skips (tests/hal/_rt.py); any
+    # other fault fails
+    s = check_realtime_run(out)
     assert status == EXIT_OK, s["faults"]
     fw = json.loads((out / "run.json").read_text())["firmware"]
     assert fw["states"] == ["IDLE"] * 3
