@@ -105,11 +105,14 @@ def test_real_time_run_over_virtual_can(tmp_path: Path) -> None:
     # other fault fails
     s = check_realtime_run(out)
     assert status == EXIT_OK, s["faults"]
-    fw = json.loads((out / "run.json").read_text())["firmware"]
+    run = json.loads((out / "run.json").read_text())
+    fw, clock = run["firmware"], run["loop"]
     assert fw["states"] == ["IDLE"] * 3
     assert 0.0 < fw["applied_min_nonzero_n"] and fw["applied_max_n"] <= 80.0
     log = np.loadtxt(out / "log.csv", delimiter=",", skiprows=1)
-    assert len(log) == s["loop"]["cycles"] and log[-1, 0] >= 2.9
+    # every period ran and was logged, or was missed (a machine stall) and counted
+    assert len(log) == s["loop"]["cycles"]
+    assert clock["cycles"] + clock["missed_periods"] == 3000, clock
 
 
 def test_lockstep_is_deterministic_for_a_seed(tmp_path: Path) -> None:

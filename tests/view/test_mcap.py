@@ -170,10 +170,12 @@ def _kill_a_running_realtime_run(out: Path) -> int | None:
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 120
-        # wait for the real-time loop to have run ~0.5 s (the CSV is flushed every 250 rows)
+        # wait until the MCAP file itself holds more than 30 poses (its writer thread
+        # flushes every 0.25 s, later on a loaded machine): what is killed is a run whose
+        # file had data, so what the test reads back is what the kill must not lose
+        mcap = out / "run.mcap"
         while time.monotonic() < deadline and proc.poll() is None:
-            log = out / "log.csv"
-            if log.exists() and log.read_bytes().count(b"\n") > 500:
+            if mcap.exists() and sum(t == "/pose" for t, _ in read_truncated(mcap)) > 30:
                 break
             time.sleep(0.05)
         if proc.poll() is not None:
