@@ -1,9 +1,11 @@
 """The fixed-rate control loop.
 
-One cycle: read encoders and tracker → supervise inputs → estimate X between camera
-samples → law update → supervise and clip the command → write the drives → log.
-Nothing in a cycle raises: backend statuses and law errors become faults, and a
-fault runs the supervisor's safe stop (ramp to the holding effort within
+One cycle is the named steps of :mod:`hal.cycle`: sense (encoders, tracker) → estimate
+(X between camera samples) → decide (the law) → check (the command, clipped) → act
+(write the drives) → confirm (the drives' report) → record (the log), the supervisor
+judging each step's output. Nothing in a cycle raises: backend statuses, law errors and
+the supervisor's findings become a :class:`~hal.supervisor.Verdict`, and a verdict runs
+the supervisor's safe stop (ramp to the holding effort within
 ``ramp_cycles`` ≤ 2 periods, then disable) before the loop returns. For a robot that
 hangs on its cables (``SafetyConfig.brake_cycles`` > 0) the holding effort is the statics
 of the last estimated pose, the drives' brakes are commanded closed with the ramp, and
@@ -19,7 +21,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import operator
 import signal
 import threading
 import time
@@ -30,22 +31,15 @@ import numpy as np
 
 from control.estimation import TaskEstimator
 from control.laws import Law, LawState
-from control.types import Measurement, Reference
-from hal.base import Rig, Status
+from hal.base import Rig
+from hal.cycle import Cycle
 from hal.errors import HalError
 from hal.logcolumns import axis_unit
 from hal.runlog import RunLog
-from hal.supervisor import Supervisor
+from hal.supervisor import Stop, Supervisor, Verdict, is_emergency
 
-
-class _Abort(Exception):
-    """Ends the run early with ``fault`` already set (internal to :meth:`ControlLoop.run`)."""
-
-
-def is_emergency(reason: str) -> bool:
-    """An emergency stop disables at once (no ramp): e-stop requests and a drive that
-    already latched ESTOP."""
-    return "emergency stop" in reason or "ESTOP" in reason
+__all__ = ["ControlLoop", "Cycle", "LockstepClock", "LoopResult", "Terminated", "is_emergency",
+           "log_columns", "terminate_gracefully"]
 
 
 class Terminated(KeyboardInterrupt):
@@ -132,6 +126,8 @@ class LoopResult:
     saturations: int = 0
     #: the safe stop's report (filled in by the application: summary.json → stop)
     stop: dict | None = None
+    #: the verdict that ended the run (None: every cycle ran)
+    verdict: Verdict | None = None
 
 
 def log_columns(robot, law: Law, timing: bool = False) -> list[str]:  # noqa: ANN001
@@ -183,7 +179,12 @@ class ControlLoop:
         precheck: called as precheck(rig, clock) once the drives are enabled and before
             the first cycle (e.g. the polarity check of ``paradapt.polarity``): '' to go
             on, else the reason, which stops the run safely before the trajectory starts.
+
+    The class attribute ``cycle`` is the :class:`~hal.cycle.Cycle` type whose steps run
+    each period (a subclass extends a step).
     """
+
+    cycle: type[Cycle] = Cycle
 
     def __init__(self, rig: Rig, law: Law, ref: tuple[list, list, list], period_s: float,
                  supervisor: Supervisor, estimator: TaskEstimator, x_home: np.ndarray,
@@ -211,181 +212,140 @@ class ControlLoop:
         self.timing = bool(getattr(clock, "realtime", False)) and log is not None and (
             "cycle_us" in log.columns)
         self._t_wake = 0.0
-        #: the last logged cycle's (x_est, err, cmd, state, q), held for the stop's rows
-        self._held: tuple | None = None
+        #: the cycle index the run ended at
+        self._k = 0
+        self._cycle: Cycle | None = None
         robot = law.robot
         self._extra = getattr(robot, "extra_log", None)
 
     def run(self, n_cycles: int) -> LoopResult:
-        """Run up to n_cycles; always ends with the drives disabled and devices shut down."""
-        rig, law, sup, est = self.rig, self.law, self.sup, self.est
-        dt = self.period_s
-        xs, xds, xdds = self.ref
-        truth = rig.truth
-        result = LoopResult(0, None)
-        state: LawState | None = None
-        last_u: list[float] = list(sup.cfg.hold)
-        fault = ""
-        k = 0
-        x_est = None
-        realtime = bool(getattr(self.clock, "realtime", False))
+        """Run up to n_cycles; always ends with the drives disabled and devices shut down.
+
+        The start (:meth:`_start`), then the cycles (:meth:`_cycles`) until one of them
+        returns a verdict, then the safe stop the verdict needs and the shutdown
+        (:meth:`_finish`). A signal or an error anywhere before the stop becomes the
+        verdict; nothing skips the stop.
+        """
+        result, self._k = LoopResult(0, None), 0
+        cycle = self._cycle = self.cycle(self)
+        verdict: Verdict | None = None
         try:
-            if realtime:
-                # the clock's set-up (mlockall, gc) takes tens of ms: do it before the
-                # drives are enabled, whose watchdog runs from activation on; the clock
-                # is rebased to the first cycle after activation (below)
-                self.clock.start()  # type: ignore[attr-defined]
-            try:
-                rig.activate()
-            except HalError as exc:  # a drive that does not come up: nothing runs
-                fault = f"activate: {exc}"
-                raise _Abort from None
-            if self.precheck is not None:
-                if not realtime:
-                    self.clock.start()  # type: ignore[attr-defined]
-                fault = self.precheck(rig, self.clock)
-                if fault:
-                    raise _Abort
-            _, enc0 = rig.encoders.read(0.0)
-            q_home = enc0.q if enc0 is not None else None
-            if q_home is None:
-                fault = "no encoder sample at start"
-            else:
-                est.update(0.0, q_home, self.x_home, 0.0, law.theta_k0)
-            if not realtime:
-                self.clock.start()  # type: ignore[attr-defined]
-            else:
-                rebase = getattr(self.clock, "rebase", None)
-                if rebase is not None:
-                    rebase()  # cycle 0 is now; the activation was not an overrun
-            last_cap: float | None = 0.0
-            # the cycle's calls, bound once (attribute look-ups are a fair part of a
-            # lockstep cycle; the objects do not change during a run)
-            ok, bad = Status.OK, (Status.ERROR, Status.FAULT)
-            read_enc, read_trk = rig.encoders.read, rig.tracker.read
-            write_drives, fault_bits = rig.drives.write, rig.drives.fault_bits
-            check_encoders, check_camera = sup.check_encoders, sup.check_camera
-            check_state, check_command = sup.check_state, sup.check_command
-            limit, check_feasible, check_drives = sup.limit, sup.check_feasible, sup.check_drives
-            measured = getattr(rig.drives, "measured_effort", None)
-            check_slack = sup.check_slack if sup.cfg.slack_n and measured is not None else None
-            est_update, law_update = est.update, law.update
-            velocity_fn, progress, every = self.velocity_fn, self.progress, self.progress_every
-            log_row = self._log_row if self.log is not None else None
-            wait_next = self.clock.wait_next  # type: ignore[attr-defined]
-            sub = operator.sub
-            timing = self.timing
-            self._t_wake = time.perf_counter()
-            while not fault and k < n_cycles:
-                t = k * dt
-                es, enc = read_enc(t)
-                ts_, trk = read_trk(t)
-                q = enc.q if enc is not None else None
-                fault = check_encoders(es is ok, q)
-                if not fault and es in bad:
-                    fault = f"encoders: {rig.encoders.fault or es.value}"
-                if ts_ is ok:
-                    cam_x = trk.x  # type: ignore[union-attr]
-                    last_cap = cam_t = trk.t_capture  # type: ignore[union-attr]
-                else:
-                    cam_x = cam_t = None
-                if not fault and ts_ in bad:
-                    fault = f"tracker: {rig.tracker.fault or ts_.value}"
-                fault = fault or check_camera(t, last_cap, cam_x)
-                if fault or q is None:
-                    break
-                theta_k = state.theta_k if state is not None else law.theta_k0
-                try:
-                    x_est = est_update(t, q, cam_x, cam_t, theta_k)
-                except (ValueError, ArithmeticError) as exc:
-                    fault = f"estimator: {exc}"
-                    break
-                xk = xs[k]
-                r = Reference(xk, xds[k], xdds[k])
-                err = tuple(map(sub, x_est, xk))
-                fault = check_state(x_est, err)
-                if fault:
-                    break
-                meas = Measurement(t, x_est, q,  # type: ignore[arg-type]
-                                   velocity_fn() if velocity_fn else None)
-                try:
-                    if state is None:
-                        state = law.init_state(t, dt, meas, r)
-                    cmd, state = law_update(t, dt, meas, r, state)
-                except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
-                    fault = f"controller: {exc}"
-                    break
-                fault = check_command(cmd)  # cond(Ĵᵀ), reported by the law
-                if fault:
-                    break
-                u, reason = limit(cmd.u)
-                reason = reason or check_feasible(bool(cmd.feasible), cmd.saturated,
-                                                  t < state.hold_until_s)
-                if reason:
-                    fault = reason
-                    break
-                if write_drives(t, u) is not ok:  # type: ignore[arg-type]
-                    fault = f"drives: {rig.drives.fault or 'write failed'}"
-                    break
-                fault = check_drives(fault_bits())
-                if check_slack is not None and not fault:
-                    fault = check_slack(measured())  # type: ignore[misc]
-                last_u = u
-                if log_row is not None:
-                    log_row(t, x_est, k, err, cmd, u, state, q, truth)
-                    self._held = (x_est, err, cmd, state, q)
-                if progress and k % every == 0:
-                    progress(k, t, err, u)
-                k += 1
-                if fault:
-                    break
-                nk = wait_next(k)
-                if timing:  # the wake-up time is only logged by real-time runs
-                    self._t_wake = time.perf_counter()
-                if nk is not None and nk > k:  # a real-time clock skipped missed periods
-                    k = nk
-        except _Abort:
-            pass
+            verdict = self._start(cycle) or self._cycles(cycle, n_cycles)
         except KeyboardInterrupt as exc:
             result.interrupted = True
             if isinstance(exc, Terminated):
                 result.signum = exc.signum
-                fault = f"terminated ({exc.signame}): safe stop"
+                verdict = Verdict.of("signal", f"terminated ({exc.signame}): safe stop")
             else:
                 result.signum = int(signal.SIGINT)
-                fault = "interrupted (Ctrl-C): safe stop"
+                verdict = Verdict.of("signal", "interrupted (Ctrl-C): safe stop")
         except Exception as exc:  # noqa: BLE001 - nothing may skip the safe stop below
-            fault = f"internal error in the cycle: {exc!r}"
+            verdict = Verdict.of("internal", f"internal error in the cycle: {exc!r}")
         finally:
-            result.cycles = k
-            result.state = state
-            # a second Ctrl-C (or a SIGTERM) must not cut the safe stop, the shutdown or
-            # the log short
-            with _signals_deferred() as interrupted:
-                if fault:
-                    result.faults.append(f"t={k * dt:.3f} s: {fault}")
-                    result.stop_cycles = self._safe_stop(k, last_u, is_emergency(fault),
-                                                         x_est, state)
-                try:
-                    rig.shutdown()
-                finally:
-                    stop = getattr(self.clock, "stop", None)
-                    if stop is not None:
-                        stop()  # a real-time clock re-enables gc, leaves SCHED_FIFO
-                    if self.log is not None:
-                        self.log.close()
-            if interrupted:
-                result.interrupted = True
-                if result.signum is None:
-                    result.signum = interrupted[0]
-                if not fault:  # every cycle had run: the signal came during the shutdown
-                    sig = interrupted[0]
-                    what = ("interrupted (Ctrl-C)" if sig == signal.SIGINT
-                            else f"terminated ({signal.Signals(sig).name})")
-                    result.faults.append(f"t={k * dt:.3f} s: {what} during the shutdown "
-                                         "(every cycle had run)")
+            self._finish(result, verdict, cycle)
+        state = cycle.state
         result.saturations = state.saturations if state is not None else 0
         return result
+
+    def _start(self, cycle: Cycle) -> Verdict | None:
+        """Activate the drives, run the precheck, anchor the estimator at the homing pose
+        on the first encoder sample and start the clock; the verdict that ends the run
+        before its first cycle, if one does."""
+        rig, realtime = self.rig, bool(getattr(self.clock, "realtime", False))
+        if realtime:
+            # the clock's set-up (mlockall, gc) takes tens of ms: do it before the
+            # drives are enabled, whose watchdog runs from activation on; the clock
+            # is rebased to the first cycle after activation (below)
+            self.clock.start()  # type: ignore[attr-defined]
+        try:
+            rig.activate()
+        except HalError as exc:  # a drive that does not come up: nothing runs
+            return Verdict.of("activate", f"activate: {exc}")
+        if self.precheck is not None:
+            if not realtime:
+                self.clock.start()  # type: ignore[attr-defined]
+            reason = self.precheck(rig, self.clock)
+            if reason:
+                return Verdict.of("precheck", reason)
+        _, enc0 = rig.encoders.read(0.0)
+        q_home = enc0.q if enc0 is not None else None
+        verdict = None
+        if q_home is None:
+            verdict = Verdict("encoders", "no encoder sample at start")
+        else:
+            self.est.update(0.0, q_home, self.x_home, 0.0, self.law.theta_k0)
+        if not realtime:
+            self.clock.start()  # type: ignore[attr-defined]
+        else:
+            rebase = getattr(self.clock, "rebase", None)
+            if rebase is not None:
+                rebase()  # cycle 0 is now; the activation was not an overrun
+        cycle.bind()
+        return verdict
+
+    def _cycles(self, cycle: Cycle, n_cycles: int) -> Verdict | None:
+        """Cycles 0 … n_cycles − 1 on the clock (see :mod:`hal.cycle` for the steps),
+        until a step returns a verdict. A real-time clock that skipped missed periods
+        hands back the cycle to run next. ``cycle.k``: the cycle the run ended at."""
+        sense, estimate, decide, check = cycle.sense, cycle.estimate, cycle.decide, cycle.check
+        act, confirm, record = cycle.act, cycle.confirm, cycle.record
+        wait_next = self.clock.wait_next  # type: ignore[attr-defined]
+        dt, timing, perf_counter = self.period_s, self.timing, time.perf_counter
+        k = 0
+        self._t_wake = perf_counter()
+        try:
+            while k < n_cycles:
+                t = k * dt
+                verdict = sense(t) or estimate(t, k) or decide(t, k) or check(t) or act(t)
+                if verdict is not None:
+                    return verdict
+                verdict = confirm()  # the command went out: the cycle is recorded
+                record(t, k)
+                k += 1
+                if verdict is not None:
+                    return verdict
+                nk = wait_next(k)
+                if timing:  # the wake-up time is only logged by real-time runs
+                    self._t_wake = perf_counter()
+                if nk is not None and nk > k:  # a real-time clock skipped missed periods
+                    k = nk
+            return None
+        finally:
+            self._k = k
+
+    def _finish(self, result: LoopResult, verdict: Verdict | None, cycle: Cycle) -> None:
+        """The safe stop ``verdict`` needs (none without one), then the shutdown, the
+        clock's stop and the log's close, with SIGINT, SIGTERM and SIGHUP held off
+        meanwhile: a second Ctrl-C must not cut them short. A signal held off is reported
+        (and, if every cycle had run, recorded as a fault of the shutdown)."""
+        k = result.cycles = self._k
+        result.state = cycle.state
+        dt = self.period_s
+        with _signals_deferred() as interrupted:
+            if verdict is not None:
+                result.verdict = verdict
+                result.faults.append(f"t={k * dt:.3f} s: {verdict.message}")
+                result.stop_cycles = self._safe_stop(k, cycle.last_u,
+                                                     verdict.stop is Stop.EMERGENCY,
+                                                     cycle.x_est, cycle.state)
+            try:
+                self.rig.shutdown()
+            finally:
+                stop = getattr(self.clock, "stop", None)
+                if stop is not None:
+                    stop()  # a real-time clock re-enables gc, leaves SCHED_FIFO
+                if self.log is not None:
+                    self.log.close()
+        if interrupted:
+            result.interrupted = True
+            if result.signum is None:
+                result.signum = interrupted[0]
+            if verdict is None:  # every cycle had run: the signal came during the shutdown
+                sig = interrupted[0]
+                what = ("interrupted (Ctrl-C)" if sig == signal.SIGINT
+                        else f"terminated ({signal.Signals(sig).name})")
+                result.faults.append(f"t={k * dt:.3f} s: {what} during the shutdown "
+                                     "(every cycle had run)")
 
     def _safe_stop(self, k: int, last_u: list[float], emergency: bool = False,
                    x_est: object = None, state: LawState | None = None) -> int:
@@ -433,6 +393,11 @@ class ControlLoop:
         finally:
             rig.drives.deactivate()
         return n
+
+    @property
+    def _held(self) -> tuple | None:
+        """The last logged cycle's (x_est, err, cmd, state, q), held for the stop's rows."""
+        return self._cycle.held if self._cycle is not None else None
 
     def _log_stop_row(self, t: float, k: int, u: list[float]) -> None:
         """One row of the safe-stop ramp: the tensions sent, the rest held from the last

@@ -13,7 +13,10 @@ exceeds ``max_condition``, drive fault bits, any backend error, (when
 that many consecutive cycles, (when ``saturated_cycles`` > 0) a command clipped or
 infeasible in most cycles for a sustained stretch (see :meth:`Supervisor.check_feasible`),
 and (when ``home_pose`` is given) a first camera frame farther from the homing pose than
-``start_tolerance``. Each check returns a reason string ('' = fine): faults are values.
+``start_tolerance``. Each check returns a :class:`Verdict` (None = fine): which check
+spoke, the kind of stop it needs (:class:`Stop`) and the message the run reports. The
+``check_*`` methods give the same checks as message strings ('' = fine) for callers that
+only report them.
 
 On a fault the loop runs :meth:`Supervisor.safe_stop_profile`: efforts ramp from the
 last command to the holding effort over ``ramp_cycles`` (≤ 2) periods, then the
@@ -30,6 +33,7 @@ taut, which the kinematic model and the encoders assume) is a fault.
 
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -37,6 +41,57 @@ from dataclasses import dataclass
 import numpy as np
 
 from control.types import Vector
+
+
+class Stop(enum.Enum):
+    """The kind of safe stop a fault needs."""
+
+    #: ramp to the holding effort within ``ramp_cycles`` periods (a suspended robot: the
+    #: brakes commanded closed first, then ``brake_cycles`` of hold), then disable
+    HOLDING = "holding"
+    #: disable at once, no ramp (a suspended robot: the brakes commanded first): an
+    #: emergency-stop request, or a drive that has already latched its ESTOP
+    EMERGENCY = "emergency"
+
+
+def is_emergency(reason: str) -> bool:
+    """An emergency stop disables at once (no ramp): e-stop requests and a drive that
+    already latched ESTOP, as a backend or a precheck words them."""
+    return "emergency stop" in reason or "ESTOP" in reason
+
+
+@dataclass(frozen=True, slots=True)
+class Verdict:
+    """A check's finding that ends the run: a fault as a value.
+
+    Attributes:
+        check: which check or step found it: the supervisor's ``"encoders"``,
+            ``"camera"``, ``"start pose"``, ``"state"``, ``"command"``, ``"limits"``,
+            ``"feasibility"``, ``"drives"``, ``"slack"``; the loop's ``"activate"``,
+            ``"precheck"``, ``"encoder backend"``, ``"tracker backend"``,
+            ``"drive backend"``, ``"estimator"``, ``"controller"``, ``"signal"``,
+            ``"internal"``.
+        message: what the run reports (the log of faults, ``summary.json``).
+        stop: the safe stop it needs.
+    """
+
+    check: str
+    message: str
+    stop: Stop = Stop.HOLDING
+
+    @classmethod
+    def of(cls, check: str, message: str) -> Verdict:
+        """A verdict from a message worded elsewhere (a backend's status, a precheck, an
+        exception): an emergency stop when the message is one (:func:`is_emergency`)."""
+        return cls(check, message, Stop.EMERGENCY if is_emergency(message) else Stop.HOLDING)
+
+    def __str__(self) -> str:
+        return self.message
+
+
+def message(verdict: Verdict | None) -> str:
+    """The verdict's message, '' for None (fine)."""
+    return "" if verdict is None else verdict.message
 
 
 @dataclass(frozen=True)
@@ -145,8 +200,14 @@ class Supervisor:
             None if isinstance(cfg.max_error, int | float) else tuple(cfg.max_error))
         self._frame_seen = cfg.home_pose is None
 
-    def limit(self, u: Vector) -> tuple[list[float], str]:
-        """Clip a command into the limits; a non-finite entry is a fault (reason returned)."""
+    # The checks, each returning a Verdict (None: fine), in the order a cycle runs them:
+    # the encoders and the camera (sense), the state (estimate), the command, the clip and
+    # the feasibility (check), the drives and the slack (after the write). The ``check_*``
+    # methods below return the same checks' messages.
+
+    def clip(self, u: Vector) -> tuple[list[float], Verdict | None]:
+        """Clip a command into the limits; a non-finite entry is a fault (its verdict
+        returned, the entry replaced by limit_lo)."""
         lo_, hi_ = self._lo, self._hi
         if len(u) != len(lo_):
             raise ValueError(f"command has {len(u)} entries; {len(lo_)} actuators")
@@ -167,55 +228,61 @@ class Supervisor:
                     self.clipped += 1
                 else:
                     out.append(v)
-            return out, reason
-        return out, ""
+            return out, Verdict("limits", reason) if reason else None
+        return out, None
 
-    def check_encoders(self, fresh: bool, q: Vector | None) -> str:
-        """'' or the fault reason for this cycle's encoder sample."""
+    def encoders_verdict(self, fresh: bool, q: Vector | None) -> Verdict | None:
+        """This cycle's encoder sample: missing, non-finite, or stale for more than
+        ``encoder_stale_cycles`` cycles (``fresh``: the backend reported a new sample)."""
         if q is None:
-            return "no encoder sample"
+            return Verdict("encoders", "no encoder sample")
         if not math.isfinite(sum(q)):  # one test for all (a finite sum: every value is)
             for v in q:
                 if not math.isfinite(v):
-                    return f"non-finite encoder value {_fmt(q)}"
+                    return Verdict("encoders", f"non-finite encoder value {_fmt(q)}")
         self._enc_stale = 0 if fresh else self._enc_stale + 1
         if self._enc_stale > self.cfg.encoder_stale_cycles:
-            return (f"stale encoder feedback: {self._enc_stale} cycles without a sample "
-                    f"(limit {self.cfg.encoder_stale_cycles})")
-        return ""
+            return Verdict("encoders",
+                           f"stale encoder feedback: {self._enc_stale} cycles without a sample "
+                           f"(limit {self.cfg.encoder_stale_cycles})")
+        return None
 
-    def check_camera(self, t: float, t_capture: float | None,
-                     x: Vector | None) -> str:
+    def camera_verdict(self, t: float, t_capture: float | None,
+                       x: Vector | None) -> Verdict | None:
+        """The camera's measurement ``x`` (None: no new frame this cycle) and the age of
+        its last capture at time ``t``; the first frame also goes through
+        :meth:`start_pose_verdict`."""
         if x is not None and not all(math.isfinite(v) for v in x):
-            return f"non-finite camera measurement {_fmt(x)}"
+            return Verdict("camera", f"non-finite camera measurement {_fmt(x)}")
         if not self._frame_seen and x is not None:
             self._frame_seen = True
-            reason = self.check_start_pose(x)
-            if reason:
-                return reason
+            verdict = self.start_pose_verdict(x)
+            if verdict is not None:
+                return verdict
         if t_capture is not None and t - t_capture > self.cfg.camera_stale_s + 1e-9:
-            return (f"stale camera: last frame {1e3 * (t - t_capture):.1f} ms old "
-                    f"(limit {1e3 * self.cfg.camera_stale_s:.0f} ms)")
-        return ""
+            return Verdict("camera", f"stale camera: last frame {1e3 * (t - t_capture):.1f} ms "
+                           f"old (limit {1e3 * self.cfg.camera_stale_s:.0f} ms)")
+        return None
 
-    def check_start_pose(self, x: Vector) -> str:
-        """'' or the fault when the first camera frame ``x`` is farther from the homing
-        pose than ``start_tolerance`` on some axis: the camera, its calibration or the
-        homing disagree, and every later estimate would be built on that."""
+    def start_pose_verdict(self, x: Vector) -> Verdict | None:
+        """The fault when the first camera frame ``x`` is farther from the homing pose
+        than ``start_tolerance`` on some axis: the camera, its calibration or the homing
+        disagree, and every later estimate would be built on that."""
         home = self.cfg.home_pose
         if home is None:
-            return ""
+            return None
         if len(home) != len(x):
             raise ValueError(f"home_pose has {len(home)} axes; the camera gives {len(x)}")
         tol = self._per_axis(self.cfg.start_tolerance, len(x))
         for i, (v, h, lim) in enumerate(zip(x, home, tol, strict=True)):
             if not abs(float(v) - float(h)) <= lim:
                 unit = self._unit(i)
-                return (f"start check: the first camera frame {_fmt(x)} is {abs(v - h):.4g} "
-                        f"{unit} from the homing pose {_fmt(home)} on axis {i + 1}, above "
-                        f"the tolerance {lim:.4g} {unit} (safety.start_tolerance_{unit}); "
-                        "check the camera calibration and the homing before running")
-        return ""
+                return Verdict("start pose", (
+                    f"start check: the first camera frame {_fmt(x)} is {abs(v - h):.4g} "
+                    f"{unit} from the homing pose {_fmt(home)} on axis {i + 1}, above "
+                    f"the tolerance {lim:.4g} {unit} (safety.start_tolerance_{unit}); "
+                    "check the camera calibration and the homing before running"))
+        return None
 
     def _unit(self, i: int) -> str:
         units = self.cfg.axis_units
@@ -229,7 +296,9 @@ class Supervisor:
             raise ValueError(f"a per-axis limit has {len(value)} entries; {n} axes")
         return tuple(value)
 
-    def check_state(self, x: Vector, err: Vector) -> str:
+    def state_verdict(self, x: Vector, err: Vector) -> Verdict | None:
+        """The estimated pose ``x`` (finite, inside the workspace box) and the tracking
+        error ``err`` (within ``max_error`` on every axis)."""
         lo, hi = self.cfg.workspace_lo, self.cfg.workspace_hi
         lims = self._err_lim
         if lims is None:
@@ -243,39 +312,41 @@ class Supervisor:
                     if not -lim <= e <= lim:
                         break
                 else:
-                    return ""
+                    return None
         check_box = len(lo) == len(x)
         for i, v in enumerate(x):
             if not math.isfinite(v):
-                return f"non-finite position estimate {list(x)}"
+                return Verdict("state", f"non-finite position estimate {list(x)}")
             if check_box and not lo[i] <= v <= hi[i]:
-                return (f"workspace exit: axis {i + 1} at {v:.4g} outside "
-                        f"[{lo[i]:.4g}, {hi[i]:.4g}]")
+                return Verdict("state", f"workspace exit: axis {i + 1} at {v:.4g} outside "
+                               f"[{lo[i]:.4g}, {hi[i]:.4g}]")
         for i, (e, lim) in enumerate(zip(err, lims, strict=True)):
             if not -lim <= e <= lim:
                 unit = self._unit(i)
-                return (f"tracking error {e:.4g} {unit} on axis {i + 1} above the limit "
-                        f"{lim:.4g} {unit} (safety.max_error_{unit})")
-        return ""
+                return Verdict("state", f"tracking error {e:.4g} {unit} on axis {i + 1} above "
+                               f"the limit {lim:.4g} {unit} (safety.max_error_{unit})")
+        return None
 
-    def check_command(self, cmd: object) -> str:
-        """'' or the fault reason for the law's output this cycle: an estimated Jᵀ whose
-        condition number is above the limit (or singular) ends the run in a safe stop."""
+    def command_verdict(self, cmd: object) -> Verdict | None:
+        """The law's output this cycle: an estimated Jᵀ whose condition number is above
+        the limit (or singular) ends the run in a safe stop."""
         cond = getattr(cmd, "condition", 0.0)
         if cond <= self.cfg.max_condition:
-            return ""
+            return None
         value, limit = ("inf (singular)", f"{self.cfg.max_condition:.4g}") if math.isinf(
             cond) else _distinct(cond, self.cfg.max_condition)
-        return (f"ill-conditioned estimated Jacobian: cond(J^T) = {value} above the limit "
-                f"{limit} (check the kinematic estimates and their projection box)")
+        return Verdict("command", f"ill-conditioned estimated Jacobian: cond(J^T) = {value} "
+                       f"above the limit {limit} (check the kinematic estimates and their "
+                       "projection box)")
 
-    def check_feasible(self, feasible: bool, saturated: int = 0, held: bool = False) -> str:
-        """'' or the fault when the distribution has been infeasible for more than
+    def feasibility_verdict(self, feasible: bool, saturated: int = 0,
+                            held: bool = False) -> Verdict | None:
+        """The fault when the distribution has been infeasible for more than
         ``infeasible_cycles`` consecutive cycles, or the command has been saturated for a
         sustained stretch.
 
         Sustained saturation: a count goes up by one in every cycle whose command the law's
-        final saturation (``saturated`` actuators) or :meth:`limit` clipped or whose
+        final saturation (``saturated`` actuators) or :meth:`clip` clipped or whose
         distribution was infeasible, stays in a cycle in which the law held its estimates
         (``held``: the hold after a clipped cycle, ``adaptation.hold_after_clip_s``; such a
         cycle is no evidence that the limits suffice), and goes down by one (never below 0)
@@ -290,8 +361,9 @@ class Supervisor:
         self._infeasible = 0 if feasible else self._infeasible + 1
         lim = self.cfg.infeasible_cycles
         if lim and self._infeasible > lim:
-            return (f"sustained infeasibility: no tensions in limits realise the commanded "
-                    f"wrench for {self._infeasible} cycles (limit {lim})")
+            return Verdict("feasibility", f"sustained infeasibility: no tensions in limits "
+                           f"realise the commanded wrench for {self._infeasible} cycles "
+                           f"(limit {lim})")
         slim = self.cfg.saturated_cycles
         if slim:
             clipped = self.clipped
@@ -309,28 +381,71 @@ class Supervisor:
                 self._sat_span = (span + 1, nbad) if self._sat else (0, 0)
             if self._sat > slim:
                 span, nbad = self._sat_span
-                return (f"sustained saturation: the command was clipped or infeasible in {nbad} "
-                        f"of the last {span} cycles ({100.0 * nbad / span:.1f} %), count "
-                        f"{self._sat} above safety.saturated_cycles = {slim}; the adaptation "
-                        "cannot correct a command the limits cut (lower the demand or check "
-                        "the effort bounds)")
-        return ""
+                return Verdict("feasibility", (
+                    f"sustained saturation: the command was clipped or infeasible in {nbad} "
+                    f"of the last {span} cycles ({100.0 * nbad / span:.1f} %), count "
+                    f"{self._sat} above safety.saturated_cycles = {slim}; the adaptation "
+                    "cannot correct a command the limits cut (lower the demand or check "
+                    "the effort bounds)"))
+        return None
 
     @staticmethod
-    def check_drives(fault_bits: Sequence[int]) -> str:
+    def drives_verdict(fault_bits: Sequence[int]) -> Verdict | None:
+        """The drives' fault bits after the write: any bit set is a fault."""
         for i, bits in enumerate(fault_bits):
             if bits:
-                return f"drive {i + 1} fault bits 0x{bits:04x}"
-        return ""
+                return Verdict("drives", f"drive {i + 1} fault bits 0x{bits:04x}")
+        return None
 
-    def check_slack(self, measured: Sequence[float]) -> str:
-        """'' or the fault when a cable is slack: a measured (or commanded) tension below
-        its ``slack_n`` threshold while the model takes every cable as taut."""
+    def slack_verdict(self, measured: Sequence[float]) -> Verdict | None:
+        """The fault when a cable is slack: a measured (or commanded) tension below its
+        ``slack_n`` threshold while the model takes every cable as taut."""
         for i, (v, lim) in enumerate(zip(measured, self.cfg.slack_n, strict=False)):
             if v < lim:
-                return (f"slack cable {i + 1}: tension {v:.4g} N below the slack threshold "
-                        f"{lim:.4g} N (the model takes the cables as taut)")
-        return ""
+                return Verdict("slack", f"slack cable {i + 1}: tension {v:.4g} N below the "
+                               f"slack threshold {lim:.4g} N (the model takes the cables as "
+                               "taut)")
+        return None
+
+    # The same checks as messages ('' = fine).
+
+    def limit(self, u: Vector) -> tuple[list[float], str]:
+        """:meth:`clip` with the fault as its message ('' = fine)."""
+        out, verdict = self.clip(u)
+        return out, message(verdict)
+
+    def check_encoders(self, fresh: bool, q: Vector | None) -> str:
+        """:meth:`encoders_verdict`'s message ('' = fine)."""
+        return message(self.encoders_verdict(fresh, q))
+
+    def check_camera(self, t: float, t_capture: float | None, x: Vector | None) -> str:
+        """:meth:`camera_verdict`'s message ('' = fine)."""
+        return message(self.camera_verdict(t, t_capture, x))
+
+    def check_start_pose(self, x: Vector) -> str:
+        """:meth:`start_pose_verdict`'s message ('' = fine)."""
+        return message(self.start_pose_verdict(x))
+
+    def check_state(self, x: Vector, err: Vector) -> str:
+        """:meth:`state_verdict`'s message ('' = fine)."""
+        return message(self.state_verdict(x, err))
+
+    def check_command(self, cmd: object) -> str:
+        """:meth:`command_verdict`'s message ('' = fine)."""
+        return message(self.command_verdict(cmd))
+
+    def check_feasible(self, feasible: bool, saturated: int = 0, held: bool = False) -> str:
+        """:meth:`feasibility_verdict`'s message ('' = fine)."""
+        return message(self.feasibility_verdict(feasible, saturated, held))
+
+    @classmethod
+    def check_drives(cls, fault_bits: Sequence[int]) -> str:
+        """:meth:`drives_verdict`'s message ('' = fine)."""
+        return message(cls.drives_verdict(fault_bits))
+
+    def check_slack(self, measured: Sequence[float]) -> str:
+        """:meth:`slack_verdict`'s message ('' = fine)."""
+        return message(self.slack_verdict(measured))
 
     def stop_hold(self, x: Vector | None, theta_k: Vector | None = None,
                   theta_m: Vector | None = None) -> list[float]:
