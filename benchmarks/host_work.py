@@ -136,7 +136,7 @@ def run(quick: bool = False) -> dict[str, Any]:
     rig.tracker.read = _timed(rig.tracker.read, rec["tracker_read"])  # type: ignore[method-assign]
     rig.drives.write = _timed(rig.drives.write, rec["drives_write"])  # type: ignore[method-assign]
     b.law.update = _timed(b.law.update, rec["law"])  # type: ignore[method-assign]
-    b.supervisor.limit = _timed(b.supervisor.limit, rec["supervisor_limit"])  # type: ignore[method-assign]
+    b.supervisor.clip = _timed(b.supervisor.clip, rec["supervisor_limit"])  # type: ignore[method-assign]
     cls: Any = loop_mod.ControlLoop  # patched for the run, restored after
     orig_init, orig_row = cls.__init__, cls._log_row
 

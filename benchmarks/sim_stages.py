@@ -21,8 +21,8 @@ from typing import Any
 
 TOP_LEVEL = False
 
-_SUPERVISOR = ("check_encoders", "check_camera", "check_state", "check_command", "limit",
-               "check_feasible", "check_drives")
+_SUPERVISOR = ("encoders_verdict", "camera_verdict", "state_verdict", "command_verdict", "clip",
+               "feasibility_verdict", "drives_verdict")
 
 
 def _stages(robot: str, duration: float) -> dict[str, float]:

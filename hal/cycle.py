@@ -124,8 +124,8 @@ class Cycle:
         if verdict is None and es in _BAD:
             verdict = Verdict.of("encoder backend", f"encoders: {self.enc_fault() or es.value}")
         if ts_ is _OK:
-            cam_x = self.cam_x = trk.x
-            self.last_cap = self.cam_t = trk.t_capture
+            cam_x = self.cam_x = trk.x  # type: ignore[union-attr]
+            self.last_cap = self.cam_t = trk.t_capture  # type: ignore[union-attr]
         else:
             cam_x = self.cam_x = self.cam_t = None
         if verdict is None and ts_ in _BAD:
@@ -172,7 +172,7 @@ class Cycle:
 
     def act(self, t: float) -> Verdict | None:
         """Write the clipped command to the drives; a refused write is a fault."""
-        if self.write(t, self.u) is not _OK:
+        if self.write(t, self.u) is not _OK:  # type: ignore[arg-type]
             return Verdict.of("drive backend", f"drives: {self.drive_fault() or 'write failed'}")
         return None
 

@@ -211,7 +211,11 @@ class Supervisor:
         lo_, hi_ = self._lo, self._hi
         if len(u) != len(lo_):
             raise ValueError(f"command has {len(u)} entries; {len(lo_)} actuators")
-        out = [lo if v < lo else hi if v > hi else v for v, lo, hi in zip(u, lo_, hi_, strict=True)]
+        # in limits: the value itself; else (a clip, or a NaN, which fails every comparison)
+        # a bound, which differs from the input and takes the slow path (list equality
+        # takes an object for equal to itself, so a NaN kept as it is would pass)
+        out = [v if lo <= v <= hi else lo if v < lo else hi
+               for v, lo, hi in zip(u, lo_, hi_, strict=True)]
         if out != (u if type(u) is list else list(u)):  # a clip or a NaN: the slow path
             out = []
             reason = ""
