@@ -56,12 +56,12 @@ class Cycle:
     """The steps of one control period over a :class:`~hal.loop.ControlLoop`'s rig, law,
     estimator and supervisor, and what they hand each other; see the module docstring.
 
-    Attributes (the last cycle's, read by the safe stop and the stop's log rows):
-        q: encoder positions; x_est: estimated pose; err: x_est − x_d; cmd: the law's
-        command; state: the law's state (None before the first update); u: the clipped
-        command; last_u: the last command written whose cycle passed the checks before
-        the write (the start of the stop's ramp); held: (x_est, err, cmd, state, q) of
-        the last logged cycle (None: nothing logged).
+    What the steps hand each other stays on the cycle after the run, for the safe stop
+    and its log rows: ``q`` (encoder positions), ``x_est`` (the estimated pose), ``err``
+    (x_est − x_d), ``cmd`` (the law's command), ``state`` (the law's state, None before
+    the first update), ``u`` (the clipped command), ``last_u`` (the last command written,
+    where the stop's ramp starts; the holding effort before the first write) and ``held``
+    ((x_est, err, cmd, state, q) of the last logged cycle; None: nothing logged).
     """
 
     __slots__ = (
