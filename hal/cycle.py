@@ -34,16 +34,13 @@ part of a lockstep cycle, and the objects do not change during a run.
 from __future__ import annotations
 
 import operator
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from control.types import Measurement, Reference
 from hal.base import Status
 from hal.supervisor import Verdict
-
-if TYPE_CHECKING:
-    from hal.loop import ControlLoop
 
 _OK = Status.OK
 _BAD = (Status.ERROR, Status.FAULT)
@@ -74,7 +71,9 @@ class Cycle:
         "drives_verdict", "slack_verdict", "est_update", "law_update", "init_state",
         "theta_k0", "velocity_fn", "log_row", "progress", "every")
 
-    def __init__(self, loop: ControlLoop) -> None:
+    def __init__(self, loop: Any) -> None:
+        # loop: the hal.loop.ControlLoop that runs this cycle (not imported here: the
+        # loop imports this module)
         self.loop = loop
         self.q: Any = None
         self.cam_x: Any = None
