@@ -9,7 +9,9 @@ alike.
 ``loop_ab_ratio_median``: the median over the pairs of B's real-time factor divided by the
 A run's just before it (1.0: as fast; 0.95: 5 % slower). Beside it the real-time factor
 of every run, the CPU-time ratio (this process's CPU time instead of the wall: waiting
-for a CPU on a shared machine is not counted) and the pure-Python reference time.
+for a CPU on a shared machine is not counted), the thread CPU time per cycle of
+``ControlLoop.run`` alone (``loop_ab_loop_cpu_*``: the cycles, the safe stop and the
+shutdown, without the set-up and the summary) and the pure-Python reference time.
 
 ``python -m benchmarks.loop_ab [PAIRS]`` prints the same report (default 5 pairs).
 """
@@ -44,21 +46,34 @@ def _module_at(rev: str, name: str) -> types.ModuleType:
 
 
 def _one(variant: str, old: tuple[types.ModuleType, types.ModuleType] | None, scn: Any,
-         out: Path) -> tuple[float, float]:
-    """Wall and CPU seconds of one ``run_built`` of ``scn``; ``old`` (loop, supervisor
-    modules): run with those instead of this tree's."""
+         out: Path) -> tuple[float, float, float]:
+    """Wall and CPU seconds of one ``run_built`` of ``scn``, and the thread CPU seconds
+    of its ``ControlLoop.run`` alone; ``old`` (loop, supervisor modules): run with those
+    instead of this tree's."""
     import paradapt.experiment as ex
 
     b = ex.build(scn)
     new_loop = ex.ControlLoop
+    base: Any = new_loop
     if old is not None:
         loop_mod, sup_mod = old
         b.supervisor = sup_mod.Supervisor(b.supervisor.cfg)
-        ex.ControlLoop = loop_mod.ControlLoop  # type: ignore[misc]
+        base = loop_mod.ControlLoop
+    spent: list[float] = []
+
+    class Timed(base):  # type: ignore[misc, valid-type]
+        def run(self, n_cycles: int) -> Any:
+            t0 = time.thread_time()
+            try:
+                return super().run(n_cycles)
+            finally:
+                spent.append(time.thread_time() - t0)
+
+    ex.ControlLoop = Timed  # type: ignore[misc]
     try:
         t0, c0 = time.perf_counter(), time.process_time()
         ex.run_built(b, out / variant)
-        return time.perf_counter() - t0, time.process_time() - c0
+        return time.perf_counter() - t0, time.process_time() - c0, spent[0]
     finally:
         ex.ControlLoop = new_loop  # type: ignore[misc]
 
@@ -77,6 +92,8 @@ def compare(pairs: int = 5, duration_s: float = 20.0, rev: str | None = None) ->
     prev_csv = csvformat.use_compiled(False)  # as paradapt run (see benchmarks.sim)
     rtf: dict[str, list[float]] = {"A": [], "B": []}
     cpu: dict[str, list[float]] = {"A": [], "B": []}
+    loop_us: dict[str, list[float]] = {"A": [], "B": []}
+    n = round(duration_s * scn.rate_hz)
     try:
         with tempfile.TemporaryDirectory() as tmp:
             warm = load_scenario(duration_s=0.5)
@@ -84,14 +101,16 @@ def compare(pairs: int = 5, duration_s: float = 20.0, rev: str | None = None) ->
             run_built(build(warm), Path(tmp) / "warmB")
             for i in range(pairs):
                 for variant in ("A", "B"):
-                    wall, c = _one(f"{variant}{i}", old if variant == "A" else None, scn,
-                                   Path(tmp))
+                    wall, c, lp = _one(f"{variant}{i}", old if variant == "A" else None,
+                                       scn, Path(tmp))
                     rtf[variant].append(duration_s / wall)
                     cpu[variant].append(duration_s / c)
+                    loop_us[variant].append(1e6 * lp / n)
     finally:
         csvformat.use_compiled(prev_csv)
     ratios = [b / a for a, b in zip(rtf["A"], rtf["B"], strict=True)]
     cpu_ratios = [b / a for a, b in zip(cpu["A"], cpu["B"], strict=True)]
+    loop_ratios = [b / a for a, b in zip(loop_us["A"], loop_us["B"], strict=True)]
     return {
         "loop_ab_rev": rev,
         "loop_ab_pairs": pairs,
@@ -99,6 +118,9 @@ def compare(pairs: int = 5, duration_s: float = 20.0, rev: str | None = None) ->
         "loop_ab_ratio_median": statistics.median(ratios),
         "loop_ab_ratios": ratios,
         "loop_ab_cpu_ratio_median": statistics.median(cpu_ratios),
+        "loop_ab_loop_cpu_us_per_cycle_A_median": statistics.median(loop_us["A"]),
+        "loop_ab_loop_cpu_us_per_cycle_B_median": statistics.median(loop_us["B"]),
+        "loop_ab_loop_cpu_ratio_median": statistics.median(loop_ratios),
         "loop_ab_realtime_factor_A": rtf["A"],
         "loop_ab_realtime_factor_B": rtf["B"],
         "loop_ab_realtime_factor_A_median": statistics.median(rtf["A"]),
