@@ -3,11 +3,11 @@ Kamal-ol-molk lockstep run (as :mod:`benchmarks.sim` times it: ``run_built``, pl
 sensors, estimator, law, supervisor, CSV log) with this tree's :mod:`hal.loop` and
 :mod:`hal.supervisor` (B) and with the two files of a git revision (A, ``main`` unless
 ``PARADAPT_LOOP_AB_REV`` names another), loaded from ``git show`` as separate modules,
-alternating A B A B … so that a change of the machine's load during the run affects both
-alike.
+alternating A B B A A B … so that a change of the machine's load during the run affects
+both alike.
 
 ``loop_ab_ratio_median``: the median over the pairs of B's real-time factor divided by the
-A run's just before it (1.0: as fast; 0.95: 5 % slower). Beside it the real-time factor
+A run's beside it (1.0: as fast; 0.95: 5 % slower). Beside it the real-time factor
 of every run, the CPU-time ratio (this process's CPU time instead of the wall: waiting
 for a CPU on a shared machine is not counted), the thread CPU time per cycle of
 ``ControlLoop.run`` alone (``loop_ab_loop_cpu_*``: the cycles, the safe stop and the
@@ -100,7 +100,7 @@ def compare(pairs: int = 5, duration_s: float = 20.0, rev: str | None = None) ->
             _one("warmA", old, warm, Path(tmp))
             run_built(build(warm), Path(tmp) / "warmB")
             for i in range(pairs):
-                for variant in ("A", "B"):
+                for variant in ("AB" if i % 2 == 0 else "BA"):  # a drift cancels too
                     wall, c, lp = _one(f"{variant}{i}", old if variant == "A" else None,
                                        scn, Path(tmp))
                     rtf[variant].append(duration_s / wall)
