@@ -1,7 +1,8 @@
 """The control loop against an earlier version of itself, in the same run: the default 20 s
 Kamal-ol-molk lockstep run (as :mod:`benchmarks.sim` times it: ``run_built``, plant,
 sensors, estimator, law, supervisor, CSV log) with this tree's :mod:`hal.loop` and
-:mod:`hal.supervisor` (B) and with the two files of a git revision (A, ``main`` unless
+:mod:`hal.supervisor` (B) and with the two files of a git revision (A: :data:`BEFORE_STEPS`,
+the last revision whose ``ControlLoop.run`` was one method, unless
 ``PARADAPT_LOOP_AB_REV`` names another), loaded from ``git show`` as separate modules,
 alternating A B B A A B … so that a change of the machine's load during the run affects
 both alike.
@@ -78,6 +79,11 @@ def _one(variant: str, old: tuple[types.ModuleType, types.ModuleType] | None, sc
         ex.ControlLoop = new_loop  # type: ignore[misc]
 
 
+#: the last revision with the single-method ``ControlLoop.run``: the baseline the named
+#: steps are measured against (needs the git history: a clone, not an sdist)
+BEFORE_STEPS = "bb2fc74"
+
+
 def compare(pairs: int = 5, duration_s: float = 20.0, rev: str | None = None) -> dict[str, Any]:
     """A/B figures of ``pairs`` alternated pairs of ``duration_s`` runs (see the module
     docstring)."""
@@ -86,7 +92,7 @@ def compare(pairs: int = 5, duration_s: float = 20.0, rev: str | None = None) ->
     from paradapt.experiment import build, run_built
     from paradapt.scenario import load_scenario
 
-    rev = rev or os.environ.get("PARADAPT_LOOP_AB_REV", "main")
+    rev = rev or os.environ.get("PARADAPT_LOOP_AB_REV", BEFORE_STEPS)
     old = (_module_at(rev, "loop"), _module_at(rev, "supervisor"))
     scn = load_scenario(duration_s=duration_s)
     prev_csv = csvformat.use_compiled(False)  # as paradapt run (see benchmarks.sim)
