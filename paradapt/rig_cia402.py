@@ -189,7 +189,7 @@ def compose_cia402_rig(built: Any, **opts: Any) -> Rig:
     loop_cpu = sim_firmware_cpu(cfg) if sim and not lockstep else cfg.loop_cpu
     if sim:
         from sim_backend.engines import engine_of, make_plant
-        from sim_backend.firmware_rig import RecordingPlant
+        from sim_backend.firmware.robot_plant import RecordingPlant
 
         plant = RecordingPlant(make_plant(b.plant_robot, b.plant_params, b.x_home,
                                           substep_s=b.scenario.plant_substep_s,

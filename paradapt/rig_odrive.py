@@ -122,7 +122,7 @@ def compose_odrive_rig(built: Any, **opts: Any) -> Rig:
     plant = None
     loop_cpu = sim_firmware_cpu(cfg) if sim and not lockstep else cfg.loop_cpu
     if sim:
-        from sim_backend.firmware_rig import RecordingPlant
+        from sim_backend.firmware.robot_plant import RecordingPlant
         from sim_backend.plant import Plant
 
         plant = RecordingPlant(Plant(b.robot, b.true, b.x_home, substep_s=b.scenario.plant_substep_s),

@@ -7,13 +7,13 @@ hands to the backend: the firmware starts when the rig's link opens (configure) 
 stops after it closed, as python-can's ``virtual`` interface is a peer of its hardware
 interfaces.
 
-* :func:`can_peer`: :class:`sim_backend.firmware.VirtualCanFirmware` on the
+* :func:`can_peer`: :class:`sim_backend.firmware.virtual_can.VirtualCanFirmware` on the
   configuration's virtual channel, driving the robot's plant with its true parameters;
   in lockstep (stepped by the loop's LockstepClock, deterministic) or in real time (its
   own thread fed by the bus, on the loop's CPU just below the loop's priority).
-* :func:`serial_peer`: ``python -m sim_backend.firmware_proc`` in its own process on
+* :func:`serial_peer`: ``python -m sim_backend.firmware.process`` in its own process on
   one end of a socketpair (:mod:`sim_backend.socket_port` says why not a pty), the
-  plant's true state shared back through shared memory (:mod:`sim_backend.firmware_truth`).
+  plant's true state shared back through shared memory (:mod:`sim_backend.firmware.truth`).
 
 ``built`` is the application's built scenario, read for ``robot``, ``plant_robot`` and
 ``plant_params`` (the robot as built), ``x_home`` and ``scenario`` (``plant_substep_s``,
@@ -76,8 +76,9 @@ def can_peer(built: Any, cfg: HardwareConfig, *, lockstep: bool, keep_history: b
         loop_cpu: the loop's CPU, shared by the firmware thread (real time).
     """
     from sim_backend.engines import engine_of, make_plant
-    from sim_backend.firmware import FirmwareConfig, VirtualCanFirmware
-    from sim_backend.firmware_rig import RecordingPlant, realtime_can_firmware
+    from sim_backend.firmware.core import FirmwareConfig
+    from sim_backend.firmware.robot_plant import RecordingPlant
+    from sim_backend.firmware.virtual_can import VirtualCanFirmware, realtime_can_firmware
 
     # the robot as built, with the scenario's plant effects (None: the rigid plant)
     plant = RecordingPlant(make_plant(built.plant_robot, built.plant_params, built.x_home,
@@ -208,10 +209,11 @@ def serial_peer(built: Any, cfg: HardwareConfig, schedule: Sequence[tuple[str, f
             behind it on waking: 12 % overruns in one 10 s run).
         loop_cpu: the CPU the process shares with the loop (it inherits the pinning).
     """
-    from sim_backend import firmware_proc
+    from sim_backend.bus_thread import raise_priority
     from sim_backend.engines import engine_of
-    from sim_backend.firmware_rig import ENV_VAR, plant_spec_json, raise_priority
-    from sim_backend.firmware_truth import TruthReader
+    from sim_backend.firmware import process as firmware_proc
+    from sim_backend.firmware.robot_plant import ENV_VAR, plant_spec_json
+    from sim_backend.firmware.truth import TruthReader
     from sim_backend.socket_port import SocketPort
 
     holder: dict[str, Any] = {}
@@ -225,7 +227,7 @@ def serial_peer(built: Any, cfg: HardwareConfig, schedule: Sequence[tuple[str, f
                 "--current-limit-ma", str(cfg.drives[0].current_limit_ma),
                 "--torque-constant", f"{cfg.drives[0].torque_constant_nm_per_a:.12g}",
                 "--drum-radius", f"{cfg.drives[0].drum_radius_m:.12g}",
-                "--plant", "sim_backend.firmware_rig:plant_from_env", "--truth-shm", shm,
+                "--plant", "sim_backend.firmware.robot_plant:plant_from_env", "--truth-shm", shm,
                 "--socket-fd", str(fw_end.fileno())]
         if has_brakes(built):
             args.append("--brakes")

@@ -22,7 +22,7 @@ What ``LocalNode`` does not have is written here (NOTES.md §3):
   wall-clock thread, which is why :meth:`SimCia402Drive._heartbeat_time` replaces it);
 * the torque → cable tension at the drum through 0x6076 (rated torque, mN·m), 0x6091
   (gear ratio), the drum radius, limited by 0x6072 (max torque, ‰), applied to the same
-  plant as the other simulated firmware (:class:`sim_backend.firmware_rig.RecordingPlant`);
+  plant as the other simulated firmware (:class:`sim_backend.firmware.robot_plant.RecordingPlant`);
 * the position actual value 0x6064 in encoder increments (0x608F per motor turn) from
   the plant's actuator lengths, int32 wrapping, reversed by the polarity 0x607E (bit 7);
 * for tests of the host's checks: scales that disagree with the hardware file
@@ -70,9 +70,8 @@ from hal.cia402_codec import (
     next_state,
 )
 from hal.cia402_config import generic_eds_path
-from sim_backend.bus_thread import BusThreadDevice
-from sim_backend.firmware import PlantPort, wrap_int32
-from sim_backend.firmware_rig import IDLE_WAKE_S, raise_priority
+from sim_backend.bus_thread import IDLE_WAKE_S, BusThreadDevice, raise_priority
+from sim_backend.firmware.core import PlantPort, wrap_int32
 
 _STRUCT_OF = {  # canopen data type -> struct char
     canopen.objectdictionary.INTEGER8: "b", canopen.objectdictionary.UNSIGNED8: "B",

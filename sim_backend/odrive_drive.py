@@ -49,9 +49,8 @@ import numpy as np
 from firmware_bridge.links import bus_off_error_frame
 from hal import odrive_codec as oc
 from hal.odrive_config import ENDPOINT_NAMES, SIM_ENDPOINTS
-from sim_backend.bus_thread import BusThreadDevice
-from sim_backend.firmware import PlantPort
-from sim_backend.firmware_rig import IDLE_WAKE_S, raise_priority
+from sim_backend.bus_thread import IDLE_WAKE_S, BusThreadDevice, raise_priority
+from sim_backend.firmware.core import PlantPort
 
 
 @dataclass

@@ -1,6 +1,6 @@
 """A pyserial-like port over one end of a stream socketpair (the simulated serial link).
 
-The simulated serial firmware (``python -m sim_backend.firmware_proc --socket-fd N``)
+The simulated serial firmware (``python -m sim_backend.firmware.process --socket-fd N``)
 serves the protocol's byte stream (COBS + CRC-16 frames) on the other end. Why not a
 pseudo-terminal: the bytes written into a pty reach its reader through a kernel worker
 of an *unbound* work queue, which the scheduler wakes on an idle CPU; on a VM whose idle

@@ -87,7 +87,7 @@ def _firmware_processes() -> list[int]:
     for d in Path("/proc").iterdir():
         if d.name.isdigit():
             try:
-                if b"sim_backend.firmware_proc" in (d / "cmdline").read_bytes():
+                if b"sim_backend.firmware.process" in (d / "cmdline").read_bytes():
                     out.append(int(d.name))
             except OSError:
                 continue

@@ -28,8 +28,9 @@ from firmware_bridge.codec import (
 from firmware_bridge.errors import BusOffError, LinkError, LinkTimeout
 from firmware_bridge.faults import FaultyBus
 from firmware_bridge.links import BusState, CanLink, can_message, open_link
-from sim_backend.firmware import FirmwareConfig, VirtualCanFirmware
-from sim_backend.firmware_plant import SpringCablePlant
+from sim_backend.firmware.core import FirmwareConfig
+from sim_backend.firmware.spring_plant import SpringCablePlant
+from sim_backend.firmware.virtual_can import VirtualCanFirmware
 
 DT = 0.001
 

@@ -30,8 +30,8 @@ from firmware_bridge.codec import (
 from firmware_bridge.errors import LinkError
 from firmware_bridge.faults import FaultySerial
 from firmware_bridge.links import SerialLink
-from sim_backend import firmware_proc
-from sim_backend.firmware_truth import TruthReader, TruthWriter
+from sim_backend.firmware import process as firmware_proc
+from sim_backend.firmware.truth import TruthReader, TruthWriter
 
 DEADLINE_S = 10.0  # generous: the machine is shared; nothing here measures time
 

@@ -163,7 +163,7 @@ def test_doctor_checks_each_node_and_the_pdo_set(tmp_path: Path) -> None:
 
     from paradapt import doctor
     from sim_backend.cia402_drive import DriveSpec, SimCia402Drives
-    from sim_backend.firmware_plant import SpringCablePlant
+    from sim_backend.firmware.spring_plant import SpringCablePlant
 
     ch = f"doc-{uuid.uuid4().hex[:8]}"
     p = tmp_path / "lab.yaml"

@@ -23,7 +23,7 @@ from hal.cia402_codec import (
 )
 from hal.cia402_config import generic_eds_path
 from sim_backend.cia402_drive import SimCia402Drives, drive_specs
-from sim_backend.firmware_plant import SpringCablePlant
+from sim_backend.firmware.spring_plant import SpringCablePlant
 
 
 @pytest.fixture

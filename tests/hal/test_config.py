@@ -24,7 +24,7 @@ def no_transport(monkeypatch: pytest.MonkeyPatch) -> list[str]:
     import can
     import serial
 
-    from sim_backend import firmware_proc
+    from sim_backend.firmware import process as firmware_proc
 
     monkeypatch.setattr(can, "Bus", lambda *a, **k: touched.append("can.Bus"))
     monkeypatch.setattr(serial, "serial_for_url", lambda *a, **k: touched.append("serial"))

@@ -1,7 +1,7 @@
 """Every injected fault over virtual CAN, in lockstep: safe stop within 2 periods (sim time).
 
 The simulated firmware's plant records the tensions the drives actually applied
-(:class:`sim_backend.firmware_rig.RecordingPlant`), so the limits are checked at the
+(:class:`sim_backend.firmware.robot_plant.RecordingPlant`), so the limits are checked at the
 cable, not only in what the host sent.
 """
 

@@ -341,7 +341,7 @@ def test_doctor_probes_each_odrive_axis(tmp_path: Path) -> None:
         check_odrive_drives,
     )
     from paradapt.rig_odrive import sim_specs
-    from sim_backend.firmware_rig import RecordingPlant
+    from sim_backend.firmware.robot_plant import RecordingPlant
     from sim_backend.odrive_drive import SimOdrives
     from sim_backend.plant import Plant
 

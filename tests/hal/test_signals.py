@@ -32,7 +32,7 @@ def _firmware_children(ppid: int) -> list[int]:
             stat = (d / "stat").read_text()
         except OSError:
             continue
-        if b"sim_backend.firmware_proc" in cmd and int(stat.rsplit(")", 1)[1].split()[1]) == ppid:
+        if b"sim_backend.firmware.process" in cmd and int(stat.rsplit(")", 1)[1].split()[1]) == ppid:
             out.append(int(d.name))
     return out
 

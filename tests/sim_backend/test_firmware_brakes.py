@@ -11,7 +11,7 @@ import numpy as np
 
 from firmware_bridge import codec
 from firmware_bridge.codec import Command, DriveState, Feedback
-from sim_backend.firmware import FirmwareConfig, FirmwareCore
+from sim_backend.firmware.core import FirmwareConfig, FirmwareCore
 
 
 class BrakePlant:

@@ -229,7 +229,7 @@ def test_every_simulated_backend_runs_on_either_plant(tmp_path: Path, backend: s
 def test_serial_firmware_process_builds_the_mujoco_plant(monkeypatch: pytest.MonkeyPatch) -> None:
     """The serial backend's firmware process builds its plant from the spec its parent
     puts in the environment; the engine travels with it."""
-    from sim_backend.firmware_rig import ENV_VAR, plant_from_env, plant_spec_json
+    from sim_backend.firmware.robot_plant import ENV_VAR, plant_from_env, plant_spec_json
 
     monkeypatch.setenv(ENV_VAR, plant_spec_json("kamal", [1.0, 0.9], 5e-4, "mujoco"))
     assert isinstance(plant_from_env(3).plant, MujocoPlant)

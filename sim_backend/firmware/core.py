@@ -20,22 +20,18 @@ BRAKED) and, for a hung firmware, the power stage's own watchdog, which closes t
 What it does not model: current-loop dynamics (measured current = applied setpoint),
 bus timing and arbitration, electrical faults other than the injected ones.
 
-Transports: :class:`VirtualCanFirmware` (python-can ``virtual`` bus, in-process, with
-a deterministic :meth:`~VirtualCanFirmware.step` for lockstep simulation and an
-optional real-time thread) and ``python -m sim_backend.firmware_proc`` (a separate
+Transports: :class:`sim_backend.firmware.virtual_can.VirtualCanFirmware` (python-can
+``virtual`` bus, in-process, with a deterministic ``step`` for lockstep simulation and
+an optional real-time thread) and ``python -m sim_backend.firmware.process`` (a separate
 process behind a pseudo-terminal, for the serial link).
 """
 
 from __future__ import annotations
 
-import random
-import threading
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
-import can
 import numpy as np
 
 from firmware_bridge import codec
@@ -57,8 +53,6 @@ from firmware_bridge.codec import (
     Heartbeat,
 )
 from firmware_bridge.errors import DecodeError
-from firmware_bridge.links import bus_off_error_frame, can_message, protocol_error_frame
-from sim_backend.bus_thread import BusThreadDevice
 
 
 class PlantPort(Protocol):
@@ -407,127 +401,3 @@ class FirmwareCore:
         else:
             self.heartbeat_period_s = cfg.value / 1000.0
         return ConfigAck(cfg.node, key, ConfigResult.OK, cfg.value)
-
-
-# ------------------------------------------------------------------ virtual CAN
-class VirtualCanFirmware(BusThreadDevice):
-    """The simulated firmware on a python-can ``virtual`` bus, in-process.
-
-    Lockstep: call :meth:`step` once per control tick after the host sent its batch;
-    it processes every pending frame (answering SYNC with feedback), then advances the
-    plant by ``dt_s`` and sends any heartbeat due. Real time: :meth:`start` runs the
-    same in a background thread against ``time.monotonic``.
-
-    Link faults (firmware side): :meth:`drop_feedback`, :meth:`corrupt_feedback`
-    (the host's controller rejects the frame: it sees a protocol error frame),
-    :meth:`send_garbage`, :meth:`send_bus_off`.
-    """
-
-    def __init__(
-        self,
-        plant: PlantPort,
-        channel: str = "paradapt",
-        config: FirmwareConfig | None = None,
-        *,
-        bus: can.BusABC | None = None,
-    ) -> None:
-        super().__init__()
-        self.core = FirmwareCore(plant, config)
-        self.bus = bus or can.Bus(interface="virtual", channel=channel)
-        self._lock = threading.RLock()
-        self._drop_feedback = 0
-        self._corrupt_feedback = 0
-        self._rng = random.Random(0)
-        self.frames_sent = 0
-
-    # injection (thread-safe) --------------------------------------------------
-    def drop_feedback(self, n: int = 1) -> None:
-        """The next ``n`` feedback frames are not sent."""
-        with self._lock:
-            self._drop_feedback += n
-
-    def corrupt_feedback(self, n: int = 1) -> None:
-        """The next ``n`` feedback frames arrive corrupted (an error frame replaces them)."""
-        with self._lock:
-            self._corrupt_feedback += n
-
-    def send_garbage(self, n: int = 5) -> None:
-        """Put ``n`` random standard frames on the bus."""
-        with self._lock:
-            for _ in range(n):
-                data = bytes(self._rng.randrange(256) for _ in range(self._rng.randrange(9)))
-                self._send(Frame(self._rng.randrange(0x800), data))
-
-    def send_bus_off(self) -> None:
-        """Put a SocketCAN-style bus-off error frame on the bus (the virtual bus has none)."""
-        with self._lock:
-            self.bus.send(bus_off_error_frame())
-
-    def inject_drive_fault(self, drive: int, bits: Fault = Fault.DRIVER) -> None:
-        with self._lock:
-            self.core.inject_drive_fault(drive, bits)
-
-    def inject_encoder_jump(self, drive: int, counts: int) -> None:
-        with self._lock:
-            self.core.inject_encoder_jump(drive, counts)
-
-    def stop_responding(self, hung: bool = True) -> None:
-        with self._lock:
-            self.core.stop_responding(hung)
-
-    # running ------------------------------------------------------------------
-    def _send(self, frame: Frame) -> None:
-        self.bus.send(can_message(frame))
-        self.frames_sent += 1
-
-    def _emit(self, frames: list[Frame]) -> None:
-        for f in frames:
-            if 0x181 <= f.arbitration_id <= 0x188:
-                if self._drop_feedback:
-                    self._drop_feedback -= 1
-                    continue
-                if self._corrupt_feedback:
-                    self._corrupt_feedback -= 1
-                    self.bus.send(protocol_error_frame())
-                    continue
-            self._send(f)
-
-    def process_pending(self) -> int:
-        """Handle every frame waiting on the bus now; returns how many."""
-        n = 0
-        with self._lock:
-            while True:
-                msg = self.bus.recv(timeout=0.0)
-                if msg is None:
-                    return n
-                n += 1
-                if msg.is_error_frame or msg.is_extended_id or msg.is_remote_frame:
-                    continue
-                self._emit(self.core.handle(Frame(msg.arbitration_id, bytes(msg.data))))
-
-    def step(self, dt_s: float) -> None:
-        """Lockstep: process pending frames, then advance simulated time by ``dt_s``."""
-        with self._lock:
-            self.process_pending()
-            self._emit(self.core.advance(dt_s))
-
-    def start(self, period_s: float = 0.001) -> None:
-        """Run in real time in a background thread (advance by measured elapsed time)."""
-        self._start_thread("sim-firmware", period_s)
-
-    def _run(self, period_s: float) -> None:
-        last = time.monotonic()
-        next_tick = last + period_s
-        while not self._stop.is_set():
-            msg = self.bus.recv(timeout=max(0.0, next_tick - time.monotonic()))
-            with self._lock:
-                if msg is not None and not msg.is_error_frame:
-                    self._emit(self.core.handle(Frame(msg.arbitration_id, bytes(msg.data))))
-                now = time.monotonic()
-                if now >= next_tick:
-                    self._emit(self.core.advance(now - last))
-                    last = now
-                    next_tick = max(next_tick + period_s, now)
-
-    def __enter__(self) -> VirtualCanFirmware:
-        return self

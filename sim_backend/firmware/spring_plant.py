@@ -2,7 +2,7 @@
 
 Each actuator is an independent cable on a spring-loaded drum: length q (m) obeys
 ``m q'' = k (q_rest − q) − c q' − u`` with u the cable tension clipped to [0, 80] N, so
-more tension winds the cable in. It implements :class:`sim_backend.firmware.PlantPort`
+more tension winds the cable in. It implements :class:`sim_backend.firmware.core.PlantPort`
 and models nothing of the robot: the real plant is ``sim_backend.plant.Plant``.
 Integration is exact enough for tests: semi-implicit Euler in 0.1 ms sub-steps.
 """

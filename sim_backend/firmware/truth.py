@@ -1,6 +1,6 @@
 """The plant's true state shared out of the firmware process (simulation only).
 
-When the plant lives in ``python -m sim_backend.firmware_proc``, the parent still needs
+When the plant lives in ``python -m sim_backend.firmware.process``, the parent still needs
 its true state for a simulated camera and for logging. The process publishes it in a
 named shared-memory block that the parent reads without blocking and without touching
 the wire protocol. A seqlock (even counter = stable) makes each read consistent.

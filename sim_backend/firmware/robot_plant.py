@@ -1,10 +1,11 @@
-"""Glue between the robot plant and the simulated drive firmware (simulation only).
+"""The robot's plant behind the simulated drives (simulation only).
 
 * :class:`RecordingPlant` wraps :class:`sim_backend.plant.Plant` as the firmware's
-  ``PlantPort`` and records the tensions the firmware actually applied, so tests can
-  check the limits at the cable, not only what the host sent.
+  ``PlantPort`` (the simulated CiA 402 drives' and ODrives' too) and records the tensions
+  the firmware actually applied, so tests can check the limits at the cable, not only
+  what the host sent.
 * :func:`plant_from_env` is the ``--plant`` factory of ``python -m
-  sim_backend.firmware_proc`` for the serial backend: it builds the robot's plant with
+  sim_backend.firmware.process`` for the serial backend: it builds the robot's plant with
   its true parameters from the JSON in :data:`ENV_VAR` (set by the parent), and its
   ``truth()`` — published through ``--truth-shm`` — carries ``(x, xdot, applied)``
   with ``applied = (max tension, min non-zero tension, setpoint calls)`` in N.
@@ -21,7 +22,6 @@ from typing import Any
 import numpy as np
 
 from control.robots.base import ParameterSet
-from firmware_bridge.codec import Frame
 from sim_backend.plant import Plant
 
 #: environment variable with the child plant's spec: {"robot", "x0", "substep_s", "engine"}
@@ -120,7 +120,8 @@ def plant_spec_json(robot: str, x0: Sequence[float], substep_s: float,
 
 
 def plant_from_env(n_drives: int) -> RecordingPlant:
-    """Factory for ``firmware_proc --plant sim_backend.firmware_rig:plant_from_env``.
+    """Factory of ``python -m sim_backend.firmware.process --plant
+    sim_backend.firmware.robot_plant:plant_from_env``.
 
     Raises:
         ValueError: :data:`ENV_VAR` missing or its robot has another actuator count.
@@ -155,70 +156,3 @@ def plant_from_env(n_drives: int) -> RecordingPlant:
     plant = make_plant(robot, params, spec["x0"], substep_s=float(spec["substep_s"]),
                        engine=str(spec.get("engine", "paradapt")))
     return RecordingPlant(plant)
-
-
-def raise_priority(pid: int = 0, priority: int = 70) -> bool:
-    """SCHED_FIFO ``priority`` for thread/process ``pid`` (0: the calling thread) when
-    permitted; True if it took effect. The simulated firmware answers within a period
-    on a loaded machine only with it (the callers give it the loop's priority)."""
-    try:
-        os.sched_setscheduler(pid, os.SCHED_FIFO, os.sched_param(priority))
-    except (OSError, AttributeError):
-        return False
-    return True
-
-
-#: how often the real-time firmware thread wakes on its own when no frame comes, s (well
-#: below the 20 ms default watchdog, so a silent host is still caught within a few ms)
-IDLE_WAKE_S = 0.004
-
-
-def realtime_can_firmware(*args: object, priority: int = 70, **kwargs: object) -> object:
-    """A :class:`sim_backend.firmware.VirtualCanFirmware` for real-time runs in-process.
-
-    Same arguments, plus the SCHED_FIFO ``priority`` of its thread (when permitted,
-    :func:`raise_priority`). The thread is fed by the bus, off the control loop's
-    critical path: it blocks on the virtual bus and, for each frame that arrives, first
-    moves simulated time on to now (plant, watchdog, heartbeats) and then handles it,
-    so a SYNC latches the encoders and applies the setpoints when it is received, as a
-    drive does; with no frame for :data:`IDLE_WAKE_S` it wakes to keep time (the
-    watchdog trips on time when the host falls silent). Run it on the loop's CPU just
-    below the loop's SCHED_FIFO priority: it runs while the loop sleeps between cycles,
-    never inside the host's cycle (the host's own work is what ``host_work_us``
-    measures), and the loop preempts it on waking.
-    """
-    import time
-
-    from sim_backend.firmware import VirtualCanFirmware
-
-    class _RtFirmware(VirtualCanFirmware):
-        def _run(self, period_s: float) -> None:
-            raise_priority(0, priority)
-            bus, stop, core = self.bus, self._stop, self.core
-            mono = time.monotonic
-            last = mono()
-            while not stop.is_set():
-                msg = bus.recv(timeout=IDLE_WAKE_S)
-                with self._lock:
-                    now = mono()
-                    if msg is not None:
-                        core.host_bytes_at(now)
-                    if now > last:
-                        self._emit(core.advance(now - last))
-                        last = now
-                    while msg is not None:
-                        if not (msg.is_error_frame or msg.is_extended_id or msg.is_remote_frame):
-                            self._emit(core.handle(Frame(msg.arbitration_id, bytes(msg.data))))
-                        msg = bus.recv(timeout=0.0)
-
-    return _RtFirmware(*args, **kwargs)  # type: ignore[arg-type]
-
-
-# the kernel work-queue routing moved to hal.rt (an opt-in of the lab PC, never of a
-# simulation); these names stay for existing callers
-from hal.rt import (  # noqa: E402, F401
-    WORKQUEUE_CPUMASK,
-    read_unbound_workqueue_mask,
-    restore_unbound_workqueues,
-    route_unbound_workqueues,
-)

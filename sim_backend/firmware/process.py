@@ -1,12 +1,12 @@
 """The simulated drive firmware as a separate process behind a pseudo-terminal (serial).
 
-``python -m sim_backend.firmware_proc [--drives 3] [--inject KIND@SECONDS ...]`` opens a
+``python -m sim_backend.firmware.process [--drives 3] [--inject KIND@SECONDS ...]`` opens a
 pty pair, prints ``PTY /dev/pts/N`` on its first stdout line and then serves the
 protocol's serial framing (COBS + CRC-16) on the master side in real time (with
 ``--socket-fd N`` it serves an inherited socketpair end instead, prints ``PTY socket fd
 N`` and exits when the host closes its end: what ``--port sim`` uses, see
 :mod:`sim_backend.socket_port`), with a
-:class:`sim_backend.firmware.FirmwareCore` driving a plant. Open the printed path with
+:class:`sim_backend.firmware.core.FirmwareCore` driving a plant. Open the printed path with
 ``firmware_bridge.links.SerialLink.open(path)``. Killing the process closes the
 master: the link's next read fails and it reports the firmware lost. On SIGTERM or
 SIGINT it prints ``STATS {json}`` and exits 0.
@@ -17,7 +17,7 @@ so that a fault cannot fire before anyone listens): ``drive-fault`` (drive 1),
 (one tick's feedback), ``corrupt-frame`` (bad CRC in the next feedback frame),
 ``garbage-bytes`` (64 random bytes). ``bus-off`` does not exist on a serial line and
 is refused (exit 2). ``--truth-shm NAME`` publishes the plant's true state for the
-parent (a simulated camera, the log) in shared memory (:mod:`sim_backend.firmware_truth`).
+parent (a simulated camera, the log) in shared memory (:mod:`sim_backend.firmware.truth`).
 :func:`spawn` starts the process from Python and waits for the
 path with a deadline.
 """
@@ -47,9 +47,9 @@ import numpy as np
 from firmware_bridge import framing
 from firmware_bridge.codec import ID_FEEDBACK_BASE, MAX_NODES, DriveScaling, EncoderScaling, Frame
 from firmware_bridge.faults import corrupt_crc
-from sim_backend.firmware import FirmwareConfig, FirmwareCore, PlantPort
-from sim_backend.firmware_plant import SpringCablePlant
-from sim_backend.firmware_truth import TruthWriter
+from sim_backend.firmware.core import FirmwareConfig, FirmwareCore, PlantPort
+from sim_backend.firmware.spring_plant import SpringCablePlant
+from sim_backend.firmware.truth import TruthWriter
 
 FAULT_KINDS = (
     "drive-fault",
@@ -247,7 +247,7 @@ def _stop_with_parent() -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Serve the firmware on a new pty until SIGTERM/SIGINT; 2 on bad arguments."""
-    parser = argparse.ArgumentParser(prog="python -m sim_backend.firmware_proc")
+    parser = argparse.ArgumentParser(prog="python -m sim_backend.firmware.process")
     parser.add_argument("--drives", type=int, default=3)
     parser.add_argument("--period-s", type=float, default=0.001, help="firmware tick, s")
     parser.add_argument("--watchdog-ms", type=int, default=20)
@@ -270,7 +270,7 @@ def main(argv: list[str] | None = None) -> int:
         "--truth-shm",
         default="",
         metavar="NAME",
-        help="publish the plant's true state in shared memory NAME (see firmware_truth)",
+        help="publish the plant's true state in shared memory NAME (see sim_backend.firmware.truth)",
     )
     try:
         args = parser.parse_args(argv)
@@ -379,14 +379,14 @@ class FirmwareProcess:
 
 def spawn(args: Sequence[str] = (), *, timeout_s: float = 20.0,
           pass_fds: Sequence[int] = ()) -> FirmwareProcess:
-    """Start ``python -m sim_backend.firmware_proc ARGS`` and wait (deadline) for its pty
+    """Start ``python -m sim_backend.firmware.process ARGS`` and wait (deadline) for its pty
     (or, with ``--socket-fd`` and that fd in ``pass_fds``, for it to serve the socket).
 
     Raises:
         RuntimeError: the process exited or printed no path before the deadline.
     """
     proc = subprocess.Popen(
-        [sys.executable, "-m", "sim_backend.firmware_proc", *args],
+        [sys.executable, "-m", "sim_backend.firmware.process", *args],
         stdout=subprocess.PIPE,
         text=True,
         pass_fds=tuple(pass_fds),
