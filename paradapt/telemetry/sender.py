@@ -566,7 +566,7 @@ class Telemetry:
                   "live": list(host_port) if host_port else None, "images": images,
                   "row_format": self._row.format}
         env = dict(os.environ)
-        root = str(Path(__file__).resolve().parents[1])
+        root = str(Path(__file__).resolve().parents[2])
         env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH")
                                     else "")
         img_r = -1
@@ -574,7 +574,7 @@ class Telemetry:
         if images:  # a pipe of its own: image records exceed PIPE_BUF (not atomic)
             img_r, self._img_w = os.pipe()
             header["image_fd"] = img_r
-        self._proc = subprocess.Popen([sys.executable, "-m", "paradapt.telemetry"],
+        self._proc = subprocess.Popen([sys.executable, "-m", "paradapt.telemetry.sender"],
                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                       stderr=subprocess.PIPE, env=env, close_fds=True,
                                       pass_fds=(img_r,) if images else ())
