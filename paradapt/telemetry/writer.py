@@ -23,7 +23,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from paradapt.telemetry.channels import IMAGE_CHANNELS, Layout, stamp, encode_json
+from paradapt.telemetry.channels import IMAGE_CHANNELS, Layout, encode_json, stamp
 from paradapt.telemetry.sinks import LiveSink, McapSink, Sink
 
 
