@@ -153,7 +153,6 @@ def test_the_packages_export_what_the_modules_did() -> None:
     ):
         mod = importlib.import_module(name)
         assert [n for n in exported if not hasattr(mod, n)] == []
-        assert [n for n in mod.__all__ if not hasattr(mod, n)] == []
 
 
 # ------------------------------------------------------------------ inside the packages

@@ -27,8 +27,8 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
-from paradapt.doctor.cameras import check_calibration, check_cameras
-from paradapt.doctor.config import (
+from paradapt.doctor.cameras import check_calibration, check_cameras  # noqa: F401
+from paradapt.doctor.config import (  # noqa: F401
     BACKENDS,
     FPS_TOLERANCE,
     MAX_BUS_LOAD,
@@ -41,22 +41,22 @@ from paradapt.doctor.config import (
     load_config,
     parse_config,
 )
-from paradapt.doctor.drives import (
+from paradapt.doctor.drives import (  # noqa: F401
     check_cia402_bus_load,
     check_cia402_drives,
     check_odrive_bus_load,
     check_odrive_drives,
 )
-from paradapt.doctor.facts import (
+from paradapt.doctor.facts import (  # noqa: F401
     CALIBRATION_SIZE_KEYS,
     CalibrationInfo,
     CameraProbe,
     CommandResult,
     SystemFacts,
 )
-from paradapt.doctor.findings import FAIL, PASS, SKIP, WARN, Finding, failed
-from paradapt.doctor.links import check_bus_load, check_can, check_serial
-from paradapt.doctor.realtime import (
+from paradapt.doctor.findings import FAIL, PASS, SKIP, WARN, Finding, failed  # noqa: F401
+from paradapt.doctor.links import check_bus_load, check_can, check_serial  # noqa: F401
+from paradapt.doctor.realtime import (  # noqa: F401
     check_governor,
     check_memlock,
     check_preemption,
@@ -103,15 +103,3 @@ def run_checks(
                 )
             )
     return out
-
-
-__all__ = [
-    "BACKENDS", "CALIBRATION_SIZE_KEYS", "CHECKS", "FAIL", "FPS_TOLERANCE", "MAX_BUS_LOAD",
-    "PASS", "REQUIRED_RTPRIO", "SKIP", "WANT_LATENCY_TIMER_MS", "WARN", "CalibrationInfo",
-    "CameraConfig", "CameraProbe", "CanConfig", "Check", "CommandResult", "DoctorConfig",
-    "Finding", "SerialConfig", "SystemFacts", "check_bus_load", "check_calibration",
-    "check_cameras", "check_can", "check_cia402_bus_load", "check_cia402_drives",
-    "check_governor", "check_memlock", "check_odrive_bus_load", "check_odrive_drives",
-    "check_preemption", "check_rt_priority", "check_serial", "failed", "load_config",
-    "parse_config", "run_checks",
-]

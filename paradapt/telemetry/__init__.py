@@ -50,11 +50,7 @@ The package by role:
 None of them imports numpy: the writer process starts in a fraction of a second.
 """
 
-from paradapt.telemetry.camera import CameraTap, attach_camera, has_camera
-from paradapt.telemetry.channels import IMAGE_CHANNELS, ChannelSpec, Layout, encode_json
-from paradapt.telemetry.sender import MCAP_DECIMATION, Telemetry, layout_for, make_telemetry
-from paradapt.telemetry.sinks import LiveSink, McapSink, Sink, parse_live
-
-__all__ = ["IMAGE_CHANNELS", "MCAP_DECIMATION", "CameraTap", "ChannelSpec", "Layout",
-           "LiveSink", "McapSink", "Sink", "Telemetry", "attach_camera", "encode_json",
-           "has_camera", "layout_for", "make_telemetry", "parse_live"]
+from paradapt.telemetry.camera import CameraTap, attach_camera, has_camera  # noqa: F401
+from paradapt.telemetry.channels import IMAGE_CHANNELS, ChannelSpec, Layout, encode_json  # noqa: F401
+from paradapt.telemetry.sender import MCAP_DECIMATION, Telemetry, layout_for, make_telemetry  # noqa: F401
+from paradapt.telemetry.sinks import LiveSink, McapSink, Sink, parse_live  # noqa: F401

@@ -19,8 +19,5 @@ One simulated drive, by role:
 The names most callers need are importable from the package itself.
 """
 
-from sim_backend.firmware.core import FirmwareConfig, FirmwareCore, FirmwareStats, PlantPort
-from sim_backend.firmware.virtual_can import VirtualCanFirmware, realtime_can_firmware
-
-__all__ = ["FirmwareConfig", "FirmwareCore", "FirmwareStats", "PlantPort", "VirtualCanFirmware",
-           "realtime_can_firmware"]
+from sim_backend.firmware.core import FirmwareConfig, FirmwareCore, FirmwareStats, PlantPort  # noqa: F401
+from sim_backend.firmware.virtual_can import VirtualCanFirmware, realtime_can_firmware  # noqa: F401
