@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from control.composite import Composite
 from control.estimation import TaskEstimator
 from control.laws import AdaptConfig, EffortConfig, Gains, Law, make_law
 from control.metrics import StreamingMetrics, tracking_metrics
@@ -159,6 +160,7 @@ def build(scn: Scenario) -> Built:
         law = make_law(scn.controller, robot, gains, effort, k0, m0, box_k, box_m,
                        adapt=adapt, theta_k_nom=nom.kin, theta_m_nom=nom.dyn)
         law = _fast_equivalent(law, robot, gains, effort, k0, m0, box_k, box_m, adapt, nom)
+        law = _with_composite(law, scn)
         period = 1.0 / scn.rate_hz
         n = int(round(scn.duration_s * scn.rate_hz))
         traj = make_trajectory(**scn.trajectory)
@@ -327,6 +329,21 @@ def _check_disturbance(robot: RobotModel, scn: Scenario) -> None:
             or not all(isinstance(v, int | float) and math.isfinite(v) for v in wrench)):
         raise ScenarioError(f"disturbance.wrench={wrench!r} must be {robot.n} finite numbers "
                             f"(N, N·m on {', '.join(robot.task_axes)})")
+def _with_composite(law: Law, scn: Scenario) -> Law:
+    """The law plus the composite corrective term for elastic cables when
+    ``composite.gain_n_s_per_m`` > 0 (:mod:`control.composite`); else the law itself, so a
+    run with the term off is the rigid law's, bit for bit."""
+    gain = float(scn.composite["gain_n_s_per_m"])
+    if gain <= 0.0:
+        return law
+    try:
+        return Composite(law, gain, float(scn.composite["rate_bandwidth_hz"]),  # type: ignore[return-value]
+                         str(scn.composite["kinematic_rate"]))
+    except ValueError as exc:
+        raise ScenarioError(f"composite.gain_n_s_per_m={gain:g}: {exc}; allowed: 0 "
+                            "(off) on a robot without cables") from None
+
+
 def _fast_equivalent(law: Law, robot: RobotModel, gains: Gains, effort: EffortConfig,
                      k0: np.ndarray, m0: np.ndarray, box_k: Any, box_m: Any,
                      adapt: AdaptConfig, nom: ParameterSet) -> Law:

@@ -19,6 +19,7 @@ from typing import Any
 
 import yaml
 
+from control.composite import KINEMATIC_SOURCES
 from control.estimation import MODES as ESTIMATOR_MODES
 from control.laws import LAWS, ON_SATURATION
 from control.trajectories import KINDS as TRAJECTORY_KINDS
@@ -69,6 +70,8 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "safety.slack_n": (0.0, 1e5, "N"),
     "safety.brake_engage_s": (0.0, 1.0, "s"),
     "safety.workspace_margin": (0.0, 1.0, "m (or rad)"),
+    "composite.gain_n_s_per_m": (0.0, 1e4, "N·s/m; 0: off"),
+    "composite.rate_bandwidth_hz": (1.0, 5000.0, "Hz, below rate_hz / 2"),
 }
 CHOICES: dict[str, tuple[str, ...]] = {
     "robot": ("kamal", "diamond"),
@@ -80,6 +83,7 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "adaptation.on_saturation": ON_SATURATION,
     "startup.mode": STARTUP_MODES,
     "plant.engine": PLANT_ENGINES,
+    "composite.kinematic_rate": KINEMATIC_SOURCES,
 }
 #: sections added after the first scenario files: filled in when a file lacks them, so an
 #: older ``scenario.yaml`` still reruns (a bare number for ``projection`` is both fractions)
@@ -96,6 +100,9 @@ SECTION_DEFAULTS: dict[str, dict[str, Any]] = {
     # the simulated plant: its engine, paradapt (its own integrator) | mujoco
     # (sim_backend.engines), and the effects real robots have (paradapt/effects.py; all off)
     "plant": {"engine": "paradapt", **_effects.DEFAULTS},
+    # the composite corrective term for elastic cables (control/composite.py): off
+    "composite": {"gain_n_s_per_m": 0.0, "rate_bandwidth_hz": 100.0,
+                  "kinematic_rate": "reference"},
 }
 #: startup.polarity_check: auto = on for real drives, off for simulated ones
 #: (paradapt.polarity.enabled)
@@ -182,6 +189,10 @@ class Scenario:
     #: the simulated plant: its engine (``plant.engine``: paradapt | mujoco) and the effects
     #: real robots have (:mod:`paradapt.effects`)
     plant: dict[str, Any] = field(default_factory=lambda: copy.deepcopy(SECTION_DEFAULTS["plant"]))
+    #: the composite corrective term for elastic cables added to the law
+    #: (:mod:`control.composite`): ``gain_n_s_per_m`` K_f (0: off), ``rate_bandwidth_hz``
+    composite: dict[str, Any] = field(
+        default_factory=lambda: copy.deepcopy(SECTION_DEFAULTS["composite"]))
 
     def law_gains(self) -> dict[str, Any]:
         """The gains of the selected controller from the selected preset."""
@@ -391,6 +402,11 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     if hw is not None and not isinstance(hw, dict):
         raise ScenarioError(f"hardware={hw!r}: must be a mapping of hardware settings, or absent")
     _check_cycles(data)
+    bw = float(data["composite"]["rate_bandwidth_hz"])
+    if not bw < 0.5 * float(data["rate_hz"]):
+        raise ScenarioError(f"composite.rate_bandwidth_hz={bw:g} must be below half the control "
+                            f"rate (rate_hz={data['rate_hz']:g}); allowed: < "
+                            f"{0.5 * float(data['rate_hz']):g} Hz")
     if not isinstance(data["safety"].get("brakes"), bool):
         raise ScenarioError(f"safety.brakes={data['safety'].get('brakes')!r} must be true or "
                             "false")

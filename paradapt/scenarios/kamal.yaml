@@ -89,6 +89,10 @@ plant:                        # effects real robots have, all OFF here (values o
     t_s: 10.0
     mass_kg: 0.0
 plant_substep_s: 5.0e-4       # plant integration step, s (velocity Verlet; finer when the stiffest cable needs it)
+composite:                    # the composite corrective term for elastic cables (docs/paper/elastic-cables.md)
+  gain_n_s_per_m: 0.0         # N*s/m, K_f of u += K_f (motor-side - kinematic cable-length rate); 0: off
+  rate_bandwidth_hz: 100.0    # Hz, first-order filter of both rates (encoders differentiated; kinematic)
+  kinematic_rate: reference   # reference: desired velocity through the estimated Jacobian | observer: X_d' + nu
 
 gain_presets:
   # Shipped defaults: tuned in simulation (docs: paper/gains.md); gamma_k is 10x below the
