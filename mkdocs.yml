@@ -99,6 +99,7 @@ nav:
   - The paper as implemented:
       - Equations and errata: paper/equations.md
       - Gains, start-up and stability: paper/gains.md
+      - "Elastic cables: the composite term": paper/elastic-cables.md
   - Measured figures:
       - How the figures are made: figures/index.md
       - Tracking: figures/tracking.md

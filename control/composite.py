@@ -10,7 +10,7 @@ effort u reels cable in, the tension pulls it out), so
     m_d δ̈ + c δ̇ + k δ = u + m_d l̈ − ... ,
 
 a lightly damped spring-mass mode per cable (c is the rope's own damping) at
-ω_f = √(k/m_d), tens of Hz on a small robot. In the singular-perturbation view of
+ω_f = √(k/m_d), about 10 Hz on the Kamal-ol-molk with its lab drums. In the singular-perturbation view of
 elastic cable robots (ε² ∝ 1/k), the *slow* subsystem, obtained at δ on its
 quasi-static manifold, is the rigid robot, and the *fast* subsystem is this mode along
 the stretch. A composite law is the rigid (slow) law plus a term that acts only on the
@@ -47,8 +47,8 @@ The rates come only from what the controller has:
     for a law that reads one). The term then vanishes on the slow manifold up to the
     observer's lag, as the singular-perturbation argument has it, but ν is the filtered
     derivative δ s/(s + δ) X̃, which tends to δ X̃ above δ: the term then feeds the task
-    error back *positively* with a stiffness K_f δ JᵀĴ (1.5·10⁴ N/m at K_f = 100 N·s/m,
-    δ = 100 1/s, against K2 = 50 N/m), and the measured runs fault or get worse
+    error back *positively* with a stiffness K_f δ JᵀĴ (4.7–8.6·10⁴ N/m on the
+    Kamal-ol-molk at K_f = 100 N·s/m, δ = 100 1/s, against K2 = 50 N/m), and the measured runs fault or get worse
     (docs/paper/elastic-cables.md). It is kept to reproduce that measurement.
 
   The estimator's pose itself (the camera sample propagated with the encoders) is not
