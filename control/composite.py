@@ -10,21 +10,21 @@ effort u reels cable in, the tension pulls it out), so
     m_d δ̈ + c δ̇ + k δ = u + m_d l̈ − ... ,
 
 a lightly damped spring-mass mode per cable (c is the rope's own damping) at
-ω_f = √(k/m_d), about 10 Hz on the Kamal-ol-molk with its lab drums. In the singular-perturbation view of
-elastic cable robots (ε² ∝ 1/k), the *slow* subsystem, obtained at δ on its
-quasi-static manifold, is the rigid robot, and the *fast* subsystem is this mode along
-the stretch. A composite law is the rigid (slow) law plus a term that acts only on the
-fast variable:
+ω_f = √(k/m_d), about 10 Hz on the Kamal-ol-molk with its lab drums. In the
+singular-perturbation view of elastic cable robots (ε² ∝ 1/k), the *slow* subsystem,
+obtained at δ on its quasi-static manifold, is the rigid robot (with the drums' reflected
+inertia), and the *fast* subsystem is this mode along the stretch. A composite law is the
+rigid (slow) law plus a term on the fast variable:
 
     u = u_rigid + K_f (l̇_m − l̇),
 
 K_f in N·s/m. Put in the drum's equation, it adds K_f to the rope's damping,
 m_d δ̈ + (c + K_f) δ̇ + k δ = …, so the fast subsystem becomes exponentially stable
-with damping ratio (c + K_f)/(2√(k m_d)); on the slow manifold δ̇ = 0 the term vanishes and
-the closed loop is the rigid law's (Tikhonov: for k large enough the full system's
-trajectories stay within O(ε) of the slow system's). The sign: a cable that is being
-stretched (l̇ > l̇_m) gets *less* motor effort, so the drum follows the cable instead of
-ringing against it.
+with damping ratio (c + K_f)/(2√(k m_d)) (Tikhonov: for k large enough the full system's
+trajectories then stay within O(ε) of the slow system's). With the exact kinematic rate
+the term vanishes on the slow manifold (δ̇ = 0); with the rate the controller can form
+it does not quite (below). The sign: a cable that is being stretched (l̇ > l̇_m) gets
+*less* motor effort, so the drum follows the cable instead of ringing against it.
 
 The rates come only from what the controller has:
 
@@ -48,8 +48,9 @@ The rates come only from what the controller has:
     observer's lag, as the singular-perturbation argument has it, but ν is the filtered
     derivative δ s/(s + δ) X̃, which tends to δ X̃ above δ: the term then feeds the task
     error back *positively* with a stiffness K_f δ JᵀĴ (4.7–8.6·10⁴ N/m on the
-    Kamal-ol-molk at K_f = 100 N·s/m, δ = 100 1/s, against K2 = 50 N/m), and the measured runs fault or get worse
-    (docs/paper/elastic-cables.md). It is kept to reproduce that measurement.
+    Kamal-ol-molk at K_f = 100 N·s/m, δ = 100 1/s, against K2 = 50 N/m), and the
+    measured runs fault or get worse (docs/paper/elastic-cables.md). It is kept to
+    reproduce that measurement.
 
   The estimator's pose itself (the camera sample propagated with the encoders) is not
   used: between frames it moves with the drums, so its rate equals the motor-side rate
