@@ -91,6 +91,52 @@ class PlantEffects:
         return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "extra"}
 
 
+def quantise_efforts(u: Vector, step: float, lo: Vector, hi: Vector) -> np.ndarray:
+    """The drive's command resolution: ``u`` rounded to multiples of ``step`` (0: as
+    given), kept within the ratings [lo, hi]. Input-side, so every plant engine applies
+    the same quantiser to the efforts it is sent."""
+    out = np.asarray(u, dtype=float)
+    if step > 0:
+        out = np.clip(np.round(out / step) * step, lo, hi)
+    return out
+
+
+class WrenchSignal:
+    """The external wrench the effects ask for, as a function of time (an input to the
+    plant, so every plant engine is driven by the same signal): from ``wrench_t_s`` on,
+    the step, the sinusoid sin(2π f (t − t_s)) and band-limited white noise (first order
+    at ``wrench_bandwidth_hz``, of the given standard deviation, drawn from the seeded
+    generator once per call, i.e. once a control period), each a vector per task axis."""
+
+    def __init__(self, effects: PlantEffects, n: int) -> None:
+        self.effects = effects
+        self.n = n
+        self._rng = np.random.default_rng([int(effects.seed), 25])
+        self._noise = np.zeros(n)
+
+    @property
+    def any(self) -> bool:
+        e = self.effects
+        return bool(any(e.wrench_step) or any(e.wrench_sinusoid) or any(e.wrench_noise))
+
+    def add_to(self, w: np.ndarray, t: float, dt: float) -> np.ndarray:
+        """``w`` plus the wrench at time t for a period of dt (s); w itself before t_s."""
+        e = self.effects
+        if t < e.wrench_t_s - 1e-12:
+            return w
+        if e.wrench_step:
+            w += np.asarray(e.wrench_step)
+        if e.wrench_sinusoid:
+            w += np.asarray(e.wrench_sinusoid) * math.sin(
+                2.0 * math.pi * e.wrench_frequency_hz * (t - e.wrench_t_s))
+        if e.wrench_noise:
+            a = math.exp(-2.0 * math.pi * e.wrench_bandwidth_hz * dt)
+            self._noise = a * self._noise + math.sqrt(1.0 - a * a) * np.asarray(
+                e.wrench_noise) * self._rng.standard_normal(self.n)
+            w += self._noise
+        return w
+
+
 def _jq(ik: Any, x: tuple[float, ...], q: tuple[float, ...], eps: float = 1e-7) -> np.ndarray:
     """∂q/∂X (m × n) by forward differences of the inverse kinematics."""
     n = len(x)
@@ -186,8 +232,7 @@ class EffectsPlant(Plant):
             self._qm = (q - u0 * extra / ea) / (1.0 + u0 / ea)
         self._vm = np.zeros(m)
         self._tension = u0.copy()
-        self._rng = np.random.default_rng([int(e.seed), 25])
-        self._w_noise = np.zeros(robot.n)
+        self._signal = WrenchSignal(e, robot.n)
         self._payload_done = not e.payload_kg
         self._mm_cache: tuple[float, np.ndarray] | None = None
 
@@ -198,35 +243,17 @@ class EffectsPlant(Plant):
     def set_efforts(self, efforts: Vector) -> None:
         """The drive's command: clipped to the ratings, quantised, then lagged."""
         super().set_efforts(efforts)
-        step = self.effects.torque_step
-        u = np.asarray(self._u, dtype=float)
-        if step > 0:
-            u = np.clip(np.round(u / step) * step, self._lo, self._hi)
-        self._cmd = u
+        self._cmd = quantise_efforts(self._u, self.effects.torque_step, self._lo, self._hi)
 
     def schedule_wrench(self, t_s: float, wrench: Vector) -> None:
         """As :meth:`Plant.schedule_wrench`: a step wrench from t_s on."""
         self._wext_at = (float(t_s), np.asarray(wrench, dtype=float))
 
     def _wrench(self, t: float, dt: float) -> np.ndarray:
-        e = self.effects
-        n = self.n
-        w = np.zeros(n)
+        w = np.zeros(self.n)
         if self._wext_at is not None and t >= self._wext_at[0] - 1e-12:
             w += self._wext_at[1]
-        if t < e.wrench_t_s - 1e-12:
-            return w
-        if e.wrench_step:
-            w += np.asarray(e.wrench_step)
-        if e.wrench_sinusoid:
-            w += np.asarray(e.wrench_sinusoid) * math.sin(
-                2.0 * math.pi * e.wrench_frequency_hz * (t - e.wrench_t_s))
-        if e.wrench_noise:
-            a = math.exp(-2.0 * math.pi * e.wrench_bandwidth_hz * dt)
-            self._w_noise = a * self._w_noise + math.sqrt(1.0 - a * a) * np.asarray(
-                e.wrench_noise) * self._rng.standard_normal(n)
-            w += self._w_noise
-        return w
+        return self._signal.add_to(w, t, dt)
 
     def _apply_payload(self) -> None:
         e = self.effects

@@ -29,40 +29,46 @@ def make_plant(robot: RobotModel, params: ParameterSet, x0: Vector, xdot0: Vecto
     with the plant effects ``effects`` (:class:`sim_backend.effects.PlantEffects`, None or
     all off: the rigid robot) starting in equilibrium with ``initial_efforts``.
 
-    The effects (elastic cables, drive-train friction, torque lag, ...) are modelled on the
-    own plant only: MuJoCo runs the rigid robot, so a scenario that asks for both is
-    refused rather than run without them.
+    The effects (elastic cables, winch inertia, drive-train friction, torque lag, ...) are
+    modelled on both engines: the own plant by :mod:`sim_backend.effects`, MuJoCo in its
+    own terms (:mod:`sim_backend.mujoco_plant`, :mod:`sim_backend.mujoco_diamond`), both at
+    the step the stiffest cable needs (:func:`sim_backend.effects.auto_substep`). An effect
+    the MuJoCo model does not have is refused, naming its key, rather than run without it.
 
     Raises:
-        ValueError: an unknown engine (the message lists the allowed ones), or effects on
-            the MuJoCo engine.
+        ValueError: an unknown engine (the message lists the allowed ones), an effect the
+            MuJoCo engine does not model, or a start that is not at rest with effects on.
         ImportError: ``mujoco`` without the MuJoCo package (the message says how to
             install it).
     """
+    on = effects is not None and getattr(effects, "any", False)
+    if on and xdot0 is not None:
+        raise ValueError("a plant with effects starts at rest (xdot0 must be None)")
     if engine == "paradapt":
-        if effects is not None and getattr(effects, "any", False):
-            if xdot0 is not None:
-                raise ValueError("a plant with effects starts at rest (xdot0 must be None)")
+        if on:
             from sim_backend.effects import make_plant as make_effects_plant
 
             return make_effects_plant(robot, params, x0, substep_s, effects, initial_efforts)
         from sim_backend.plant import Plant
 
         return Plant(robot, params, x0, xdot0, substep_s=substep_s)
-    if effects is not None and getattr(effects, "any", False):
-        raise ValueError("plant.engine=mujoco runs the rigid robot: the plant effects "
-                         "(plant.cable_ea_n, drive_coulomb, drive_viscous, torque_bandwidth_hz, "
-                         "...) are modelled on plant.engine=paradapt only; turn them off or use "
-                         "the own plant")
+    if on and engine == "mujoco":
+        from sim_backend.effects import auto_substep
+
+        substep_s = auto_substep(robot, params, x0, effects, substep_s)
+    else:
+        effects, initial_efforts = None, None
     if engine == "mujoco":
         if getattr(robot, "actuator_kind", "") == "cable":
             from sim_backend.mujoco_plant import MujocoPlant
 
-            return MujocoPlant(robot, params, x0, xdot0, substep_s=substep_s)
+            return MujocoPlant(robot, params, x0, xdot0, substep_s=substep_s, effects=effects,
+                               initial_efforts=initial_efforts)
         if robot.name == "diamond":
             from sim_backend.mujoco_diamond import MujocoDiamondPlant
 
-            return MujocoDiamondPlant(robot, params, x0, xdot0, substep_s=substep_s)
+            return MujocoDiamondPlant(robot, params, x0, xdot0, substep_s=substep_s,
+                                      effects=effects, initial_efforts=initial_efforts)
         raise ValueError(f"plant.engine=mujoco has no MuJoCo model of robot {robot.name!r}; "
                          "it builds cable robots and the ARAS-Diamond")
     raise ValueError(f"plant.engine={engine!r} unknown; allowed: {', '.join(ENGINES)}")

@@ -71,10 +71,17 @@ def _quat(mj: Any, rot: np.ndarray) -> np.ndarray:
     return out
 
 
-def diamond_xml(robot: Any, params: ParameterSet, x0: Vector,
-                timestep_s: float) -> tuple[str, tuple[float, float]]:
+def diamond_xml(robot: Any, params: ParameterSet, x0: Vector, timestep_s: float,
+                drive_attrs: dict[str, Any] | None = None,
+                lag_s: float = 0.0) -> tuple[str, tuple[float, float]]:
     """The MJCF text of the ARAS-Diamond assembled at pose ``x0`` = [φ, γ], and the joint
-    angles (θ1, θ2) there (the hinges' zero)."""
+    angles (θ1, θ2) there (the hinges' zero).
+
+    Args:
+        drive_attrs: extra attributes of the two actuated hinges (the drive train's
+            ``frictionloss``, ``damping``); default none.
+        lag_s: the motors' first-order lag time constant, s (0: plain motors).
+    """
     from control.robots.diamond import _MASS_KG, BETA_RAD, N_RIGID, _alpha_of
 
     mj = import_mujoco()
@@ -98,6 +105,14 @@ def diamond_xml(robot: Any, params: ParameterSet, x0: Vector,
                 f'{_f([ic[0, 0], ic[1, 1], ic[2, 2], ic[0, 1], ic[0, 2], ic[1, 2]])}"/>')
 
     tc = max(EQ_TIMECONST_S, 2.0 * timestep_s)
+    da = "".join(f' {k}="{v if isinstance(v, str) else repr(v)}"'
+                 for k, v in (drive_attrs or {}).items())
+    if lag_s > 0:
+        motors = "".join(f'<general name="{n}" joint="{j}" gear="1" dyntype="filterexact" '
+                         f'dynprm="{lag_s!r}" gainprm="1" biastype="none"/>'
+                         for n, j in (("tau1", "j2"), ("tau2", "j1")))
+    else:
+        motors = '<motor name="tau1" joint="j2" gear="1"/><motor name="tau2" joint="j1" gear="1"/>'
     anchor = (math.sin(BETA_RAD), 0.0, math.cos(BETA_RAD))  # d in link 3's frame, 1 m out
     g = np.asarray(robot.gravity, dtype=float)
     xml = (
@@ -106,18 +121,17 @@ def diamond_xml(robot: Any, params: ParameterSet, x0: Vector,
         '<flag contact="disable"/></option>'
         '<worldbody>'
         f'<body name="link1" quat="{_f(_quat(mj, r1))}">{inertial(0)}'
-        '<joint name="j1" type="hinge" axis="0 0 1"/>'
+        f'<joint name="j1" type="hinge" axis="0 0 1"{da}/>'
         f'<body name="link3" quat="{_f(_quat(mj, r1.T @ r3))}">{inertial(2)}'
         '<joint name="j3" type="hinge" axis="0 0 1"/></body></body>'
         f'<body name="link2" quat="{_f(_quat(mj, r2))}">{inertial(1)}'
-        '<joint name="j2" type="hinge" axis="0 0 1"/>'
+        f'<joint name="j2" type="hinge" axis="0 0 1"{da}/>'
         f'<body name="link4" quat="{_f(_quat(mj, r2.T @ r4))}">{inertial(3)}'
         '<joint name="j4" type="hinge" axis="0 0 1"/></body></body>'
         '</worldbody>'
         f'<equality><connect body1="link3" body2="link4" anchor="{_f(anchor)}" '
         f'solref="{tc!r} 1" solimp="{_f(EQ_SOLIMP)}"/></equality>'
-        '<actuator><motor name="tau1" joint="j2" gear="1"/>'
-        '<motor name="tau2" joint="j1" gear="1"/></actuator></mujoco>')
+        f'<actuator>{motors}</actuator></mujoco>')
     return xml, (th1, th2)
 
 
@@ -131,6 +145,13 @@ class MujocoDiamondPlant:
         x0: initial pose [φ, γ], rad; the model is assembled there.
         xdot0: initial rate; only rest (zeros) is supported.
         substep_s: MuJoCo's step, s.
+        effects: the plant effects (:class:`sim_backend.effects.PlantEffects`): the drive
+            train's Coulomb and viscous friction as the actuated hinges' ``frictionloss``
+            and ``damping`` (N·m, N·m·s/rad), the torque loop's lag as ``filterexact``
+            actuators, the quantisation input-side
+            (:func:`sim_backend.effects.quantise_efforts`); the others are refused
+            (:func:`sim_backend.mujoco_plant.unmodelled_effects`).
+        initial_efforts: the torques the lag starts at; None: zero.
 
     Raises:
         ImportError: MuJoCo missing (the message says how to install it).
@@ -140,11 +161,16 @@ class MujocoDiamondPlant:
     method = "mujoco-rk4"
 
     def __init__(self, robot: RobotModel, params: ParameterSet, x0: Vector,
-                 xdot0: Vector | None = None, substep_s: float = 5e-4) -> None:
+                 xdot0: Vector | None = None, substep_s: float = 5e-4, effects: Any = None,
+                 initial_efforts: Vector | None = None) -> None:
         if not (substep_s > 0):
             raise ValueError(f"plant substep_s={substep_s!r} must be > 0 s")
         if xdot0 is not None and any(float(v) != 0.0 for v in xdot0):
             raise ValueError("the MuJoCo ARAS-Diamond starts at rest: xdot0 must be zeros")
+        from sim_backend.mujoco_plant import refuse_unmodelled
+
+        eff = effects if effects is not None and getattr(effects, "any", False) else None
+        refuse_unmodelled(robot, eff)
         mj = import_mujoco()
         from control.robots.diamond import BETA_RAD
 
@@ -153,7 +179,18 @@ class MujocoDiamondPlant:
         self.params = params
         self.n = 2
         self.substep_s = substep_s
-        self.xml, (self._th1_0, self._th2_0) = diamond_xml(robot, params, x0, substep_s)
+        self.effects = eff
+        drive: dict[str, Any] = {}
+        lag_s = 0.0
+        if eff is not None:
+            from sim_backend.mujoco_plant import friction_attrs
+
+            drive = friction_attrs(eff.drive_coulomb, eff.drive_viscous, substep_s)
+            if eff.torque_bandwidth_hz > 0:
+                lag_s = 1.0 / (2.0 * math.pi * eff.torque_bandwidth_hz)
+        self._lag = lag_s > 0
+        self.xml, (self._th1_0, self._th2_0) = diamond_xml(robot, params, x0, substep_s,
+                                                           drive, lag_s)
         self.model = mj.MjModel.from_xml_string(self.xml)
         self.data = mj.MjData(self.model)
         mj.mj_forward(self.model, self.data)
@@ -166,6 +203,12 @@ class MujocoDiamondPlant:
         self._lo = tuple(float(v) for v in robot.effort_min)
         self._hi = tuple(float(v) for v in robot.effort_max)
         self._u = (0.0, 0.0)
+        if eff is not None and initial_efforts is not None:
+            self._u = tuple(float(min(max(v, lo), hi)) for v, lo, hi in  # type: ignore[assignment]
+                            zip(initial_efforts, self._lo, self._hi, strict=True))
+        self.data.ctrl[:] = self._u
+        if self._lag:
+            self.data.act[:] = self._u
         self.t = 0.0
         self._steps_for: tuple[float, int, float] = (math.nan, 1, 0.0)
         m_ = robot.m
@@ -216,6 +259,11 @@ class MujocoDiamondPlant:
             raise ValueError(f"{len(efforts)} efforts for 2 actuators")
         self._u = tuple([lo if not v >= lo else hi if v > hi else float(v)  # type: ignore[assignment]
                          for v, lo, hi in zip(efforts, self._lo, self._hi, strict=True)])
+        if self.effects is not None and self.effects.torque_step > 0:
+            from sim_backend.effects import quantise_efforts
+
+            self._u = tuple(float(v) for v in quantise_efforts(  # type: ignore[assignment]
+                self._u, self.effects.torque_step, self._lo, self._hi))
         self.data.ctrl[:] = self._u
 
     def schedule_wrench(self, t_s: float, wrench: Vector) -> None:
@@ -302,5 +350,8 @@ class MujocoDiamondPlant:
 
     @property
     def efforts(self) -> tuple[float, ...]:
-        """The torques acting now (after clipping)."""
+        """The torques the motors apply now (after clipping and quantisation; with a torque
+        lag its state, MuJoCo's actuator activation)."""
+        if self._lag:
+            return tuple(self.data.act.tolist())
         return self._u
