@@ -410,6 +410,15 @@ def _effects_of(scn: Scenario, robot: RobotModel) -> Any:
     radius = getattr(robot, "drum_radius_m", None)
     r = float(np.max(radius)) if radius is not None else float(scn.sensors["drum_radius_m"])
     eff = to_effects(sec, r, scn.seed)
+    from sim_backend.engines import engine_of
+
+    if eff.any and engine_of(scn) == "mujoco":  # refused before anything runs
+        from sim_backend.mujoco_plant import refuse_unmodelled
+
+        try:
+            refuse_unmodelled(robot, eff)
+        except ValueError as exc:
+            raise ScenarioError(str(exc)) from None
     return eff if eff.any else None
 
 

@@ -108,7 +108,7 @@ def diamond_xml(robot: Any, params: ParameterSet, x0: Vector, timestep_s: float,
     da = "".join(f' {k}="{v if isinstance(v, str) else repr(v)}"'
                  for k, v in (drive_attrs or {}).items())
     if lag_s > 0:
-        motors = "".join(f'<general name="{n}" joint="{j}" gear="1" dyntype="filterexact" '
+        motors = "".join(f'<general name="{n}" joint="{j}" gear="1" dyntype="filter" '
                          f'dynprm="{lag_s!r}" gainprm="1" biastype="none"/>'
                          for n, j in (("tau1", "j2"), ("tau2", "j1")))
     else:
@@ -147,7 +147,7 @@ class MujocoDiamondPlant:
         substep_s: MuJoCo's step, s.
         effects: the plant effects (:class:`sim_backend.effects.PlantEffects`): the drive
             train's Coulomb and viscous friction as the actuated hinges' ``frictionloss``
-            and ``damping`` (N·m, N·m·s/rad), the torque loop's lag as ``filterexact``
+            and ``damping`` (N·m, N·m·s/rad), the torque loop's lag as ``filter``
             actuators, the quantisation input-side
             (:func:`sim_backend.effects.quantise_efforts`); the others are refused
             (:func:`sim_backend.mujoco_plant.unmodelled_effects`).

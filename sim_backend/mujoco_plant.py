@@ -49,9 +49,10 @@ each in MuJoCo's own terms so that MuJoCo stays an independent check of the own 
 * **drive-train friction**: MuJoCo's ``frictionloss`` (dry friction, a constraint of its
   solver) and ``damping`` (viscous) on the winch joint, or on the tendon itself when the
   cable is rigid (the drum then moves with the tendon length);
-* **the torque loop's lag**: a ``general`` actuator with ``dyntype="filterexact"``,
-  time constant 1/(2π ``torque_bandwidth_hz``), its activation (the applied effort)
-  integrated by MuJoCo; the **quantisation** is input-side,
+* **the torque loop's lag**: a ``general`` actuator with ``dyntype="filter"``, time
+  constant 1/(2π ``torque_bandwidth_hz``), its activation (the applied effort) integrated
+  by MuJoCo's RK4 with the rest of the state (``filterexact`` is exact only under Euler:
+  under RK4 it reached 93.4 % after 3 time constants against 95.0 %); the **quantisation** is input-side,
   :func:`sim_backend.effects.quantise_efforts`, shared with the own plant;
 * **static friction at the end effector**: ``frictionloss`` on the platform's joints (the
   planar robots' joints are their task axes);
@@ -280,7 +281,7 @@ def cable_robot_xml(lay: CableLayout, timestep_s: float,
         tendons.append(f'<spatial name="t{j}"{attrs}>{path}</spatial>')
     target = (lambda j: f'joint="w{j}"') if winches is not None else (lambda j: f'tendon="t{j}"')
     if lag_s > 0:
-        motors = "".join(f'<general name="u{j}" {target(j)} gear="-1" dyntype="filterexact" '
+        motors = "".join(f'<general name="u{j}" {target(j)} gear="-1" dyntype="filter" '
                          f'dynprm="{lag_s!r}" gainprm="1" biastype="none"/>'
                          for j in range(lay.m))
     else:
