@@ -2,7 +2,9 @@
 mujoco``), beside the project's own plant in the same run.
 
 The default Kamal-ol-molk scenario (20 s, 5 s with ``--quick``) and the default
-ARAS-Diamond scenario (5 s, 2 s with ``--quick``), each once on the project's plant and
+ARAS-Diamond scenario on its published set (``as_built.mode=none``: its as-built draw moves
+each lumped dynamic parameter on its own, which need not be a rigid body MuJoCo can
+build; 5 s, 2 s with ``--quick``), each once on the project's plant and
 once on MuJoCo's, alternated in this process, so ``sim_mujoco_slowdown`` is a same-run
 ratio. Wall time covers the whole run as ``run_built`` does it (plant, sensors,
 estimator, law, supervisor, the CSV log, the summary); ``_cpu`` figures divide by this
@@ -39,6 +41,8 @@ def _run(robot: str, engine: str, duration: float, out: Path) -> tuple[float, fl
     from paradapt.scenario import load_scenario
 
     over = [f"plant.engine={engine}"]
+    if robot == "diamond":  # its as-built draw moves each lumped dynamic parameter on its
+        over.append("as_built.mode=none")  # own, which need not be a body MuJoCo can build
     run_built(build(load_scenario(robot, duration_s=0.2, overrides=over)), out / "warm")
     scn = load_scenario(robot, duration_s=duration, overrides=over)
     t0, c0 = time.perf_counter(), time.process_time()

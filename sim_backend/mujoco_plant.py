@@ -37,9 +37,9 @@ each in MuJoCo's own terms so that MuJoCo stays an independent check of the own 
   axis) is the winch body's mass, not the joint's ``armature``: MuJoCo scales its dry
   friction constraint by the joint's inverse weight at the start, which leaves the armature
   out, so on an armature-only winch ``frictionloss`` would hold ~1 % of its force. The
-  slide is perpendicular to gravity, so the winch's weight does no work. The winch body carries the tendon's first site, far out
-  (:data:`WINCH_DISTANCE_M`) on a line through the first anchor, perpendicular to gravity,
-  and slides along it: paying out shortens that segment by s, so the tendon length is
+  slide is perpendicular to gravity, so the winch's weight does no work. The winch body
+  carries the tendon's first site, far out (:data:`WINCH_DISTANCE_M`) on a line through the
+  first anchor, and slides along it: paying out shortens that segment by s, so the tendon length is
   WINCH_DISTANCE_M − s + Σ l_i and its stretch the geometric length less q_m. The cable is
   the tendon's ``stiffness`` EA/L (L = q_m + ``cable_extra_length_m``) and ``damping``
   ``cable_damping_s``·EA/L, with a dead band ``springlength = (0, WINCH_DISTANCE_M +
@@ -671,8 +671,9 @@ class MujocoPlant:
         if pending is not None and self.t >= pending[0] - 1e-12:
             self._wext = pending[1]
             self._wext_at = None
-        if not self._payload_done and self.t >= self.effects.payload_t_s - 1e-12:
-            self._add_payload(self.effects.payload_kg)
+        eff = self.effects
+        if not self._payload_done and eff is not None and self.t >= eff.payload_t_s - 1e-12:
+            self._add_payload(eff.payload_kg)
         if dt_s == self._steps_for[0]:
             _, steps, h = self._steps_for
         else:

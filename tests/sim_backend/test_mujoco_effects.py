@@ -90,6 +90,8 @@ def _replay(name: str, sets: list[str], out: Path, seconds: float = 2.0) -> dict
 def test_open_loop_replay_agrees_with_the_own_plant(name: str, tmp_path: Path) -> None:
     sets, bound = CASES[name]
     res = _replay(name, sets, tmp_path)
+    print(f"\n{name}: positions {res['x'] * 1e3:.4f} mm, encoders {res['q'] * 1e3:.4f} mm apart; "
+          f"moved {res['moved'] * 1e3:.1f} mm (bound {bound * 1e3:g} mm)")  # the docs' figures
     assert res["moved"] > 0.05, res  # the replay moves the robot by centimetres
     assert res["x"] <= bound and res["q"] <= 2 * bound, res
 
@@ -208,6 +210,7 @@ def test_diamond_joint_friction_and_lag_agree_with_the_own_plant() -> None:
             pl.advance(1e-3)
         worst = max(worst, float(np.max(np.abs(np.subtract(plants[0].x, plants[1].x)))))
         effect = max(effect, float(np.max(np.abs(np.subtract(plants[1].x, rigid.x)))))
+    print(f"\ndiamond: {worst * 1e3:.3f} mrad apart, the effects move it {effect * 1e3:.1f} mrad")
     assert abs(plants[0].x[0] - x0[0]) > 0.05  # it moved
     assert effect > 1e-3, effect  # the effects act (milliradians and more) ...
     assert worst <= 1e-3, (worst, effect)  # ... and alike on both plants
@@ -224,5 +227,6 @@ def test_lab_preset_closed_loop_steady_rms_within_1_5x(tmp_path: Path) -> None:
         assert out[engine]["faults"] == []
     own = np.asarray(out["paradapt"]["steady_rms_error"])
     mjr = np.asarray(out["mujoco"]["steady_rms_error"])
+    print(f"\nlab steady RMS: own {own * 1e3} mm, MuJoCo {mjr * 1e3} mm, ratio {mjr / own}")
     assert np.all(own > 0.01), own  # the lab preset's drive train dominates (tens of mm)
     assert np.all(mjr <= 1.5 * own) and np.all(own <= 1.5 * mjr), (own, mjr)
