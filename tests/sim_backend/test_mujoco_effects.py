@@ -230,3 +230,21 @@ def test_lab_preset_closed_loop_steady_rms_within_1_5x(tmp_path: Path) -> None:
     print(f"\nlab steady RMS: own {own * 1e3} mm, MuJoCo {mjr * 1e3} mm, ratio {mjr / own}")
     assert np.all(own > 0.01), own  # the lab preset's drive train dominates (tens of mm)
     assert np.all(mjr <= 1.5 * own) and np.all(own <= 1.5 * mjr), (own, mjr)
+
+
+@pytest.mark.slow
+def test_diamond_joint_friction_closed_loop_steady_rms_within_1_5x(tmp_path: Path) -> None:
+    """The ARAS-Diamond (published set, 5 s) with 0.01 N·m of Coulomb friction per joint:
+    the same steady RMS on both plants within 1.5x. (With the 100 Hz lag its loop
+    saturates at the edge of stability and the own plant's error depends on its step by
+    3x: docs/simulation/mujoco.md gives those figures, no bound is asserted there.)"""
+    out = {}
+    for engine in ("paradapt", "mujoco"):
+        scn = load_scenario(robot="diamond", duration_s=5.0, overrides=[
+            f"plant.engine={engine}", "as_built.mode=none", "plant.drive_coulomb=0.01"])
+        out[engine] = run_built(build(scn), tmp_path / engine)
+        assert out[engine]["faults"] == []
+    own = np.asarray(out["paradapt"]["steady_rms_error"])
+    mjr = np.asarray(out["mujoco"]["steady_rms_error"])
+    print(f"\ndiamond friction steady RMS: own {own} rad, MuJoCo {mjr} rad, ratio {mjr / own}")
+    assert np.all(mjr <= 1.5 * own) and np.all(own <= 1.5 * mjr), (own, mjr)
