@@ -21,9 +21,9 @@ The MuJoCo model of a cable robot (the Kamal-ol-molk and any described robot):
   the drive's [min, max] before they act, as in the project's plant;
 * gravity is the robot's (the Kamal-ol-molk's task plane is vertical: g = (0, −9.81, 0)
   in its x-y frame, the same convention as :mod:`control.robots.kamal`);
-* contacts are off (the model has no geometry that could touch) and there are no
-  joint limits, damping or armature: the rigid, massless-cable limit the project's
-  plant integrates.
+* contacts are off (the model has no geometry that could touch) and, with every plant
+  effect off, there are no joint limits, damping or friction: the rigid, massless-cable
+  limit the project's plant integrates.
 
 Integrator: MuJoCo's classical RK4 at the scenario's ``plant_substep_s`` (the period
 split into equal steps, as the project's plant does), the tensions held over the period.
@@ -92,7 +92,8 @@ WINCH_DISTANCE_M = 100.0
 #: constant, s (``solreffriction``; at least 2 steps) and impedance (``solimpfriction``).
 #: MuJoCo's defaults (0.02 s; 0.9, 0.95) let a joint held by friction creep at ~1 cm/s under
 #: a third of the friction force; these hold it stiffly, as real dry friction and the own
-#: plant's tanh(v/1 mm/s) do (measured in docs/simulation/mujoco.md)
+#: plant's tanh(v/1 mm/s) do (measured in docs/simulation/mujoco.md); a holding brake's
+#: lock on its winch joint uses the same
 FRICTION_SOLREF_S = 2e-3
 FRICTION_SOLIMP = (0.99, 0.99, 0.001)
 
@@ -289,8 +290,9 @@ def cable_robot_xml(lay: CableLayout, timestep_s: float,
     brakes = ""
     if winches is not None:  # a holding brake per drum, off until it holds
         brakes = "<equality>" + "".join(
-            f'<joint name="brake{j}" joint1="w{j}" polycoef="0 0 0 0 0" active="false"/>'
-            for j in range(lay.m)) + "</equality>"
+            f'<joint name="brake{j}" joint1="w{j}" polycoef="0 0 0 0 0" active="false" '
+            f'solref="{max(FRICTION_SOLREF_S, 2.0 * timestep_s)!r} 1" '
+            f'solimp="{_f(FRICTION_SOLIMP)}"/>' for j in range(lay.m)) + "</equality>"
     return (
         '<mujoco model="cable_robot">'
         f'<option timestep="{timestep_s!r}" integrator="RK4" gravity="{_f(lay.gravity)}">'
@@ -461,6 +463,7 @@ class MujocoPlant:
         if self._lag:
             self.data.act[:] = self._u  # the lag at the initial efforts
         self._qm0 = np.zeros(m)
+        self._brake_eq_on = False
         #: holding brakes, as the own plant's (sim_backend.plant): per drum commanded
         #: closed, time left until it holds (s), the locked actuator length (m) or None
         self._brake_cmd = [False] * m
@@ -647,16 +650,15 @@ class MujocoPlant:
         still carries the platform."""
         d = self.data
         for i in range(len(self.locked)):
+            eq = self.model.equality(f"brake{i}").id
             if self._brake_cmd[i] and self.locked[i] is None:
                 self._brake_left[i] -= dt_s
                 if self._brake_left[i] <= 1e-12:
                     s = float(d.qpos[self._wq[i]])
                     self.locked[i] = float(self._qm0[i]) + s
-                    eq = self.model.equality(f"brake{i}").id
                     self.model.eq_data[eq, 0] = s
-                    d.eq_active[eq] = 1
-            elif not self._brake_cmd[i]:
-                d.eq_active[self.model.equality(f"brake{i}").id] = 0
+            d.eq_active[eq] = self.locked[i] is not None  # a released brake opens at once
+        self._brake_eq_on = bool(np.any(d.eq_active))
 
     def _mass_matrix(self) -> np.ndarray:
         mm = getattr(self.robot, "mass_matrix", None)
@@ -691,7 +693,7 @@ class MujocoPlant:
         if self._winch:
             d = self.data
             self._set_cable_stiffness(self._qm0 + d.qpos[self._wq] + 0.5 * dt_s * d.qvel[self._wv])
-            if any(self._brake_cmd):
+            if any(self._brake_cmd) or self._brake_eq_on:
                 self._count_winch_brakes(dt_s)
             self._mj.mj_step(self.model, self.data, steps)
         elif any(self._brake_cmd):

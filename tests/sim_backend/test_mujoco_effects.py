@@ -152,6 +152,33 @@ def test_winch_dry_friction_holds_a_small_imbalance() -> None:
     assert abs(held.actuator_tuple()[0] - q0[0]) < 0.1 * abs(free.actuator_tuple()[0] - q0[0])
 
 
+def test_a_closed_brake_locks_its_winch_and_a_released_one_frees_it() -> None:
+    """With winch joints a holding brake locks its drum (after the brake's engage time),
+    while the elastic cable still carries the platform; released, the drum turns again."""
+    from sim_backend.plant import BRAKE_CLOSE_S
+
+    b = build(load_scenario(robot="kamal", overrides=ELASTIC))
+    u0 = np.asarray(holding_efforts(b))
+    p = make_plant(b.plant_robot, b.plant_params, b.x_home, engine="mujoco",
+                   effects=plant_effects(b), initial_efforts=u0)
+    p.set_efforts(u0 + np.array([5.0, 0.0, 0.0]))  # winch 1 reels in
+    p.command_brakes([True, False, False])
+    for _ in range(int(BRAKE_CLOSE_S / 1e-3) + 1):
+        p.advance(1e-3)
+    assert p.brakes_closed == [True, False, False]
+    q_locked = p.actuator_tuple()
+    x_locked = p.x
+    for _ in range(50):
+        p.advance(1e-3)
+    assert p.actuator_tuple()[0] == pytest.approx(q_locked[0], abs=1e-4)  # the drum holds
+    assert abs(p.actuator_tuple()[2] - q_locked[2]) > 1e-4  # the others turn
+    assert max(abs(a - c) for a, c in zip(p.x, x_locked, strict=True)) > 1e-5  # still moving
+    p.command_brakes([False, False, False])
+    for _ in range(50):
+        p.advance(1e-3)
+    assert p.actuator_tuple()[0] < q_locked[0] - 1e-3  # released: winch 1 reels in again
+
+
 @pytest.mark.parametrize("sets,needle", [
     (["plant.cable_ea_n=2e4"], "plant.cable_ea_n without plant.drum_inertia_kgm2"),
 ])
