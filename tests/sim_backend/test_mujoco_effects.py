@@ -275,3 +275,68 @@ def test_diamond_joint_friction_closed_loop_steady_rms_within_1_5x(tmp_path: Pat
     mjr = np.asarray(out["mujoco"]["steady_rms_error"])
     print(f"\ndiamond friction steady RMS: own {own} rad, MuJoCo {mjr} rad, ratio {mjr / own}")
     assert np.all(mjr <= 1.5 * own) and np.all(own <= 1.5 * mjr), (own, mjr)
+
+
+def _described_replay(path: Path, eff: object, seconds: float,
+                      amp_n: float = 2.0) -> tuple[float, float, float]:
+    """Holding tensions plus sinusoids of ``amp_n`` on a described robot, both plants with ``eff``:
+    the largest pose and encoder differences, and the motion."""
+    from paradapt.robotfile import load_robot
+
+    r = load_robot(path)
+    p, x0 = r.true_parameters(), r.home
+    jt = r.jacobian_t(x0, r.actuator_positions(x0, p), p.kin)
+    g = r.dyn_regressor(x0, np.zeros(r.n), np.zeros(r.n), np.zeros(r.n)) @ p.dyn
+    u0, ok = r.distribute_effort(jt, g, float(r.effort_min.max()), float(r.effort_max.min()),
+                                 0.9, 0.1)
+    assert ok
+    plants = [make_plant(r, p, x0, engine=e, effects=eff, initial_efforts=u0)
+              for e in ("paradapt", "mujoco")]
+    worst = enc = moved = 0.0
+    freq = 0.5 + 0.37 * np.arange(r.m)
+    for k in range(int(round(seconds * 1000))):
+        u = np.asarray(u0) + amp_n * np.sin(2 * np.pi * freq * k * 1e-3)
+        for pl in plants:
+            pl.set_efforts(u)
+            pl.advance(1e-3)
+        worst = max(worst, float(np.max(np.abs(np.subtract(plants[0].x, plants[1].x)))))
+        enc = max(enc, float(np.max(np.abs(np.subtract(plants[0].actuator_tuple(),
+                                                       plants[1].actuator_tuple())))))
+        moved = max(moved, float(np.max(np.abs(np.subtract(plants[0].x, x0)))))
+    print(f"\n{path.name}: {worst * 1e3:.4f} mm (mrad) apart, encoders {enc * 1e3:.4f} mm, "
+          f"moved {moved * 1e3:.1f} mm")
+    return worst, enc, moved
+
+
+@pytest.mark.slow
+def test_spatial_robot_winches_and_elastic_cables_agree() -> None:
+    """``spatial8`` (a free-joint platform, gravity along −z) with elastic cables and drums,
+    viscous drive friction, the lag, a wrench and a payload: 0.3 s open loop (the own
+    plant's numpy 6-DOF step is slow), within 0.1 mm / 0.1 mrad."""
+    from sim_backend.effects import PlantEffects
+    from tests.robots.conftest import SPATIAL8
+
+    eff = PlantEffects(cable_ea_n=2e4, cable_damping_s=2e-4, cable_extra_length_m=0.3,
+                       drum_inertia_kgm2=1e-3, drive_viscous=2.0, torque_bandwidth_hz=100.0,
+                       wrench_sinusoid=(0.5, 0.0, 0.0, 0.0, 0.0, 0.05), payload_kg=0.1,
+                       payload_t_s=0.1)
+    worst, enc, moved = _described_replay(SPATIAL8, eff, 0.3)
+    assert moved > 0.01
+    assert worst <= SMOOTH_M and enc <= SMOOTH_M, (worst, enc)
+
+
+@pytest.mark.slow
+def test_planar_robot_with_rotation_dry_frictions_agree() -> None:
+    """``planar4`` (x, y, θ) with drums, Coulomb drive friction, end-effector friction on
+    all three joints, the lag, wrench noise and a payload: 0.5 s open loop (6 N sinusoids:
+    the frictions hold it against 2 N) within 1 mm."""
+    from sim_backend.effects import PlantEffects
+    from tests.robots.conftest import PLANAR4
+
+    eff = PlantEffects(cable_ea_n=2e4, cable_damping_s=2e-4, cable_extra_length_m=0.3,
+                       drum_inertia_kgm2=1e-3, drive_coulomb=1.0, static_friction=0.2,
+                       torque_bandwidth_hz=100.0, wrench_noise=(0.5, 0.5, 0.01), payload_kg=0.1,
+                       payload_t_s=0.1)
+    worst, enc, moved = _described_replay(PLANAR4, eff, 0.5, amp_n=6.0)
+    assert moved > 0.005
+    assert worst <= DRY_M and enc <= DRY_M, (worst, enc)
