@@ -191,7 +191,15 @@ class MujocoDiamondPlant:
         self._lag = lag_s > 0
         self.xml, (self._th1_0, self._th2_0) = diamond_xml(robot, params, x0, substep_s,
                                                            drive, lag_s)
-        self.model = mj.MjModel.from_xml_string(self.xml)
+        try:
+            self.model = mj.MjModel.from_xml_string(self.xml)
+        except ValueError as exc:
+            raise ValueError(
+                f"MuJoCo refuses this ARAS-Diamond: {str(exc).splitlines()[0]} (a link's "
+                "parameters — first moment and inertia about the centre of motion, moved to "
+                "its centre of mass — that no rigid body has; an as-built draw moves each "
+                "lumped parameter on its own: run MuJoCo on the published set with "
+                "as_built.mode=none, or use plant.engine=paradapt)") from None
         self.data = mj.MjData(self.model)
         mj.mj_forward(self.model, self.data)
         self._link3 = self.model.body("link3").id
