@@ -84,6 +84,7 @@ nav:
       - Plant effects: simulation/plant-effects.md
       - MuJoCo: simulation/mujoco.md
   - Sweeps and tuning: guides/sweeps.md
+  - Robustness margins: guides/margins.md
   - Hardware:
       - The hardware path: hardware/index.md
       - Own protocol over CAN and serial: hardware/protocol.md
@@ -102,6 +103,7 @@ nav:
   - Measured figures:
       - How the figures are made: figures/index.md
       - Tracking: figures/tracking.md
+      - Robustness margins: figures/margins.md
       - Described and CASPR robots: figures/cable-robots.md
       - Control-step and vision speed: figures/speed.md
       - The real-time loop: figures/realtime.md

@@ -895,7 +895,7 @@ def write_outputs(res: MarginsResult, out: Path, plot: bool = True,
             "key": effects[r.effect].primary, "lab_value": effects[r.effect].lab[
                 effects[r.effect].primary],
             "runs": r.search.runs if r.search else 0,
-            "levels_tested": [r.search.multiples[i] for i in sorted(r.search.levels)]
+            "levels_tested": [r.search.multiples[i] for i in r.search.levels]  # in test order
             if r.search else []} for r in res.results],
         "baselines": [{"engine": e, "law": w, "pass": lv.verdict, "first_failing_seed":
                        lv.first_fail} for (e, w), lv in res.baselines.items()],

@@ -151,6 +151,13 @@ def test_margins_on_a_fake_plant_and_resumption(tmp_path: Path, monkeypatch: pyt
     assert "| drive coulomb | `plant.drive_coulomb` (2) | ×1 (2) | fails without it |" in table
     assert "| torque lag | `plant.torque_bandwidth_hz` (100, margin as lab / multiple) | ×3 (33.3)" in table
 
+    paths = write_outputs(res, tmp_path / "report", plot=True)
+    assert paths["png"].stat().st_size > 10_000
+    data = json.loads(paths["json"].read_text())
+    lag = next(m for m in data["margins"] if (m["law"], m["effect"]) == ("theorem1", "torque_lag"))
+    assert lag["margin_multiple"] == 3.0 and lag["levels_tested"] == [1.0, 10.0, 3.0]
+    assert lag["margin_value"] == pytest.approx(100 / 3)
+
     again = FakeRuns()
     monkeypatch.setattr(sweep, "run_point", again)
     res2 = _run(parse_spec(_spec()), tmp_path)
