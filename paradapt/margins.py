@@ -907,7 +907,7 @@ def write_outputs(res: MarginsResult, out: Path, plot: bool = True,
     if command:
         md += [f"`{command}`", ""]
     md += [f"Largest multiple of each effect's lab value (`{Path(spec.lab).name}`) at which the "
-           f"law keeps the steady RMS ≤ {spec.limit:g} per task axis with no fault over seeds "
+           f"law keeps the steady RMS ≤ {_limit_text(spec)} per task axis with no fault over seeds "
            f"{_seed_text(spec.seeds)}; search `{spec.search}` over the multiples. "
            f"{res.ran} runs now, {res.replayed} replayed from points/.", "",
            table_markdown(res), "", "Every level tested:", "", levels_markdown(res)]
@@ -917,6 +917,12 @@ def write_outputs(res: MarginsResult, out: Path, plot: bool = True,
     if plot:
         paths["png"] = plot_margins(res, out / "margins.png")
     return paths
+
+
+def _limit_text(spec: MarginSpec) -> str:
+    if spec.task_axes and all(a in ("x", "y", "z") for a in spec.task_axes):
+        return f"{spec.limit * 1e3:g} mm"
+    return f"{spec.limit:g} (SI: m, rad)"
 
 
 def _seed_text(seeds: Sequence[int]) -> str:
@@ -949,8 +955,9 @@ def plot_margins(res: MarginsResult, path: Path) -> Path:
             if r.search is None:
                 if r.status == "not modelled":
                     ax.text(lo / 2.2, y, "n/m", fontsize=6, color=f"C{ci}", va="center")
-                else:
-                    ax.plot([lo / 2], [y], "x", color=f"C{ci}")
+                else:  # fails without the effect: a hollow marker at the left
+                    ax.scatter([lo / 2], [y], marker=markers[ci % len(markers)],
+                               facecolors="none", edgecolors=f"C{ci}", zorder=3)
                 continue
             m = r.search.margin
             ys.append(y)
@@ -975,11 +982,12 @@ def plot_margins(res: MarginsResult, path: Path) -> Path:
     ax.set_yticklabels([e.label for e in spec.effects])
     ax.set_ylim(-0.6, len(spec.effects) - 0.2)
     ax.invert_yaxis()
-    ax.set_xlabel("margin: largest multiple of the lab value passing on every seed "
-                  "(× at the left: fails without the effect; arrows: beyond the grid)")
+    ax.set_xlabel("margin: largest multiple of the lab value passing on every seed\n"
+                  "(hollow at the left: fails without the effect; n/m: not modelled; "
+                  "arrow: beyond the grid)")
     ax.grid(True, axis="x", which="both", alpha=0.3)
     ax.legend(fontsize=8, loc="lower right")
-    ax.set_title(f"steady RMS ≤ {spec.limit:g} per axis, no fault, seeds "
+    ax.set_title(f"steady RMS ≤ {_limit_text(spec)} per axis, no fault, seeds "
                  f"{_seed_text(spec.seeds)}")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
