@@ -260,3 +260,16 @@ def test_a_real_tiny_margins_run_gives_the_table(tmp_path: Path) -> None:
     rows = sweep.read_table(out / "levels.csv")
     assert [(r["multiple"], r["verdict"]) for r in rows] == [("1", "pass"), ("8", "fail")]
     assert float(rows[0]["worst_steady_rms.x"]) < 1e-3
+
+
+@pytest.mark.parametrize("name", ["kamal.yaml", "kamal_k2.yaml"])
+def test_the_shipped_specs_are_valid(name: str) -> None:
+    """The shipped specs load (every effect built at the ends of its grid); on MuJoCo at
+    least the robot-as-built deviation is measured, not reported as not modelled."""
+    from paradapt.margins import load_spec
+
+    spec = load_spec(ROOT / "paradapt" / "margin_specs" / name)
+    assert spec.seeds == list(range(10)) and spec.limit == 1e-3
+    assert "theorem1" in spec.laws["paradapt"]
+    if "mujoco" in spec.laws:
+        assert "deviation" not in spec.not_modelled.get("mujoco", {})
