@@ -214,16 +214,17 @@ def _lookup(data: dict[str, Any], key: str) -> Any:
 
 
 def parse_spec(data: Any, source: str = "<spec>", base_dir: Path | None = None,
-               plant_engine: str | None = None, laws: Sequence[str] | None = None,
-               probe: bool = True) -> MarginSpec:
+               plant_engine: str | None = None,
+               laws: Sequence[str] | None = None) -> MarginSpec:
     """Validate a margins spec mapping.
 
     Every law, and every effect at the ends of its grid, goes through the scenario
     validator and a short build before anything runs, so a bad key, a law the scenarios do
     not know or a multiple whose value is out of a key's range is refused here, naming the
     spec key. ``plant_engine`` keeps only that engine's column (``--plant-engine``);
-    ``laws`` keeps only those laws. With ``probe``, the effects each engine other than
-    the own plant does not model are found (a plant built, nothing run).
+    ``laws`` replaces the spec's law lists on every engine kept (``--laws``). The effects
+    an engine other than the own plant does not model are found here too (its plant is
+    built with the effect, nothing is run) and kept in ``not_modelled``.
 
     Raises:
         MarginSpecError: the first problem found, naming the key and what is allowed.
@@ -280,7 +281,7 @@ def parse_spec(data: Any, source: str = "<spec>", base_dir: Path | None = None,
         law_map = {plant_engine: law_map.get(plant_engine) or law_map.get(base_engine)
                    or next(iter(law_map.values()))}
     if laws:
-        law_map = {e: [w for w in ls if w in laws] or list(laws) for e, ls in law_map.items()}
+        law_map = {e: list(laws) for e in law_map}
     for eng, lst in law_map.items():
         for law in lst:
             try:

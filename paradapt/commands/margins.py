@@ -37,7 +37,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plant-engine", "--engine-plant", dest="plant_engine", metavar="ENGINE",
                    help="measure only this plant engine's column (paradapt | mujoco); the "
                    "spec's laws for it, else its first list")
-    p.add_argument("--laws", metavar="A,B", help="measure only these laws (comma-separated)")
+    p.add_argument("--laws", metavar="A,B", help="measure these laws (comma-separated) on "
+                   "every plant engine of the spec, instead of the spec's lists")
     p.add_argument("--no-plot", action="store_true", help="skip margins.png")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=main)

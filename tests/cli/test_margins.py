@@ -229,6 +229,11 @@ def test_an_effect_mujoco_does_not_model_is_reported_not_modelled(
     table = table_markdown(res)
     assert "| drive coulomb | `plant.drive_coulomb` (2) | ×1 (2) | not modelled |" in table
     assert all(r.search is None for r in res.results if r.engine == "mujoco")
+    both = _spec(laws={"paradapt": ["theorem1", "pd"], "mujoco": ["theorem1"]})
+    assert parse_spec(both, plant_engine="mujoco").laws == {"mujoco": ["theorem1"]}
+    assert parse_spec(both, laws=["pd"]).laws == {"paradapt": ["pd"], "mujoco": ["pd"]}
+    with pytest.raises(MarginSpecError, match=r"--plant-engine 'ode' unknown; allowed: paradapt, mujoco"):
+        parse_spec(both, plant_engine="ode")
 
 
 # ------------------------------------------------------------------ one real run
