@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import shlex
-import sys
 from pathlib import Path
 
 from paradapt.cli import EXIT_INTERRUPTED, EXIT_OK, ConfigError
@@ -42,6 +41,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-plot", action="store_true", help="skip margins.png")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=main)
+
+
+def command_line(args: argparse.Namespace) -> str:
+    """The command that reproduces this run (written into margins.md), from the options
+    given (not from ``sys.argv``: the command may be called in-process)."""
+    parts = ["paradapt", "margins"]
+    if args.spec:
+        parts.append(args.spec)
+    for opt, val in (("--out", args.out), ("--engine", None if args.engine == "local" else args.engine),
+                     ("--address", args.address), ("--jobs", args.jobs),
+                     ("--plant-engine", args.plant_engine), ("--laws", args.laws)):
+        if val is not None:
+            parts += [opt, str(val)]
+    return " ".join(shlex.quote(p) for p in parts)
 
 
 def main(args: argparse.Namespace) -> int:
@@ -74,7 +87,7 @@ def main(args: argparse.Namespace) -> int:
         if not spec_path.is_file():
             raise MarginSpecError(f"margins spec {str(spec_path)!r}: no such file")
         spec = load_spec(spec_path, plant_engine=args.plant_engine, laws=laws)
-        command = "paradapt margins " + " ".join(shlex.quote(a) for a in sys.argv[2:])
+        command = command_line(args)
         with SweepRunner(spec, out, args.engine, jobs, args.address) as runner:
             res = run_margins(spec, out, runner, jobs=jobs,
                               progress=None if args.quiet else stderr_progress)

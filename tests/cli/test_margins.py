@@ -256,6 +256,7 @@ def test_a_real_tiny_margins_run_gives_the_table(tmp_path: Path) -> None:
     assert cli_main(["margins", str(path), "--out", str(out), "--jobs", "1", "--quiet",
                      "--no-plot"]) == 0
     md = (out / "margins.md").read_text()
+    assert f"`paradapt margins {path} --out {out} --jobs 1`" in md
     assert "| camera jitter | `sensors.camera_latency_jitter_s` (0.005) | ×1 (0.005) |" in md
     assert "| camera jitter | theorem1 | ×8 | 0.04 | fail | 1 |" in md
     assert "stale camera" in md
