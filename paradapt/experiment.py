@@ -203,8 +203,33 @@ def build(scn: Scenario) -> Built:
             hold_statics=statics, brake_cycles=brake_cycles, slack_n=slack))
     except (KeyError, TypeError, ValueError) as exc:
         raise ScenarioError(str(exc)) from exc
-    return Built(scn, robot, true, law, (x.tolist(), xd.tolist(), xdd.tolist()), n, period,
-                 sup, x_home, ab)
+    built = Built(scn, robot, true, law, (x.tolist(), xd.tolist(), xdd.tolist()), n, period,
+                  sup, x_home, ab)
+    _refuse_an_unbuildable_mujoco_diamond(built)
+    return built
+
+
+def _refuse_an_unbuildable_mujoco_diamond(b: Built) -> None:
+    """MuJoCo needs a rigid body per link: an as-built draw of the ARAS-Diamond's lumped
+    parameters may give links no body has. Compile its model here (milliseconds) so that
+    the run is refused with the reason (exit 2) before any rig is made."""
+    from sim_backend.engines import engine_of
+
+    if engine_of(b.scenario) != "mujoco" or b.robot.name != "diamond":
+        return
+    from sim_backend.mujoco_diamond import diamond_xml
+    from sim_backend.mujoco_plant import import_mujoco
+
+    mj = import_mujoco()
+    xml, _ = diamond_xml(b.plant_robot, b.plant_params, b.x_home, b.scenario.plant_substep_s)
+    try:
+        mj.MjModel.from_xml_string(xml)
+    except ValueError as exc:
+        raise ScenarioError(
+            f"plant.engine=mujoco: MuJoCo refuses this ARAS-Diamond as built "
+            f"({str(exc).splitlines()[0]}): the as-built draw moves each lumped parameter on "
+            "its own and gave a link no rigid body has; run MuJoCo on the published set "
+            "with --set as_built.mode=none, or use plant.engine=paradapt") from None
 
 
 def _stop_settings(robot: RobotModel, scn: Scenario, lo: tuple[float, ...],

@@ -262,3 +262,19 @@ def test_external_wrench_acts_as_on_the_own_plant(kind: str, wrench: list[float]
         assert np.max(np.abs(np.subtract(own.x[d:], mjp.x[d:]))) <= ROT_TOL_RAD
         effect = max(effect, float(np.max(np.abs(np.subtract(mjp.x, free.x)))))
     assert effect > 1e-3  # the wrench acted: a millimetre or a milliradian and more
+
+
+def test_an_as_built_diamond_mujoco_cannot_build_is_refused_before_the_run(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The as-built draw of the Diamond's lumped parameters (seed 0) gives a link no rigid
+    body has: the run is refused with exit 2 and the way out, not a traceback; the
+    published set runs."""
+    from paradapt.cli import main
+
+    args = ["run", "--robot", "diamond", "--set", "plant.engine=mujoco", "--duration", "0.05",
+            "--no-plots", "--quiet"]
+    assert main([*args, "--out", str(tmp_path / "drawn")]) == 2
+    err = capsys.readouterr().err
+    assert "MuJoCo refuses this ARAS-Diamond as built" in err and "as_built.mode=none" in err
+    assert "Traceback" not in err
+    assert main([*args, "--set", "as_built.mode=none", "--out", str(tmp_path / "nominal")]) == 0
