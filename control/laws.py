@@ -46,6 +46,10 @@ from typing import NamedTuple
 import numpy as np
 
 from control.flat23 import jt_hat
+from control.friction import FrictionTerms
+from control.friction import actuator_compensation as _fr_comp
+from control.friction import adapt as _fr_adapt
+from control.friction import static_regressor as _fr_static
 from control.guard import SINGULAR_CONDITION as SINGULAR_CONDITION  # re-exported
 from control.guard import adaptation_hold, condition_guard
 from control.observer import observer_coefficients, observer_initial_state
@@ -53,7 +57,10 @@ from control.robots.base import RobotModel
 from control.tension import distribute, distribute3, saturate
 from control.types import Command, Measurement, Reference, Vector
 
-LAWS = ("theorem1", "remark1", "nominal", "pd")
+#: laws that are another law with its friction terms on (control.friction) -> that law
+FRICTION_LAWS = {"theorem1_friction": "theorem1", "remark1_friction": "remark1",
+                 "nominal_friction": "nominal"}
+LAWS = ("theorem1", "remark1", "nominal", "pd", *FRICTION_LAWS)
 #: what the adaptation does in a cycle whose command was clipped or infeasible
 ON_SATURATION = ("freeze", "integrate")
 
@@ -179,6 +186,8 @@ class LawState(NamedTuple):
     infeasible: int = 0
     #: the estimates are held until this time, s (``AdaptConfig.hold_after_clip_s``)
     hold_until_s: float = -math.inf
+    #: the friction estimates θ̂_f (:class:`control.friction.FrictionTerms`; empty: none)
+    theta_f: tuple[float, ...] = ()
 
 
 @dataclass
@@ -194,6 +203,8 @@ class Law:
         adapt: see :class:`AdaptConfig`.
         theta_k_nom, theta_m_nom: nominal values the σ-modification leaks toward
             (default: the centres of the boxes).
+        friction: the drive-train friction, reflected inertia and static-friction terms
+            (:mod:`control.friction`); None or all off: the law without them.
     """
 
     robot: RobotModel
@@ -207,6 +218,7 @@ class Law:
     adapt: AdaptConfig = field(default_factory=AdaptConfig)
     theta_k_nom: tuple[float, ...] | None = None
     theta_m_nom: tuple[float, ...] | None = None
+    friction: FrictionTerms | None = None
     _coef: tuple[float, float] = field(default=(0.0, 0.0), init=False, repr=False)
     #: the start-up identification's result (None when none ran), for the run's report
     identified_k: tuple[float, ...] | None = field(default=None, init=False, repr=False)
@@ -229,6 +241,12 @@ class Law:
             self.theta_m_nom = tuple(0.5 * (a + b) for a, b in zip(*self.box_m, strict=True))
         self.theta_k_nom = tuple(map(float, self.theta_k_nom))
         self.theta_m_nom = tuple(map(float, self.theta_m_nom))
+        fr = self.friction
+        if fr is not None and (fr.m, fr.n) != (r.m, r.n):
+            raise ValueError(f"friction terms for m={fr.m}, n={fr.n}; {r.name} has m={r.m}, "
+                             f"n={r.n}")
+        #: the friction terms when any is on, else None (the law without them, unchanged)
+        self._fr = fr if fr is not None and fr.active else None
         lo = np.maximum(0.0, np.asarray(self.effort.limit_lo, dtype=float))
         #: the lowest-magnitude admissible effort: what an ill-conditioned cycle commands
         self._safe_u = [float(v) for v in np.minimum(lo, np.asarray(self.effort.limit_hi))]
@@ -253,8 +271,9 @@ class Law:
             self._check_identified(got)
             th_k = tuple(got)
             self.identified_k = th_k
+        th_f = tuple(self.friction.theta0) if self.friction is not None else ()
         return LawState(observer_initial_state(self.gains.delta, err), th_k,
-                        tuple(self.theta_m0))
+                        tuple(self.theta_m0), theta_f=th_f)
 
     def _check_identified(self, got: list[float]) -> None:
         """Refuse a start-up identification that gives no finite value or lands outside the
@@ -292,8 +311,10 @@ class Law:
                                self.adapt.hold_after_clip_s)
 
     # shared numpy pieces ---------------------------------------------------------
-    def _effort(self, jt_hat: np.ndarray, w: np.ndarray) -> tuple[list[float], int, bool, float]:
-        """u = 𝒥̂ w + J̄̂ ℵ (Remark 4), then the final saturation; also cond(Ĵᵀ).
+    def _effort(self, jt_hat: np.ndarray, w: np.ndarray, offset: np.ndarray | None = None
+                ) -> tuple[list[float], int, bool, float]:
+        """u = 𝒥̂ w + J̄̂ ℵ (Remark 4) (+ ``offset``, the drive trains' estimated friction
+        and inertia, in actuator space), then the final saturation; also cond(Ĵᵀ).
 
         Above ``adapt.max_condition`` (or singular, or not finite) no inverse is formed:
         the lowest-magnitude admissible effort is returned with feasible = False.
@@ -307,9 +328,15 @@ class Law:
                                        self.adapt.max_condition)
         if not invert:
             return list(self._safe_u), 0, False, cond
+        u_lo, u_hi = cfg.u_min, cfg.u_max
+        if offset is not None:  # the tension bounds the command u + offset can still meet
+            u_lo = max(u_lo, max(a - b for a, b in zip(cfg.limit_lo, offset, strict=True)))
+            u_hi = min(u_hi, min(a - b for a, b in zip(cfg.limit_hi, offset, strict=True)))
+            if not u_lo < u_hi:
+                u_lo, u_hi = cfg.u_min, cfg.u_max
         dist = getattr(r, "distribute_effort", None)  # a robot's own distribution (m − n ≥ 1)
         if dist is not None:
-            u, feasible = dist(jt_hat, w, cfg.u_min, cfg.u_max, cfg.mu1, cfg.mu2)
+            u, feasible = dist(jt_hat, w, u_lo, u_hi, cfg.mu1, cfg.mu2)
         elif r.m == r.n:
             u0 = np.linalg.solve(jt_hat, w)
             u, feasible = list(u0), True
@@ -317,8 +344,10 @@ class Law:
             pinv = np.linalg.pinv(jt_hat)
             u0 = pinv @ w
             null = vt[-1]
-            u, _, feasible = distribute(list(u0), list(null), cfg.u_min, cfg.u_max,
+            u, _, feasible = distribute(list(u0), list(null), u_lo, u_hi,
                                         cfg.mu1, cfg.mu2)
+        if offset is not None:
+            u = [float(a + b) for a, b in zip(u, offset, strict=True)]
         u, nsat = saturate(u, cfg.limit_lo, cfg.limit_hi)
         return u, nsat, feasible, cond
 
@@ -335,6 +364,45 @@ class Law:
         th_m = np.clip(th_m, self.box_m[0], self.box_m[1])
         th_k = np.clip(th_k, self.box_k[0], self.box_k[1])
         return tuple(float(v) for v in th_k), tuple(float(v) for v in th_m)
+
+    # friction terms (control.friction) ----------------------------------------
+    #: the step of the finite difference that gives the estimated Jacobian's rate along
+    #: the reference, s (the reflected inertia's J̇ Ẋ term)
+    JDOT_STEP_S = 1e-3
+
+    def _friction_ff(self, x: np.ndarray, q: np.ndarray, jt_hat: np.ndarray,
+                     xr: np.ndarray, xrdd: np.ndarray, state: LawState
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(actuator-space compensation Y_a θ̂_a, Y_a's diagonals, Y_s's diagonal) at the
+        controller's rates: v = Ĵ Ẋ_r and v̇ = Ĵ Ẍ_r + (dĴ/dt) Ẋ_r, the latter a forward
+        difference of Ĵ along (Ẋ_r, q̇_r) over :attr:`JDOT_STEP_S` (q̇ = −v for cables,
+        v for joints); a step that leaves the model's valid set drops the J̇ term."""
+        fr = self._fr
+        assert fr is not None
+        jh = jt_hat.T
+        v = jh @ xr
+        vdot = np.zeros(fr.m)
+        if fr.inertia:
+            vdot = jh @ xrdd
+            h = self.JDOT_STEP_S
+            qdot = -v if self.robot.actuator_kind == "cable" else v
+            try:
+                y0, yk = self.robot.jt_terms(x + h * xr, q + h * qdot)
+                jt2 = y0 + np.tensordot(np.asarray(state.theta_k), yk, axes=1)
+                if np.all(np.isfinite(jt2)):
+                    vdot = vdot + ((jt2 - jt_hat).T @ xr) / h
+            except ValueError:
+                pass
+        comp, rows = _fr_comp(fr, np.asarray(state.theta_f, dtype=float), v, vdot)
+        return comp, rows, _fr_static(fr, xr)
+
+    def _friction_adapt(self, state: LawState, dt: float, s: np.ndarray, jt_hat: np.ndarray,
+                        rows: np.ndarray, ys: np.ndarray) -> tuple[float, ...]:
+        """One projected adaptation step of the friction estimates (Ĵ s = Ĵᵀᵀ s)."""
+        fr = self._fr
+        assert fr is not None
+        return _fr_adapt(fr, np.asarray(state.theta_f, dtype=float), dt, rows, ys,
+                         jt_hat.T @ s, s, self.adapt.leakage_per_s, np.asarray(fr.theta0))
 
     def update(self, t: float, dt: float, meas: Measurement, ref: Reference,
                state: LawState) -> tuple[Command, LawState]:
@@ -354,10 +422,13 @@ class Theorem1(Law):
         qc = np.asarray(state.qc)
         nu = qc + g.delta * e
         a, b = self._coef
-        y0, yk = self.robot.jt_terms(x, np.asarray(meas.q, dtype=float))
+        q = np.asarray(meas.q, dtype=float)
+        y0, yk = self.robot.jt_terms(x, q)
         jt_hat = y0 + np.tensordot(np.asarray(state.theta_k), yk, axes=1)
         ym = self._feedforward_regressor(x, ref)
         w = ym @ np.asarray(state.theta_m) - np.asarray(g.K1) * nu - np.asarray(g.K2) * e
+        if self._fr is not None:
+            return self._update_friction(t, dt, x, q, ref, state, e, nu, jt_hat, yk, ym, w)
         u, nsat, feasible, cond = self._effort(jt_hat, w)
         hold, until = self._hold(t, nsat, feasible, state)
         if self.adaptive and cond <= self.adapt.max_condition and not hold:
@@ -366,7 +437,41 @@ class Theorem1(Law):
         else:
             th_k, th_m = state.theta_k, state.theta_m
         new = LawState(tuple(float(v) for v in a * qc + b * e), th_k, th_m,
-                       state.saturations + (nsat > 0), state.infeasible + (not feasible), until)
+                       state.saturations + (nsat > 0), state.infeasible + (not feasible), until,
+                       state.theta_f)
+        return Command(np.asarray(u), nu, nsat, feasible, cond), new
+
+    def _update_friction(self, t: float, dt: float, x: np.ndarray, q: np.ndarray,
+                         ref: Reference, state: LawState, e: np.ndarray, nu: np.ndarray,
+                         jt_hat: np.ndarray, yk: np.ndarray, ym: np.ndarray, w: np.ndarray
+                         ) -> tuple[Command, LawState]:
+        """Theorem 1 with the friction terms (control.friction): the rates are the
+        reference's (``desired``) or the observer's Ẋ_d + ν; the static friction joins
+        the task-space feedforward, the drive trains' friction and inertia the command in
+        actuator space; the kinematic adaptation takes the estimated tension the robot
+        receives, u − Y_a θ̂_a."""
+        g = self.gains
+        fr = self._fr
+        assert fr is not None
+        xd = np.asarray(ref.xd, dtype=float)
+        xr = xd + nu if fr.rate == "observer" else xd
+        comp, rows, ys = self._friction_ff(x, q, jt_hat, xr, np.asarray(ref.xdd, dtype=float),
+                                           state)
+        w = w + ys * np.asarray(state.theta_f[3 * fr.m:])
+        u, nsat, feasible, cond = self._effort(jt_hat, w, comp)
+        hold, until = self._hold(t, nsat, feasible, state)
+        th_f = state.theta_f
+        if self.adaptive and cond <= self.adapt.max_condition and not hold:
+            s = nu + g.rho * np.tanh(e)
+            th_k, th_m = self._adapt(state, dt, s, ym, yk, np.asarray(u) - comp, -1.0)
+            th_f = self._friction_adapt(state, dt, s, jt_hat, rows, ys)
+        else:
+            th_k, th_m = state.theta_k, state.theta_m
+        a, b = self._coef
+        qc = np.asarray(state.qc)
+        new = LawState(tuple(float(v) for v in a * qc + b * e), th_k, th_m,
+                       state.saturations + (nsat > 0), state.infeasible + (not feasible), until,
+                       th_f)
         return Command(np.asarray(u), nu, nsat, feasible, cond), new
 
     def _feedforward_regressor(self, x: np.ndarray, ref: Reference) -> np.ndarray:
@@ -426,14 +531,25 @@ class Remark1(Law):
         jt_hat = y0 + np.tensordot(np.asarray(state.theta_k), yk, axes=1)
         ym = self.robot.dyn_regressor(x, xdot, vdot, v)
         w = ym @ np.asarray(state.theta_m) - np.asarray(g.K1) * s
-        u, nsat, feasible, cond = self._effort(jt_hat, w)
+        comp: np.ndarray | None = None
+        fr = self._fr
+        if fr is not None:  # the rates: the reference's, or the measured Ẋ ("observer")
+            xr = xdot if fr.rate == "observer" else np.asarray(ref.xd, dtype=float)
+            comp, rows, ys = self._friction_ff(x, np.asarray(meas.q, dtype=float), jt_hat, xr,
+                                               np.asarray(ref.xdd, dtype=float), state)
+            w = w + ys * np.asarray(state.theta_f[3 * fr.m:])
+        u, nsat, feasible, cond = self._effort(jt_hat, w, comp)
         hold, until = self._hold(t, nsat, feasible, state)
+        th_f = state.theta_f
         if cond <= self.adapt.max_condition and not hold:
-            th_k, th_m = self._adapt(state, dt, s, ym, yk, np.asarray(u), -1.0)
+            tau = np.asarray(u) if comp is None else np.asarray(u) - comp
+            th_k, th_m = self._adapt(state, dt, s, ym, yk, tau, -1.0)
+            if fr is not None:
+                th_f = self._friction_adapt(state, dt, s, jt_hat, rows, ys)
         else:
             th_k, th_m = state.theta_k, state.theta_m
         new = LawState(state.qc, th_k, th_m, state.saturations + (nsat > 0),
-                       state.infeasible + (not feasible), until)
+                       state.infeasible + (not feasible), until, th_f)
         return Command(np.asarray(u), s, nsat, feasible, cond), new
 
 
@@ -455,6 +571,9 @@ class Theorem1Fast(Law):
         if (r.n, r.m) != (2, 3) or not hasattr(r, "fast_kernels"):
             raise ValueError(f"Theorem1Fast needs n=2, m=3 and fast_kernels(); {r.name} has "
                              f"n={r.n}, m={r.m}")
+        if self._fr is not None:
+            raise ValueError("Theorem1Fast has no friction terms; use Theorem1 (make_law "
+                             "routes there when a friction term is on)")
         self._jt, self._ym = r.fast_kernels()
         g = self.gains
         self._k = (g.K1[0], g.K1[1], g.K2[0], g.K2[1], g.delta, g.rho)
@@ -589,11 +708,16 @@ def make_law(name: str, robot: RobotModel, gains: Gains, effort: EffortConfig,
              theta_k0: Vector, theta_m0: Vector, box_k: tuple[Vector, Vector],
              box_m: tuple[Vector, Vector], fast: bool = True,
              adapt: AdaptConfig | None = None, theta_k_nom: Vector | None = None,
-             theta_m_nom: Vector | None = None) -> Law:
+             theta_m_nom: Vector | None = None, friction: FrictionTerms | None = None) -> Law:
     """Build the law ``name`` (one of :data:`LAWS`).
 
-    ``fast`` selects :class:`Theorem1Fast` for theorem1 where the robot allows it;
-    ``adapt`` (default :class:`AdaptConfig`) and the nominal values are passed on.
+    ``fast`` selects :class:`Theorem1Fast` for theorem1 where the robot allows it and no
+    friction term is on (with them on, the generic :class:`Theorem1` runs: the scalar
+    path has no friction terms); ``adapt`` (default :class:`AdaptConfig`), the nominal
+    values and ``friction`` (:class:`control.friction.FrictionTerms`) are passed on.
+    The names of :data:`FRICTION_LAWS` are Theorem 1, Remark 1 and the non-adaptive law
+    whose ``friction`` must have a term on (the comparison lists Theorem 1 with and
+    without its friction terms by these names).
 
     Raises:
         ValueError: unknown name (lists the allowed ones) or gains of the wrong shape.
@@ -604,9 +728,21 @@ def make_law(name: str, robot: RobotModel, gains: Gains, effort: EffortConfig,
             bk, bm)
     kw = {"adapt": adapt or AdaptConfig(),
           "theta_k_nom": None if theta_k_nom is None else tuple(map(float, theta_k_nom)),
-          "theta_m_nom": None if theta_m_nom is None else tuple(map(float, theta_m_nom))}
+          "theta_m_nom": None if theta_m_nom is None else tuple(map(float, theta_m_nom)),
+          "friction": friction}
+    with_friction = friction is not None and friction.active
+    if name in FRICTION_LAWS:
+        if not with_friction:
+            raise ValueError(f"{name} needs a friction term on (friction.drive, "
+                             "friction.inertia or friction.static)")
+        cls = {"theorem1": Theorem1, "remark1": Remark1, "nominal": Nominal}[FRICTION_LAWS[name]]
+        law = cls(*args, **kw)  # type: ignore[arg-type]
+        law.name = name
+        return law
     if name == "theorem1":
-        if fast and (robot.n, robot.m) == (2, 3) and hasattr(robot, "fast_kernels"):
+        if (fast and not with_friction and (robot.n, robot.m) == (2, 3)
+                and hasattr(robot, "fast_kernels")):
+            kw.pop("friction")
             return Theorem1Fast(*args, **kw)  # type: ignore[arg-type]
         return Theorem1(*args, **kw)  # type: ignore[arg-type]
     if name == "nominal":

@@ -39,6 +39,7 @@ from hal.loop import ControlLoop, LockstepClock, LoopResult, log_columns
 from hal.registry import open_rig, register_backend
 from hal.runlog import RunLog
 from hal.supervisor import SafetyConfig, Supervisor
+from paradapt import friction as _friction
 from paradapt.asbuilt import AsBuilt, plant_parameters
 from paradapt.asbuilt import draw as draw_as_built
 from paradapt.estimates import initial_estimates, projection_boxes  # noqa: F401  (API)
@@ -56,7 +57,7 @@ SUMMARY_KEYS = (
     "steady_rms_error", "max_error", "steady_max_error", "itae", "tension_min_n",
     "tension_max_n", "saturations", "estimates", "initial_estimates", "true_parameters",
     "stability_conditions", "sensor_model", "faults", "wall_time_s", "stop", "deviation",
-    "home_length_errors_m",
+    "home_length_errors_m", "friction",
 )
 #: how long the simulated plant runs on after a safe stop to measure how far the
 #: platform drops (``summary.json`` → ``stop.platform_drop_m``), s
@@ -156,9 +157,11 @@ def build(scn: Scenario) -> Built:
             max_condition=float(scn.safety["max_condition"]),
             identify=(kinematic_identifier(robot)
                       if smooth and scn.startup["identify_kinematics"] else None))
+        fr = _friction.terms(scn.friction, scn.controller, robot.m, robot.n)
         law = make_law(scn.controller, robot, gains, effort, k0, m0, box_k, box_m,
-                       adapt=adapt, theta_k_nom=nom.kin, theta_m_nom=nom.dyn)
-        law = _fast_equivalent(law, robot, gains, effort, k0, m0, box_k, box_m, adapt, nom)
+                       adapt=adapt, theta_k_nom=nom.kin, theta_m_nom=nom.dyn, friction=fr)
+        if fr is None:  # the friction terms run in the generic step only
+            law = _fast_equivalent(law, robot, gains, effort, k0, m0, box_k, box_m, adapt, nom)
         period = 1.0 / scn.rate_hz
         n = int(round(scn.duration_s * scn.rate_hz))
         traj = make_trajectory(**scn.trajectory)
@@ -1018,8 +1021,38 @@ def summarize(b: Built, res: LoopResult, log: dict[str, np.ndarray] | RunColumns
         # the robot as built: true/nominal − 1 per parameter, measured − true home lengths
         "deviation": dict(b.as_built.deviation) if b.as_built is not None else {},
         "home_length_errors_m": b.as_built.home_errors_m if b.as_built is not None else [],
+        "friction": friction_report(b, st),
     }
     return {k: summary[k] for k in SUMMARY_KEYS}
+
+
+def friction_report(b: Built, st: Any) -> dict[str, Any]:
+    """The friction estimates of a ``*_friction`` law, per actuator (and task axis), with
+    their initial values and, on a simulated plant, the plant's values in the same units
+    (``plant.drive_coulomb``, ``plant.drive_viscous``, the drum's J/r² at a cable,
+    ``plant.static_friction``); ``{}`` for a law without friction terms."""
+    fr = getattr(b.law, "friction", None)
+    if fr is None or not fr.active:
+        return {}
+    robot = b.robot
+    names = fr.names(robot.task_axes)
+    mask = fr.mask()
+    on = [i for i, k in enumerate(mask) if k]
+    th = st.theta_f if st is not None and len(st.theta_f) == len(names) else fr.theta0
+    out: dict[str, Any] = {
+        "terms": [k for k in _friction.FLAGS if bool(getattr(fr, k))],
+        "estimates": {names[i]: float(th[i]) for i in on},
+        "initial_estimates": {names[i]: float(fr.theta0[i]) for i in on},
+    }
+    if b.scenario.hardware is None:  # a simulated robot: its plant's values
+        p = b.scenario.plant
+        radius = float(b.scenario.sensors.get("drum_radius_m", 0.03))
+        inertia = float(p["drum_inertia_kgm2"])
+        per = {"coulomb": float(p["drive_coulomb"]), "viscous": float(p["drive_viscous"]),
+               "inertia": inertia / radius ** 2 if robot.actuator_kind == "cable" else inertia,
+               "static": float(p["static_friction"])}
+        out["plant"] = {names[i]: per[names[i].split("_")[0]] for i in on}
+    return out
 
 
 def _log_metrics(robot: RobotModel, log: dict[str, np.ndarray]

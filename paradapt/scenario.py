@@ -26,6 +26,7 @@ from hal.yamlfile import YamlFileError, load_file
 from hal.yamlfile import loads as yaml_loads
 from paradapt import asbuilt as _asbuilt
 from paradapt import effects as _effects
+from paradapt import friction as _friction
 from paradapt.errors import ScenarioError
 from sim_backend.engines import ENGINES as PLANT_ENGINES
 
@@ -69,6 +70,7 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "safety.slack_n": (0.0, 1e5, "N"),
     "safety.brake_engage_s": (0.0, 1.0, "s"),
     "safety.workspace_margin": (0.0, 1.0, "m (or rad)"),
+    **_friction.RANGES,
 }
 CHOICES: dict[str, tuple[str, ...]] = {
     "robot": ("kamal", "diamond"),
@@ -80,6 +82,7 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "adaptation.on_saturation": ON_SATURATION,
     "startup.mode": STARTUP_MODES,
     "plant.engine": PLANT_ENGINES,
+    **_friction.CHOICES,
 }
 #: sections added after the first scenario files: filled in when a file lacks them, so an
 #: older ``scenario.yaml`` still reruns (a bare number for ``projection`` is both fractions)
@@ -96,6 +99,8 @@ SECTION_DEFAULTS: dict[str, dict[str, Any]] = {
     # the simulated plant: its engine, paradapt (its own integrator) | mujoco
     # (sim_backend.engines), and the effects real robots have (paradapt/effects.py; all off)
     "plant": {"engine": "paradapt", **_effects.DEFAULTS},
+    # the friction terms of the laws named *_friction (paradapt/friction.py)
+    "friction": _friction.DEFAULTS,
 }
 #: startup.polarity_check: auto = on for real drives, off for simulated ones
 #: (paradapt.polarity.enabled)
@@ -182,10 +187,16 @@ class Scenario:
     #: the simulated plant: its engine (``plant.engine``: paradapt | mujoco) and the effects
     #: real robots have (:mod:`paradapt.effects`)
     plant: dict[str, Any] = field(default_factory=lambda: copy.deepcopy(SECTION_DEFAULTS["plant"]))
+    #: the friction terms of the ``*_friction`` laws (:mod:`paradapt.friction`)
+    friction: dict[str, Any] = field(default_factory=lambda: dict(_friction.DEFAULTS))
 
     def law_gains(self) -> dict[str, Any]:
-        """The gains of the selected controller from the selected preset."""
-        return self.gain_presets[self.gains][self.controller]
+        """The gains of the selected controller from the selected preset (a ``*_friction``
+        law without an entry of its own: those of the law it extends)."""
+        preset = self.gain_presets[self.gains]
+        if self.controller in preset:
+            return preset[self.controller]
+        return preset[_friction.base_law(self.controller)]
 
     def to_dict(self) -> dict[str, Any]:
         return {f.name: copy.deepcopy(getattr(self, f.name)) for f in fields(self)}
@@ -361,7 +372,9 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     presets = data["gain_presets"]
     if data["gains"] not in presets:
         raise ScenarioError(f"gains={data['gains']!r} unknown; presets: {', '.join(presets)}")
-    gains = presets[data["gains"]].get(data["controller"])
+    gains = presets[data["gains"]].get(data["controller"],
+                                      presets[data["gains"]].get(
+                                          _friction.base_law(data["controller"])))
     if not isinstance(gains, dict):
         raise ScenarioError(f"gain preset {data['gains']!r} has no entry for controller "
                             f"{data['controller']!r}")
@@ -381,6 +394,7 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     try:
         _asbuilt.check_section(data["as_built"], data["sensors"])
         data = {**data, "plant": _effects.normalise(data["plant"], data["sensors"])}
+        _friction.check_section(data["friction"])
     except ValueError as exc:
         raise ScenarioError(str(exc)) from None
     if not isinstance(data["startup"].get("identify_kinematics"), bool):

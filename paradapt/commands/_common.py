@@ -19,10 +19,14 @@ def add_scenario_options(p: argparse.ArgumentParser, controller: bool = True) ->
                    "the scenario file's)")
     p.add_argument("--scenario", metavar="FILE", help="scenario YAML (default: the robot's shipped one)")
     if controller:
-        p.add_argument("--controller", choices=["theorem1", "remark1", "nominal", "pd"],
+        from control.laws import LAWS
+
+        p.add_argument("--controller", choices=list(LAWS),
                        help="theorem1 (the paper's law, position feedback only), remark1 "
                        "(Slotine-Li, needs velocity: sim only), nominal (law 7, no "
-                       "adaptation), pd (gravity compensation)")
+                       "adaptation), pd (gravity compensation); theorem1_friction, "
+                       "remark1_friction, nominal_friction: the same with the friction "
+                       "section's terms (docs/paper/friction.md)")
     p.add_argument("--gains", metavar="PRESET|FILE", help="gain preset (default | paper) or a "
                    "gains YAML file such as paradapt tune's best_gains.yaml")
     p.add_argument("--duration", type=float, metavar="S", help="experiment length, s")

@@ -1,0 +1,165 @@
+"""Drive-train friction, reflected drive inertia and end-effector static friction in the
+adaptive law (docs/paper/friction.md).
+
+Each actuator's effort reaches the robot less its drive train's friction and the
+inertia of its winch (motor, gear, drum) or joint motor:
+
+    τ_i = u_i − F_c,i sgn(v_i) − F_v,i v_i − m_d,i v̇_i,
+
+with v = J Ẋ the actuator's *power-conjugate* rate (uᵀ J Ẋ is the power the efforts
+deliver): v = −l̇ for a cable (its tension pulls the end effector toward the anchor, so a
+cable paid out moves against its effort) and v = θ̇ for a joint. This is the plant's sign
+convention (docs/simulation/plant-effects.md: a cable's tension is u + F(l̇), a joint's
+torque u − F(θ̇)) written once for both kinds. m_d,i is the drive's inertia reflected to
+the actuator's axis (J/r² at a drum, kg; J at a joint, kg·m²). Remark 2's static
+friction acts at the end effector, F_s,j sgn(Ẋ_j) per task axis.
+
+Everything is linear in θ_f = [F_c (m), F_v (m), m_d (m), F_s (n)], so it joins the
+regressor of Theorem 1: the law commands u = (distributed tension) + Y_a θ̂_a, where
+Y_a = [diag sgn_ε(v), diag v, diag v̇] is the actuator-space regressor, and adds
+Y_s θ̂_s = diag sgn_ε(Ẋ) θ̂_s to the task-space feedforward. The rates come from what the
+controller has (:data:`RATES`): the reference's rate mapped through the *estimated*
+Jacobian (``desired``), or the observer's estimate Ẋ_d + ν (``observer``; Remark 1: its
+measured Ẋ). The sign is smoothed, sgn_ε(v) = tanh(v/ε).
+
+The adaptation follows from the Lyapunov function of Theorem 1 with
+½ θ̃_fᵀ Γ_f⁻¹ θ̃_f added (docs/paper/friction.md):
+
+    dθ̂_a/dt = −Γ_a Y_aᵀ (Ĵ s),   dθ̂_s/dt = −Γ_s Y_sᵀ s,
+
+each estimate then projected into its box (absolute units, nominal ± half-width, and
+never below 0: friction and inertia are not negative).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: where the law takes the rates of its friction regressor from
+RATES = ("desired", "observer")
+#: the blocks of θ_f, in order, and what each is per
+BLOCKS = ("coulomb", "viscous", "inertia", "static")
+
+
+@dataclass(frozen=True)
+class FrictionTerms:
+    """Which friction terms the law carries, their initial values, boxes and gains.
+
+    Every vector is in the layout of :data:`BLOCKS`: m Coulomb values (N at a cable,
+    N·m at a joint), m viscous (N·s/m, N·m·s/rad), m reflected inertias (kg, kg·m²), n
+    static-friction values (N or N·m per task axis). A block that is off keeps its
+    estimate at its initial value with no regressor column (it contributes nothing).
+
+    Attributes:
+        m, n: actuators and task axes.
+        drive: Coulomb and viscous friction per actuator on.
+        inertia: reflected drive inertia per actuator on.
+        static: Remark 2's end-effector static friction per task axis on.
+        width: ε of the actuators' sgn_ε(v) = tanh(v/ε), m/s at a cable (rad/s at a joint).
+        static_width: ε of the task axes' sgn_ε(Ẋ), m/s or rad/s.
+        rate: where the rates come from (:data:`RATES`).
+        theta0: initial estimates (3m + n).
+        lo, hi: projection box (3m + n).
+        gain: adaptation gains (3m + n), ≥ 0.
+    """
+
+    m: int
+    n: int
+    drive: bool
+    inertia: bool
+    static: bool
+    width: float
+    static_width: float
+    rate: str
+    theta0: tuple[float, ...]
+    lo: tuple[float, ...]
+    hi: tuple[float, ...]
+    gain: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        size = 3 * self.m + self.n
+        for key in ("theta0", "lo", "hi", "gain"):
+            val = getattr(self, key)
+            if len(val) != size:
+                raise ValueError(f"friction.{key} has {len(val)} entries; needs {size} "
+                                 f"(3 × {self.m} actuators + {self.n} axes)")
+            if not all(math.isfinite(v) for v in val):
+                raise ValueError(f"friction.{key}={list(val)} must be finite")
+        if any(g < 0.0 for g in self.gain):
+            raise ValueError(f"friction gains {list(self.gain)} must be >= 0")
+        if any(a > b for a, b in zip(self.lo, self.hi, strict=True)):
+            raise ValueError("friction box: lower bound above upper bound")
+        if not (self.width > 0.0 and self.static_width > 0.0):
+            raise ValueError(f"friction widths {self.width!r}, {self.static_width!r} must be > 0")
+        if self.rate not in RATES:
+            raise ValueError(f"friction.rate={self.rate!r} unknown; allowed: {', '.join(RATES)}")
+
+    @property
+    def any_actuator(self) -> bool:
+        return self.drive or self.inertia
+
+    @property
+    def active(self) -> bool:
+        """True when any term is on (else the law is the one without friction terms)."""
+        return self.drive or self.inertia or self.static
+
+    def names(self, axes: tuple[str, ...]) -> tuple[str, ...]:
+        """Each estimate's name: ``coulomb_1`` … (actuators numbered from 1), ``static_x``."""
+        out = [f"{b}_{i + 1}" for b in BLOCKS[:3] for i in range(self.m)]
+        return (*out, *(f"static_{a}" for a in axes))
+
+    def mask(self) -> np.ndarray:
+        """1 where the estimate's block is on, 0 where it is off."""
+        m, n = self.m, self.n
+        return np.array([float(self.drive)] * (2 * m) + [float(self.inertia)] * m
+                        + [float(self.static)] * n)
+
+
+def sgn(v: np.ndarray, width: float) -> np.ndarray:
+    """The smoothed sign tanh(v/ε)."""
+    return np.tanh(np.asarray(v, dtype=float) / width)
+
+
+def actuator_compensation(ft: FrictionTerms, theta: np.ndarray, v: np.ndarray,
+                          vdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(Y_a θ̂_a, Y_a as its three diagonals stacked (3, m)) at rates v, v̇."""
+    m = ft.m
+    rows = np.zeros((3, m))
+    if ft.drive:
+        rows[0] = sgn(v, ft.width)
+        rows[1] = v
+    if ft.inertia:
+        rows[2] = vdot
+    th = np.asarray(theta[:3 * m], dtype=float).reshape(3, m)
+    return np.sum(rows * th, axis=0), rows
+
+
+def static_regressor(ft: FrictionTerms, xdot: np.ndarray) -> np.ndarray:
+    """The diagonal of Y_s = diag sgn_ε(Ẋ) (zeros when the static term is off)."""
+    if not ft.static:
+        return np.zeros(ft.n)
+    return sgn(xdot, ft.static_width)
+
+
+def adapt(ft: FrictionTerms, theta: np.ndarray, dt: float, rows: np.ndarray,
+          ys: np.ndarray, js: np.ndarray, s: np.ndarray, sigma: float = 0.0,
+          nominal: np.ndarray | None = None) -> tuple[float, ...]:
+    """One projected step of dθ̂_a/dt = −Γ_a Y_aᵀ (Ĵ s), dθ̂_s/dt = −Γ_s Y_sᵀ s.
+
+    Args:
+        rows: Y_a's diagonals (3, m) from :func:`actuator_compensation`.
+        ys: Y_s's diagonal (n).
+        js: Ĵ s (m): the tracking variable mapped to the actuators.
+        s: the tracking variable (n).
+        sigma, nominal: the σ-modification's leak toward the nominal values.
+    """
+    th = np.asarray(theta, dtype=float)
+    grad = np.concatenate([(rows * js[None, :]).ravel(), ys * s])
+    new = th - dt * np.asarray(ft.gain) * grad * ft.mask()
+    if sigma > 0.0 and nominal is not None:
+        new = new - dt * sigma * (th - nominal) * ft.mask()
+    new = np.clip(new, ft.lo, ft.hi)
+    return tuple(float(v) for v in new)

@@ -1,0 +1,105 @@
+"""The scenario's ``friction`` section: the friction terms of the laws named ``*_friction``
+(docs/paper/friction.md).
+
+``theorem1_friction``, ``remark1_friction`` and ``nominal_friction`` are Theorem 1, Remark 1
+and the non-adaptive law (7) with the terms this section turns on, using the gain preset of
+the law they extend; the plain names never carry them (so ``paradapt compare`` lists
+Theorem 1 with and without them, and the default law's 1 kHz path is unchanged).
+
+Every value is one number for every actuator (or task axis), in absolute units: N and
+N·s/m at a cable (N·m and N·m·s/rad at a joint), kg of reflected inertia at a cable
+(J/r² of the drum; kg·m² at a joint). The nominal value is the hardware's (a datasheet or
+an identification; 0 when unknown): the estimate starts there, and its projection box is
+nominal ± the box half-width, cut at 0 below (friction and inertia are not negative).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from control.friction import RATES, FrictionTerms
+from control.laws import FRICTION_LAWS
+
+#: the section's keys and defaults
+DEFAULTS: dict[str, Any] = {
+    "drive": True,
+    "inertia": False,
+    "static": False,
+    "rate": "desired",
+    "width": 2.0e-3,
+    "static_width": 2.0e-3,
+    "coulomb_nominal": 0.0,
+    "viscous_nominal": 0.0,
+    "inertia_nominal": 0.0,
+    "static_nominal": 0.0,
+    "coulomb_box": 10.0,
+    "viscous_box": 20.0,
+    "inertia_box": 5.0,
+    "static_box": 2.0,
+    "gamma_coulomb": 10.0,
+    "gamma_viscous": 100.0,
+    "gamma_inertia": 5.0,
+    "gamma_static": 5.0,
+}
+#: numeric keys -> (min, max, unit); joined into :data:`paradapt.scenario.RANGES`
+RANGES: dict[str, tuple[float, float, str]] = {
+    "friction.width": (1e-6, 1.0, "m/s at a cable (rad/s at a joint): ε of the actuators' "
+                                  "smoothed sign tanh(v/ε)"),
+    "friction.static_width": (1e-6, 1.0, "m/s (rad/s): ε of the task axes' smoothed sign"),
+    "friction.coulomb_nominal": (0.0, 1e4, "N at a cable (N·m at a joint), every actuator"),
+    "friction.viscous_nominal": (0.0, 1e5, "N·s/m at a cable (N·m·s/rad at a joint)"),
+    "friction.inertia_nominal": (0.0, 1e4, "kg at a cable (J/r²; kg·m² at a joint)"),
+    "friction.static_nominal": (0.0, 1e4, "N (N·m) per task axis"),
+    "friction.coulomb_box": (0.0, 1e4, "N (N·m): box half-width about the nominal value"),
+    "friction.viscous_box": (0.0, 1e5, "N·s/m (N·m·s/rad): box half-width"),
+    "friction.inertia_box": (0.0, 1e4, "kg (kg·m²): box half-width"),
+    "friction.static_box": (0.0, 1e4, "N (N·m): box half-width"),
+    "friction.gamma_coulomb": (0.0, 1e6, "adaptation gain, >= 0 (0: held at nominal)"),
+    "friction.gamma_viscous": (0.0, 1e6, "adaptation gain, >= 0"),
+    "friction.gamma_inertia": (0.0, 1e6, "adaptation gain, >= 0"),
+    "friction.gamma_static": (0.0, 1e6, "adaptation gain, >= 0"),
+}
+CHOICES: dict[str, tuple[str, ...]] = {"friction.rate": RATES}
+#: the on/off keys
+FLAGS = ("drive", "inertia", "static")
+
+
+def check_section(sec: dict[str, Any]) -> None:
+    """Refuse a flag that is not true/false (the numbers and the rate are checked by the
+    scenario's RANGES and CHOICES)."""
+    for key in FLAGS:
+        if not isinstance(sec.get(key), bool):
+            raise ValueError(f"friction.{key}={sec.get(key)!r}: allowed: true or false")
+
+
+def base_law(controller: str) -> str:
+    """The law a ``*_friction`` controller extends (its gain preset's entry), else itself."""
+    return FRICTION_LAWS.get(controller, controller)
+
+
+def terms(sec: dict[str, Any], controller: str, m: int, n: int) -> FrictionTerms | None:
+    """The law's :class:`control.friction.FrictionTerms` (None for a law without them).
+
+    Raises:
+        ValueError: a ``*_friction`` controller with every term off.
+    """
+    if controller not in FRICTION_LAWS:
+        return None
+    if not any(sec[k] for k in FLAGS):
+        raise ValueError(f"controller {controller} needs a friction term on: friction.drive, "
+                         "friction.inertia or friction.static = true")
+    blocks = (("coulomb", m), ("viscous", m), ("inertia", m), ("static", n))
+    nom: list[float] = []
+    lo: list[float] = []
+    hi: list[float] = []
+    gain: list[float] = []
+    for name, size in blocks:
+        c, w = float(sec[f"{name}_nominal"]), float(sec[f"{name}_box"])
+        nom += [c] * size
+        lo += [max(0.0, c - w)] * size
+        hi += [c + w] * size
+        gain += [float(sec[f"gamma_{name}"])] * size
+    return FrictionTerms(m=m, n=n, drive=bool(sec["drive"]), inertia=bool(sec["inertia"]),
+                         static=bool(sec["static"]), width=float(sec["width"]),
+                         static_width=float(sec["static_width"]), rate=str(sec["rate"]),
+                         theta0=tuple(nom), lo=tuple(lo), hi=tuple(hi), gain=tuple(gain))
