@@ -328,12 +328,28 @@ class Law:
                                        self.adapt.max_condition)
         if not invert:
             return list(self._safe_u), 0, False, cond
-        u_lo, u_hi = cfg.u_min, cfg.u_max
-        if offset is not None:  # the tension bounds the command u + offset can still meet
-            u_lo = max(u_lo, max(a - b for a, b in zip(cfg.limit_lo, offset, strict=True)))
-            u_hi = min(u_hi, min(a - b for a, b in zip(cfg.limit_hi, offset, strict=True)))
-            if not u_lo < u_hi:
-                u_lo, u_hi = cfg.u_min, cfg.u_max
+        u, feasible = self._distribute(jt_hat, w, vt, cfg.u_min, cfg.u_max)
+        if offset is not None:
+            u = [float(a + b) for a, b in zip(u, offset, strict=True)]
+            if any(not lo <= v <= hi for v, lo, hi in zip(u, cfg.limit_lo, cfg.limit_hi,
+                                                         strict=True)):
+                # the tension bounds the command u + offset can still meet, when the
+                # drive limits would clip it
+                u_lo = max(cfg.u_min, max(a - b for a, b in zip(cfg.limit_lo, offset,
+                                                                strict=True)))
+                u_hi = min(cfg.u_max, min(a - b for a, b in zip(cfg.limit_hi, offset,
+                                                                strict=True)))
+                if u_lo < u_hi:
+                    u, feasible = self._distribute(jt_hat, w, vt, u_lo, u_hi)
+                    u = [float(a + b) for a, b in zip(u, offset, strict=True)]
+        u, nsat = saturate(u, cfg.limit_lo, cfg.limit_hi)
+        return u, nsat, feasible, cond
+
+    def _distribute(self, jt_hat: np.ndarray, w: np.ndarray, vt: np.ndarray, u_lo: float,
+                    u_hi: float) -> tuple[list[float], bool]:
+        """Remark 4's distribution of w between the bounds [u_lo, u_hi]."""
+        r = self.robot
+        cfg = self.effort
         dist = getattr(r, "distribute_effort", None)  # a robot's own distribution (m − n ≥ 1)
         if dist is not None:
             u, feasible = dist(jt_hat, w, u_lo, u_hi, cfg.mu1, cfg.mu2)
@@ -346,10 +362,7 @@ class Law:
             null = vt[-1]
             u, _, feasible = distribute(list(u0), list(null), u_lo, u_hi,
                                         cfg.mu1, cfg.mu2)
-        if offset is not None:
-            u = [float(a + b) for a, b in zip(u, offset, strict=True)]
-        u, nsat = saturate(u, cfg.limit_lo, cfg.limit_hi)
-        return u, nsat, feasible, cond
+        return u, feasible
 
     def _adapt(self, state: LawState, dt: float, s: np.ndarray, ym: np.ndarray,
                yk: np.ndarray, u: np.ndarray, sign_m: float) -> tuple[tuple[float, ...], ...]:

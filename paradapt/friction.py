@@ -39,7 +39,7 @@ DEFAULTS: dict[str, Any] = {
     "gamma_coulomb": 10.0,
     "gamma_viscous": 100.0,
     "gamma_inertia": 5.0,
-    "gamma_static": 5.0,
+    "gamma_static": 50.0,
 }
 #: numeric keys -> (min, max, unit); joined into :data:`paradapt.scenario.RANGES`
 RANGES: dict[str, tuple[float, float, str]] = {

@@ -90,3 +90,6 @@ gain_presets:
     nominal:  {K1: [4.0, 4.0], K2: [8.0, 8.0], delta: 100.0, rho: 1.0, Gamma: [0.0], gamma_k: [0.0]}
     remark1:  {K1: [4.0, 4.0], K2: [8.0, 8.0], delta: 100.0, rho: 0.0, Gamma: [1.0], gamma_k: [3.0]}
     pd:       {K1: [4.0, 4.0], K2: [8.0, 8.0], delta: 100.0, rho: 0.0, Gamma: [0.0], gamma_k: [0.0]}
+friction:                     # the terms of the *_friction laws (docs/paper/friction.md), at the joints
+  gamma_coulomb: 10.0         # adaptation gain of each joint's Coulomb estimate (N*m)
+  gamma_viscous: 0.0          # the joints' viscous friction is in the model's own F_v (fv_phi, fv_gamma)
