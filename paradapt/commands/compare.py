@@ -1,4 +1,5 @@
-"""``paradapt compare``: Theorem 1, Remark 1 and the non-adaptive law on one scenario and seed.
+"""``paradapt compare``: Theorem 1 (without and with its friction terms), Remark 1 and the
+non-adaptive law on one scenario and seed.
 
 Prints a markdown table (RMS, ITAE, max, steady-state RMS per axis, effort range)
 and writes overlaid plots plus each run's own outputs under the output directory.
@@ -15,11 +16,14 @@ from pathlib import Path
 from paradapt.cli import EXIT_FAULT, EXIT_OK, ConfigError
 from paradapt.commands._common import add_scenario_options
 
-CONTROLLERS = ("theorem1", "remark1", "nominal")
+#: the default list: ``theorem1_friction`` is Theorem 1 with the scenario's ``friction``
+#: terms (docs/paper/friction.md)
+CONTROLLERS = ("theorem1", "theorem1_friction", "remark1", "nominal")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("compare", help="compare theorem1, remark1 and nominal on one scenario",
+    p = sub.add_parser("compare", help="compare theorem1 (without and with its friction terms), "
+                       "remark1 and nominal on one scenario",
                        description=__doc__)
     add_scenario_options(p, controller=False)
     p.add_argument("--controllers", default=",".join(CONTROLLERS),

@@ -52,11 +52,17 @@ def test_limit_above_drive_rating_is_refused(tmp_path: Path, capsys) -> None:  #
     assert not (tmp_path / "x").exists()
 
 
-def test_compare_prints_a_table_of_three_controllers(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+def test_compare_prints_a_table_of_the_default_controllers(tmp_path: Path, capsys) -> None:  # noqa: ANN001
     assert main(["compare", "--duration", "1", "--out", str(tmp_path), "--quiet"]) == 0
     text = capsys.readouterr().out
     lines = [ln for ln in text.splitlines() if ln.startswith("| ")]
-    assert [ln.split("|")[1].strip() for ln in lines[1:]] == ["theorem1", "remark1", "nominal"]
+    assert [ln.split("|")[1].strip() for ln in lines[1:]] == [
+        "theorem1", "theorem1_friction", "remark1", "nominal"]
+    s = json.loads((tmp_path / "summaries.json").read_text())
+    assert s["theorem1"]["friction"] == {}
+    fr = s["theorem1_friction"]["friction"]
+    assert fr["terms"] == ["drive"] and sorted(fr["estimates"]) == sorted(fr["plant"]) == [
+        f"{k}_{i}" for k in ("coulomb", "viscous") for i in (1, 2, 3)]
     assert (tmp_path / "table.md").exists() and (tmp_path / "error.png").exists()
 
 

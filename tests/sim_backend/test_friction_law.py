@@ -1,0 +1,111 @@
+"""The friction terms in closed loop on the simulated robot as built (docs/paper/friction.md):
+Theorem 1 with and without them against drive-train friction at each drum (joint) and the
+end effector's static friction, per robot kind. The controller is told nothing about the
+plant's friction (its estimates start at 0)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from paradapt.experiment import build, run_built
+from paradapt.scenario import load_scenario
+
+ROBOTS = Path(__file__).resolve().parents[2] / "paradapt" / "robots"
+
+
+def _run(tmp_path: Path, name: str, sets: list[str], robot: str | None = None) -> dict:
+    scn = load_scenario(robot=robot, overrides=sets)
+    return run_built(build(scn), tmp_path / name)
+
+
+def _ratio(tmp_path: Path, sets: list[str], friction_sets: list[str],
+           robot: str | None = None) -> tuple[dict, dict, list[float]]:
+    without = _run(tmp_path, "without", sets, robot)
+    with_ = _run(tmp_path, "with", [*sets, "controller=theorem1_friction", *friction_sets],
+                 robot)
+    assert without["faults"] == [] and with_["faults"] == []
+    ratio = [a / b for a, b in zip(without["steady_rms_error"], with_["steady_rms_error"],
+                                   strict=True)]
+    return without, with_, ratio
+
+
+@pytest.mark.slow
+def test_kamal_drive_friction_2n_5ns_per_m(tmp_path: Path) -> None:
+    """F_c = 2 N and F_v = 5 N·s/m at each drum, 20 s, seed 0: Theorem 1 93 / 42 mm steady
+    RMS; with the friction terms (default gains) 0.34 / 0.58 mm, peak < 40 mm (the first
+    seconds, before the estimates have learnt), no fault; every estimate within 25 % of the
+    plant's value at the end (summary.json → friction)."""
+    plant = ["plant.drive_coulomb=2", "plant.drive_viscous=5"]
+    without, with_, ratio = _ratio(tmp_path, plant, [])
+    assert min(ratio) >= 10.0, ratio
+    assert max(with_["steady_rms_error"]) <= 1.0e-3, with_["steady_rms_error"]
+    fr = with_["friction"]
+    assert fr["terms"] == ["drive"]
+    for name, est in fr["estimates"].items():
+        true = fr["plant"][name]
+        assert abs(est - true) <= 0.25 * true, (name, est, true)
+
+
+def test_kamal_drive_friction_short_run(tmp_path: Path) -> None:
+    """The same friction, 6 s (the last 5 s are the steady window), gains 20 and 200: the
+    terms already cut the steady RMS by more than 4x on both axes (94 / 41 mm against
+    12.6 / 8.0 mm)."""
+    plant = ["plant.drive_coulomb=2", "plant.drive_viscous=5", "duration_s=6"]
+    _, _, ratio = _ratio(tmp_path, plant, ["friction.gamma_coulomb=20",
+                                           "friction.gamma_viscous=200"])
+    assert min(ratio) >= 4.0, ratio
+
+
+@pytest.mark.slow
+def test_kamal_without_plant_friction_the_terms_invent_little(tmp_path: Path) -> None:
+    """No friction on the plant: the estimates stay below 0.1 N (N·s/m) and the steady RMS
+    below 0.3 mm (0.24 / 0.12 mm against Theorem 1's 0.055 / 0.066 mm: the camera noise
+    drives the estimates, docs/paper/friction.md)."""
+    s = _run(tmp_path, "nofr", ["controller=theorem1_friction"])
+    assert s["faults"] == [] and max(s["steady_rms_error"]) <= 0.3e-3, s["steady_rms_error"]
+    assert max(s["friction"]["estimates"].values()) < 0.1, s["friction"]
+
+
+@pytest.mark.slow
+def test_remark2_static_friction_cuts_the_steady_rms_more_than_2x(tmp_path: Path) -> None:
+    """F_s = 0.1 N per axis at the end effector (the lab preset's), 20 s, seed 0: Theorem 1
+    0.544 / 0.267 mm; with Remark 2's F̂_s sgn(Ẋ) terms (friction.static, no drive terms)
+    0.058 / 0.076 mm."""
+    _, with_, ratio = _ratio(tmp_path, ["plant.static_friction=0.1"],
+                             ["friction.drive=false", "friction.static=true"])
+    assert min(ratio) >= 2.0, ratio
+    est = with_["friction"]["estimates"]
+    assert sorted(est) == ["static_x", "static_y"]
+    assert all(0.075 <= v <= 0.125 for v in est.values()), est
+
+
+@pytest.mark.slow
+def test_described_planar_robot_drive_friction(tmp_path: Path) -> None:
+    """planar4 (4 cables, 3 axes), 2 N of Coulomb friction at each drum, 10 s, gain 100:
+    steady RMS 3.4 / 1.9 / 4.2 mm without the terms, 0.74 / 0.43 / 1.26 mm with them."""
+    _, _, ratio = _ratio(tmp_path, ["plant.drive_coulomb=2", "duration_s=10"],
+                         ["friction.gamma_coulomb=100"], str(ROBOTS / "planar4.yaml"))
+    assert min(ratio) >= 2.5, ratio
+
+
+@pytest.mark.slow
+def test_described_spatial_robot_drive_friction(tmp_path: Path) -> None:
+    """spatial8 (8 cables, 6 axes), 2 N of Coulomb friction at each drum, 10 s, gain 100:
+    the terms halve the steady RMS on every axis (2.6 → 1.2 mm on x)."""
+    _, _, ratio = _ratio(tmp_path, ["plant.drive_coulomb=2", "duration_s=10"],
+                         ["friction.gamma_coulomb=100"], str(ROBOTS / "spatial8.yaml"))
+    assert min(ratio) >= 1.6, ratio
+
+
+@pytest.mark.slow
+def test_diamond_joint_friction(tmp_path: Path) -> None:
+    """ARAS-Diamond, 0.05 N·m of Coulomb friction at each joint (2.5 % of its 2 N·m limit),
+    10 s: 0.50 / 0.63 mrad without the terms, 0.19 / 0.23 mrad with them (the shipped
+    scenario's friction gains: 10, no viscous term beyond the model's own F_v)."""
+    _, with_, ratio = _ratio(tmp_path, ["plant.drive_coulomb=0.05", "duration_s=10"], [],
+                             "diamond")
+    assert min(ratio) >= 2.0, ratio
+    assert all(0.0 < v for k, v in with_["friction"]["estimates"].items()
+               if k.startswith("coulomb")), with_["friction"]
