@@ -99,6 +99,7 @@ nav:
   - The paper as implemented:
       - Equations and errata: paper/equations.md
       - Gains, start-up and stability: paper/gains.md
+      - Friction and drive inertia in the law: paper/friction.md
   - Measured figures:
       - How the figures are made: figures/index.md
       - Tracking: figures/tracking.md

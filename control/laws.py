@@ -319,7 +319,6 @@ class Law:
         Above ``adapt.max_condition`` (or singular, or not finite) no inverse is formed:
         the lowest-magnitude admissible effort is returned with feasible = False.
         """
-        r = self.robot
         cfg = self.effort
         if not np.all(np.isfinite(jt_hat)):
             return list(self._safe_u), 0, False, math.inf

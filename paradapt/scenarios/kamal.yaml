@@ -104,3 +104,22 @@ gain_presets:
     nominal:  {K1: [10.0, 10.0], K2: [50.0, 50.0], delta: 100.0, rho: 0.1, Gamma: [0.0], gamma_k: [0.0, 0.0]}
     remark1:  {K1: [10.0, 10.0], K2: [5.0, 5.0], delta: 100.0, rho: 0.0, Gamma: [5.0], gamma_k: [2.0, 2.0]}
     pd:       {K1: [10.0, 10.0], K2: [50.0, 50.0], delta: 100.0, rho: 0.0, Gamma: [0.0], gamma_k: [0.0, 0.0]}
+friction:                     # the terms of the *_friction laws (theorem1_friction ...; docs/paper/friction.md)
+  drive: true                 # Coulomb + viscous friction of each actuator's drive train
+  inertia: false              # the drive's inertia reflected to each cable (J/r^2 of the drum)
+  static: false               # Remark 2's static friction F_s sign(X') per task axis
+  rate: desired               # desired: the reference's rate through the estimated Jacobian | observer: X'_d + nu
+  width: 2.0e-3               # m/s, epsilon of the actuators' smoothed sign tanh(v/epsilon)
+  static_width: 2.0e-3        # m/s, epsilon of the task axes' smoothed sign
+  coulomb_nominal: 0.0        # N, the hardware's Coulomb friction at each cable: initial estimate, box centre
+  viscous_nominal: 0.0        # N*s/m, the hardware's viscous friction at each cable
+  inertia_nominal: 0.0        # kg, the hardware's reflected drive inertia J/r^2 at each cable
+  static_nominal: 0.0         # N, the end effector's static friction per axis
+  coulomb_box: 10.0           # N, box half-width about the nominal value (cut at 0 below)
+  viscous_box: 20.0           # N*s/m, box half-width
+  inertia_box: 5.0            # kg, box half-width
+  static_box: 2.0             # N, box half-width
+  gamma_coulomb: 10.0         # adaptation gain of the Coulomb estimates
+  gamma_viscous: 100.0        # adaptation gain of the viscous estimates
+  gamma_inertia: 5.0          # adaptation gain of the reflected inertias
+  gamma_static: 50.0          # adaptation gain of the static-friction estimates
