@@ -84,7 +84,7 @@ def test_remark2_static_friction_cuts_the_steady_rms_more_than_2x(tmp_path: Path
 @pytest.mark.slow
 def test_described_planar_robot_drive_friction(tmp_path: Path) -> None:
     """planar4 (4 cables, 3 axes), 2 N of Coulomb friction at each drum, 10 s, gain 100:
-    steady RMS 3.4 / 1.9 / 4.2 mm without the terms, 0.74 / 0.43 / 1.26 mm with them."""
+    steady RMS 3.4 / 1.9 / 4.2 mm without the terms, 0.73 / 0.42 / 1.27 mm with them."""
     _, _, ratio = _ratio(tmp_path, ["plant.drive_coulomb=2", "duration_s=10"],
                          ["friction.gamma_coulomb=100"], str(ROBOTS / "planar4.yaml"))
     assert min(ratio) >= 2.5, ratio
@@ -93,7 +93,7 @@ def test_described_planar_robot_drive_friction(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_described_spatial_robot_drive_friction(tmp_path: Path) -> None:
     """spatial8 (8 cables, 6 axes), 2 N of Coulomb friction at each drum, 10 s, gain 100:
-    the terms halve the steady RMS on every axis (2.6 → 1.2 mm on x)."""
+    the terms cut the steady RMS 1.7-2.1x on every axis (2.6 → 1.24 mm on x)."""
     _, _, ratio = _ratio(tmp_path, ["plant.drive_coulomb=2", "duration_s=10"],
                          ["friction.gamma_coulomb=100"], str(ROBOTS / "spatial8.yaml"))
     assert min(ratio) >= 1.6, ratio
@@ -109,3 +109,24 @@ def test_diamond_joint_friction(tmp_path: Path) -> None:
     assert min(ratio) >= 2.0, ratio
     assert all(0.0 < v for k, v in with_["friction"]["estimates"].items()
                if k.startswith("coulomb")), with_["friction"]
+
+
+@pytest.mark.parametrize("sets,needle", [
+    (["controller=theorem1_friction", "friction.drive=false"],
+     "controller theorem1_friction needs a friction term on"),
+    (["friction.rate=bogus"], "friction.rate='bogus' not allowed; allowed: desired, observer"),
+    (["friction.drive=3"], "friction.drive=3: allowed: true or false"),
+    (["friction.gamma_coulomb=-1"], "friction.gamma_coulomb=-1 out of range: allowed [0, 1e+06]"),
+    (["friction.width=0"], "friction.width=0 out of range: allowed [1e-06, 1]"),
+])
+def test_bad_friction_settings_are_refused_before_anything_runs(tmp_path: Path, capsys,  # noqa: ANN001
+                                                                sets: list[str],
+                                                                needle: str) -> None:
+    from paradapt.cli import main
+
+    argv = ["run", "--out", str(tmp_path / "x"), "--quiet"]
+    for s in sets:
+        argv += ["--set", s]
+    assert main(argv) == 2
+    assert needle in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
