@@ -2,7 +2,7 @@
 # Units are SI. Every key is documented in paradapt/scenario.py; override any
 # of them with `paradapt run --set KEY=VALUE` (dotted keys for sections).
 robot: kamal
-controller: theorem1          # theorem1 | remark1 | nominal | pd
+controller: theorem1          # theorem1 | remark1 | nominal | pd | theorem1_friction | remark1_friction | nominal_friction
 gains: default                # a preset below, by name
 duration_s: 20.0
 rate_hz: 1000.0
