@@ -101,6 +101,7 @@ nav:
       - Equations and errata: paper/equations.md
       - Gains, start-up and stability: paper/gains.md
       - "Elastic cables: the composite term": paper/elastic-cables.md
+      - Friction and drive inertia in the law: paper/friction.md
   - Measured figures:
       - How the figures are made: figures/index.md
       - Tracking: figures/tracking.md

@@ -27,6 +27,7 @@ from hal.yamlfile import YamlFileError, load_file
 from hal.yamlfile import loads as yaml_loads
 from paradapt import asbuilt as _asbuilt
 from paradapt import effects as _effects
+from paradapt import friction as _friction
 from paradapt.errors import ScenarioError
 from sim_backend.engines import ENGINES as PLANT_ENGINES
 
@@ -72,6 +73,7 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "safety.workspace_margin": (0.0, 1.0, "m (or rad)"),
     "composite.gain_n_s_per_m": (0.0, 1e4, "N·s/m; 0: off"),
     "composite.rate_bandwidth_hz": (1.0, 5000.0, "Hz, below rate_hz / 2"),
+    **_friction.RANGES,
 }
 CHOICES: dict[str, tuple[str, ...]] = {
     "robot": ("kamal", "diamond"),
@@ -84,6 +86,7 @@ CHOICES: dict[str, tuple[str, ...]] = {
     "startup.mode": STARTUP_MODES,
     "plant.engine": PLANT_ENGINES,
     "composite.kinematic_rate": KINEMATIC_SOURCES,
+    **_friction.CHOICES,
 }
 #: sections added after the first scenario files: filled in when a file lacks them, so an
 #: older ``scenario.yaml`` still reruns (a bare number for ``projection`` is both fractions)
@@ -103,6 +106,8 @@ SECTION_DEFAULTS: dict[str, dict[str, Any]] = {
     # the composite corrective term for elastic cables (control/composite.py): off
     "composite": {"gain_n_s_per_m": 0.0, "rate_bandwidth_hz": 100.0,
                   "kinematic_rate": "reference"},
+    # the friction terms of the laws named *_friction (paradapt/friction.py)
+    "friction": _friction.DEFAULTS,
 }
 #: startup.polarity_check: auto = on for real drives, off for simulated ones
 #: (paradapt.polarity.enabled)
@@ -193,10 +198,16 @@ class Scenario:
     #: (:mod:`control.composite`): ``gain_n_s_per_m`` K_f (0: off), ``rate_bandwidth_hz``
     composite: dict[str, Any] = field(
         default_factory=lambda: copy.deepcopy(SECTION_DEFAULTS["composite"]))
+    #: the friction terms of the ``*_friction`` laws (:mod:`paradapt.friction`)
+    friction: dict[str, Any] = field(default_factory=lambda: dict(_friction.DEFAULTS))
 
     def law_gains(self) -> dict[str, Any]:
-        """The gains of the selected controller from the selected preset."""
-        return self.gain_presets[self.gains][self.controller]
+        """The gains of the selected controller from the selected preset (a ``*_friction``
+        law without an entry of its own: those of the law it extends)."""
+        preset = self.gain_presets[self.gains]
+        if self.controller in preset:
+            return preset[self.controller]
+        return preset[_friction.base_law(self.controller)]
 
     def to_dict(self) -> dict[str, Any]:
         return {f.name: copy.deepcopy(getattr(self, f.name)) for f in fields(self)}
@@ -372,7 +383,9 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     presets = data["gain_presets"]
     if data["gains"] not in presets:
         raise ScenarioError(f"gains={data['gains']!r} unknown; presets: {', '.join(presets)}")
-    gains = presets[data["gains"]].get(data["controller"])
+    gains = presets[data["gains"]].get(data["controller"],
+                                      presets[data["gains"]].get(
+                                          _friction.base_law(data["controller"])))
     if not isinstance(gains, dict):
         raise ScenarioError(f"gain preset {data['gains']!r} has no entry for controller "
                             f"{data['controller']!r}")
@@ -392,6 +405,7 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     try:
         _asbuilt.check_section(data["as_built"], data["sensors"])
         data = {**data, "plant": _effects.normalise(data["plant"], data["sensors"])}
+        _friction.check_section(data["friction"])
     except ValueError as exc:
         raise ScenarioError(str(exc)) from None
     if not isinstance(data["startup"].get("identify_kinematics"), bool):
