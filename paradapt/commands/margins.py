@@ -2,7 +2,7 @@
 
 For every effect of the spec and every law, the largest multiple of the effect's lab value
 at which the law keeps the steady RMS within the limit with no fault on every seed (see
-paradapt/margins.py). Built on the sweep engine: local processes or Ray, resumable (rerun
+the package paradapt/margins/). Built on the sweep engine: local processes or Ray, resumable (rerun
 the same command into the same --out to finish what is missing). Writes margins.md (the
 table), margins.png, margins.json and levels.csv. The default spec is the shipped
 paradapt/margin_specs/kamal.yaml.

@@ -221,14 +221,22 @@ def test_a_bad_spec_exits_2_naming_the_key(tmp_path: Path, capsys: pytest.Captur
 def test_an_effect_mujoco_does_not_model_is_reported_not_modelled(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     pytest.importorskip("mujoco")
-    spec = parse_spec(_spec(laws={"paradapt": ["theorem1"], "mujoco": ["theorem1"]}))
-    assert set(spec.not_modelled["mujoco"]) == {"drive_coulomb", "torque_lag"}
-    assert "mujoco" in spec.not_modelled["mujoco"]["drive_coulomb"]
+    # MuJoCo models the drive train's friction but not an elastic cable on a massless drum
+    effects = {**SPEC["effects"], "cable_compliance": {"inverse": ["plant.cable_ea_n"]}}
+    spec = parse_spec(_spec(laws={"paradapt": ["theorem1"], "mujoco": ["theorem1"]},
+                            effects=effects))
+    assert set(spec.not_modelled["mujoco"]) == {"cable_compliance"}
+    assert "plant.cable_ea_n" in spec.not_modelled["mujoco"]["cable_compliance"]
     monkeypatch.setattr(sweep, "run_point", FakeRuns())
     res = _run(spec, tmp_path)
     table = table_markdown(res)
-    assert "| drive coulomb | `plant.drive_coulomb` (2) | ×1 (2) | not modelled |" in table
-    assert all(r.search is None for r in res.results if r.engine == "mujoco")
+    assert "| drive coulomb | `plant.drive_coulomb` (2) | ×1 (2) | ×1 (2) |" in table
+    row = next(line for line in table.splitlines() if line.startswith("| cable compliance"))
+    assert row.endswith("| not modelled |"), row
+    on_mj = {r.effect: r for r in res.results if r.engine == "mujoco"}
+    assert on_mj["cable_compliance"].status == "not modelled"
+    assert on_mj["cable_compliance"].search is None
+    assert on_mj["drive_coulomb"].search is not None
     both = _spec(laws={"paradapt": ["theorem1", "pd"], "mujoco": ["theorem1"]})
     assert parse_spec(both, plant_engine="mujoco").laws == {"mujoco": ["theorem1"]}
     assert parse_spec(both, laws=["pd"]).laws == {"paradapt": ["pd"], "mujoco": ["pd"]}
