@@ -203,7 +203,7 @@ def run(quick: bool = False) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         # the bare clock for half the time just before the loop and half just after, so
-        # a machine whose stalls come and go (other sessions' work) loads both alike
+        # a machine whose stalls come and go (other workloads) loads both alike
         before = bare_loop(duration / 2, cpu=cpu)
         rt = _can_run(duration, True, tmp)
         after = bare_loop(duration / 2, cpu=cpu)

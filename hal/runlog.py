@@ -326,7 +326,7 @@ def _below_the_loop() -> None:
     and an ordinary process of the machine can no longer preempt it while it holds the
     interpreter lock — the loop, waking, then waited for that process's time slice to end
     (measured then as the loop's overruns under load: with the writer at SCHED_OTHER the
-    CAN loop's overruns were 6–186 per 10 s beside other sessions, 2–3 with it here; most
+    CAN loop's overruns were 6–186 per 10 s beside other workloads, 2–3 with it here; most
     were later found to be the loop writing stalled blocks itself, see
     :meth:`RunLog._drain_some`, which a writer preempted more often met sooner). Started
     by anything else (a lockstep run, a non-real-time thread), or where p − 2 < 1, the

@@ -104,7 +104,7 @@ def can_peer(built: Any, cfg: HardwareConfig, *, lockstep: bool, keep_history: b
         # loop preempts it on waking (at the loop's own priority the loop waited behind
         # it: late p99 ~1 ms against ~20 µs, 2.6–3.5 % overruns against 0.1–0.3 %). The
         # price: another real-time task at the loop's priority on that CPU starves it
-        # while the loop still runs (a stale-encoder stop; seen when several sessions'
+        # while the loop still runs (a stale-encoder stop; seen when several
         # real-time tests shared this machine's last CPU)
         holder["affinity"] = pin_calling_thread(loop_cpu)
         fw = realtime_can_firmware(plant, cfg.can_channel, fw_cfg,
