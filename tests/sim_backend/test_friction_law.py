@@ -114,12 +114,13 @@ def test_diamond_joint_friction(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_lab_preset_with_identified_drive_trains_meets_half_a_millimetre(tmp_path: Path) -> None:
     """The lab preset (every effect on), seed 0, with the drive and inertia terms starting at
-    the drive train's identified values (friction.*_nominal: 2 N, 5 N·s/m, 1.1 kg; the
-    plant's 2 N, 5 N·s/m, 1.11 kg): steady RMS 0.14 / 0.14 mm, peak 0.8 / 0.6 mm, no
-    fault (Theorem 1 alone: 100 / 48 mm)."""
+    values a lab's identification of its drive trains would give, each 10 % below the
+    plant's (friction.*_nominal: 1.8 N, 4.5 N·s/m, 1.0 kg; the plant's 2 N, 5 N·s/m,
+    1.11 kg): steady RMS 0.36 / 0.23 mm, peak 6.3 / 2.7 mm, no fault (Theorem 1 alone:
+    100 / 48 mm; the terms from zero: 0.8-1.2 mm)."""
     scn = load_scenario(path=ROBOTS.parent / "scenarios" / "kamal_lab.yaml", overrides=[
-        "controller=theorem1_friction", "friction.inertia=true", "friction.coulomb_nominal=2",
-        "friction.viscous_nominal=5", "friction.inertia_nominal=1.1"])
+        "controller=theorem1_friction", "friction.inertia=true", "friction.coulomb_nominal=1.8",
+        "friction.viscous_nominal=4.5", "friction.inertia_nominal=1.0"])
     s = run_built(build(scn), tmp_path / "lab")
     assert s["faults"] == []
     assert max(s["steady_rms_error"]) <= 0.5e-3, s["steady_rms_error"]
