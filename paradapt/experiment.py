@@ -208,31 +208,26 @@ def build(scn: Scenario) -> Built:
         raise ScenarioError(str(exc)) from exc
     built = Built(scn, robot, true, law, (x.tolist(), xd.tolist(), xdd.tolist()), n, period,
                   sup, x_home, ab)
-    _refuse_an_unbuildable_mujoco_diamond(built)
+    _refuse_a_plant_mujoco_cannot_build(built)
     return built
 
 
-def _refuse_an_unbuildable_mujoco_diamond(b: Built) -> None:
-    """MuJoCo needs a rigid body per link: an as-built draw of the ARAS-Diamond's lumped
-    parameters may give links no body has. Compile its model here (milliseconds) so that
-    the run is refused with the reason (exit 2) before any rig is made."""
-    from sim_backend.engines import engine_of
+def _refuse_a_plant_mujoco_cannot_build(b: Built) -> None:
+    """On ``plant.engine: mujoco``, build the plant the rig will build (a MuJoCo model
+    compiles in milliseconds; nothing is run), so that what MuJoCo refuses — an effect it
+    does not model, an as-built ARAS-Diamond whose links no rigid body has — is refused
+    here with the reason (exit 2), before any rig is made, for every command that builds
+    a scenario (run, compare, sweeps, margins)."""
+    from sim_backend.engines import engine_of, make_plant
 
-    if engine_of(b.scenario) != "mujoco" or b.robot.name != "diamond":
+    if engine_of(b.scenario) != "mujoco":
         return
-    from sim_backend.mujoco_diamond import diamond_xml
-    from sim_backend.mujoco_plant import import_mujoco
-
-    mj = import_mujoco()
-    xml, _ = diamond_xml(b.plant_robot, b.plant_params, b.x_home, b.scenario.plant_substep_s)
     try:
-        mj.MjModel.from_xml_string(xml)
-    except ValueError as exc:
-        raise ScenarioError(
-            f"plant.engine=mujoco: MuJoCo refuses this ARAS-Diamond as built "
-            f"({str(exc).splitlines()[0]}): the as-built draw moves each lumped parameter on "
-            "its own and gave a link no rigid body has; run MuJoCo on the published set "
-            "with --set as_built.mode=none, or use plant.engine=paradapt") from None
+        make_plant(b.plant_robot, b.plant_params, b.x_home,
+                   substep_s=b.scenario.plant_substep_s, engine="mujoco", effects=b.effects,
+                   initial_efforts=b.initial_efforts)
+    except (ValueError, NotImplementedError) as exc:
+        raise ScenarioError(f"plant.engine=mujoco: {exc}") from None
 
 
 def _stop_settings(robot: RobotModel, scn: Scenario, lo: tuple[float, ...],

@@ -319,24 +319,15 @@ def _parse_effect(name: str, raw: Any, lab: dict[str, Any], multiples: list[floa
 
 
 def _check_effect(spec: MarginSpec, engine: str, eff: Effect, multiple: float) -> str | None:
-    """None when the effect at ``multiple`` loads, builds and its plant is built on
-    ``engine``; else the refusal."""
-    from paradapt.experiment import build, holding_efforts, plant_effects
+    """None when the effect at ``multiple`` loads and builds on ``engine`` (the build
+    includes its plant on MuJoCo, which refuses what it does not model); else the
+    refusal. Nothing is run."""
+    from paradapt.experiment import build
 
     ov = [*spec.base.overrides, f"plant.engine={engine}", *eff.overrides(multiple)]
     try:
         scn = load_scenario(robot=spec.base.robot, path=spec.base.scenario, overrides=ov)
-        b = build(scn.__class__(**{**scn.to_dict(), "duration_s": min(scn.duration_s, 0.05)}))
+        build(scn.__class__(**{**scn.to_dict(), "duration_s": min(scn.duration_s, 0.05)}))
     except (ScenarioError, ValueError) as exc:
-        return str(exc)
-    if engine == "paradapt":
-        return None
-    # the engine may not model this effect: build its plant (nothing is run)
-    from sim_backend.engines import make_plant
-
-    try:
-        make_plant(b.plant_robot, b.plant_params, b.x_home, substep_s=scn.plant_substep_s,
-                   engine=engine, effects=plant_effects(b), initial_efforts=holding_efforts(b))
-    except (ValueError, NotImplementedError) as exc:
         return str(exc)
     return None

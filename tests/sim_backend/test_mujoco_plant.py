@@ -275,6 +275,7 @@ def test_an_as_built_diamond_mujoco_cannot_build_is_refused_before_the_run(
             "--no-plots", "--quiet"]
     assert main([*args, "--out", str(tmp_path / "drawn")]) == 2
     err = capsys.readouterr().err
-    assert "MuJoCo refuses this ARAS-Diamond as built" in err and "as_built.mode=none" in err
+    assert "plant.engine=mujoco: MuJoCo refuses this ARAS-Diamond" in err
+    assert "inertia must have positive eigenvalues" in err and "as_built.mode=none" in err
     assert "Traceback" not in err
     assert main([*args, "--set", "as_built.mode=none", "--out", str(tmp_path / "nominal")]) == 0
