@@ -49,7 +49,7 @@ import numpy as np
 
 from control.robots.base import ParameterSet, RobotModel
 from control.types import Vector
-from sim_backend.plant import Plant
+from sim_backend.plant import Plant, period_substeps
 
 
 @dataclass(frozen=True)
@@ -278,12 +278,9 @@ class EffectsPlant(Plant):
         e = self.effects
         if not self._payload_done and self.t >= e.payload_t_s - 1e-12:
             self._apply_payload()
-        if dt_s == self._steps_for[0]:
-            _, steps, h = self._steps_for
-        else:
-            steps = max(1, math.ceil(dt_s / self.substep_s - 1e-9))
-            h = dt_s / steps
-            self._steps_for = (dt_s, steps, h)
+        if dt_s != self._steps_for[0]:
+            self._steps_for = period_substeps(dt_s, self.substep_s)
+        _, steps, h = self._steps_for
         w_ext = self._wrench(self.t, dt_s)
         lag = (1.0 - math.exp(-2.0 * math.pi * e.torque_bandwidth_hz * h)
                if e.torque_bandwidth_hz > 0 else 1.0)

@@ -46,6 +46,7 @@ from control.robots.base import ParameterSet, RobotModel
 from control.types import Vector
 from sim_backend.mujoco_plant import _f, import_mujoco
 from sim_backend.plant import Plant as _OwnPlant
+from sim_backend.plant import period_substeps
 
 #: time constant of the loop-closure constraint, s (MuJoCo's solref[0]; at least twice the
 #: step MuJoCo recommends — it is raised to 2 substeps when the step is coarser)
@@ -330,13 +331,10 @@ class MujocoDiamondPlant:
         if self._frozen:
             self.t += dt_s
             return
-        if dt_s == self._steps_for[0]:
-            _, steps, h = self._steps_for
-        else:
-            steps = max(1, math.ceil(dt_s / self.substep_s - 1e-9))
-            h = dt_s / steps
-            self._steps_for = (dt_s, steps, h)
-            self.model.opt.timestep = h
+        if dt_s != self._steps_for[0]:
+            self._steps_for = period_substeps(dt_s, self.substep_s)
+            self.model.opt.timestep = self._steps_for[2]
+        _, steps, h = self._steps_for
         mj, m, d = self._mj, self.model, self.data
         for _ in range(steps):
             self._friction()

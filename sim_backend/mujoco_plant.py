@@ -82,6 +82,7 @@ import numpy as np
 from control.robots.base import ParameterSet, RobotModel
 from control.types import Vector
 from sim_backend.plant import Plant as _OwnPlant
+from sim_backend.plant import period_substeps
 
 #: the install hint shown when MuJoCo is missing
 INSTALL_HINT = "pip install 'paradapt[mujoco]' (or pip install mujoco)"
@@ -676,13 +677,10 @@ class MujocoPlant:
         eff = self.effects
         if not self._payload_done and eff is not None and self.t >= eff.payload_t_s - 1e-12:
             self._add_payload(eff.payload_kg)
-        if dt_s == self._steps_for[0]:
-            _, steps, h = self._steps_for
-        else:
-            steps = max(1, math.ceil(dt_s / self.substep_s - 1e-9))
-            h = dt_s / steps
-            self._steps_for = (dt_s, steps, h)
-            self.model.opt.timestep = h
+        if dt_s != self._steps_for[0]:
+            self._steps_for = period_substeps(dt_s, self.substep_s)
+            self.model.opt.timestep = self._steps_for[2]
+        _, steps, h = self._steps_for
         w = self._wext
         if self._signal is not None:
             w = self._signal.add_to(np.zeros(self.n) if w is None else np.array(w), self.t, dt_s)

@@ -40,6 +40,14 @@ BRAKED_CABLE_STIFFNESS_N_PER_M = 2.0e5
 BRAKED_SUBSTEP_S = 5e-4
 
 
+
+def period_substeps(dt_s: float, substep_s: float) -> tuple[float, int, float]:
+    """(dt_s, steps, h): a period of ``dt_s`` split into the fewest equal steps h no longer
+    than ``substep_s`` (a rounding margin of 1e-9 steps). Every plant caches it for the
+    period it is stepped with."""
+    steps = max(1, math.ceil(dt_s / substep_s - 1e-9))
+    return dt_s, steps, dt_s / steps
+
 class Plant:
     """Implements the ``PlantPort`` the simulated firmware drives.
 
@@ -276,12 +284,9 @@ class Plant:
             self._accel = self._make_accel(pending[1])
             self._verlet = None  # the external wrench is in the generic accel only
             self._wext_at = None
-        if dt_s == self._steps_for[0]:
-            _, steps, h = self._steps_for
-        else:
-            steps = max(1, math.ceil(dt_s / self.substep_s - 1e-9))
-            h = dt_s / steps
-            self._steps_for = (dt_s, steps, h)
+        if dt_s != self._steps_for[0]:
+            self._steps_for = period_substeps(dt_s, self.substep_s)
+        _, steps, h = self._steps_for
         u = self._u
         adv = self._adv  # (method rk4) first: the ARAS-Diamond's compiled period
         if adv is not None:
