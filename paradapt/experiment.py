@@ -452,15 +452,8 @@ def _effects_of(scn: Scenario, robot: RobotModel) -> Any:
     radius = getattr(robot, "drum_radius_m", None)
     r = float(np.max(radius)) if radius is not None else float(scn.sensors["drum_radius_m"])
     eff = to_effects(sec, r, scn.seed)
-    from sim_backend.engines import engine_of
-
-    if eff.any and engine_of(scn) == "mujoco":  # refused before anything runs
-        from sim_backend.mujoco_plant import refuse_unmodelled
-
-        try:
-            refuse_unmodelled(robot, eff)
-        except ValueError as exc:
-            raise ScenarioError(str(exc)) from None
+    # an effect the MuJoCo plant does not model is refused by build(), which builds that
+    # plant (_refuse_a_plant_mujoco_cannot_build)
     return eff if eff.any else None
 
 

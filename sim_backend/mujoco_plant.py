@@ -366,7 +366,7 @@ def refuse_unmodelled(robot: RobotModel, effects: Any) -> None:
     """Raise ValueError naming every effect key the MuJoCo plant does not model."""
     bad = unmodelled_effects(robot, effects)
     if bad:
-        raise ValueError("plant.engine=mujoco does not model " + "; ".join(bad)
+        raise ValueError("MuJoCo does not model " + "; ".join(bad)
                          + ": turn it off or use plant.engine=paradapt")
 
 
