@@ -107,13 +107,20 @@ def first_infeasible(robot, ts: np.ndarray, xs: np.ndarray, xds: np.ndarray,  # 
                 terms = robot.jt_terms_from_lengths(x, robot.cable_lengths(x, measured))
             except ValueError:
                 return Infeasible(i, float(ts[i]), tuple(float(v) for v in x), "measured model")
+        # the regressor depends on the motion only: once per sample, for every set
+        try:
+            ym: np.ndarray | None = robot.dyn_regressor(x, xds[i], xdds[i], xds[i])
+        except (ValueError, np.linalg.LinAlgError):
+            ym = None
         for name, ps in param_sets.items():
             try:
+                if ym is None:
+                    raise ValueError("no regressor at this pose")
                 if terms is None:
                     a = robot.wrench_matrix(x, ps)
                 else:
                     a = terms[0] + np.tensordot(np.asarray(ps.kin, dtype=float), terms[1], axes=1)
-                w = robot.dyn_regressor(x, xds[i], xdds[i], xds[i]) @ ps.dyn - wext
+                w = ym @ ps.dyn - wext
                 ok = distribute_wrench(a, w, lo, hi)[1]
             except (ValueError, np.linalg.LinAlgError):
                 ok = False

@@ -273,10 +273,12 @@ def test_doctor_and_run_accept_and_refuse_the_same_files(tmp_path: Path, capsys)
         refused(capsys, ["doctor", "--config", str(path)], word, str(path))
         refused(capsys, ["run", "--config", str(path), "--interface", "virtual", "--duration",
                          "0.02", "--out", str(out), *FAST], word, str(path), left=out)
-    # and the good file: both accept it (the doctor may find the machine lacking: 0 or 1)
+    # and the good file: both accept it (the doctor may find the machine lacking: 0 or 1);
+    # the run in lockstep, so that a stalled machine cannot turn acceptance into a stale-feedback
+    # fault (the real-time path has its own tests, with the stall policy of tests/hal/_rt.py)
     assert main(["doctor", "--config", str(LAB)]) in (0, 1)
-    assert main(["run", "--config", str(LAB), "--interface", "virtual", "--duration", "0.05",
-                 "--out", str(tmp_path / "good"), *FAST]) == 0
+    assert main(["run", "--config", str(LAB), "--interface", "virtual", "--lockstep",
+                 "--duration", "0.05", "--out", str(tmp_path / "good"), *FAST]) == 0
     capsys.readouterr()
 
 

@@ -3,7 +3,7 @@
 estimates starting 5 % of the frame size off on the anchors and 10 % off on the
 dynamics, Theorem 1 tracks with steady RMS ≤ 1 mm and ≤ 0.2° per axis at 0.1 mm camera
 noise, every tension in its limits, no fault, while the non-adaptive law from the same
-start is ≥ 10× worse on some axis. Also: the refusal of a trajectory that leaves the
+start (6 s of it) is ≥ 10× worse on some axis. Also: the refusal of a trajectory that leaves the
 wrench-feasible set, and the safe stop when an external wrench makes the pose
 infeasible mid-run."""
 
@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from paradapt.cli import main
 from paradapt.experiment import build, run_built
@@ -22,6 +23,8 @@ from tests.robots.conftest import PLANAR4, SPATIAL8
 
 DATA = Path(__file__).parent / "data"
 SHORT = 12.0
+#: the non-adaptive law's run in the pair, s
+NOMINAL_S = 6.0
 
 
 def wrong_start(robot: str) -> list[str]:
@@ -67,9 +70,10 @@ def _check_pair(robot: str, tmp: Path) -> None:
     # the kinematic estimates moved from their (wrong) start
     init, est = ada["initial_estimates"], ada["estimates"]
     assert any(abs(est[k] - init[k]) > 1e-3 for k in init)
-    nom = _run(robot, tmp, "nominal")
+    nom = _run(robot, tmp, "nominal", f"duration_s={NOMINAL_S}")
     # the nominal law may end in a safe stop (it cannot hold the orientation): compare
-    # its RMS over what it ran with the adaptive law's steady RMS
+    # its RMS over what it ran with the adaptive law's steady RMS (it does not adapt, so
+    # its error from the wrong start is the same in the first 6 s as over 12 s)
     ratio = np.asarray(nom["rms_error"]) / steady
     assert np.max(ratio) >= 10.0, ratio
 
@@ -84,12 +88,25 @@ def test_spatial8_adaptive_tracks_and_nominal_is_ten_times_worse(tmp_path: Path)
     _check_pair(str(SPATIAL8), tmp_path)
 
 
-@pytest.mark.slow
 def test_imported_caspr_model_runs_the_same_way(tmp_path: Path) -> None:
+    """`paradapt import-caspr` writes the description the importer gives (under a header
+    naming its source),
+    and that file runs like the examples: the scenario derived and checked, a short
+    closed loop with no fault. (The 12 s accuracy pair runs on three imported CASPR
+    models in tests/robots/test_caspr_models.py; box8's figures are in the docs.)"""
+    from paradapt.caspr import import_caspr
+    from paradapt.robotfile import dump_description
+
     out = tmp_path / "box8.yaml"
     assert main(["import-caspr", str(DATA / "box8_bodies.xml"), str(DATA / "box8_cables.xml"),
                  "--out", str(out)]) == 0
-    _check_pair(str(out), tmp_path)
+    want = dump_description(import_caspr(DATA / "box8_bodies.xml", DATA / "box8_cables.xml"))
+    text = out.read_text(encoding="utf-8")
+    assert text.startswith("# Imported") and yaml.safe_load(text) == yaml.safe_load(want)
+    scn = load_scenario(robot=str(out), overrides=["duration_s=1", *wrong_start(str(out))])
+    s = run_built(build(scn), tmp_path / "run")
+    assert s["faults"] == [] and s["saturations"] == 0
+    assert len(s["steady_rms_error"]) == 6 and np.all(np.isfinite(s["steady_rms_error"]))
 
 
 def test_trajectory_leaving_the_feasible_set_is_refused_naming_time_and_pose() -> None:
