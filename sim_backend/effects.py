@@ -31,6 +31,13 @@ before they act (docs/simulation/plant-effects.md):
   period) — each a vector per task axis, () off — and a **payload change**
   (``payload_kg`` added to the platform at ``payload_t_s``).
 
+Holding brakes (:meth:`Plant.command_brakes`): until the first drum holds, the drive
+train runs as above (the platform may still move, on the drives' efforts and friction);
+from then on the rigid plant's brake model (:mod:`sim_backend.plant`) holds the
+platform on the locked cables' geometric lengths, and each locked drum's encoder reads
+where the drum stopped. What a held stop does not model here: the cables' stretch under
+the changing load while the brakes hold (their stiffness is the brake model's).
+
 Integration: per substep a linearly implicit Euler step of the velocities (every
 velocity-dependent force — the friction's slope, the cables' damping — taken implicitly,
 so a narrow friction smoothing costs no step size) and a symplectic position update; the
@@ -273,8 +280,31 @@ class EffectsPlant(Plant):
         self._mm_cache = None
         self._payload_done = True
 
+    # holding brakes --------------------------------------------------------------
     def advance(self, dt_s: float) -> None:
-        """Integrate over dt_s with the held command (see the module docstring)."""
+        """Integrate over dt_s with the held command (see the module docstring); while a
+        holding brake is commanded closed, the rigid plant's brake model
+        (:mod:`sim_backend.plant`) with the drive train's effects until the first drum
+        holds."""
+        if True in self._brake_cmd:
+            self._advance_braked(dt_s)
+            return
+        self._advance_effects(dt_s)
+
+    def _advance_free(self, dt_s: float) -> None:
+        """No drum locked yet (a brake closing): the drive train's integration."""
+        t0 = self.t
+        self._advance_effects(dt_s)
+        self.t = t0  # the caller keeps the time
+
+    def _lock_length(self, i: int) -> float:
+        """A holding brake locks the drum: the geometric length of its cable is what the
+        rigid brake model holds, and the drum's own state stops where it is (its
+        encoder then reads a constant)."""
+        self._vm[i] = 0.0
+        return float(self.actuator_tuple_geometric()[i])
+
+    def _advance_effects(self, dt_s: float) -> None:
         e = self.effects
         if not self._payload_done and self.t >= e.payload_t_s - 1e-12:
             self._apply_payload()

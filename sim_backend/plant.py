@@ -136,8 +136,13 @@ class Plant:
             if self._brake_cmd[i] and self.locked[i] is None:
                 self._brake_left[i] -= step
                 if self._brake_left[i] <= 1e-12:
-                    self.locked[i] = float(self.actuator_tuple()[i])
+                    self.locked[i] = self._lock_length(i)
         return step
+
+    def _lock_length(self, i: int) -> float:
+        """The length drum i's cable is locked at when its brake holds (the rigid plant's
+        actuator position)."""
+        return float(self.actuator_tuple()[i])
 
     def _advance_braked(self, dt_s: float) -> None:
         """advance() while a brake closes or holds (see the module docstring)."""

@@ -113,6 +113,51 @@ def test_locked_drums_hold_the_platform_and_free_ones_let_it_fall(caspr: dict) -
     assert drops["free at 0 N"] > 0.3  # 300 ms of free fall: 0.44 m
 
 
+@pytest.mark.parametrize("effects", [
+    {"drive_coulomb": 2.0, "drive_viscous": 5.0, "torque_bandwidth_hz": 200.0},
+    {"cable_ea_n": 2.0e5, "cable_damping_s": 0.01, "drum_inertia_kgm2": 1e-3,
+     "drive_coulomb": 2.0}], ids=["friction-lag", "elastic-winches"])
+def test_brakes_hold_the_platform_on_the_plant_with_drive_trains(caspr: dict,
+                                                                 effects: dict) -> None:
+    """The plant with drive-train effects honours the holding brakes as the rigid one
+    does: drives at 0 N and brakes commanded, the platform falls only until the brakes
+    hold (≈ g·BRAKE_CLOSE_S²/2), then stays; without the brakes it falls freely."""
+    from control.distribution import distribute_wrench
+    from sim_backend.effects import PlantEffects, make_plant
+    from sim_backend.plant import BRAKE_CLOSE_S
+
+    robot = load_robot(caspr["caroca"])
+    true = robot.true_parameters()
+    x0 = np.asarray(robot.home, dtype=float)
+    z = np.zeros(robot.n)
+    weight = robot.dyn_regressor(x0, z, z, z) @ true.dyn
+    u, ok = distribute_wrench(robot.wrench_matrix(x0, true), weight,
+                              np.full(robot.m, 20.0), robot.effort_max, 0.1)
+    assert ok
+    drops, ends = {}, {}
+    for braked in (True, False):
+        plant = make_plant(robot, true, x0, 1e-3, PlantEffects(**effects), initial_efforts=u)
+        assert type(plant).__name__ == "EffectsPlant"
+        plant.set_efforts(np.zeros(robot.m))
+        if braked:
+            plant.command_brakes([True] * robot.m)
+        low = 0.0
+        for k in range(300):
+            plant.advance(1e-3)
+            low = min(low, plant.x[2] - x0[2])
+            if k == 99:
+                at_100ms = (plant.x, plant.actuator_tuple())
+        drops[braked] = -low
+        ends[braked] = (at_100ms, (plant.x, plant.actuator_tuple()))
+        assert all(plant.brakes_closed) is braked
+    free_fall = 0.5 * 9.81 * BRAKE_CLOSE_S ** 2
+    assert drops[True] < 1.5 * free_fall, drops
+    # held: the pose and the encoders do not change once the brakes hold
+    (x1, q1), (x2, q2) = ends[True]
+    assert np.max(np.abs(np.subtract(x2, x1))) < 1e-9 and np.max(np.abs(np.subtract(q2, q1))) < 1e-12
+    assert drops[False] > 0.2, drops  # 300 ms without brakes or tension
+
+
 def test_holding_tensions_carry_the_weight_within_the_limits(caspr: dict) -> None:
     robot = load_robot(caspr["cogiro"])
     nom = robot.nominal_parameters()
