@@ -64,8 +64,8 @@ DRIFT_WINDOW_S = 0.5
 def stall_before_s(out: Path, t_fault: float | None, period_s: float = 1e-3,
                    window_s: float = math.inf) -> tuple[float, float]:
     """(longest stall, when it ended) measured in the run's log in the ``window_s`` before
-    ``t_fault``, s: a gap between logged cycles beyond one period, or a late wake-up
-    (``late_us``)."""
+    ``t_fault``, s: a gap between logged cycles beyond one period, a late wake-up
+    (``late_us``), or a stretch over which the simulated plant's truth did not move."""
     log = read_log(out / "log.csv")
     t = np.asarray(log["t_s"], dtype=float)
     hi = t_fault + period_s if t_fault is not None else np.inf
@@ -85,6 +85,26 @@ def stall_before_s(out: Path, t_fault: float | None, period_s: float = 1e-3,
             i = int(np.nanargmax(np.where(keep, late, -np.inf)))
             if late[i] > worst:
                 worst, at = float(late[i]), float(t[i])
+    # the simulated drives' thread not run: their plant stands still (its truth, logged to
+    # 9 digits, repeats exactly while the host's cycles go on and the reference moves) and
+    # then catches up in one step when the thread runs again
+    true_cols = [c for c in ("x_true_m", "y_true_m", "z_true_m") if c in log]
+    ref_cols = [c for c in ("x_d_m", "y_d_m", "z_d_m") if c in log]
+    if true_cols and ref_cols and len(t) > 1:
+        truth = np.column_stack([np.asarray(log[c], dtype=float) for c in true_cols])
+        ref = np.column_stack([np.asarray(log[c], dtype=float) for c in ref_cols])
+        same = np.all(truth[1:] == truth[:-1], axis=1)
+        start = None
+        for j, frozen in enumerate(same):
+            if frozen and start is None:
+                start = j
+            if (not frozen or j == len(same) - 1) and start is not None:
+                end = j if not frozen else j + 1
+                length = float(t[end] - t[start]) - period_s
+                moved = bool(np.any(ref[end] != ref[start]))
+                if moved and lo <= t[end] <= hi and length > worst:
+                    worst, at = length, float(t[end])
+                start = None
     return worst, at
 
 

@@ -105,3 +105,34 @@ def test_the_skip_policy_refuses_an_outcome_as_a_reason() -> None:
     assert not skip_allowed("could not import 'firmware_bridge.busload': boom")  # ours: installed
     assert not skip_allowed("could not import 'numpy': boom")  # installed here
     assert skip_allowed("could not import 'no_such_module_here': No module named ...")
+
+
+def _truth_log(d: Path, frozen_from: float, frozen_to: float, ref_moves: bool = True) -> Path:
+    """A log whose simulated truth stands still over [frozen_from, frozen_to] (the reference
+    moving or not), then jumps."""
+    rows = []
+    for k in range(400):
+        t = 0.001 * k
+        xt = 0.8 + 0.1 * (frozen_from if frozen_from <= t <= frozen_to else t)
+        xd = 0.8 + (0.1 * t if ref_moves else 0.0)
+        rows.append(f"{t:.3f},10.0,5.0,100.0,{xt:.9f},0.7,{xd:.9f},0.7\n")
+    (d / "log.csv").write_text("t_s,u1_n,late_us,cycle_us,x_true_m,y_true_m,x_d_m,y_d_m\n"
+                               + "".join(rows))
+    return d
+
+
+def test_a_starved_simulated_plant_explains_an_encoder_step(tmp_path: Path) -> None:
+    """The simulated drives' thread not run for 50 ms: their plant's truth stands still while
+    the reference moves, then catches up in one step (an encoder jump): a measured stall.
+    The same stand-still with the reference at rest (a platform held still) is none."""
+    fault = "t=0.301 s: encoders: encoder 1 jumped 34.0 mm in at most 2 ms (limit 5 m/s)"
+    d = _truth_log(_run_dir(tmp_path, [fault], [0.0]), 0.250, 0.300)
+    with pytest.raises(pytest.skip.Exception) as exc:
+        check_realtime_run(d)
+    assert str(exc.value).startswith("machine stall: 49.0 ms")
+    _truth_log(d, 0.250, 0.300, ref_moves=False)
+    with pytest.raises(AssertionError, match="without a measured stall of 10 ms"):
+        check_realtime_run(d)
+    _truth_log(d, 0.250, 0.255)
+    with pytest.raises(AssertionError, match="without a measured stall of 10 ms"):
+        check_realtime_run(d)
