@@ -599,22 +599,43 @@ def read_records(points_dir: Path) -> dict[str, dict[str, Any]]:
 # --------------------------------------------------------------------------- engines
 
 
-def _ignore_sigint() -> None:
-    """Pool workers leave Ctrl-C to the sweep (which stops handing out points); the run a
-    worker is in finishes and is recorded."""
+#: prctl(2) option: the signal the kernel sends this process when its parent dies
+_PR_SET_PDEATHSIG = 1
+
+
+def _worker_init(parent_pid: int) -> None:
+    """A pool worker leaves Ctrl-C to the sweep (which stops handing out points; the run
+    a worker is in finishes and is recorded), and dies with the sweep: on Linux the kernel
+    sends it SIGKILL when the process that started it ends, however it ends (a ``kill
+    -9`` or an out-of-memory kill of the sweep would otherwise leave the workers running
+    their points, holding CPUs and writing into the directory a rerun uses). A point
+    killed so leaves no record (records are written atomically) and is run again by the
+    rerun. Elsewhere the workers end after their current point, when they find the
+    sweep's queue closed."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):
+            return
+        if os.getppid() != parent_pid:  # the sweep ended before the request took effect
+            os._exit(1)
 
 
 def local_pool(jobs: int) -> Any:
     """A pool of ``jobs`` spawned worker processes (a clean interpreter each, reused
-    across points; Ctrl-C is left to the driver). A context manager."""
+    across points; Ctrl-C is left to the driver; each dies with the driver). A context
+    manager."""
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
     return ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
-                               initializer=_ignore_sigint)
+                               initializer=_worker_init, initargs=(os.getpid(),))
 
 
 def run_points_local(tasks: Sequence[dict[str, Any]], jobs: int,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -249,6 +250,63 @@ def test_a_killed_sweep_rerun_completes_only_the_missing_points(tmp_path: Path) 
     rows = read_table(out / "results.csv")
     assert [int(r["seed"]) for r in rows] == list(range(6))
     assert all(r["status"] == "ok" for r in rows)
+
+
+def _children(pid: int) -> set[int]:
+    """The processes whose parent is ``pid`` (Linux /proc)."""
+    out = set()
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.add(int(d.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+def test_the_workers_die_with_a_killed_sweep(tmp_path: Path) -> None:
+    """``kill -9`` of the sweep alone (not its process group): its pool workers end with it
+    instead of running their points on into the directory a rerun will use."""
+    import yaml
+
+    spec_file = tmp_path / "spec.yaml"
+    spec_file.write_text(yaml.safe_dump(_spec(axes={"seed": {"range": [0, 7], "step": 1}},
+                                              base={"robot": "kamal", "set": {"duration_s": 2.0}})))
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "paradapt.cli", "sweep", str(spec_file),
+                             "--out", str(out), "--jobs", "2", "--quiet", "--no-plots"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    deadline = time.monotonic() + 120
+    try:
+        while len(read_records(out / "points")) < 1:
+            assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
+            assert time.monotonic() < deadline, "the sweep finished no point in 120 s"
+            time.sleep(0.02)  # polling for a condition, not synchronising on a delay
+        workers = _children(proc.pid)
+        assert workers, "the sweep runs no worker processes"
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        deadline = time.monotonic() + 30
+        while any(_alive(w) for w in workers) and time.monotonic() < deadline:
+            time.sleep(0.02)  # polling for the workers' end, with a deadline
+        left = sorted(w for w in workers if _alive(w))
+        assert not left, f"workers {left} still run after the sweep was killed"
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
 
 
 def test_spec_files_are_read_as_strictly_as_scenario_files(tmp_path: Path) -> None:
