@@ -153,9 +153,27 @@ def log_columns(robot, law: Law, timing: bool = False) -> list[str]:  # noqa: AN
     cols += [f"{name}_m" for name in getattr(robot, "extra_log_names", ())]
     cols += [f"{a}_true_{au[a]}" for a in ax]
     cols += ["saturated", "feasible"]
+    cols += [f"est_{name}" for name in friction_log_names(law, ax)]
     if timing:
         cols += ["late_us", "cycle_us"]
     return cols
+
+
+def friction_log_names(law: Law, axes: tuple[str, ...]) -> list[str]:
+    """The friction estimates the log carries (``est_coulomb_1`` …): those of the terms
+    the law has on (control.friction), none for a law without them."""
+    fr = getattr(law, "friction", None)
+    if fr is None or not fr.active:
+        return []
+    mask = fr.mask()
+    return [n for n, on in zip(fr.names(axes), mask, strict=True) if on]
+
+
+def _friction_index(law: Law) -> tuple[int, ...]:
+    fr = getattr(law, "friction", None)
+    if fr is None or not fr.active:
+        return ()
+    return tuple(int(i) for i in np.flatnonzero(fr.mask()))
 
 
 class ControlLoop:
@@ -198,6 +216,8 @@ class ControlLoop:
         self.precheck = precheck
         self.observer = observer
         self.law = law
+        #: the friction estimates' positions in θ̂_f that the log carries
+        self._fr_ix = _friction_index(law)
         self.ref = ref
         self.period_s = period_s
         self.sup = supervisor
@@ -420,8 +440,10 @@ class ControlLoop:
         if self.timing:
             late = float(getattr(self.clock, "last_late_s", 0.0))
             timing = (1e6 * late, 1e6 * (time.perf_counter() - self._t_wake))
+        th_f = state.theta_f
+        fric = tuple(th_f[i] for i in self._fr_ix) if len(th_f) else ()
         row = (t, *x_est, *self.ref[0][k], *err, *cmd.nu, *u, *state.theta_k, *state.theta_m, *q,
-               *extra, *xt, cmd.saturated, cmd.feasible, *timing)
+               *extra, *xt, cmd.saturated, cmd.feasible, *fric, *timing)
         self.log.write(row)  # type: ignore[union-attr]
         if self.observer is not None:
             self.observer(row, stopping)

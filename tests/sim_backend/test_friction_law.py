@@ -58,6 +58,28 @@ def test_kamal_drive_friction_short_run(tmp_path: Path) -> None:
     assert min(ratio) >= 4.0, ratio
 
 
+def test_the_log_carries_the_friction_estimates_the_law_has_on(tmp_path: Path) -> None:
+    """log.csv gets one ``est_*`` column per friction estimate of the terms on (their
+    history, for plotting convergence); the last row is the summary's; a law without
+    the terms logs none."""
+    import numpy as np
+
+    from hal.runlog import read_log
+
+    plant = ["plant.drive_coulomb=2", "duration_s=1"]
+    s = _run(tmp_path, "with", [*plant, "controller=theorem1_friction", "friction.inertia=true"])
+    log = read_log(tmp_path / "with" / "log.csv")
+    names = [f"{b}_{i}" for b in ("coulomb", "viscous", "inertia") for i in (1, 2, 3)]
+    assert [c for c in log if c.startswith("est_") and c[4:] in names] == [f"est_{n}" for n in names]
+    assert "est_static_x" not in log  # the static term is off
+    for n in names:
+        assert log[f"est_{n}"][-1] == pytest.approx(s["friction"]["estimates"][n], abs=1e-8)
+    # from 0 at the start, learning once the reference moves (the hold ends at 0.5 s)
+    assert log["est_coulomb_1"][0] == 0.0 and np.max(log["est_coulomb_1"]) > 0.0
+    _run(tmp_path, "without", plant)
+    assert not [c for c in read_log(tmp_path / "without" / "log.csv") if "coulomb" in c]
+
+
 @pytest.mark.slow
 def test_kamal_without_plant_friction_the_terms_invent_little(tmp_path: Path) -> None:
     """No friction on the plant: the estimates stay below 0.1 N (N·s/m) and the steady RMS
