@@ -117,6 +117,10 @@ class CompositeState(NamedTuple):
     def hold_until_s(self) -> float:
         return self.inner.hold_until_s  # type: ignore[no-any-return]
 
+    @property
+    def theta_f(self) -> tuple[float, ...]:
+        return getattr(self.inner, "theta_f", ())
+
 
 class Composite:
     """A rigid law plus the composite corrective term u += K_f (l̇_m − l̇) (module docstring).

@@ -440,8 +440,7 @@ class ControlLoop:
         if self.timing:
             late = float(getattr(self.clock, "last_late_s", 0.0))
             timing = (1e6 * late, 1e6 * (time.perf_counter() - self._t_wake))
-        th_f = state.theta_f
-        fric = tuple(th_f[i] for i in self._fr_ix) if len(th_f) else ()
+        fric = tuple(state.theta_f[i] for i in self._fr_ix) if self._fr_ix else ()
         row = (t, *x_est, *self.ref[0][k], *err, *cmd.nu, *u, *state.theta_k, *state.theta_m, *q,
                *extra, *xt, cmd.saturated, cmd.feasible, *fric, *timing)
         self.log.write(row)  # type: ignore[union-attr]

@@ -78,6 +78,13 @@ def test_the_log_carries_the_friction_estimates_the_law_has_on(tmp_path: Path) -
     assert log["est_coulomb_1"][0] == 0.0 and np.max(log["est_coulomb_1"]) > 0.0
     _run(tmp_path, "without", plant)
     assert not [c for c in read_log(tmp_path / "without" / "log.csv") if "coulomb" in c]
+    # under the composite term for elastic cables (a law wrapping the friction law)
+    s = load_scenario(path=ROBOTS.parent / "scenarios" / "kamal_lab.yaml", overrides=[
+        "controller=theorem1_friction", "composite.gain_n_s_per_m=1000", "duration_s=0.6"])
+    comp = run_built(build(s), tmp_path / "composite")
+    log = read_log(tmp_path / "composite" / "log.csv")
+    assert comp["faults"] == [] and log["est_coulomb_3"][-1] == pytest.approx(
+        comp["friction"]["estimates"]["coulomb_3"], abs=1e-8)
 
 
 @pytest.mark.slow
