@@ -81,9 +81,10 @@ def _assert_held(s: dict[str, Any]) -> None:
 
 
 # ---------------------------------------------------------------------- the plant
-def test_locked_drums_hold_the_platform_and_free_ones_let_it_fall(caspr: dict) -> None:
+def _caroca_at_statics(caspr: dict) -> tuple[Any, Any, np.ndarray, np.ndarray]:
+    """CAROCA (150 kg) at home with its true parameters, and the tensions (≥ 20 N) that
+    hold it there at rest."""
     from control.distribution import distribute_wrench
-    from sim_backend.plant import BRAKE_CLOSE_S, Plant
 
     robot = load_robot(caspr["caroca"])
     true = robot.true_parameters()
@@ -93,6 +94,13 @@ def test_locked_drums_hold_the_platform_and_free_ones_let_it_fall(caspr: dict) -
     u, ok = distribute_wrench(robot.wrench_matrix(x0, true), weight,
                               np.full(robot.m, 20.0), robot.effort_max, 0.1)
     assert ok
+    return robot, true, x0, u
+
+
+def test_locked_drums_hold_the_platform_and_free_ones_let_it_fall(caspr: dict) -> None:
+    from sim_backend.plant import BRAKE_CLOSE_S, Plant
+
+    robot, true, x0, u = _caroca_at_statics(caspr)
     drops = {}
     for case in ("held", "braked at 0 N", "free at 0 N"):
         plant = Plant(robot, true, x0, substep_s=1e-3)
@@ -122,18 +130,10 @@ def test_brakes_hold_the_platform_on_the_plant_with_drive_trains(caspr: dict,
     """The plant with drive-train effects honours the holding brakes as the rigid one
     does: drives at 0 N and brakes commanded, the platform falls only until the brakes
     hold (≈ g·BRAKE_CLOSE_S²/2), then stays; without the brakes it falls freely."""
-    from control.distribution import distribute_wrench
     from sim_backend.effects import PlantEffects, make_plant
     from sim_backend.plant import BRAKE_CLOSE_S
 
-    robot = load_robot(caspr["caroca"])
-    true = robot.true_parameters()
-    x0 = np.asarray(robot.home, dtype=float)
-    z = np.zeros(robot.n)
-    weight = robot.dyn_regressor(x0, z, z, z) @ true.dyn
-    u, ok = distribute_wrench(robot.wrench_matrix(x0, true), weight,
-                              np.full(robot.m, 20.0), robot.effort_max, 0.1)
-    assert ok
+    robot, true, x0, u = _caroca_at_statics(caspr)
     drops, ends = {}, {}
     for braked in (True, False):
         plant = make_plant(robot, true, x0, 1e-3, PlantEffects(**effects), initial_efforts=u)

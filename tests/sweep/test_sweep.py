@@ -219,6 +219,15 @@ def test_parallel_local_workers_give_the_same_table_as_one_process(tmp_path: Pat
     assert drop(read_table(a.table)) == drop(read_table(b.table))
 
 
+def _wait_for_points(proc: subprocess.Popen, out: Path, n: int) -> None:
+    """Until the running sweep ``proc`` has recorded ``n`` points (120 s at the most)."""
+    deadline = time.monotonic() + 120
+    while len(read_records(out / "points")) < n:
+        assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
+        assert time.monotonic() < deadline, f"the sweep finished fewer than {n} points in 120 s"
+        time.sleep(0.02)  # polling for a condition, not synchronising on a delay
+
+
 def test_a_killed_sweep_rerun_completes_only_the_missing_points(tmp_path: Path) -> None:
     spec_file = tmp_path / "spec.yaml"
     import yaml
@@ -230,12 +239,8 @@ def test_a_killed_sweep_rerun_completes_only_the_missing_points(tmp_path: Path) 
            "--jobs", "1", "--quiet", "--no-plots"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             start_new_session=True)
-    deadline = time.monotonic() + 120
     try:
-        while len(read_records(out / "points")) < 2:
-            assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
-            assert time.monotonic() < deadline, "the sweep finished no point in 120 s"
-            time.sleep(0.02)  # polling for a condition, not synchronising on a delay
+        _wait_for_points(proc, out, 2)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
@@ -288,12 +293,8 @@ def test_the_workers_die_with_a_killed_sweep(tmp_path: Path) -> None:
                              "--out", str(out), "--jobs", "2", "--quiet", "--no-plots"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             start_new_session=True)
-    deadline = time.monotonic() + 120
     try:
-        while len(read_records(out / "points")) < 1:
-            assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
-            assert time.monotonic() < deadline, "the sweep finished no point in 120 s"
-            time.sleep(0.02)  # polling for a condition, not synchronising on a delay
+        _wait_for_points(proc, out, 1)
         workers = _children(proc.pid)
         assert workers, "the sweep runs no worker processes"
         os.kill(proc.pid, signal.SIGKILL)
