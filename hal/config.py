@@ -36,7 +36,13 @@ _ROBOT_KEYS = {"model", "frame", "end_effector_mass_kg", "home", "drives",
                "encoder_counts_per_rev", "tension_min_n", "tension_max_n",
                "watchdog_timeout_s", "cameras", "serial_adapter_serial"}
 _DRIVE_KEYS = {"node_id", "drum_radius_m", "torque_constant_nm_per_a", "current_limit_a",
-               "home_length_m", "direction"}
+               "home_length_m", "direction", "friction_coulomb_n", "friction_viscous_n_s_per_m",
+               "reflected_inertia_kg"}
+#: the drive train's identified values a drive may carry (key -> (max, unit)); the laws
+#: named *_friction start their estimates there (paradapt/friction.py)
+DRIVE_TRAIN_KEYS = {"friction_coulomb_n": (1e4, "N at the cable"),
+                    "friction_viscous_n_s_per_m": (1e5, "N·s/m at the cable"),
+                    "reflected_inertia_kg": (1e4, "kg at the cable (J/r² of the winch)")}
 _TOP_KEYS = {"hardware", "robot"}
 _HOME_KEYS = {"x_m", "y_m"}
 _ROBOT_CAMERA_KEYS = {"left_serial", "right_serial"}
@@ -56,6 +62,10 @@ class DriveConfig:
         torque_constant_nm_per_a: torque constant at the drum, N·m/A.
         current_limit_a: the drive's own current limit, A (its tension ≤ the rating).
         home_length_m: actuator length at the homing pose, m (None: from the model).
+        drive_train: the drive train's identified values, by key of
+            :data:`DRIVE_TRAIN_KEYS` (``friction_coulomb_n``, ``friction_viscous_n_s_per_m``,
+            ``reflected_inertia_kg``; absent: not given): the nominal values the laws named
+            ``*_friction`` start from.
         direction: +1 or -1, the sense of this winch: +1 when a positive effort winds
             the cable in and the encoder count grows as the cable pays out (the
             project's convention), -1 for a winch mounted the other way. The host
@@ -68,6 +78,7 @@ class DriveConfig:
     current_limit_a: float = 8.0
     home_length_m: float | None = None
     direction: int = 1
+    drive_train: tuple[tuple[str, float], ...] = ()
 
     @property
     def current_limit_ma(self) -> int:
@@ -261,7 +272,16 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
         direction = d.get("direction", 1)
         if isinstance(direction, bool) or direction not in (1, -1):
             raise _err(f"{where}.direction", direction, "1 or -1 (the winch's sense)")
-        drives.append(DriveConfig(node, r, kt, lim, home, int(direction)))
+        train = tuple((key, _num(d, key, where, 0.0, 0.0, hi))
+                      for key, (hi, _unit) in DRIVE_TRAIN_KEYS.items() if key in d)
+        drives.append(DriveConfig(node, r, kt, lim, home, int(direction), train))
+    for key in DRIVE_TRAIN_KEYS:  # a drive-train value for every drive or for none
+        given = [i for i, d in enumerate(drives) if key in dict(d.drive_train)]
+        if given and len(given) != len(drives):
+            missing = next(i for i in range(len(drives)) if i not in given)
+            raise HardwareConfigError(
+                f"robot.drives[{missing}].{key} is missing while robot.drives[{given[0]}] has "
+                f"it; allowed: {key} on every drive or on none")
     cpr = _int(rb, "encoder_counts_per_rev", "robot", 120_000, 4, 1 << 30)
     if cpr % 4:
         raise _err("robot.encoder_counts_per_rev", cpr, "a positive multiple of 4 (pulses per "

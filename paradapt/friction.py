@@ -6,11 +6,13 @@ and the non-adaptive law (7) with the terms this section turns on, using the gai
 the law they extend; the plain names never carry them (so ``paradapt compare`` lists
 Theorem 1 with and without them, and the default law's 1 kHz path is unchanged).
 
-Every value is one number for every actuator (or task axis), in absolute units: N and
-N·s/m at a cable (N·m and N·m·s/rad at a joint), kg of reflected inertia at a cable
-(J/r² of the drum; kg·m² at a joint). The nominal value is the hardware's (a datasheet or
-an identification; 0 when unknown): the estimate starts there, and its projection box is
-nominal ± the box half-width, cut at 0 below (friction and inertia are not negative).
+Every value is in absolute units: N and N·s/m at a cable (N·m and N·m·s/rad at a joint),
+kg of reflected inertia at a cable (J/r² of the drum; kg·m² at a joint). The nominal
+values are the hardware's (a datasheet or an identification; 0 when unknown), one number
+for every actuator (task axis) or a list with one per actuator in actuator order (task
+axis for ``static_nominal``): each estimate starts at its own, and its projection box is
+that nominal ± the box half-width, cut at 0 below (friction and inertia are not
+negative). The widths and gains are one number for every actuator.
 """
 
 from __future__ import annotations
@@ -46,10 +48,14 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "friction.width": (1e-6, 1.0, "m/s at a cable (rad/s at a joint): ε of the actuators' "
                                   "smoothed sign tanh(v/ε)"),
     "friction.static_width": (1e-6, 1.0, "m/s (rad/s): ε of the task axes' smoothed sign"),
-    "friction.coulomb_nominal": (0.0, 1e4, "N at a cable (N·m at a joint), every actuator"),
-    "friction.viscous_nominal": (0.0, 1e5, "N·s/m at a cable (N·m·s/rad at a joint)"),
-    "friction.inertia_nominal": (0.0, 1e4, "kg at a cable (J/r²; kg·m² at a joint)"),
-    "friction.static_nominal": (0.0, 1e4, "N (N·m) per task axis"),
+    "friction.coulomb_nominal": (0.0, 1e4, "N at a cable (N·m at a joint): one number for "
+                                           "every actuator, or a list of one per actuator"),
+    "friction.viscous_nominal": (0.0, 1e5, "N·s/m at a cable (N·m·s/rad at a joint): a number "
+                                           "or a list of one per actuator"),
+    "friction.inertia_nominal": (0.0, 1e4, "kg at a cable (J/r²; kg·m² at a joint): a number "
+                                           "or a list of one per actuator"),
+    "friction.static_nominal": (0.0, 1e4, "N (N·m) per task axis: a number or a list of one "
+                                          "per axis"),
     "friction.coulomb_box": (0.0, 1e4, "N (N·m): box half-width about the nominal value"),
     "friction.viscous_box": (0.0, 1e5, "N·s/m (N·m·s/rad): box half-width"),
     "friction.inertia_box": (0.0, 1e4, "kg (kg·m²): box half-width"),
@@ -62,6 +68,9 @@ RANGES: dict[str, tuple[float, float, str]] = {
 CHOICES: dict[str, tuple[str, ...]] = {"friction.rate": RATES}
 #: the on/off keys
 FLAGS = ("drive", "inertia", "static")
+#: the keys that take one number for every actuator (task axis) or a list of one each
+PER_ACTUATOR = ("friction.coulomb_nominal", "friction.viscous_nominal",
+                "friction.inertia_nominal", "friction.static_nominal")
 
 
 def check_section(sec: dict[str, Any]) -> None:
@@ -81,23 +90,33 @@ def terms(sec: dict[str, Any], controller: str, m: int, n: int) -> FrictionTerms
     """The law's :class:`control.friction.FrictionTerms` (None for a law without them).
 
     Raises:
-        ValueError: a ``*_friction`` controller with every term off.
+        ValueError: a ``*_friction`` controller with every term off, or a list of nominal
+            values whose length is not the robot's actuator (task-axis) count.
     """
     if controller not in FRICTION_LAWS:
         return None
     if not any(sec[k] for k in FLAGS):
         raise ValueError(f"controller {controller} needs a friction term on: friction.drive, "
                          "friction.inertia or friction.static = true")
-    blocks = (("coulomb", m), ("viscous", m), ("inertia", m), ("static", n))
+    blocks = (("coulomb", m, "actuators"), ("viscous", m, "actuators"),
+              ("inertia", m, "actuators"), ("static", n, "task axes"))
     nom: list[float] = []
     lo: list[float] = []
     hi: list[float] = []
     gain: list[float] = []
-    for name, size in blocks:
-        c, w = float(sec[f"{name}_nominal"]), float(sec[f"{name}_box"])
-        nom += [c] * size
-        lo += [max(0.0, c - w)] * size
-        hi += [c + w] * size
+    for name, size, what in blocks:
+        raw, w = sec[f"{name}_nominal"], float(sec[f"{name}_box"])
+        if isinstance(raw, list):
+            if len(raw) != size:
+                raise ValueError(f"friction.{name}_nominal={raw!r} has {len(raw)} values; the "
+                                 f"robot has {size} {what} (allowed: one number for all, or "
+                                 f"{size} numbers)")
+            vals = [float(v) for v in raw]
+        else:
+            vals = [float(raw)] * size
+        nom += vals
+        lo += [max(0.0, c - w) for c in vals]
+        hi += [c + w for c in vals]
         gain += [float(sec[f"gamma_{name}"])] * size
     return FrictionTerms(m=m, n=n, drive=bool(sec["drive"]), inertia=bool(sec["inertia"]),
                          static=bool(sec["static"]), width=float(sec["width"]),

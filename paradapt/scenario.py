@@ -331,6 +331,13 @@ def load_scenario(robot: str | None = None, path: str | Path | None = None,
         raise ScenarioError(f"{exc} (scenario file {str(src)!r}, after --set and options)") from None
 
 
+def _check_number(key: str, val: Any, lo: float, hi: float, unit: str) -> None:
+    if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
+        raise ScenarioError(f"{key}={val!r} must be a finite number in [{lo:g}, {hi:g}] {unit}")
+    if not lo <= val <= hi:
+        raise ScenarioError(f"{key}={val!r} out of range: allowed [{lo:g}, {hi:g}] {unit}")
+
+
 def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
     """Check every field of a scenario mapping and build the :class:`Scenario`."""
     names = {f.name for f in fields(Scenario)}
@@ -369,10 +376,16 @@ def validate(data: dict[str, Any], source: str = "<scenario>") -> Scenario:
         val = _get(data, key)
         if key == "safety.hold" and val == HOLD_STATICS:
             continue  # the statics of the last pose (checked against the robot by build)
-        if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
-            raise ScenarioError(f"{key}={val!r} must be a finite number in [{lo:g}, {hi:g}] {unit}")
-        if not lo <= val <= hi:
-            raise ScenarioError(f"{key}={val!r} out of range: allowed [{lo:g}, {hi:g}] {unit}")
+        if key in _friction.PER_ACTUATOR and isinstance(val, list):
+            # one value per actuator (task axis), each in the range; the count is checked
+            # against the robot when the law is made
+            if not val:
+                raise ScenarioError(f"{key}=[]: allowed: a number, or one number per "
+                                    "actuator (task axis for static_nominal)")
+            for j, v in enumerate(val):
+                _check_number(f"{key}[{j}]", v, lo, hi, unit)
+            continue
+        _check_number(key, val, lo, hi, unit)
     eff = data["effort"]
     if not eff["u_min"] < eff["u_max"]:
         raise ScenarioError(f"effort.u_min={eff['u_min']} must be below effort.u_max={eff['u_max']}")

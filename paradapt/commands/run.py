@@ -189,6 +189,8 @@ def prepare(args: argparse.Namespace, **extra: Any) -> Prepared:
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
     scn = scenario_from_args(args, **extra)
+    if getattr(args, "config", None):
+        scn = _with_drive_trains(scn, cfg, args.config)
     if scn.backend != "sim" and opts.get("inject"):
         from paradapt.backends import precheck
 
@@ -231,6 +233,36 @@ def prepare(args: argparse.Namespace, **extra: Any) -> Prepared:
 
         check_out(DEFAULT_PARENT, overwrite=True, flag="the runs directory")
     return Prepared(scn, b, opts, out, f"-{run_name(scn.robot, b.robot)}-{scn.controller}")
+
+
+#: a hardware file's drive-train keys (hal.config.DRIVE_TRAIN_KEYS) -> the friction
+#: section's nominal values they give, per actuator
+_DRIVE_TRAIN_NOMINALS = {"friction_coulomb_n": "coulomb_nominal",
+                         "friction_viscous_n_s_per_m": "viscous_nominal",
+                         "reflected_inertia_kg": "inertia_nominal"}
+
+
+def _with_drive_trains(scn: Any, cfg: Any, path: str) -> Any:
+    """The scenario with the friction terms' nominal values of the hardware file's drives
+    (``robot.drives[i].friction_coulomb_n`` …, identified on the robot): each actuator's
+    estimate starts at its own drive's value and its box is centred there. A value the
+    scenario (or ``--set``) also gives is refused as given twice."""
+    import dataclasses
+
+    from paradapt import friction as fr
+
+    given = {key: [dict(d.drive_train)[key] for d in cfg.drives]
+             for key in _DRIVE_TRAIN_NOMINALS if all(key in dict(d.drive_train) for d in cfg.drives)}
+    if not given:
+        return scn
+    sec = dict(scn.friction)
+    for key, vals in given.items():
+        name = _DRIVE_TRAIN_NOMINALS[key]
+        if sec[name] != fr.DEFAULTS[name]:
+            raise ConfigError(f"friction.{name}={sec[name]!r} is given by the scenario and by "
+                              f"{path}'s robot.drives[].{key}; allowed: one of the two")
+        sec[name] = vals
+    return dataclasses.replace(scn, friction=sec)
 
 
 def run_name(robot: str, model: Any = None) -> str:

@@ -133,3 +133,41 @@ def test_cli_refuses_bad_config_with_exit_2(tmp_path: Path,
     err = capsys.readouterr().err
     assert status == 2, err
     assert "robot.tension_max_n=100.0" in err and "allowed: (0, 80]" in err
+
+
+def test_identified_drive_trains_start_the_friction_estimates(tmp_path: Path,
+                                                             capsys: pytest.CaptureFixture[str]) -> None:
+    """``robot.drives[i].friction_coulomb_n`` (and the viscous and inertia values) of the
+    hardware file start each actuator's friction estimate of a ``*_friction`` law and
+    centre its box; given for some drives only, out of range, or also by the scenario,
+    they are refused with the key."""
+    import json
+
+    d = _lab()
+    for drive, fc in zip(d["robot"]["drives"], (1.8, 2.0, 2.2), strict=True):
+        drive["friction_coulomb_n"] = fc
+        drive["friction_viscous_n_s_per_m"] = 4.5
+    p = tmp_path / "lab.yaml"
+    p.write_text(yaml.safe_dump(d))
+    cfg = load_config(p)
+    assert dict(cfg.drives[2].drive_train) == {"friction_coulomb_n": 2.2,
+                                                "friction_viscous_n_s_per_m": 4.5}
+    out = tmp_path / "run"
+    assert main(["run", "--config", str(p), "--interface", "virtual", "--lockstep",
+                 "--controller", "theorem1_friction", "--duration", "0.2", "--out", str(out),
+                 "--quiet", "--no-plots"]) == 0
+    init = json.loads((out / "summary.json").read_text())["friction"]["initial_estimates"]
+    assert [init[f"coulomb_{i}"] for i in (1, 2, 3)] == [1.8, 2.0, 2.2]
+    assert [init[f"viscous_{i}"] for i in (1, 2, 3)] == [4.5] * 3
+    assert main(["run", "--config", str(p), "--interface", "virtual", "--lockstep",
+                 "--controller", "theorem1_friction", "--set", "friction.coulomb_nominal=2",
+                 "--out", str(tmp_path / "twice"), "--quiet", "--no-plots"]) == 2
+    assert ("friction.coulomb_nominal=2 is given by the scenario and by" in capsys.readouterr().err)
+    del d["robot"]["drives"][1]["friction_coulomb_n"]
+    with pytest.raises(HardwareConfigError, match=r"robot.drives\[1\].friction_coulomb_n is "
+                       r"missing while robot.drives\[0\] has it; allowed: friction_coulomb_n on "
+                       r"every drive or on none"):
+        parse_config(d)
+    d["robot"]["drives"][1]["friction_coulomb_n"] = -1.0
+    with pytest.raises(HardwareConfigError, match=r"robot.drives\[1\].friction_coulomb_n=-1.0"):
+        parse_config(d)

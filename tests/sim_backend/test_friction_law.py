@@ -5,6 +5,7 @@ plant's friction (its estimates start at 0)."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
@@ -154,6 +155,31 @@ def test_lab_preset_with_identified_drive_trains_meets_half_a_millimetre(tmp_pat
     assert s["faults"] == []
     assert max(s["steady_rms_error"]) <= 0.5e-3, s["steady_rms_error"]
     assert max(s["max_error"]) <= 10e-3, s["max_error"]
+
+
+def test_nominal_values_one_per_actuator(tmp_path: Path) -> None:
+    """A list of nominal values gives each actuator its own start and box centre; a list of
+    the wrong length, an empty one or a value out of range is refused, naming the key."""
+    from paradapt.scenario import ScenarioError
+
+    s = _run(tmp_path, "list", ["controller=theorem1_friction", "duration_s=0.3",
+                                "friction.coulomb_nominal=[1.8, 2.0, 2.2]",
+                                "friction.viscous_nominal=4", "friction.coulomb_box=0.5"])
+    init = s["friction"]["initial_estimates"]
+    assert [init[f"coulomb_{i}"] for i in (1, 2, 3)] == [1.8, 2.0, 2.2]
+    assert [init[f"viscous_{i}"] for i in (1, 2, 3)] == [4.0] * 3
+    assert all(1.8 - 0.5 - 1e-12 <= s["friction"]["estimates"][f"coulomb_{i}"] <= 2.2 + 0.5
+               for i in (1, 2, 3))
+    for value, needle in (("[1.8, 2.0]", "has 2 values; the robot has 3 actuators"),
+                          ("[]", "friction.coulomb_nominal=[]: allowed: a number, or one"),
+                          ("[1.8, -2.0, 1.0]", "friction.coulomb_nominal[1]=-2.0 out of range")):
+        with pytest.raises((ScenarioError, ValueError), match=re.escape(needle)):
+            build(load_scenario(overrides=["controller=theorem1_friction",
+                                           f"friction.coulomb_nominal={value}"]))
+    with pytest.raises(ValueError, match=re.escape("friction.static_nominal=[0.1] has 1 values; "
+                                                   "the robot has 2 task axes")):
+        build(load_scenario(overrides=["controller=theorem1_friction", "friction.static=true",
+                                       "friction.static_nominal=[0.1]"]))
 
 
 @pytest.mark.parametrize("sets,needle", [
