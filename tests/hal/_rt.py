@@ -9,7 +9,8 @@ about, so it is *skipped*, and only when all three hold:
 - a stall was measured just *before* the fault (:data:`STALL_WINDOW_S`,
   :data:`DRIFT_WINDOW_S`), in the run's own log: a gap between logged cycles or a late
   wake-up; or, for a stale encoder or a drive watchdog, by the simulated drive itself (its
-  longest time without the host's frames, ``firmware.rx_gap_max_ms``);
+  longest time without the host's frames, ``firmware.rx_gap_max_ms``), and for a drift
+  when that silence tripped the drives' watchdog (they let go: the platform fell);
 - that stall is long enough to explain *that* fault under the limits the run used: the
   limit the fault message states (``limit 3`` cycles of staleness, ``limit 25 ms`` of
   camera age), the drive watchdog for a watchdog trip, :data:`DRIFT_MIN_S` for a drift.
@@ -164,6 +165,14 @@ def check_realtime_run(out: Path, expected: str | None = None,
             # frames, the host silent or the drive's thread or process not run (a starved
             # drive latches no encoder sample either); it ends with the run, at the stop
             gap = info.get("firmware", {}).get("rx_gap_max_ms")
+            if isinstance(gap, int | float) and gap * 1e-3 > stall:
+                stall, at = gap * 1e-3, t_fault if t_fault is not None else float("nan")
+        elif drift and info.get("firmware", {}).get("watchdog_trips", 0) >= 1:
+            # the simulated drives' thread starved past their watchdog: the drives tripped
+            # and let go, and the platform fell for as long (a platform at rest during the
+            # start-up hold: its truth stands still anyway, so only the drive's own
+            # silence shows the stall)
+            gap = info["firmware"].get("rx_gap_max_ms")
             if isinstance(gap, int | float) and gap * 1e-3 > stall:
                 stall, at = gap * 1e-3, t_fault if t_fault is not None else float("nan")
         assert stall >= need, (f"stall stop {fault!r} without a measured stall of "

@@ -136,3 +136,22 @@ def test_a_starved_simulated_plant_explains_an_encoder_step(tmp_path: Path) -> N
     _truth_log(d, 0.250, 0.255)
     with pytest.raises(AssertionError, match="without a measured stall of 10 ms"):
         check_realtime_run(d)
+
+
+def test_drives_starved_past_their_watchdog_explain_a_fall(tmp_path: Path) -> None:
+    """The simulated drives' thread not run for 78 ms during the start-up hold (the
+    platform at rest, so its truth stands still anyway): their watchdog tripped, they let
+    go and the platform fell; the drives' own silence is the measured stall. The same
+    silence without a trip, or a trip after a short one, explains no fall."""
+    fault = "t=0.438 s: encoders: encoder 1 jumped 60.8 mm in at most 3 ms (limit 5 m/s)"
+    t = [0.001 * k for k in range(438)]
+    with pytest.raises(pytest.skip.Exception) as exc:
+        check_realtime_run(_run_dir(tmp_path, [fault], t, firmware={
+            "rx_gap_max_ms": 78.2, "watchdog_trips": 3}))
+    assert str(exc.value).startswith("machine stall: 78.2 ms")
+    with pytest.raises(AssertionError, match="without a measured stall of 10 ms"):
+        check_realtime_run(_run_dir(tmp_path, [fault], t, firmware={
+            "rx_gap_max_ms": 78.2, "watchdog_trips": 0}))
+    with pytest.raises(AssertionError, match="without a measured stall of 10 ms"):
+        check_realtime_run(_run_dir(tmp_path, [fault], t, firmware={
+            "rx_gap_max_ms": 4.0, "watchdog_trips": 1}))
