@@ -7,7 +7,8 @@ this module decides what is on the other end:
 
 * ``--interface virtual``: one simulated ODrive axis per actuator
   (:mod:`sim_backend.odrive_drive`) on a private virtual channel, driving the robot's
-  plant with its true parameters — in lockstep (``lockstep=True``: deterministic for a
+  plant (the robot as built, with the scenario's engine and plant effects, as for the
+  other simulated backends) — in lockstep (``lockstep=True``: deterministic for a
   seed) or in real time (a thread keeps simulated time; the host answers after each
   tick's batch in its own thread, as for the ``cia402`` drives). The simulated axes
   take their torque constant, current limit and torque limit from the hardware
@@ -122,10 +123,15 @@ def compose_odrive_rig(built: Any, **opts: Any) -> Rig:
     plant = None
     loop_cpu = sim_firmware_cpu(cfg) if sim and not lockstep else cfg.loop_cpu
     if sim:
+        from sim_backend.engines import engine_of, make_plant
         from sim_backend.firmware.robot_plant import RecordingPlant
-        from sim_backend.plant import Plant
 
-        plant = RecordingPlant(Plant(b.robot, b.true, b.x_home, substep_s=b.scenario.plant_substep_s),
+        # the robot as built, with the scenario's engine and plant effects, as every
+        # simulated backend integrates it
+        plant = RecordingPlant(make_plant(b.plant_robot, b.plant_params, b.x_home,
+                                          substep_s=b.scenario.plant_substep_s,
+                                          engine=engine_of(b.scenario), effects=b.effects,
+                                          initial_efforts=b.initial_efforts),
                                bool(opts.get("keep_history", False)))
     specs = sim_specs(cfg, ocfg, dict(opts.get("sim_drives") or {})) if sim else []
 
