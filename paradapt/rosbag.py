@@ -129,6 +129,47 @@ def _images(mcap_path: Path) -> list[tuple[str, float, str, bytes]]:
     return [(side, (ns - t0_ns) / 1e9, fmt, data) for side, ns, fmt, data in raw]
 
 
+#: the largest run files read (a day's 1 kHz log is ~1 GB; a summary is kilobytes)
+MAX_LOG_BYTES = 1 << 30
+MAX_SUMMARY_BYTES = 1 << 24
+
+
+def _read_run(run_dir: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """(log, summary) of a run directory, each file first checked to be a regular file of
+    bounded size (a FIFO or a device in their place is refused, never read: it could hang
+    the export or fill the memory); ``run.mcap``, read later for the camera images, too."""
+    from hal.runlog import read_log
+    from hal.yamlfile import YamlFileError, check_regular, clip, decode_text, read_bytes
+
+    try:
+        check_regular(run_dir / "log.csv", "run log")
+        size = (run_dir / "log.csv").stat().st_size
+        if size > MAX_LOG_BYTES:
+            raise BagError(f"run log {str(run_dir / 'log.csv')!r}: is {size} bytes; allowed at "
+                           f"most {MAX_LOG_BYTES}")
+        raw = read_bytes(run_dir / "summary.json", "run summary", MAX_SUMMARY_BYTES)
+        text = decode_text(raw, run_dir / "summary.json", "run summary", "JSON")
+        if (run_dir / "run.mcap").exists():
+            check_regular(run_dir / "run.mcap", "run recording")
+    except YamlFileError as exc:
+        raise BagError(f"{run_dir}: {exc}; is it a paradapt run directory?") from None
+    try:
+        summary = json.loads(text)
+    except ValueError as exc:
+        raise BagError(f"{run_dir}: summary.json is not JSON ({clip(str(exc))})") from None
+    if not isinstance(summary, dict) or not isinstance(summary.get("faults", []), list):
+        raise BagError(f"{run_dir}: summary.json is not a run summary (an object with a list "
+                       f"of faults); found {type(summary).__name__}")
+    try:
+        log = read_log(run_dir / "log.csv")
+    except (OSError, ValueError) as exc:
+        raise BagError(f"{run_dir}: cannot read log.csv ({clip(str(exc))}); is it a paradapt "
+                       "run directory?") from None
+    if "t_s" not in log:
+        raise BagError(f"{run_dir}: log.csv has no t_s column; is it a paradapt run directory?")
+    return log, summary
+
+
 def write_bag(run_dir: str | Path, bag_dir: str | Path, decimation: int = 1) -> BagReport:
     """Write the bag of the run in ``run_dir`` to ``bag_dir`` (must not exist).
 
@@ -136,22 +177,13 @@ def write_bag(run_dir: str | Path, bag_dir: str | Path, decimation: int = 1) -> 
         BagError: no or unreadable log.csv / summary.json, ``bag_dir`` exists, decimation
             < 1, or rosbags is not installed (each named).
     """
-    from hal.runlog import read_log
-
     run_dir = Path(run_dir)
     bag_dir = Path(bag_dir)
     if not isinstance(decimation, int) or decimation < 1:
         raise BagError(f"bag decimation {decimation!r}; allowed: an integer >= 1")
     if bag_dir.exists():
         raise BagError(f"{bag_dir} exists; a bag is written to a new directory (rosbag2's rule)")
-    try:
-        log = read_log(run_dir / "log.csv")
-    except (OSError, ValueError) as exc:
-        raise BagError(f"{run_dir}: cannot read log.csv ({exc}); is it a paradapt run directory?") from None
-    try:
-        summary = json.loads((run_dir / "summary.json").read_text())
-    except (OSError, ValueError) as exc:
-        raise BagError(f"{run_dir}: cannot read summary.json ({exc})") from None
+    log, summary = _read_run(run_dir)
     ts = _typestore()
     from rosbags.rosbag2 import StoragePlugin, Writer
 

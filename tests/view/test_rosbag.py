@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 # the 'rosbag' extra, which the 'test' extra includes: not skipped when absent
 from rosbags import rosbag2
@@ -173,3 +174,44 @@ def test_angular_task_coordinates_go_to_joint_states(tmp_path: Path) -> None:
     act = [m for _, m, _ in msgs["/paradapt/actuators"]]
     assert list(act[3].position) == [1.5, 0.0] and list(act[3].velocity) == [500.0, 0.0]
     assert list(act[0].effort) == [1.0, -1.0]
+
+
+def _copy_run(src: Path, dst: Path) -> Path:
+    dst.mkdir()
+    for name in ("log.csv", "summary.json", "scenario.yaml"):
+        (dst / name).write_bytes((src / name).read_bytes())
+    return dst
+
+
+@pytest.mark.parametrize(("name", "make", "words"), [
+    ("summary.json", "fifo", "summary.json': is a FIFO (named pipe), not a regular file"),
+    ("log.csv", "fifo", "is not a run directory: no log.csv in it"),
+    ("run.mcap", "fifo", "run.mcap': is a FIFO (named pipe), not a regular file"),
+    ("summary.json", b"\x00\x01binary", "NUL byte"),
+    ("summary.json", b"[1, 2]", "not a run summary"),
+    ("summary.json", b"{\"faults\": 3}", "not a run summary"),
+    ("summary.json", b"{not json", "summary.json is not JSON"),
+    ("summary.json", None, "cannot read it"),
+    ("log.csv", b"a,b\n1,2\n", "no t_s column"),
+])
+def test_export_refuses_a_hostile_run_directory_naming_the_file(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str, make: object,
+        words: str) -> None:
+    """A FIFO (which would hang a reader), binary or foreign content, or a missing summary
+    in the run directory: refused with the file named, exit 2, no bag written."""
+    import os
+
+    src = tmp_path / "src"
+    assert main(["run", "--duration", "0.05", "--no-plots", "--quiet", "--out", str(src)]) == EXIT_OK
+    run = _copy_run(src, tmp_path / "run")
+    (run / name).unlink(missing_ok=True)
+    if make == "fifo":
+        os.mkfifo(run / name)
+    elif isinstance(make, bytes):
+        (run / name).write_bytes(make)
+    capsys.readouterr()
+    bag = tmp_path / "bag"
+    assert main(["export", str(run), "--to", "rosbag2", "--out", str(bag)]) == EXIT_USAGE
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err
+    assert not bag.exists()
