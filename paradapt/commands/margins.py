@@ -68,7 +68,7 @@ def main(args: argparse.Namespace) -> int:
         stderr_progress,
         write_outputs,
     )
-    from paradapt.sweep import check_engine
+    from paradapt.sweep import SweepSpecError, check_engine
 
     if args.jobs is not None and args.jobs < 1:
         raise ConfigError(f"--jobs {args.jobs}: allowed >= 1")
@@ -84,7 +84,7 @@ def main(args: argparse.Namespace) -> int:
     jobs = args.jobs or os.cpu_count() or 1
     try:
         check_engine(args.engine, args.address, "csv", out)
-        if not spec_path.is_file():
+        if not spec_path.exists():  # (anything but a regular file is refused by the reader)
             raise MarginSpecError(f"margins spec {str(spec_path)!r}: no such file")
         spec = load_spec(spec_path, plant_engine=args.plant_engine, laws=laws)
         command = command_line(args)
@@ -92,7 +92,7 @@ def main(args: argparse.Namespace) -> int:
             res = run_margins(spec, out, runner, jobs=jobs,
                               progress=None if args.quiet else stderr_progress)
         paths = write_outputs(res, out, plot=not args.no_plot, command=command.strip())
-    except MarginSpecError as exc:
+    except SweepSpecError as exc:  # (MarginSpecError, and the spec reader's own refusals)
         raise ConfigError(str(exc)) from None
     except KeyboardInterrupt:
         print("margins: interrupted; rerun the same command to finish the missing runs")

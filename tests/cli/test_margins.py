@@ -287,3 +287,39 @@ def test_the_shipped_specs_are_valid(name: str) -> None:
     assert "theorem1" in spec.laws["paradapt"]
     if "mujoco" in spec.laws:
         assert "deviation" not in spec.not_modelled.get("mujoco", {})
+
+
+@pytest.mark.parametrize(("content", "words"), [
+    ("fifo", "is a FIFO (named pipe), not a regular file"),
+    (b"\x00\x01binary", "is a binary file (NUL byte at offset 0)"),
+    (b"base: {robot: kamal}\nbase: {robot: diamond}\n", "duplicate key 'base'"),
+    (b"a: &a [*a]\n", "a recursive alias"),
+    (b"- just\n- a list\n", "a margins spec is a mapping"),
+    (None, "no such file"),
+])
+def test_a_hostile_margins_spec_is_refused_naming_it(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], content: object, words: str) -> None:
+    """Exit 2 with the spec named and what is wrong, no traceback, no --out left behind
+    (a FIFO would hang a plain reader; the spec reader's own refusals are the sweep
+    reader's, and were once a traceback here)."""
+    import os
+
+    spec = tmp_path / "spec.yaml"
+    if content == "fifo":
+        os.mkfifo(spec)
+    elif isinstance(content, bytes):
+        spec.write_bytes(content)
+    out = tmp_path / "out"
+    assert cli_main(["margins", str(spec), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_margins_out_that_is_a_file_is_refused(tmp_path: Path,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "out"
+    out.write_text("mine\n")
+    assert cli_main(["margins", "--out", str(out), "--quiet"]) == 2
+    assert "is a file; expected a directory" in capsys.readouterr().err
+    assert out.read_text() == "mine\n"
