@@ -31,6 +31,14 @@ def _plot_dir(kind: str, d: Path) -> Path:
     return run
 
 
+def _export_dir(kind: str, d: Path) -> Path:
+    run = d / "run"
+    run.mkdir(parents=True)
+    (run / "log.csv").write_text("t_s,x_m,e_x_m\n0.0,0.0,0.0\n")
+    make_hostile(kind, run, "summary.json")
+    return run
+
+
 #: command -> (the argv for a hostile path H (a file name ending as the command expects))
 COMMANDS: dict[str, tuple[str, Callable[[Path], list[str]]]] = {
     "describe": ("robot.yaml", lambda h: ["describe", str(h)]),
@@ -53,6 +61,8 @@ COMMANDS: dict[str, tuple[str, Callable[[Path], list[str]]]] = {
     "calibrate --from": ("calib.yaml", lambda h: ["calibrate", "--from", str(h), "--out",
                                                   "c.yaml", "--json", "c.json"]),
     "plot": ("", lambda h: ["plot", str(h)]),
+    "margins": ("margins.yaml", lambda h: ["margins", str(h), "--out", "m", "--quiet"]),
+    "export": ("", lambda h: ["export", str(h), "--to", "rosbag2", "--out", "bag"]),
 }
 
 
@@ -61,9 +71,11 @@ COMMANDS: dict[str, tuple[str, Callable[[Path], list[str]]]] = {
 def test_hostile_file_is_refused_before_anything_is_created(worker: Worker, tmp_path: Path,
                                                             command: str, kind: str) -> None:
     name, argv = COMMANDS[command]
-    if command == "plot":
-        h = _plot_dir(kind, tmp_path / "in")
+    if command in ("plot", "export"):
+        h = (_plot_dir if command == "plot" else _export_dir)(kind, tmp_path / "in")
         yaml_words = KINDS[kind][0]
+        if command == "export" and kind == "alias-bomb":
+            yaml_words = "summary.json is not JSON"  # JSON has no aliases to expand
     else:
         h = make_hostile(kind, tmp_path / "in", name)
         yaml_words = KINDS[kind][1 if name.endswith(".xml") else 0]
