@@ -7,8 +7,8 @@ import time
 
 
 def pure_python_reference_s(n: int = 2_000_000) -> float:
-    """Seconds for ``n`` additions in a plain Python loop (best of 3); NOTES.md quotes
-    10 M additions at 1.6–3.5 s on this kind of machine, ~1 s on a 2025 desktop core."""
+    """Seconds for ``n`` additions in a plain Python loop (best of 3), scaled to
+    10 M additions: 1.6–3.5 s on the project's 2-core VM, ~1 s on a 2025 desktop core."""
     best = float("inf")
     for _ in range(3):
         t0 = time.perf_counter()
@@ -16,4 +16,4 @@ def pure_python_reference_s(n: int = 2_000_000) -> float:
         for i in range(n):
             acc += i
         best = min(best, time.perf_counter() - t0)
-    return best * (10_000_000 / n)  # scaled to the 10 M additions of NOTES.md
+    return best * (10_000_000 / n)  # scaled to 10 M additions

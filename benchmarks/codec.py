@@ -139,7 +139,7 @@ def run(quick: bool) -> dict[str, Any]:
         "frames_per_s": can_load.frames_per_s,
         "load_worst_500k": busload.message_set_load(1000.0, N_DRIVES, 500_000).worst_case,
         "serial_load_1mbaud": serial.worst,
-        # the top-level names: the encode+decode cost of a tick (host and
+        # the top-level names: the encode+decode cost of a tick (host and
         # firmware side together) and the CAN bus load of the configured message set
         "_top": {"codec_us_per_tick": hand,
                  "bus": {"load_nominal": can_load.nominal, "load_worst": can_load.worst_case,

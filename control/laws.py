@@ -2,7 +2,7 @@
 
 * :class:`Theorem1` — the paper's adaptive position-feedback law: observer (8),
   control (10)/(12), adaptation (14) as derived from the Lyapunov function (57)
-  (NOTES §1 — the print's (14) has sign errors):
+  (docs/paper/equations.md — the print's (14) has sign errors):
 
       s = ν + ρ tanh(X̃)
       dθ̂_m/dt = −Γ Y_m(Ẍ_d, Ẋ_d, X)ᵀ s

@@ -7,7 +7,7 @@ Each actuator gives an interval for ℵ from u_min ≤ u0 + J̄ ℵ ≤ u_max (2
 feasible set is [ℵ_m, ℵ_M] with ℵ_m the largest lower bound and ℵ_M the smallest
 upper bound, and (29) picks ℵ = (μ1 ℵ_m + μ2 ℵ_M) / (μ1 + μ2). μ1 ≫ μ2 keeps the
 cables near u_min (small internal force, which limits the leak J̃ᵀ J̄ ℵ of a wrong
-kinematic model into the task space, NOTES §1); μ1 = μ2 centres the tension.
+kinematic model into the task space, docs/paper/equations.md); μ1 = μ2 centres the tension.
 
 When no ℵ meets every bound (infeasible wrench), ℵ = ℵ_m is used: every cable stays
 at or above u_min (slack cables are the worse failure) and the final saturation

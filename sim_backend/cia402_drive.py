@@ -3,7 +3,7 @@
 Each drive is a :class:`canopen.LocalNode` built from the EDS the project ships
 (``hal/eds/paradapt-cia402-generic.eds``): canopen's SDO server answers every SDO
 request from the object dictionary, canopen's NMT slave follows the NMT commands.
-What ``LocalNode`` does not have is written here (NOTES.md §3):
+What ``LocalNode`` does not have is written here:
 
 * the CiA 402 power state machine behind the controlword 0x6040 / statusword 0x6041
   (:func:`hal.cia402_codec.next_state`), fault (statusword bit 3, 0x603F error code,

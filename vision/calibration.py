@@ -96,7 +96,7 @@ class StereoCalibration:
         return np.asarray(p_cam, float).reshape(-1, 3) @ R_task_cam.T + t_task_cam
 
     def summary(self) -> dict[str, object]:
-        """The JSON fields the issue asks for (K, D, image_size per camera, R, T in m)."""
+        """The JSON fields a calibration file carries (K, D, image_size per camera, R, T in m)."""
 
         def cam(K: np.ndarray, D: np.ndarray) -> dict[str, object]:
             return {

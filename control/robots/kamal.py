@@ -1,4 +1,4 @@
-"""The Kamal-ol-molk planar cable robot (paper section IV-A, NOTES §1).
+"""The Kamal-ol-molk planar cable robot (paper section IV-A; its errata: docs/paper/equations.md).
 
 Geometry (task frame: x right, y up, origin at the bottom-left anchor; gravity −y):
 anchors (0, d) for cables 1, 2; (c, d) for 3, 4; (c, 0) for 5, 6; (0, 0) for 7, 8.

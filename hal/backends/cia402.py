@@ -5,7 +5,7 @@ whoever composes the rig (``paradapt.rig_cia402`` for ``paradapt run --backend
 cia402``) decides what is on the other side of that bus — real drives on socketcan, or
 simulated CiA 402 drives attached to a virtual channel. Nothing here knows which.
 
-canopen does everything it has (NOTES.md §3): the object dictionaries from the EDS/DCF
+canopen does everything it has: the object dictionaries from the EDS/DCF
 files, SDO (every configuration read and write), the PDO mapping (``PdoMap.save`` writes
 the communication and mapping objects by SDO), NMT. What the backend writes by hand,
 and why:

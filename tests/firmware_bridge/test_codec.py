@@ -205,7 +205,7 @@ def test_scaling_figures() -> None:
     assert s.tension_n(8000) == pytest.approx(80.0)
     with pytest.raises(ValueError, match="drum_radius_m 0.0"):
         DriveScaling(0.0, 0.3)
-    # 2π·0.03 / 120 000 = 1.5708 µm per count (NOTES §2)
+    # 2π·0.03 / 120 000 = 1.5708 µm per count
     assert EncoderScaling().metres_per_count == pytest.approx(1.5707963e-6, rel=1e-6)
 
 

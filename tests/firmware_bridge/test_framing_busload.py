@@ -86,7 +86,7 @@ def test_stream_counts_crc_and_framing_errors_and_keeps_going() -> None:
 
 # ------------------------------------------------------------------ bus load
 def test_frame_bits_formula() -> None:
-    # 8-byte frame: 111 bits nominal, 135 worst case (NOTES §2: 111-135 µs at 1 Mbit/s)
+    # 8-byte frame: 111 bits nominal, 135 worst case (111-135 µs at 1 Mbit/s)
     assert busload.frame_bits(8) == 111 and busload.frame_bits(8, worst_case=True) == 135
     assert busload.frame_bits(0) == 47 and busload.frame_bits(0, worst_case=True) == 55
     # the worst case counts floor((34 + 8n - 1) / 4) stuff bits on top of 47 + 8n

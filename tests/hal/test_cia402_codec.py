@@ -117,9 +117,9 @@ def test_names_for_refusals() -> None:
 
 
 def test_bus_load_of_the_pdo_set() -> None:
-    """NOTES.md §5: SYNC + 3 RPDO (4 bytes) + 3 TPDO (8 bytes) at 1 kHz on 1 Mbit/s is
+    """SYNC + 3 RPDO (4 bytes) + 3 TPDO (8 bytes) at 1 kHz on 1 Mbit/s is
     61.7 % nominal, 74.5 % worst case; with 6-byte TPDOs 68.5 % worst case and 56.9 %
-    nominal (47 + 3 x 79 + 3 x 95 = 569 bit; NOTES.md's 54.7 % is a slip)."""
+    nominal (47 + 3 x 79 + 3 x 95 = 569 bit; not 54.7 %)."""
     full = pdo_set_load(1000, 3, 1_000_000, tpdo_bytes=8, heartbeat_period_s=0)
     assert (round(full.nominal, 4), round(full.worst_case, 4)) == (0.617, 0.745)
     short = pdo_set_load(1000, 3, 1_000_000, tpdo_bytes=6, heartbeat_period_s=0)

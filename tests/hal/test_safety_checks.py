@@ -103,9 +103,9 @@ def test_a_frozen_adaptation_only_lets_the_count_rise() -> None:
 
 def test_kamal_three_newton_bound_ends_in_a_safe_stop_naming_the_count(
         tmp_path: Path) -> None:
-    """NOTES: with the tension bound at 3 N (paper start) 78.5 % of the cycles clip, the
+    """With the tension bound at 3 N (paper start) 78.5 % of the cycles clip, the
     frozen estimates never move and the run used to end with no fault."""
-    # the experiment of the NOTES: the robot as described, exact home lengths, the
+    # the experiment that found it: the robot as described, exact home lengths, the
     # estimates 10 % off
     over = ["startup.mode=paper", "effort.u_max=3", "effort.limit_hi=3", "duration_s=4",
             *AS_DESCRIBED]

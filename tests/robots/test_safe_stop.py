@@ -21,7 +21,7 @@ from paradapt.robotfile import load_robot
 from paradapt.scenario import load_scenario
 
 DATA = Path(__file__).parent / "data"
-#: the issue's bound on the platform's drop after a stop, m
+#: the largest drop of the platform after a stop the tests allow, m
 DROP_LIMIT_M = 5e-3
 #: the fault kinds of the CAN-based backends (garbage-bytes is a serial byte stream)
 CAN_KINDS = sorted(k for k, where in FAULT_KINDS.items() if "can" in where)
@@ -314,7 +314,7 @@ def test_refusals_come_before_the_scenario_is_derived(caspr: dict, tmp_path: Pat
     assert not (tmp_path / "r").exists()
 
 
-def test_the_issues_command_runs(caspr: dict, tmp_path: Path) -> None:
+def test_an_injected_drive_fault_on_a_described_robot_ends_held_from_the_cli(caspr: dict, tmp_path: Path) -> None:
     """`paradapt run --robot CoGiRo.yaml --backend can --interface virtual --lockstep
     --inject drive-fault@…` runs on the robot's own 8 drives and stops holding it."""
     out = tmp_path / "cli"

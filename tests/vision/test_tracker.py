@@ -30,7 +30,7 @@ def test_window_centroid_error_on_rendered_frames(rig) -> None:
             assert found is not None
             errs.append(found[0] - uv)
     errs = np.array(errs)
-    # measured 0.006 px RMS; NOTES §4 quotes 0.02–0.03 px for this method
+    # measured 0.006 px RMS; 0.02–0.03 px is the usual figure for this method
     assert np.sqrt(np.mean(errs**2)) < 0.03
     assert np.abs(errs).max() < 0.1
 
