@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import re
 import sys
-import tomllib
 from importlib.metadata import packages_distributions
 from pathlib import Path
+
+import tomllib
 
 from tests.hal.test_layering import imported_modules
 

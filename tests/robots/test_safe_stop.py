@@ -314,7 +314,8 @@ def test_refusals_come_before_the_scenario_is_derived(caspr: dict, tmp_path: Pat
     assert not (tmp_path / "r").exists()
 
 
-def test_an_injected_drive_fault_on_a_described_robot_ends_held_from_the_cli(caspr: dict, tmp_path: Path) -> None:
+def test_an_injected_drive_fault_on_a_described_robot_ends_held_from_the_cli(caspr: dict,
+                                                                            tmp_path: Path) -> None:
     """`paradapt run --robot CoGiRo.yaml --backend can --interface virtual --lockstep
     --inject drive-fault@…` runs on the robot's own 8 drives and stops holding it."""
     out = tmp_path / "cli"
