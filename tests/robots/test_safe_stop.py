@@ -21,6 +21,7 @@ from paradapt.robotfile import load_robot
 from paradapt.scenario import load_scenario
 
 DATA = Path(__file__).parent / "data"
+SPATIAL8 = Path(__file__).resolve().parents[2] / "paradapt" / "robots" / "spatial8.yaml"
 #: the largest drop of the platform after a stop the tests allow, m
 DROP_LIMIT_M = 5e-3
 #: the fault kinds of the CAN-based backends (garbage-bytes is a serial byte stream)
@@ -29,10 +30,11 @@ CAN_KINDS = sorted(k for k, where in FAULT_KINDS.items() if "can" in where)
 
 @pytest.fixture(scope="module")
 def caspr(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """CAROCA and CoGiRo imported from their CASPR files."""
+    """CAROCA, CoGiRo and IPAnema 2 imported from their CASPR files, and the shipped
+    spatial example."""
     out = tmp_path_factory.mktemp("caspr")
-    paths = {}
-    for name in ("caroca", "cogiro"):
+    paths = {"spatial8": SPATIAL8}
+    for name in ("caroca", "cogiro", "ipanema2"):
         path = out / f"{name}.yaml"
         assert main(["import-caspr", str(DATA / f"{name}_bodies.xml"),
                      str(DATA / f"{name}_cables.xml"), "--out", str(path)]) == 0
@@ -217,6 +219,15 @@ def test_sim_backend_stop_holds_cogiro(scenarios: dict, tmp_path: Path) -> None:
 def test_can_stop_holds_the_platform(scenarios: dict, tmp_path: Path, robot: str, kind: str) -> None:
     s = _stop_run(scenarios[robot], tmp_path, "can", kind)
     _assert_held(s)
+
+
+@pytest.mark.parametrize("robot", ["ipanema2", "spatial8"])
+@pytest.mark.parametrize("kind", ["drive-fault", "bus-off", "kill-firmware"])
+def test_ipanema_and_the_spatial_example_stop_holding_the_platform(
+        scenarios: dict, tmp_path: Path, robot: str, kind: str) -> None:
+    """The other robots whose weight hangs on cables: the faults that take the drives'
+    torque off or leave the host blind (every kind runs on CAROCA and CoGiRo below)."""
+    _assert_held(_stop_run(scenarios[robot], tmp_path, "can", kind))
 
 
 @pytest.mark.slow

@@ -1,0 +1,224 @@
+robot: /work/main/paradapt/robots/spatial8.yaml
+controller: theorem1
+gains: default
+duration_s: 20.0
+rate_hz: 1000.0
+seed: 0
+backend: sim
+tracker: ideal
+estimator: encoders_fit
+trajectory:
+  kind: sinusoids
+  offset:
+  - 0.0
+  - 0.0
+  - 1.0
+  - 0.0
+  - 0.0
+  - 0.0
+  amplitude:
+  - 0.125
+  - 0.0625
+  - 0.0375
+  - 0.02625
+  - 0.02625
+  - 0.02625
+  omega:
+  - 1.2566370614359172
+  - 2.5132741228718345
+  - 1.2566370614359172
+  - 1.2566370614359172
+  - 2.5132741228718345
+  - 1.2566370614359172
+  phase:
+  - 0.0
+  - 0.0
+  - 0.0
+  - 0.0
+  - 0.0
+  - 0.0
+initial_error:
+  a1x: 0.0
+  a1y: 0.0
+  a1z: 0.0
+  a2x: 0.0
+  a2y: 0.0
+  a2z: 0.0
+  a3x: 0.0
+  a3y: 0.0
+  a3z: 0.0
+  a4x: 0.0
+  a4y: 0.0
+  a4z: 0.0
+  a5x: 0.0
+  a5y: 0.0
+  a5z: 0.0
+  a6x: 0.0
+  a6y: 0.0
+  a6z: 0.0
+  a7x: 0.0
+  a7y: 0.0
+  a7z: 0.0
+  a8x: 0.0
+  a8y: 0.0
+  a8z: 0.0
+  m: 0.0
+  mcx: 0.0
+  mcy: 0.0
+  mcz: 0.0
+  Ixx: 0.0
+  Iyy: 0.0
+  Izz: 0.0
+  Ixy: 0.0
+  Ixz: 0.0
+  Iyz: 0.0
+projection:
+  kinematic: 0.08
+  dynamic: 0.12
+adaptation:
+  on_saturation: freeze
+  hold_after_clip_s: 0.0
+  leakage_per_s: 0.0
+startup:
+  mode: smooth
+  identify_kinematics: true
+  hold_s: 0.5
+  ramp_s: 1.0
+effort:
+  u_min: 5.0
+  u_max: 100.0
+  mu1: 0.9
+  mu2: 0.1
+  limit_lo: 5.0
+  limit_hi: 100.0
+sensors:
+  camera_rate_hz: 100.0
+  camera_noise_m: 0.0001
+  camera_latency_s: 0.0
+  camera_dropout: 0.0
+  encoder_ppr: 30000
+  drum_radius_m: 0.03
+  velocity_noise: 0.0
+  home_lengths: measured
+  home_error_m: 0.001
+  camera_latency_jitter_s: 0.0
+as_built:
+  mode: drawn
+  kinematic: 0.0
+  dynamic: 0.1
+  anchors_mm: 5.0
+  attachments_mm: 1.0
+  deviation: {}
+safety:
+  max_error_m: 0.1
+  max_error_rad: 0.2
+  start_tolerance_m: 0.01
+  start_tolerance_rad: 0.05
+  camera_stale_s: 0.05
+  saturated_cycles: 1000
+  encoder_stale_cycles: 3
+  hold: statics
+  workspace_margin: 0.05
+  infeasible_cycles: 50
+  max_condition: 50.0
+  brakes: true
+  slack_n: 1.0
+plant_substep_s: 0.001
+gain_presets:
+  default:
+    theorem1: &id004
+      K1: &id001
+      - 160.0
+      - 160.0
+      - 160.0
+      - 2.4
+      - 2.4
+      - 2.4
+      K2: &id002
+      - 1600.0
+      - 1600.0
+      - 1600.0
+      - 24.0
+      - 24.0
+      - 24.0
+      delta: 100.0
+      rho: 1.0
+      Gamma:
+      - 8.0
+      - 0.5400000000000001
+      - 0.5400000000000001
+      - 0.5400000000000001
+      - 0.0018
+      - 0.0018
+      - 0.0018
+      - 0.0018
+      - 0.0018
+      - 0.0018
+      gamma_k:
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+      - 2.3399726062969197
+    nominal: &id003
+      K1: *id001
+      K2: *id002
+      delta: 100.0
+      rho: 1.0
+      Gamma:
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      gamma_k:
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+      - 0.0
+    pd: *id003
+    remark1: *id004
