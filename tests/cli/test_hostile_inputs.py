@@ -23,19 +23,12 @@ from tests.cli._bounded import DATA, KINDS, Worker, make_hostile, refused
 FAST = ["--quiet", "--no-plots"]
 
 
-def _plot_dir(kind: str, d: Path) -> Path:
-    run = d / "run"
-    run.mkdir(parents=True)
-    (run / "log.csv").write_text("t_s,e1\n0.0,0.0\n")
-    make_hostile(kind, run, "scenario.yaml")
-    return run
-
-
-def _export_dir(kind: str, d: Path) -> Path:
+def _run_dir(kind: str, d: Path, hostile: str) -> Path:
+    """A run directory with a log and ``hostile`` (a file of the run) made hostile."""
     run = d / "run"
     run.mkdir(parents=True)
     (run / "log.csv").write_text("t_s,x_m,e_x_m\n0.0,0.0,0.0\n")
-    make_hostile(kind, run, "summary.json")
+    make_hostile(kind, run, hostile)
     return run
 
 
@@ -72,7 +65,7 @@ def test_hostile_file_is_refused_before_anything_is_created(worker: Worker, tmp_
                                                             command: str, kind: str) -> None:
     name, argv = COMMANDS[command]
     if command in ("plot", "export"):
-        h = (_plot_dir if command == "plot" else _export_dir)(kind, tmp_path / "in")
+        h = _run_dir(kind, tmp_path / "in", "scenario.yaml" if command == "plot" else "summary.json")
         yaml_words = KINDS[kind][0]
         if command == "export" and kind == "alias-bomb":
             yaml_words = "summary.json is not JSON"  # JSON has no aliases to expand
