@@ -188,14 +188,9 @@ def compose_cia402_rig(built: Any, **opts: Any) -> Rig:
     plant = None
     loop_cpu = sim_firmware_cpu(cfg) if sim and not lockstep else cfg.loop_cpu
     if sim:
-        from sim_backend.engines import engine_of, make_plant
-        from sim_backend.firmware.robot_plant import RecordingPlant
+        from paradapt.rig_drives import sim_plant
 
-        plant = RecordingPlant(make_plant(b.plant_robot, b.plant_params, b.x_home,
-                                          substep_s=b.scenario.plant_substep_s,
-                                          engine=engine_of(b.scenario), effects=b.effects,
-                                          initial_efforts=b.initial_efforts),
-                               bool(opts.get("keep_history", False)))
+        plant = sim_plant(b, bool(opts.get("keep_history", False)))
     specs = sim_specs(cfg, ccfg, dict(opts.get("sim_drives") or {}),
                       getattr(b.scenario, "sim", None), b) if sim else []
 

@@ -98,3 +98,17 @@ def drives_from_robot(cfg: HardwareConfig, b: Built, backend: str,
     if not lockstep and backend != "serial":
         cfg.check_transport(backend)
     return cfg
+
+
+def sim_plant(b: Built, keep_history: bool = False) -> Any:
+    """The plant a virtual rig's simulated drives move: the robot as built, integrated by
+    the scenario's engine with its plant effects, wrapped to record the efforts applied
+    (one construction for every simulated bus backend, so none of them can drift back to
+    the nominal rigid model)."""
+    from sim_backend.engines import engine_of, make_plant
+    from sim_backend.firmware.robot_plant import RecordingPlant
+
+    return RecordingPlant(make_plant(b.plant_robot, b.plant_params, b.x_home,
+                                     substep_s=b.scenario.plant_substep_s,
+                                     engine=engine_of(b.scenario), effects=b.effects,
+                                     initial_efforts=b.initial_efforts), keep_history)

@@ -95,7 +95,7 @@ def compose_odrive_rig(built: Any, **opts: Any) -> Rig:
     Raises:
         ValueError: (HardwareConfigError) bad options or configuration, before anything opens.
     """
-    from paradapt.rig_drives import check_against_model
+    from paradapt.rig_drives import check_against_model, sim_plant
     from sim_backend.attach import camera_model
 
     b = built
@@ -123,16 +123,7 @@ def compose_odrive_rig(built: Any, **opts: Any) -> Rig:
     plant = None
     loop_cpu = sim_firmware_cpu(cfg) if sim and not lockstep else cfg.loop_cpu
     if sim:
-        from sim_backend.engines import engine_of, make_plant
-        from sim_backend.firmware.robot_plant import RecordingPlant
-
-        # the robot as built, with the scenario's engine and plant effects, as every
-        # simulated backend integrates it
-        plant = RecordingPlant(make_plant(b.plant_robot, b.plant_params, b.x_home,
-                                          substep_s=b.scenario.plant_substep_s,
-                                          engine=engine_of(b.scenario), effects=b.effects,
-                                          initial_efforts=b.initial_efforts),
-                               bool(opts.get("keep_history", False)))
+        plant = sim_plant(b, bool(opts.get("keep_history", False)))
     specs = sim_specs(cfg, ocfg, dict(opts.get("sim_drives") or {})) if sim else []
 
     def open_bus() -> can.BusABC:
