@@ -43,7 +43,7 @@ def caspr(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 @pytest.fixture(scope="module")
-def scenarios(caspr: dict[str, Path]) -> dict[str, Path]:
+def scenarios(caspr: dict[str, Path], tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """Their derived scenarios, written once (deriving one takes seconds)."""
     import yaml
 
@@ -51,7 +51,7 @@ def scenarios(caspr: dict[str, Path]) -> dict[str, Path]:
 
     out = {}
     for name, path in caspr.items():
-        f = path.with_name(f"{name}-scenario.yaml")
+        f = tmp_path_factory.mktemp("scenarios") / f"{name}-scenario.yaml"
         f.write_text(yaml.safe_dump(default_scenario(path), sort_keys=False))
         out[name] = f
     return out
