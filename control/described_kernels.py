@@ -175,6 +175,98 @@ def _k_regressor(x: np.ndarray, xdot: np.ndarray, xi1: np.ndarray, xi2: np.ndarr
             y[3 + i, 4 + c] = tr[i, 0] * q[0, c] + tr[i, 1] * q[1, c] + tr[i, 2] * q[2, c]
 
 
+def _k_forward(x: np.ndarray, xdot: np.ndarray, uc: np.ndarray, anc: np.ndarray,
+               b: np.ndarray, r0: np.ndarray, g: np.ndarray, dyn: np.ndarray,
+               out: np.ndarray) -> int:
+    """Ẍ of :meth:`DescribedCableRobot.forward_dynamics` (kind ``xyz``, no external
+    wrench) into ``out``: the cables' generalised force, M⁻¹ of it less
+    Y_m(0, Ẋ, Ẋ) θ_m, M solved by Gaussian elimination with partial pivoting. Returns
+    0, or 1 when a cable has zero length or M is singular (the caller then runs the
+    numpy path, which raises or returns what it does)."""
+    rot = np.empty((3, 3))
+    t = np.empty((3, 3))
+    td = np.empty((3, 3))
+    co = np.empty(4)
+    _k_pose(x[3], x[4], x[5], xdot[3], xdot[4], xdot[5], r0, rot, t, td, co)
+    f = np.zeros(3)
+    tau = np.zeros(3)
+    for c in range(anc.shape[0]):
+        r0_ = rot[0, 0] * b[c, 0] + rot[0, 1] * b[c, 1] + rot[0, 2] * b[c, 2]
+        r1_ = rot[1, 0] * b[c, 0] + rot[1, 1] * b[c, 1] + rot[1, 2] * b[c, 2]
+        r2_ = rot[2, 0] * b[c, 0] + rot[2, 1] * b[c, 1] + rot[2, 2] * b[c, 2]
+        v0 = anc[c, 0] - x[0] - r0_
+        v1 = anc[c, 1] - x[1] - r1_
+        v2 = anc[c, 2] - x[2] - r2_
+        n = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+        if not n > 0.0:
+            return 1
+        u = uc[c] / n
+        f[0] += u * v0
+        f[1] += u * v1
+        f[2] += u * v2
+        tau[0] += u * (r1_ * v2 - r2_ * v1)
+        tau[1] += u * (r2_ * v0 - r0_ * v2)
+        tau[2] += u * (r0_ * v1 - r1_ * v0)
+    y = np.empty((6, 10))
+    zero = np.zeros(6)
+    _k_regressor(x, xdot, zero, xdot, g, rot, t, td, y)
+    rhs = np.empty(6)
+    for i in range(3):
+        rhs[i] = f[i]
+        rhs[3 + i] = t[0, i] * tau[0] + t[1, i] * tau[1] + t[2, i] * tau[2]
+    for i in range(6):
+        acc = 0.0
+        for k in range(10):
+            acc += y[i, k] * dyn[k]
+        rhs[i] -= acc
+    # M = [[m I, −[h_w]× T], [Tᵀ [h_w]×, Tᵀ R I_b Rᵀ T]], h_w = R h
+    mass = dyn[0]
+    hw = np.empty(3)
+    for i in range(3):
+        hw[i] = rot[i, 0] * dyn[1] + rot[i, 1] * dyn[2] + rot[i, 2] * dyn[3]
+    hh = np.zeros((3, 3))
+    hh[0, 1], hh[0, 2] = -hw[2], hw[1]
+    hh[1, 0], hh[1, 2] = hw[2], -hw[0]
+    hh[2, 0], hh[2, 1] = -hw[1], hw[0]
+    ib = np.empty((3, 3))
+    ib[0, 0], ib[1, 1], ib[2, 2] = dyn[4], dyn[5], dyn[6]
+    ib[0, 1] = ib[1, 0] = dyn[7]
+    ib[0, 2] = ib[2, 0] = dyn[8]
+    ib[1, 2] = ib[2, 1] = dyn[9]
+    iw = rot @ ib @ rot.T
+    m = np.zeros((6, 6))
+    ht = hh @ t
+    tit = t.T @ iw @ t
+    for i in range(3):
+        m[i, i] = mass
+        for j in range(3):
+            m[i, 3 + j] = -ht[i, j]
+            m[3 + j, i] = -ht[i, j]  # Tᵀ [h_w]× = −([h_w]× T)ᵀ
+            m[3 + i, 3 + j] = tit[i, j]
+    for col in range(6):
+        piv = col
+        for r in range(col + 1, 6):
+            if abs(m[r, col]) > abs(m[piv, col]):
+                piv = r
+        if not abs(m[piv, col]) > 0.0:
+            return 1
+        if piv != col:
+            for k in range(6):
+                m[col, k], m[piv, k] = m[piv, k], m[col, k]
+            rhs[col], rhs[piv] = rhs[piv], rhs[col]
+        for r in range(col + 1, 6):
+            fct = m[r, col] / m[col, col]
+            for k in range(col, 6):
+                m[r, k] -= fct * m[col, k]
+            rhs[r] -= fct * rhs[col]
+    for i in range(5, -1, -1):
+        acc = rhs[i]
+        for k in range(i + 1, 6):
+            acc -= m[i, k] * out[k]
+        out[i] = acc / m[i, i]
+    return 0
+
+
 def _k_jacobi(a: np.ndarray, v: np.ndarray) -> None:
     """Symmetric ``a`` (n × n) → diagonal (its eigenvalues) in place, ``v`` its
     eigenvectors (columns): cyclic Jacobi rotations until the off-diagonal part is
@@ -396,8 +488,9 @@ def _build_kernels(jit: Any) -> dict[str, Callable[..., Any]]:
     g["_k_regressor"] = jit(_k_regressor)
     g["_k_jacobi"] = jit(_k_jacobi)
     g["_k_step"] = jit(rebind(_k_step, g))
+    g["_k_forward"] = jit(rebind(_k_forward, g))
     return {"step": g["_k_step"], "regressor": g["_k_regressor"], "pose": g["_k_pose"],
-            "jacobi": g["_k_jacobi"]}
+            "jacobi": g["_k_jacobi"], "forward": g["_k_forward"]}
 
 
 _KERNELS = LazyKernels(_build_kernels)
@@ -410,7 +503,8 @@ def use_compiled(enabled: bool) -> bool:
 
 
 def compiled_kernels() -> dict[str, Callable[..., Any]] | None:
-    """The compiled kernels (``step``, ``regressor``, ``pose``, ``jacobi``), or None without
+    """The compiled kernels (``step``, ``regressor``, ``pose``, ``jacobi``, ``forward``: the
+    plant's forward dynamics), or None without
     numba, with ``PARADAPT_NO_NUMBA=1`` or after ``use_compiled(False)``. Compiled on first
     use and cached on disk by numba (``cache=True``)."""
     kernels: dict[str, Callable[..., Any]] | None = _KERNELS.get()

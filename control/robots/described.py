@@ -48,6 +48,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from control.described_kernels import compiled_kernels
 from control.distribution import distribute_wrench
 from control.robots.base import ParameterSet, RobotModel
 from control.robots.rigid_body import (  # noqa: F401  (re-exported: the models' API)
@@ -484,6 +485,13 @@ class DescribedCableRobot(RobotModel):
         x = np.asarray(x, dtype=float)
         xdot = np.asarray(xdot, dtype=float)
         uc = np.asarray(u, dtype=float)[self._act]
+        if self.kind == "xyz" and w_ext is None:
+            kernels = compiled_kernels()  # the same arithmetic compiled (numba), when present
+            if kernels is not None and x.shape == (6,) and xdot.shape == (6,):
+                out = np.empty(6)
+                if kernels["forward"](x, xdot, uc, self.anchors(params.kin), self._b, self._r0,
+                                      self._g, np.asarray(params.dyn, dtype=float), out) == 0:
+                    return out
         p, rot, t = self._pose(x)
         r = self._b if rot is None else self._b @ rot.T
         v = self.anchors(params.kin) - p - r

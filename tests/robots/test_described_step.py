@@ -116,3 +116,39 @@ def test_described_law_keeps_the_scenario_adaptation_settings() -> None:
     assert isinstance(b.law, DescribedTheorem1)
     assert (b.law.adapt.leakage_per_s, b.law.adapt.hold_after_clip_s,
             b.law.adapt.max_condition) == (0.25, 0.5, 40.0)
+
+
+@pytest.mark.parametrize("robot", ["shipped", "asymmetric"])
+def test_compiled_forward_dynamics_equals_the_numpy_path(robot: str) -> None:
+    """The plant's Ẍ of a spatial described robot through the compiled kernel against the
+    numpy path, over poses, rates and tensions far from home (the asymmetric variant has a
+    centre of mass off p, inertia products and a tilted home: every term of M and of the
+    bias counts): equal to 1e-12 relative; an external wrench takes the numpy path."""
+    pytest.importorskip("numba")
+    from control import described_kernels as dk
+    from paradapt.robotfile import load_robot
+    from tests.robots.conftest import SPATIAL8, asymmetric
+
+    r = load_robot(SPATIAL8) if robot == "shipped" else asymmetric("xyz")
+    params = r.true_parameters()
+    home = np.array([*r.desc.home[:3], 0.0, 0.0, 0.0])
+    rng = np.random.default_rng(3)
+    was = dk.use_compiled(True)
+    try:
+        assert dk.compiled_kernels() is not None
+        for _ in range(300):
+            x = home + rng.normal(0.0, [0.1, 0.1, 0.1, 0.4, 0.4, 0.4])
+            xd = rng.normal(0.0, 1.0, 6)
+            u = rng.uniform(0.0, 300.0, r.m)
+            dk.use_compiled(True)
+            fast = r.forward_dynamics(x, xd, u, params)
+            dk.use_compiled(False)
+            slow = r.forward_dynamics(x, xd, u, params)
+            assert np.allclose(fast, slow, rtol=1e-12, atol=1e-12 * np.max(np.abs(slow))), (
+                fast, slow)
+        dk.use_compiled(True)
+        w = rng.normal(0.0, 5.0, 6)
+        with_w = r.forward_dynamics(x, xd, u, params, w_ext=w)
+        assert not np.allclose(with_w, r.forward_dynamics(x, xd, u, params))
+    finally:
+        dk.use_compiled(was)
