@@ -280,23 +280,9 @@ class EffectsPlant(Plant):
         self._mm_cache = None
         self._payload_done = True
 
-    # holding brakes --------------------------------------------------------------
-    def advance(self, dt_s: float) -> None:
-        """Integrate over dt_s with the held command (see the module docstring); while a
-        holding brake is commanded closed, the rigid plant's brake model
-        (:mod:`sim_backend.plant`) with the drive train's effects until the first drum
-        holds."""
-        if True in self._brake_cmd:
-            self._advance_braked(dt_s)
-            return
-        self._advance_effects(dt_s)
-
-    def _advance_free(self, dt_s: float) -> None:
-        """No drum locked yet (a brake closing): the drive train's integration."""
-        t0 = self.t
-        self._advance_effects(dt_s)
-        self.t = t0  # the caller keeps the time
-
+    # holding brakes: Plant.advance runs the rigid plant's brake model (sim_backend.plant)
+    # while a brake is commanded closed, with this drive-train integration
+    # (_advance_unbraked) until the first drum holds --------------------------------
     def _lock_length(self, i: int) -> float:
         """A holding brake locks the drum: the geometric length of its cable is what the
         rigid brake model holds, and the drum's own state stops where it is (its
@@ -304,7 +290,8 @@ class EffectsPlant(Plant):
         self._vm[i] = 0.0
         return float(self.actuator_tuple_geometric()[i])
 
-    def _advance_effects(self, dt_s: float) -> None:
+    def _advance_unbraked(self, dt_s: float) -> None:
+        """Integrate over dt_s with the held command and the drive train's effects."""
         e = self.effects
         if not self._payload_done and self.t >= e.payload_t_s - 1e-12:
             self._apply_payload()
