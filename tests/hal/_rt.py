@@ -160,19 +160,16 @@ def check_realtime_run(out: Path, expected: str | None = None,
         stall, at = stall_before_s(out, t_fault,
                                    window_s=DRIFT_WINDOW_S if drift else STALL_WINDOW_S)
         need = stall_needed_s(fault, watchdog_s=watchdog_s)
-        if any(r in fault for r in ("WATCHDOG", "RPDO timeout", "stale encoder feedback")):
-            # the simulated drive's own measure: its longest time without the host's
-            # frames, the host silent or the drive's thread or process not run (a starved
-            # drive latches no encoder sample either); it ends with the run, at the stop
-            gap = info.get("firmware", {}).get("rx_gap_max_ms")
-            if isinstance(gap, int | float) and gap * 1e-3 > stall:
-                stall, at = gap * 1e-3, t_fault if t_fault is not None else float("nan")
-        elif drift and info.get("firmware", {}).get("watchdog_trips", 0) >= 1:
-            # the simulated drives' thread starved past their watchdog: the drives tripped
-            # and let go, and the platform fell for as long (a platform at rest during the
-            # start-up hold: its truth stands still anyway, so only the drive's own
-            # silence shows the stall)
-            gap = info["firmware"].get("rx_gap_max_ms")
+        fw = info.get("firmware", {})
+        # the simulated drive's own measure: its longest time without the host's frames,
+        # the host silent or the drive's thread or process not run (a starved drive
+        # latches no encoder sample either); it ends with the run, at the stop. It backs
+        # a stall stop, and a drift when that silence tripped the drives' watchdog (they
+        # let go and the platform fell; during the start-up hold the platform's truth
+        # stands still anyway, so only the drive's own silence shows the stall)
+        stall_stop = any(r in fault for r in ("WATCHDOG", "RPDO timeout", "stale encoder feedback"))
+        if stall_stop or (drift and fw.get("watchdog_trips", 0) >= 1):
+            gap = fw.get("rx_gap_max_ms")
             if isinstance(gap, int | float) and gap * 1e-3 > stall:
                 stall, at = gap * 1e-3, t_fault if t_fault is not None else float("nan")
         assert stall >= need, (f"stall stop {fault!r} without a measured stall of "
