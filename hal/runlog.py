@@ -271,6 +271,26 @@ class RunLog:
         self.close()
 
 
+#: the largest run log a reader takes, bytes (a day's 1 kHz log is about 1 GB)
+MAX_LOG_BYTES = 1 << 30
+
+
+def check_log_file(path: str | Path, what: str = "run log") -> None:
+    """Refuse ``path`` unless it is a regular file of at most :data:`MAX_LOG_BYTES` (it is
+    not opened: a FIFO or a device in its place could hang a reader or fill the memory).
+
+    Raises:
+        hal.yamlfile.YamlFileError: not a regular file, unreadable, or too large.
+    """
+    from hal.yamlfile import YamlFileError, check_regular
+
+    check_regular(path, what)
+    size = Path(path).stat().st_size
+    if size > MAX_LOG_BYTES:
+        raise YamlFileError(f"{what} {str(path)!r}: is {size} bytes; allowed at most "
+                            f"{MAX_LOG_BYTES}")
+
+
 def read_log(path: str | Path) -> dict[str, np.ndarray]:
     """Read a run log into column name -> 1-D float array.
 

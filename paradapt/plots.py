@@ -27,12 +27,10 @@ from matplotlib.figure import Figure
 
 from control.robots.base import RobotModel
 from hal.logcolumns import axis_unit
-from hal.yamlfile import YamlFileError, check_regular, clip, load_file
+from hal.yamlfile import YamlFileError, clip, load_file
 
 #: size cap of a run's scenario.yaml read by ``plot``, bytes
 MAX_SCENARIO_BYTES = 1 << 20
-#: size cap of a run's log.csv read by ``plot``, bytes (about 2 h at 1 kHz for Kamal)
-MAX_LOG_BYTES = 1 << 30
 
 
 #: figure names, in the order they are written (``<name>.<format>``)
@@ -243,7 +241,7 @@ def load_run(run_dir: str | Path) -> tuple[RobotModel, dict[str, dict[str, np.nd
         ValueError: no log.csv or scenario.yaml, or an unreadable one (the message
             names the file).
     """
-    from hal.runlog import read_log
+    from hal.runlog import check_log_file, read_log
 
     root = Path(run_dir)
     if root.exists() and not root.is_dir():
@@ -273,10 +271,7 @@ def load_run(run_dir: str | Path) -> tuple[RobotModel, dict[str, dict[str, np.nd
             raise ValueError(f"{scn_path}: not a scenario (no robot key)")
         rob = _robot_of_run(str(scn["robot"]), scn_path)
         try:
-            check_regular(run / "log.csv", "run log")
-            if (run / "log.csv").stat().st_size > MAX_LOG_BYTES:
-                raise ValueError(f"run log {str(run / 'log.csv')!r}: larger than {MAX_LOG_BYTES} "
-                                 "bytes; allowed at most that")
+            check_log_file(run / "log.csv")
         except YamlFileError as exc:
             raise ValueError(str(exc)) from None
         if robot is not None and rob.name != robot.name:

@@ -129,8 +129,8 @@ def _images(mcap_path: Path) -> list[tuple[str, float, str, bytes]]:
     return [(side, (ns - t0_ns) / 1e9, fmt, data) for side, ns, fmt, data in raw]
 
 
-#: the largest run files read (a day's 1 kHz log is ~1 GB; a summary is kilobytes)
-MAX_LOG_BYTES = 1 << 30
+#: the largest run summary read, bytes (a summary is kilobytes; the log's cap is
+#: hal.runlog.MAX_LOG_BYTES)
 MAX_SUMMARY_BYTES = 1 << 24
 
 
@@ -138,15 +138,11 @@ def _read_run(run_dir: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """(log, summary) of a run directory, each file first checked to be a regular file of
     bounded size (a FIFO or a device in their place is refused, never read: it could hang
     the export or fill the memory); ``run.mcap``, read later for the camera images, too."""
-    from hal.runlog import read_log
+    from hal.runlog import check_log_file, read_log
     from hal.yamlfile import YamlFileError, check_regular, clip, decode_text, read_bytes
 
     try:
-        check_regular(run_dir / "log.csv", "run log")
-        size = (run_dir / "log.csv").stat().st_size
-        if size > MAX_LOG_BYTES:
-            raise BagError(f"run log {str(run_dir / 'log.csv')!r}: is {size} bytes; allowed at "
-                           f"most {MAX_LOG_BYTES}")
+        check_log_file(run_dir / "log.csv")
         raw = read_bytes(run_dir / "summary.json", "run summary", MAX_SUMMARY_BYTES)
         text = decode_text(raw, run_dir / "summary.json", "run summary", "JSON")
         if (run_dir / "run.mcap").exists():
