@@ -303,6 +303,10 @@ class RealTimeClock:
         cpu = self._cpu[:n].astype(np.float64) * 1e6
         return {
             "cycles": self.cycles,
+            # cycle 0 on the machine's monotonic clock (time.monotonic): the run log's
+            # t_s is measured from it, so a simulated device's own timed record (its
+            # silences from the host) can be set against the log
+            "t0_monotonic_s": self._t0,
             "overruns": self.overruns,
             "overrun_fraction": self.overruns / max(1, self.cycles),
             "missed_periods": self.missed_periods,

@@ -54,6 +54,11 @@ from firmware_bridge.codec import (
 )
 from firmware_bridge.errors import DecodeError
 
+#: how many of the longest silences from the host :attr:`FirmwareStats.rx_gaps` keeps
+RX_GAPS_KEPT = 32
+#: the shortest silence it keeps, s (two periods of a 1 kHz loop: a late tick is not one)
+RX_GAP_KEPT_MIN_S = 0.002
+
 
 class PlantPort(Protocol):
     """What the firmware needs of the simulated plant (sim_backend.plant.Plant provides it)."""
@@ -159,6 +164,12 @@ class FirmwareStats:
     #: enabled (the host streams a batch every period then), ms — a stall of the host or of
     #: this firmware's thread, which a stale-feedback stop must be backed by
     rx_gap_max_ms: float = 0.0
+    #: real time: the longest of those silences, ``[end, length]`` each — ``end`` on the
+    #: machine's monotonic clock (``time.monotonic``, shared by the host's process), s,
+    #: ``length`` in ms — at most :data:`RX_GAPS_KEPT`, in time order. With the host loop's
+    #: own monotonic cycle 0 they say *when* the drives went unserved, so a supervisor
+    #: stop can be set against the silence just before it
+    rx_gaps: list[list[float]] = field(default_factory=list)
 
 
 class FirmwareCore:
@@ -216,6 +227,12 @@ class FirmwareCore:
         gap = now_s - prev
         if 1e3 * gap > self.stats.rx_gap_max_ms:
             self.stats.rx_gap_max_ms = round(1e3 * gap, 3)
+        gaps = self.stats.rx_gaps
+        if gap > RX_GAP_KEPT_MIN_S and (len(gaps) < RX_GAPS_KEPT
+                                        or 1e3 * gap > min(g[1] for g in gaps)):
+            if len(gaps) >= RX_GAPS_KEPT:
+                gaps.remove(min(gaps, key=lambda g: g[1]))
+            gaps.append([round(now_s, 6), round(1e3 * gap, 3)])
         return gap
 
     def handle(self, frame: Frame) -> list[Frame]:

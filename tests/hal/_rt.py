@@ -8,9 +8,10 @@ about, so it is *skipped*, and only when all three hold:
 - the fault is one a stall can cause (:data:`STALL_REASONS`, :data:`DRIFT_REASONS`);
 - a stall was measured just *before* the fault (:data:`STALL_WINDOW_S`,
   :data:`DRIFT_WINDOW_S`), in the run's own log: a gap between logged cycles or a late
-  wake-up; or, for a stale encoder or a drive watchdog, by the simulated drive itself (its
-  longest time without the host's frames, ``firmware.rx_gap_max_ms``), and for a drift
-  when that silence tripped the drives' watchdog (they let go: the platform fell);
+  wake-up; or by the simulated drives themselves: a silence from the host they timed
+  (``firmware.rx_gaps`` against the loop's ``t0_monotonic_s``), in which they latched no
+  encoder sample, their watchdog may have let go, and their plant then caught up the
+  whole silence at once;
 - that stall is long enough to explain *that* fault under the limits the run used: the
   limit the fault message states (``limit 3`` cycles of staleness, ``limit 25 ms`` of
   camera age), the drive watchdog for a watchdog trip, :data:`DRIFT_MIN_S` for a drift.
@@ -109,6 +110,33 @@ def stall_before_s(out: Path, t_fault: float | None, period_s: float = 1e-3,
     return worst, at
 
 
+def firmware_silence_before_s(info: dict[str, Any], t_fault: float | None,
+                              period_s: float = 1e-3,
+                              window_s: float = math.inf) -> tuple[float, float]:
+    """(longest silence, when it ended) of the simulated drives from the host that began
+    before ``t_fault`` and ended within ``window_s`` before it, counted up to the fault, s.
+
+    From ``run.json``: the drives' timed silences (``firmware.rx_gaps``, ``[end, ms]`` on
+    the monotonic clock) set against the loop's cycle 0 (``loop.t0_monotonic_s``); (0,
+    nan) when the run has no such record."""
+    fw = info.get("firmware") or {}
+    gaps = fw.get("rx_gaps")
+    t0 = (info.get("loop") or {}).get("t0_monotonic_s")
+    if not isinstance(gaps, list) or not isinstance(t0, int | float):
+        return 0.0, float("nan")
+    hi = t_fault + period_s if t_fault is not None else math.inf
+    lo = t_fault - window_s if t_fault is not None else -math.inf
+    worst, at = 0.0, float("nan")
+    for end_mono, ms in gaps:
+        end = float(end_mono) - float(t0)
+        start = end - float(ms) * 1e-3
+        if start <= hi and end >= lo:
+            part = min(end, hi) - start
+            if part > worst:
+                worst, at = part, min(end, hi)
+    return worst, at
+
+
 def stall_needed_s(fault: str, period_s: float = 1e-3, watchdog_s: float = WATCHDOG_S) -> float:
     """The shortest stall that explains ``fault`` under the limits the run used, s."""
     if any(r in fault for r in DRIFT_REASONS):
@@ -160,18 +188,15 @@ def check_realtime_run(out: Path, expected: str | None = None,
         stall, at = stall_before_s(out, t_fault,
                                    window_s=DRIFT_WINDOW_S if drift else STALL_WINDOW_S)
         need = stall_needed_s(fault, watchdog_s=watchdog_s)
-        fw = info.get("firmware", {})
-        # the simulated drive's own measure: its longest time without the host's frames,
-        # the host silent or the drive's thread or process not run (a starved drive
-        # latches no encoder sample either); it ends with the run, at the stop. It backs
-        # a stall stop, and a drift when that silence tripped the drives' watchdog (they
-        # let go and the platform fell; during the start-up hold the platform's truth
-        # stands still anyway, so only the drive's own silence shows the stall)
-        stall_stop = any(r in fault for r in ("WATCHDOG", "RPDO timeout", "stale encoder feedback"))
-        if stall_stop or (drift and fw.get("watchdog_trips", 0) >= 1):
-            gap = fw.get("rx_gap_max_ms")
-            if isinstance(gap, int | float) and gap * 1e-3 > stall:
-                stall, at = gap * 1e-3, t_fault if t_fault is not None else float("nan")
+        # the simulated drives' own record: their silences from the host, timed (the
+        # host silent, or the drives' thread or process not run — a starved drive latches
+        # no encoder sample, and its plant then catches up the whole silence at once
+        # under the efforts it held, or falls if its watchdog let go; during the start-up
+        # hold the platform's truth may stand still anyway, so only this record shows it)
+        fw_stall, fw_at = firmware_silence_before_s(
+            info, t_fault, window_s=DRIFT_WINDOW_S if drift else STALL_WINDOW_S)
+        if fw_stall > stall:
+            stall, at = fw_stall, fw_at
         assert stall >= need, (f"stall stop {fault!r} without a measured stall of "
                                f"{need * 1e3:.0f} ms before it (longest {stall * 1e3:.2f} ms)")
         pytest.skip(f"machine stall: {stall * 1e3:.1f} ms measured, ending at t={at:.3f} s, "

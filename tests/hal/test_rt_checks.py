@@ -15,11 +15,21 @@ from tests.hal._rt import check_realtime_run
 STALE = "stale encoder feedback: 4 cycles without a sample (limit 3)"
 
 
+#: the loop's cycle 0 on the monotonic clock in these made-up runs, s
+T0 = 1000.0
+
+
+def _silences(*gaps: tuple[float, float]) -> dict[str, object]:
+    """The simulated drives' timed silences: (end in loop time, s; length, ms) each."""
+    return {"rx_gaps": [[T0 + end, ms] for end, ms in gaps]}
+
+
 def _run_dir(tmp_path: Path, faults: list[str], t: list[float], late_us: float = 5.0,
-             firmware: dict[str, float] | None = None) -> Path:
+             firmware: dict[str, object] | None = None) -> Path:
     (tmp_path / "summary.json").write_text(json.dumps({"faults": faults}))
-    (tmp_path / "run.json").write_text(json.dumps({"loop": {"overruns": 0}, "firmware": firmware or {},
-                                                        "log_sync_flushes": 0}))
+    (tmp_path / "run.json").write_text(json.dumps({
+        "loop": {"overruns": 0, "t0_monotonic_s": T0}, "firmware": firmware or {},
+        "log_sync_flushes": 0}))
     rows = "".join(f"{v},10.0,{late_us},100.0\n" for v in t)
     (tmp_path / "log.csv").write_text("t_s,u1_n,late_us,cycle_us\n" + rows)
     return tmp_path
@@ -56,7 +66,11 @@ def test_a_stall_long_before_the_fault_does_not_explain_it(tmp_path: Path) -> No
 def test_a_starved_simulated_drive_explains_a_stale_encoder(tmp_path: Path) -> None:
     with pytest.raises(pytest.skip.Exception):
         check_realtime_run(_run_dir(tmp_path, [f"t=0.003 s: {STALE}"], [0.0, 0.001, 0.002],
-                                    firmware={"rx_gap_max_ms": 4.5}))
+                                    firmware=_silences((0.0035, 4.5))))
+    with pytest.raises(AssertionError, match="without a measured stall of 3 ms"):
+        # the same silence, begun after the fault, explains nothing
+        check_realtime_run(_run_dir(tmp_path, [f"t=0.003 s: {STALE}"], [0.0, 0.001, 0.002],
+                                    firmware=_silences((0.0095, 4.5))))
 
 
 def test_a_stall_shorter_than_the_limit_the_test_raised_fails(tmp_path: Path) -> None:
@@ -77,10 +91,10 @@ def test_a_watchdog_trip_needs_a_silence_as_long_as_the_watchdog(tmp_path: Path)
     fault = "t=0.100 s: drive 1 is no longer ENABLED: state FAULT (WATCHDOG)"
     with pytest.raises(AssertionError, match="stall of 20 ms"):
         check_realtime_run(_run_dir(tmp_path, [fault], [0.0, 0.001, 0.002],
-                                    firmware={"rx_gap_max_ms": 5.0}), watchdog_s=0.02)
+                                    firmware=_silences((0.1, 5.0))), watchdog_s=0.02)
     with pytest.raises(pytest.skip.Exception):
         check_realtime_run(_run_dir(tmp_path, [fault], [0.0, 0.001, 0.002],
-                                    firmware={"rx_gap_max_ms": 25.0}), watchdog_s=0.02)
+                                    firmware=_silences((0.1, 25.0))), watchdog_s=0.02)
 
 
 def test_a_drift_stop_needs_a_long_stall(tmp_path: Path) -> None:
@@ -141,17 +155,36 @@ def test_a_starved_simulated_plant_explains_an_encoder_step(tmp_path: Path) -> N
 def test_drives_starved_past_their_watchdog_explain_a_fall(tmp_path: Path) -> None:
     """The simulated drives' thread not run for 78 ms during the start-up hold (the
     platform at rest, so its truth stands still anyway): their watchdog tripped, they let
-    go and the platform fell; the drives' own silence is the measured stall. The same
-    silence without a trip, or a trip after a short one, explains no fall."""
+    go and the platform fell; the drives' own timed silence is the measured stall. The
+    same silence a second earlier, or a short one, explains no fall."""
     fault = "t=0.438 s: encoders: encoder 1 jumped 60.8 mm in at most 3 ms (limit 5 m/s)"
     t = [0.001 * k for k in range(438)]
     with pytest.raises(pytest.skip.Exception) as exc:
         check_realtime_run(_run_dir(tmp_path, [fault], t, firmware={
-            "rx_gap_max_ms": 78.2, "watchdog_trips": 3}))
+            **_silences((0.436, 78.2)), "watchdog_trips": 3}))
     assert str(exc.value).startswith("machine stall: 78.2 ms")
     with pytest.raises(AssertionError, match="without a measured stall of 10 ms"):
         check_realtime_run(_run_dir(tmp_path, [fault], t, firmware={
-            "rx_gap_max_ms": 78.2, "watchdog_trips": 0}))
+            **_silences((0.436, 4.0)), "watchdog_trips": 1}))
+    t = [0.001 * k for k in range(1438)]
+    late = fault.replace("t=0.438", "t=1.438")
     with pytest.raises(AssertionError, match="without a measured stall of 10 ms"):
+        check_realtime_run(_run_dir(tmp_path, [late], t, firmware={
+            **_silences((0.436, 78.2)), "watchdog_trips": 3}))
+
+
+def test_a_starved_firmware_process_explains_a_drift_without_a_watchdog_trip(
+        tmp_path: Path) -> None:
+    """The simulated serial firmware process not run for 52 ms while the host's loop ran
+    on (its log has no gap, and the start-up hold's reference stands still): no watchdog
+    trip, but the process then advanced its plant over the whole silence at once under
+    the efforts it held, and the platform drifted 356 mm. Its timed silence ending at
+    the fault is the measured stall."""
+    fault = "t=0.347 s: encoders: encoder 1 jumped -355.6 mm in at most 52 ms (limit 5 m/s)"
+    t = [0.001 * k for k in range(347)]
+    with pytest.raises(pytest.skip.Exception) as exc:
         check_realtime_run(_run_dir(tmp_path, [fault], t, firmware={
-            "rx_gap_max_ms": 4.0, "watchdog_trips": 1}))
+            **_silences((0.346, 51.8), (0.1, 3.0)), "watchdog_trips": 0}))
+    assert str(exc.value).startswith("machine stall: 51.8 ms")
+    with pytest.raises(AssertionError, match="without a measured stall of 10 ms"):
+        check_realtime_run(_run_dir(tmp_path, [fault], t, firmware={"watchdog_trips": 0}))
