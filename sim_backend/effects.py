@@ -427,6 +427,16 @@ class EffectsPlant(Plant):
                 nq[j] = qm[j] + h * vj
             self._qm_l, self._vm_l = nq, nv
 
+    def _actuator_jacobian(self, xt: tuple[float, ...]) -> np.ndarray:
+        """∂q/∂X (m × n) at ``xt``: a cable robot's own wrench matrix, −Jᵀ(X; θ_k)ᵀ with
+        the plant's true parameters (analytic, in the task coordinates' own rates: it
+        equals the forward difference of the inverse kinematics to 1e-7 on planar4 and
+        spatial8, at a seventh of the cost for six axes), else that forward difference."""
+        wm = getattr(self.robot, "wrench_matrix", None)
+        if wm is not None and self.cable:
+            return -np.asarray(wm(np.asarray(xt, dtype=float), self.params), dtype=float).T
+        return _jq(lambda *xx: plant_ik(self, xx), xt, plant_ik(self, xt))
+
     def _substep(self, h: float, lag: float, w_ext: np.ndarray, mass: np.ndarray) -> None:
         e = self.effects
         self._um = np.asarray(self._um) + (np.asarray(self._cmd) - np.asarray(self._um)) * lag
@@ -434,14 +444,13 @@ class EffectsPlant(Plant):
         self._vm = np.asarray(self._vm, dtype=float)
         xt = tuple(self.x)
         v = np.asarray(self.xdot, dtype=float)
-        q = plant_ik(self, xt)
-        jq = _jq(lambda *xx: plant_ik(self, xx), xt, q)
+        jq = self._actuator_jacobian(xt)
         qd = jq @ v
         ve = max(e.friction_velocity, 1e-9)
         fc, fv = e.drive_coulomb, e.drive_viscous
         sign = -1.0 if self.cable else 1.0  # the effort's own positive motion: −q̇ for a cable
         if self.elastic and self.m_drum > 0:
-            qa = np.asarray(q)
+            qa = np.asarray(plant_ik(self, xt))
             k = self._k(self._qm)
             c = e.cable_damping_s * k
             t_raw = k * (qa - self._qm) + c * (qd - self._vm)
