@@ -29,7 +29,9 @@ Errors are :class:`YamlFileError` (a ``ValueError``) whose message starts with t
 
 from __future__ import annotations
 
+import copy
 import errno
+import functools
 import os
 import re
 import stat
@@ -253,7 +255,22 @@ StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
 
 
 def loads(text: str) -> Any:
-    """Parse ``text`` with :class:`StrictLoader` (raises ``yaml.YAMLError``)."""
+    """Parse ``text`` with :class:`StrictLoader` (raises ``yaml.YAMLError``).
+
+    The same text is parsed once per process (:data:`PARSED_KEPT` texts kept) and each
+    call gets its own deep copy: PyYAML's pure-Python parser takes ~15 ms for a
+    scenario, and a sweep loads the same scenario and robot files once per design point
+    (600 points of ``examples/kamal_robustness``: ~40 s of parsing). An error is raised
+    on every call, never kept."""
+    return copy.deepcopy(_parsed(text))
+
+
+#: how many distinct texts :func:`loads` keeps parsed
+PARSED_KEPT = 64
+
+
+@functools.lru_cache(maxsize=PARSED_KEPT)
+def _parsed(text: str) -> Any:
     return yaml.load(text, Loader=StrictLoader)  # noqa: S506 - StrictLoader is a SafeLoader
 
 

@@ -107,6 +107,18 @@ def _reason(report: pytest.TestReport) -> str:
     return text.removeprefix("Skipped: ")
 
 
+def pytest_collection_modifyitems(session: pytest.Session, config: pytest.Config,
+                                  items: list[pytest.Item]) -> None:
+    """Run the tests marked ``slow`` first, each group in collection order.
+
+    On two workers (``-n auto --dist worksteal``) the suite ends when the last test
+    does: the long closed-loop runs, collected late (robots/, sim_backend/), would
+    otherwise be what one worker is still running while the other has nothing left.
+    Started first, they are spread over both workers and the run ends on short tests.
+    Every worker sorts the same collection the same way (a stable sort)."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
 def pytest_runtest_logreport(report: pytest.TestReport) -> None:
     if report.skipped and not hasattr(report, "wasxfail"):
         _skips.append((report.nodeid, _reason(report)))
