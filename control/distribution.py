@@ -42,6 +42,7 @@ feasible set and time per call — is ``benchmarks/distribution.py``.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from itertools import combinations
 
 import numpy as np
@@ -115,28 +116,75 @@ def closed_form(a: np.ndarray, w: np.ndarray, u_p: np.ndarray) -> np.ndarray:
     return u_p + a.T @ z
 
 
+@lru_cache(maxsize=64)
+def _row_sets(rows: int, size: int) -> np.ndarray:
+    """Every set of ``size`` of ``rows`` constraint rows, (C(rows, size), size)."""
+    return np.array(list(combinations(range(rows), size)), dtype=int)
+
+
+def _candidates_of_size(g: np.ndarray, h: np.ndarray, r: int, size: int) -> np.ndarray:
+    """Minimum-norm points of {λ : g_S λ = h_S} for every row set S with |S| = size
+    (rows linearly independent), stacked (k, r)."""
+    if size == 0:
+        return np.zeros((1, r))
+    if size == 1:  # λ = h_i g_i / |g_i|²
+        nrm = np.einsum("ij,ij->i", g, g)
+        ok = nrm > 1e-14
+        return (h[ok] / nrm[ok])[:, None] * g[ok]
+    idx = _row_sets(g.shape[0], size)
+    gs = g[idx]  # (k, size, r)
+    hs = h[idx]  # (k, size)
+    gram = gs @ np.transpose(gs, (0, 2, 1))
+    det = np.linalg.det(gram)
+    good = np.abs(det) > 1e-12 * np.maximum(1.0, np.prod(np.diagonal(gram, axis1=1, axis2=2),
+                                                         axis=1))
+    if not np.any(good):
+        return np.zeros((0, r))
+    nu = np.linalg.solve(gram[good], hs[good][..., None])[..., 0]
+    return np.einsum("ksr,ks->kr", gs[good], nu)
+
+
 def _candidates(g: np.ndarray, h: np.ndarray, r: int) -> np.ndarray:
     """Minimum-norm points of {λ : g_S λ = h_S} for every row set S, |S| ≤ r (rows
     linearly independent), stacked (k, r)."""
-    out = [np.zeros((1, r))]
-    rows = g.shape[0]
-    # |S| = 1: λ = h_i g_i / |g_i|²
-    nrm = np.einsum("ij,ij->i", g, g)
-    ok = nrm > 1e-14
-    out.append((h[ok] / nrm[ok])[:, None] * g[ok])
-    for size in range(2, r + 1):
-        idx = np.array(list(combinations(range(rows), size)), dtype=int)
-        gs = g[idx]  # (k, size, r)
-        hs = h[idx]  # (k, size)
-        gram = gs @ np.transpose(gs, (0, 2, 1))
-        det = np.linalg.det(gram)
-        good = np.abs(det) > 1e-12 * np.maximum(1.0, np.prod(np.diagonal(gram, axis1=1, axis2=2),
-                                                             axis=1))
-        if not np.any(good):
-            continue
-        nu = np.linalg.solve(gram[good], hs[good][..., None])[..., 0]
-        out.append(np.einsum("ksr,ks->kr", gs[good], nu))
-    return np.concatenate(out, axis=0)
+    return np.concatenate([_candidates_of_size(g, h, r, size) for size in range(r + 1)],
+                          axis=0)
+
+
+def wrench_feasible(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                    level: float = 0.5) -> bool:
+    """Whether (QP) is feasible: ``distribute_wrench(a, w, lo, hi, level)[1]``, sooner.
+
+    The same candidates, enumerated by the number of active constraints and stopped at
+    the first feasible one: any feasible candidate shows the polytope is not empty, and
+    when it is not empty its optimum is a candidate, so the answer is exact. A
+    trajectory's pre-run check asks only this, at every sample and for every parameter
+    set; a candidate with one active bound usually settles it, without the C(2m, 2) + …
+    sets the optimum needs.
+
+    Raises:
+        numpy.linalg.LinAlgError: A has rank < n (a singular pose).
+    """
+    a = np.asarray(a, dtype=float)
+    w = np.asarray(w, dtype=float)
+    lo = np.asarray(lo, dtype=float)
+    hi = np.asarray(hi, dtype=float)
+    n, m = a.shape
+    if candidate_count(m, n) > MAX_CANDIDATES:
+        return distribute_wrench(a, w, lo, hi, level)[1]
+    u_p = lo + level * (hi - lo)
+    u0 = u_p + a.T @ np.linalg.solve(a @ a.T, w - a @ u_p)
+    if (u0 - lo).min() >= -TOL and (hi - u0).min() >= -TOL:
+        return True
+    r = m - n
+    null = np.linalg.svd(a)[2][n:].T
+    g = np.vstack([null, -null])
+    h = np.concatenate([hi - u0, u0 - lo])
+    for size in range(1, r + 1):
+        cand = _candidates_of_size(g, h, r, size)
+        if len(cand) and float(np.min(np.max(cand @ g.T - h, axis=1))) <= TOL:
+            return True
+    return False
 
 
 def distribute_wrench(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray,
@@ -181,6 +229,78 @@ def distribute_wrench(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarr
         return np.clip(u0 + null @ lam, lo, hi), True
     lam = cand[np.argmin(viol)]
     return np.clip(u0 + null @ lam, lo, hi), False
+
+
+def wrench_feasible_batch(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                          level: float = 0.5) -> np.ndarray:
+    """:func:`wrench_feasible` of k problems at once: a (k, n, m), w (k, n) → (k,) bool.
+
+    The closed form and the candidates with one active bound are computed for all k
+    together (with the null-space projector P = I − Aᵀ(AAᵀ)⁻¹A: the candidate that puts
+    cable i at bound b is u* + (b − u*_i) P e_i / P_ii), then with two (cables i and j at
+    their bounds: u* + P[:, (i, j)] P_SS⁻¹ (b_S − u*_S)); only a problem none of these
+    settles goes on to :func:`wrench_feasible`'s larger active sets (redundancy ≥ 3).
+    The pre-run check asks this for every parameter set at each sample of a trajectory
+    (34 sets).
+
+    Raises:
+        numpy.linalg.LinAlgError: some A has rank < n (a singular pose).
+    """
+    a = np.asarray(a, dtype=float)
+    w = np.asarray(w, dtype=float)
+    lo = np.asarray(lo, dtype=float)
+    hi = np.asarray(hi, dtype=float)
+    k, n, m = a.shape
+    if candidate_count(m, n) > MAX_CANDIDATES:
+        return np.array([wrench_feasible(a[j], w[j], lo, hi, level) for j in range(k)],
+                        dtype=bool)
+    u_p = lo + level * (hi - lo)
+    at = np.transpose(a, (0, 2, 1))
+    aat = a @ at
+    z = np.linalg.solve(aat, (w - a @ u_p)[..., None])
+    u0 = u_p + (at @ z)[..., 0]  # (k, m)
+    ok = ((u0 - lo).min(axis=1) >= -TOL) & ((hi - u0).min(axis=1) >= -TOL)
+    rest = np.flatnonzero(~ok)
+    if len(rest) == 0:
+        return ok
+    ar, ur = a[rest], u0[rest]
+    proj = np.eye(m) - np.transpose(ar, (0, 2, 1)) @ np.linalg.solve(aat[rest], ar)
+    diag = np.diagonal(proj, axis1=1, axis2=2)  # (k', m): |N_i|²
+    usable = diag > 1e-14
+    safe = np.where(usable, diag, 1.0)
+    cols = np.transpose(proj, (0, 2, 1))  # (k', i, m): P e_i
+    for bound in (hi, lo):
+        step = (bound[None, :] - ur) / safe  # (k', m)
+        cand = ur[:, None, :] + step[..., None] * cols  # (k', i, m): cable i at the bound
+        inside = ((cand - lo).min(axis=2) >= -TOL) & ((hi - cand).min(axis=2) >= -TOL)
+        ok[rest] |= np.any(inside & usable, axis=1)
+    if m - n < 2:
+        return ok
+    # two active bounds, cables i < j at bounds (b_i, b_j): u = u* + P[:, (i, j)] μ with
+    # P_SS μ = b_S − u*_S (the same bound of one cable twice is a dependent pair)
+    left = np.flatnonzero(~ok[rest])
+    if len(left):
+        sel = rest[left]
+        pr, ul = proj[left], u0[sel]
+        ii, jj = np.triu_indices(m, 1)
+        pii, pjj, pij = pr[:, ii, ii], pr[:, jj, jj], pr[:, ii, jj]  # (k'', pairs)
+        det = pii * pjj - pij * pij
+        good = np.abs(det) > 1e-12 * np.maximum(1.0, pii * pjj)
+        det = np.where(good, det, 1.0)
+        ci, cj = np.transpose(pr[:, :, ii], (0, 2, 1)), np.transpose(pr[:, :, jj], (0, 2, 1))
+        for bi in (hi, lo):
+            for bj in (hi, lo):
+                hi_ = bi[ii][None, :] - ul[:, ii]
+                hj_ = bj[jj][None, :] - ul[:, jj]
+                mi = (pjj * hi_ - pij * hj_) / det
+                mj = (pii * hj_ - pij * hi_) / det
+                cand = ul[:, None, :] + mi[..., None] * ci + mj[..., None] * cj
+                inside = ((cand - lo).min(axis=2) >= -TOL) & ((hi - cand).min(axis=2) >= -TOL)
+                ok[sel] |= np.any(inside & good, axis=1)
+    if m - n >= 3:
+        for j in rest[~ok[rest]]:
+            ok[j] = wrench_feasible(a[j], w[j], lo, hi, level)
+    return ok
 
 
 def pott_improved(a: np.ndarray, w: np.ndarray, lo: np.ndarray,

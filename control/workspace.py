@@ -4,7 +4,7 @@ A pose X is *wrench-feasible* for the parameters θ = (θ_k, θ_m) when, at rest
 platform can be held — and accelerated by ±a_margin along every task axis — against
 gravity and a given external wrench with every tension in [lo, hi]: for every required
 generalised force w = M(X) a + G(X) − w_ext, a ∈ {0, ±a_margin e_i}, some u in the box
-has Jᵀ(X; θ_k) u = w (:func:`control.distribution.distribute_wrench`, exact).
+has Jᵀ(X; θ_k) u = w (:func:`control.distribution.wrench_feasible`, exact).
 
 Along a trajectory the required force is the desired motion's inverse dynamics
 Y_m(Ẍ_d, Ẋ_d, X_d) θ_m − w_ext; :func:`first_infeasible` checks it for several parameter
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from control.distribution import distribute_wrench
+from control.distribution import wrench_feasible, wrench_feasible_batch
 from control.robots.base import ParameterSet
 
 
@@ -50,7 +50,7 @@ def pose_feasible(robot, x: np.ndarray, params: ParameterSet, lo: np.ndarray,  #
     try:
         a = robot.wrench_matrix(x, params)
         for w in required_wrenches(robot, x, params.dyn, wext, acc_margin):
-            if not distribute_wrench(a, w, lo, hi)[1]:
+            if not wrench_feasible(a, w, lo, hi):
                 return False
     except (ValueError, np.linalg.LinAlgError):
         return False
@@ -96,6 +96,9 @@ def first_infeasible(robot, ts: np.ndarray, xs: np.ndarray, xds: np.ndarray,  # 
     wrong anchor estimate is judged with the true lengths, not a consistent geometry).
     """
     wext = np.zeros(robot.n) if w_ext is None else np.asarray(w_ext, dtype=float)
+    names = list(param_sets)
+    kins = np.array([np.asarray(ps.kin, dtype=float) for ps in param_sets.values()])
+    dyns = np.array([np.asarray(ps.dyn, dtype=float) for ps in param_sets.values()])
     idx = list(range(0, len(ts), max(1, stride)))
     if idx[-1] != len(ts) - 1:
         idx.append(len(ts) - 1)
@@ -112,19 +115,31 @@ def first_infeasible(robot, ts: np.ndarray, xs: np.ndarray, xds: np.ndarray,  # 
             ym: np.ndarray | None = robot.dyn_regressor(x, xds[i], xdds[i], xds[i])
         except (ValueError, np.linalg.LinAlgError):
             ym = None
+        if ym is None:
+            return Infeasible(i, float(ts[i]), tuple(float(v) for v in x), names[0])
+        if terms is not None:
+            # every set at once (the same lengths, each set's anchors and dynamics)
+            a = terms[0][None] + np.einsum("kl,lnm->knm", kins, terms[1])
+            try:
+                ok = wrench_feasible_batch(a, dyns @ ym.T - wext, lo, hi)
+            except (ValueError, np.linalg.LinAlgError):
+                ok = None
+            if ok is not None:
+                if not ok.all():
+                    return Infeasible(i, float(ts[i]), tuple(float(v) for v in x),
+                                      names[int(np.argmin(ok))])
+                continue
         for name, ps in param_sets.items():
             try:
-                if ym is None:
-                    raise ValueError("no regressor at this pose")
                 if terms is None:
                     a = robot.wrench_matrix(x, ps)
                 else:
                     a = terms[0] + np.tensordot(np.asarray(ps.kin, dtype=float), terms[1], axes=1)
                 w = ym @ ps.dyn - wext
-                ok = distribute_wrench(a, w, lo, hi)[1]
+                ok1 = wrench_feasible(a, w, lo, hi)
             except (ValueError, np.linalg.LinAlgError):
-                ok = False
-            if not ok:
+                ok1 = False
+            if not ok1:
                 return Infeasible(i, float(ts[i]), tuple(float(v) for v in x), name)
     return None
 

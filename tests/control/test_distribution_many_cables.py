@@ -12,6 +12,8 @@ from control.distribution import (
     distribute_wrench,
     dual_newton,
     feasible_lp,
+    wrench_feasible,
+    wrench_feasible_batch,
 )
 
 
@@ -75,3 +77,43 @@ def test_the_enumeration_is_never_built_for_many_cables(monkeypatch: pytest.Monk
     a = np.vstack([np.cos(th), np.sin(th)])
     u, ok = distribute_wrench(a, np.array([0.0, 9.81]), np.full(100, 1.0), np.full(100, 100.0))
     assert ok and abs(u @ np.sin(th) - 9.81) < 1e-9
+
+
+def test_the_feasibility_check_gives_the_enumerations_verdict() -> None:
+    """wrench_feasible (the pre-run check's question, stopped at the first feasible
+    candidate) says what distribute_wrench's full enumeration and scipy's LP say, on
+    both verdicts, for redundancies 1 to 4 and with the many-cable dual method."""
+    rng = np.random.default_rng(7)
+    verdicts = []
+    for _ in range(300):
+        n = int(rng.choice([2, 3, 6]))
+        m = n + int(rng.integers(1, 5 if n < 6 else 3))
+        a, lo, hi = _case(rng, n, m)
+        w = a @ rng.uniform(lo, hi) + rng.normal(scale=rng.choice([0.0, 10.0, 100.0]), size=n)
+        f = wrench_feasible(a, w, lo, hi)
+        assert f == distribute_wrench(a, w, lo, hi)[1] == feasible_lp(a, w, lo, hi)
+        verdicts.append(f)
+    assert 50 < sum(verdicts) < 250  # both verdicts, often
+    a, lo, hi = _case(rng, 3, 40)  # above MAX_CANDIDATES: the dual method decides
+    assert candidate_count(40, 3) > MAX_CANDIDATES
+    w = a @ rng.uniform(lo, hi)
+    assert wrench_feasible(a, w, lo, hi) == distribute_wrench(a, w, lo, hi)[1] is True
+
+
+def test_the_batched_feasibility_check_gives_each_problems_verdict() -> None:
+    """wrench_feasible_batch over k problems (one robot's poses under many parameter sets)
+    gives wrench_feasible's verdict for each, for redundancies 1 to 4 and above the
+    enumeration's limit."""
+    rng = np.random.default_rng(11)
+    seen = 0
+    for n, m in ((2, 3), (3, 5), (6, 8), (6, 9), (3, 7), (2, 30)):
+        lo = rng.uniform(0.0, 5.0, m)
+        hi = lo + rng.uniform(1.0, 100.0, m)
+        a = rng.normal(size=(40, n, m))
+        w = np.einsum("knm,km->kn", a, rng.uniform(lo, hi, (40, m)))
+        w += rng.normal(size=(40, n)) * rng.choice([0.0, 10.0, 100.0], size=(40, 1))
+        got = wrench_feasible_batch(a, w, lo, hi)
+        want = [wrench_feasible(a[j], w[j], lo, hi) for j in range(40)]
+        assert got.tolist() == want, (n, m)
+        seen += int(got.sum())
+    assert 40 < seen < 220  # both verdicts
