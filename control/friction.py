@@ -78,6 +78,14 @@ class FrictionTerms:
     lo: tuple[float, ...]
     hi: tuple[float, ...]
     gain: tuple[float, ...]
+    #: τ of the first-order low-pass on Ĵ s before it meets the regressor, s (0: off)
+    gradient_filter_s: float = 0.0
+    #: error-scheduled gain: the actuator blocks' gains are ``gain`` × (1 + (boost − 1)
+    #: r²/(r² + δ⁴)), r the mean square of the filtered Ĵ s over ``boost_time_s``, δ =
+    #: ``boost_level`` (m/s at a cable, rad/s at a joint); 1: off
+    boost: float = 1.0
+    boost_level: float = 1.0e-3
+    boost_time_s: float = 0.5
 
     def __post_init__(self) -> None:
         size = 3 * self.m + self.n
@@ -94,6 +102,11 @@ class FrictionTerms:
             raise ValueError("friction box: lower bound above upper bound")
         if not (self.width > 0.0 and self.static_width > 0.0):
             raise ValueError(f"friction widths {self.width!r}, {self.static_width!r} must be > 0")
+        if not (self.gradient_filter_s >= 0.0 and self.boost >= 1.0
+                and self.boost_level > 0.0 and self.boost_time_s > 0.0):
+            raise ValueError(f"friction gradient_filter_s={self.gradient_filter_s!r} must be "
+                             f">= 0, boost={self.boost!r} >= 1, boost_level="
+                             f"{self.boost_level!r} and boost_time_s={self.boost_time_s!r} > 0")
         if self.rate not in RATES:
             raise ValueError(f"friction.rate={self.rate!r} unknown; allowed: {', '.join(RATES)}")
 
@@ -144,9 +157,39 @@ def static_regressor(ft: FrictionTerms, xdot: np.ndarray) -> np.ndarray:
     return sgn(xdot, ft.static_width)
 
 
+def aux_size(ft: FrictionTerms) -> int:
+    """Length of the adaptation's own state: the filtered Ĵ s (m) and its mean square (m)."""
+    return 2 * ft.m if (ft.gradient_filter_s > 0.0 or ft.boost > 1.0) else 0
+
+
+def gradient_signal(ft: FrictionTerms, aux: tuple[float, ...], dt: float, js: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, tuple[float, ...]]:
+    """(the Ĵ s the adaptation uses, each actuator's gain multiplier (m), the new state).
+
+    The low-pass z = Ĵ s / (1 + τ p), τ = ``gradient_filter_s``, averages the camera's
+    frame-to-frame noise in ν over τ instead of letting one noisy sample at each velocity
+    reversal step the estimates; the error schedule multiplies the actuator blocks'
+    gains by 1 + (boost − 1) r²/(r² + δ⁴), r the mean square of z over ``boost_time_s``,
+    so they learn fast while the error is large (the first seconds) and at the base gain
+    once it is at the noise's level. Both off: Ĵ s itself, multipliers 1, no state."""
+    m = ft.m
+    js = np.asarray(js, dtype=float)
+    if aux_size(ft) == 0:
+        return js, np.ones(m), ()
+    a = np.asarray(aux, dtype=float) if len(aux) == 2 * m else np.zeros(2 * m)
+    z, r = a[:m], a[m:]
+    z = z + min(1.0, dt / ft.gradient_filter_s) * (js - z) if ft.gradient_filter_s > 0.0 else js
+    r = r + min(1.0, dt / ft.boost_time_s) * (z * z - r)
+    mult = np.ones(m)
+    if ft.boost > 1.0:
+        mult = 1.0 + (ft.boost - 1.0) * r * r / (r * r + ft.boost_level ** 4)
+    return z, mult, tuple(float(v) for v in np.concatenate([z, r]))
+
+
 def adapt(ft: FrictionTerms, theta: np.ndarray, dt: float, rows: np.ndarray,
           ys: np.ndarray, js: np.ndarray, s: np.ndarray, sigma: float = 0.0,
-          nominal: np.ndarray | None = None) -> tuple[float, ...]:
+          nominal: np.ndarray | None = None,
+          mult: np.ndarray | None = None) -> tuple[float, ...]:
     """One projected step of dθ̂_a/dt = −Γ_a Y_aᵀ (Ĵ s), dθ̂_s/dt = −Γ_s Y_sᵀ s.
 
     Args:
@@ -155,10 +198,15 @@ def adapt(ft: FrictionTerms, theta: np.ndarray, dt: float, rows: np.ndarray,
         js: Ĵ s (m): the tracking variable mapped to the actuators.
         s: the tracking variable (n).
         sigma, nominal: the σ-modification's leak toward the nominal values.
+        mult: each actuator's gain multiplier (:func:`gradient_signal`; None: 1).
     """
     th = np.asarray(theta, dtype=float)
     grad = np.concatenate([(rows * js[None, :]).ravel(), ys * s])
-    new = th - dt * np.asarray(ft.gain) * grad * ft.mask()
+    gain = np.asarray(ft.gain, dtype=float)
+    if mult is not None:  # each actuator's multiplier on its three blocks
+        gain = gain * np.concatenate([np.tile(np.asarray(mult, dtype=float), 3),
+                                      np.ones(ft.n)])
+    new = th - dt * gain * grad * ft.mask()
     if sigma > 0.0 and nominal is not None:
         new = new - dt * sigma * (th - nominal) * ft.mask()
     new = np.clip(new, ft.lo, ft.hi)

@@ -49,6 +49,7 @@ from control.flat23 import jt_hat
 from control.friction import FrictionTerms
 from control.friction import actuator_compensation as _fr_comp
 from control.friction import adapt as _fr_adapt
+from control.friction import gradient_signal as _fr_grad
 from control.friction import static_regressor as _fr_static
 from control.guard import SINGULAR_CONDITION as SINGULAR_CONDITION  # re-exported
 from control.guard import adaptation_hold, condition_guard
@@ -188,6 +189,8 @@ class LawState(NamedTuple):
     hold_until_s: float = -math.inf
     #: the friction estimates θ̂_f (:class:`control.friction.FrictionTerms`; empty: none)
     theta_f: tuple[float, ...] = ()
+    #: the friction adaptation's own state (control.friction.gradient_signal; empty: none)
+    fr_aux: tuple[float, ...] = ()
 
 
 @dataclass
@@ -409,12 +412,16 @@ class Law:
         return comp, rows, _fr_static(fr, xr)
 
     def _friction_adapt(self, state: LawState, dt: float, s: np.ndarray, jt_hat: np.ndarray,
-                        rows: np.ndarray, ys: np.ndarray) -> tuple[float, ...]:
-        """One projected adaptation step of the friction estimates (Ĵ s = Ĵᵀᵀ s)."""
+                        rows: np.ndarray, ys: np.ndarray
+                        ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """One projected adaptation step of the friction estimates (Ĵ s = Ĵᵀᵀ s), and the
+        adaptation's new own state."""
         fr = self._fr
         assert fr is not None
-        return _fr_adapt(fr, np.asarray(state.theta_f, dtype=float), dt, rows, ys,
-                         jt_hat.T @ s, s, self.adapt.leakage_per_s, np.asarray(fr.theta0))
+        z, mult, aux = _fr_grad(fr, state.fr_aux, dt, jt_hat.T @ s)
+        th = _fr_adapt(fr, np.asarray(state.theta_f, dtype=float), dt, rows, ys,
+                       z, s, self.adapt.leakage_per_s, np.asarray(fr.theta0), mult)
+        return th, aux
 
     def update(self, t: float, dt: float, meas: Measurement, ref: Reference,
                state: LawState) -> tuple[Command, LawState]:
@@ -472,18 +479,18 @@ class Theorem1(Law):
         w = w + ys * np.asarray(state.theta_f[3 * fr.m:])
         u, nsat, feasible, cond = self._effort(jt_hat, w, comp)
         hold, until = self._hold(t, nsat, feasible, state)
-        th_f = state.theta_f
+        th_f, aux = state.theta_f, state.fr_aux
         if self.adaptive and cond <= self.adapt.max_condition and not hold:
             s = nu + g.rho * np.tanh(e)
             th_k, th_m = self._adapt(state, dt, s, ym, yk, np.asarray(u) - comp, -1.0)
-            th_f = self._friction_adapt(state, dt, s, jt_hat, rows, ys)
+            th_f, aux = self._friction_adapt(state, dt, s, jt_hat, rows, ys)
         else:
             th_k, th_m = state.theta_k, state.theta_m
         a, b = self._coef
         qc = np.asarray(state.qc)
         new = LawState(tuple(float(v) for v in a * qc + b * e), th_k, th_m,
                        state.saturations + (nsat > 0), state.infeasible + (not feasible), until,
-                       th_f)
+                       th_f, aux)
         return Command(np.asarray(u), nu, nsat, feasible, cond), new
 
     def _feedforward_regressor(self, x: np.ndarray, ref: Reference) -> np.ndarray:
@@ -552,16 +559,16 @@ class Remark1(Law):
             w = w + ys * np.asarray(state.theta_f[3 * fr.m:])
         u, nsat, feasible, cond = self._effort(jt_hat, w, comp)
         hold, until = self._hold(t, nsat, feasible, state)
-        th_f = state.theta_f
+        th_f, aux = state.theta_f, state.fr_aux
         if cond <= self.adapt.max_condition and not hold:
             tau = np.asarray(u) if comp is None else np.asarray(u) - comp
             th_k, th_m = self._adapt(state, dt, s, ym, yk, tau, -1.0)
             if fr is not None:
-                th_f = self._friction_adapt(state, dt, s, jt_hat, rows, ys)
+                th_f, aux = self._friction_adapt(state, dt, s, jt_hat, rows, ys)
         else:
             th_k, th_m = state.theta_k, state.theta_m
         new = LawState(state.qc, th_k, th_m, state.saturations + (nsat > 0),
-                       state.infeasible + (not feasible), until, th_f)
+                       state.infeasible + (not feasible), until, th_f, aux)
         return Command(np.asarray(u), s, nsat, feasible, cond), new
 
 

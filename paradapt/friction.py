@@ -42,6 +42,10 @@ DEFAULTS: dict[str, Any] = {
     "gamma_viscous": 100.0,
     "gamma_inertia": 5.0,
     "gamma_static": 50.0,
+    "gradient_filter_s": 0.0,
+    "boost": 1.0,
+    "boost_level": 1.0e-3,
+    "boost_time_s": 0.5,
 }
 #: numeric keys -> (min, max, unit); joined into :data:`paradapt.scenario.RANGES`
 RANGES: dict[str, tuple[float, float, str]] = {
@@ -64,6 +68,12 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "friction.gamma_viscous": (0.0, 1e6, "adaptation gain, >= 0"),
     "friction.gamma_inertia": (0.0, 1e6, "adaptation gain, >= 0"),
     "friction.gamma_static": (0.0, 1e6, "adaptation gain, >= 0"),
+    "friction.gradient_filter_s": (0.0, 10.0, "s: first-order low-pass of Ĵ s in the "
+                                              "adaptation; 0: off"),
+    "friction.boost": (1.0, 1e4, "error-scheduled gain: multiplier reached at large error; 1: off"),
+    "friction.boost_level": (1e-9, 10.0, "m/s (rad/s): RMS of the filtered Ĵ s at which the "
+                                         "boost is half-way"),
+    "friction.boost_time_s": (1e-3, 100.0, "s: averaging time of that RMS"),
 }
 CHOICES: dict[str, tuple[str, ...]] = {"friction.rate": RATES}
 #: the on/off keys
@@ -121,4 +131,7 @@ def terms(sec: dict[str, Any], controller: str, m: int, n: int) -> FrictionTerms
     return FrictionTerms(m=m, n=n, drive=bool(sec["drive"]), inertia=bool(sec["inertia"]),
                          static=bool(sec["static"]), width=float(sec["width"]),
                          static_width=float(sec["static_width"]), rate=str(sec["rate"]),
-                         theta0=tuple(nom), lo=tuple(lo), hi=tuple(hi), gain=tuple(gain))
+                         theta0=tuple(nom), lo=tuple(lo), hi=tuple(hi), gain=tuple(gain),
+                         gradient_filter_s=float(sec["gradient_filter_s"]),
+                         boost=float(sec["boost"]), boost_level=float(sec["boost_level"]),
+                         boost_time_s=float(sec["boost_time_s"]))

@@ -127,3 +127,7 @@ friction:                     # the terms of the *_friction laws (theorem1_frict
   gamma_viscous: 100.0        # adaptation gain of the viscous estimates
   gamma_inertia: 5.0          # adaptation gain of the reflected inertias
   gamma_static: 50.0          # adaptation gain of the static-friction estimates
+  gradient_filter_s: 0.1      # s, first-order low-pass of J^ s before the adaptation (averages the camera's noise); 0: off
+  boost: 10.0                 # the gains x boost while the filtered J^ s is large (the learning transient); 1: off
+  boost_level: 4.0e-3         # m/s, the filtered J^ s RMS at which the boost is half-way
+  boost_time_s: 0.3           # s, averaging time of that RMS

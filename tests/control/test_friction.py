@@ -148,3 +148,40 @@ def test_routing_and_refusals() -> None:
                                          "observer"):
         FrictionTerms(3, 2, True, False, False, 1e-3, 1e-3, "measured", (0.0,) * 11,
                       (0.0,) * 11, (1.0,) * 11, (1.0,) * 11)
+
+
+def test_the_gradient_filter_and_the_error_schedule() -> None:
+    """gradient_signal: off, Ĵ s itself with multipliers 1 and no state; the low-pass
+    reaches 1 − e⁻¹ of a step in τ; the schedule's multiplier goes from 1 (error at the
+    noise's level) to ``boost`` (error far above ``boost_level``), half-way at r = δ²."""
+    import dataclasses
+
+    from control.friction import adapt, aux_size, gradient_signal
+
+    base = terms(gain=10.0)
+    js = np.array([0.01, -0.02, 0.0])
+    z, mult, aux = gradient_signal(base, (), 1e-3, js)
+    assert aux == () and aux_size(base) == 0
+    np.testing.assert_array_equal(z, js)
+    np.testing.assert_array_equal(mult, np.ones(3))
+    filt = dataclasses.replace(base, gradient_filter_s=0.1)
+    aux, step = (), np.ones(3)
+    for _ in range(100):  # 0.1 s at 1 ms
+        z, mult, aux = gradient_signal(filt, aux, 1e-3, step)
+    np.testing.assert_allclose(z, 1.0 - (1.0 - 1e-2) ** 100, rtol=1e-12)  # ≈ 1 − e⁻¹
+    assert len(aux) == 6 and np.all(mult == 1.0)
+    boost = dataclasses.replace(base, boost=10.0, boost_level=1e-3, boost_time_s=1e-3)
+    _, quiet, _ = gradient_signal(boost, (), 1e-3, np.full(3, 1e-5))
+    _, half, _ = gradient_signal(boost, (), 1e-3, np.full(3, 1e-3))
+    _, loud, _ = gradient_signal(boost, (), 1e-3, np.full(3, 1.0))
+    assert np.all(quiet < 1.001) and np.allclose(half, 5.5) and np.allclose(loud, 10.0)
+    # the multiplier scales each actuator's Coulomb, viscous and inertia steps, not the
+    # static ones
+    rows = np.ones((3, 3))
+    th0 = np.full(11, 1.0)
+    one = np.asarray(adapt(base, th0, 1e-3, rows, np.ones(2), -js, np.ones(2)))
+    ten = np.asarray(adapt(base, th0, 1e-3, rows, np.ones(2), -js, np.ones(2),
+                           mult=np.full(3, 10.0)))
+    np.testing.assert_allclose((ten - th0)[:9], 10.0 * (one - th0)[:9], rtol=1e-12)
+    with pytest.raises(ValueError, match="boost=0.5"):
+        dataclasses.replace(base, boost=0.5)

@@ -35,13 +35,15 @@ def _ratio(tmp_path: Path, sets: list[str], friction_sets: list[str],
 @pytest.mark.slow
 def test_kamal_drive_friction_2n_5ns_per_m(tmp_path: Path) -> None:
     """F_c = 2 N and F_v = 5 N·s/m at each drum, 20 s, seed 0: Theorem 1 93 / 42 mm steady
-    RMS; with the friction terms (default gains) 0.34 / 0.58 mm, peak < 40 mm (the first
-    seconds, before the estimates have learnt), no fault; every estimate within 25 % of the
-    plant's value at the end (summary.json → friction)."""
+    RMS; with the friction terms (the Kamal-ol-molk's defaults: gains 10 / 100, gradient
+    filter 0.1 s, boost 10) 0.27 / 0.49 mm, peak 10.0 / 12.5 mm (the start of motion,
+    before the estimates have learnt), no fault; every estimate within 25 % of the plant's
+    value at the end (summary.json → friction; they are within 10 %)."""
     plant = ["plant.drive_coulomb=2", "plant.drive_viscous=5"]
     without, with_, ratio = _ratio(tmp_path, plant, [])
     assert min(ratio) >= 10.0, ratio
-    assert max(with_["steady_rms_error"]) <= 1.0e-3, with_["steady_rms_error"]
+    assert max(with_["steady_rms_error"]) <= 0.6e-3, with_["steady_rms_error"]
+    assert max(with_["max_error"]) <= 13e-3, with_["max_error"]  # 40 mm without the boost
     fr = with_["friction"]
     assert fr["terms"] == ["drive"]
     for name, est in fr["estimates"].items():
@@ -50,13 +52,13 @@ def test_kamal_drive_friction_2n_5ns_per_m(tmp_path: Path) -> None:
 
 
 def test_kamal_drive_friction_short_run(tmp_path: Path) -> None:
-    """The same friction, 6 s (the last 5 s are the steady window), gains 20 and 200: the
-    terms already cut the steady RMS by more than 4x on both axes (94 / 41 mm against
-    12.6 / 8.0 mm)."""
+    """The same friction, 6 s (the last 5 s are the steady window), gains 20 and 200 (with
+    the scenario's filter and boost): the terms already cut the steady RMS by more than
+    10x on both axes (94 / 41 mm against 1.8 / 1.7 mm)."""
     plant = ["plant.drive_coulomb=2", "plant.drive_viscous=5", "duration_s=6"]
     _, _, ratio = _ratio(tmp_path, plant, ["friction.gamma_coulomb=20",
                                            "friction.gamma_viscous=200"])
-    assert min(ratio) >= 4.0, ratio
+    assert min(ratio) >= 10.0, ratio
 
 
 def test_the_log_carries_the_friction_estimates_the_law_has_on(tmp_path: Path) -> None:
@@ -90,12 +92,14 @@ def test_the_log_carries_the_friction_estimates_the_law_has_on(tmp_path: Path) -
 
 @pytest.mark.slow
 def test_kamal_without_plant_friction_the_terms_invent_little(tmp_path: Path) -> None:
-    """No friction on the plant: the estimates stay below 0.1 N (N·s/m) and the steady RMS
-    below 0.3 mm (0.24 / 0.12 mm against Theorem 1's 0.055 / 0.066 mm: the camera noise
-    drives the estimates, docs/paper/friction.md)."""
-    s = _run(tmp_path, "nofr", ["controller=theorem1_friction"])
-    assert s["faults"] == [] and max(s["steady_rms_error"]) <= 0.3e-3, s["steady_rms_error"]
-    assert max(s["friction"]["estimates"].values()) < 0.1, s["friction"]
+    """No friction on the plant, seed 0: the default run with the friction terms on is
+    within 1.2x of Theorem 1's steady RMS (0.065 / 0.070 mm against 0.055 / 0.066 mm: the
+    gradient filter keeps the camera's noise from driving the estimates; without it 4.3x /
+    1.8x, docs/paper/friction.md), and the estimates stay below 0.01 N (N·s/m)."""
+    plain, with_, ratio = _ratio(tmp_path, [], [])
+    worse = [1.0 / r for r in ratio]
+    assert max(worse) <= 1.2, (worse, plain["steady_rms_error"], with_["steady_rms_error"])
+    assert max(with_["friction"]["estimates"].values()) < 0.01, with_["friction"]
 
 
 @pytest.mark.slow
