@@ -29,6 +29,7 @@ hardware:
   loop:
     cpu: null                  # CPU to pin the 1 kHz loop thread to (the isolcpus core of deploy/README.md §3); null: leave the affinity alone
     priority: 80               # SCHED_FIFO priority of the loop, 1..98 (deploy/limits.d grants up to 95)
+    spin_us: null              # µs before each deadline the loop stops sleeping and spins; null: 200 (50 when simulated drives share its CPU)
     route_workqueues: false    # true: the unbound kernel work queues (a tty's bytes) on the loop's cpu for the run; writes /sys (root), see deploy/README.md §4b
 
 robot:

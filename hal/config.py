@@ -28,7 +28,7 @@ class HardwareConfigError(ConfigureError, ValueError):
 
 
 _HARDWARE_KEYS = {"backend", "rate_hz", "can", "serial", "cameras", "calibration", "loop"}
-_LOOP_KEYS = {"cpu", "priority", "route_workqueues"}
+_LOOP_KEYS = {"cpu", "priority", "route_workqueues", "spin_us"}
 _CAN_KEYS = {"interface", "channel", "bitrate", "options"}
 _SERIAL_KEYS = {"port", "baudrate"}
 _CAMERA_KEYS = {"left", "right", "width", "height", "fps"}
@@ -108,6 +108,10 @@ class HardwareConfig:
             loop keeps the affinity it has, except with a simulated firmware, which
             shares one CPU with the loop — see :func:`hal.backends.sim_firmware_cpu`).
         loop_priority: SCHED_FIFO priority of the loop (``hardware.loop.priority``).
+        loop_spin_us: how long before each deadline the loop stops sleeping and spins on
+            the clock, µs (``hardware.loop.spin_us``, 0 … the period; None: 200 µs, or
+            :data:`hal.backends.SHARED_CPU_SPIN_S` when simulated devices share the loop's
+            CPU — see :func:`hal.backends.clock_for`).
         route_workqueues: route the kernel's unbound work queues (which carry a tty's
             bytes) to the loop's CPU for the run and give the mask back after
             (``hardware.loop.route_workqueues``, default false). It writes the
@@ -138,6 +142,7 @@ class HardwareConfig:
     home_x_m: tuple[float, ...] | None = None
     loop_cpu: int | None = None
     loop_priority: int = 80
+    loop_spin_us: float | None = None
     route_workqueues: bool = False
     source: str = ""
 
@@ -236,6 +241,14 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
         loop_cpu = _int(loop_sec, "cpu", "hardware.loop", 0, 0, n_cpu - 1)
     # 99 is left to the kernel's own threads (watchdogs, migration)
     loop_prio = _int(loop_sec, "priority", "hardware.loop", 80, 1, 98)
+    spin_us = loop_sec.get("spin_us")
+    if spin_us is not None:
+        period_us = 1e6 / rate
+        if (isinstance(spin_us, bool) or not isinstance(spin_us, int | float)
+                or not 0.0 <= float(spin_us) < period_us):
+            raise _err("hardware.loop.spin_us", spin_us,
+                       f"a number of µs in [0, {period_us:g}) (below the loop's period)")
+        spin_us = float(spin_us)
     route_wq = loop_sec.get("route_workqueues", False)
     if not isinstance(route_wq, bool):
         raise _err("hardware.loop.route_workqueues", route_wq, "true or false")
@@ -304,7 +317,8 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
         cia402=_cia402_section(hw),
         odrive=_odrive_section(hw),
         tension_min_n=t_min, tension_max_n=t_max, watchdog_timeout_s=wd, home_x_m=home_x,
-        loop_cpu=loop_cpu, loop_priority=loop_prio, route_workqueues=route_wq,
+        loop_cpu=loop_cpu, loop_priority=loop_prio, loop_spin_us=spin_us,
+        route_workqueues=route_wq,
         source=source)
     return cfg
 

@@ -307,6 +307,7 @@ class RealTimeClock:
             # t_s is measured from it, so a simulated device's own timed record (its
             # silences from the host) can be set against the log
             "t0_monotonic_s": self._t0,
+            "spin_us": self.spin_s * 1e6,
             "overruns": self.overruns,
             "overrun_fraction": self.overruns / max(1, self.cycles),
             "missed_periods": self.missed_periods,

@@ -187,6 +187,7 @@ def compose_odrive_rig(built: Any, **opts: Any) -> Rig:
     return Rig(drives_dev, encoders, tracker, "odrive",
                lockstep=_Lockstep(holder) if lockstep else None, truth=truth,
                info={"bus": bus, "firmware": holder, "plant": plant, "loop_cpu": loop_cpu,
+                     "sim_shares_loop_cpu": sim and not lockstep and loop_cpu is not None,
                      "injector": injector, "config": cfg, "odrive": ocfg,
                      "mode": "lockstep" if lockstep else "realtime"})
 

@@ -136,12 +136,30 @@ def check_injection_times(schedule: list[tuple[str, float]], duration_s: float) 
                                       f"{duration_s:g} s run; allowed: [0, {duration_s:g}) s")
 
 
+#: how long before each deadline the loop spins on the clock when it has its CPU to itself
+#: (the lab PC's drives are separate hardware): an idle vCPU of this project's CI VM takes
+#: up to several ms to wake, and a sleep until the deadline would start late
+#: (``hardware.loop.spin_us`` overrides it), s
+HARDWARE_SPIN_S = 2e-4
+#: the same when simulated devices run at SCHED_FIFO on the loop's CPU (``--interface
+#: virtual``, ``--port sim``), s. The CPU is then rarely idle when the deadline comes (the
+#: devices answer the tick meanwhile), and every µs spun is real-time CPU the devices do
+#: not get: with 200 µs the loop's spin, its work and the devices' together came near the
+#: kernel's real-time budget (``sched_rt_runtime_us``: 950 ms of each second per CPU),
+#: the kernel logged "RT throttling activated", and the devices went unserved for up to
+#: ~50 ms — the plant then caught up at once and the run ended in a drift stop or tracked
+#: at 2–20× the lockstep error. With 50 µs the same 10 s runs over ``can`` and ``cia402``
+#: tracked within 1.2× of the sim backend (docs/figures/realtime.md)
+SHARED_CPU_SPIN_S = 5e-5
+
+
 def realtime_clock(period_s: float, rt: bool = True, cpu: int | None = None,
-                   priority: int = 80) -> Any:
-    """The real-time clock of :mod:`hal.rt` (SCHED_FIFO at ``priority`` when ``rt``)."""
+                   priority: int = 80, spin_s: float = HARDWARE_SPIN_S) -> Any:
+    """The real-time clock of :mod:`hal.rt` (SCHED_FIFO at ``priority`` when ``rt``),
+    spinning the last ``spin_s`` before each deadline."""
     from hal.rt import RealTimeClock
 
-    return RealTimeClock(period_s, rt=rt, cpu=cpu, priority=priority)
+    return RealTimeClock(period_s, rt=rt, cpu=cpu, priority=priority, spin_s=spin_s)
 
 
 def sim_firmware_cpu(cfg: HardwareConfig) -> int | None:
@@ -193,15 +211,26 @@ def clock_for(rig: Rig, period_s: float, rt: bool = True) -> Any:
     """The clock of a composed rig: :class:`hal.loop.LockstepClock` when its simulated
     firmware runs in lockstep (deterministic, for tests), else the real-time clock of
     :mod:`hal.rt` on the rig's loop CPU (``rig.info["loop_cpu"]``) at the configuration's
-    priority, with the bus stamping each tick with the time it is actually sent."""
+    priority, spinning ``hardware.loop.spin_us`` before each deadline (unset:
+    :data:`SHARED_CPU_SPIN_S` when the rig's simulated devices share the loop's CPU,
+    ``rig.info["sim_shares_loop_cpu"]``, else :data:`HARDWARE_SPIN_S`), with the bus
+    stamping each tick with the time it is actually sent."""
     if rig.lockstep is not None:
         from hal.loop import LockstepClock
 
         return LockstepClock(rig, period_s)
     cfg = rig.info.get("config")
     cpu = rig.info.get("loop_cpu", getattr(cfg, "loop_cpu", None))
+    spin_us = getattr(cfg, "loop_spin_us", None)
+    if spin_us is not None:
+        spin_s = float(spin_us) * 1e-6
+    elif rig.info.get("sim_shares_loop_cpu"):
+        spin_s = SHARED_CPU_SPIN_S
+    else:
+        spin_s = HARDWARE_SPIN_S
     clock = realtime_clock(period_s, rt, cpu=cpu if isinstance(cpu, int) else None,
-                           priority=int(getattr(cfg, "loop_priority", 80)))
+                           priority=int(getattr(cfg, "loop_priority", 80)),
+                           spin_s=min(spin_s, 0.5 * period_s))
     bus = rig.info.get("bus")
     if bus is not None and hasattr(bus, "time_source"):
         # ticks stamped when actually sent (DriveBus), once the clock runs

@@ -91,5 +91,6 @@ def open_can_rig(cfg: HardwareConfig, home_m: Sequence[float] | np.ndarray, hold
                truth=peer.truth if peer is not None else None,
                info={**(peer.info if peer is not None else {}), "bus": bus,
                      "loop_cpu": peer.loop_cpu if peer is not None else cfg.loop_cpu,
+                     "sim_shares_loop_cpu": peer is not None and peer.loop_cpu is not None,
                      "injector": injector, "config": cfg, "capture": capture,
                      "mode": "lockstep" if lockstep is not None else "realtime"})

@@ -113,6 +113,7 @@ def open_serial_rig(cfg: HardwareConfig, home_m: Sequence[float] | np.ndarray, h
                truth=peer.truth if peer is not None else None,
                info={**info, "bus": bus, "injector": injector, "config": cfg,
                      "mode": "realtime", "loop_cpu": loop_cpu,
+                     "sim_shares_loop_cpu": peer is not None and loop_cpu is not None,
                      # what open_link tuned for the run ("workqueue_note" for run.json)
                      "link_tuning": holder})
 

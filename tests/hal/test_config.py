@@ -52,6 +52,25 @@ def test_loop_section_sets_cpu_and_priority() -> None:
     assert (parse_config({}).loop_cpu, parse_config({}).loop_priority) == (None, 80)
 
 
+def test_the_loops_spin_is_chosen_for_who_shares_its_cpu() -> None:
+    """hardware.loop.spin_us, else 50 µs when simulated devices run on the loop's CPU
+    (what the loop spins they do not get) and 200 µs when it has the CPU to itself."""
+    from types import SimpleNamespace
+
+    from hal.backends import HARDWARE_SPIN_S, SHARED_CPU_SPIN_S, clock_for
+
+    def spin(cfg: object, shared: bool) -> float:
+        rig = SimpleNamespace(lockstep=None, info={"config": cfg, "sim_shares_loop_cpu": shared})
+        return clock_for(rig, 1e-3).spin_s  # type: ignore[arg-type]
+
+    d = _lab()
+    assert parse_config(d).loop_spin_us is None
+    assert spin(parse_config(d), True) == SHARED_CPU_SPIN_S == 5e-5
+    assert spin(parse_config(d), False) == HARDWARE_SPIN_S == 2e-4
+    d["hardware"]["loop"] = {"spin_us": 120}
+    assert spin(parse_config(d), True) == spin(parse_config(d), False) == pytest.approx(1.2e-4)
+
+
 def test_unknown_backend_is_refused() -> None:
     with pytest.raises(Exception,
                        match=r"backend='ethercat' unknown; available: can, cia402, odrive, serial, sim"):
@@ -80,6 +99,10 @@ def test_unknown_backend_is_refused() -> None:
      r"hardware.loop.cpu=64 .* allowed: an integer in \[0, \d+\]"),
     (lambda d: d["hardware"].update(loop={"priority": 99}),
      r"hardware.loop.priority=99 .* allowed: an integer in \[1, 98\]"),
+    (lambda d: d["hardware"].update(loop={"spin_us": 1000}),
+     r"hardware.loop.spin_us=1000 .* allowed: a number of µs in \[0, 1000\)"),
+    (lambda d: d["hardware"].update(loop={"spin_us": -5}),
+     r"hardware.loop.spin_us=-5 .* allowed: a number of µs in \[0, 1000\)"),
     (lambda d: d["hardware"].update(loop={"isolcpus": 1}),
      r"unknown key\(s\) \['hardware.loop.isolcpus'\]; allowed in hardware.loop: "),
 ])

@@ -12,6 +12,7 @@ the tracking (tests/hal/test_loop.py, test_faults_can.py).
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -31,6 +32,8 @@ def test_default_run_over_virtual_can_in_real_time(tmp_path: Path) -> None:
     run_built(b, tmp_path, rig=rig, clock=clock)
     s = check_realtime_run(tmp_path)
     assert s["loop"]["cycles"] > 0
+    # the simulated firmware shares the loop's CPU: the loop spins 50 µs, not 200
+    assert json.loads((tmp_path / "run.json").read_text())["loop"]["spin_us"] == 50.0
     p = rig.info["plant"]
     assert p.applied_max_n <= 80.0 and p.applied_min_nonzero_n >= 0.0
 
