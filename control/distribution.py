@@ -44,6 +44,7 @@ from __future__ import annotations
 
 from functools import lru_cache
 from itertools import combinations
+from typing import Any
 
 import numpy as np
 
@@ -151,6 +152,19 @@ def _candidates(g: np.ndarray, h: np.ndarray, r: int) -> np.ndarray:
                           axis=0)
 
 
+def _closed_form_in_box(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                        level: float) -> tuple[Any, ...]:
+    """(a, w, lo, hi as float arrays, u_p, the closed form u*, whether u* is in the box)."""
+    a = np.asarray(a, dtype=float)
+    w = np.asarray(w, dtype=float)
+    lo = np.asarray(lo, dtype=float)
+    hi = np.asarray(hi, dtype=float)
+    u_p = lo + level * (hi - lo)
+    u0 = u_p + a.T @ np.linalg.solve(a @ a.T, w - a @ u_p)  # closed_form, inlined
+    inside = bool((u0 - lo).min() >= -TOL and (hi - u0).min() >= -TOL)
+    return a, w, lo, hi, u_p, u0, inside
+
+
 def wrench_feasible(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                     level: float = 0.5) -> bool:
     """Whether (QP) is feasible: ``distribute_wrench(a, w, lo, hi, level)[1]``, sooner.
@@ -165,17 +179,12 @@ def wrench_feasible(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray
     Raises:
         numpy.linalg.LinAlgError: A has rank < n (a singular pose).
     """
-    a = np.asarray(a, dtype=float)
-    w = np.asarray(w, dtype=float)
-    lo = np.asarray(lo, dtype=float)
-    hi = np.asarray(hi, dtype=float)
+    a, w, lo, hi, u_p, u0, inside = _closed_form_in_box(a, w, lo, hi, level)
+    if inside:
+        return True
     n, m = a.shape
     if candidate_count(m, n) > MAX_CANDIDATES:
-        return distribute_wrench(a, w, lo, hi, level)[1]
-    u_p = lo + level * (hi - lo)
-    u0 = u_p + a.T @ np.linalg.solve(a @ a.T, w - a @ u_p)
-    if (u0 - lo).min() >= -TOL and (hi - u0).min() >= -TOL:
-        return True
+        return dual_newton(a, w, lo, hi, u_p)[1]
     r = m - n
     null = np.linalg.svd(a)[2][n:].T
     g = np.vstack([null, -null])
@@ -204,13 +213,8 @@ def distribute_wrench(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarr
     Raises:
         numpy.linalg.LinAlgError: A has rank < n (a singular pose).
     """
-    a = np.asarray(a, dtype=float)
-    w = np.asarray(w, dtype=float)
-    lo = np.asarray(lo, dtype=float)
-    hi = np.asarray(hi, dtype=float)
-    u_p = lo + level * (hi - lo)
-    u0 = u_p + a.T @ np.linalg.solve(a @ a.T, w - a @ u_p)  # closed_form, inlined
-    if (u0 - lo).min() >= -TOL and (hi - u0).min() >= -TOL:
+    a, w, lo, hi, u_p, u0, inside = _closed_form_in_box(a, w, lo, hi, level)
+    if inside:
         return u0, True
     n, m = a.shape
     r = m - n
