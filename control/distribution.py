@@ -120,7 +120,9 @@ def closed_form(a: np.ndarray, w: np.ndarray, u_p: np.ndarray) -> np.ndarray:
 @lru_cache(maxsize=64)
 def _row_sets(rows: int, size: int) -> np.ndarray:
     """Every set of ``size`` of ``rows`` constraint rows, (C(rows, size), size)."""
-    return np.array(list(combinations(range(rows), size)), dtype=int)
+    out = np.array(list(combinations(range(rows), size)), dtype=int)
+    out.flags.writeable = False  # shared by every caller
+    return out
 
 
 def _candidates_of_size(g: np.ndarray, h: np.ndarray, r: int, size: int) -> np.ndarray:
@@ -240,10 +242,11 @@ def wrench_feasible_batch(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.n
     """:func:`wrench_feasible` of k problems at once: a (k, n, m), w (k, n) → (k,) bool.
 
     The closed form and the candidates with one active bound are computed for all k
-    together (with the null-space projector P = I − Aᵀ(AAᵀ)⁻¹A: the candidate that puts
-    cable i at bound b is u* + (b − u*_i) P e_i / P_ii), then with two (cables i and j at
-    their bounds: u* + P[:, (i, j)] P_SS⁻¹ (b_S − u*_S)); only a problem none of these
-    settles goes on to :func:`wrench_feasible`'s larger active sets (redundancy ≥ 3).
+    together, with the projector onto the null space, P = N Nᵀ (N orthonormal, from the
+    SVD as :func:`distribute_wrench` takes it): the candidate that puts cable i at bound b
+    is u* + (b − u*_i) P e_i / P_ii; then those with two (cables i and j at their bounds:
+    u* + P[:, (i, j)] P_SS⁻¹ (b_S − u*_S)). Only a problem none of these settles goes on
+    to :func:`wrench_feasible`'s larger active sets (redundancy ≥ 3).
     The pre-run check asks this for every parameter set at each sample of a trajectory
     (34 sets).
 
@@ -268,7 +271,11 @@ def wrench_feasible_batch(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.n
     if len(rest) == 0:
         return ok
     ar, ur = a[rest], u0[rest]
-    proj = np.eye(m) - np.transpose(ar, (0, 2, 1)) @ np.linalg.solve(aat[rest], ar)
+    # P = N Nᵀ from an orthonormal null-space basis (the SVD, as distribute_wrench takes
+    # it): I − Aᵀ(AAᵀ)⁻¹A leaves rounding of ~1e-16·cond(AAᵀ) where a cable is essential
+    # (P_ii = 0), which a step (b − u*_i)/P_ii would blow up into a false candidate
+    null = np.linalg.svd(ar)[2][:, n:, :]  # (k', r, m)
+    proj = np.transpose(null, (0, 2, 1)) @ null
     diag = np.diagonal(proj, axis1=1, axis2=2)  # (k', m): |N_i|²
     usable = diag > 1e-14
     safe = np.where(usable, diag, 1.0)

@@ -117,3 +117,23 @@ def test_the_batched_feasibility_check_gives_each_problems_verdict() -> None:
         assert got.tolist() == want, (n, m)
         seen += int(got.sum())
     assert 40 < seen < 220  # both verdicts
+
+
+def test_the_batched_check_is_not_fooled_by_an_essential_cable() -> None:
+    """A planar point between two anti-parallel cables and a third: the pair's direction
+    is fixed by the wrench (each of the two is essential, P_ii = 0). A projector formed as
+    I − Aᵀ(AAᵀ)⁻¹A leaves ~1e-13 there and once called such poses feasible; the batch
+    must give the LP's verdict on every one."""
+    rng = np.random.default_rng(3)
+    k = 300
+    th = rng.uniform(0.0, 2 * np.pi, k)
+    th3 = rng.uniform(0.0, 2 * np.pi, k)
+    s_ = np.stack([np.cos(th), np.sin(th)], axis=1)
+    s3 = np.stack([np.cos(th3), np.sin(th3)], axis=1)
+    a = np.stack([s_, -s_, s3], axis=2)  # (k, 2, 3)
+    lo, hi = np.full(3, 1.0), np.full(3, 100.0)
+    w = rng.normal(scale=30.0, size=(k, 2))
+    got = wrench_feasible_batch(a, w, lo, hi)
+    want = [feasible_lp(a[j], w[j], lo, hi) for j in range(k)]
+    assert got.tolist() == want
+    assert 0 < sum(want) < k  # both verdicts
