@@ -86,6 +86,17 @@ class FrictionTerms:
     boost: float = 1.0
     boost_level: float = 1.0e-3
     boost_time_s: float = 0.5
+    #: per-actuator 2 × 2 least-squares gain on (F̂_c,i, F̂_v,i) (docs/paper/friction.md):
+    #: dθ̂_i/dt = −g_i G^½ Q_i G^½ φ_i z_i, G = diag(γ_c, γ_v), φ_i = (sgn_ε(v_i), v_i),
+    #: dQ_i/dt = −κ Q_i φ̄_i φ̄_iᵀ Q_i / (1 + ν φ̄_iᵀ Q_i φ̄_i) + λ Q_i, φ̄_i = G^½ φ_i, its
+    #: eigenvalues clipped into [``ls_floor``, ``ls_ceiling``]; Q_i(0) = ``ls_initial`` I.
+    #: κ = ``ls_rate`` (0: off, the gradient law), ν = ``ls_norm``, λ = ``ls_forget_per_s``
+    ls_rate: float = 0.0
+    ls_norm: float = 0.0
+    ls_forget_per_s: float = 0.0
+    ls_floor: float = 0.1
+    ls_ceiling: float = 1.0
+    ls_initial: float = 1.0
 
     def __post_init__(self) -> None:
         size = 3 * self.m + self.n
@@ -107,6 +118,12 @@ class FrictionTerms:
             raise ValueError(f"friction gradient_filter_s={self.gradient_filter_s!r} must be "
                              f">= 0, boost={self.boost!r} >= 1, boost_level="
                              f"{self.boost_level!r} and boost_time_s={self.boost_time_s!r} > 0")
+        if not (self.ls_rate >= 0.0 and self.ls_norm >= 0.0 and self.ls_forget_per_s >= 0.0
+                and 0.0 < self.ls_floor <= self.ls_initial <= self.ls_ceiling):
+            raise ValueError(f"friction ls_rate={self.ls_rate!r}, ls_norm={self.ls_norm!r}, ls_forget_per_s="
+                             f"{self.ls_forget_per_s!r} must be >= 0 and 0 < ls_floor="
+                             f"{self.ls_floor!r} <= ls_initial={self.ls_initial!r} <= "
+                             f"ls_ceiling={self.ls_ceiling!r}")
         if self.rate not in RATES:
             raise ValueError(f"friction.rate={self.rate!r} unknown; allowed: {', '.join(RATES)}")
 
@@ -157,9 +174,17 @@ def static_regressor(ft: FrictionTerms, xdot: np.ndarray) -> np.ndarray:
     return sgn(xdot, ft.static_width)
 
 
+def _ls_on(ft: FrictionTerms) -> bool:
+    return ft.ls_rate > 0.0 and ft.drive
+
+
 def aux_size(ft: FrictionTerms) -> int:
-    """Length of the adaptation's own state: the filtered Ĵ s (m) and its mean square (m)."""
-    return 2 * ft.m if (ft.gradient_filter_s > 0.0 or ft.boost > 1.0) else 0
+    """Length of the adaptation's own state: the filtered Ĵ s (m) and its mean square (m);
+    with the least-squares gain each actuator's Q_i (3 m: q11, q12, q22)."""
+    base = ft.gradient_filter_s > 0.0 or ft.boost > 1.0 or _ls_on(ft)
+    if not base:
+        return 0
+    return 2 * ft.m + (3 * ft.m if _ls_on(ft) else 0)
 
 
 def gradient_signal(ft: FrictionTerms, aux: tuple[float, ...], dt: float, js: np.ndarray
@@ -176,20 +201,64 @@ def gradient_signal(ft: FrictionTerms, aux: tuple[float, ...], dt: float, js: np
     js = np.asarray(js, dtype=float)
     if aux_size(ft) == 0:
         return js, np.ones(m), ()
-    a = np.asarray(aux, dtype=float) if len(aux) == 2 * m else np.zeros(2 * m)
-    z, r = a[:m], a[m:]
+    size = aux_size(ft)
+    a = np.asarray(aux, dtype=float) if len(aux) == size else _aux0(ft)
+    z, r, rest = a[:m], a[m:2 * m], a[2 * m:]
     z = z + min(1.0, dt / ft.gradient_filter_s) * (js - z) if ft.gradient_filter_s > 0.0 else js
     r = r + min(1.0, dt / ft.boost_time_s) * (z * z - r)
     mult = np.ones(m)
     if ft.boost > 1.0:
         mult = 1.0 + (ft.boost - 1.0) * r * r / (r * r + ft.boost_level ** 4)
-    return z, mult, tuple(float(v) for v in np.concatenate([z, r]))
+    return z, mult, tuple(float(v) for v in np.concatenate([z, r, rest]))
+
+
+def _aux0(ft: FrictionTerms) -> np.ndarray:
+    """The adaptation's initial own state (:func:`aux_size`)."""
+    m = ft.m
+    out = [np.zeros(2 * m)]
+    if _ls_on(ft):
+        q = np.zeros((3, m))
+        q[0] = q[2] = ft.ls_initial
+        out.append(q.T.ravel())
+    return np.concatenate(out)
+
+
+def ls_gain(ft: FrictionTerms, aux: tuple[float, ...], dt: float, rows: np.ndarray
+            ) -> tuple[np.ndarray | None, tuple[float, ...]]:
+    """(each actuator's 2 × 2 gain G^½ Q_i G^½ on (F̂_c,i, F̂_v,i), shape (m, 2, 2), or None
+    when the least-squares gain is off; the adaptation's new own state).
+
+    Q_i, normalised to the base gains G = diag(γ_c, γ_v) (Q_i = I is the gradient law),
+    shrinks along each actuator's excited direction φ̄_i = G^½ (sgn_ε(v_i), v_i):
+    dQ/dt = −κ Q φ̄ φ̄ᵀ Q / (1 + ν φ̄ᵀ Q φ̄) + λ Q, then its eigenvalues are clipped into
+    [floor, ceiling] (an Euler step at dt, as the rest of the law)."""
+    if not _ls_on(ft):
+        return None, aux
+    m = ft.m
+    a = np.array(aux, dtype=float) if len(aux) == aux_size(ft) else _aux0(ft)
+    q = a[2 * m:5 * m].reshape(m, 3)
+    Q = np.empty((m, 2, 2))
+    Q[:, 0, 0], Q[:, 0, 1], Q[:, 1, 0], Q[:, 1, 1] = q[:, 0], q[:, 1], q[:, 1], q[:, 2]
+    gh = np.sqrt(np.array([ft.gain[0], ft.gain[m]], dtype=float))  # G^½ (one per block)
+    phi = np.stack([rows[0], rows[1]], axis=1) * gh[None, :]       # (m, 2)
+    qp = np.einsum("mij,mj->mi", Q, phi)
+    den = 1.0 + ft.ls_norm * np.einsum("mi,mi->m", phi, qp)
+    Q = Q + dt * (-ft.ls_rate * np.einsum("mi,mj->mij", qp, qp) / den[:, None, None]
+                  + ft.ls_forget_per_s * Q)
+    Q = 0.5 * (Q + np.transpose(Q, (0, 2, 1)))
+    w, vec = np.linalg.eigh(Q)
+    w = np.clip(w, ft.ls_floor, ft.ls_ceiling)
+    Q = np.einsum("mik,mk,mjk->mij", vec, w, vec)
+    a[2 * m:5 * m] = np.stack([Q[:, 0, 0], Q[:, 0, 1], Q[:, 1, 1]], axis=1).ravel()
+    gain = Q * np.outer(gh, gh)[None, :, :]
+    return gain, tuple(float(v) for v in a)
 
 
 def adapt(ft: FrictionTerms, theta: np.ndarray, dt: float, rows: np.ndarray,
           ys: np.ndarray, js: np.ndarray, s: np.ndarray, sigma: float = 0.0,
           nominal: np.ndarray | None = None,
-          mult: np.ndarray | None = None) -> tuple[float, ...]:
+          mult: np.ndarray | None = None,
+          ls: np.ndarray | None = None) -> tuple[float, ...]:
     """One projected step of dθ̂_a/dt = −Γ_a Y_aᵀ (Ĵ s), dθ̂_s/dt = −Γ_s Y_sᵀ s.
 
     Args:
@@ -199,6 +268,8 @@ def adapt(ft: FrictionTerms, theta: np.ndarray, dt: float, rows: np.ndarray,
         s: the tracking variable (n).
         sigma, nominal: the σ-modification's leak toward the nominal values.
         mult: each actuator's gain multiplier (:func:`gradient_signal`; None: 1).
+        ls: each actuator's 2 × 2 gain on its Coulomb and viscous estimates
+            (:func:`ls_gain`; None: the diagonal ``gain``).
     """
     th = np.asarray(theta, dtype=float)
     grad = np.concatenate([(rows * js[None, :]).ravel(), ys * s])
@@ -206,7 +277,15 @@ def adapt(ft: FrictionTerms, theta: np.ndarray, dt: float, rows: np.ndarray,
     if mult is not None:  # each actuator's multiplier on its three blocks
         gain = gain * np.concatenate([np.tile(np.asarray(mult, dtype=float), 3),
                                       np.ones(ft.n)])
-    new = th - dt * gain * grad * ft.mask()
+    step = gain * grad
+    if ls is not None:  # the drive blocks take the 2 × 2 gain instead of the diagonal one
+        m = ft.m
+        g2 = np.stack([rows[0] * js, rows[1] * js], axis=1)         # (m, 2)
+        d2 = np.einsum("mij,mj->mi", ls, g2)
+        if mult is not None:
+            d2 = d2 * np.asarray(mult, dtype=float)[:, None]
+        step[:m], step[m:2 * m] = d2[:, 0], d2[:, 1]
+    new = th - dt * step * ft.mask()
     if sigma > 0.0 and nominal is not None:
         new = new - dt * sigma * (th - nominal) * ft.mask()
     new = np.clip(new, ft.lo, ft.hi)

@@ -50,6 +50,7 @@ from control.friction import FrictionTerms
 from control.friction import actuator_compensation as _fr_comp
 from control.friction import adapt as _fr_adapt
 from control.friction import gradient_signal as _fr_grad
+from control.friction import ls_gain as _fr_ls
 from control.friction import static_regressor as _fr_static
 from control.guard import SINGULAR_CONDITION as SINGULAR_CONDITION  # re-exported
 from control.guard import adaptation_hold, condition_guard
@@ -419,8 +420,9 @@ class Law:
         fr = self._fr
         assert fr is not None
         z, mult, aux = _fr_grad(fr, state.fr_aux, dt, jt_hat.T @ s)
+        ls, aux = _fr_ls(fr, aux, dt, rows)
         th = _fr_adapt(fr, np.asarray(state.theta_f, dtype=float), dt, rows, ys,
-                       z, s, self.adapt.leakage_per_s, np.asarray(fr.theta0), mult)
+                       z, s, self.adapt.leakage_per_s, np.asarray(fr.theta0), mult, ls)
         return th, aux
 
     def update(self, t: float, dt: float, meas: Measurement, ref: Reference,

@@ -46,6 +46,12 @@ DEFAULTS: dict[str, Any] = {
     "boost": 1.0,
     "boost_level": 1.0e-3,
     "boost_time_s": 0.5,
+    "ls_rate": 0.0,
+    "ls_norm": 0.0,
+    "ls_forget_per_s": 0.0,
+    "ls_floor": 0.1,
+    "ls_ceiling": 1.0,
+    "ls_initial": 1.0,
 }
 #: numeric keys -> (min, max, unit); joined into :data:`paradapt.scenario.RANGES`
 RANGES: dict[str, tuple[float, float, str]] = {
@@ -74,6 +80,14 @@ RANGES: dict[str, tuple[float, float, str]] = {
     "friction.boost_level": (1e-9, 10.0, "m/s (rad/s): RMS of the filtered Ĵ s at which the "
                                          "boost is half-way"),
     "friction.boost_time_s": (1e-3, 100.0, "s: averaging time of that RMS"),
+    "friction.ls_rate": (0.0, 1e6, "kappa of the per-actuator 2x2 least-squares gain on the "
+                                   "Coulomb and viscous estimates (its Q shrinks along the "
+                                   "excited direction at this rate); 0: off (the gradient law)"),
+    "friction.ls_norm": (0.0, 1e6, "nu of that gain's normalisation 1 + nu phi^T Q phi; 0: none"),
+    "friction.ls_forget_per_s": (0.0, 1e3, "1/s: that gain's forgetting (Q grows at this rate)"),
+    "friction.ls_floor": (1e-6, 1e6, "lowest eigenvalue of Q (x the base gains)"),
+    "friction.ls_ceiling": (1e-6, 1e6, "highest eigenvalue of Q (x the base gains)"),
+    "friction.ls_initial": (1e-6, 1e6, "Q at the start (x the base gains)"),
 }
 CHOICES: dict[str, tuple[str, ...]] = {"friction.rate": RATES}
 #: the on/off keys
@@ -134,4 +148,8 @@ def terms(sec: dict[str, Any], controller: str, m: int, n: int) -> FrictionTerms
                          theta0=tuple(nom), lo=tuple(lo), hi=tuple(hi), gain=tuple(gain),
                          gradient_filter_s=float(sec["gradient_filter_s"]),
                          boost=float(sec["boost"]), boost_level=float(sec["boost_level"]),
-                         boost_time_s=float(sec["boost_time_s"]))
+                         boost_time_s=float(sec["boost_time_s"]),
+                         ls_rate=float(sec["ls_rate"]), ls_norm=float(sec["ls_norm"]),
+                         ls_forget_per_s=float(sec["ls_forget_per_s"]),
+                         ls_floor=float(sec["ls_floor"]), ls_ceiling=float(sec["ls_ceiling"]),
+                         ls_initial=float(sec["ls_initial"]))

@@ -131,3 +131,7 @@ friction:                     # the terms of the *_friction laws (theorem1_frict
   boost: 10.0                 # the gains x boost while the filtered J^ s is large (the learning transient); 1: off
   boost_level: 4.0e-3         # m/s, the filtered J^ s RMS at which the boost is half-way
   boost_time_s: 0.3           # s, averaging time of that RMS
+  ls_rate: 0.05               # kappa of the per-cable 2x2 least-squares gain on the Coulomb and viscous estimates; 0: off (the gradient law)
+  ls_initial: 4.0             # its Q at the start, x the base gains (shrinks along each cable's excited direction)
+  ls_ceiling: 4.0             # Q's largest eigenvalue, x the base gains
+  ls_floor: 0.2               # Q's smallest eigenvalue, x the base gains

@@ -183,5 +183,50 @@ def test_the_gradient_filter_and_the_error_schedule() -> None:
     ten = np.asarray(adapt(base, th0, 1e-3, rows, np.ones(2), -js, np.ones(2),
                            mult=np.full(3, 10.0)))
     np.testing.assert_allclose((ten - th0)[:9], 10.0 * (one - th0)[:9], rtol=1e-12)
+    static = dataclasses.replace(base, static=True)
+    one_s = np.asarray(adapt(static, th0, 1e-3, rows, np.ones(2), -js, np.ones(2)))
+    ten_s = np.asarray(adapt(static, th0, 1e-3, rows, np.ones(2), -js, np.ones(2),
+                             mult=np.full(3, 10.0)))
+    assert np.any(one_s[9:] != th0[9:])
+    np.testing.assert_array_equal(ten_s[9:], one_s[9:])
     with pytest.raises(ValueError, match="boost=0.5"):
         dataclasses.replace(base, boost=0.5)
+
+
+def test_the_least_squares_gain() -> None:
+    """ls_gain: off, no gain and the state unchanged; Q = I is the gradient law; Q shrinks
+    along the excited direction φ̄ = G^½ (sgn_ε(v), v) and not across it, its eigenvalues
+    never leave [floor, ceiling]."""
+    import dataclasses
+
+    from control.friction import adapt, aux_size, gradient_signal, ls_gain
+
+    base = terms(gain=10.0)
+    gain, aux = ls_gain(base, (1.0, 2.0), 1e-3, np.ones((3, 3)))
+    assert gain is None and aux == (1.0, 2.0)
+    ls = dataclasses.replace(base, gain=(10.0,) * 3 + (100.0,) * 3 + (10.0,) * 5,
+                             ls_rate=1e-12, ls_floor=0.1, ls_ceiling=2.0, ls_initial=1.0)
+    assert aux_size(ls) == 15
+    rows = np.array([[1.0, -1.0, 0.5], [0.3, -0.3, 0.1], [0.0, 0.0, 0.0]])
+    js = np.array([0.01, -0.02, 0.03])
+    z, mult, aux = gradient_signal(ls, (), 1e-3, js)
+    g, aux = ls_gain(ls, aux, 1e-3, rows)
+    th0 = np.full(11, 1.0)
+    plain = np.asarray(adapt(ls, th0, 1e-3, rows, np.ones(2), js, np.ones(2)))
+    with_ls = np.asarray(adapt(ls, th0, 1e-3, rows, np.ones(2), js, np.ones(2), ls=g))
+    np.testing.assert_allclose(with_ls, plain, rtol=1e-9)
+    fast = dataclasses.replace(ls, ls_rate=1.0)
+    aux = ()
+    for _ in range(5000):
+        _, _, aux = gradient_signal(fast, aux, 1e-3, js)
+        g, aux = ls_gain(fast, aux, 1e-3, rows)
+    gh = np.sqrt([10.0, 100.0])
+    q = g / np.outer(gh, gh)[None]
+    for i in range(3):
+        w = np.linalg.eigvalsh(q[i])
+        assert 0.1 - 1e-12 <= w[0] <= w[1] <= 2.0 + 1e-12
+        phi = rows[:2, i] * gh
+        along, across = phi / np.linalg.norm(phi), np.array([-phi[1], phi[0]]) / np.linalg.norm(phi)
+        assert along @ q[i] @ along < 0.11 and across @ q[i] @ across > 0.99
+    with pytest.raises(ValueError, match="ls_floor=0.5 <= ls_initial=0.2"):
+        dataclasses.replace(ls, ls_floor=0.5, ls_initial=0.2)

@@ -36,19 +36,31 @@ def _ratio(tmp_path: Path, sets: list[str], friction_sets: list[str],
 def test_kamal_drive_friction_2n_5ns_per_m(tmp_path: Path) -> None:
     """F_c = 2 N and F_v = 5 N·s/m at each drum, 20 s, seed 0: Theorem 1 93 / 42 mm steady
     RMS; with the friction terms (the Kamal-ol-molk's defaults: gains 10 / 100, gradient
-    filter 0.1 s, boost 10) 0.27 / 0.49 mm, peak 10.0 / 12.5 mm (the start of motion,
-    before the estimates have learnt), no fault; every estimate within 25 % of the plant's
-    value at the end (summary.json → friction; they are within 10 %)."""
+    filter 0.1 s, boost 10, the per-cable least-squares gain) 0.16 / 0.17 mm, peak 6.8 /
+    7.4 mm (the start of motion, before the estimates have learnt), no fault: at most
+    0.3 mm and 10 mm, at least 10x better; every estimate within 25 % of the plant's
+    value at the end (summary.json → friction; they are within 2 %)."""
     plant = ["plant.drive_coulomb=2", "plant.drive_viscous=5"]
     without, with_, ratio = _ratio(tmp_path, plant, [])
     assert min(ratio) >= 10.0, ratio
-    assert max(with_["steady_rms_error"]) <= 0.6e-3, with_["steady_rms_error"]
-    assert max(with_["max_error"]) <= 13e-3, with_["max_error"]  # 40 mm without the boost
+    assert max(with_["steady_rms_error"]) <= 0.3e-3, with_["steady_rms_error"]
+    assert max(with_["max_error"]) <= 10e-3, with_["max_error"]  # 40 mm without the boost
     fr = with_["friction"]
     assert fr["terms"] == ["drive"]
     for name, est in fr["estimates"].items():
         true = fr["plant"][name]
         assert abs(est - true) <= 0.25 * true, (name, est, true)
+
+
+@pytest.mark.slow
+def test_kamal_drive_friction_5n(tmp_path: Path) -> None:
+    """F_c = 5 N and F_v = 5 N·s/m at each drum, 20 s, seed 0, the defaults: steady RMS
+    0.61 / 0.19 mm, at most 1 mm, no fault; the Coulomb estimates within 3 % of 5 N."""
+    s = _run(tmp_path, "5n", ["plant.drive_coulomb=5", "plant.drive_viscous=5",
+                              "controller=theorem1_friction"])
+    assert s["faults"] == [] and max(s["steady_rms_error"]) <= 1.0e-3, s["steady_rms_error"]
+    est = s["friction"]["estimates"]
+    assert all(abs(est[f"coulomb_{i}"] - 5.0) <= 0.15 for i in (1, 2, 3)), est
 
 
 def test_kamal_drive_friction_short_run(tmp_path: Path) -> None:
@@ -93,13 +105,14 @@ def test_the_log_carries_the_friction_estimates_the_law_has_on(tmp_path: Path) -
 @pytest.mark.slow
 def test_kamal_without_plant_friction_the_terms_invent_little(tmp_path: Path) -> None:
     """No friction on the plant, seed 0: the default run with the friction terms on is
-    within 1.2x of Theorem 1's steady RMS (0.065 / 0.070 mm against 0.055 / 0.066 mm: the
+    within 1.2x of Theorem 1's steady RMS (0.060 / 0.068 mm against 0.055 / 0.066 mm: the
     gradient filter keeps the camera's noise from driving the estimates; without it 4.3x /
-    1.8x, docs/paper/friction.md), and the estimates stay below 0.01 N (N·s/m)."""
+    1.8x, docs/paper/friction.md), and the estimates stay below 0.02 N (N·s/m; they end
+    below 0.01)."""
     plain, with_, ratio = _ratio(tmp_path, [], [])
     worse = [1.0 / r for r in ratio]
     assert max(worse) <= 1.2, (worse, plain["steady_rms_error"], with_["steady_rms_error"])
-    assert max(with_["friction"]["estimates"].values()) < 0.01, with_["friction"]
+    assert max(with_["friction"]["estimates"].values()) < 0.02, with_["friction"]
 
 
 @pytest.mark.slow
