@@ -196,7 +196,9 @@ def gradient_signal(ft: FrictionTerms, aux: tuple[float, ...], dt: float, js: np
     reversal step the estimates; the error schedule multiplies the actuator blocks'
     gains by 1 + (boost − 1) r²/(r² + δ⁴), r the mean square of z over ``boost_time_s``,
     so they learn fast while the error is large (the first seconds) and at the base gain
-    once it is at the noise's level. Both off: Ĵ s itself, multipliers 1, no state."""
+    once it is at the noise's level. Both off: Ĵ s itself, multipliers 1, no state. While
+    the law holds its adaptation (a saturation hold, the conditioning guard) this is not
+    called: the filter, the mean square and Q keep their values and go on from them."""
     m = ft.m
     js = np.asarray(js, dtype=float)
     if aux_size(ft) == 0:

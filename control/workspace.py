@@ -96,9 +96,18 @@ def first_infeasible(robot, ts: np.ndarray, xs: np.ndarray, xds: np.ndarray,  # 
     wrong anchor estimate is judged with the true lengths, not a consistent geometry).
     """
     wext = np.zeros(robot.n) if w_ext is None else np.asarray(w_ext, dtype=float)
+    if not param_sets:
+        return None
     names = list(param_sets)
-    kins = np.array([np.asarray(ps.kin, dtype=float) for ps in param_sets.values()])
-    dyns = np.array([np.asarray(ps.dyn, dtype=float) for ps in param_sets.values()])
+    # every set at once when they have the same shapes (one robot's parameters); else each
+    # set on its own, as a set of the wrong size is then reported infeasible by name
+    try:
+        kins: np.ndarray | None = np.array([np.asarray(ps.kin, dtype=float)
+                                            for ps in param_sets.values()])
+        dyns: np.ndarray | None = np.array([np.asarray(ps.dyn, dtype=float)
+                                            for ps in param_sets.values()])
+    except ValueError:
+        kins = dyns = None
     idx = list(range(0, len(ts), max(1, stride)))
     if idx[-1] != len(ts) - 1:
         idx.append(len(ts) - 1)
@@ -117,7 +126,7 @@ def first_infeasible(robot, ts: np.ndarray, xs: np.ndarray, xds: np.ndarray,  # 
             ym = None
         if ym is None:
             return Infeasible(i, float(ts[i]), tuple(float(v) for v in x), names[0])
-        if terms is not None:
+        if terms is not None and kins is not None and dyns is not None:
             # every set at once (the same lengths, each set's anchors and dynamics)
             a = terms[0][None] + np.einsum("kl,lnm->knm", kins, terms[1])
             try:

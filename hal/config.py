@@ -109,7 +109,7 @@ class HardwareConfig:
             shares one CPU with the loop — see :func:`hal.backends.sim_firmware_cpu`).
         loop_priority: SCHED_FIFO priority of the loop (``hardware.loop.priority``).
         loop_spin_us: how long before each deadline the loop stops sleeping and spins on
-            the clock, µs (``hardware.loop.spin_us``, 0 … the period; None: 200 µs, or
+            the clock, µs (``hardware.loop.spin_us``, 0 … half the period; None: 200 µs, or
             :data:`hal.backends.SHARED_CPU_SPIN_S` when simulated devices share the loop's
             CPU — see :func:`hal.backends.clock_for`).
         route_workqueues: route the kernel's unbound work queues (which carry a tty's
@@ -243,11 +243,11 @@ def parse_config(data: Mapping[str, Any] | None, source: str = "") -> HardwareCo
     loop_prio = _int(loop_sec, "priority", "hardware.loop", 80, 1, 98)
     spin_us = loop_sec.get("spin_us")
     if spin_us is not None:
-        period_us = 1e6 / rate
+        half_us = 0.5e6 / rate
         if (isinstance(spin_us, bool) or not isinstance(spin_us, int | float)
-                or not 0.0 <= float(spin_us) < period_us):
+                or not 0.0 <= float(spin_us) <= half_us):
             raise _err("hardware.loop.spin_us", spin_us,
-                       f"a number of µs in [0, {period_us:g}) (below the loop's period)")
+                       f"a number of µs in [0, {half_us:g}] (at most half the loop's period)")
         spin_us = float(spin_us)
     route_wq = loop_sec.get("route_workqueues", False)
     if not isinstance(route_wq, bool):

@@ -193,8 +193,10 @@ def check_realtime_run(out: Path, expected: str | None = None,
         # no encoder sample, and its plant then catches up the whole silence at once
         # under the efforts it held, or falls if its watchdog let go; during the start-up
         # hold the platform's truth may stand still anyway, so only this record shows it)
-        fw_stall, fw_at = firmware_silence_before_s(
-            info, t_fault, window_s=DRIFT_WINDOW_S if drift else STALL_WINDOW_S)
+        # (not a stale camera: the simulated camera is not the drives')
+        fw_stall, fw_at = (0.0, float("nan")) if "stale camera" in fault else (
+            firmware_silence_before_s(info, t_fault,
+                                      window_s=DRIFT_WINDOW_S if drift else STALL_WINDOW_S))
         if fw_stall > stall:
             stall, at = fw_stall, fw_at
         assert stall >= need, (f"stall stop {fault!r} without a measured stall of "

@@ -99,10 +99,10 @@ def test_unknown_backend_is_refused() -> None:
      r"hardware.loop.cpu=64 .* allowed: an integer in \[0, \d+\]"),
     (lambda d: d["hardware"].update(loop={"priority": 99}),
      r"hardware.loop.priority=99 .* allowed: an integer in \[1, 98\]"),
-    (lambda d: d["hardware"].update(loop={"spin_us": 1000}),
-     r"hardware.loop.spin_us=1000 .* allowed: a number of µs in \[0, 1000\)"),
+    (lambda d: d["hardware"].update(loop={"spin_us": 600}),
+     r"hardware.loop.spin_us=600 .* allowed: a number of µs in \[0, 500\]"),
     (lambda d: d["hardware"].update(loop={"spin_us": -5}),
-     r"hardware.loop.spin_us=-5 .* allowed: a number of µs in \[0, 1000\)"),
+     r"hardware.loop.spin_us=-5 .* allowed: a number of µs in \[0, 500\]"),
     (lambda d: d["hardware"].update(loop={"isolcpus": 1}),
      r"unknown key\(s\) \['hardware.loop.isolcpus'\]; allowed in hardware.loop: "),
 ])

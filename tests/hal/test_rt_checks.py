@@ -188,3 +188,12 @@ def test_a_starved_firmware_process_explains_a_drift_without_a_watchdog_trip(
     assert str(exc.value).startswith("machine stall: 51.8 ms")
     with pytest.raises(AssertionError, match="without a measured stall of 10 ms"):
         check_realtime_run(_run_dir(tmp_path, [fault], t, firmware={"watchdog_trips": 0}))
+
+
+def test_the_drives_silence_does_not_explain_a_stale_camera(tmp_path: Path) -> None:
+    """The simulated camera is not the drives: their timed silence backs an encoder or
+    drive fault, never a stale camera, which needs a stall of the loop itself."""
+    fault = "t=0.100 s: stale camera: 30.0 ms since the last frame (limit 25 ms)"
+    t = [0.001 * k for k in range(100)]
+    with pytest.raises(AssertionError, match="without a measured stall of 25 ms"):
+        check_realtime_run(_run_dir(tmp_path, [fault], t, firmware=_silences((0.1, 40.0))))
