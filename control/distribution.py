@@ -188,10 +188,17 @@ def wrench_feasible(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray
     if candidate_count(m, n) > MAX_CANDIDATES:
         return dual_newton(a, w, lo, hi, u_p)[1]
     r = m - n
-    null = np.linalg.svd(a)[2][n:].T
+    return _a_candidate_is_feasible(np.linalg.svd(a)[2][n:].T, u0, lo, hi, range(1, r + 1))
+
+
+def _a_candidate_is_feasible(null: np.ndarray, u0: np.ndarray, lo: np.ndarray,
+                             hi: np.ndarray, sizes: range) -> bool:
+    """Whether a candidate with ``sizes`` active bounds is in the box: u = u* + N λ, N
+    (m, r) an orthonormal basis of ker A, stopped at the first feasible one."""
+    r = null.shape[1]
     g = np.vstack([null, -null])
     h = np.concatenate([hi - u0, u0 - lo])
-    for size in range(1, r + 1):
+    for size in sizes:
         cand = _candidates_of_size(g, h, r, size)
         if len(cand) and float(np.min(np.max(cand @ g.T - h, axis=1))) <= TOL:
             return True
@@ -246,7 +253,8 @@ def wrench_feasible_batch(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.n
     SVD as :func:`distribute_wrench` takes it): the candidate that puts cable i at bound b
     is u* + (b − u*_i) P e_i / P_ii; then those with two (cables i and j at their bounds:
     u* + P[:, (i, j)] P_SS⁻¹ (b_S − u*_S)). Only a problem none of these settles goes on
-    to :func:`wrench_feasible`'s larger active sets (redundancy ≥ 3).
+    to :func:`wrench_feasible`'s enumeration of three and more active bounds (redundancy
+    ≥ 3), on the null space and u* computed here.
     The pre-run check asks this for every parameter set at each sample of a trajectory
     (34 sets).
 
@@ -308,9 +316,10 @@ def wrench_feasible_batch(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.n
                 cand = ul[:, None, :] + mi[..., None] * ci + mj[..., None] * cj
                 inside = ((cand - lo).min(axis=2) >= -TOL) & ((hi - cand).min(axis=2) >= -TOL)
                 ok[sel] |= np.any(inside & good, axis=1)
-    if m - n >= 3:
-        for j in rest[~ok[rest]]:
-            ok[j] = wrench_feasible(a[j], w[j], lo, hi, level)
+    # three or more active bounds: the same enumeration, on this null space and u*, from
+    # three (one and two were settled above)
+    for p in np.flatnonzero(~ok[rest]) if m - n >= 3 else ():
+        ok[rest[p]] = _a_candidate_is_feasible(null[p].T, ur[p], lo, hi, range(3, m - n + 1))
     return ok
 
 

@@ -201,9 +201,9 @@ def gradient_signal(ft: FrictionTerms, aux: tuple[float, ...], dt: float, js: np
     called: the filter, the mean square and Q keep their values and go on from them."""
     m = ft.m
     js = np.asarray(js, dtype=float)
-    if aux_size(ft) == 0:
-        return js, np.ones(m), ()
     size = aux_size(ft)
+    if size == 0:
+        return js, np.ones(m), ()
     a = np.asarray(aux, dtype=float) if len(aux) == size else _aux0(ft)
     z, r, rest = a[:m], a[m:2 * m], a[2 * m:]
     z = z + min(1.0, dt / ft.gradient_filter_s) * (js - z) if ft.gradient_filter_s > 0.0 else js
