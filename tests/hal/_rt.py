@@ -185,8 +185,8 @@ def check_realtime_run(out: Path, expected: str | None = None,
         drift = any(r in fault for r in DRIFT_REASONS)
         assert drift or any(r in fault for r in STALL_REASONS), f"wrong fault reason: {fault!r}"
         t_fault = fault_time_s(fault)
-        stall, at = stall_before_s(out, t_fault,
-                                   window_s=DRIFT_WINDOW_S if drift else STALL_WINDOW_S)
+        window = DRIFT_WINDOW_S if drift else STALL_WINDOW_S
+        stall, at = stall_before_s(out, t_fault, window_s=window)
         need = stall_needed_s(fault, watchdog_s=watchdog_s)
         # the simulated drives' own record: their silences from the host, timed (the
         # host silent, or the drives' thread or process not run — a starved drive latches
@@ -195,8 +195,7 @@ def check_realtime_run(out: Path, expected: str | None = None,
         # hold the platform's truth may stand still anyway, so only this record shows it)
         # (not a stale camera: the simulated camera is not the drives')
         fw_stall, fw_at = (0.0, float("nan")) if "stale camera" in fault else (
-            firmware_silence_before_s(info, t_fault,
-                                      window_s=DRIFT_WINDOW_S if drift else STALL_WINDOW_S))
+            firmware_silence_before_s(info, t_fault, window_s=window))
         if fw_stall > stall:
             stall, at = fw_stall, fw_at
         assert stall >= need, (f"stall stop {fault!r} without a measured stall of "
