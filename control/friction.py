@@ -118,12 +118,13 @@ class FrictionTerms:
             raise ValueError(f"friction gradient_filter_s={self.gradient_filter_s!r} must be "
                              f">= 0, boost={self.boost!r} >= 1, boost_level="
                              f"{self.boost_level!r} and boost_time_s={self.boost_time_s!r} > 0")
-        if not (self.ls_rate >= 0.0 and self.ls_norm >= 0.0 and self.ls_forget_per_s >= 0.0
-                and 0.0 < self.ls_floor <= self.ls_initial <= self.ls_ceiling):
-            raise ValueError(f"friction ls_rate={self.ls_rate!r}, ls_norm={self.ls_norm!r}, ls_forget_per_s="
-                             f"{self.ls_forget_per_s!r} must be >= 0 and 0 < ls_floor="
-                             f"{self.ls_floor!r} <= ls_initial={self.ls_initial!r} <= "
-                             f"ls_ceiling={self.ls_ceiling!r}")
+        for key in ("ls_rate", "ls_norm", "ls_forget_per_s"):
+            if not getattr(self, key) >= 0.0:
+                raise ValueError(f"friction.{key}={getattr(self, key)!r} must be >= 0")
+        if not 0.0 < self.ls_floor <= self.ls_initial <= self.ls_ceiling:
+            raise ValueError(f"friction.ls_initial={self.ls_initial!r} must lie in [ls_floor, "
+                             f"ls_ceiling] = [{self.ls_floor!r}, {self.ls_ceiling!r}], with "
+                             f"ls_floor > 0")
         if self.rate not in RATES:
             raise ValueError(f"friction.rate={self.rate!r} unknown; allowed: {', '.join(RATES)}")
 

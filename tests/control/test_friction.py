@@ -228,5 +228,8 @@ def test_the_least_squares_gain() -> None:
         phi = rows[:2, i] * gh
         along, across = phi / np.linalg.norm(phi), np.array([-phi[1], phi[0]]) / np.linalg.norm(phi)
         assert along @ q[i] @ along < 0.11 and across @ q[i] @ across > 0.99
-    with pytest.raises(ValueError, match="ls_floor=0.5 <= ls_initial=0.2"):
+    with pytest.raises(ValueError,
+                       match=r"ls_initial=0.2 must lie in \[ls_floor, ls_ceiling\] = \[0.5, 2.0\]"):
         dataclasses.replace(ls, ls_floor=0.5, ls_initial=0.2)
+    with pytest.raises(ValueError, match=r"friction.ls_rate=-1.0 must be >= 0"):
+        dataclasses.replace(ls, ls_rate=-1.0)
