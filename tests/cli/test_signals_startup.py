@@ -45,6 +45,8 @@ BACKENDS = {
 CASES = [(0.05, signal.SIGTERM), (0.2, signal.SIGINT), (0.5, signal.SIGTERM),
          (0.7, signal.SIGINT)]
 DEADLINE_S = 90.0
+#: how long a present but unmapped shared-memory block of another run may take to go
+SHM_SETTLE_S = 20.0
 WORKQUEUE_MASK = Path("/sys/devices/virtual/workqueue/cpumask")
 
 
@@ -107,6 +109,22 @@ def _shm_in_use() -> set[str]:
     return used
 
 
+def _left_shm(before: set[str]) -> set[str]:
+    """Blocks that appeared during the run and stay unmapped by every process.
+
+    Other tests run in parallel workers, and a block of another simulated serial firmware
+    is briefly unmapped yet present (between its creation and mapping, or between a
+    killed process and the unlink by its parent). Such a block goes away; one leaked by
+    this run never does, so the condition is polled until it clears or a deadline passes.
+    """
+    deadline = time.monotonic() + SHM_SETTLE_S
+    while True:
+        left = (_shm() - before) - _shm_in_use()
+        if not left or time.monotonic() > deadline:
+            return left
+        time.sleep(0.05)  # polling a condition, not a timing assumption
+
+
 def _run(tmp_path: Path, backend: str, at_s: float, sig: signal.Signals, clock: str) -> None:
     out = tmp_path / f"{backend}-{clock}-{at_s}"
     mask, shm = _mask(), _shm()
@@ -157,7 +175,8 @@ def _run(tmp_path: Path, backend: str, at_s: float, sig: signal.Signals, clock: 
     for pid in kids_before:  # the simulated firmware process ended with the run
         assert not Path(f"/proc/{pid}").exists() or "Z" in Path(f"/proc/{pid}/stat").read_text(
         ).rsplit(")", 1)[1].split()[0]
-    assert not (_shm() - shm) - _shm_in_use()  # no shared memory of this run left
+    left = _left_shm(shm)
+    assert not left, f"shared memory of this run left: {sorted(left)}"
     # the kernel's work-queue routing given back: only the serial simulation touches it
     # (unless another run on this shared machine, not ours, is routing it now)
     if backend == "serial":
