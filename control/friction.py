@@ -205,7 +205,7 @@ def gradient_signal(ft: FrictionTerms, aux: tuple[float, ...], dt: float, js: np
     size = aux_size(ft)
     if size == 0:
         return js, np.ones(m), ()
-    a = np.asarray(aux, dtype=float) if len(aux) == size else _aux0(ft)
+    a = np.asarray(aux, dtype=float) if len(aux) == size else initial_aux(ft)
     z, r, rest = a[:m], a[m:2 * m], a[2 * m:]
     z = z + min(1.0, dt / ft.gradient_filter_s) * (js - z) if ft.gradient_filter_s > 0.0 else js
     r = r + min(1.0, dt / ft.boost_time_s) * (z * z - r)
@@ -215,7 +215,7 @@ def gradient_signal(ft: FrictionTerms, aux: tuple[float, ...], dt: float, js: np
     return z, mult, tuple(float(v) for v in np.concatenate([z, r, rest]))
 
 
-def _aux0(ft: FrictionTerms) -> np.ndarray:
+def initial_aux(ft: FrictionTerms) -> np.ndarray:
     """The adaptation's initial own state (:func:`aux_size`)."""
     m = ft.m
     out = [np.zeros(2 * m)]
@@ -238,23 +238,60 @@ def ls_gain(ft: FrictionTerms, aux: tuple[float, ...], dt: float, rows: np.ndarr
     if not _ls_on(ft):
         return None, aux
     m = ft.m
-    a = np.array(aux, dtype=float) if len(aux) == aux_size(ft) else _aux0(ft)
+    a = np.array(aux, dtype=float) if len(aux) == aux_size(ft) else initial_aux(ft)
     q = a[2 * m:5 * m].reshape(m, 3)
-    Q = np.empty((m, 2, 2))
-    Q[:, 0, 0], Q[:, 0, 1], Q[:, 1, 0], Q[:, 1, 1] = q[:, 0], q[:, 1], q[:, 1], q[:, 2]
-    gh = np.sqrt(np.array([ft.gain[0], ft.gain[m]], dtype=float))  # G^½ (one per block)
-    phi = np.stack([rows[0], rows[1]], axis=1) * gh[None, :]       # (m, 2)
-    qp = np.einsum("mij,mj->mi", Q, phi)
-    den = 1.0 + ft.ls_norm * np.einsum("mi,mi->m", phi, qp)
-    Q = Q + dt * (-ft.ls_rate * np.einsum("mi,mj->mij", qp, qp) / den[:, None, None]
-                  + ft.ls_forget_per_s * Q)
-    Q = 0.5 * (Q + np.transpose(Q, (0, 2, 1)))
-    w, vec = np.linalg.eigh(Q)
-    w = np.clip(w, ft.ls_floor, ft.ls_ceiling)
-    Q = np.einsum("mik,mk,mjk->mij", vec, w, vec)
-    a[2 * m:5 * m] = np.stack([Q[:, 0, 0], Q[:, 0, 1], Q[:, 1, 1]], axis=1).ravel()
-    gain = Q * np.outer(gh, gh)[None, :, :]
-    return gain, tuple(float(v) for v in a)
+    # each Q_i = [[q11, q12], [q12, q22]], worked on its three entries (m at once): the
+    # 2 x 2 algebra written out costs a fraction of batched matrix products on 3-8 blocks
+    q11, q12, q22 = q[:, 0], q[:, 1], q[:, 2]
+    g_c, g_v = math.sqrt(ft.gain[0]), math.sqrt(ft.gain[m])  # G^½ (one per block)
+    p0, p1 = rows[0] * g_c, rows[1] * g_v                      # φ̄_i
+    qp0, qp1 = q11 * p0 + q12 * p1, q12 * p0 + q22 * p1        # Q φ̄
+    k = ft.ls_rate / (1.0 + ft.ls_norm * (p0 * qp0 + p1 * qp1))
+    lam = ft.ls_forget_per_s
+    q11 = q11 + dt * (lam * q11 - k * qp0 * qp0)
+    q12 = q12 + dt * (lam * q12 - k * qp0 * qp1)
+    q22 = q22 + dt * (lam * q22 - k * qp1 * qp1)
+    q11, q12, q22 = _clip_eigenvalues(q11, q12, q22, ft.ls_floor, ft.ls_ceiling)
+    a[2 * m:5 * m] = np.stack([q11, q12, q22], axis=1).ravel()
+    gain = np.empty((m, 2, 2))
+    gain[:, 0, 0] = q11 * (g_c * g_c)
+    gain[:, 0, 1] = gain[:, 1, 0] = q12 * (g_c * g_v)
+    gain[:, 1, 1] = q22 * (g_v * g_v)
+    return gain, tuple(a.tolist())
+
+
+def _clip_eigenvalues(q11: np.ndarray, q12: np.ndarray, q22: np.ndarray, lo: float,
+                      hi: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Symmetric 2 x 2 matrices (by their entries) with their eigenvalues clipped into
+    [lo, hi], eigenvectors kept: Q' = w₁' I + (w₂' − w₁') P₂, P₂ = (Q − w₁ I)/(w₂ − w₁) the
+    projector on the larger eigenvalue's eigenvector (Q' = clip(w) I when w₁ = w₂)."""
+    mean = 0.5 * (q11 + q22)
+    half = np.hypot(0.5 * (q11 - q22), q12)
+    w1, w2 = mean - half, mean + half
+    if np.all(w1 >= lo) and np.all(w2 <= hi):
+        return q11, q12, q22
+    c1, c2 = np.clip(w1, lo, hi), np.clip(w2, lo, hi)
+    split = half > 0.0
+    f = np.where(split, (c2 - c1) / np.where(split, 2.0 * half, 1.0), 0.0)
+    return (np.where(split, c1 + f * (q11 - w1), c1), f * q12,
+            np.where(split, c1 + f * (q22 - w1), c1))
+
+
+def clip_eigenvalues2(q11: float, q12: float, q22: float, lo: float, hi: float
+                      ) -> tuple[float, float, float]:
+    """:func:`_clip_eigenvalues` for one matrix on scalars (the 1 kHz step of
+    :class:`control.laws.Theorem1FastFriction`)."""
+    mean = 0.5 * (q11 + q22)
+    half = math.hypot(0.5 * (q11 - q22), q12)
+    w1, w2 = mean - half, mean + half
+    if w1 >= lo and w2 <= hi:
+        return q11, q12, q22
+    c1 = lo if w1 < lo else hi if w1 > hi else w1
+    c2 = lo if w2 < lo else hi if w2 > hi else w2
+    if not half > 0.0:
+        return c1, 0.0, c1
+    f = (c2 - c1) / (2.0 * half)
+    return c1 + f * (q11 - w1), f * q12, c1 + f * (q22 - w1)
 
 
 def adapt(ft: FrictionTerms, theta: np.ndarray, dt: float, rows: np.ndarray,

@@ -46,10 +46,12 @@ from typing import NamedTuple
 import numpy as np
 
 from control.flat23 import jt_hat
-from control.friction import FrictionTerms
+from control.friction import FrictionTerms, aux_size
 from control.friction import actuator_compensation as _fr_comp
 from control.friction import adapt as _fr_adapt
+from control.friction import clip_eigenvalues2 as _clip_eigenvalues2
 from control.friction import gradient_signal as _fr_grad
+from control.friction import initial_aux as _fr_aux0
 from control.friction import ls_gain as _fr_ls
 from control.friction import static_regressor as _fr_static
 from control.guard import SINGULAR_CONDITION as SINGULAR_CONDITION  # re-exported
@@ -574,6 +576,34 @@ class Remark1(Law):
         return Command(np.asarray(u), s, nsat, feasible, cond), new
 
 
+def saturate3(r0: float, r1: float, r2: float, lim_lo: Vector, lim_hi: Vector
+              ) -> tuple[float, float, float, int]:
+    """:func:`control.tension.saturate` for three efforts on scalars, unrolled (NaN becomes
+    the lower limit): (r0, r1, r2, how many were clipped)."""
+    lo0, lo1, lo2 = lim_lo
+    hi0, hi1, hi2 = lim_hi
+    nsat = 0
+    if not r0 >= lo0:
+        r0 = lo0
+        nsat += 1
+    elif r0 > hi0:
+        r0 = hi0
+        nsat += 1
+    if not r1 >= lo1:
+        r1 = lo1
+        nsat += 1
+    elif r1 > hi1:
+        r1 = hi1
+        nsat += 1
+    if not r2 >= lo2:
+        r2 = lo2
+        nsat += 1
+    elif r2 > hi2:
+        r2 = hi2
+        nsat += 1
+    return r0, r1, r2, nsat
+
+
 class Theorem1Fast(Law):
     """Theorem 1 for n = 2, m = 3 in scalar Python (the 1 kHz path).
 
@@ -585,6 +615,8 @@ class Theorem1Fast(Law):
     """
 
     name = "theorem1"
+    #: whether the step has the friction terms (:class:`Theorem1FastFriction`)
+    friction_terms = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -592,9 +624,9 @@ class Theorem1Fast(Law):
         if (r.n, r.m) != (2, 3) or not hasattr(r, "fast_kernels"):
             raise ValueError(f"Theorem1Fast needs n=2, m=3 and fast_kernels(); {r.name} has "
                              f"n={r.n}, m={r.m}")
-        if self._fr is not None:
-            raise ValueError("Theorem1Fast has no friction terms; use Theorem1 (make_law "
-                             "routes there when a friction term is on)")
+        if self._fr is not None and not self.friction_terms:
+            raise ValueError("Theorem1Fast has no friction terms; use Theorem1FastFriction "
+                             "(make_law routes there when a friction term is on)")
         self._jt, self._ym = r.fast_kernels()
         g = self.gains
         self._k = (g.K1[0], g.K1[1], g.K2[0], g.K2[1], g.delta, g.rho)
@@ -606,11 +638,12 @@ class Theorem1Fast(Law):
         self._guard = (ad.max_condition, ad.on_saturation == "freeze", ad.hold_after_clip_s,
                        ad.leakage_per_s, self.theta_k_nom, self.theta_m_nom)
 
-    def update(self, t: float, dt: float, meas: Measurement, ref: Reference,
-               state: LawState) -> tuple[Command, LawState]:
-        # scalar arithmetic in the order of the numpy law (equal to ~1e-15); the helpers
-        # of control.flat23 and control.tension are inlined or unrolled (1 kHz path)
-        k10, k11, k20, k21, delta, rho = self._k
+    def _front(self, meas: Measurement, ref: Reference, state: LawState) -> tuple:  # type: ignore[type-arg]
+        """The cycle up to the effort: (e0, e1, ν0, ν1, x0, x1, the measured q, Y_k's
+        flats, Ĵᵀ's six entries, Y_m's rows, w0, w1, the Gram entries p00, p01, p11, det,
+        cond), in scalar arithmetic in the order of the numpy law (equal to ~1e-15); the
+        helpers of control.flat23 are inlined or unrolled (1 kHz path)."""
+        k10, k11, k20, k21, delta, _ = self._k
         x = meas.x
         x0 = float(x[0])
         x1 = float(x[1])
@@ -623,35 +656,44 @@ class Theorem1Fast(Law):
         q = meas.q
         y0, yks = self._jt(x0, x1, float(q[0]), float(q[1]), float(q[2]))
         th_k = state.theta_k
+        a: tuple[float, ...]
         if len(th_k) == 2:  # jt_hat, unrolled
             t1, t2 = th_k
             k1, k2 = yks
-            a0 = y0[0] + t1 * k1[0] + t2 * k2[0]
-            a1 = y0[1] + t1 * k1[1] + t2 * k2[1]
-            a2 = y0[2] + t1 * k1[2] + t2 * k2[2]
-            a3 = y0[3] + t1 * k1[3] + t2 * k2[3]
-            a4 = y0[4] + t1 * k1[4] + t2 * k2[4]
-            a5 = y0[5] + t1 * k1[5] + t2 * k2[5]
+            a = (y0[0] + t1 * k1[0] + t2 * k2[0], y0[1] + t1 * k1[1] + t2 * k2[1],
+                 y0[2] + t1 * k1[2] + t2 * k2[2], y0[3] + t1 * k1[3] + t2 * k2[3],
+                 y0[4] + t1 * k1[4] + t2 * k2[4], y0[5] + t1 * k1[5] + t2 * k2[5])
         else:
-            a0, a1, a2, a3, a4, a5 = jt_hat(y0, yks, th_k)
+            a = tuple(jt_hat(y0, yks, th_k))
+        a0, a1, a2, a3, a4, a5 = a
         rxd, rxdd = ref.xd, ref.xdd
         ym0, ym1 = self._ym(x0, x1, rxd[0], rxd[1], rxdd[0], rxdd[1])
-        th_m = state.theta_m
         w0 = -k10 * nu0 - k20 * e0
         w1 = -k11 * nu1 - k21 * e1
-        for yv0, yv1, th in zip(ym0, ym1, th_m, strict=True):
+        for yv0, yv1, th in zip(ym0, ym1, state.theta_m, strict=True):
             w0 += yv0 * th
             w1 += yv1 * th
         # gram(a), inlined
         p00 = a0 * a0 + a1 * a1 + a2 * a2
         p01 = a0 * a3 + a1 * a4 + a2 * a5
         p11 = a3 * a3 + a4 * a4 + a5 * a5
-        max_cond, freeze, hold_s, sigma, nom_k, nom_m = self._guard
         det = p00 * p11 - p01 * p01
         # cond = σ_max/σ_min = λ_max/√det of A Aᵀ (condition_from_gram, inlined: 1 kHz)
         dd = p00 - p11
         cond = (0.5 * (p00 + p11 + math.sqrt(dd * dd + 4.0 * p01 * p01)) / math.sqrt(det)
                 if det > 0.0 else math.inf)
+        return (e0, e1, nu0, nu1, x0, x1, q, yks, a, ym0, ym1, w0, w1, p00, p01, p11, det,
+                cond)
+
+    def update(self, t: float, dt: float, meas: Measurement, ref: Reference,
+               state: LawState) -> tuple[Command, LawState]:
+        (e0, e1, nu0, nu1, _, _, _, yks, a, ym0, ym1, w0, w1, p00, p01, p11, det,
+         cond) = self._front(meas, ref, state)
+        a0, a1, a2, a3, a4, a5 = a
+        rho = self._k[5]
+        qc0, qc1 = state.qc
+        th_k, th_m = state.theta_k, state.theta_m
+        max_cond, freeze, hold_s = self._guard[:3]
         ca, cb = self._coef
         cond, invert = condition_guard(cond, max_cond)
         if not invert:  # no inverse; the hold starts as after a clipped cycle (Law._hold)
@@ -665,64 +707,238 @@ class Theorem1Fast(Law):
         r0, r1, r2, feasible = distribute3(
             a0 * z0 + a3 * z1, a1 * z0 + a4 * z1, a2 * z0 + a5 * z1,
             a1 * a5 - a2 * a4, a2 * a3 - a0 * a5, a0 * a4 - a1 * a3, u_min, u_max, mu1, mu2)
-        # saturate(), unrolled: NaN becomes the lower limit
-        lo0, lo1, lo2 = lim_lo
-        hi0, hi1, hi2 = lim_hi
-        nsat = 0
-        if not r0 >= lo0:
-            r0 = lo0
-            nsat += 1
-        elif r0 > hi0:
-            r0 = hi0
-            nsat += 1
-        if not r1 >= lo1:
-            r1 = lo1
-            nsat += 1
-        elif r1 > hi1:
-            r1 = hi1
-            nsat += 1
-        if not r2 >= lo2:
-            r2 = lo2
-            nsat += 1
-        elif r2 > hi2:
-            r2 = hi2
-            nsat += 1
+        r0, r1, r2, nsat = saturate3(r0, r1, r2, lim_lo, lim_hi)
         hold, until = adaptation_hold(t, nsat > 0 or not feasible, state.hold_until_s, freeze,
                                       hold_s)
         if self.adaptive and not hold:
             s0 = nu0 + rho * math.tanh(e0)
             s1 = nu1 + rho * math.tanh(e1)
-            gk, gm, kl, kh, ml, mh = self._adapt_consts
-            th_k_new: tuple[float, ...]
-            th_m_new: tuple[float, ...]
-            if sigma:
-                new_k = []
-                for th, yk, gi, lo, hi, nom in zip(th_k, yks, gk, kl, kh, nom_k, strict=True):  # type: ignore[arg-type]
-                    v = th + dt * gi * (s0 * (yk[0] * r0 + yk[1] * r1 + yk[2] * r2)
-                                        + s1 * (yk[3] * r0 + yk[4] * r1 + yk[5] * r2))
-                    v -= dt * sigma * (th - nom)
-                    new_k.append(lo if v < lo else hi if v > hi else v)
-                new_m = []
-                for th, yv0, yv1, gj, lo, hi, nom in zip(th_m, ym0, ym1, gm, ml, mh, nom_m,  # type: ignore[arg-type]
-                                                         strict=True):
-                    v = th - dt * gj * (yv0 * s0 + yv1 * s1)
-                    v -= dt * sigma * (th - nom)
-                    new_m.append(lo if v < lo else hi if v > hi else v)
-                th_k_new, th_m_new = tuple(new_k), tuple(new_m)
-            else:  # the same updates as comprehensions (no σ-modification)
-                th_k_new = tuple([
-                    lo if (v := th + dt * gi * (s0 * (yk[0] * r0 + yk[1] * r1 + yk[2] * r2)
-                                                + s1 * (yk[3] * r0 + yk[4] * r1 + yk[5] * r2))
-                           ) < lo else hi if v > hi else v
-                    for th, yk, gi, lo, hi in zip(th_k, yks, gk, kl, kh, strict=True)])
-                th_m_new = tuple([
-                    lo if (v := th - dt * gj * (yv0 * s0 + yv1 * s1)) < lo else hi if v > hi else v
-                    for th, yv0, yv1, gj, lo, hi in zip(th_m, ym0, ym1, gm, ml, mh, strict=True)])
+            th_k_new, th_m_new = self._adapt_km(dt, s0, s1, th_k, yks, th_m, ym0, ym1, r0, r1,
+                                                r2)
         else:
             th_k_new, th_m_new = th_k, th_m
         new = LawState((ca * qc0 + cb * e0, ca * qc1 + cb * e1), th_k_new, th_m_new,
                        state.saturations + (nsat > 0), state.infeasible + (not feasible), until)
         return Command([r0, r1, r2], (nu0, nu1), nsat, feasible, cond), new  # type: ignore[arg-type]
+
+    def _adapt_km(self, dt: float, s0: float, s1: float, th_k: tuple[float, ...],
+                  yks: tuple, th_m: tuple[float, ...], ym0: tuple, ym1: tuple,  # type: ignore[type-arg]
+                  r0: float, r1: float, r2: float
+                  ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """One projected step of the kinematic and dynamic estimates at the tracking
+        variable (s0, s1) and the effort (r0, r1, r2) the robot receives."""
+        sigma, nom_k, nom_m = self._guard[3:]
+        gk, gm, kl, kh, ml, mh = self._adapt_consts
+        th_k_new: tuple[float, ...]
+        th_m_new: tuple[float, ...]
+        if sigma:
+            new_k = []
+            for th, yk, gi, lo, hi, nom in zip(th_k, yks, gk, kl, kh, nom_k, strict=True):  # type: ignore[arg-type]
+                v = th + dt * gi * (s0 * (yk[0] * r0 + yk[1] * r1 + yk[2] * r2)
+                                    + s1 * (yk[3] * r0 + yk[4] * r1 + yk[5] * r2))
+                v -= dt * sigma * (th - nom)
+                new_k.append(lo if v < lo else hi if v > hi else v)
+            new_m = []
+            for th, yv0, yv1, gj, lo, hi, nom in zip(th_m, ym0, ym1, gm, ml, mh, nom_m,  # type: ignore[arg-type]
+                                                     strict=True):
+                v = th - dt * gj * (yv0 * s0 + yv1 * s1)
+                v -= dt * sigma * (th - nom)
+                new_m.append(lo if v < lo else hi if v > hi else v)
+            th_k_new, th_m_new = tuple(new_k), tuple(new_m)
+        else:  # the same updates as comprehensions (no σ-modification)
+            th_k_new = tuple([
+                lo if (v := th + dt * gi * (s0 * (yk[0] * r0 + yk[1] * r1 + yk[2] * r2)
+                                            + s1 * (yk[3] * r0 + yk[4] * r1 + yk[5] * r2))
+                       ) < lo else hi if v > hi else v
+                for th, yk, gi, lo, hi in zip(th_k, yks, gk, kl, kh, strict=True)])
+            th_m_new = tuple([
+                lo if (v := th - dt * gj * (yv0 * s0 + yv1 * s1)) < lo else hi if v > hi else v
+                for th, yv0, yv1, gj, lo, hi in zip(th_m, ym0, ym1, gm, ml, mh, strict=True)])
+        return th_k_new, th_m_new
+
+
+class Theorem1FastFriction(Theorem1Fast):
+    """Theorem 1 with the friction terms (:mod:`control.friction`) for n = 2, m = 3 in
+    scalar Python: the 1 kHz path of the Kamal-ol-molk's ``theorem1_friction`` (and, with
+    the adaptation off, ``nominal_friction``).
+
+    The operations of :meth:`Theorem1._update_friction` and of the functions of
+    :mod:`control.friction` it calls, written on scalars in their order (the generic
+    numpy law stays the reference; the two agree to ~1e-12 cycle for cycle, which
+    ``tests/control/test_friction_fast.py`` checks over closed-loop runs with every term
+    on). The least-squares gain's eigenvalue clip is the closed form of a symmetric 2 × 2
+    matrix, as in :func:`control.friction.ls_gain`.
+    """
+
+    friction_terms = True
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        fr = self._fr
+        if fr is None:
+            raise ValueError("Theorem1FastFriction needs a friction term on; Theorem1Fast is "
+                             "the law without them")
+        m = fr.m
+        self._fr_mask = tuple(float(v) for v in fr.mask())
+        self._fr_aux = aux_size(fr)
+        self._fr_aux0 = tuple(float(v) for v in _fr_aux0(fr)) if self._fr_aux else ()
+        self._fr_ls = fr.ls_rate > 0.0 and fr.drive
+        self._fr_gh = (math.sqrt(fr.gain[0]), math.sqrt(fr.gain[m]))
+
+    def update(self, t: float, dt: float, meas: Measurement, ref: Reference,
+               state: LawState) -> tuple[Command, LawState]:
+        (e0, e1, nu0, nu1, x0, x1, q, yks, a, ym0, ym1, w0, w1, p00, p01, p11, det,
+         cond) = self._front(meas, ref, state)
+        a0, a1, a2, a3, a4, a5 = a
+        fr = self._fr
+        assert fr is not None
+        th_f = state.theta_f
+        rxd = ref.xd
+        xr0, xr1 = ((rxd[0] + nu0, rxd[1] + nu1) if fr.rate == "observer"
+                    else (float(rxd[0]), float(rxd[1])))
+        # v = Ĵ Ẋ_r and v̇ = Ĵ Ẍ_r + (dĴ/dt) Ẋ_r (Law._friction_ff)
+        v = (a0 * xr0 + a3 * xr1, a1 * xr0 + a4 * xr1, a2 * xr0 + a5 * xr1)
+        vdot: tuple[float, ...] = (0.0, 0.0, 0.0)
+        if fr.inertia:
+            rxdd = ref.xdd
+            vdot = (a0 * rxdd[0] + a3 * rxdd[1], a1 * rxdd[0] + a4 * rxdd[1],
+                    a2 * rxdd[0] + a5 * rxdd[1])
+            vdot = self._jdot_term(x0, x1, q, v, xr0, xr1, state.theta_k, a, vdot)
+        if fr.drive:
+            r_c = tuple(math.tanh(vi / fr.width) for vi in v)
+            r_v = v
+        else:
+            r_c = r_v = (0.0, 0.0, 0.0)
+        r_j = vdot if fr.inertia else (0.0, 0.0, 0.0)
+        comp = tuple(r_c[i] * th_f[i] + r_v[i] * th_f[3 + i] + r_j[i] * th_f[6 + i]
+                     for i in range(3))
+        if fr.static:
+            ys0, ys1 = math.tanh(xr0 / fr.static_width), math.tanh(xr1 / fr.static_width)
+        else:
+            ys0 = ys1 = 0.0
+        w0 = w0 + ys0 * th_f[9]
+        w1 = w1 + ys1 * th_f[10]
+        max_cond, freeze, hold_s = self._guard[:3]
+        ca, cb = self._coef
+        qc0, qc1 = state.qc
+        cond, invert = condition_guard(cond, max_cond)
+        if not invert:  # as Theorem1Fast: the safe effort, the estimates kept
+            until = adaptation_hold(t, True, state.hold_until_s, freeze, hold_s)[1]
+            new = LawState((ca * qc0 + cb * e0, ca * qc1 + cb * e1), state.theta_k,
+                           state.theta_m, state.saturations, state.infeasible + 1, until,
+                           th_f, state.fr_aux)
+            return Command(list(self._safe_u), (nu0, nu1), 0, False, cond), new  # type: ignore[arg-type]
+        z0 = (p11 * w0 - p01 * w1) / det
+        z1 = (p00 * w1 - p01 * w0) / det
+        base = (a0 * z0 + a3 * z1, a1 * z0 + a4 * z1, a2 * z0 + a5 * z1,
+                a1 * a5 - a2 * a4, a2 * a3 - a0 * a5, a0 * a4 - a1 * a3)
+        u_min, u_max, mu1, mu2, lim_lo, lim_hi = self._eff
+        r0, r1, r2, feasible = distribute3(*base, u_min, u_max, mu1, mu2)
+        u = (r0 + comp[0], r1 + comp[1], r2 + comp[2])
+        if any(not lo <= ui <= hi for ui, lo, hi in zip(u, lim_lo, lim_hi, strict=True)):
+            # the tension bounds u + offset can still meet (Law._effort)
+            u_lo = max(u_min, max(lo - c for lo, c in zip(lim_lo, comp, strict=True)))
+            u_hi = min(u_max, min(hi - c for hi, c in zip(lim_hi, comp, strict=True)))
+            if u_lo < u_hi:
+                r0, r1, r2, feasible = distribute3(*base, u_lo, u_hi, mu1, mu2)
+                u = (r0 + comp[0], r1 + comp[1], r2 + comp[2])
+        u0, u1, u2, nsat = saturate3(*u, lim_lo, lim_hi)
+        hold, until = adaptation_hold(t, nsat > 0 or not feasible, state.hold_until_s, freeze,
+                                      hold_s)
+        th_k, th_m, aux = state.theta_k, state.theta_m, state.fr_aux
+        if self.adaptive and not hold:
+            rho = self._k[5]
+            s0 = nu0 + rho * math.tanh(e0)
+            s1 = nu1 + rho * math.tanh(e1)
+            th_k, th_m = self._adapt_km(dt, s0, s1, th_k, yks, th_m, ym0, ym1, u0 - comp[0],
+                                        u1 - comp[1], u2 - comp[2])
+            js = (a0 * s0 + a3 * s1, a1 * s0 + a4 * s1, a2 * s0 + a5 * s1)
+            th_f, aux = self._friction_step(dt, th_f, aux, js, (r_c, r_v, r_j), (ys0, ys1),
+                                            (s0, s1))
+        new = LawState((ca * qc0 + cb * e0, ca * qc1 + cb * e1), th_k, th_m,
+                       state.saturations + (nsat > 0), state.infeasible + (not feasible), until,
+                       th_f, aux)
+        return Command([u0, u1, u2], (nu0, nu1), nsat, feasible, cond), new  # type: ignore[arg-type]
+
+    def _jdot_term(self, x0: float, x1: float, q: Vector, v: tuple[float, ...], xr0: float,
+                   xr1: float, th_k: tuple[float, ...], a: tuple[float, ...],
+                   vdot: tuple[float, ...]) -> tuple[float, ...]:
+        """v̇ plus the estimated Jacobian's rate along the reference, a forward difference
+        over :attr:`Law.JDOT_STEP_S` (a step that leaves the model's valid set or gives a
+        non-finite Ĵᵀ drops it)."""
+        h = self.JDOT_STEP_S
+        sign = -1.0 if self.robot.actuator_kind == "cable" else 1.0
+        try:
+            y0, yks = self._jt(x0 + h * xr0, x1 + h * xr1, float(q[0]) + h * sign * v[0],
+                               float(q[1]) + h * sign * v[1], float(q[2]) + h * sign * v[2])
+        except ValueError:
+            return vdot
+        b = jt_hat(y0, yks, th_k)
+        if not all(math.isfinite(bj) for bj in b):
+            return vdot
+        return tuple(vdot[i] + ((b[i] - a[i]) * xr0 + (b[3 + i] - a[3 + i]) * xr1) / h
+                     for i in range(3))
+
+    def _friction_step(self, dt: float, th_f: tuple[float, ...], aux: tuple[float, ...],
+                       js: tuple[float, ...], rows: tuple[tuple[float, ...], ...],
+                       ys: tuple[float, float], s: tuple[float, float]
+                       ) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """One projected step of the friction estimates and the adaptation's own state:
+        :func:`control.friction.gradient_signal`, :func:`~control.friction.ls_gain` and
+        :func:`~control.friction.adapt` on scalars."""
+        fr = self._fr
+        assert fr is not None
+        r_c, r_v, r_j = rows
+        size = self._fr_aux
+        if size:
+            st = list(aux) if len(aux) == size else list(self._fr_aux0)
+            tau = fr.gradient_filter_s
+            kz = min(1.0, dt / tau) if tau > 0.0 else 0.0
+            kr = min(1.0, dt / fr.boost_time_s)
+            lev4 = fr.boost_level ** 4
+            z, mult = [0.0] * 3, [1.0] * 3
+            for i in range(3):
+                zi = st[i] + kz * (js[i] - st[i]) if tau > 0.0 else js[i]
+                ri = st[3 + i] + kr * (zi * zi - st[3 + i])
+                st[i], st[3 + i], z[i] = zi, ri, zi
+                if fr.boost > 1.0:
+                    mult[i] = 1.0 + (fr.boost - 1.0) * ri * ri / (ri * ri + lev4)
+        else:
+            st, z, mult = [], list(js), [1.0] * 3
+        gain = fr.gain
+        step = [0.0] * 11
+        for i in range(3):
+            step[i] = gain[i] * mult[i] * (r_c[i] * z[i])
+            step[3 + i] = gain[3 + i] * mult[i] * (r_v[i] * z[i])
+            step[6 + i] = gain[6 + i] * mult[i] * (r_j[i] * z[i])
+        step[9] = gain[9] * (ys[0] * s[0])
+        step[10] = gain[10] * (ys[1] * s[1])
+        if self._fr_ls:
+            gc, gv = self._fr_gh
+            lam = fr.ls_forget_per_s
+            for i in range(3):
+                j = 6 + 3 * i
+                q11, q12, q22 = st[j], st[j + 1], st[j + 2]
+                p0, p1 = r_c[i] * gc, r_v[i] * gv
+                qp0, qp1 = q11 * p0 + q12 * p1, q12 * p0 + q22 * p1
+                k = fr.ls_rate / (1.0 + fr.ls_norm * (p0 * qp0 + p1 * qp1))
+                q11 = q11 + dt * (lam * q11 - k * qp0 * qp0)
+                q12 = q12 + dt * (lam * q12 - k * qp0 * qp1)
+                q22 = q22 + dt * (lam * q22 - k * qp1 * qp1)
+                q11, q12, q22 = _clip_eigenvalues2(q11, q12, q22, fr.ls_floor, fr.ls_ceiling)
+                st[j], st[j + 1], st[j + 2] = q11, q12, q22
+                g0, g1 = r_c[i] * z[i], r_v[i] * z[i]
+                step[i] = (q11 * (gc * gc) * g0 + q12 * (gc * gv) * g1) * mult[i]
+                step[3 + i] = (q12 * (gc * gv) * g0 + q22 * (gv * gv) * g1) * mult[i]
+        sigma = self.adapt.leakage_per_s
+        out = []
+        for th, st_i, mk, nom, lo, hi in zip(th_f, step, self._fr_mask, fr.theta0, fr.lo,
+                                             fr.hi, strict=True):
+            val = th - dt * st_i * mk
+            if sigma > 0.0:
+                val = val - dt * sigma * (th - nom) * mk
+            out.append(lo if val < lo else hi if val > hi else val)
+        return tuple(out), tuple(st)
 
 
 def make_law(name: str, robot: RobotModel, gains: Gains, effort: EffortConfig,
@@ -732,10 +948,12 @@ def make_law(name: str, robot: RobotModel, gains: Gains, effort: EffortConfig,
              theta_m_nom: Vector | None = None, friction: FrictionTerms | None = None) -> Law:
     """Build the law ``name`` (one of :data:`LAWS`).
 
-    ``fast`` selects :class:`Theorem1Fast` for theorem1 where the robot allows it and no
-    friction term is on (with them on, the generic :class:`Theorem1` runs: the scalar
-    path has no friction terms); ``adapt`` (default :class:`AdaptConfig`), the nominal
-    values and ``friction`` (:class:`control.friction.FrictionTerms`) are passed on.
+    ``fast`` selects the scalar step where the robot allows it (n = 2, m = 3 and
+    ``fast_kernels``): :class:`Theorem1Fast` for theorem1, :class:`Theorem1FastFriction`
+    for theorem1 and nominal with a friction term on (``fast=False``: the generic numpy
+    :class:`Theorem1`, the reference the scalar steps are tested against); ``adapt``
+    (default :class:`AdaptConfig`), the nominal values and ``friction``
+    (:class:`control.friction.FrictionTerms`) are passed on.
     The names of :data:`FRICTION_LAWS` are Theorem 1, Remark 1 and the non-adaptive law
     whose ``friction`` must have a term on (the comparison lists Theorem 1 with and
     without its friction terms by these names).
@@ -752,17 +970,25 @@ def make_law(name: str, robot: RobotModel, gains: Gains, effort: EffortConfig,
           "theta_m_nom": None if theta_m_nom is None else tuple(map(float, theta_m_nom)),
           "friction": friction}
     with_friction = friction is not None and friction.active
+    scalar = fast and (robot.n, robot.m) == (2, 3) and hasattr(robot, "fast_kernels")
     if name in FRICTION_LAWS:
         if not with_friction:
             raise ValueError(f"{name} needs a friction term on (friction.drive, "
                              "friction.inertia or friction.static)")
-        cls = {"theorem1": Theorem1, "remark1": Remark1, "nominal": Nominal}[FRICTION_LAWS[name]]
-        law = cls(*args, **kw)  # type: ignore[arg-type]
+        base = FRICTION_LAWS[name]
+        law: Law
+        if scalar and base in ("theorem1", "nominal"):
+            law = Theorem1FastFriction(*args, **kw)  # type: ignore[arg-type]
+            law.adaptive = base == "theorem1"
+        else:
+            cls = {"theorem1": Theorem1, "remark1": Remark1, "nominal": Nominal}[base]
+            law = cls(*args, **kw)  # type: ignore[arg-type]
         law.name = name
         return law
     if name == "theorem1":
-        if (fast and not with_friction and (robot.n, robot.m) == (2, 3)
-                and hasattr(robot, "fast_kernels")):
+        if scalar and with_friction:
+            return Theorem1FastFriction(*args, **kw)  # type: ignore[arg-type]
+        if scalar:
             kw.pop("friction")
             return Theorem1Fast(*args, **kw)  # type: ignore[arg-type]
         return Theorem1(*args, **kw)  # type: ignore[arg-type]

@@ -161,7 +161,7 @@ def build(scn: Scenario) -> Built:
         fr = _friction.terms(scn.friction, scn.controller, robot.m, robot.n)
         law = make_law(scn.controller, robot, gains, effort, k0, m0, box_k, box_m,
                        adapt=adapt, theta_k_nom=nom.kin, theta_m_nom=nom.dyn, friction=fr)
-        if fr is None:  # the friction terms run in the generic step only
+        if fr is None:  # with friction terms make_law has chosen the step (scalar or numpy)
             law = _fast_equivalent(law, robot, gains, effort, k0, m0, box_k, box_m, adapt, nom)
         law = _with_composite(law, scn)
         period = 1.0 / scn.rate_hz

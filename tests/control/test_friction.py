@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from control.friction import FrictionTerms
-from control.laws import EffortConfig, Gains, Remark1, Theorem1, Theorem1Fast, make_law
+from control.laws import EffortConfig, Gains, Remark1, Theorem1Fast, Theorem1FastFriction, make_law
 from control.projection import box_about
 from control.robots.kamal import KamalOlMolk
 from control.types import Measurement, Reference
@@ -136,8 +136,9 @@ def test_routing_and_refusals() -> None:
     with pytest.raises(ValueError, match="no friction terms"):
         Theorem1Fast(ROBOT, GAINS, EFFORT, K0, M0, box_about(K0, 0.15), box_about(M0, 0.15),
                      friction=terms())
-    # theorem1 with a term on runs the generic step (the scalar path has none)
-    assert type(law("theorem1")) is Theorem1
+    # theorem1 with a term on runs the scalar step with the friction terms
+    # (tests/control/test_friction_fast.py compares it with the generic Theorem1)
+    assert type(law("theorem1")) is Theorem1FastFriction
     assert type(law("remark1_friction")) is Remark1
     nom = law("nominal_friction")
     assert nom.name == "nominal_friction" and not nom.adaptive

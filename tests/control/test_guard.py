@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from control.guard import SINGULAR_CONDITION, adaptation_hold, condition_guard
-from control.laws import AdaptConfig, Law, LawState, Remark1, Theorem1, Theorem1Fast
+from control.laws import AdaptConfig, Law, LawState, Remark1, Theorem1, Theorem1Fast, Theorem1FastFriction
 from control.types import Measurement, Reference
 from paradapt.experiment import build
 from paradapt.scenario import load_scenario
@@ -52,6 +52,16 @@ def _remark1(ad: AdaptConfig) -> Law:
 
 def _kamal_fast(ad: AdaptConfig) -> Law:
     return Theorem1Fast(*_args(_built("kamal").law), adapt=ad)
+
+
+def _kamal_fast_friction(ad: AdaptConfig) -> Law:
+    from control.friction import FrictionTerms
+
+    m = 3
+    fr = FrictionTerms(m=m, n=2, drive=True, inertia=True, static=True, width=2e-3,
+                       static_width=2e-3, rate="desired", theta0=(0.5,) * 11,
+                       lo=(0.0,) * 11, hi=(10.0,) * 11, gain=(10.0,) * 11)
+    return Theorem1FastFriction(*_args(_built("kamal").law), adapt=ad, friction=fr)
 
 
 def _described(name: str, compiled: bool) -> Callable[[AdaptConfig], Law]:
@@ -85,6 +95,8 @@ IMPLEMENTATIONS: dict[str, tuple[str, Callable[[AdaptConfig], Law], bool]] = {
     "generic numpy, ARAS-Diamond": ("diamond", _generic("diamond"), False),
     "Remark 1 (Law._effort)": ("kamal", _remark1, False),
     "Theorem1Fast (scalar 1 kHz)": ("kamal", _kamal_fast, False),
+    "Theorem1FastFriction (scalar 1 kHz, friction terms)": ("kamal", _kamal_fast_friction,
+                                                            False),
     "described numpy step, planar4": ("planar4", _described("planar4", False), False),
     "described numpy step, spatial8": ("spatial8", _described("spatial8", False), False),
     "described compiled kernel, spatial8": ("spatial8", _described("spatial8", True), True),
@@ -134,6 +146,7 @@ def test_every_implementation_applies_the_one_guard(name: str, mode: str) -> Non
     assert new.infeasible == st.infeasible + 1 and new.saturations == st.saturations
     # no adaptation, whatever on_saturation says
     assert new.theta_k == st.theta_k and new.theta_m == st.theta_m
+    assert new.theta_f == st.theta_f and new.fr_aux == st.fr_aux
     # with freeze the hold starts as after a clipped cycle; integrate leaves it
     assert new.hold_until_s == (T + HOLD_S if mode == "freeze" else -math.inf)
     # the same step with the guard not tripping commands another, feasible effort (so the
