@@ -43,17 +43,24 @@ def run(quick: bool = False) -> dict[str, float]:
 
     base = Theorem1(fast.robot, fast.gains, fast.effort, fast.theta_k0, fast.theta_m0,
                     fast.box_k, fast.box_m)
+    reps = 2000 if quick else 20000
+    return compare(b, fast, base, reps)
+
+
+def compare(b, fast, base, reps: int) -> dict[str, float]:  # noqa: ANN001
+    """Both steps of the built scenario ``b`` timed on the same inputs (a pose near home,
+    the sixth reference sample) after a warm-up: medians, p99s and their ratio."""
     x = np.array([1.01, 0.83])
     q = b.robot.actuator_positions(x, b.true)
     meas = Measurement(0.0, tuple(x), tuple(q))
     ref = Reference(*(tuple(v[5]) for v in b.ref))
     st = fast.init_state(0.0, b.period_s, meas, ref)
     base.init_state(0.0, b.period_s, meas, ref)
-    reps = 2000 if quick else 20000
-    _time(fast, meas, ref, st, b.period_s, 200)
-    _time(base, meas, ref, st, b.period_s, 200)
-    tf = _time(fast, meas, ref, st, b.period_s, reps)
-    tb = _time(base, meas, ref, st, b.period_s, max(reps // 4, 500))
+    state, dt = st, b.period_s
+    _time(fast, meas, ref, state, dt, 200)
+    _time(base, meas, ref, state, dt, 200)
+    tf = _time(fast, meas, ref, state, dt, reps)
+    tb = _time(base, meas, ref, state, dt, max(reps // 4, 500))
     return {
         "median_us": float(np.median(tf)),
         "p99_us": float(np.percentile(tf, 99)),

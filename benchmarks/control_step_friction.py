@@ -11,10 +11,7 @@ difference, static friction); ``speedup`` is their ratio of medians.
 
 from __future__ import annotations
 
-import numpy as np
-
-from benchmarks.control_step import _time
-from control.types import Measurement, Reference
+from benchmarks.control_step import compare
 
 TOP_LEVEL = False
 
@@ -31,24 +28,7 @@ def _pair(sets: list[str], reps: int) -> dict[str, float]:
                     theta_k_nom=fast.theta_k_nom, theta_m_nom=fast.theta_m_nom,
                     friction=fast.friction)
     assert type(base) is Theorem1 and type(fast).__name__ == "Theorem1FastFriction"
-    x = np.array([1.01, 0.83])
-    q = b.robot.actuator_positions(x, b.true)
-    meas = Measurement(0.0, tuple(x), tuple(q))
-    ref = Reference(*(tuple(v[5]) for v in b.ref))
-    st = fast.init_state(0.0, b.period_s, meas, ref)
-    base.init_state(0.0, b.period_s, meas, ref)
-    _time(fast, meas, ref, st, b.period_s, 200)
-    _time(base, meas, ref, st, b.period_s, 200)
-    tf = _time(fast, meas, ref, st, b.period_s, reps)
-    tb = _time(base, meas, ref, st, b.period_s, max(reps // 4, 500))
-    return {
-        "median_us": float(np.median(tf)),
-        "p99_us": float(np.percentile(tf, 99)),
-        "baseline_median_us": float(np.median(tb)),
-        "baseline_p99_us": float(np.percentile(tb, 99)),
-        "speedup": float(np.median(tb) / np.median(tf)),
-        "samples": int(reps),
-    }
+    return compare(b, fast, base, reps)
 
 
 def run(quick: bool = False) -> dict[str, dict[str, float]]:
