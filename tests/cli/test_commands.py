@@ -68,9 +68,14 @@ def test_compare_prints_a_table_of_the_default_controllers(tmp_path: Path, capsy
 
 def test_bench_reports_its_sections(tmp_path: Path) -> None:
     out = tmp_path / "b.json"
-    assert main(["bench", "--quick", "--only", "control_step", "--json", str(out)]) == 0
+    assert main(["bench", "--quick", "--only", "control_step,control_step_friction", "--json",
+                 str(out)]) == 0
     rep = json.loads(out.read_text())
-    assert {"median_us", "p99_us", "baseline_median_us"} <= set(rep["control_step"])
+    keys = {"median_us", "p99_us", "baseline_median_us", "speedup"}
+    assert keys <= set(rep["control_step"])
+    assert set(rep["control_step_friction"]) == {"scenario_terms", "every_term"}
+    for part in rep["control_step_friction"].values():
+        assert keys <= set(part) and part["samples"] == 2000
     assert main(["bench", "--only", "nosuch"]) == 2
 
 
