@@ -576,34 +576,6 @@ class Remark1(Law):
         return Command(np.asarray(u), s, nsat, feasible, cond), new
 
 
-def saturate3(r0: float, r1: float, r2: float, lim_lo: Vector, lim_hi: Vector
-              ) -> tuple[float, float, float, int]:
-    """:func:`control.tension.saturate` for three efforts on scalars, unrolled (NaN becomes
-    the lower limit): (r0, r1, r2, how many were clipped)."""
-    lo0, lo1, lo2 = lim_lo
-    hi0, hi1, hi2 = lim_hi
-    nsat = 0
-    if not r0 >= lo0:
-        r0 = lo0
-        nsat += 1
-    elif r0 > hi0:
-        r0 = hi0
-        nsat += 1
-    if not r1 >= lo1:
-        r1 = lo1
-        nsat += 1
-    elif r1 > hi1:
-        r1 = hi1
-        nsat += 1
-    if not r2 >= lo2:
-        r2 = lo2
-        nsat += 1
-    elif r2 > hi2:
-        r2 = hi2
-        nsat += 1
-    return r0, r1, r2, nsat
-
-
 class Theorem1Fast(Law):
     """Theorem 1 for n = 2, m = 3 in scalar Python (the 1 kHz path).
 
@@ -689,25 +661,19 @@ class Theorem1Fast(Law):
                state: LawState) -> tuple[Command, LawState]:
         (e0, e1, nu0, nu1, _, _, _, yks, a, ym0, ym1, w0, w1, p00, p01, p11, det,
          cond) = self._front(meas, ref, state)
-        a0, a1, a2, a3, a4, a5 = a
         rho = self._k[5]
         qc0, qc1 = state.qc
         th_k, th_m = state.theta_k, state.theta_m
         max_cond, freeze, hold_s = self._guard[:3]
         ca, cb = self._coef
         cond, invert = condition_guard(cond, max_cond)
-        if not invert:  # no inverse; the hold starts as after a clipped cycle (Law._hold)
-            until = adaptation_hold(t, True, state.hold_until_s, freeze, hold_s)[1]
-            new = LawState((ca * qc0 + cb * e0, ca * qc1 + cb * e1), th_k, th_m,
-                           state.saturations, state.infeasible + 1, until)
-            return Command(list(self._safe_u), (nu0, nu1), 0, False, cond), new  # type: ignore[arg-type]
-        z0 = (p11 * w0 - p01 * w1) / det
-        z1 = (p00 * w1 - p01 * w0) / det
+        if not invert:
+            return self._no_inverse(t, state, e0, e1, nu0, nu1, cond)
         u_min, u_max, mu1, mu2, lim_lo, lim_hi = self._eff
-        r0, r1, r2, feasible = distribute3(
-            a0 * z0 + a3 * z1, a1 * z0 + a4 * z1, a2 * z0 + a5 * z1,
-            a1 * a5 - a2 * a4, a2 * a3 - a0 * a5, a0 * a4 - a1 * a3, u_min, u_max, mu1, mu2)
-        r0, r1, r2, nsat = saturate3(r0, r1, r2, lim_lo, lim_hi)
+        r0, r1, r2, feasible = distribute3(*self._min_norm_and_null(a, w0, w1, p00, p01, p11,
+                                                                    det),
+                                           u_min, u_max, mu1, mu2)
+        (r0, r1, r2), nsat = saturate((r0, r1, r2), lim_lo, lim_hi)
         hold, until = adaptation_hold(t, nsat > 0 or not feasible, state.hold_until_s, freeze,
                                       hold_s)
         if self.adaptive and not hold:
@@ -720,6 +686,32 @@ class Theorem1Fast(Law):
         new = LawState((ca * qc0 + cb * e0, ca * qc1 + cb * e1), th_k_new, th_m_new,
                        state.saturations + (nsat > 0), state.infeasible + (not feasible), until)
         return Command([r0, r1, r2], (nu0, nu1), nsat, feasible, cond), new  # type: ignore[arg-type]
+
+    def _no_inverse(self, t: float, state: LawState, e0: float, e1: float, nu0: float,
+                    nu1: float, cond: float) -> tuple[Command, LawState]:
+        """A cycle the conditioning guard stops: the lowest admissible effort, no inverse
+        formed, every estimate (and the friction adaptation's state) kept, the observer
+        stepped, and the hold started as after a clipped cycle (Law._hold)."""
+        _, freeze, hold_s = self._guard[:3]
+        ca, cb = self._coef
+        qc0, qc1 = state.qc
+        until = adaptation_hold(t, True, state.hold_until_s, freeze, hold_s)[1]
+        new = LawState((ca * qc0 + cb * e0, ca * qc1 + cb * e1), state.theta_k,
+                       state.theta_m, state.saturations, state.infeasible + 1, until,
+                       state.theta_f, state.fr_aux)
+        return Command(list(self._safe_u), (nu0, nu1), 0, False, cond), new  # type: ignore[arg-type]
+
+    @staticmethod
+    def _min_norm_and_null(a: tuple[float, ...], w0: float, w1: float, p00: float,
+                           p01: float, p11: float, det: float
+                           ) -> tuple[float, float, float, float, float, float]:
+        """(the minimum-norm effort Aᵀ(AAᵀ)⁻¹ w, the null vector: the cross product of A's
+        rows), A = Ĵᵀ by its six entries: :func:`control.tension.distribute3`'s inputs."""
+        a0, a1, a2, a3, a4, a5 = a
+        z0 = (p11 * w0 - p01 * w1) / det
+        z1 = (p00 * w1 - p01 * w0) / det
+        return (a0 * z0 + a3 * z1, a1 * z0 + a4 * z1, a2 * z0 + a5 * z1,
+                a1 * a5 - a2 * a4, a2 * a3 - a0 * a5, a0 * a4 - a1 * a3)
 
     def _adapt_km(self, dt: float, s0: float, s1: float, th_k: tuple[float, ...],
                   yks: tuple, th_m: tuple[float, ...], ym0: tuple, ym1: tuple,  # type: ignore[type-arg]
@@ -822,16 +814,9 @@ class Theorem1FastFriction(Theorem1Fast):
         ca, cb = self._coef
         qc0, qc1 = state.qc
         cond, invert = condition_guard(cond, max_cond)
-        if not invert:  # as Theorem1Fast: the safe effort, the estimates kept
-            until = adaptation_hold(t, True, state.hold_until_s, freeze, hold_s)[1]
-            new = LawState((ca * qc0 + cb * e0, ca * qc1 + cb * e1), state.theta_k,
-                           state.theta_m, state.saturations, state.infeasible + 1, until,
-                           th_f, state.fr_aux)
-            return Command(list(self._safe_u), (nu0, nu1), 0, False, cond), new  # type: ignore[arg-type]
-        z0 = (p11 * w0 - p01 * w1) / det
-        z1 = (p00 * w1 - p01 * w0) / det
-        base = (a0 * z0 + a3 * z1, a1 * z0 + a4 * z1, a2 * z0 + a5 * z1,
-                a1 * a5 - a2 * a4, a2 * a3 - a0 * a5, a0 * a4 - a1 * a3)
+        if not invert:
+            return self._no_inverse(t, state, e0, e1, nu0, nu1, cond)
+        base = self._min_norm_and_null(a, w0, w1, p00, p01, p11, det)
         u_min, u_max, mu1, mu2, lim_lo, lim_hi = self._eff
         r0, r1, r2, feasible = distribute3(*base, u_min, u_max, mu1, mu2)
         u = (r0 + comp[0], r1 + comp[1], r2 + comp[2])
@@ -842,7 +827,7 @@ class Theorem1FastFriction(Theorem1Fast):
             if u_lo < u_hi:
                 r0, r1, r2, feasible = distribute3(*base, u_lo, u_hi, mu1, mu2)
                 u = (r0 + comp[0], r1 + comp[1], r2 + comp[2])
-        u0, u1, u2, nsat = saturate3(*u, lim_lo, lim_hi)
+        (u0, u1, u2), nsat = saturate(u, lim_lo, lim_hi)
         hold, until = adaptation_hold(t, nsat > 0 or not feasible, state.hold_until_s, freeze,
                                       hold_s)
         th_k, th_m, aux = state.theta_k, state.theta_m, state.fr_aux
