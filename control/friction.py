@@ -175,17 +175,18 @@ def static_regressor(ft: FrictionTerms, xdot: np.ndarray) -> np.ndarray:
     return sgn(xdot, ft.static_width)
 
 
-def _ls_on(ft: FrictionTerms) -> bool:
+def ls_on(ft: FrictionTerms) -> bool:
+    """Whether the least-squares gain is on (a rate > 0 and the drive terms on)."""
     return ft.ls_rate > 0.0 and ft.drive
 
 
 def aux_size(ft: FrictionTerms) -> int:
     """Length of the adaptation's own state: the filtered Ĵ s (m) and its mean square (m);
     with the least-squares gain each actuator's Q_i (3 m: q11, q12, q22)."""
-    base = ft.gradient_filter_s > 0.0 or ft.boost > 1.0 or _ls_on(ft)
+    base = ft.gradient_filter_s > 0.0 or ft.boost > 1.0 or ls_on(ft)
     if not base:
         return 0
-    return 2 * ft.m + (3 * ft.m if _ls_on(ft) else 0)
+    return 2 * ft.m + (3 * ft.m if ls_on(ft) else 0)
 
 
 def gradient_signal(ft: FrictionTerms, aux: tuple[float, ...], dt: float, js: np.ndarray
@@ -219,7 +220,7 @@ def initial_aux(ft: FrictionTerms) -> np.ndarray:
     """The adaptation's initial own state (:func:`aux_size`)."""
     m = ft.m
     out = [np.zeros(2 * m)]
-    if _ls_on(ft):
+    if ls_on(ft):
         q = np.zeros((3, m))
         q[0] = q[2] = ft.ls_initial
         out.append(q.T.ravel())
@@ -235,7 +236,7 @@ def ls_gain(ft: FrictionTerms, aux: tuple[float, ...], dt: float, rows: np.ndarr
     shrinks along each actuator's excited direction φ̄_i = G^½ (sgn_ε(v_i), v_i):
     dQ/dt = −κ Q φ̄ φ̄ᵀ Q / (1 + ν φ̄ᵀ Q φ̄) + λ Q, then its eigenvalues are clipped into
     [floor, ceiling] (an Euler step at dt, as the rest of the law)."""
-    if not _ls_on(ft):
+    if not ls_on(ft):
         return None, aux
     m = ft.m
     a = np.array(aux, dtype=float) if len(aux) == aux_size(ft) else initial_aux(ft)
@@ -251,8 +252,10 @@ def ls_gain(ft: FrictionTerms, aux: tuple[float, ...], dt: float, rows: np.ndarr
     q11 = q11 + dt * (lam * q11 - k * qp0 * qp0)
     q12 = q12 + dt * (lam * q12 - k * qp0 * qp1)
     q22 = q22 + dt * (lam * q22 - k * qp1 * qp1)
-    q11, q12, q22 = _clip_eigenvalues(q11, q12, q22, ft.ls_floor, ft.ls_ceiling)
-    a[2 * m:5 * m] = np.stack([q11, q12, q22], axis=1).ravel()
+    clipped = np.array([clip_eigenvalues2(*qi, ft.ls_floor, ft.ls_ceiling)  # (m, 3)
+                        for qi in zip(q11.tolist(), q12.tolist(), q22.tolist(), strict=True)])
+    q11, q12, q22 = clipped[:, 0], clipped[:, 1], clipped[:, 2]
+    a[2 * m:5 * m] = clipped.ravel()
     gain = np.empty((m, 2, 2))
     gain[:, 0, 0] = q11 * (g_c * g_c)
     gain[:, 0, 1] = gain[:, 1, 0] = q12 * (g_c * g_v)
@@ -260,27 +263,13 @@ def ls_gain(ft: FrictionTerms, aux: tuple[float, ...], dt: float, rows: np.ndarr
     return gain, tuple(a.tolist())
 
 
-def _clip_eigenvalues(q11: np.ndarray, q12: np.ndarray, q22: np.ndarray, lo: float,
-                      hi: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Symmetric 2 x 2 matrices (by their entries) with their eigenvalues clipped into
-    [lo, hi], eigenvectors kept: Q' = w₁' I + (w₂' − w₁') P₂, P₂ = (Q − w₁ I)/(w₂ − w₁) the
-    projector on the larger eigenvalue's eigenvector (Q' = clip(w) I when w₁ = w₂)."""
-    mean = 0.5 * (q11 + q22)
-    half = np.hypot(0.5 * (q11 - q22), q12)
-    w1, w2 = mean - half, mean + half
-    if np.all(w1 >= lo) and np.all(w2 <= hi):
-        return q11, q12, q22
-    c1, c2 = np.clip(w1, lo, hi), np.clip(w2, lo, hi)
-    split = half > 0.0
-    f = np.where(split, (c2 - c1) / np.where(split, 2.0 * half, 1.0), 0.0)
-    return (np.where(split, c1 + f * (q11 - w1), c1), f * q12,
-            np.where(split, c1 + f * (q22 - w1), c1))
-
-
 def clip_eigenvalues2(q11: float, q12: float, q22: float, lo: float, hi: float
                       ) -> tuple[float, float, float]:
-    """:func:`_clip_eigenvalues` for one matrix on scalars (the 1 kHz step of
-    :class:`control.laws.Theorem1FastFriction`)."""
+    """A symmetric 2 × 2 matrix [[q11, q12], [q12, q22]] with its eigenvalues clipped into
+    [lo, hi], its eigenvectors kept: Q' = w₁' I + (w₂' − w₁') P₂, P₂ = (Q − w₁ I)/(w₂ − w₁)
+    the projector on the larger eigenvalue's eigenvector (Q' = clip(w) I when w₁ = w₂).
+    On scalars: :func:`ls_gain` calls it per actuator, as does the 1 kHz step of
+    :class:`control.laws.Theorem1FastFriction`."""
     mean = 0.5 * (q11 + q22)
     half = math.hypot(0.5 * (q11 - q22), q12)
     w1, w2 = mean - half, mean + half

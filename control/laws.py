@@ -46,7 +46,7 @@ from typing import NamedTuple
 import numpy as np
 
 from control.flat23 import jt_hat
-from control.friction import FrictionTerms, aux_size
+from control.friction import FrictionTerms, aux_size, ls_on
 from control.friction import actuator_compensation as _fr_comp
 from control.friction import adapt as _fr_adapt
 from control.friction import clip_eigenvalues2 as _clip_eigenvalues2
@@ -774,7 +774,6 @@ class Theorem1FastFriction(Theorem1Fast):
         self._fr_mask = tuple(float(v) for v in fr.mask())
         self._fr_aux = aux_size(fr)
         self._fr_aux0 = tuple(float(v) for v in _fr_aux0(fr)) if self._fr_aux else ()
-        self._fr_ls = fr.ls_rate > 0.0 and fr.drive
         self._fr_gh = (math.sqrt(fr.gain[0]), math.sqrt(fr.gain[m]))
 
     def update(self, t: float, dt: float, meas: Measurement, ref: Reference,
@@ -898,7 +897,7 @@ class Theorem1FastFriction(Theorem1Fast):
             step[6 + i] = gain[6 + i] * mult[i] * (r_j[i] * z[i])
         step[9] = gain[9] * (ys[0] * s[0])
         step[10] = gain[10] * (ys[1] * s[1])
-        if self._fr_ls:
+        if ls_on(fr):
             gc, gv = self._fr_gh
             lam = fr.ls_forget_per_s
             for i in range(3):
