@@ -154,6 +154,11 @@ def _candidates(g: np.ndarray, h: np.ndarray, r: int) -> np.ndarray:
                           axis=0)
 
 
+def _in_box(u: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Whether each effort vector (the last axis of ``u``) lies in [lo, hi] within TOL."""
+    return ((u - lo).min(axis=-1) >= -TOL) & ((hi - u).min(axis=-1) >= -TOL)
+
+
 def _closed_form_in_box(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                         level: float) -> tuple[Any, ...]:
     """(a, w, lo, hi as float arrays, u_p, the closed form u*, whether u* is in the box)."""
@@ -163,7 +168,7 @@ def _closed_form_in_box(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.nda
     hi = np.asarray(hi, dtype=float)
     u_p = lo + level * (hi - lo)
     u0 = u_p + a.T @ np.linalg.solve(a @ a.T, w - a @ u_p)  # closed_form, inlined
-    inside = bool((u0 - lo).min() >= -TOL and (hi - u0).min() >= -TOL)
+    inside = bool(_in_box(u0, lo, hi))
     return a, w, lo, hi, u_p, u0, inside
 
 
@@ -274,7 +279,7 @@ def wrench_feasible_batch(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.n
     aat = a @ at
     z = np.linalg.solve(aat, (w - a @ u_p)[..., None])
     u0 = u_p + (at @ z)[..., 0]  # (k, m)
-    ok = ((u0 - lo).min(axis=1) >= -TOL) & ((hi - u0).min(axis=1) >= -TOL)
+    ok = _in_box(u0, lo, hi)
     rest = np.flatnonzero(~ok)
     if len(rest) == 0:
         return ok
@@ -291,7 +296,7 @@ def wrench_feasible_batch(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.n
     for bound in (hi, lo):
         step = (bound[None, :] - ur) / safe  # (k', m)
         cand = ur[:, None, :] + step[..., None] * cols  # (k', i, m): cable i at the bound
-        inside = ((cand - lo).min(axis=2) >= -TOL) & ((hi - cand).min(axis=2) >= -TOL)
+        inside = _in_box(cand, lo, hi)
         ok[rest] |= np.any(inside & usable, axis=1)
     if m - n < 2:
         return ok
@@ -314,7 +319,7 @@ def wrench_feasible_batch(a: np.ndarray, w: np.ndarray, lo: np.ndarray, hi: np.n
                 mi = (pjj * hi_ - pij * hj_) / det
                 mj = (pii * hj_ - pij * hi_) / det
                 cand = ul[:, None, :] + mi[..., None] * ci + mj[..., None] * cj
-                inside = ((cand - lo).min(axis=2) >= -TOL) & ((hi - cand).min(axis=2) >= -TOL)
+                inside = _in_box(cand, lo, hi)
                 ok[sel] |= np.any(inside & good, axis=1)
     # three or more active bounds: the same enumeration, on this null space and u*, from
     # three (one and two were settled above)
